@@ -41,8 +41,7 @@ __all__ = [
 
 #: Registry name to system class, in the order of :data:`NAMES`.
 SYSTEMS: dict[str, type[System]] = {
-    cls.name: cls
-    for cls in (SpringMass, DoubleSpringMass, CartPole, DoublePendulum, Bicycle, Arm)
+    cls.name: cls for cls in (SpringMass, DoubleSpringMass, CartPole, DoublePendulum, Bicycle, Arm)
 }
 
 #: The valid system names.

@@ -97,9 +97,7 @@ def integrate_step(
     try:
         stepper = INTEGRATORS[method]
     except KeyError:
-        raise ValueError(
-            f"`method` must be one of {sorted(INTEGRATORS)}, got {method!r}"
-        ) from None
+        raise ValueError(f"`method` must be one of {sorted(INTEGRATORS)}, got {method!r}") from None
     return stepper(derivative, state, action, dt)
 
 
@@ -120,9 +118,7 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
-def apply_limits(
-    state: np.ndarray, clip: Mapping[int, float], wrap: Sequence[int]
-) -> np.ndarray:
+def apply_limits(state: np.ndarray, clip: Mapping[int, float], wrap: Sequence[int]) -> np.ndarray:
     """Apply a system's post-step limits: clip some components, wrap some angles.
 
     Parameters
