@@ -1,0 +1,96 @@
+"""Shared input validation; every message names the argument and what was expected."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .errors import DimensionError, InvalidPointError, InvalidSetError
+
+__all__ = ["as_vector", "as_matrix", "as_scalar", "as_points", "frozen"]
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` marked read-only (sets are immutable)."""
+    a.setflags(write=False)
+    return a
+
+
+def as_vector(value, name: str, dim: int | None = None, *, allow_inf: bool = False) -> np.ndarray:
+    """Convert ``value`` to a finite 1-D float array, with a clear error otherwise."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidSetError(f"`{name}` must be a 1-D array of numbers, got {value!r}") from exc
+    if a.ndim == 0:
+        a = a.reshape(1)
+    if a.ndim != 1:
+        raise InvalidSetError(f"`{name}` must be a 1-D array, got shape {a.shape}")
+    if a.size == 0:
+        raise InvalidSetError(f"`{name}` must not be empty")
+    if dim is not None and a.size != dim:
+        raise DimensionError(f"`{name}` must have length {dim}, got {a.size}")
+    bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
+    if bad.any():
+        what = "NaN" if allow_inf else "NaN or infinite"
+        raise InvalidSetError(f"`{name}` must not contain {what} entries, got {a}")
+    return frozen(a)
+
+
+def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
+    """Convert ``value`` to a finite 2-D float array of the given shape (None = any)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidSetError(f"`{name}` must be a 2-D array of numbers, got {value!r}") from exc
+    if a.ndim == 1 and shape[0] == 1:
+        a = a.reshape(1, -1)
+    if a.ndim != 2:
+        raise InvalidSetError(f"`{name}` must be a 2-D array, got shape {a.shape}")
+    for got, want, what in zip(a.shape, shape, ("rows", "columns")):
+        if want is not None and got != want:
+            raise DimensionError(f"`{name}` must have {want} {what}, got shape {a.shape}")
+    if a.size == 0:
+        raise InvalidSetError(f"`{name}` must not be empty, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise InvalidSetError(f"`{name}` must not contain NaN or infinite entries")
+    return frozen(a)
+
+
+def as_scalar(value, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
+    """Convert ``value`` to a finite float, optionally bounded below."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real | np.ndarray):
+        raise InvalidSetError(f"`{name}` must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidSetError(f"`{name}` must be a real number, got {value!r}") from exc
+    if not np.isfinite(v):
+        raise InvalidSetError(f"`{name}` must be finite, got {v}")
+    if minimum is not None and (v < minimum or (strict and v == minimum)):
+        op = ">" if strict else ">="
+        raise InvalidSetError(f"`{name}` must be {op} {minimum}, got {v}")
+    return v
+
+
+def as_points(points, dim: int, name: str = "points") -> tuple[np.ndarray, bool]:
+    """Return ``points`` as an ``(m, dim)`` float array and whether the input was a single point."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidPointError(f"`{name}` must be an array of numbers, got {points!r}") from exc
+    if p.ndim == 1:
+        if p.shape[0] != dim:
+            raise DimensionError(f"`{name}` must have shape (m, {dim}) or ({dim},), got {p.shape}")
+        single = True
+        p = p.reshape(1, dim)
+    elif p.ndim == 2:
+        if p.shape[1] != dim:
+            raise DimensionError(f"`{name}` must have shape (m, {dim}) or ({dim},), got {p.shape}")
+        single = False
+    else:
+        raise DimensionError(f"`{name}` must have shape (m, {dim}) or ({dim},), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise InvalidPointError(f"`{name}` must be finite, got NaN or infinite entries")
+    return p, single

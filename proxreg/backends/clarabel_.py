@@ -1,0 +1,42 @@
+"""Clarabel: an interior-point conic solver; robust, and it returns infeasibility certificates."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .base import QPSolution, QPStatus
+
+import clarabel  # noqa: E402
+
+NAME = "clarabel"
+
+
+def solve(H, f, G, h, A, b, **options) -> QPSolution:
+    """Solve with Clarabel: ``A y + s = b`` with ``s`` in the zero cone (equalities) and ``s >= 0``."""
+    m, p = G.shape[0], A.shape[0]
+    n = H.shape[0]
+    M = sp.csc_matrix(np.vstack([A, G])) if m + p else sp.csc_matrix((0, n))
+    rhs = np.concatenate([b, h])
+    cones = []
+    if p:
+        cones.append(clarabel.ZeroConeT(p))
+    if m:
+        cones.append(clarabel.NonnegativeConeT(m))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for k, v in options.items():
+        setattr(settings, k, v)
+    try:
+        solver = clarabel.DefaultSolver(sp.csc_matrix(np.triu(H)), np.asarray(f, dtype=float),
+                                        M, rhs, cones, settings)
+        sol = solver.solve()
+    except Exception:  # noqa: BLE001
+        return QPSolution(QPStatus.FAILED, None, None, None, NAME)
+    z = np.asarray(sol.z, dtype=float)
+    status = str(sol.status)
+    if status in ("Solved", "AlmostSolved"):
+        return QPSolution(QPStatus.OPTIMAL, np.asarray(sol.x, dtype=float), z[p:], z[:p], NAME)
+    if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
+        return QPSolution(QPStatus.INFEASIBLE, None, z[p:], z[:p], NAME)
+    return QPSolution(QPStatus.FAILED, None, None, None, NAME)

@@ -1,0 +1,38 @@
+"""daqp: a dual active-set solver for small dense QPs (the default; about 5 µs per call here)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import QPSolution, QPStatus
+
+import daqp  # noqa: E402  (ImportError handled by the registry)
+
+NAME = "daqp"
+_INF = 1e30
+
+
+def solve(H, f, G, h, A, b, **options) -> QPSolution:
+    """Solve the QP with ``daqp.solve``; equality rows use daqp's sense flag 5."""
+    m, p = G.shape[0], A.shape[0]
+    M = np.vstack([G, A]) if p else G
+    bu = np.concatenate([h, b]) if p else h
+    bl = np.concatenate([np.full(m, -_INF), b]) if p else np.full(m, -_INF)
+    sense = np.zeros(m + p, dtype=np.int32)
+    sense[m:] = 5
+    if m + p == 0:
+        y = np.linalg.solve(H, -f)
+        return QPSolution(QPStatus.OPTIMAL, y, np.zeros(0), np.zeros(0), NAME)
+    try:
+        y, _, flag, info = daqp.solve(
+            np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(M),
+            np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense, **options
+        )
+    except Exception:  # noqa: BLE001 - a crash is a failure, never "infeasible"
+        return QPSolution(QPStatus.FAILED, None, None, None, NAME)
+    if flag == 1 or flag == 2:
+        lam = np.asarray(info["lam"], dtype=float)
+        return QPSolution(QPStatus.OPTIMAL, np.asarray(y, dtype=float), lam[:m], lam[m:], NAME)
+    if flag == -1:
+        return QPSolution(QPStatus.INFEASIBLE, None, None, None, NAME)
+    return QPSolution(QPStatus.FAILED, None, None, None, NAME)

@@ -1,0 +1,572 @@
+"""Branch and bound for ``min ‖y - x‖_W  s.t.  y ∈ ∪ pieces`` (the seed paper's Algorithm 3).
+
+No public API lives here; :func:`proxreg.project` drives it.
+
+Every lower bound is computed by proxreg itself from the dual function of a convex relaxation,
+evaluated at whatever multipliers the backend returned (projected onto the dual cone). Weak
+duality makes that number a valid bound however inaccurate the backend was, so a bad backend
+answer can weaken a bound but never prune the true answer. Infeasibility is accepted only through
+a Farkas ray that proxreg evaluates itself; anything else is "unknown".
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backends import FALLBACK_ORDER, QPStatus, available_backends, get_backend
+from .result import ProjectionResult, Status
+from .sets.ball import Ball
+
+__all__: list[str] = []
+
+_MAX_CUT_ROUNDS = 60
+_MAX_POOL = 200
+
+
+@dataclass
+class Options:
+    """Validated options of one projection."""
+
+    backend: str
+    W: np.ndarray | None
+    abs_gap: float
+    rel_gap: float
+    min_box: float
+    max_nodes: int
+    time_limit: float | None
+    feas_tol: float
+    callback: object = None
+    backend_options: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Convex:
+    """Result of a convex node problem."""
+
+    status: str  # "ok", "infeasible", "unknown"
+    y: np.ndarray | None
+    bound: float  # lower bound on ½‖y - x‖²_W over the problem's feasible set (may be -inf)
+    exact: bool = True  # y satisfies every curved leaf (cut loop converged)
+
+
+@dataclass(order=True)
+class _Node:
+    bound: float  # lower bound on the distance
+    seq: int
+    piece: int = field(compare=False)
+    boxes: list = field(compare=False)
+    depth: int = field(compare=False, default=0)
+
+
+class _Metric:
+    """½(y - x)ᵀW(y - x) and its pieces, with W = I by default."""
+
+    def __init__(self, x: np.ndarray, W: np.ndarray | None):
+        n = x.size
+        self.x = x
+        self.identity = W is None
+        self.W = np.eye(n) if W is None else W
+        self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
+        self.f = -(self.W @ x)
+        self.const = 0.5 * float(x @ self.W @ x)
+
+    def dist(self, y: np.ndarray) -> float:
+        d = y - self.x
+        return math.sqrt(max(float(d @ self.W @ d), 0.0))
+
+    def dists(self, Y: np.ndarray) -> np.ndarray:
+        D = Y - self.x
+        return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", D, self.W, D), 0.0))
+
+
+def _to_dist(q: float) -> float:
+    """Distance lower bound from a bound on ½d² (with a relative safety margin)."""
+    if q == math.inf:
+        return math.inf
+    q = q - 1e-13 * (1.0 + abs(q))
+    return math.sqrt(2.0 * q) if q > 0 else 0.0
+
+
+def dual_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
+    """Value of the Lagrangian dual function at ``(max(lam, 0), nu)``: a valid lower bound."""
+    lam = np.maximum(np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+    nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
+    r = f + G.T @ lam + A.T @ nu
+    return float(const - 0.5 * r @ Hinv @ r - lam @ h - nu @ b)
+
+
+def ray_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
+    """Best dual value along a (possibly approximate) Farkas ray ``(lam, nu)``."""
+    if lam is None:
+        return -math.inf
+    lam = np.maximum(np.nan_to_num(lam), 0.0)
+    nu = np.nan_to_num(nu) if nu is not None else np.zeros(A.shape[0])
+    r0 = G.T @ lam + A.T @ nu
+    s = float(lam @ h + nu @ b)
+    alpha = float(r0 @ Hinv @ r0)
+    beta = float(f @ Hinv @ r0)
+    base = const - 0.5 * float(f @ Hinv @ f)
+    if beta + s >= 0:
+        return -math.inf
+    if alpha <= 1e-300:
+        return math.inf
+    return base + (beta + s) ** 2 / (2.0 * alpha)
+
+
+class Engine:
+    """One projection of one point onto a union of pieces."""
+
+    def __init__(self, pieces, x: np.ndarray, opts: Options):
+        self.pieces = pieces
+        self.x = x
+        self.n = x.size
+        self.opts = opts
+        self.metric = _Metric(x, opts.W)
+        self.backend = opts.backend
+        self.order = [opts.backend] + [b for b in FALLBACK_ORDER
+                                       if b != opts.backend and b in available_backends()]
+        self.qp_solves = 0
+        self.nodes = 0
+        self.unknown = 0
+        self.used_backends: set[str] = set()
+        self.best_y: np.ndarray | None = None
+        self.best_d = math.inf
+        self.best_piece = -1
+        self.pools = [[] for _ in pieces]  # outer cuts of curved core leaves, per piece
+        self.closed_bounds: list[float] = []  # bounds of nodes closed without resolution
+        self.solved_lb = math.inf  # smallest bound among pieces and nodes solved exactly
+        self.scale = 1.0 + float(np.abs(x).max(initial=0.0))
+        self.inf_radius = 1e9 * self.scale
+        self.t0 = time.perf_counter()
+        self.status_reason = ""
+
+    # -- QP machinery ------------------------------------------------------------------------
+    def _qp(self, H, f, G, h, A, b):
+        """Solve one QP, falling back through the other backends on failure."""
+        last = None
+        for name in self.order:
+            sol = get_backend(name).solve(H, f, G, h, A, b, **(
+                self.opts.backend_options if name == self.backend else {}))
+            self.qp_solves += 1
+            self.used_backends.add(name)
+            if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
+                return sol
+            if sol.status is QPStatus.INFEASIBLE:
+                if sol.lam is not None:
+                    return sol
+                last = sol  # ask the next backend for a certificate
+                continue
+            last = sol
+        return last
+
+    def solve_convex(self, k: int, Gx=None, hx=None, H=None, f=None, const=None, Hinv=None):
+        """Minimise the (default: metric) objective over piece ``k``'s core ∩ extra rows.
+
+        Curved core leaves enter through supporting-hyperplane cuts, kept in a pool per piece
+        (each cut is valid for the core everywhere, so later nodes reuse them).
+        """
+        piece = self.pieces[k]
+        m = self.metric
+        if H is None:
+            H, f, const, Hinv = m.W, m.f, m.const, m.Winv
+        G0 = piece.G if Gx is None else np.vstack([piece.G, Gx])
+        h0 = piece.h if hx is None else np.concatenate([piece.h, hx])
+        pool = self.pools[k]
+        tol = 0.1 * self.opts.feas_tol
+        best_bound = -math.inf
+        y = None
+        for _ in range(_MAX_CUT_ROUNDS):
+            if pool:
+                G = np.vstack([G0, np.array([c[0] for c in pool])])
+                h = np.concatenate([h0, np.array([c[1] for c in pool])])
+            else:
+                G, h = G0, h0
+            sol = self._qp(H, f, G, h, piece.A, piece.b)
+            if sol is None or sol.status is QPStatus.FAILED:
+                return _Convex("unknown", y, best_bound, exact=False)
+            if sol.status is QPStatus.INFEASIBLE:
+                rb = ray_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
+                if _to_dist(rb) > self.inf_radius:
+                    return _Convex("infeasible", None, math.inf)
+                return _Convex("unknown", None, max(best_bound, rb), exact=False)
+            y = sol.y
+            bnd = dual_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
+            best_bound = max(best_bound, bnd)
+            new = False
+            for leaf in piece.curved:
+                c = leaf.cut(y, tol)
+                if c is not None:
+                    pool.append(c)
+                    new = True
+            if len(pool) > _MAX_POOL:
+                del pool[: len(pool) - _MAX_POOL]
+            if not new:
+                return _Convex("ok", y, best_bound, exact=True)
+        return _Convex("ok", y, best_bound, exact=False)
+
+    # -- incumbents --------------------------------------------------------------------------
+    def offer(self, k: int, y: np.ndarray) -> bool:
+        """Accept ``y`` as incumbent if it is feasible for piece ``k`` and better."""
+        if y is None or not np.all(np.isfinite(y)):
+            return False
+        if self.pieces[k].violation(y.reshape(1, -1))[0] > self.opts.feas_tol:
+            return False
+        d = self.metric.dist(y)
+        if d < self.best_d:
+            self.best_d, self.best_y, self.best_piece = d, y.copy(), k
+            return True
+        return False
+
+    def _boundary_point(self, rc, y: np.ndarray) -> np.ndarray | None:
+        """A point with ``g = 0`` near ``y``: radial push in the constraint's frame."""
+        if rc.has_linear_part or rc.c0 >= 0:
+            return None
+        z = rc.L @ y + rc.l
+        nz = float(np.linalg.norm(z))
+        if nz < 1e-12 * rc.scale:
+            z = np.zeros_like(z)
+            z[0] = 1.0
+            nz = 1.0
+        zb = z * (rc.scale / nz)
+        # least-norm change of y giving that z
+        dy = np.linalg.lstsq(rc.L, zb - z, rcond=None)[0]
+        return y + dy
+
+    def ccp(self, k: int, y0: np.ndarray, rounds: int = 3) -> None:
+        """Inner convex approximation: linearise each reverse constraint, solve, repeat."""
+        piece = self.pieces[k]
+        y = y0
+        for it in range(rounds):
+            Gs, hs = [], []
+            for rc in piece.reverse:
+                at = y
+                if rc.value(y.reshape(1, -1))[0] < 0:
+                    bp = self._boundary_point(rc, y)
+                    if bp is not None:
+                        at = bp
+                g, hh = rc.linearization_row(at)
+                if np.linalg.norm(g) == 0:
+                    return
+                Gs.append(g)
+                hs.append(hh)
+            res = self.solve_convex(k, np.array(Gs), np.array(hs))
+            if res.status != "ok" or res.y is None:
+                return
+            improved = self.offer(k, res.y)
+            if not improved and it > 0:
+                return
+            y = res.y
+
+    # -- bounds from one reverse constraint alone (S-lemma: exact) ---------------------------
+    def floor(self, rc):
+        """``min ½‖y-x‖²_W  s.t. g(y) >= 0`` by its (exact) Lagrangian dual.
+
+        Returns ``(distance lower bound, boundary point or None)``.
+        """
+        m = self.metric
+        W, x = m.W, m.x
+        if m.identity:
+            S = np.eye(self.n)
+        else:
+            S = np.linalg.cholesky(m.Winv)  # W⁻¹ = S Sᵀ, y = x + S u
+        # in u: ½‖u‖² , g(x + S u) = uᵀ Qt u + qtᵀ u + ct
+        Qt = S.T @ rc.Q @ S
+        qt = S.T @ (2 * rc.Q @ x + rc.q)
+        ct = float(x @ rc.Q @ x + rc.q @ x + rc.c)
+        if ct >= 0:
+            return 0.0, x.copy()
+        w, U = np.linalg.eigh(0.5 * (Qt + Qt.T))
+        p = U.T @ qt
+        wmax = float(w.max())
+        if wmax <= 1e-14:
+            # g linear in u: distance to a half-space
+            nq = float(np.linalg.norm(qt))
+            if nq == 0:
+                return math.inf, None
+            u = qt * (-ct / nq**2)
+            return -ct / nq * (1 - 1e-12), x + S @ u
+        mu_max = 1.0 / (2.0 * wmax)
+
+        def u_of(mu):
+            return mu * p / (1.0 - 2.0 * mu * w)
+
+        def gval(mu):
+            uu = u_of(mu)
+            return float(np.sum(w * uu * uu) + p @ uu + ct), uu
+
+        def qval(mu):
+            uu = u_of(mu)
+            return float(0.5 * uu @ uu - mu * (np.sum(w * uu * uu) + p @ uu + ct))
+
+        lo, hi = 0.0, mu_max
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            gm, _ = gval(mid)
+            if gm < 0:
+                lo = mid
+            else:
+                hi = mid
+        mu = lo
+        bound_q = max(qval(lo), 0.0)
+        uu = u_of(hi if hi < mu_max else lo)
+        gv = float(np.sum(w * uu * uu) + p @ uu + ct)
+        if gv < 0:  # hard case: move along the top eigenvector to the boundary
+            uu = u_of(mu)
+            e = np.zeros(self.n)
+            e[int(np.argmax(w))] = 1.0
+            a2 = float(np.sum(w * e * e))
+            b1 = float(2 * np.sum(w * uu * e) + p @ e)
+            c0 = float(np.sum(w * uu * uu) + p @ uu + ct)
+            disc = b1 * b1 - 4 * a2 * c0
+            tau = (-b1 + math.sqrt(max(disc, 0.0))) / (2 * a2)
+            uu = uu + tau * e
+        y = x + S @ (U @ uu)
+        return _to_dist(bound_q), y
+
+    # -- the search --------------------------------------------------------------------------
+    def _initial_boxes(self, k: int):
+        piece = self.pieces[k]
+        blo, bhi = piece.bounding_box()
+        boxes = []
+        for rc in piece.reverse:
+            lo = np.full(rc.L.shape[0], -np.inf)
+            hi = np.full(rc.L.shape[0], np.inf)
+            if np.all(np.isfinite(blo)) and np.all(np.isfinite(bhi)):
+                Lp, Ln = np.maximum(rc.L, 0), np.minimum(rc.L, 0)
+                lo = Lp @ blo + Ln @ bhi + rc.l
+                hi = Lp @ bhi + Ln @ blo + rc.l
+            boxes.append((lo, hi))
+        return self._tighten(k, boxes)
+
+    def _tighten(self, k: int, boxes):
+        """Intersect each box with the range of z over the ball ``‖y - x‖_W <= best``."""
+        if not math.isfinite(self.best_d):
+            return boxes
+        R = self.best_d * (1 + 1e-9) + 1e-12
+        out = []
+        for rc, (lo, hi) in zip(self.pieces[k].reverse, boxes):
+            zc = rc.L @ self.x + rc.l
+            rad = R * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", rc.L, self.metric.Winv, rc.L),
+                                         0.0))
+            out.append((np.maximum(lo, zc - rad), np.minimum(hi, zc + rad)))
+        return out
+
+    def _gap_ok(self, lb: float) -> bool:
+        ub = self.best_d
+        return ub - lb <= max(self.opts.abs_gap, self.opts.rel_gap * ub)
+
+    def run(self) -> ProjectionResult:
+        """Process every piece and run best-first branch and bound over the general ones."""
+        heap: list[_Node] = []
+        seq = itertools.count()
+        m = self.metric
+        for k, piece in enumerate(self.pieces):
+            if piece.kind == "leaf" and (m.identity or (
+                    piece.leaves[0].is_polyhedral and piece.G.shape[0] == 1
+                    and piece.A.shape[0] == 0)):
+                leaf = piece.leaves[0]
+                if m.identity:
+                    y = leaf.project_closed_form(self.x.reshape(1, -1))[0]
+                else:  # a single half-space in a metric
+                    a, b = piece.G[0], piece.h[0]
+                    Wa = m.Winv @ a
+                    y = self.x - Wa * max(0.0, float(a @ self.x) - b) / float(a @ Wa)
+                self._accept_exact(k, y)
+                continue
+            if piece.kind == "outside_ball" and m.identity:
+                ball = piece.reverse[0].source
+                d = self.x - ball.center
+                nd = float(np.linalg.norm(d))
+                if nd >= ball.radius:
+                    y = self.x.copy()
+                else:
+                    u = d / nd if nd > 0 else np.eye(self.n)[0]
+                    y = ball.center + ball.radius * u
+                self._accept_exact(k, y)
+                continue
+            # projection onto the convex core: exact for convex pieces, a root bound otherwise
+            res = self.solve_convex(k)
+            self.nodes += 1
+            if res.status == "infeasible":
+                continue
+            if res.status == "unknown":
+                self.unknown += 1
+            root_lb = _to_dist(res.bound)
+            feasible = (res.status == "ok" and res.exact
+                        and self.pieces[k].violation(res.y.reshape(1, -1))[0]
+                        <= self.opts.feas_tol)
+            if feasible or piece.is_convex:
+                if feasible:
+                    self.offer(k, res.y)
+                    self.solved_lb = min(self.solved_lb, root_lb)
+                else:
+                    self.closed_bounds.append(root_lb)
+                continue
+            floor_lb = 0.0
+            for rc in piece.reverse:
+                fl, yb = self.floor(rc)
+                floor_lb = max(floor_lb, fl)
+                if yb is not None and not self.offer(k, yb):
+                    self.ccp(k, yb, rounds=2)
+            if res.y is not None:
+                self.ccp(k, res.y, rounds=3)
+            heapq.heappush(heap, _Node(max(root_lb, floor_lb), next(seq), k, None, 0))
+
+        status = self._search(heap)
+        lb = min([nd.bound for nd in heap] + self.closed_bounds + [self.solved_lb, self.best_d])
+        if status is None:
+            if self.best_y is None:
+                if self.unknown == 0 and not self.closed_bounds and not heap:
+                    status = Status.EMPTY
+                else:
+                    status = Status.UNKNOWN
+            elif self._gap_ok(lb):
+                status = Status.OPTIMAL
+            elif self.unknown:
+                status = Status.UNKNOWN
+            else:
+                status = Status.MIN_BOX
+        return self._result(status, lb)
+
+    def _accept_exact(self, k: int, y: np.ndarray) -> None:
+        """Closed-form answers are exact by construction: their value is their bound."""
+        d = self.metric.dist(y)
+        self.solved_lb = min(self.solved_lb, d)
+        if d < self.best_d:
+            self.best_d, self.best_y, self.best_piece = d, y.copy(), k
+
+    def _search(self, heap):
+        opts = self.opts
+        seq = itertools.count(len(heap) + 1)
+        while heap:
+            node = heap[0]
+            if node.bound >= self.best_d:
+                heap.clear()  # nothing left can beat the incumbent
+                break
+            if self._gap_ok(min([node.bound, self.solved_lb] + self.closed_bounds)):
+                return None
+            if self.nodes >= opts.max_nodes:
+                return Status.NODE_LIMIT
+            if opts.time_limit is not None and time.perf_counter() - self.t0 > opts.time_limit:
+                return Status.TIME_LIMIT
+            if opts.callback is not None:
+                lb = min([node.bound] + self.closed_bounds)
+                if opts.callback(self.nodes, lb, self.best_d, self.best_y):
+                    return Status.CALLBACK_STOP
+            heapq.heappop(heap)
+            self._expand(node, heap, seq)
+        return None
+
+    def _expand(self, node: _Node, heap, seq) -> None:
+        k = node.piece
+        piece = self.pieces[k]
+        boxes = self._initial_boxes(k) if node.boxes is None else self._tighten(k, node.boxes)
+        if any(np.any(lo > hi) for lo, hi in boxes):
+            return  # no point of this node is closer than the incumbent
+        if any(not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) for lo, hi in boxes):
+            # no finite box (no incumbent and an unbounded core): no relaxation to branch on
+            self.closed_bounds.append(node.bound)
+            self.unknown += 1
+            return
+        Gs, hs = [], []
+        for rc, (lo, hi) in zip(piece.reverse, boxes):
+            Gs += [rc.L, -rc.L]
+            hs += [hi - rc.l, rc.l - lo]
+            g, hh = rc.secant_row(lo, hi)
+            Gs.append(g.reshape(1, -1))
+            hs.append(np.array([hh]))
+        res = self.solve_convex(k, np.vstack(Gs), np.concatenate(hs))
+        self.nodes += 1
+        if res.status == "infeasible":
+            return
+        if res.status == "unknown":
+            self.unknown += 1
+            lbd = node.bound
+        else:
+            lbd = max(node.bound, _to_dist(res.bound))
+        if lbd >= self.best_d:
+            return
+        if res.y is None:
+            self.closed_bounds.append(lbd)
+            return
+        y = res.y
+        vals = np.array([rc.value(y.reshape(1, -1))[0] for rc in piece.reverse])
+        if res.exact and np.all(vals >= 0):
+            if self.pieces[k].violation(y.reshape(1, -1))[0] <= self.opts.feas_tol:
+                self.offer(k, y)
+                self.solved_lb = min(self.solved_lb, lbd)
+                return  # the relaxation's answer is feasible: this node is solved
+        self.ccp(k, y, rounds=1)
+        if lbd >= self.best_d:
+            return
+        if self._gap_ok(lbd):
+            heapq.heappush(heap, _Node(lbd, next(seq), k, boxes, node.depth + 1))
+            return
+        # branch: most violated constraint, coordinate with the largest secant error
+        j = int(np.argmin(vals / np.array([rc.scale**2 for rc in piece.reverse])))
+        rc = piece.reverse[j]
+        lo, hi = boxes[j]
+        z = rc.L @ y + rc.l
+        err = (z - lo) * (hi - z)
+        i = int(np.argmax(hi - lo if err.max() <= 0 else err))
+        width = hi[i] - lo[i]
+        if width <= self.opts.min_box * max(rc.scale, 1.0):
+            self.closed_bounds.append(lbd)
+            return
+        split = float(np.clip(z[i], lo[i] + 0.1 * width, hi[i] - 0.1 * width))
+        for side in (0, 1):
+            nlo, nhi = lo.copy(), hi.copy()
+            if side == 0:
+                nhi[i] = split
+            else:
+                nlo[i] = split
+            nb = list(boxes)
+            nb[j] = (nlo, nhi)
+            heapq.heappush(heap, _Node(lbd, next(seq), k, nb, node.depth + 1))
+
+    def _result(self, status: Status, lb: float) -> ProjectionResult:
+        y = self.best_y
+        dt = time.perf_counter() - self.t0
+        if y is None:
+            x = np.full(self.n, np.nan)
+            d = math.inf
+            lb = math.inf if status is Status.EMPTY else lb
+        else:
+            x, d = y, self.best_d
+            lb = min(lb, d)
+        label = self.pieces[self.best_piece].label if self.best_piece >= 0 else ""
+        if not self.used_backends:
+            backend = "closed-form"
+        else:
+            backend = self.backend if self.backend in self.used_backends else sorted(
+                self.used_backends)[0]
+            if len(self.used_backends) > 1:
+                backend = "+".join([self.backend] + sorted(self.used_backends - {self.backend}))
+        msgs = {
+            Status.OPTIMAL: "certified: the distance is within the gap of the lower bound",
+            Status.NODE_LIMIT: "stopped at max_nodes; best point and proven bound reported",
+            Status.TIME_LIMIT: "stopped at time_limit; best point and proven bound reported",
+            Status.MIN_BOX: "boxes reached min_box before the gap closed; their bounds are counted",
+            Status.CALLBACK_STOP: "the callback stopped the search",
+            Status.EMPTY: "the set is empty: every piece has an infeasibility certificate",
+            Status.UNKNOWN: "no certificate: node problems failed on every backend",
+        }
+        return ProjectionResult(
+            x=x, distance=d, lower_bound=lb, gap=(d - lb) if y is not None else math.inf,
+            status=status, nodes=self.nodes, qp_solves=self.qp_solves, piece=self.best_piece,
+            piece_label=label, backend=backend, solve_time=dt, point=self.x,
+            message=msgs[status], unknown_nodes=self.unknown,
+        )
+
+
+def is_ball_piece(piece) -> bool:
+    """Whether a piece is a single ball (used by the batch fast path)."""
+    return piece.kind == "leaf" and isinstance(piece.leaves[0], Ball)

@@ -1,0 +1,59 @@
+"""The exception hierarchy of proxreg.
+
+Caller mistakes raise subclasses of :class:`ProxregError`; outcomes of a search (a reached limit, an
+empty set, a numerical failure) are reported through :class:`proxreg.Status`, never by exceptions.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ProxregError",
+    "InvalidSetError",
+    "DimensionError",
+    "InvalidPointError",
+    "OptionError",
+    "BackendError",
+    "NotRepresentableError",
+    "FormatError",
+    "SolverError",
+]
+
+
+class ProxregError(ValueError):
+    """Base class of every error proxreg raises on bad input."""
+
+
+class InvalidSetError(ProxregError):
+    """A set was built from invalid data (negative radius, ``lo > hi``, a non-PSD matrix, ...)."""
+
+
+class DimensionError(ProxregError):
+    """Arrays or sets of incompatible dimensions were combined."""
+
+
+class InvalidPointError(ProxregError):
+    """A point to project has the wrong shape or non-finite entries."""
+
+
+class OptionError(ProxregError):
+    """An unknown option, or an option with an invalid value."""
+
+
+class BackendError(ProxregError):
+    """An unknown or uninstalled QP backend was requested."""
+
+
+class NotRepresentableError(ProxregError):
+    """A set operation has no exact representation in proxreg's normal form.
+
+    For example the complement of a set defined by arbitrary cvxpy constraints: proxreg never
+    approximates such a set silently.
+    """
+
+
+class FormatError(ProxregError):
+    """A set dictionary or JSON document does not follow the interchange format."""
+
+
+class SolverError(ProxregError, RuntimeError):
+    """A backend crashed in a way that cannot be reported as a status (re-raised ``from`` it)."""

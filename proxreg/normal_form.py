@@ -1,0 +1,150 @@
+"""Rewrite a set tree into its normal form: a union of pieces.
+
+A :class:`Piece` is a convex core (an intersection of convex leaves) plus reverse-convex
+constraints ``g_j(y) >= 0`` (outside a ball, ellipsoid or convex quadratic set). Complements of
+half-spaces, boxes and polytopes become disjunctions of half-spaces; intersections distribute
+over unions. Each piece records which leaves it came from (``label``), so a result can say where
+the projection landed.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import NotRepresentableError
+from .sets.algebra import Complement, Intersection, Union
+from .sets.ball import Ball
+from .sets.base import ConvexSet, Set
+from .sets.reverse import ReverseConstraint
+
+__all__ = ["Piece", "normal_form", "MAX_PIECES"]
+
+MAX_PIECES = 100_000
+"""Distributing intersections over unions may multiply pieces; past this count proxreg refuses."""
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """One member of the normal form: ``core ∩ {g_j >= 0 for all j}``.
+
+    Attributes
+    ----------
+    leaves : tuple of ConvexSet
+        The convex core is their intersection (may be empty: the core is then R^n).
+    reverse : tuple of ReverseConstraint
+        Reverse-convex constraints.
+    label : str
+        Provenance: the path of each leaf in the original tree.
+    """
+
+    leaves: tuple
+    reverse: tuple
+    label: str
+    dim: int
+    G: np.ndarray = field(init=False, repr=False)
+    h: np.ndarray = field(init=False, repr=False)
+    A: np.ndarray = field(init=False, repr=False)
+    b: np.ndarray = field(init=False, repr=False)
+    curved: tuple = field(init=False, repr=False)
+    kind: str = field(init=False)
+
+    def __post_init__(self):
+        n = self.dim
+        Gs, hs, As, bs, curved = [np.zeros((0, n))], [np.zeros(0)], [np.zeros((0, n))], [
+            np.zeros(0)], []
+        for leaf in self.leaves:
+            if leaf.is_polyhedral:
+                G, h, A, b = leaf.linear_rows()
+                Gs.append(G)
+                hs.append(h)
+                As.append(A)
+                bs.append(b)
+            else:
+                curved.append(leaf)
+        object.__setattr__(self, "G", np.vstack(Gs))
+        object.__setattr__(self, "h", np.concatenate(hs))
+        object.__setattr__(self, "A", np.vstack(As))
+        object.__setattr__(self, "b", np.concatenate(bs))
+        object.__setattr__(self, "curved", tuple(curved))
+        if not self.reverse and len(self.leaves) == 1 and self.leaves[0].has_closed_form:
+            kind = "leaf"
+        elif (not self.leaves and len(self.reverse) == 1
+              and isinstance(self.reverse[0].source, Ball)):
+            kind = "outside_ball"
+        elif not self.reverse and not self.curved:
+            kind = "polyhedral"
+        elif not self.reverse:
+            kind = "convex"
+        else:
+            kind = "general"
+        object.__setattr__(self, "kind", kind)
+
+    @property
+    def is_convex(self) -> bool:
+        """Whether the piece has no reverse-convex constraint."""
+        return not self.reverse
+
+    def violation(self, P: np.ndarray) -> np.ndarray:
+        """Largest constraint violation of each row of ``P`` (≤ 0 inside)."""
+        v = np.full(P.shape[0], -np.inf)
+        for leaf in self.leaves:
+            v = np.maximum(v, leaf._violation(P))
+        for rc in self.reverse:
+            v = np.maximum(v, rc.violation(P))
+        return v
+
+    def bounding_box(self):
+        """A box containing the piece (from its leaves; entries may be infinite)."""
+        lo, hi = np.full(self.dim, -np.inf), np.full(self.dim, np.inf)
+        for leaf in self.leaves:
+            a, c = leaf.bounding_box()
+            lo, hi = np.maximum(lo, a), np.minimum(hi, c)
+        return lo, hi
+
+
+def _conjunctions(s: Set, path: str):
+    """Return a list of ``(leaves, reverses, labels)`` whose union is ``s``."""
+    if isinstance(s, ConvexSet):
+        return [((s,), (), (path,))]
+    if isinstance(s, Complement):
+        kind, parts = s.parts
+        if kind == "reverse":
+            assert isinstance(parts, ReverseConstraint)
+            return [((), (parts,), ("~" + path,))]
+        return [((hs,), (), (f"~{path}.face[{i}]",)) for i, hs in enumerate(parts)]
+    if isinstance(s, Union):
+        out = []
+        for i, c in enumerate(s.sets):
+            out.extend(_conjunctions(c, f"{path}[{i}]"))
+        return out
+    if isinstance(s, Intersection):
+        lists = [_conjunctions(c, f"{path}[{i}]") for i, c in enumerate(s.sets)]
+        count = int(np.prod([len(x) for x in lists], dtype=float))
+        if count > MAX_PIECES:
+            raise NotRepresentableError(
+                f"the normal form of this intersection has {count} pieces (> {MAX_PIECES}); "
+                "simplify the set"
+            )
+        out = []
+        for combo in itertools.product(*lists):
+            leaves = tuple(itertools.chain.from_iterable(c[0] for c in combo))
+            rev = tuple(itertools.chain.from_iterable(c[1] for c in combo))
+            lab = tuple(itertools.chain.from_iterable(c[2] for c in combo))
+            out.append((leaves, rev, lab))
+        return out
+    raise NotRepresentableError(f"cannot normalise a {type(s).__name__}")
+
+
+def normal_form(s: Set) -> tuple[Piece, ...]:
+    """The normal form of ``s``: a tuple of :class:`Piece` whose union is ``s``."""
+    conj = _conjunctions(s, "K")
+    if len(conj) > MAX_PIECES:
+        raise NotRepresentableError(
+            f"the normal form has {len(conj)} pieces (> {MAX_PIECES}); simplify the set"
+        )
+    return tuple(
+        Piece(leaves=lv, reverse=rv, label=" & ".join(lb), dim=s.dim) for lv, rv, lb in conj
+    )

@@ -1,0 +1,107 @@
+"""Results of a projection: :class:`Status` and :class:`ProjectionResult`."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Status", "ProjectionResult"]
+
+
+class Status(enum.Enum):
+    """How a projection ended.
+
+    Only ``OPTIMAL`` carries a proof that ``x`` is within the requested gap of the true projection;
+    every other status still reports the best feasible point found (if any) and a valid lower bound.
+    """
+
+    OPTIMAL = "optimal"
+    """``distance - lower_bound <= max(abs_gap, rel_gap * distance)``: certified."""
+    NODE_LIMIT = "node_limit"
+    """``max_nodes`` was reached before the gap closed."""
+    TIME_LIMIT = "time_limit"
+    """``time_limit`` was reached before the gap closed."""
+    MIN_BOX = "min_box"
+    """Every open box shrank below ``min_box`` before the gap closed; their bounds are counted."""
+    CALLBACK_STOP = "callback_stop"
+    """The user's callback asked the search to stop."""
+    EMPTY = "empty"
+    """The set is empty: every piece was closed by an infeasibility certificate."""
+    UNKNOWN = "unknown"
+    """No feasible point was found and emptiness could not be proven (numerical trouble)."""
+
+    @property
+    def success(self) -> bool:
+        """Whether the status certifies optimality within the gap."""
+        return self is Status.OPTIMAL
+
+
+@dataclass(frozen=True, repr=False)
+class ProjectionResult:
+    """The outcome of :func:`proxreg.project`.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        The projected point (best feasible point found). All NaN when no feasible point is known
+        (status ``EMPTY`` or ``UNKNOWN``).
+    distance : float
+        ``‖x - point‖`` in the metric of the projection (Euclidean unless ``metric`` was given);
+        ``inf`` when no feasible point is known.
+    lower_bound : float
+        A proven lower bound on the distance from ``point`` to the set, in the same metric.
+    gap : float
+        ``distance - lower_bound`` (``inf`` without a feasible point).
+    status : Status
+        How the search ended.
+    nodes : int
+        Branch-and-bound nodes evaluated (0 when a fast path answered).
+    qp_solves : int
+        Convex QP subproblems solved.
+    piece : int
+        Index of the normal-form piece ``x`` lies on (``-1`` when none).
+    piece_label : str
+        Human-readable provenance of that piece (which leaves it came from).
+    backend : str
+        The QP backend that solved the subproblems, or ``"closed-form"`` for a fast path.
+    solve_time : float
+        Wall time in seconds.
+    point : numpy.ndarray
+        The point that was projected.
+    message : str
+        A sentence explaining the status.
+    unknown_nodes : int
+        Node problems whose solver failed on every backend; their parent's bound was kept.
+    """
+
+    x: np.ndarray
+    distance: float
+    lower_bound: float
+    gap: float
+    status: Status
+    nodes: int = 0
+    qp_solves: int = 0
+    piece: int = -1
+    piece_label: str = ""
+    backend: str = "closed-form"
+    solve_time: float = 0.0
+    point: np.ndarray = field(default_factory=lambda: np.empty(0))
+    message: str = ""
+    unknown_nodes: int = 0
+
+    @property
+    def success(self) -> bool:
+        """``True`` when the result is certified optimal within the requested gap."""
+        return self.status is Status.OPTIMAL
+
+    def __repr__(self) -> str:
+        with np.printoptions(precision=6, threshold=8, edgeitems=3):
+            x = np.array2string(np.asarray(self.x), separator=", ")
+        return (
+            f"ProjectionResult(status={self.status.value}, distance={self.distance:.9g}, "
+            f"lower_bound={self.lower_bound:.9g}, gap={self.gap:.3g}, x={x}, "
+            f"piece={self.piece}, nodes={self.nodes}, qp_solves={self.qp_solves}, "
+            f"backend={self.backend!r}, solve_time={self.solve_time * 1e3:.3f} ms)"
+        )

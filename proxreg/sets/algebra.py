@@ -1,0 +1,142 @@
+"""The algebra nodes: :class:`Union`, :class:`Intersection`, :class:`Complement`, :class:`Difference`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DimensionError, InvalidSetError
+from .base import ConvexSet, Set
+
+__all__ = ["Union", "Intersection", "Complement", "Difference", "complement"]
+
+
+def _check_children(sets, kind: str) -> tuple[Set, ...]:
+    if len(sets) == 1 and isinstance(sets[0], list | tuple):
+        sets = tuple(sets[0])
+    if len(sets) == 0:
+        raise InvalidSetError(f"`{kind}` needs at least one set")
+    for i, s in enumerate(sets):
+        if not isinstance(s, Set):
+            raise InvalidSetError(f"`sets[{i}]` of {kind} must be a proxreg set, got {s!r}")
+    dims = {s.dim for s in sets}
+    if len(dims) != 1:
+        raise DimensionError(
+            f"cannot combine sets of different dimensions in {kind}: {sorted(dims)}"
+        )
+    return tuple(sets)
+
+
+class Union(Set):
+    """The union of sets: ``{y : y ∈ S_1 or … or y ∈ S_k}``.
+
+    Notes
+    -----
+    ``dist(x, ∪ S_i) = min_i dist(x, S_i)``: the projection is the projection onto the closest
+    member. When every member has a closed form this is computed for all points at once.
+    """
+
+    def __init__(self, *sets: Set):
+        self.sets = _check_children(sets, "Union")
+        self.dim = self.sets[0].dim
+
+    def _violation(self, P):
+        return np.min([s._violation(P) for s in self.sets], axis=0)
+
+    def is_convex(self) -> bool:
+        return len(self.sets) == 1 and self.sets[0].is_convex()
+
+    def bounding_box(self):
+        boxes = [s.bounding_box() for s in self.sets]
+        return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+    def to_dict(self) -> dict:
+        return {"type": "union", "sets": [s.to_dict() for s in self.sets]}
+
+    def __repr__(self) -> str:
+        return "Union(" + ", ".join(map(repr, self.sets)) + ")"
+
+
+class Intersection(Set):
+    """The intersection of sets: ``{y : y ∈ S_i for every i}``.
+
+    Notes
+    -----
+    Convex when every member is. Intersections distribute over unions in the normal form.
+    """
+
+    def __init__(self, *sets: Set):
+        self.sets = _check_children(sets, "Intersection")
+        self.dim = self.sets[0].dim
+
+    def _violation(self, P):
+        return np.max([s._violation(P) for s in self.sets], axis=0)
+
+    def is_convex(self) -> bool:
+        return all(s.is_convex() for s in self.sets)
+
+    def bounding_box(self):
+        boxes = [s.bounding_box() for s in self.sets]
+        return np.max([b[0] for b in boxes], axis=0), np.min([b[1] for b in boxes], axis=0)
+
+    def to_dict(self) -> dict:
+        return {"type": "intersection", "sets": [s.to_dict() for s in self.sets]}
+
+    def __repr__(self) -> str:
+        return "Intersection(" + ", ".join(map(repr, self.sets)) + ")"
+
+
+class Complement(Set):
+    """The closure of the complement of a convex leaf: ``cl(R^n \\ C)``.
+
+    Notes
+    -----
+    Outside a ball, ellipsoid or convex quadratic set this is the reverse-convex set
+    ``{f(y) >= 0}``; outside a half-space, box or polytope it is a union of half-spaces. A leaf
+    whose complement has no exact representation (:class:`~proxreg.CvxpySet`) raises
+    :class:`~proxreg.NotRepresentableError` at construction. Use ``~S`` on any set: it applies
+    De Morgan's laws down to the leaves.
+    """
+
+    def __init__(self, set: ConvexSet):  # noqa: A002 - the interchange format's key
+        if not isinstance(set, ConvexSet):
+            raise InvalidSetError(
+                f"`set` of Complement must be a convex leaf, got {type(set).__name__}; "
+                "use ~S to complement unions and intersections"
+            )
+        self.set = set
+        self.dim = set.dim
+        self.parts = set.complement_parts()
+
+    def _violation(self, P):
+        return -self.set._violation(P)
+
+    def to_dict(self) -> dict:
+        return {"type": "complement", "set": self.set.to_dict()}
+
+    def __invert__(self) -> Set:
+        return self.set
+
+    def __repr__(self) -> str:
+        return f"Complement({self.set!r})"
+
+
+def complement(s: Set) -> Set:
+    """The closure of the complement of ``s``, with De Morgan's laws down to the leaves."""
+    if isinstance(s, ConvexSet):
+        return Complement(s)
+    if isinstance(s, Complement):
+        return s.set
+    if isinstance(s, Union):
+        return Intersection(*[complement(c) for c in s.sets])
+    if isinstance(s, Intersection):
+        return Union(*[complement(c) for c in s.sets])
+    raise InvalidSetError(f"cannot complement {type(s).__name__}")
+
+
+def Difference(a: Set, b: Set) -> Set:  # noqa: N802 - reads as a set constructor
+    """The closure of ``a`` minus ``b``: ``a ∩ cl(R^n \\ b)``."""
+    if not isinstance(a, Set) or not isinstance(b, Set):
+        raise InvalidSetError("both arguments of Difference must be proxreg sets")
+    if a.dim != b.dim:
+        raise DimensionError(f"cannot combine sets of different dimensions: {a.dim} and {b.dim}")
+    return Intersection(a, complement(b))

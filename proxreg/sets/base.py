@@ -1,0 +1,188 @@
+"""Base classes of the set algebra: :class:`Set` (any set) and :class:`ConvexSet` (a leaf)."""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._validate import as_points
+from ..errors import DimensionError, NotRepresentableError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..normal_form import Piece
+
+__all__ = ["Set", "ConvexSet", "DEFAULT_TOL"]
+
+DEFAULT_TOL = 1e-9
+"""Default membership tolerance: a constraint may be violated by this much (in distance units)."""
+
+
+class Set:
+    """A closed subset of R^n built from convex leaves by union, intersection and complement.
+
+    Sets are immutable. ``a | b`` is a union, ``a & b`` an intersection, ``~a`` the closure of the
+    complement and ``a - b`` the closure of ``a`` minus ``b``.
+    """
+
+    dim: int
+
+    # -- membership -------------------------------------------------------------------------
+    def contains(self, points, tol: float = DEFAULT_TOL):
+        """Whether ``points`` lie in the set, up to a violation of ``tol``.
+
+        Parameters
+        ----------
+        points : array_like, shape (n,) or (m, n)
+            One point or a batch of points.
+        tol : float
+            Allowed constraint violation, measured approximately as a distance.
+
+        Returns
+        -------
+        bool or numpy.ndarray of bool
+            A bool for one point, an ``(m,)`` array for a batch.
+        """
+        P, single = as_points(points, self.dim)
+        inside = self.violation(P) <= tol
+        return bool(inside[0]) if single else inside
+
+    def violation(self, points) -> np.ndarray:
+        """Signed constraint violation of each point (≤ 0 inside), approximately a distance."""
+        P, _ = as_points(points, self.dim)
+        return self._violation(P)
+
+    def _violation(self, P: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # -- structure --------------------------------------------------------------------------
+    def is_convex(self) -> bool:
+        """Whether the set is convex by construction (a rule, not a geometric test)."""
+        return False
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """A box ``(lo, hi)`` containing the set; entries may be infinite."""
+        n = self.dim
+        return np.full(n, -np.inf), np.full(n, np.inf)
+
+    @cached_property
+    def pieces(self) -> tuple[Piece, ...]:
+        """The normal form: a union of pieces (convex core ∩ reverse-convex constraints)."""
+        from ..normal_form import normal_form
+
+        return normal_form(self)
+
+    def to_dict(self) -> dict:  # pragma: no cover - abstract
+        """The set in the interchange format (plain dicts and lists)."""
+        raise NotImplementedError
+
+    def to_json(self, **kwargs) -> str:
+        """The set as a JSON document in the interchange format."""
+        import json
+
+        return json.dumps(self.to_dict(), **kwargs)
+
+    def project(self, points, **options):
+        """Project one point or a batch onto the set (see :func:`proxreg.project_batch`).
+
+        Returns the projected point(s) as an array; use :func:`proxreg.project` for the
+        certificate.
+        """
+        from ..project import project_batch
+
+        P, single = as_points(points, self.dim)
+        res = project_batch(self, P, **options)
+        return res.x[0] if single else res.x
+
+    # -- algebra ----------------------------------------------------------------------------
+    def _check_same_dim(self, other) -> None:
+        if not isinstance(other, Set):
+            raise TypeError(f"cannot combine a proxreg set with {type(other).__name__}")
+        if other.dim != self.dim:
+            raise DimensionError(
+                f"cannot combine sets of different dimensions: {self.dim} and {other.dim}"
+            )
+
+    def __or__(self, other: Set) -> Set:
+        from .algebra import Union
+
+        self._check_same_dim(other)
+        return Union(self, other)
+
+    def __and__(self, other: Set) -> Set:
+        from .algebra import Intersection
+
+        self._check_same_dim(other)
+        return Intersection(self, other)
+
+    def __sub__(self, other: Set) -> Set:
+        from .algebra import Difference
+
+        self._check_same_dim(other)
+        return Difference(self, other)
+
+    def __invert__(self) -> Set:
+        from .algebra import complement
+
+        return complement(self)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Set) and type(other) is type(self) and (
+            self.to_dict() == other.to_dict()
+        )
+
+    def __hash__(self) -> int:
+        return id(self)
+
+
+class ConvexSet(Set):
+    """A convex leaf.
+
+    Subclasses give the engine their constraints: polyhedral leaves as linear rows
+    (:meth:`linear_rows`), curved leaves through supporting-hyperplane cuts (:meth:`cut`), and an
+    exact description of the closure of their complement (:meth:`complement_parts`).
+    """
+
+    is_polyhedral: bool = False
+    has_closed_form: bool = False
+
+    def is_convex(self) -> bool:
+        return True
+
+    def is_empty(self) -> bool:
+        """Whether the leaf is empty."""
+        return False
+
+    def linear_rows(self):
+        """``(G, h, A, b)``: the leaf is ``{y : G y <= h, A y = b}`` (polyhedral leaves only)."""
+        raise NotImplementedError
+
+    def cut(self, y: np.ndarray):
+        """A half-space ``(a, b)`` with ``a·z <= b`` for every member ``z``, violated by ``y``.
+
+        Returns ``None`` when ``y`` is inside (within a tiny tolerance). Only curved leaves need it.
+        """
+        raise NotImplementedError
+
+    def complement_parts(self):
+        """The closure of the complement, exactly.
+
+        Returns ``("reverse", ReverseConstraint)`` for the outside of a convex quadratic set, or
+        ``("union", [ConvexSet, ...])`` for a union of half-spaces.
+        """
+        raise NotRepresentableError(
+            f"the complement of a {type(self).__name__} has no exact representation"
+        )
+
+    def project_closed_form(self, P: np.ndarray) -> np.ndarray:
+        """Euclidean projection of each row of ``P`` (leaves with ``has_closed_form`` only)."""
+        raise NotImplementedError
+
+    def project(self, points, **options):
+        """Project onto the leaf: closed form when available, otherwise a convex QP."""
+        if self.has_closed_form and not options:
+            P, single = as_points(points, self.dim)
+            Y = self.project_closed_form(P)
+            return Y[0] if single else Y
+        return super().project(points, **options)
