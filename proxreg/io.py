@@ -1,11 +1,412 @@
-"""Placeholder replaced by the interchange-format module."""
+"""Sets to and from plain data: the interchange format (dicts, lists, numbers; JSON on disk).
+
+Leaves::
+
+    {"type": "ball", "center": [...], "radius": r}
+    {"type": "box", "lo": [...], "hi": [...]}                  entries may be infinite
+    {"type": "halfspace", "a": [...], "b": b}                  a·y <= b
+    {"type": "ellipsoid", "center": [...], "shape": P}         (y - c)ᵀP(y - c) <= 1
+    {"type": "polytope", "A": [[...], ...], "b": [...]}        A y <= b
+    {"type": "quadratic", "Q": [[...], ...], "q": [...], "c": c}   yᵀQy + qᵀy + c <= 0
+
+Nodes::
+
+    {"type": "union", "sets": [...]}
+    {"type": "intersection", "sets": [...]}
+    {"type": "complement", "set": leaf}                        closure of the leaf's complement
+
+Every key shown is required and no other key is allowed. ``from_dict(K.to_dict()) == K`` for every
+set ``K`` built from these leaves and nodes, and ``from_dict(d).to_dict() == d`` for every valid
+dict ``d`` written with numeric values (integers come back as floats, which compare equal).
+
+Infinite box bounds
+    ``Box.to_dict`` writes Python floats ``±inf``. :func:`json.dumps` writes them as the tokens
+    ``Infinity`` / ``-Infinity`` (an extension to strict JSON that Python's :mod:`json` reads back),
+    so ``from_json(K.to_json()) == K``. For consumers that need strict JSON, :func:`to_json` with
+    ``strict=True`` writes the strings ``"inf"`` / ``"-inf"`` instead; :func:`from_dict` accepts
+    both spellings (only in ``lo`` / ``hi`` of a box; every other number must be finite). JSON
+    ``null`` is not accepted as a bound.
+
+Complements
+    ``"complement"`` takes a leaf, as the format says. A complement of a union, intersection or
+    complement is rejected with a :class:`~proxreg.FormatError` (write it with De Morgan's laws,
+    or build it in Python with ``~S``) so that every valid dict round-trips exactly.
+
+Errors
+    Malformed input raises :class:`~proxreg.FormatError` whose message starts with the path of the
+    bad node, e.g. ``"sets[1].radius: expected a number >= 0, got 'abc'"``. Errors raised by the
+    set constructors (:class:`~proxreg.InvalidSetError`, :class:`~proxreg.DimensionError`) are
+    re-raised as :class:`~proxreg.FormatError` with the node's path prefixed.
+"""
 
 from __future__ import annotations
 
+import json
+import math
+import numbers
+import os
+from pathlib import Path
 
-def from_dict(d):  # pragma: no cover - replaced
-    raise NotImplementedError
+import numpy as np
+
+from .errors import FormatError, ProxregError
+from .sets import (
+    Ball,
+    Box,
+    Complement,
+    ConvexSet,
+    Ellipsoid,
+    Halfspace,
+    Intersection,
+    Polytope,
+    Quadratic,
+    Set,
+    Union,
+)
+
+__all__ = ["from_dict", "from_json", "to_json", "LEAF_TYPES", "NODE_TYPES"]
+
+LEAF_TYPES: dict[str, tuple[str, ...]] = {
+    "ball": ("center", "radius"),
+    "box": ("lo", "hi"),
+    "halfspace": ("a", "b"),
+    "ellipsoid": ("center", "shape"),
+    "polytope": ("A", "b"),
+    "quadratic": ("Q", "q", "c"),
+}
+"""The leaf types of the format and their keys (besides ``"type"``)."""
+
+NODE_TYPES: dict[str, tuple[str, ...]] = {
+    "union": ("sets",),
+    "intersection": ("sets",),
+    "complement": ("set",),
+}
+"""The node types of the format and their keys (besides ``"type"``)."""
+
+_ALL_TYPES = (*LEAF_TYPES, *NODE_TYPES)
 
 
-def from_json(s):  # pragma: no cover - replaced
-    raise NotImplementedError
+# -- small helpers ---------------------------------------------------------------------------
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _where(path: str) -> str:
+    return path if path else "(root)"
+
+
+def _show(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _jtype(value) -> str:
+    """Describe the JSON type of a Python value, for error messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return f"the string {_show(value)}"
+    if isinstance(value, numbers.Real):
+        return f"the number {value!r}"
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list | tuple):
+        return "an array"
+    return f"a {type(value).__name__}"
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _number(value, path: str, *, minimum: float | None = None) -> float:
+    if not _is_number(value) or not math.isfinite(float(value)):
+        what = "a finite number" if minimum is None else f"a number >= {minimum:g}"
+        raise FormatError(f"{path}: expected {what}, got {_show(value)}")
+    v = float(value)
+    if minimum is not None and v < minimum:
+        raise FormatError(f"{path}: expected a number >= {minimum:g}, got {_show(value)}")
+    return v
+
+
+def _seq(value, path: str, what: str) -> list:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, list | tuple):
+        raise FormatError(f"{path}: expected {what}, got {_jtype(value)}")
+    return list(value)
+
+
+_INF_STRINGS = {"inf": math.inf, "+inf": math.inf, "-inf": -math.inf}
+
+
+def _vector(value, path: str, *, allow_inf: bool = False) -> list[float]:
+    items = _seq(value, path, "an array of numbers")
+    if not items:
+        raise FormatError(f"{path}: expected a non-empty array of numbers, got []")
+    out = []
+    for i, v in enumerate(items):
+        if allow_inf and isinstance(v, str) and v.strip().lower() in _INF_STRINGS:
+            out.append(_INF_STRINGS[v.strip().lower()])
+            continue
+        if _is_number(v) and (math.isfinite(float(v)) or (allow_inf and not math.isnan(v))):
+            out.append(float(v))
+            continue
+        what = 'a number or "inf"/"-inf"' if allow_inf else "a finite number"
+        raise FormatError(f"{path}[{i}]: expected {what}, got {_show(v)}")
+    return out
+
+
+def _matrix(value, path: str) -> list[list[float]]:
+    rows = _seq(value, path, "an array of rows (arrays of numbers)")
+    if not rows:
+        raise FormatError(f"{path}: expected a non-empty array of rows, got []")
+    out = [_vector(r, f"{path}[{i}]") for i, r in enumerate(rows)]
+    width = len(out[0])
+    for i, r in enumerate(out):
+        if len(r) != width:
+            raise FormatError(
+                f"{path}[{i}]: expected a row of length {width} (like row 0), got length {len(r)}"
+            )
+    return out
+
+
+def _length(path: str, got: int, want: int, ref: str) -> None:
+    if got != want:
+        raise FormatError(f"{path}: expected length {want} (to match {ref}), got {got}")
+
+
+# -- leaves ----------------------------------------------------------------------------------
+def _ball(d, path):
+    center = _vector(d["center"], _join(path, "center"))
+    radius = _number(d["radius"], _join(path, "radius"), minimum=0.0)
+    return Ball(center, radius)
+
+
+def _box(d, path):
+    lo = _vector(d["lo"], _join(path, "lo"), allow_inf=True)
+    hi = _vector(d["hi"], _join(path, "hi"), allow_inf=True)
+    _length(_join(path, "hi"), len(hi), len(lo), "lo")
+    return Box(lo, hi)
+
+
+def _halfspace(d, path):
+    return Halfspace(_vector(d["a"], _join(path, "a")), _number(d["b"], _join(path, "b")))
+
+
+def _ellipsoid(d, path):
+    center = _vector(d["center"], _join(path, "center"))
+    shape = _matrix(d["shape"], _join(path, "shape"))
+    n = len(center)
+    if len(shape) != n or len(shape[0]) != n:
+        raise FormatError(
+            f"{_join(path, 'shape')}: expected a {n}x{n} matrix (to match center), "
+            f"got {len(shape)}x{len(shape[0])}"
+        )
+    return Ellipsoid(center, shape)
+
+
+def _polytope(d, path):
+    A = _matrix(d["A"], _join(path, "A"))
+    b = _vector(d["b"], _join(path, "b"))
+    _length(_join(path, "b"), len(b), len(A), "the rows of A")
+    return Polytope(A, b)
+
+
+def _quadratic(d, path):
+    Q = _matrix(d["Q"], _join(path, "Q"))
+    n = len(Q)
+    if len(Q[0]) != n:
+        raise FormatError(f"{_join(path, 'Q')}: expected a square matrix, got {n}x{len(Q[0])}")
+    q = _vector(d["q"], _join(path, "q"))
+    _length(_join(path, "q"), len(q), n, "Q")
+    return Quadratic(Q, q, _number(d["c"], _join(path, "c")))
+
+
+_LEAF_BUILDERS = {
+    "ball": _ball,
+    "box": _box,
+    "halfspace": _halfspace,
+    "ellipsoid": _ellipsoid,
+    "polytope": _polytope,
+    "quadratic": _quadratic,
+}
+
+
+# -- the tree --------------------------------------------------------------------------------
+def _node(d, path: str) -> Set:
+    where = _where(path)
+    if not isinstance(d, dict):
+        raise FormatError(f"{where}: expected an object with a \"type\" key, got {_jtype(d)}")
+    if "type" not in d:
+        raise FormatError(f"{where}: missing key \"type\" (one of {', '.join(_ALL_TYPES)})")
+    kind = d["type"]
+    if not isinstance(kind, str) or kind not in _ALL_TYPES:
+        raise FormatError(
+            f"{_join(path, 'type')}: expected one of {', '.join(_ALL_TYPES)}, got {_show(kind)}"
+        )
+    keys = LEAF_TYPES.get(kind) or NODE_TYPES[kind]
+    missing = [k for k in keys if k not in d]
+    if missing:
+        raise FormatError(
+            f"{where}: missing key(s) {', '.join(map(repr, missing))} for a {kind} "
+            f"(expected keys: type, {', '.join(keys)})"
+        )
+    extra = [k for k in d if k != "type" and k not in keys]
+    if extra:
+        raise FormatError(
+            f"{where}: unknown key(s) {', '.join(map(repr, extra))} for a {kind} "
+            f"(expected keys: type, {', '.join(keys)})"
+        )
+    if kind in LEAF_TYPES:
+        try:
+            return _LEAF_BUILDERS[kind](d, path)
+        except FormatError:
+            raise
+        except ProxregError as exc:
+            raise FormatError(f"{where}: {exc}") from exc
+    if kind == "complement":
+        inner_path = _join(path, "set")
+        inner = d["set"]
+        if isinstance(inner, dict) and inner.get("type") in NODE_TYPES:
+            raise FormatError(
+                f"{inner_path}: expected a leaf ({', '.join(LEAF_TYPES)}), got a "
+                f"{inner['type']}; write the complement of a node with De Morgan's laws "
+                "(or build it in Python with ~S)"
+            )
+        leaf = _node(inner, inner_path)
+        assert isinstance(leaf, ConvexSet)
+        try:
+            return Complement(leaf)
+        except ProxregError as exc:
+            raise FormatError(f"{where}: {exc}") from exc
+    sets_path = _join(path, "sets")
+    items = _seq(d["sets"], sets_path, "an array of sets")
+    if not items:
+        raise FormatError(f"{sets_path}: expected a non-empty array of sets, got []")
+    children = [_node(c, f"{sets_path}[{i}]") for i, c in enumerate(items)]
+    for i, c in enumerate(children[1:], start=1):
+        if c.dim != children[0].dim:
+            raise FormatError(
+                f"{sets_path}[{i}]: expected dimension {children[0].dim} (like "
+                f"{sets_path}[0]), got dimension {c.dim}"
+            )
+    cls = Union if kind == "union" else Intersection
+    try:
+        return cls(*children)
+    except ProxregError as exc:  # pragma: no cover - dimensions are checked above
+        raise FormatError(f"{where}: {exc}") from exc
+
+
+def from_dict(d: dict) -> Set:
+    """Build a set from its interchange-format dict.
+
+    Parameters
+    ----------
+    d : dict
+        A leaf or node in the interchange format (see the module docstring). Arrays may be lists,
+        tuples or numpy arrays; numbers ints or floats (not booleans).
+
+    Returns
+    -------
+    Set
+        The set; ``from_dict(d).to_dict() == d``.
+
+    Raises
+    ------
+    FormatError
+        When ``d`` does not follow the format; the message starts with the path of the bad node
+        (``"sets[1].radius: expected a number >= 0, got 'abc'"``).
+
+    Examples
+    --------
+    >>> import proxreg
+    >>> K = proxreg.from_dict({"type": "complement",
+    ...                        "set": {"type": "ball", "center": [0, 0], "radius": 1}})
+    >>> K.contains([2.0, 0.0])
+    True
+
+    """
+    return _node(d, "")
+
+
+def from_json(text_or_path: str | os.PathLike | bytes) -> Set:
+    """Build a set from a JSON document, given as text or as the path of a file.
+
+    Parameters
+    ----------
+    text_or_path : str, bytes or path-like
+        A JSON document (a string whose first non-blank character is ``{``), or the path of a
+        file holding one. ``Infinity`` / ``-Infinity`` tokens (what :func:`json.dumps` writes for
+        infinite box bounds) are accepted, as are the strings ``"inf"`` / ``"-inf"``.
+
+    Raises
+    ------
+    FormatError
+        On invalid JSON (with line and column), a path that is not a file, or a document that does
+        not follow the format.
+
+    """
+    if isinstance(text_or_path, bytes | bytearray):
+        text = bytes(text_or_path).decode("utf-8")
+        source = "<bytes>"
+    elif isinstance(text_or_path, os.PathLike) or (
+        isinstance(text_or_path, str) and not text_or_path.lstrip().startswith(("{", "["))
+    ):
+        p = Path(text_or_path)
+        if not p.is_file():
+            raise FormatError(f"{str(p)!r} is neither a JSON document nor an existing file")
+        try:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise FormatError(f"cannot read {str(p)!r}: {exc}") from exc
+        source = str(p)
+    elif isinstance(text_or_path, str):
+        text = text_or_path
+        source = "<string>"
+    else:
+        raise FormatError(
+            f"expected JSON text or a file path, got {type(text_or_path).__name__}"
+        )
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FormatError(
+            f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from exc
+    return from_dict(data)
+
+
+def _strict(value):
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, list):
+        return [_strict(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    return value
+
+
+def to_json(K: Set, *, strict: bool = False, **kwargs) -> str:
+    """Write a set as a JSON document in the interchange format.
+
+    Parameters
+    ----------
+    K : Set
+        The set to write (every leaf except :class:`~proxreg.CvxpySet` can be written).
+    strict : bool
+        ``False`` (default) writes infinite box bounds as ``Infinity`` / ``-Infinity``, as
+        :func:`json.dumps` does; ``True`` writes the strings ``"inf"`` / ``"-inf"`` so the
+        document is strict JSON. :func:`from_json` reads both back to an equal set.
+    **kwargs
+        Passed to :func:`json.dumps` (``indent=2``, ...).
+
+    """
+    if not isinstance(K, Set):
+        raise FormatError(f"expected a proxreg set, got {type(K).__name__}")
+    d = K.to_dict()
+    if strict:
+        return json.dumps(_strict(d), allow_nan=False, **kwargs)
+    return json.dumps(d, **kwargs)
