@@ -62,6 +62,7 @@ class _Node:
     piece: int = field(compare=False)
     boxes: list = field(compare=False)
     depth: int = field(compare=False, default=0)
+    mu: np.ndarray | None = field(compare=False, default=None)
 
 
 class _Metric:
@@ -141,12 +142,37 @@ class Engine:
         self.pools = [[] for _ in pieces]  # outer cuts of curved core leaves, per piece
         self.closed_bounds: list[float] = []  # bounds of nodes closed without resolution
         self.solved_lb = math.inf  # smallest bound among pieces and nodes solved exactly
+        self.settled_lb = math.inf  # smallest bound among nodes closed within the gap
         self.scale = 1.0 + float(np.abs(x).max(initial=0.0))
         self.inf_radius = 1e9 * self.scale
         self.t0 = time.perf_counter()
-        self.status_reason = ""
+        self._mu_max: dict = {}
 
     # -- QP machinery ------------------------------------------------------------------------
+    def _elastic_bound(self, H, f, const, Hinv, G, h, A, b):
+        """Dual bound for a QP that a backend called infeasible, from an always-feasible QP.
+
+        Solves ``min obj(y) + M·1ᵀs + ½ε‖s‖²  s.t.  G y - s <= h, s >= 0`` and evaluates the dual
+        function of the ORIGINAL problem at its multipliers: valid whatever they are, and large
+        (→ ∞ as M grows) when the original problem is infeasible.
+        """
+        n, m = H.shape[0], G.shape[0]
+        if m == 0 or A.shape[0] > 0:
+            return None
+        M = 1e6 * self.scale * (1.0 + float(np.abs(h).max(initial=0.0)))
+        eps = 1e-9
+        H2 = np.zeros((n + m, n + m))
+        H2[:n, :n] = H
+        H2[n:, n:] = eps * np.eye(m)
+        f2 = np.concatenate([f, np.full(m, M)])
+        G2 = np.block([[G, -np.eye(m)], [np.zeros((m, n)), -np.eye(m)]])
+        h2 = np.concatenate([h, np.zeros(m)])
+        sol = get_backend(self.backend).solve(H2, f2, G2, h2, np.zeros((0, n + m)), np.zeros(0))
+        self.qp_solves += 1
+        if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
+            return None
+        return dual_bound(Hinv, f, const, G, h, A, b, sol.lam[:m], np.zeros(0))
+
     def _qp(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
         last = None
@@ -158,14 +184,26 @@ class Engine:
             if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
                 return sol
             if sol.status is QPStatus.INFEASIBLE:
-                if sol.lam is not None:
-                    return sol
-                last = sol  # ask the next backend for a certificate
-                continue
+                return sol  # the caller asks for a certificate
             last = sol
         return last
 
-    def solve_convex(self, k: int, Gx=None, hx=None, H=None, f=None, const=None, Hinv=None):
+    def _certificate(self, H, f, G, h, A, b):
+        """Ask the backends that return Farkas rays (clarabel) for one."""
+        for name in self.order:
+            if name == self.backend:
+                continue
+            sol = get_backend(name).solve(H, f, G, h, A, b)
+            self.qp_solves += 1
+            self.used_backends.add(name)
+            if sol.status is QPStatus.INFEASIBLE and sol.lam is not None:
+                return sol
+            if sol.status is QPStatus.OPTIMAL:
+                return None
+        return None
+
+    def solve_convex(self, k: int, Gx=None, hx=None, H=None, f=None, const=None, Hinv=None,
+                     certify: bool = True):
         """Minimise the (default: metric) objective over piece ``k``'s core ∩ extra rows.
 
         Curved core leaves enter through supporting-hyperplane cuts, kept in a pool per piece
@@ -191,6 +229,13 @@ class Engine:
             if sol is None or sol.status is QPStatus.FAILED:
                 return _Convex("unknown", y, best_bound, exact=False)
             if sol.status is QPStatus.INFEASIBLE:
+                if not certify:  # incumbent search: an infeasible QP just gives no point
+                    return _Convex("unknown", None, -math.inf, exact=False)
+                if sol.lam is None:
+                    eb = self._elastic_bound(H, f, const, Hinv, G, h, piece.A, piece.b)
+                    if eb is not None and _to_dist(eb) >= min(self.best_d, self.inf_radius):
+                        return _Convex("infeasible", None, math.inf)
+                    sol = self._certificate(H, f, G, h, piece.A, piece.b) or sol
                 rb = ray_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
                 if _to_dist(rb) > self.inf_radius:
                     return _Convex("infeasible", None, math.inf)
@@ -255,7 +300,7 @@ class Engine:
                     return
                 Gs.append(g)
                 hs.append(hh)
-            res = self.solve_convex(k, np.array(Gs), np.array(hs))
+            res = self.solve_convex(k, np.array(Gs), np.array(hs), certify=False)
             if res.status != "ok" or res.y is None:
                 return
             improved = self.offer(k, res.y)
@@ -330,6 +375,80 @@ class Engine:
             uu = uu + tau * e
         y = x + S @ (U @ uu)
         return _to_dist(bound_q), y
+
+    # -- Lagrangian bounds over a node ---------------------------------------------------------
+    def lagrangian(self, k: int, Gx, hx, mu: np.ndarray):
+        """``min ½‖y-x‖²_W - Σ μ_j g_j(y)`` over the node's relaxation: a bound for any μ >= 0.
+
+        For a feasible ``y`` every ``g_j(y) >= 0``, so the objective is at most ``½‖y-x‖²_W``;
+        the minimum over a superset of the node is therefore a lower bound on the node (weak
+        duality). Returns ``(bound on ½d², y, g values)`` or ``None`` when ``H(μ)`` is not
+        positive definite or the QP fails.
+        """
+        piece = self.pieces[k]
+        m = self.metric
+        H = m.W.copy()
+        f = m.f.copy()
+        const = m.const
+        for mj, rc in zip(mu, piece.reverse):
+            if mj:
+                H -= 2.0 * mj * rc.Q
+                f -= mj * rc.q
+                const -= mj * rc.c
+        try:
+            np.linalg.cholesky(H)
+        except np.linalg.LinAlgError:
+            return None
+        res = self.solve_convex(k, Gx, hx, H=H, f=f, const=const, Hinv=np.linalg.inv(H))
+        if res.status == "infeasible":
+            return math.inf, None, None
+        if res.status != "ok" or res.y is None:
+            return None
+        vals = np.array([rc.value(res.y.reshape(1, -1))[0] for rc in piece.reverse])
+        return res.bound, res.y, vals
+
+    def mu_max(self, rc) -> float:
+        """Largest μ keeping ``W - 2μQ`` positive definite."""
+        key = id(rc)
+        if key not in self._mu_max:
+            M = self.metric.Winv if not self.metric.identity else None
+            lam = (np.linalg.eigvalsh(rc.Q).max() if M is None else
+                   np.linalg.eigvals(M @ rc.Q).real.max())
+            self._mu_max[key] = 0.5 / lam if lam > 1e-14 else math.inf
+        return self._mu_max[key]
+
+    def search_mu(self, k: int, Gx, hx, mu0: np.ndarray, j: int, iters: int):
+        """Bisection on ``μ_j`` using the supergradient ``-g_j(y*(μ))`` of the concave dual.
+
+        Returns ``(best bound on ½d², best μ, y at the best μ)``.
+        """
+        rc = self.pieces[k].reverse[j]
+        hi = self.mu_max(rc) * (1.0 - 1e-9)
+        if not math.isfinite(hi):
+            hi = 1e6
+        lo = 0.0
+        best = (-math.inf, mu0.copy(), None)
+        mu = mu0.copy()
+        guess = mu0[j] if 0 < mu0[j] < hi else 0.5 * hi
+        for it in range(iters):
+            mu[j] = guess
+            out = self.lagrangian(k, Gx, hx, mu)
+            if out is None:
+                hi = guess
+            else:
+                bnd, y, vals = out
+                if bnd > best[0]:
+                    best = (bnd, mu.copy(), y)
+                if bnd == math.inf:
+                    break
+                if vals[j] < 0:
+                    lo = guess
+                else:
+                    hi = guess
+                if self._gap_ok(_to_dist(best[0])) or _to_dist(best[0]) >= self.best_d:
+                    break
+            guess = 0.5 * (lo + hi)
+        return best
 
     # -- the search --------------------------------------------------------------------------
     def _initial_boxes(self, k: int):
@@ -421,7 +540,8 @@ class Engine:
             heapq.heappush(heap, _Node(max(root_lb, floor_lb), next(seq), k, None, 0))
 
         status = self._search(heap)
-        lb = min([nd.bound for nd in heap] + self.closed_bounds + [self.solved_lb, self.best_d])
+        lb = min([nd.bound for nd in heap] + self.closed_bounds
+                 + [self.solved_lb, self.settled_lb, self.best_d])
         if status is None:
             if self.best_y is None:
                 if self.unknown == 0 and not self.closed_bounds and not heap:
@@ -451,7 +571,8 @@ class Engine:
             if node.bound >= self.best_d:
                 heap.clear()  # nothing left can beat the incumbent
                 break
-            if self._gap_ok(min([node.bound, self.solved_lb] + self.closed_bounds)):
+            if self._gap_ok(min([node.bound, self.solved_lb, self.settled_lb]
+                                + self.closed_bounds)):
                 return None
             if self.nodes >= opts.max_nodes:
                 return Status.NODE_LIMIT
@@ -489,9 +610,7 @@ class Engine:
             return
         if res.status == "unknown":
             self.unknown += 1
-            lbd = node.bound
-        else:
-            lbd = max(node.bound, _to_dist(res.bound))
+        lbd = max(node.bound, _to_dist(res.bound))
         if lbd >= self.best_d:
             return
         if res.y is None:
@@ -507,11 +626,20 @@ class Engine:
         self.ccp(k, y, rounds=1)
         if lbd >= self.best_d:
             return
+        j = int(np.argmin(vals / np.array([rc.scale**2 for rc in piece.reverse])))
+        mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu
+        if not self._gap_ok(lbd):
+            Gx, hx = np.vstack(Gs), np.concatenate(hs)
+            qb, mu, yl = self.search_mu(k, Gx, hx, mu, j, 30 if node.depth == 0 else 3)
+            lbd = max(lbd, _to_dist(qb))
+            if yl is not None and lbd < self.best_d:
+                self.ccp(k, yl, rounds=1)
+            if lbd >= self.best_d:
+                return
         if self._gap_ok(lbd):
-            heapq.heappush(heap, _Node(lbd, next(seq), k, boxes, node.depth + 1))
+            self.settled_lb = min(self.settled_lb, lbd)  # within the gap: nothing to gain
             return
         # branch: most violated constraint, coordinate with the largest secant error
-        j = int(np.argmin(vals / np.array([rc.scale**2 for rc in piece.reverse])))
         rc = piece.reverse[j]
         lo, hi = boxes[j]
         z = rc.L @ y + rc.l
@@ -530,7 +658,7 @@ class Engine:
                 nlo[i] = split
             nb = list(boxes)
             nb[j] = (nlo, nhi)
-            heapq.heappush(heap, _Node(lbd, next(seq), k, nb, node.depth + 1))
+            heapq.heappush(heap, _Node(lbd, next(seq), k, nb, node.depth + 1, mu))
 
     def _result(self, status: Status, lb: float) -> ProjectionResult:
         y = self.best_y
