@@ -13,6 +13,7 @@ import io
 import json
 import math
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -32,7 +33,7 @@ PROG = "proxreg"
 _EPILOG = """\
 examples:
   proxreg project --set examples/sets/seed_example1.json --point 0.1,1.9
-  proxreg project --set K.json --point=-1,0.5          (use '=' when the point starts with '-')
+  proxreg project --set K.json --point -1,0.5
   proxreg project --set K.json --points X.csv --format csv --output Y.csv
   proxreg project --set K.json --points X.csv --format json --rel-gap 1e-9 --backend clarabel
   proxreg info --set examples/sets/box_minus_two_balls.json
@@ -106,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the set, as a JSON file in the interchange format ('-' reads stdin)")
     src = pp.add_mutually_exclusive_group(required=True)
     src.add_argument("--point", metavar="X1,X2,...",
-                     help="one point, comma-separated (write --point=-1,2 for a leading minus)")
+                     help="one point, comma-separated, e.g. --point -1,2.5")
     src.add_argument("--points", metavar="FILE.csv",
                      help="a CSV file with one point per row (optional header row)")
     pp.add_argument("--format", choices=("table", "csv", "json"), default="table",
@@ -371,6 +372,22 @@ def _cmd_info(args) -> int:
     return 0
 
 
+_NEGATIVE_POINT = re.compile(r"-[0-9.][0-9.,;eE+\- ]*")
+
+
+def _join_negative_points(argv: list[str]) -> list[str]:
+    """Turn ``--point -1,2`` into ``--point=-1,2`` (argparse would take ``-1,2`` for an option)."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] == "--point" and i + 1 < len(argv) and _NEGATIVE_POINT.fullmatch(argv[i + 1]):
+            out.append(f"--point={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``proxreg`` command line and return its exit status.
 
@@ -388,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         try:
-            args = parser.parse_args(argv)
+            argv = sys.argv[1:] if argv is None else list(argv)
+            args = parser.parse_args(_join_negative_points(argv))
         except SystemExit as exc:  # --help and --version
             return int(exc.code or 0)
         if args.command is None:
