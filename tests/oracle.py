@@ -32,6 +32,13 @@ __all__ = [
     "seed_example1",
     "seed_example2",
     "seed_experiment_set",
+    "random_spd",
+    "union_of_boxes",
+    "union_of_balls",
+    "box_minus_balls",
+    "polytope_minus_ellipsoids",
+    "outside_ellipsoid_and_box",
+    "random_point",
 ]
 
 
@@ -476,10 +483,7 @@ def scip_project(K, x, *, metric=None, time_limit: float = 60, gap: float = 1e-9
     (y, distance, status) : the optimal point (None if infeasible), ``‖y - x‖`` (in the metric;
         ``inf`` if infeasible) and SCIP's status string ("optimal", "infeasible", "timelimit", ...).
     """
-    from pyscipopt import Model, quicksum
-
     x = np.asarray(x, dtype=float)
-    n = x.size
     G = None if metric is None else np.asarray(metric, dtype=float)
     if ub_point is None:
         rng = np.random.default_rng(0) if rng is None else rng
@@ -489,25 +493,42 @@ def scip_project(K, x, *, metric=None, time_limit: float = 60, gap: float = 1e-9
         if ub_point is None:
             return None, math.inf, "infeasible"
         lo, hi = _search_box(K, x, G, None)
+    if is_member(K, x[None], 0.0)[0]:
+        return x.copy(), 0.0, "optimal"
+    last_exc = None
+    for feastol in (1e-9, 1e-8, 1e-7):  # SCIP can abort on LP trouble at the tightest setting
+        try:
+            return _scip_solve(K, x, G, lo, hi, time_limit, gap, threads, feastol, ub_point)
+        except Exception as exc:  # noqa: BLE001 - SCIP raises a bare Exception on LP errors
+            last_exc = exc
+    raise RuntimeError(f"SCIP failed at every tolerance: {last_exc}")
+
+
+def _scip_solve(K, x, G, lo, hi, time_limit, gap, threads, feastol, ub_point):
+    from pyscipopt import Model, quicksum
+
+    n = x.size
     m = Model()
     m.hideOutput()
-    m.setParam("numerics/feastol", 1e-9)
-    m.setParam("numerics/dualfeastol", 1e-9)
+    m.setParam("numerics/feastol", feastol)
     m.setParam("limits/gap", gap)
-    m.setParam("limits/absgap", 1e-12)
+    m.setParam("limits/absgap", 1e-10)
     m.setParam("limits/time", float(time_limit))
     m.setParam("parallel/maxnthreads", threads)
     api = _ScipAPI(m)
     b = _Builder(api, x, lo, hi)
     b.walk(K, None)
     y = b.y
+    # minimise the distance itself (a second-order cone), not its square: an absolute gap on the
+    # square would become a large error on the distance near 0
     s = m.addVar("s", lb=0.0)
-    D = [y[i] - float(x[i]) for i in range(n)]
     if G is None:
-        m.addCons(s >= quicksum(D[i] * D[i] for i in range(n)))
+        D = [y[i] - float(x[i]) for i in range(n)]
     else:
-        m.addCons(s >= quicksum(float(G[i, j]) * D[i] * D[j] for i in range(n) for j in range(n)
-                                if G[i, j] != 0))
+        C = np.linalg.cholesky(G).T  # G = CᵀC, ‖C(y - x)‖² = (y-x)ᵀG(y-x)
+        D = [quicksum(float(C[i, j]) * y[j] for j in range(n) if C[i, j] != 0)
+             - float(C[i] @ x) for i in range(n)]
+    m.addCons(s * s >= quicksum(D[i] * D[i] for i in range(n)))
     m.setObjective(s, "minimize")
     m.optimize()
     status = m.getStatus()
@@ -642,3 +663,58 @@ def seed_experiment_set(n: int, k: float = 1.0):
     e[-1] = -1.0
     return (pr.Complement(pr.Ball(np.zeros(n), math.sqrt(k))) & pr.Quadratic(Q, c=-k)
             & pr.Halfspace(e, math.sqrt(k)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Random instance families (shared by tests and benchmarks)
+# ---------------------------------------------------------------------------------------------
+def random_spd(rng, n, lo=0.3, hi=3.0):
+    """A random SPD matrix with eigenvalues in ``[lo, hi]``."""
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (V * rng.uniform(lo, hi, n)) @ V.T
+
+
+def union_of_boxes(rng, n, m=3):
+    """``m`` random boxes in ``[-3, 3]^n``."""
+    boxes = []
+    for _ in range(m):
+        c = rng.uniform(-2, 2, n)
+        w = rng.uniform(0.2, 1.0, n)
+        boxes.append(pr.Box(c - w, c + w))
+    return pr.Union(*boxes)
+
+
+def union_of_balls(rng, n, m=3):
+    """``m`` random balls."""
+    return pr.Union(*[pr.Ball(rng.uniform(-2, 2, n), rng.uniform(0.3, 1.2)) for _ in range(m)])
+
+
+def box_minus_balls(rng, n, m=2):
+    """``[-1.5, 1.5]^n`` minus ``m`` balls centred inside it."""
+    K = pr.Box(-1.5 * np.ones(n), 1.5 * np.ones(n))
+    for _ in range(m):
+        K = K - pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.3, 0.9))
+    return K
+
+
+def polytope_minus_ellipsoids(rng, n, m=2, rows=None):
+    """A random polytope around the origin minus ``m`` ellipsoids."""
+    rows = 2 * n + 2 if rows is None else rows
+    A = rng.standard_normal((rows, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    b = rng.uniform(1.0, 2.0, rows)
+    K = pr.Polytope(A, b)
+    for _ in range(m):
+        K = K - pr.Ellipsoid(rng.uniform(-0.6, 0.6, n), random_spd(rng, n, 1.5, 8.0))
+    return K
+
+
+def outside_ellipsoid_and_box(rng, n):
+    """The closure of the outside of an ellipsoid, inside a box."""
+    E = pr.Ellipsoid(rng.uniform(-0.3, 0.3, n), random_spd(rng, n, 0.8, 4.0))
+    return pr.Complement(E) & pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+
+
+def random_point(rng, n, scale=2.0):
+    """A point in ``[-scale, scale]^n``."""
+    return rng.uniform(-scale, scale, n)
