@@ -159,7 +159,10 @@ class ProjectAction(gymnasium.ActionWrapper):
         self.last_result: Any = None
 
     def _project(self, action: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        a = np.asarray(action, dtype=float).reshape(self._dim)
+        a = np.asarray(action, dtype=float)
+        if a.size != self._dim:
+            raise ValueError(f"`action` must have shape {self._shape}, got {a.shape}")
+        a = a.reshape(self._dim)
         if self._closed_form:
             out = _project_rows(self.K, a[None], self.project_options)
             self.last_result = out.pop("result")
@@ -245,7 +248,11 @@ class VectorProjectAction(VectorWrapper):
         return self.env.reset(seed=seed, options=options)
 
     def _project(self, actions: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        A = np.asarray(actions, dtype=float).reshape(self.num_envs, self._dim)
+        A = np.asarray(actions, dtype=float)
+        if A.size != self.num_envs * self._dim:
+            raise ValueError(f"`actions` must have shape {(self.num_envs,) + self._shape}, "
+                             f"got {A.shape}")
+        A = A.reshape(self.num_envs, self._dim)
         out = _project_rows(self.K, A, self.project_options)
         self.last_result = out.pop("result")
         dtype = getattr(self.env.single_action_space, "dtype", np.float64)
