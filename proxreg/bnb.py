@@ -120,6 +120,28 @@ def ray_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
     return base + (beta + s) ** 2 / (2.0 * alpha)
 
 
+def _farkas_lp(G, h, A, b):
+    """A Farkas ray by linear programming (HiGHS): ``lam >= 0, Gᵀlam + Aᵀnu = 0, hᵀlam + bᵀnu = -1``.
+
+    Used only when the QP backends disagree or fail on an infeasible node; the ray is then checked
+    by :func:`ray_bound` like any other.
+    """
+    from scipy.optimize import linprog
+
+    m, p = G.shape[0], A.shape[0]
+    n = G.shape[1]
+    Aeq = np.vstack([np.hstack([G.T, A.T]), np.concatenate([h, b])[None, :]])
+    beq = np.concatenate([np.zeros(n), [-1.0]])
+    bounds = [(0, None)] * m + [(None, None)] * p
+    try:
+        res = linprog(np.zeros(m + p), A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs")
+    except Exception:  # noqa: BLE001 - a failed LP is no certificate
+        return None
+    if res.status != 0:
+        return None
+    return res.x[:m], res.x[m:]
+
+
 class Engine:
     """One projection of one point onto a union of pieces."""
 
@@ -149,7 +171,7 @@ class Engine:
         self._mu_max: dict = {}
 
     # -- QP machinery ------------------------------------------------------------------------
-    def _elastic_bound(self, H, f, const, Hinv, G, h, A, b):
+    def _elastic(self, H, f, const, Hinv, G, h, A, b):
         """Dual bound for a QP that a backend called infeasible, from an always-feasible QP.
 
         Solves ``min obj(y) + M·1ᵀs + ½ε‖s‖²  s.t.  G y - s <= h, s >= 0`` and evaluates the dual
@@ -159,8 +181,8 @@ class Engine:
         n, m = H.shape[0], G.shape[0]
         if m == 0 or A.shape[0] > 0:
             return None
-        M = 1e6 * self.scale * (1.0 + float(np.abs(h).max(initial=0.0)))
-        eps = 1e-9
+        M = 1e4 * self.scale * (1.0 + float(np.abs(h).max(initial=0.0)))
+        eps = 1e-3
         H2 = np.zeros((n + m, n + m))
         H2[:n, :n] = H
         H2[n:, n:] = eps * np.eye(m)
@@ -171,7 +193,7 @@ class Engine:
         self.qp_solves += 1
         if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
             return None
-        return dual_bound(Hinv, f, const, G, h, A, b, sol.lam[:m], np.zeros(0))
+        return dual_bound(Hinv, f, const, G, h, A, b, sol.lam[:m], np.zeros(0)), sol.y[:n]
 
     def _qp(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
@@ -188,19 +210,45 @@ class Engine:
             last = sol
         return last
 
-    def _certificate(self, H, f, G, h, A, b):
-        """Ask the backends that return Farkas rays (clarabel) for one."""
+    def _infeasible(self, H, f, const, Hinv, G, h, A, b, sol):
+        """Decide what a backend's "infeasible" means. Never taken on trust.
+
+        Returns ``None`` when proven (no point of the problem is closer than the incumbent, or
+        than ``inf_radius``), another backend's optimal solution when one finds it feasible, or an
+        inexact ``_Convex`` carrying the best valid bound and a point to branch on.
+        """
+        limit = min(self.best_d, self.inf_radius)
+        best, ybr = -math.inf, None
+        if sol.lam is not None:
+            best = ray_bound(Hinv, f, const, G, h, A, b, sol.lam, sol.nu)
+            if _to_dist(best) >= limit:
+                return None
+        el = self._elastic(H, f, const, Hinv, G, h, A, b)
+        if el is not None:
+            eb, ybr = el
+            if _to_dist(eb) >= limit:
+                return None
+            best = max(best, eb)
         for name in self.order:
-            if name == self.backend:
+            if name == sol.backend:
                 continue
-            sol = get_backend(name).solve(H, f, G, h, A, b)
+            s2 = get_backend(name).solve(H, f, G, h, A, b)
             self.qp_solves += 1
             self.used_backends.add(name)
-            if sol.status is QPStatus.INFEASIBLE and sol.lam is not None:
-                return sol
-            if sol.status is QPStatus.OPTIMAL:
+            if s2.status is QPStatus.OPTIMAL and s2.y is not None:
+                return s2
+            if s2.status is QPStatus.INFEASIBLE and s2.lam is not None:
+                rb = ray_bound(Hinv, f, const, G, h, A, b, s2.lam, s2.nu)
+                if _to_dist(rb) >= limit:
+                    return None
+                best = max(best, rb)
+        ray = _farkas_lp(G, h, A, b)
+        if ray is not None:
+            rb = ray_bound(Hinv, f, const, G, h, A, b, ray[0], ray[1])
+            if _to_dist(rb) >= limit:
                 return None
-        return None
+            best = max(best, rb)
+        return _Convex("unknown", ybr, best, exact=False)
 
     def solve_convex(self, k: int, Gx=None, hx=None, H=None, f=None, const=None, Hinv=None,
                      certify: bool = True):
@@ -231,15 +279,13 @@ class Engine:
             if sol.status is QPStatus.INFEASIBLE:
                 if not certify:  # incumbent search: an infeasible QP just gives no point
                     return _Convex("unknown", None, -math.inf, exact=False)
-                if sol.lam is None:
-                    eb = self._elastic_bound(H, f, const, Hinv, G, h, piece.A, piece.b)
-                    if eb is not None and _to_dist(eb) >= min(self.best_d, self.inf_radius):
-                        return _Convex("infeasible", None, math.inf)
-                    sol = self._certificate(H, f, G, h, piece.A, piece.b) or sol
-                rb = ray_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
-                if _to_dist(rb) > self.inf_radius:
+                verdict = self._infeasible(H, f, const, Hinv, G, h, piece.A, piece.b, sol)
+                if verdict is None:
                     return _Convex("infeasible", None, math.inf)
-                return _Convex("unknown", None, max(best_bound, rb), exact=False)
+                if isinstance(verdict, _Convex):
+                    verdict.bound = max(verdict.bound, best_bound)
+                    return verdict
+                sol = verdict  # another backend solved it
             y = sol.y
             bnd = dual_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
             best_bound = max(best_bound, bnd)
@@ -423,7 +469,10 @@ class Engine:
         Returns ``(best bound on ½d², best μ, y at the best μ)``.
         """
         rc = self.pieces[k].reverse[j]
-        hi = self.mu_max(rc) * (1.0 - 1e-9)
+        # keep W - 2 Σ μ_i Q_i positive definite: μ_j's room shrinks with the others' share
+        others = sum(mu0[i] / self.mu_max(r) for i, r in enumerate(self.pieces[k].reverse)
+                     if i != j and mu0[i] > 0 and math.isfinite(self.mu_max(r)))
+        hi = self.mu_max(rc) * max(1.0 - others, 0.0) * (1.0 - 1e-9)
         if not math.isfinite(hi):
             hi = 1e6
         lo = 0.0
@@ -480,6 +529,8 @@ class Engine:
 
     def _gap_ok(self, lb: float) -> bool:
         ub = self.best_d
+        if not math.isfinite(ub):
+            return False
         return ub - lb <= max(self.opts.abs_gap, self.opts.rel_gap * ub)
 
     def run(self) -> ProjectionResult:
@@ -618,7 +669,7 @@ class Engine:
             return
         y = res.y
         vals = np.array([rc.value(y.reshape(1, -1))[0] for rc in piece.reverse])
-        if res.exact and np.all(vals >= 0):
+        if res.exact:
             if self.pieces[k].violation(y.reshape(1, -1))[0] <= self.opts.feas_tol:
                 self.offer(k, y)
                 self.solved_lb = min(self.solved_lb, lbd)
@@ -630,8 +681,16 @@ class Engine:
         mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu
         if not self._gap_ok(lbd):
             Gx, hx = np.vstack(Gs), np.concatenate(hs)
-            qb, mu, yl = self.search_mu(k, Gx, hx, mu, j, 30 if node.depth == 0 else 3)
-            lbd = max(lbd, _to_dist(qb))
+            viol = [int(i) for i in np.argsort(vals) if vals[i] < 0] or [j]
+            passes, iters = (2, 20) if node.depth == 0 else (1, 4)
+            for _ in range(passes):
+                for jj in viol:
+                    qb, mu, yl = self.search_mu(k, Gx, hx, mu, jj, iters)
+                    lbd = max(lbd, _to_dist(qb))
+                    if lbd >= self.best_d or self._gap_ok(lbd):
+                        break
+                if lbd >= self.best_d or self._gap_ok(lbd) or len(viol) == 1:
+                    break
             if yl is not None and lbd < self.best_d:
                 self.ccp(k, yl, rounds=1)
             if lbd >= self.best_d:

@@ -10,6 +10,8 @@ import daqp  # noqa: E402  (ImportError handled by the registry)
 
 NAME = "daqp"
 _INF = 1e30
+_DEFAULTS = {"primal_tol": 1e-11, "dual_tol": 1e-12}
+"""daqp's own default primal tolerance (1e-6) is too loose for certified bounds."""
 
 
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
@@ -26,7 +28,8 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
     try:
         y, _, flag, info = daqp.solve(
             np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(M),
-            np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense, **options
+            np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense,
+            **{**_DEFAULTS, **options}
         )
     except Exception:  # noqa: BLE001 - a crash is a failure, never "infeasible"
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
