@@ -107,13 +107,8 @@ def test_weighted_metric(family, n, seed):
     check_against_scip(K, x, metric=G)
 
 
-KNOWN_BUG_1 = pytest.mark.xfail(
-    strict=True, reason="BUG 1: curved leaf in a non-Euclidean metric: cut loop stalls, UNKNOWN")
-
-
-@pytest.mark.parametrize("family", [pytest.param("ball", marks=KNOWN_BUG_1),
-                                    pytest.param("union_of_balls", marks=KNOWN_BUG_1),
-                                    "seed_set"])
+# regression: BUG 1 in the notes (a curved leaf in a non-Euclidean metric ended UNKNOWN)
+@pytest.mark.parametrize("family", ["ball", "union_of_balls", "seed_set"])
 def test_weighted_metric_curved(family):
     G = np.array([[1.0, 0.5], [0.5, 1.0]])
     K = {"ball": pr.Ball([0.0, 0.0], 1.0),
