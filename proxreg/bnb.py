@@ -161,7 +161,9 @@ class Engine:
         self.best_y: np.ndarray | None = None
         self.best_d = math.inf
         self.best_piece = -1
-        self.pools = [[] for _ in pieces]  # outer cuts of curved core leaves, per piece
+        # outer cuts of curved core leaves, per piece; seeded with their bounding boxes (valid
+        # outer approximations that also let an LP prove emptiness)
+        self.pools = [self._box_cuts(pc) for pc in pieces]
         self.closed_bounds: list[float] = []  # bounds of nodes closed without resolution
         self.solved_lb = math.inf  # smallest bound among pieces and nodes solved exactly
         self.settled_lb = math.inf  # smallest bound among nodes closed within the gap
@@ -169,6 +171,24 @@ class Engine:
         self.inf_radius = 1e9 * self.scale
         self.t0 = time.perf_counter()
         self._mu_max: dict = {}
+
+    @staticmethod
+    def _box_cuts(piece) -> list:
+        cuts = []
+        n = piece.dim
+        for leaf in piece.curved:
+            try:
+                lo, hi = leaf.bounding_box()
+            except Exception:  # noqa: BLE001 - a leaf without a box just gets no seed cuts
+                continue
+            for i in range(n):
+                e = np.zeros(n)
+                e[i] = 1.0
+                if np.isfinite(hi[i]):
+                    cuts.append((e, float(hi[i]) + 1e-12 * (1 + abs(hi[i]))))
+                if np.isfinite(lo[i]):
+                    cuts.append((-e, -float(lo[i]) + 1e-12 * (1 + abs(lo[i]))))
+        return cuts
 
     # -- QP machinery ------------------------------------------------------------------------
     def _elastic(self, H, f, const, Hinv, G, h, A, b):
@@ -299,7 +319,26 @@ class Engine:
                 del pool[: len(pool) - _MAX_POOL]
             if not new:
                 return _Convex("ok", y, best_bound, exact=True)
-        return _Convex("ok", y, best_bound, exact=False)
+        return self._pulled(piece, y, best_bound)
+
+    def _pulled(self, piece, y, bound) -> _Convex:
+        """The cut loop stalled: pull ``y`` into each curved leaf along the segment to its
+        interior point; exact (feasible) if the result satisfies the whole core."""
+        z = y.copy()
+        for leaf in piece.curved:
+            p = getattr(leaf, "_interior", None)
+            if p is None or leaf.f(z) <= 0:
+                continue
+            d = z - p
+            A2 = float(d @ leaf._Q @ d)
+            B1 = float(2 * p @ leaf._Q @ d + leaf._q @ d)
+            C0 = float(leaf.f(p))
+            t = (-B1 + math.sqrt(max(B1 * B1 - 4 * A2 * C0, 0.0))) / (2 * A2) if A2 > 0 else (
+                -C0 / B1 if B1 > 0 else 1.0)
+            z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
+        core_v = max([lf._violation(z.reshape(1, -1))[0] for lf in piece.leaves], default=-1.0)
+        return _Convex("ok", z if core_v <= self.opts.feas_tol else y, bound,
+                       exact=bool(core_v <= self.opts.feas_tol))
 
     # -- incumbents --------------------------------------------------------------------------
     def offer(self, k: int, y: np.ndarray) -> bool:
@@ -353,6 +392,26 @@ class Engine:
             if not improved and it > 0:
                 return
             y = res.y
+
+    def _probe(self, k: int, y0: np.ndarray) -> None:
+        """No incumbent yet: try boundary points of each reverse constraint along its axes."""
+        piece = self.pieces[k]
+        cands = []
+        for rc in piece.reverse:
+            if rc.has_linear_part or rc.c0 >= 0:
+                continue
+            zc = -np.linalg.lstsq(rc.L, rc.l, rcond=None)[0]  # a point with z = 0 (the centre)
+            r = rc.L.shape[0]
+            for i in range(r):
+                for sgn in (1.0, -1.0):
+                    zb = np.zeros(r)
+                    zb[i] = sgn * rc.scale * (1 + 1e-12)
+                    cands.append(zc + np.linalg.lstsq(rc.L, zb, rcond=None)[0])
+        cands.sort(key=lambda c: self.metric.dist(c))
+        for c in cands:
+            self.offer(k, c)
+        for c in cands[:4]:
+            self.ccp(k, c, rounds=2)
 
     # -- bounds from one reverse constraint alone (S-lemma: exact) ---------------------------
     def floor(self, rc):
@@ -588,6 +647,8 @@ class Engine:
                     self.ccp(k, yb, rounds=2)
             if res.y is not None:
                 self.ccp(k, res.y, rounds=3)
+            if not math.isfinite(self.best_d):
+                self._probe(k, res.y if res.y is not None else self.x)
             heapq.heappush(heap, _Node(max(root_lb, floor_lb), next(seq), k, None, 0))
 
         status = self._search(heap)
@@ -595,7 +656,7 @@ class Engine:
                  + [self.solved_lb, self.settled_lb, self.best_d])
         if status is None:
             if self.best_y is None:
-                if self.unknown == 0 and not self.closed_bounds and not heap:
+                if lb == math.inf or (self.unknown == 0 and not self.closed_bounds and not heap):
                     status = Status.EMPTY
                 else:
                     status = Status.UNKNOWN
