@@ -1,7 +1,8 @@
 """Shared test configuration: ``tests/`` on ``sys.path`` (for ``oracle``) and hypothesis profiles.
 
 The ``ci`` profile (derandomised, no deadline) is loaded when the ``CI`` environment variable is
-set; otherwise ``dev`` (random, no deadline). ``HYPOTHESIS_PROFILE`` overrides both.
+set; otherwise ``dev`` (random, no deadline). ``HYPOTHESIS_PROFILE`` (or ``--hypothesis-profile``)
+overrides both; ``thorough`` runs 400 examples per test for bug hunting.
 """
 
 import os
@@ -19,5 +20,6 @@ else:
     _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
     settings.register_profile("ci", derandomize=True, max_examples=40, print_blob=True, **_common)
     settings.register_profile("dev", max_examples=25, **_common)
+    settings.register_profile("thorough", max_examples=400, **_common)  # bug hunting
     settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE",
                                          "ci" if os.environ.get("CI") else "dev"))
