@@ -76,6 +76,10 @@ def _validate_options(K, *, backend, metric, abs_gap, rel_gap, min_box, max_node
 
 
 def _point(K: Set, x) -> np.ndarray:
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (K.dim,):
+        if np.isfinite(x).all():
+            return x
+        raise InvalidPointError("`x` must be finite, got NaN or infinite entries")
     try:
         p = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -138,30 +142,66 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     >>> r.status.value, round(r.distance, 6)
     ('optimal', 0.4)
     """
-    opts = _validate_options(K, backend=backend, metric=metric, abs_gap=abs_gap, rel_gap=rel_gap,
-                             min_box=min_box, max_nodes=max_nodes, time_limit=time_limit,
-                             feas_tol=feas_tol, callback=callback,
-                             backend_options=backend_options)
+    if (backend is None and metric is None and abs_gap == DEFAULTS["abs_gap"]
+            and rel_gap == DEFAULTS["rel_gap"] and min_box == DEFAULTS["min_box"]
+            and max_nodes == DEFAULTS["max_nodes"] and time_limit is None
+            and feas_tol == DEFAULTS["feas_tol"] and callback is None and not backend_options
+            and isinstance(K, Set)):
+        opts = _DEFAULT_OPTIONS  # the common call: validated once at import
+    else:
+        opts = _validate_options(K, backend=backend, metric=metric, abs_gap=abs_gap,
+                                 rel_gap=rel_gap, min_box=min_box, max_nodes=max_nodes,
+                                 time_limit=time_limit, feas_tol=feas_tol, callback=callback,
+                                 backend_options=backend_options)
     p = _point(K, x)
     return _project_one(K, p, opts)
 
 
 def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     t0 = time.perf_counter()
-    viol = K._violation(p.reshape(1, -1))[0]
+    P = p.reshape(1, -1)
+    viol = K._violation(P)[0]
     if viol <= opts.feas_tol:
         return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
                                 status=Status.OPTIMAL, piece=_inside_piece(K, p, opts),
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message="the point is already in the set")
-    return Engine(K.pieces, p, opts).run()
+    pieces = K.pieces
+    if opts.W is None and _all_closed_form(K):
+        best, y, idx = np.inf, None, -1
+        for k, pc in enumerate(pieces):
+            yk = _closed_form_piece(pc, P)[0]
+            dk = float(np.sqrt(np.dot(yk - p, yk - p)))
+            if dk < best:
+                best, y, idx = dk, yk, k
+        return ProjectionResult(x=y, distance=best, lower_bound=best, gap=0.0,
+                                status=Status.OPTIMAL, piece=idx, piece_label=pieces[idx].label,
+                                backend="closed-form", solve_time=time.perf_counter() - t0,
+                                point=p, message="closed form: exact")
+    return Engine(pieces, p, opts).run()
+
+
+def _all_closed_form(K: Set) -> bool:
+    flag = K.__dict__.get("_closed_form_flag")
+    if flag is None:
+        flag = all(pc.kind in ("leaf", "outside_ball") for pc in K.pieces)
+        K.__dict__["_closed_form_flag"] = flag
+    return flag
 
 
 def _inside_piece(K, p, opts) -> int:
+    if len(K.pieces) == 1:
+        return 0
     for k, pc in enumerate(K.pieces):
         if pc.violation(p.reshape(1, -1))[0] <= opts.feas_tol:
             return k
     return -1
+
+
+_DEFAULT_OPTIONS = Options(backend=DEFAULT_BACKEND, W=None, abs_gap=DEFAULTS["abs_gap"],
+                           rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
+                           max_nodes=DEFAULTS["max_nodes"], time_limit=None,
+                           feas_tol=DEFAULTS["feas_tol"])
 
 
 @dataclass(frozen=True)

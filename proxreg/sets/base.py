@@ -133,7 +133,13 @@ class Set:
         )
 
     def __hash__(self) -> int:
-        return id(self)
+        # consistent with __eq__: equal sets have equal interchange dicts
+        try:
+            import json
+
+            return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
+        except Exception:  # noqa: BLE001 - sets without a dict form (CvxpySet) hash by identity
+            return id(self)
 
 
 class ConvexSet(Set):
