@@ -399,15 +399,24 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     run = _PATHS[path or rollout_path(system)]
     with np.errstate(over="ignore", invalid="ignore"):
         run(system, gains, sig, x, action_noise, states, n_clipped)
+    # Every per-run statistic below is an elementwise product followed by a sum along the
+    # last, contiguous axis of a run-major array, so that a run's numbers do not depend on
+    # which (or how many) other runs share the batch: bitwise reproducible under resume.
     disc = float(gamma) ** np.arange(horizon)
-    cost = np.sqrt(np.sum(states**2, axis=-1))  # ||x_t - x_g|| with the goal at 0; (H, m, E)
-    cost_returns = np.tensordot(disc, cost, axes=(0, 0))
-    z = action_noise / sig  # the score of K_ij is s_i (a_j - (K^T s)_j) / sigma_j^2 = s_i z_j
+    s_r = np.ascontiguousarray(states.transpose(1, 2, 3, 0))  # (m, E, ds, H)
+    z_r = np.ascontiguousarray((action_noise / sig).transpose(1, 2, 3, 0))  # (m, E, da, H)
+    # the score of K_ij is s_i (a_j - (K^T s)_j) / sigma_j^2 = s_i z_j with z = eps / sigma
+    sq = s_r[:, :, 0] ** 2
+    for i in range(1, ds):
+        sq = sq + s_r[:, :, i] ** 2
+    cost = np.sqrt(sq)  # ||x_t - x_g|| with the goal at the origin; (m, E, H)
+    cost_returns = np.sum(cost * disc, axis=-1)
+    s_disc = s_r * disc
     psi = np.empty((m, n_traj, ds, da))
     for i in range(ds):
         for j in range(da):
-            psi[:, :, i, j] = np.tensordot(disc, states[..., i] * z[..., j], axes=(0, 0))
-    mean_cost = cost.mean(axis=(0, 2))
+            psi[:, :, i, j] = np.sum(s_disc[:, :, i] * z_r[:, :, j], axis=-1)
+    mean_cost = np.mean(cost.reshape(m, -1), axis=-1)
     sample = Sample(psi=psi.reshape(m, n_traj, ds * da), returns=-cost_returns,
                     cost_returns=cost_returns, reward=-mean_cost, cost=mean_cost)
     return sample, n_clipped
