@@ -226,6 +226,7 @@ class BatchResult:
     qp_solves: np.ndarray
     solve_time: float
     backend: str
+    piece_label: list = None  # type: ignore[assignment]
 
     def __len__(self) -> int:
         return self.x.shape[0]
@@ -235,6 +236,7 @@ class BatchResult:
                                 lower_bound=float(self.lower_bound[i]), gap=float(self.gap[i]),
                                 status=self.status[i], nodes=int(self.nodes[i]),
                                 qp_solves=int(self.qp_solves[i]), piece=int(self.piece[i]),
+                                piece_label=(self.piece_label or [""] * len(self))[i],
                                 backend=self.backend)
 
 
@@ -273,6 +275,7 @@ def project_batch(K: Set, X, **options) -> BatchResult:
         qp_solves=np.array([r.qp_solves for r in results], dtype=int),
         solve_time=time.perf_counter() - t0,
         backend=backends.pop() if len(backends) == 1 else "mixed",
+        piece_label=[r.piece_label for r in results],
     )
 
 
@@ -301,4 +304,5 @@ def _batch_closed_form(pieces, P: np.ndarray, t0: float) -> BatchResult:
     return BatchResult(x=Y, distance=best, lower_bound=best.copy(), gap=np.zeros(m),
                        status=[Status.OPTIMAL] * m, success=np.ones(m, dtype=bool), piece=idx,
                        nodes=np.zeros(m, dtype=int), qp_solves=np.zeros(m, dtype=int),
-                       solve_time=time.perf_counter() - t0, backend="closed-form")
+                       solve_time=time.perf_counter() - t0, backend="closed-form",
+                       piece_label=[pieces[k].label if k >= 0 else "" for k in idx])
