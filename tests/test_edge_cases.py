@@ -260,8 +260,7 @@ def test_callback_stop():
     _assert_valid_partial(r, pr.Status.CALLBACK_STOP)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG 4: two outsides, no bounded core, x on the centre line")
-def test_two_outsides_on_the_line_of_centres():
+def test_two_outsides_on_the_line_of_centres():  # regression: BUG 4 in the notes
     K = pr.Complement(pr.Ball([0.0, 0.0], 1.0)) & pr.Complement(pr.Ball([1.0, 0.0], 1.0))
     r = pr.project(K, [0.5, 0.0])
     assert r.status is pr.Status.OPTIMAL
