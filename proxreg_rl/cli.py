@@ -82,9 +82,11 @@ def _parser() -> argparse.ArgumentParser:
                     "after an interruption continues where it stopped.")
     r.add_argument("--systems", type=_names("system", systems_mod.NAMES),
                    default=systems_mod.NAMES, metavar="LIST",
-                   help=f"comma-separated systems or 'all' (default all: {','.join(systems_mod.NAMES)})")
+                   help="comma-separated systems or 'all' (default all: "
+                        f"{','.join(systems_mod.NAMES)})")
     r.add_argument("--methods", type=_names("method", tuple(METHODS)), default=tuple(METHODS),
-                   metavar="LIST", help="comma-separated methods or 'all' (default mann,two_step,pnac)")
+                   metavar="LIST",
+                   help="comma-separated methods or 'all' (default mann,two_step,pnac)")
     r.add_argument("--tasks", type=_positive, default=10, help="tasks per system (default 10)")
     r.add_argument("--iterations", type=_positive, default=1000,
                    help="policy updates per run (default 1000)")

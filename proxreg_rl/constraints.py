@@ -64,7 +64,8 @@ def paper_set(n: int, k: float) -> proxreg.Set:
     Returns
     -------
     proxreg.Set
-        ``Quadratic(diag(1,..,1,0), 0, -k) & Complement(Ball(0, sqrt k)) & Halfspace(-e_n, sqrt k)``.
+        ``Quadratic(diag(1,..,1,0), 0, -k) & Complement(Ball(0, sqrt k))
+        & Halfspace(-e_n, sqrt k)``.
 
     """
     n, k = _check_nk(n, k)
@@ -118,7 +119,7 @@ def choose_k(theta0: Any, scale: float = 1.0) -> np.ndarray:
 
 
 def decomposition_project(theta: Any, k: float, *, threshold: str = "sqrt") -> np.ndarray:
-    r"""The seed's decomposition "projection" onto ``K``, vectorised over rows.
+    r"""Apply the seed's decomposition "projection" onto ``K``, vectorised over rows.
 
     Parameters
     ----------

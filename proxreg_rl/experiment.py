@@ -156,7 +156,7 @@ class Protocol:
             raise ProtocolError("`step_size` and `k_scale` must be positive")
 
     def store_config(self) -> dict[str, Any]:
-        """Settings that every run of a store must share (not the system/method/task lists)."""
+        """Return the settings every run of a store must share (not systems/methods/tasks)."""
         d = dataclasses.asdict(self)
         for name in ("systems", "methods", "tasks"):
             d.pop(name)
@@ -182,7 +182,7 @@ class RunKey:
     task: int
 
     def folder(self, out: Path) -> Path:
-        """The run's folder in the store under ``out``."""
+        """Return the run's folder in the store under ``out``."""
         return Path(out) / "runs" / self.system / self.method / f"task{self.task:02d}"
 
     def seed_sequence(self, seed: int) -> np.random.SeedSequence:
@@ -309,7 +309,8 @@ def _states_arm(system, gains, sig, x, action_noise, states, n_clipped):
     # the same formulas on contiguous (m, E) arrays, ~8x faster than the (m, E, 4) layout.
     # tests/rl/test_experiment.py checks it against arm_derivative.
     p = system.params
-    col = (lambda v: np.asarray(v, dtype=float)[:, None])
+    def col(v):
+        return (np.asarray(v, dtype=float)[:, None])
     m22 = col(p.m2 * p.l2**2)
     c = col(p.m2 * p.l1 * p.l2)
     base11 = col((p.m1 + p.m2) * p.l1**2) + m22
@@ -336,14 +337,14 @@ def _states_arm(system, gains, sig, x, action_noise, states, n_clipped):
         tau = [g[0][j] * q[0] + g[1][j] * q[1] + g[2][j] * q[2] + g[3][j] * q[3]
                + sig[:, :, j] * action_noise[t, :, :, j] for j in range(2)]
         k1 = f(q[1], q[2], q[3], *tau)
-        s2 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k1)]
+        s2 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k1, strict=False)]
         k2 = f(s2[1], s2[2], s2[3], *tau)
-        s3 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k2)]
+        s3 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k2, strict=False)]
         k3 = f(s3[1], s3[2], s3[3], *tau)
-        s4 = [qi + dt * ki for qi, ki in zip(q, k3)]
+        s4 = [qi + dt * ki for qi, ki in zip(q, k3, strict=False)]
         k4 = f(s4[1], s4[2], s4[3], *tau)
         q = [qi + (dt / 6.0) * (a + 2.0 * b + 2.0 * cc + d)
-             for qi, a, b, cc, d in zip(q, k1, k2, k3, k4)]
+             for qi, a, b, cc, d in zip(q, k1, k2, k3, k4, strict=False)]
         worst = np.maximum.reduce([np.abs(qi) for qi in q])
         if not (worst <= STATE_BOUND).all():
             xs = _bound(np.stack(q, axis=-1), n_clipped)
@@ -456,7 +457,7 @@ def run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
         sys_stage[stage] = setup.system.select(rows)
 
     for it in range(n_it):
-        in_set = [p[1].contains(s.theta) for p, s in zip(plan, states)]
+        in_set = [p[1].contains(s.theta) for p, s in zip(plan, states, strict=False)]
         clipped = [None] * len(plan)
         for stage in range(max_stages):
             idx = [i for i, p in enumerate(plan) if p[1].n_stages > stage]
@@ -475,7 +476,7 @@ def run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
                     clipped[i] = n_clip[lo:lo + n]
                 states[i] = plan[i][1].advance(states[i], stage, part)
                 lo += n
-        for i, (method, learner, mkeys, rows) in enumerate(plan):
+        for i, (_, _, mkeys, _) in enumerate(plan):
             s = states[i]
             values = {"reward": s.reward, "learner_reward": s.learner_reward,
                       "in_set": in_set[i], "projection_distance": s.projection_distance,
@@ -707,9 +708,9 @@ def read_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise ProtocolError(f"{path} is not a results CSV (missing columns {missing})")
     if not rows:
         raise ProtocolError(f"{path} has no rows")
-    cols = list(zip(*rows))
+    cols = list(zip(*rows, strict=False))
     data: dict[str, np.ndarray] = {}
-    for name, values in zip(header, cols):
+    for name, values in zip(header, cols, strict=False):
         if name in ("system", "method"):
             data[name] = np.array(values)
         else:

@@ -173,7 +173,7 @@ def _as_constraints(constraint: Any) -> tuple[PaperConstraint, ...]:
 
 
 def _merge(parts: Sequence[Projections]) -> Projections:
-    return Projections(*(np.concatenate(f) for f in zip(*parts)))
+    return Projections(*(np.concatenate(f) for f in zip(*parts, strict=False)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,11 +209,13 @@ class _Base:
     def contains(self, theta: np.ndarray) -> np.ndarray:
         """Whether each row of ``theta`` lies in its run's constraint set ``K``."""
         theta = np.atleast_2d(theta)
-        return np.array([c.contains(t[None])[0] for c, t in zip(self._rows(len(theta)), theta)])
+        rows = self._rows(len(theta))
+        return np.array([c.contains(t[None])[0] for c, t in zip(rows, theta, strict=True)])
 
     def _project(self, theta: np.ndarray) -> Projections:
         rows = self._rows(len(theta))
-        return _merge([c.project(t[None], self.projection) for c, t in zip(rows, theta)])
+        return _merge([c.project(t[None], self.projection)
+                       for c, t in zip(rows, theta, strict=True)])
 
     def _direction(self, sample: Sample, returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         est = enac(sample.psi, returns)
@@ -480,13 +482,13 @@ class PNAC(_Base):
         """Whether each row violates the non-convex constraint (and so pays the penalty)."""
         theta = np.atleast_2d(theta)
         return np.array([c.violates_nonconvex(t[None])[0]
-                         for c, t in zip(self._rows(len(theta)), theta)])
+                         for c, t in zip(self._rows(len(theta)), theta, strict=False)])
 
     def _init_projection(self, theta: np.ndarray) -> np.ndarray:
         d = theta.shape[1]
         eye = np.broadcast_to(np.eye(d), (1, d, d))
         return _merge([c.project_convex(t[None], eye)
-                       for c, t in zip(self._rows(len(theta)), theta)]).x
+                       for c, t in zip(self._rows(len(theta)), theta, strict=False)]).x
 
     def metric(self, fisher: np.ndarray) -> np.ndarray:
         """Return the projection metric ``G`` for each ``(d, d)`` Fisher estimate."""
@@ -504,7 +506,7 @@ class PNAC(_Base):
         g = self.metric(est.fisher)
         rows = self._rows(len(theta))
         proj = _merge([c.project_convex(y[None], gi[None])
-                       for c, y, gi in zip(rows, theta + self.step_scale * w, g)])
+                       for c, y, gi in zip(rows, theta + self.step_scale * w, g, strict=False)])
         return LearnerState(
             iteration=state.iteration + 1, theta=proj.x, aux=proj.x,
             evaluations=state.evaluations + 1, residual=np.linalg.norm(theta - proj.x, axis=1),

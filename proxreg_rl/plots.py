@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 import numpy as np
 
 from proxreg_rl import systems as systems_mod
@@ -51,14 +52,15 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
     import matplotlib.pyplot as plt
 
     present = set(data["system"])
-    names = [s for s in systems_mod.NAMES if s in present] + sorted(present - set(systems_mod.NAMES))
+    names = [s for s in systems_mod.NAMES if s in present]
+    names += sorted(present - set(systems_mod.NAMES))
     methods = [m for m in METHODS if m in set(data["method"])]
     n = len(names)
     ncols = min(3, n)
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.5 * nrows), squeeze=False)
     n_tasks = 0
-    for ax, name in zip(axes.flat, names):
+    for ax, name in zip(axes.flat, names, strict=False):
         lo, hi = np.inf, -np.inf
         for method in methods:
             got = _curves(data, name, method)

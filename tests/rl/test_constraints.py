@@ -45,7 +45,7 @@ def test_exact_projection_is_feasible_and_no_sample_is_closer(n, k):
     assert np.all(res.distance[~res.moved] == 0)
     members = rng.normal(scale=2.5, size=(20000, n))
     members = members[c.contains(members)]
-    for xi, di in zip(x, res.distance):
+    for xi, di in zip(x, res.distance, strict=False):
         assert di <= np.linalg.norm(members - xi, axis=1).min() + 1e-9
 
 
@@ -94,7 +94,7 @@ def test_choose_k_puts_theta0_on_the_cylinder_inside_k():
     theta0 = np.random.default_rng(0).uniform(0, 1, size=(10, 4))
     k = choose_k(theta0)
     np.testing.assert_allclose(k, np.sum(theta0[:, :3] ** 2, axis=1))
-    for t, ki in zip(theta0, k):
+    for t, ki in zip(theta0, k, strict=False):
         assert PaperConstraint(4, ki).set.contains(t)
 
 

@@ -1,11 +1,10 @@
-"""Tests of the protocol runner: batched rollouts, batching invariance, the CLI and the run store."""
+"""Tests of the protocol runner: batched rollouts, batch invariance, the CLI, the run store."""
 
 import csv
 import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,8 +118,9 @@ def test_reproduce_end_to_end(tmp_path, capsys):
     assert main(["reproduce", *TINY, "--seed", "1", "--out", str(tmp_path / "d")]) == 0
     assert _read(tmp_path / "d" / "results.csv") != _read(a / "results.csv")
     # plot from the CSV
-    assert main(["plot", "--results", str(a / "results.csv"), "--out", str(tmp_path / "f.png")]) == 0
-    assert (tmp_path / "f.png").stat().st_size > 10_000
+    png = tmp_path / "f.png"
+    assert main(["plot", "--results", str(a / "results.csv"), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10_000
 
 
 def test_crash_and_resume_gives_identical_csv(tmp_path):

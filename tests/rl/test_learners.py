@@ -8,7 +8,15 @@ import pytest
 
 import proxreg
 from proxreg_rl.constraints import PaperConstraint
-from proxreg_rl.learners import PNAC, LearnerState, Mann, Sample, TwoStep, make_learner, normalised_step
+from proxreg_rl.learners import (
+    PNAC,
+    LearnerState,
+    Mann,
+    Sample,
+    TwoStep,
+    make_learner,
+    normalised_step,
+)
 
 
 def exact_sample(w, fisher_scale=1.0, cost=None):
@@ -110,7 +118,7 @@ def test_batch_of_runs_with_their_own_constraints():
     target = np.array([3.0, 0.0, 0.5])
     theta0 = np.array([[0.8, 0.0, 0.9], [1.2, 0.0, 1.0]])
     state, _ = Mann(cons, step="raw", step_size=1.0).run(theta0, quadratic_oracle(target), 60, None)
-    for c, th in zip(cons, state.theta):
+    for c, th in zip(cons, state.theta, strict=False):
         np.testing.assert_allclose(th, proxreg.project(c.set, target).x, atol=1e-7)
 
 
