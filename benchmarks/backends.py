@@ -99,7 +99,7 @@ def main(argv=None):
         solvers += [("qpsolvers." + s, None, s) for s in qp_names]
         for label, bname, qname in solvers:
             per, wrong = [], 0
-            for P, r in zip(probs, ref):
+            for P, r in zip(probs, ref, strict=True):
                 H, f, G, h, A, b = P
                 if bname is not None:
                     be = get_backend(bname)

@@ -28,7 +28,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
 
-import proxreg as pr  # noqa: E402
 from oracle import (  # noqa: E402
     box_minus_balls,
     gurobi_project,
@@ -41,6 +40,8 @@ from oracle import (  # noqa: E402
     union_of_balls,
     union_of_boxes,
 )
+
+import proxreg as pr  # noqa: E402
 
 REL, ABS = 1e-6, 1e-7
 GAP = 1e-7
@@ -172,7 +173,7 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float):
     gurobi_ok = use_gurobi
     for i, (fam, K, x) in enumerate(cases):
         pr.project(K, x)  # warm-up: caches the normal form
-        tp, r = time_median(lambda: pr.project(K, x), repeats)
+        tp, r = time_median(lambda K=K, x=x: pr.project(K, x), repeats)
         t0 = time.perf_counter()
         try:
             _, ds, sst = scip_project(K, x, time_limit=scip_time, gap=GAP)
@@ -233,7 +234,7 @@ def table(rows, root):
             f"{sum(r['proxreg_match'] for r in R)}/{len(R)} | "
             f"{sum(r['slsqp_wrong'] for r in R)}/{len(R)} | "
             f"{sum(r['scip_status'] not in ('optimal', 'gaplimit') for r in R)} |")
-    out += ["", "Root-ending projections (point already in the set, or all pieces closed form):", "",
+    out += ["", "Root-ending projections (point in the set, or all pieces closed form):", "",
             "| case | project() µs | project_batch µs/point | nodes | backend |",
             "|---|---|---|---|---|"]
     for c in root:

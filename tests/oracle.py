@@ -360,7 +360,7 @@ class _Builder:
             else:  # closure of the complement: some row reversed
                 zs = self.api.binaries(len(rows))
                 self.api.sum_eq(zs, z)
-                for (a, b), zi in zip(rows, zs):
+                for (a, b), zi in zip(rows, zs, strict=True):
                     self.lin(a, b, zi, -1)
         elif isinstance(s, pr.Ball):
             n = s.dim
@@ -378,7 +378,7 @@ class _Builder:
         if isinstance(K, pr.Union):
             zs = self.api.binaries(len(K.sets))
             self.api.sum_eq(zs, z)
-            for s, zi in zip(K.sets, zs):
+            for s, zi in zip(K.sets, zs, strict=True):
                 self.walk(s, zi)
         elif isinstance(K, pr.Intersection):
             for s in K.sets:
@@ -419,7 +419,7 @@ class _ScipAPI:
 
     def vars(self, lo, hi):
         return [self.m.addVar(self._name("y"), lb=float(a), ub=float(b))
-                for a, b in zip(lo, hi)]
+                for a, b in zip(lo, hi, strict=True)]
 
     def binaries(self, k):
         return [self.m.addVar(self._name("z"), vtype="B") for _ in range(k)]
@@ -551,7 +551,7 @@ class _GurobiAPI:
         self.m = model
 
     def vars(self, lo, hi):
-        return [self.m.addVar(lb=float(a), ub=float(b)) for a, b in zip(lo, hi)]
+        return [self.m.addVar(lb=float(a), ub=float(b)) for a, b in zip(lo, hi, strict=True)]
 
     def binaries(self, k):
         return [self.m.addVar(vtype="B") for _ in range(k)]

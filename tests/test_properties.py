@@ -11,8 +11,6 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
-import proxreg as pr
 from oracle import (
     box_minus_balls,
     brute_force_distance,
@@ -24,6 +22,8 @@ from oracle import (
     union_of_balls,
     union_of_boxes,
 )
+
+import proxreg as pr
 
 
 def union_of_halfspaces(rng, n, m):

@@ -5,7 +5,6 @@ import pytest
 
 pytest.importorskip("pyscipopt")
 
-import proxreg as pr  # noqa: E402
 from oracle import (  # noqa: E402
     box_minus_balls,
     is_member,
@@ -20,6 +19,8 @@ from oracle import (  # noqa: E402
     union_of_balls,
     union_of_boxes,
 )
+
+import proxreg as pr  # noqa: E402
 
 REL, ABS = 1e-6, 1e-7
 SCIP_GAP = 1e-7  # SCIP's certified relative gap; tighter settings stall on some instances
