@@ -26,6 +26,7 @@ from .sets.ball import Ball
 __all__: list[str] = []
 
 _MAX_CUT_ROUNDS = 60
+_SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 _MAX_POOL = 200
 
 
@@ -171,6 +172,7 @@ class Engine:
         self.inf_radius = 1e9 * self.scale
         self.t0 = time.perf_counter()
         self._mu_max: dict = {}
+        self._pencils: dict = {}
 
     @staticmethod
     def _box_cuts(piece) -> list:
@@ -287,7 +289,11 @@ class Engine:
         tol = 0.1 * self.opts.feas_tol
         best_bound = -math.inf
         y = None
-        for _ in range(_MAX_CUT_ROUNDS):
+        for rnd in range(_MAX_CUT_ROUNDS):
+            if rnd == _SWITCH_ROUND and len(piece.curved) == 1:
+                out = self._single_curved(piece, piece.curved[0], G, h, H, f, const, best_bound)
+                if out is not None:
+                    return out
             if pool:
                 G = np.vstack([G0, np.array([c[0] for c in pool])])
                 h = np.concatenate([h0, np.array([c[1] for c in pool])])
@@ -311,7 +317,7 @@ class Engine:
             best_bound = max(best_bound, bnd)
             new = False
             for leaf in piece.curved:
-                c = leaf.cut(y, tol)
+                c = self._cut(leaf, y, tol)
                 if c is not None:
                     pool.append(c)
                     new = True
@@ -320,6 +326,147 @@ class Engine:
             if not new:
                 return _Convex("ok", y, best_bound, exact=True)
         return self._pulled(piece, y, best_bound)
+
+    def _single_curved(self, piece, leaf, G, h, H, f, const, best_bound):
+        """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.
+
+        ``y(μ)`` minimises ``obj(y) + μ q(y)`` over the linear rows (a QP with Hessian
+        ``H + 2μQ``). ``φ`` is nonincreasing; at its root ``y(μ)`` is the solution. Every ``μ >= 0``
+        gives a valid bound (the dual function, evaluated by proxreg), and every ``μ`` with
+        ``φ(μ) <= 0`` gives a feasible point, so the bracket closes from both sides (Illinois
+        regula falsi, superlinear). Returns ``None`` if a QP fails (the cut loop then goes on).
+        """
+        Q, q, c = leaf.quadratic_form()
+        A, b = piece.A, piece.b
+        tol_f = 0.1 * self.opts.feas_tol
+
+        def evaluate(mu):
+            Hm = H + 2.0 * mu * Q
+            fm = f + mu * q
+            sol = self._qp(Hm, fm, G, h, A, b)
+            if sol is None or sol.status is not QPStatus.OPTIMAL:
+                return None
+            bnd = dual_bound(np.linalg.inv(Hm), fm, const + mu * c, G, h, A, b, sol.lam, sol.nu)
+            return float(leaf.f(sol.y)), sol.y, bnd
+
+        def obj(y):
+            return float(0.5 * y @ H @ y + f @ y + const)
+
+        ev = evaluate(0.0)
+        if ev is None:
+            return None
+        phi_lo, y_lo, bnd = ev
+        best = max(best_bound, bnd)
+        if phi_lo <= tol_f:
+            return _Convex("ok", y_lo, best, exact=True)
+        lo, hi = 0.0, 1.0
+        ev = evaluate(hi)
+        if ev is None:
+            return None
+        while ev[0] > 0:
+            lo, phi_lo = hi, ev[0]
+            best = max(best, ev[2])
+            hi *= 8.0
+            if hi > 1e12:
+                return None
+            ev = evaluate(hi)
+            if ev is None:
+                return None
+        phi_hi, y_hi, bnd = ev
+        best = max(best, bnd)
+        side = 0
+        for _ in range(80):
+            val = obj(y_hi)
+            if val - best <= 1e-12 * (1.0 + abs(val)) or hi - lo <= 1e-15 * hi:
+                break
+            mu = (lo * phi_hi - hi * phi_lo) / (phi_hi - phi_lo) if phi_hi != phi_lo else 0.5 * (
+                lo + hi)
+            if not lo < mu < hi:
+                mu = 0.5 * (lo + hi)
+            ev = evaluate(mu)
+            if ev is None:
+                return None
+            pm, ym, bm = ev
+            best = max(best, bm)
+            if pm > 0:
+                lo, phi_lo = mu, pm
+                if side == -1:
+                    phi_hi *= 0.5
+                side = -1
+            else:
+                hi, phi_hi, y_hi = mu, pm, ym
+                if side == 1:
+                    phi_lo *= 0.5
+                side = 1
+        core_v = max([lf._violation(y_hi.reshape(1, -1))[0] for lf in piece.leaves], default=-1.0)
+        return _Convex("ok", y_hi, best, exact=bool(core_v <= self.opts.feas_tol))
+
+    def _cut(self, leaf, y: np.ndarray, tol: float):
+        """An outer cut of a curved leaf violated by ``y``.
+
+        Balls in the Euclidean metric use the radial cut (tangent at the exact projection).
+        Other quadratic leaves, or any leaf in a metric, use the tangent at the exact
+        ``W``-metric projection of ``y`` onto the leaf alone (a 1-D root in the frame that
+        diagonalises the pencil ``(Q, W)``): a projection piece then closes in one or two rounds
+        instead of converging linearly. Any point would give a valid cut (gradient inequality).
+        """
+        from .sets.quadratic import QuadraticLeaf
+
+        if not isinstance(leaf, QuadraticLeaf) or (self.metric.identity
+                                                   and isinstance(leaf, Ball)):
+            return leaf.cut(y, tol)
+        if float(leaf.f(y)) <= tol * max(1.0, float(np.linalg.norm(2 * leaf._Q @ y + leaf._q))):
+            return None
+        b = self._leaf_projection(leaf, y)
+        if b is None:
+            return leaf.cut(y, tol)
+        grad = 2.0 * (leaf._Q @ b) + leaf._q
+        rhs = float(grad @ b) - float(leaf.f(b))
+        return grad, rhs + 1e-13 * (1.0 + abs(rhs))
+
+    def _leaf_projection(self, leaf, y: np.ndarray):
+        """``argmin ‖z - y‖_W  s.t.  zᵀQz + qᵀz + c <= 0`` by its secular equation."""
+        import scipy.linalg
+
+        key = id(leaf)
+        if key not in self._pencils:
+            try:
+                lam, V = scipy.linalg.eigh(leaf._Q, self.metric.W)  # VᵀWV = I, VᵀQV = diag(lam)
+            except (np.linalg.LinAlgError, ValueError):
+                self._pencils[key] = None
+                return None
+            lam = np.maximum(lam, 0.0)
+            self._pencils[key] = (lam, V, V.T @ leaf._q, V.T @ self.metric.W)
+        pen = self._pencils[key]
+        if pen is None:
+            return None
+        lam, V, p, VtW = pen
+        ux = VtW @ y  # y = V u  ⇔  u = VᵀW y
+
+        def u_of(mu):
+            return (ux - mu * p) / (1.0 + 2.0 * mu * lam)
+
+        def phi(mu):
+            u = u_of(mu)
+            return float(np.sum(lam * u * u) + p @ u + leaf._c)
+
+        if phi(0.0) <= 0:
+            return y
+        hi = 1.0
+        while phi(hi) > 0:
+            hi *= 4.0
+            if hi > 1e30:
+                return None
+        lo = 0.0
+        for _ in range(200):  # bisection: phi is decreasing in mu for a convex quadratic
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if phi(mid) > 0:
+                lo = mid
+            else:
+                hi = mid
+        return V @ u_of(hi)
 
     def _pulled(self, piece, y, bound) -> _Convex:
         """The cut loop stalled: pull ``y`` into each curved leaf along the segment to its
