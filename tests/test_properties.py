@@ -166,10 +166,8 @@ cp = pytest.importorskip("cvxpy")
 
 
 @given(st.sampled_from(["box", "ball", "ellipsoid", "polytope", "halfspace", "box&ball"]),
-       st.integers(1, 8), st.integers(0, 2**32 - 1))
+       st.integers(1, 12), st.integers(0, 2**32 - 1))
 def test_weighted_projection_onto_a_convex_set_matches_cvxpy(kind, n, seed):
-    if kind in ("ball", "ellipsoid", "box&ball"):
-        n = min(n, 5)  # BUG 5: the cut loop for curved leaves in a metric stalls for n >= 8
     rng = np.random.default_rng(seed)
     K = _convex_set(rng, n, kind)
     G = random_spd(rng, n, 0.2, 5.0)
@@ -189,8 +187,12 @@ def test_weighted_projection_onto_a_convex_set_matches_cvxpy(kind, n, seed):
     assert r.distance == pytest.approx(math.sqrt(d @ G @ d), rel=1e-9, abs=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG 5: weighted ball projection in 8-D ends MIN_BOX")
-def test_weighted_ball_8d_reproducer():
+def test_weighted_ball_8d_against_the_secular_equation():
+    """Formerly BUG 5 (MIN_BOX after 60 cut rounds). The oracle is the KKT system itself:
+    y(μ) = (G + μI)⁻¹(Gx + μc) with ‖y(μ) − c‖ = r, solved by brentq to machine precision
+    (the value first pinned here, 5.172097677, came from SCIP/cvxpy at 1e-7 and was 4e-8 high)."""
+    from scipy.optimize import brentq
+
     rng = np.random.default_rng(8)
     n = 8
     K = pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.3, 1.0))
@@ -198,4 +200,13 @@ def test_weighted_ball_8d_reproducer():
     x = rng.uniform(-2.5, 2.5, n)
     r = pr.project(K, x, metric=G)
     assert r.status is pr.Status.OPTIMAL
-    assert r.distance == pytest.approx(5.172097677, rel=1e-8)
+
+    def y_of(mu):
+        return np.linalg.solve(G + mu * np.eye(n), G @ x + mu * K.center)
+
+    mu = brentq(lambda m: np.linalg.norm(y_of(m) - K.center) - K.radius, 0.0, 1e9,
+                xtol=1e-15, rtol=1e-15)
+    d = y_of(mu) - x
+    ref = math.sqrt(d @ G @ d)
+    assert r.distance == pytest.approx(ref, rel=1e-10)
+    assert r.lower_bound <= ref * (1 + 1e-12)
