@@ -97,8 +97,10 @@ def _to_dist(q: float) -> float:
 
 def dual_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
     """Value of the Lagrangian dual function at ``(max(lam, 0), nu)``: a valid lower bound."""
-    lam = np.maximum(np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
-    nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
+    if not (np.isfinite(lam).all() and np.isfinite(nu).all()):
+        lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
+        nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
+    lam = np.maximum(lam, 0.0)
     r = f + G.T @ lam + A.T @ nu
     return float(const - 0.5 * r @ Hinv @ r - lam @ h - nu @ b)
 
@@ -164,7 +166,7 @@ class Engine:
         self.best_piece = -1
         # outer cuts of curved core leaves, per piece; seeded with their bounding boxes (valid
         # outer approximations that also let an LP prove emptiness)
-        self.pools = [self._box_cuts(pc) for pc in pieces]
+        self.pools = [list(self._box_cuts(pc)) for pc in pieces]
         self.closed_bounds: list[float] = []  # bounds of nodes closed without resolution
         self.solved_lb = math.inf  # smallest bound among pieces and nodes solved exactly
         self.settled_lb = math.inf  # smallest bound among nodes closed within the gap
@@ -176,6 +178,9 @@ class Engine:
 
     @staticmethod
     def _box_cuts(piece) -> list:
+        cached = piece.__dict__.get("_box_cuts")
+        if cached is not None:
+            return cached
         cuts = []
         n = piece.dim
         for leaf in piece.curved:
@@ -190,6 +195,7 @@ class Engine:
                     cuts.append((e, float(hi[i]) + 1e-12 * (1 + abs(hi[i]))))
                 if np.isfinite(lo[i]):
                     cuts.append((-e, -float(lo[i]) + 1e-12 * (1 + abs(lo[i]))))
+        piece.__dict__["_box_cuts"] = cuts  # pieces are immutable: cache on them
         return cuts
 
     # -- QP machinery ------------------------------------------------------------------------
@@ -429,15 +435,17 @@ class Engine:
         import scipy.linalg
 
         key = id(leaf)
-        if key not in self._pencils:
+        store = leaf.__dict__.setdefault("_pencil_cache", {}) if self.metric.identity else (
+            self._pencils)
+        if key not in store:
             try:
                 lam, V = scipy.linalg.eigh(leaf._Q, self.metric.W)  # VᵀWV = I, VᵀQV = diag(lam)
             except (np.linalg.LinAlgError, ValueError):
-                self._pencils[key] = None
+                store[key] = None
                 return None
             lam = np.maximum(lam, 0.0)
-            self._pencils[key] = (lam, V, V.T @ leaf._q, V.T @ self.metric.W)
-        pen = self._pencils[key]
+            store[key] = (lam, V, V.T @ leaf._q, V.T @ self.metric.W)
+        pen = store[key]
         if pen is None:
             return None
         lam, V, p, VtW = pen
@@ -452,20 +460,37 @@ class Engine:
 
         if phi(0.0) <= 0:
             return y
-        hi = 1.0
-        while phi(hi) > 0:
-            hi *= 4.0
-            if hi > 1e30:
-                return None
-        lo = 0.0
-        for _ in range(200):  # bisection: phi is decreasing in mu for a convex quadratic
-            mid = 0.5 * (lo + hi)
-            if mid <= lo or mid >= hi:
-                break
-            if phi(mid) > 0:
-                lo = mid
+        pos = lam > 0
+        if (not np.any(p) and leaf._c < 0 and np.any(pos)
+                and float(lam[pos].max() - lam[pos].min()) <= 1e-14 * float(lam.max())):
+            # isotropic in its range (ball, cylinder): φ(μ) = λ‖u‖²/(1+2μλ)² + c has a closed root
+            lm = float(lam[pos][0])
+            mu = (math.sqrt(lm * float(np.sum(ux[pos] ** 2)) / -leaf._c) - 1.0) / (2.0 * lm)
+            return V @ u_of(max(mu, 0.0) * (1 + 1e-15))
+        # Newton from the left on the convex, nonincreasing φ: monotone, quadratic; the bracket
+        # [lo, hi] guards it (any point gives a valid cut, so accuracy only affects speed)
+        lo, hi = 0.0, math.inf
+        mu = 0.0
+        scale = 1e-14 * (1.0 + abs(leaf._c) + float(np.abs(p).sum()))
+        for _ in range(100):
+            u = u_of(mu)
+            g = 2.0 * lam * u + p
+            val = float(np.sum(lam * u * u) + p @ u + leaf._c)
+            if val > 0:
+                lo = mu
             else:
-                hi = mid
+                hi = mu
+                if val >= -scale:
+                    break
+            dphi = -float(np.sum(g * g / (1.0 + 2.0 * mu * lam)))
+            step = mu - val / dphi if dphi < 0 else math.inf
+            if not (lo < step < hi) or step == mu:
+                step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * lo, 1.0)
+            if abs(step - mu) <= 1e-15 * max(1.0, mu):
+                break
+            mu = step
+        if not math.isfinite(hi):
+            return None
         return V @ u_of(hi)
 
     def _pulled(self, piece, y, bound) -> _Convex:
@@ -792,6 +817,10 @@ class Engine:
                 floor_lb = max(floor_lb, fl)
                 if yb is not None and not self.offer(k, yb):
                     self.ccp(k, yb, rounds=2)
+            lb0 = max(root_lb, floor_lb)
+            if math.isfinite(self.best_d) and (lb0 >= self.best_d or self._gap_ok(lb0)):
+                self.settled_lb = min(self.settled_lb, lb0)  # solved at the root
+                continue
             if res.y is not None:
                 self.ccp(k, res.y, rounds=3)
             if not math.isfinite(self.best_d):
