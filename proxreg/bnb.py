@@ -380,10 +380,21 @@ class Engine:
                 return None
         phi_hi, y_hi, bnd = ev
         best = max(best, bnd)
+
+        def core_ok(y):
+            return max([lf._violation(y.reshape(1, -1))[0] for lf in piece.leaves],
+                       default=-1.0) <= self.opts.feas_tol
+
+        # best feasible point so far: y(hi), or a point of the infeasible side pulled into the
+        # leaf (its violation is tiny near the root, so the pulled point is nearly optimal)
+        y_best = y_hi if core_ok(y_hi) else None
         side = 0
         for _ in range(80):
-            val = obj(y_hi)
-            if val - best <= 1e-12 * (1.0 + abs(val)) or hi - lo <= 1e-15 * hi:
+            if y_best is not None:
+                val = obj(y_best)
+                if val - best <= 1e-12 * (1.0 + abs(val)):
+                    break
+            if hi - lo <= 1e-15 * hi:
                 break
             mu = (lo * phi_hi - hi * phi_lo) / (phi_hi - phi_lo) if phi_hi != phi_lo else 0.5 * (
                 lo + hi)
@@ -394,6 +405,9 @@ class Engine:
                 return None
             pm, ym, bm = ev
             best = max(best, bm)
+            cand = ym if pm <= 0 else self._pulled(piece, ym, best).y
+            if cand is not None and core_ok(cand) and (y_best is None or obj(cand) < obj(y_best)):
+                y_best = cand
             if pm > 0:
                 lo, phi_lo = mu, pm
                 if side == -1:
@@ -404,8 +418,9 @@ class Engine:
                 if side == 1:
                     phi_lo *= 0.5
                 side = 1
-        core_v = max([lf._violation(y_hi.reshape(1, -1))[0] for lf in piece.leaves], default=-1.0)
-        return _Convex("ok", y_hi, best, exact=bool(core_v <= self.opts.feas_tol))
+        if y_best is None:
+            return _Convex("ok", y_hi, best, exact=False)
+        return _Convex("ok", y_best, best, exact=True)
 
     def _cut(self, leaf, y: np.ndarray, tol: float):
         """An outer cut of a curved leaf violated by ``y``.
@@ -808,8 +823,10 @@ class Engine:
                 if feasible:
                     self.offer(k, res.y)
                     self.solved_lb = min(self.solved_lb, root_lb)
-                else:
+                else:  # the convex solve did not converge: numerical, not a box-size matter
                     self.closed_bounds.append(root_lb)
+                    if res.status != "unknown":
+                        self.unknown += 1
                 continue
             floor_lb = 0.0
             for rc in piece.reverse:
