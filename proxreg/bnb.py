@@ -629,6 +629,15 @@ class Engine:
             u = qt * (-ct / nq**2)
             return -ct / nq * (1 - 1e-12), x + S @ u
         mu_max = 1.0 / (2.0 * wmax)
+        if float(w.max() - w.min()) <= 1e-14 * wmax:
+            # isotropic (outside a ball in its metric): g = w‖u - cu‖² - w R² with a closed-form
+            # distance R - ‖cu‖ from u = 0 (inside, since ct < 0) and radial boundary point
+            cu = -p / (2.0 * wmax)
+            R = math.sqrt(max(float(cu @ cu) - ct / wmax, 0.0))
+            ncu = float(np.linalg.norm(cu))
+            dirn = -cu / ncu if ncu > 0 else np.eye(self.n)[0]
+            uu = cu + R * (1 + 1e-15) * dirn
+            return max(R - ncu, 0.0) * (1 - 1e-12), x + S @ (U @ uu)
 
         def u_of(mu):
             return mu * p / (1.0 - 2.0 * mu * w)
@@ -642,7 +651,7 @@ class Engine:
             return float(0.5 * uu @ uu - mu * (np.sum(w * uu * uu) + p @ uu + ct))
 
         lo, hi = 0.0, mu_max
-        for _ in range(200):
+        for _ in range(64):
             mid = 0.5 * (lo + hi)
             if mid <= lo or mid >= hi:
                 break
