@@ -297,7 +297,9 @@ class Engine:
         y = None
         for rnd in range(_MAX_CUT_ROUNDS):
             if rnd == _SWITCH_ROUND and len(piece.curved) == 1:
-                out = self._single_curved(piece, piece.curved[0], G, h, H, f, const, best_bound)
+                # without the cut pool: a stale cut can pin y(μ) just outside the leaf
+                out = self._single_curved(piece, piece.curved[0], G0, h0, H, f, const,
+                                          best_bound)
                 if out is not None:
                     return out
             if pool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -96,8 +97,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_nonneg, default=0, help="root seed (default 0)")
     r.add_argument("--out", default="proxreg-rl-results",
                    help="run store and output folder (default ./proxreg-rl-results)")
-    r.add_argument("--jobs", type=_positive, default=1,
-                   help="systems run in parallel (default 1); results do not depend on it")
+    r.add_argument("--jobs", type=_positive, default=min(os.cpu_count() or 1, 6),
+                   help="systems run in parallel (default: the number of cores, at most 6); "
+                        "results do not depend on it")
     r.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
                    help="joblib backend for --jobs > 1 (dask: a local dask.distributed cluster, "
                         "or DASK_SCHEDULER_ADDRESS)")

@@ -624,7 +624,9 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *, jobs: int = 1,
     if log is not None:
         log(f"{len(all_keys) - len(todo)} of {len(all_keys)} runs already finished in {out}")
     groups = [(s, [k for k in todo if k.system == s]) for s in protocol.systems]
-    groups = [g for g in groups if g[1]]
+    # longest first (measured by benchmarks/protocol.py): greedy dispatch is then LPT scheduling
+    groups = sorted((g for g in groups if g[1]),
+                    key=lambda g: -_GROUP_COST.get(g[0], 1.0) * len(g[1]))
     if groups:
         if jobs == 1:
             from tqdm import tqdm
@@ -638,6 +640,11 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *, jobs: int = 1,
     path = out / "results.csv"
     assemble(out, all_keys, path)
     return path
+
+
+_GROUP_COST = {"arm": 2.4, "bicycle": 1.3, "double_pendulum": 1.2, "cartpole": 1.1,
+               "spring_mass": 1.0, "double_spring_mass": 0.85}
+"""Relative seconds per run-iteration of each system (benchmarks/protocol.py on 2 cores)."""
 
 
 def _parallel(protocol, out, groups, jobs, backend, progress) -> None:

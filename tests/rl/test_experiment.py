@@ -26,7 +26,7 @@ from proxreg_rl.policies import LinearGaussianPolicy
 from proxreg_rl.rollout import rollout
 from proxreg_rl.systems.arm import arm_derivative
 
-TINY = ["--systems", "spring_mass,arm", "--tasks", "2", "--iterations", "3",
+TINY = ["--jobs", "1", "--systems", "spring_mass,arm", "--tasks", "2", "--iterations", "3",
         "--trajectories", "5", "--horizon", "10", "--no-progress"]
 N_ROWS = 2 * 3 * 2 * 3  # systems x methods x tasks x iterations
 
