@@ -170,6 +170,7 @@ class Engine:
         self.closed_bounds: list[float] = []  # bounds of nodes closed without resolution
         self.solved_lb = math.inf  # smallest bound among pieces and nodes solved exactly
         self.settled_lb = math.inf  # smallest bound among nodes closed within the gap
+        self.min_box_closed = 0  # nodes closed because their box reached min_box
         self.scale = 1.0 + float(np.abs(x).max(initial=0.0))
         self.inf_radius = 1e9 * self.scale
         self.t0 = time.perf_counter()
@@ -332,7 +333,10 @@ class Engine:
             if len(pool) > _MAX_POOL:
                 del pool[: len(pool) - _MAX_POOL]
             if not new:
-                return _Convex("ok", y, best_bound, exact=True)
+                if all(lf._violation(y.reshape(1, -1))[0] <= self.opts.feas_tol
+                       for lf in piece.curved):
+                    return _Convex("ok", y, best_bound, exact=True)
+                break  # no cut separates y, yet it is not inside (a solver-accuracy gap)
         return self._pulled(piece, y, best_bound)
 
     def _single_curved(self, piece, leaf, G, h, H, f, const, best_bound):
@@ -515,6 +519,12 @@ class Engine:
         interior point; exact (feasible) if the result satisfies the whole core."""
         z = y.copy()
         for leaf in piece.curved:
+            if not hasattr(leaf, "f"):  # a CvxpySet: its own (conic) projection
+                if leaf._violation(z.reshape(1, -1))[0] > self.opts.feas_tol:
+                    q = leaf.project_point(z)
+                    if q is not None:
+                        z = q
+                continue
             p = getattr(leaf, "_interior", None)
             if p is None or leaf.f(z) <= 0:
                 continue
@@ -526,6 +536,14 @@ class Engine:
                 -C0 / B1 if B1 > 0 else 1.0)
             z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
         core_v = max([lf._violation(z.reshape(1, -1))[0] for lf in piece.leaves], default=-1.0)
+        if (len(piece.leaves) == 1 and not hasattr(piece.leaves[0], "f")
+                and self.metric.identity):
+            # a lone CvxpySet: its own projection of x is the candidate answer
+            q = piece.leaves[0].project_point(self.x)
+            if q is not None and piece.leaves[0]._violation(q.reshape(1, -1))[0] <= (
+                    self.opts.feas_tol) and (core_v > self.opts.feas_tol
+                                             or self.metric.dist(q) < self.metric.dist(z)):
+                z, core_v = q, -1.0
         return _Convex("ok", z if core_v <= self.opts.feas_tol else y, bound,
                        exact=bool(core_v <= self.opts.feas_tol))
 
@@ -866,10 +884,10 @@ class Engine:
                     status = Status.UNKNOWN
             elif self._gap_ok(lb):
                 status = Status.OPTIMAL
-            elif self.unknown:
-                status = Status.UNKNOWN
-            else:
+            elif self.min_box_closed and not self.unknown:
                 status = Status.MIN_BOX
+            else:  # the gap did not close for numerical reasons: no certificate
+                status = Status.UNKNOWN
         return self._result(status, lb)
 
     def _accept_exact(self, k: int, y: np.ndarray) -> None:
@@ -972,6 +990,7 @@ class Engine:
         width = hi[i] - lo[i]
         if width <= self.opts.min_box * max(rc.scale, 1.0):
             self.closed_bounds.append(lbd)
+            self.min_box_closed += 1
             return
         split = float(np.clip(z[i], lo[i] + 0.1 * width, hi[i] - 0.1 * width))
         for side in (0, 1):

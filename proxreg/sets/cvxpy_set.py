@@ -21,13 +21,17 @@ class CvxpySet(ConvexSet):
         Each must be DCP (so the set is convex).
     solver : str, optional
         The cvxpy solver for the projections (default ``"CLARABEL"``).
+    solver_options : dict, optional
+        Keyword arguments for ``Problem.solve`` (default: Clarabel at tolerances 1e-11).
 
     Notes
     -----
     Projection: the conic program ``min ‖y - x‖² s.t. constraints``, solved by cvxpy. Inside the
     branch and bound the set enters through separating half-spaces ``(x - P(x))ᵀ(y - P(x)) <= 0``
-    built from such projections, so bounds involving this leaf are certified up to the accuracy of
-    the conic solver (about 1e-8), not to machine precision as for the other leaves. The
+    whose direction comes from such a projection and whose offset is the support function
+    ``max a·z`` over the set, solved separately (and padded by 1e-9 relative): bounds involving
+    this leaf are certified up to the accuracy of the conic solver's optimal values, not to
+    machine precision as for the other leaves. The
     complement of such a set cannot be represented exactly and raises
     :class:`~proxreg.NotRepresentableError`.
 
@@ -40,7 +44,7 @@ class CvxpySet(ConvexSet):
     True
     """
 
-    def __init__(self, variable, constraints, solver: str = "CLARABEL"):
+    def __init__(self, variable, constraints, solver: str = "CLARABEL", solver_options=None):
         import cvxpy as cp
 
         if not isinstance(variable, cp.Variable) or len(variable.shape) != 1:
@@ -56,10 +60,15 @@ class CvxpySet(ConvexSet):
         self.variable = variable
         self.constraints = constraints
         self.solver = solver
+        self.solver_options = dict(
+            {"tol_feas": 1e-11, "tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11}
+            if solver == "CLARABEL" and solver_options is None else (solver_options or {}))
         self.dim = int(variable.shape[0])
         self._param = cp.Parameter(self.dim)
         obj = cp.Minimize(cp.sum_squares(variable - self._param))
         self._problem = cp.Problem(obj, constraints)
+        self._direction = cp.Parameter(self.dim)
+        self._support = cp.Problem(cp.Maximize(self._direction @ variable), constraints)
 
     def _violation(self, P):
         out = np.empty(P.shape[0])
@@ -71,7 +80,7 @@ class CvxpySet(ConvexSet):
     def _solve(self, y):
         self._param.value = np.asarray(y, dtype=float)
         try:
-            self._problem.solve(solver=self.solver)
+            self._problem.solve(solver=self.solver, **self.solver_options)
         except Exception:  # noqa: BLE001 - any solver failure is reported as "unknown"
             return None
         if self._problem.status not in ("optimal", "optimal_inaccurate"):
@@ -82,7 +91,25 @@ class CvxpySet(ConvexSet):
         """Projection of one point (``None`` when the conic solver fails)."""
         return self._solve(y)
 
+    def support(self, a) -> float | None:
+        """``max {a·z : z in the set}`` by cvxpy (``None`` when the solver fails)."""
+        self._direction.value = np.asarray(a, dtype=float)
+        try:
+            self._support.solve(solver=self.solver, **self.solver_options)
+        except Exception:  # noqa: BLE001 - reported as "no cut"
+            return None
+        if self._support.status != "optimal":
+            return None
+        return float(self._support.value)
+
     def cut(self, y, tol: float = 0.0):
+        """A supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
+
+        The direction comes from an (approximate) projection; the offset is the support function
+        ``h(a)`` solved separately, so an inaccurate projection point cannot make the cut cut
+        into the set: its validity rests only on the conic solver's optimal value (relative
+        accuracy about 1e-11 at the default tolerances, padded by ``1e-9·(1 + |h|)``).
+        """
         if self._violation(np.asarray(y).reshape(1, -1))[0] <= tol:
             return None
         q = self._solve(y)
@@ -93,8 +120,22 @@ class CvxpySet(ConvexSet):
         if nrm == 0:
             return None
         a = a / nrm
-        rhs = float(a @ q)
-        return a, rhs + 1e-8 * (1.0 + abs(rhs))
+        h = self.support(a)
+        if h is None:
+            return None
+        rhs = h + 1e-9 * (1.0 + abs(h))
+        if float(a @ y) <= rhs:
+            return None
+        return a, rhs
+
+    def is_empty(self) -> bool:
+        """Whether the constraints are infeasible (as the conic solver reports it)."""
+        self._direction.value = np.zeros(self.dim)
+        try:
+            self._support.solve(solver=self.solver)
+        except Exception:  # noqa: BLE001
+            return False
+        return self._support.status in ("infeasible", "infeasible_inaccurate")
 
     def complement_parts(self):
         raise NotRepresentableError(

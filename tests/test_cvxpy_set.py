@@ -1,0 +1,71 @@
+"""CvxpySet: user-defined convex pieces, checked against equivalent closed-form leaves."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import proxreg as pr
+
+cp = pytest.importorskip("cvxpy")
+
+
+def _l1_pair(n):
+    y = cp.Variable(n)
+    C = pr.CvxpySet(y, [cp.norm(y, 1) <= 1])
+    signs = np.array(list(itertools.product([-1.0, 1.0], repeat=n)))
+    return C, pr.Polytope(signs, np.ones(len(signs)))  # the same set, as A y <= b
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("n", [2, 3])
+def test_lone_cvxpy_set_matches_the_equivalent_polytope(seed, n):
+    rng = np.random.default_rng(seed)
+    C, P = _l1_pair(n)
+    x = rng.normal(size=n) * 2
+    r, ref = pr.project(C, x), pr.project(P, x)
+    assert r.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-9)
+    assert r.lower_bound <= ref.distance + 1e-12  # a valid bound, never above the truth
+    assert P.contains(r.x, tol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cvxpy_set_minus_a_ball_matches_the_polytope_version(seed):
+    rng = np.random.default_rng(seed)
+    C, P = _l1_pair(2)
+    B = pr.Ball(rng.uniform(-0.3, 0.3, 2), rng.uniform(0.2, 0.6))
+    x = B.center + rng.normal(size=2) * 0.1
+    r, ref = pr.project(C - B, x), pr.project(P - B, x)
+    assert r.status is pr.Status.OPTIMAL and ref.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-9)
+    assert r.lower_bound <= ref.distance + 1e-12
+    assert (P - B).contains(r.x, tol=1e-8)
+
+
+def test_p_norm_ball_against_cvxpy_directly():
+    y = cp.Variable(3)
+    C = pr.CvxpySet(y, [cp.norm(y, 3) <= 1.5])
+    x = np.array([2.0, -1.0, 0.5])
+    r = pr.project(C, x)
+    z = cp.Variable(3)
+    prob = cp.Problem(cp.Minimize(cp.norm(z - x)), [cp.norm(z, 3) <= 1.5])
+    prob.solve(solver="CLARABEL")
+    assert r.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(prob.value, rel=1e-6)
+    assert np.sum(np.abs(r.x) ** 3) ** (1 / 3) <= 1.5 + 1e-8
+
+
+def test_cvxpy_set_misuse():
+    y = cp.Variable(2)
+    C = pr.CvxpySet(y, [cp.norm(y, 1) <= 1])
+    with pytest.raises(pr.NotRepresentableError, match="complement of a CvxpySet"):
+        ~C
+    with pytest.raises(pr.FormatError, match="interchange format"):
+        C.to_dict()
+    with pytest.raises(pr.InvalidSetError, match="not DCP"):
+        pr.CvxpySet(y, [cp.norm(y, 1) >= 1])
+    with pytest.raises(pr.InvalidSetError, match="1-D cvxpy.Variable"):
+        pr.CvxpySet(cp.Variable((2, 2)), [cp.sum(y) <= 1])
+    assert not C.is_empty()
+    assert pr.CvxpySet(y, [y >= 1, y <= 0]).is_empty()
