@@ -88,10 +88,11 @@ class _Metric:
 
 
 def _to_dist(q: float) -> float:
-    """Distance lower bound from a bound on ½d² (with a relative safety margin)."""
+    """Distance lower bound from a bound on ½d² (the bound functions already carry the rounding
+    margin; this only guards the square root)."""
     if q == math.inf:
         return math.inf
-    q = q - 1e-13 * (1.0 + abs(q))
+    q = q * (1.0 - 1e-15)
     return math.sqrt(2.0 * q) if q > 0 else 0.0
 
 
@@ -102,7 +103,10 @@ def dual_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
         nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
     lam = np.maximum(lam, 0.0)
     r = f + G.T @ lam + A.T @ nu
-    return float(const - 0.5 * r @ Hinv @ r - lam @ h - nu @ b)
+    terms = (const, -0.5 * float(r @ Hinv @ r), -float(lam @ h), -float(nu @ b))
+    # rounding margin proportional to the magnitudes that cancel (not to the result, which can
+    # be tiny at small scales, nor a fixed absolute amount)
+    return float(sum(terms)) - 1e-14 * sum(abs(t) for t in terms)
 
 
 def ray_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
@@ -120,7 +124,8 @@ def ray_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
         return -math.inf
     if alpha <= 1e-300:
         return math.inf
-    return base + (beta + s) ** 2 / (2.0 * alpha)
+    gain = (beta + s) ** 2 / (2.0 * alpha)
+    return base + gain - 1e-14 * (abs(const) + 0.5 * abs(float(f @ Hinv @ f)) + gain)
 
 
 def _farkas_lp(G, h, A, b):

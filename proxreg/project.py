@@ -167,6 +167,22 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message="the point is already in the set")
     pieces = K.pieces
+    stacked = getattr(K, "_stacked", None)
+    if opts.W is None and stacked is not None:
+        kind, a, b = stacked  # a union of boxes or of balls: every member at once
+        if kind == "box":
+            Y = np.clip(p, a, b)
+        else:
+            D = p - a
+            nd = np.linalg.norm(D, axis=1, keepdims=True)
+            Y = a + D * np.minimum(1.0, b[:, None] / np.maximum(nd, 1e-300))
+        d = np.sqrt(np.sum((Y - p) ** 2, axis=1))
+        idx = int(np.argmin(d))
+        return ProjectionResult(x=Y[idx], distance=float(d[idx]), lower_bound=float(d[idx]),
+                                gap=0.0, status=Status.OPTIMAL, piece=idx,
+                                piece_label=pieces[idx].label, backend="closed-form",
+                                solve_time=time.perf_counter() - t0, point=p,
+                                message="closed form: exact")
     if opts.W is None and _all_closed_form(K):
         best, y, idx = np.inf, None, -1
         for k, pc in enumerate(pieces):

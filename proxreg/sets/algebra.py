@@ -38,8 +38,26 @@ class Union(Set):
     def __init__(self, *sets: Set):
         self.sets = _check_children(sets, "Union")
         self.dim = self.sets[0].dim
+        # unions of many boxes or balls: stack their data once, evaluate all at once
+        from .ball import Ball
+        from .box import Box
+
+        self._stacked = None
+        if len(self.sets) > 2 and all(type(c) is Box for c in self.sets):
+            self._stacked = ("box", np.array([c.lo for c in self.sets]),
+                             np.array([c.hi for c in self.sets]))
+        elif len(self.sets) > 2 and all(type(c) is Ball for c in self.sets):
+            self._stacked = ("ball", np.array([c.center for c in self.sets]),
+                             np.array([c.radius for c in self.sets]))
 
     def _violation(self, P):
+        if self._stacked is not None:
+            kind, a, b = self._stacked
+            if kind == "box":  # (m, k, n) -> max over n, min over k
+                V = np.maximum(a[None] - P[:, None], P[:, None] - b[None]).max(axis=2)
+            else:
+                V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
+            return V.min(axis=1)
         return np.min([s._violation(P) for s in self.sets], axis=0)
 
     def is_convex(self) -> bool:
