@@ -26,6 +26,8 @@ from .sets.ball import Ball
 __all__: list[str] = []
 
 _MAX_CUT_ROUNDS = 60
+_ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
+_NODE_MU = (1, 4)  # ... and at every other node, warm-started from the parent
 _SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 _MAX_POOL = 200
 
@@ -89,7 +91,8 @@ class _Metric:
 
 def _to_dist(q: float) -> float:
     """Distance lower bound from a bound on ½d² (the bound functions already carry the rounding
-    margin; this only guards the square root)."""
+    margin; this only guards the square root).
+    """
     if q == math.inf:
         return math.inf
     q = q * (1.0 - 1e-15)
@@ -521,7 +524,8 @@ class Engine:
 
     def _pulled(self, piece, y, bound) -> _Convex:
         """The cut loop stalled: pull ``y`` into each curved leaf along the segment to its
-        interior point; exact (feasible) if the result satisfies the whole core."""
+        interior point; exact (feasible) if the result satisfies the whole core.
+        """
         z = y.copy()
         for leaf in piece.curved:
             if not hasattr(leaf, "f"):  # a CvxpySet: its own (conic) projection
@@ -732,6 +736,59 @@ class Engine:
             return None
         vals = np.array([rc.value(res.y.reshape(1, -1))[0] for rc in piece.reverse])
         return res.bound, res.y, vals
+
+    def _sdp_multipliers(self, k: int, Gx, hx):
+        """Multipliers of the reverse constraints from the Shor SDP relaxation (cvxpy/Clarabel).
+
+        Used only as a guess: the bound is the dual function at these multipliers, evaluated by
+        :meth:`lagrangian` like any other, so an inaccurate SDP cannot make a false certificate.
+        Returns ``None`` when cvxpy or its solver fails.
+        """
+        try:
+            import cvxpy as cp
+        except ImportError:  # pragma: no cover - cvxpy is a dependency
+            return None
+        piece = self.pieces[k]
+        n = self.n
+        W, x = self.metric.W, self.x
+        y = cp.Variable(n)
+        Y = cp.Variable((n, n), symmetric=True)
+        M = cp.bmat([[Y, cp.reshape(y, (n, 1), order="F")],
+                     [cp.reshape(y, (1, n), order="F"), np.ones((1, 1))]])
+        G = np.vstack([piece.G, Gx])
+        h = np.concatenate([piece.h, hx])
+        cons = [M >> 0, G @ y <= h]
+        if piece.A.shape[0]:
+            cons.append(piece.A @ y == piece.b)
+        for leaf in piece.curved:
+            if hasattr(leaf, "quadratic_form"):
+                Q, q, c = leaf.quadratic_form()
+                cons.append(cp.trace(Q @ Y) + q @ y + c <= 0)
+        lo, hi = piece.bounding_box()
+        fin = np.isfinite(lo) & np.isfinite(hi)
+        if fin.any():  # RLT products of the box bounds: (hi - y)(y - lo) >= 0
+            idx = np.flatnonzero(fin)
+            cons.append(-cp.diag(Y)[idx] + cp.multiply(lo[idx] + hi[idx], y[idx])
+                        - lo[idx] * hi[idx] >= 0)
+        rev = [cp.trace(rc.Q @ Y) + rc.q @ y + rc.c >= 0 for rc in piece.reverse]
+        obj = cp.Minimize(0.5 * cp.trace(W @ Y) - (W @ x) @ y + 0.5 * float(x @ W @ x))
+        try:
+            cp.Problem(obj, cons + rev).solve(solver="CLARABEL")
+        except Exception:  # noqa: BLE001 - no guess is fine
+            return None
+        duals = [c.dual_value for c in rev]
+        if any(d is None for d in duals):
+            return None
+        mu = np.maximum(np.array([float(np.squeeze(d)) for d in duals]), 0.0)
+        # stay strictly inside the region where W - 2 Σ μ_j Q_j is positive definite
+        for _ in range(30):
+            H = W - 2.0 * sum(m * rc.Q for m, rc in zip(mu, piece.reverse))
+            try:
+                np.linalg.cholesky(H)
+                return mu
+            except np.linalg.LinAlgError:
+                mu = mu * 0.999
+        return None
 
     def mu_max(self, rc) -> float:
         """Largest μ keeping ``W - 2μQ`` positive definite."""
@@ -970,7 +1027,7 @@ class Engine:
         if not self._gap_ok(lbd):
             Gx, hx = np.vstack(Gs), np.concatenate(hs)
             viol = [int(i) for i in np.argsort(vals) if vals[i] < 0] or [j]
-            passes, iters = (2, 20) if node.depth == 0 else (1, 4)
+            passes, iters = _ROOT_MU if node.depth == 0 else _NODE_MU
             for _ in range(passes):
                 for jj in viol:
                     qb, mu, yl = self.search_mu(k, Gx, hx, mu, jj, iters)
@@ -979,6 +1036,16 @@ class Engine:
                         break
                 if lbd >= self.best_d or self._gap_ok(lbd) or len(viol) == 1:
                     break
+            if (node.depth == 0 and len(piece.reverse) > 1 and not self._gap_ok(lbd)
+                    and lbd < self.best_d):
+                # coordinate ascent can stall on the nonsmooth dual: ask the SDP (Shor)
+                # relaxation for joint multipliers, then evaluate them ourselves
+                mu_sdp = self._sdp_multipliers(k, Gx, hx)
+                if mu_sdp is not None:
+                    out = self.lagrangian(k, Gx, hx, mu_sdp)
+                    if out is not None and _to_dist(out[0]) > lbd:
+                        lbd, mu = _to_dist(out[0]), mu_sdp
+                        yl = out[1]
             if yl is not None and lbd < self.best_d:
                 self.ccp(k, yl, rounds=1)
             if lbd >= self.best_d:

@@ -34,7 +34,6 @@ import dataclasses
 import io
 import json
 import os
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -42,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from proxreg._files import atomic_write
 from proxreg_rl import systems as systems_mod
 from proxreg_rl.constraints import PROJECTIONS, PaperConstraint, choose_k
 from proxreg_rl.learners import METHODS, STEPS, Sample, make_learner
@@ -494,18 +494,7 @@ def run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
 
 # -- the store ----------------------------------------------------------------------------
 def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, data)
 
 
 def _json_bytes(obj: Any) -> bytes:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import clarabel  # noqa: E402
 import numpy as np
 import scipy.sparse as sp
 
 from .base import QPSolution, QPStatus
-
-import clarabel  # noqa: E402
 
 NAME = "clarabel"
 

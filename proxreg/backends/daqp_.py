@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import daqp  # noqa: E402  (ImportError handled by the registry)
 import numpy as np
 
 from .base import QPSolution, QPStatus
-
-import daqp  # noqa: E402  (ImportError handled by the registry)
 
 NAME = "daqp"
 _INF = 1e30

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import osqp  # noqa: E402
 import scipy.sparse as sp
 
 from .base import QPSolution, QPStatus
-
-import osqp  # noqa: E402
 
 NAME = "osqp"
 

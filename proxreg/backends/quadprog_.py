@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import quadprog  # noqa: E402
 
 from .base import QPSolution, QPStatus
-
-import quadprog  # noqa: E402
 
 NAME = "quadprog"
 
