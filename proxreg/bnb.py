@@ -304,13 +304,21 @@ class Engine:
         tol = 0.1 * self.opts.feas_tol
         best_bound = -math.inf
         y = None
+        fallback = None
         for rnd in range(_MAX_CUT_ROUNDS):
             if rnd == _SWITCH_ROUND and len(piece.curved) == 1:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
                 out = self._single_curved(piece, piece.curved[0], G0, h0, H, f, const,
                                           best_bound)
                 if out is not None:
-                    return out
+                    val = float(0.5 * out.y @ H @ out.y + f @ out.y + const)
+                    if not out.exact or val - out.bound <= 1e-12 * (1.0 + abs(val)):
+                        return out
+                    # not closed (a degenerate leaf: e.g. a ball touching a half-space in one
+                    # point, where the multiplier runs off to infinity): the cuts go on, and
+                    # this answer stays as the fallback
+                    fallback = out
+                    best_bound = max(best_bound, out.bound)
             if pool:
                 G = np.vstack([G0, np.array([c[0] for c in pool])])
                 h = np.concatenate([h0, np.array([c[1] for c in pool])])
@@ -345,7 +353,12 @@ class Engine:
                        for lf in piece.curved):
                     return _Convex("ok", y, best_bound, exact=True)
                 break  # no cut separates y, yet it is not inside (a solver-accuracy gap)
-        return self._pulled(piece, y, best_bound)
+        out = self._pulled(piece, y, best_bound)
+        if fallback is not None and (not out.exact or self.metric.dist(fallback.y)
+                                     < self.metric.dist(out.y)):
+            fallback.bound = max(fallback.bound, out.bound)
+            return fallback
+        return out
 
     def _single_curved(self, piece, leaf, G, h, H, f, const, best_bound):
         """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.

@@ -70,10 +70,10 @@ __all__ = [
 COLUMNS = (
     "system", "method", "task", "iteration", "reward", "learner_reward", "in_set",
     "projection_distance", "projection_time", "projected", "safeguarded", "residual",
-    "rank_deficient", "n_clipped",
+    "rank_deficient", "n_clipped", "uncertified",
 )
 _METRICS = COLUMNS[4:]
-_FORMAT_VERSION = 1
+_FORMAT_VERSION = 2  # 2: the uncertified column
 
 
 class ProtocolError(ValueError):
@@ -482,7 +482,8 @@ def run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
                       "in_set": in_set[i], "projection_distance": s.projection_distance,
                       "projection_time": s.projection_time, "projected": s.projected,
                       "safeguarded": s.safeguarded, "residual": s.residual,
-                      "rank_deficient": s.rank_deficient, "n_clipped": clipped[i]}
+                      "rank_deficient": s.rank_deficient, "n_clipped": clipped[i],
+                      "uncertified": s.uncertified}
             for j, k in enumerate(mkeys):
                 for c in _METRICS:
                     metrics[k][c][it] = values[c][j]
@@ -675,7 +676,7 @@ def assemble(out: Path, keys: Sequence[RunKey], path: Path) -> None:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(COLUMNS)
-    ints = {"in_set", "projected", "safeguarded", "rank_deficient", "n_clipped"}
+    ints = {"in_set", "projected", "safeguarded", "rank_deficient", "n_clipped", "uncertified"}
     for key in keys:
         with np.load(key.folder(out) / "metrics.npz") as data:
             cols = {c: data[c] for c in _METRICS}

@@ -114,6 +114,9 @@ class LearnerState(NamedTuple):
         ``(m,)`` bool: a convex combination left the (non-convex) set and was re-projected.
     rank_deficient : numpy.ndarray
         ``(m,)`` bool: an eNAC regression of the last update was rank deficient.
+    uncertified : numpy.ndarray
+        ``(m,)`` int: projections of the last update that proxreg did not certify optimal
+        (0 for the decomposition, which is exact by construction for this set).
 
     """
 
@@ -129,6 +132,7 @@ class LearnerState(NamedTuple):
     projected: np.ndarray
     safeguarded: np.ndarray
     rank_deficient: np.ndarray
+    uncertified: np.ndarray
 
 
 def normalised_step(w: np.ndarray, fisher: np.ndarray, kind: str, size: float) -> np.ndarray:
@@ -248,7 +252,7 @@ class _Base:
         nan = np.full(m, np.nan)
         false = np.zeros(m, dtype=bool)
         return LearnerState(0, theta, theta.copy(), 0, nan, nan, nan, np.zeros(m), np.zeros(m),
-                            false, false, false)
+                            false, false, false, np.zeros(m, dtype=int))
 
     def _init_projection(self, theta: np.ndarray) -> np.ndarray:
         return self._project(theta).x
@@ -353,17 +357,20 @@ class Mann(_Base):
         proj = self._project(theta + self.rho * w)
         new = (1.0 - self.alpha) * theta + self.alpha * proj.x
         dist, ptime = proj.distance.copy(), proj.time.copy()
+        uncert = (~proj.certified).astype(int)
         guarded = np.zeros(len(theta), dtype=bool)
         if self.safeguard:
             guarded = ~self.contains(new)
             if guarded.any():
                 new, extra = _safeguard(self, new)
                 dist, ptime = dist + extra.distance, ptime + extra.time
+                uncert = uncert + (~extra.certified).astype(int)
         return LearnerState(
             iteration=state.iteration + 1, theta=new, aux=new, evaluations=state.evaluations + 1,
             residual=np.linalg.norm(theta - proj.x, axis=1), reward=sample.reward,
             learner_reward=sample.reward, projection_distance=dist, projection_time=ptime,
             projected=proj.moved, safeguarded=guarded, rank_deficient=~est.full_rank,
+            uncertified=uncert,
         )
 
 
@@ -402,12 +409,14 @@ class TwoStep(_Base):
     def _combine(self, theta, x, weight, dist, ptime):
         new = (1.0 - weight) * theta + weight * x
         guarded = np.zeros(len(theta), dtype=bool)
+        uncert = np.zeros(len(new), dtype=int)
         if self.safeguard:
             guarded = ~self.contains(new)
             if guarded.any():
                 new, extra = _safeguard(self, new)
                 dist, ptime = dist + extra.distance, ptime + extra.time
-        return new, dist, ptime, guarded
+                uncert = (~extra.certified).astype(int)
+        return new, dist, ptime, guarded, uncert
 
     def advance(self, state: LearnerState, stage: int, sample: Sample) -> LearnerState:
         """Stage 0: sample at ``theta``, compute ``mu``; stage 1: sample at ``mu``, step."""
@@ -415,13 +424,14 @@ class TwoStep(_Base):
         if stage == 0:
             w, est = self._direction(sample, sample.returns)
             proj = self._project(theta + self.rho * w)
-            mu, dist, ptime, guarded = self._combine(
+            mu, dist, ptime, guarded, unc = self._combine(
                 theta, proj.x, self.beta, proj.distance.copy(), proj.time.copy())
             state = state._replace(
                 aux=mu, evaluations=state.evaluations + 1,
                 residual=np.linalg.norm(theta - proj.x, axis=1), reward=sample.reward,
                 learner_reward=sample.reward, projection_distance=dist, projection_time=ptime,
-                projected=proj.moved, safeguarded=guarded, rank_deficient=~est.full_rank)
+                projected=proj.moved, safeguarded=guarded, rank_deficient=~est.full_rank,
+                uncertified=unc + (~proj.certified).astype(int))
             if not self.reuse_gradient:
                 return state
             w_mu = w
@@ -431,13 +441,14 @@ class TwoStep(_Base):
                                    rank_deficient=state.rank_deficient | ~est.full_rank)
         mu = state.aux
         proj = self._project(mu + self.rho * w_mu)
-        new, dist, ptime, guarded = self._combine(
+        new, dist, ptime, guarded, unc = self._combine(
             theta, proj.x, self.alpha, state.projection_distance + proj.distance,
             state.projection_time + proj.time)
         return state._replace(
             iteration=state.iteration + 1, theta=new, projection_distance=dist,
             projection_time=ptime, projected=state.projected | proj.moved,
-            safeguarded=state.safeguarded | guarded)
+            safeguarded=state.safeguarded | guarded,
+            uncertified=state.uncertified + unc + (~proj.certified).astype(int))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -513,6 +524,7 @@ class PNAC(_Base):
             reward=sample.reward, learner_reward=sample.reward - self.penalty * pen * sample.cost,
             projection_distance=proj.distance, projection_time=proj.time, projected=proj.moved,
             safeguarded=np.zeros(len(theta), dtype=bool), rank_deficient=~est.full_rank,
+            uncertified=(~proj.certified).astype(int),
         )
 
 
