@@ -28,6 +28,7 @@ __all__: list[str] = []
 _MAX_CUT_ROUNDS = 60
 _ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
 _NODE_MU = (1, 4)  # ... and at every other node, warm-started from the parent
+_CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 _SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 _MAX_POOL = 200
 
@@ -598,9 +599,16 @@ class Engine:
         return y + dy
 
     def ccp(self, k: int, y0: np.ndarray, rounds: int = 3) -> None:
-        """Inner convex approximation: linearise each reverse constraint, solve, repeat."""
+        """Inner convex approximation: linearise each reverse constraint, solve, repeat.
+
+        Each solve gives a feasible point (the linearised half-spaces lie inside the reverse
+        constraints), and the sequence decreases to a KKT point; it stops after ``rounds``
+        solves or when a round gains less than 1e-10 relative, and when it is heading for a
+        point no better than the incumbent.
+        """
         piece = self.pieces[k]
         y = y0
+        d_prev = math.inf
         for it in range(rounds):
             Gs, hs = [], []
             for rc in piece.reverse:
@@ -617,9 +625,13 @@ class Engine:
             res = self.solve_convex(k, np.array(Gs), np.array(hs), certify=False)
             if res.status != "ok" or res.y is None:
                 return
-            improved = self.offer(k, res.y)
-            if not improved and it > 0:
-                return
+            self.offer(k, res.y)
+            d = self.metric.dist(res.y)
+            if d >= d_prev * (1.0 - 1e-10):
+                return  # converged
+            if it >= 2 and d > self.best_d * (1.0 + 1e-3):
+                return  # a worse local solution: not worth more rounds
+            d_prev = d
             y = res.y
 
     def _probe(self, k: int, y0: np.ndarray) -> None:
@@ -937,13 +949,13 @@ class Engine:
                 fl, yb = self.floor(rc)
                 floor_lb = max(floor_lb, fl)
                 if yb is not None and not self.offer(k, yb):
-                    self.ccp(k, yb, rounds=2)
+                    self.ccp(k, yb, rounds=_CCP_ROOT)
             lb0 = max(root_lb, floor_lb)
             if math.isfinite(self.best_d) and (lb0 >= self.best_d or self._gap_ok(lb0)):
                 self.settled_lb = min(self.settled_lb, lb0)  # solved at the root
                 continue
             if res.y is not None:
-                self.ccp(k, res.y, rounds=3)
+                self.ccp(k, res.y, rounds=_CCP_ROOT)
             if not math.isfinite(self.best_d):
                 self._probe(k, res.y if res.y is not None else self.x)
             heapq.heappush(heap, _Node(max(root_lb, floor_lb), next(seq), k, None, 0))
