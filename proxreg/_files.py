@@ -10,8 +10,10 @@ __all__ = ["atomic_write"]
 
 
 def atomic_write(path, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` atomically: a temporary file in the same folder, fsync'd,
-    then ``os.replace``-d, so a crash leaves either the old file or the new one, never a part.
+    """Write ``data`` to ``path`` atomically.
+
+    The data goes to a temporary file in the same folder, fsync'd, then ``os.replace``-d, so a
+    crash leaves either the old file or the new one, never a part.
 
     The file gets the usual permissions (``0o666`` less the umask), not ``mkstemp``'s ``0o600``.
     """

@@ -48,7 +48,7 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, No
         a = a.reshape(1, -1)
     if a.ndim != 2:
         raise InvalidSetError(f"`{name}` must be a 2-D array, got shape {a.shape}")
-    for got, want, what in zip(a.shape, shape, ("rows", "columns")):
+    for got, want, what in zip(a.shape, shape, ("rows", "columns"), strict=True):
         if want is not None and got != want:
             raise DimensionError(f"`{name}` must have {want} {what}, got shape {a.shape}")
     if a.size == 0:

@@ -97,7 +97,7 @@ class Piece:
         return v
 
     def bounding_box(self):
-        """A box containing the piece (from its leaves; entries may be infinite)."""
+        """Return a box containing the piece (from its leaves; entries may be infinite)."""
         lo, hi = np.full(self.dim, -np.inf), np.full(self.dim, np.inf)
         for leaf in self.leaves:
             a, c = leaf.bounding_box()
@@ -139,7 +139,7 @@ def _conjunctions(s: Set, path: str):
 
 
 def normal_form(s: Set) -> tuple[Piece, ...]:
-    """The normal form of ``s``: a tuple of :class:`Piece` whose union is ``s``."""
+    """Return the normal form of ``s``: a tuple of :class:`Piece` whose union is ``s``."""
     conj = _conjunctions(s, "K")
     if len(conj) > MAX_PIECES:
         raise NotRepresentableError(

@@ -31,7 +31,7 @@ DEFAULTS = {
 
 def _validate_options(K, *, backend, metric, abs_gap, rel_gap, min_box, max_nodes, time_limit,
                       feas_tol, callback, backend_options) -> Options:
-    """The single validator of :func:`project`'s options (messages are pinned by tests)."""
+    """Validate :func:`project`'s options, the single validator (messages are pinned by tests)."""
     if not isinstance(K, Set):
         raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
     name = DEFAULT_BACKEND if backend is None else backend

@@ -46,7 +46,7 @@ def available_backends() -> tuple[str, ...]:
 
 
 def get_backend(name: str):
-    """The backend module called ``name``, with a clear error when unknown or missing."""
+    """Return the backend module called ``name``, with a clear error when unknown or missing."""
     if not isinstance(name, str):
         raise BackendError(f"`backend` must be a string, got {name!r}")
     if name in _REGISTRY:

@@ -12,7 +12,11 @@ NAME = "clarabel"
 
 
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
-    """Solve with Clarabel: ``A y + s = b`` with ``s`` in the zero cone (equalities) and ``s >= 0``."""
+    """Solve with Clarabel.
+
+    Clarabel's constraints are ``A y + s = b`` with ``s`` in the zero cone (equalities) and
+    ``s >= 0``.
+    """
     m, p = G.shape[0], A.shape[0]
     n = H.shape[0]
     M = sp.csc_matrix(np.vstack([A, G])) if m + p else sp.csc_matrix((0, n))

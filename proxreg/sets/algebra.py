@@ -1,4 +1,7 @@
-"""The algebra nodes: :class:`Union`, :class:`Intersection`, :class:`Complement`, :class:`Difference`."""
+"""The algebra nodes.
+
+:class:`Union`, :class:`Intersection`, :class:`Complement` and :class:`Difference`.
+"""
 
 from __future__ import annotations
 
@@ -61,13 +64,16 @@ class Union(Set):
         return np.min([s._violation(P) for s in self.sets], axis=0)
 
     def is_convex(self) -> bool:
+        """Return whether the union has a single, convex member. See :meth:`Set.is_convex`."""
         return len(self.sets) == 1 and self.sets[0].is_convex()
 
     def bounding_box(self):
+        """Return the box hull of the members' boxes. See :meth:`Set.bounding_box`."""
         boxes = [s.bounding_box() for s in self.sets]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "union", "sets": [s.to_dict() for s in self.sets]}
 
     def __repr__(self) -> str:
@@ -90,13 +96,16 @@ class Intersection(Set):
         return np.max([s._violation(P) for s in self.sets], axis=0)
 
     def is_convex(self) -> bool:
+        """Return whether every member is convex. See :meth:`Set.is_convex`."""
         return all(s.is_convex() for s in self.sets)
 
     def bounding_box(self):
+        """Return the intersection of the members' boxes. See :meth:`Set.bounding_box`."""
         boxes = [s.bounding_box() for s in self.sets]
         return np.max([b[0] for b in boxes], axis=0), np.min([b[1] for b in boxes], axis=0)
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "intersection", "sets": [s.to_dict() for s in self.sets]}
 
     def __repr__(self) -> str:
@@ -104,7 +113,7 @@ class Intersection(Set):
 
 
 class Complement(Set):
-    """The closure of the complement of a convex leaf: ``cl(R^n \\ C)``.
+    r"""The closure of the complement of a convex leaf: ``cl(R^n \ C)``.
 
     Notes
     -----
@@ -129,6 +138,7 @@ class Complement(Set):
         return -self.set._violation(P)
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "complement", "set": self.set.to_dict()}
 
     def __invert__(self) -> Set:
@@ -139,7 +149,7 @@ class Complement(Set):
 
 
 def complement(s: Set) -> Set:
-    """The closure of the complement of ``s``, with De Morgan's laws down to the leaves."""
+    """Return the closure of the complement of ``s``, with De Morgan's laws down to the leaves."""
     if isinstance(s, ConvexSet):
         return Complement(s)
     if isinstance(s, Complement):
@@ -152,7 +162,7 @@ def complement(s: Set) -> Set:
 
 
 def Difference(a: Set, b: Set) -> Set:  # noqa: N802 - reads as a set constructor
-    """The closure of ``a`` minus ``b``: ``a ∩ cl(R^n \\ b)``."""
+    r"""Return the closure of ``a`` minus ``b``: ``a ∩ cl(R^n \ b)``."""
     if not isinstance(a, Set) or not isinstance(b, Set):
         raise InvalidSetError("both arguments of Difference must be proxreg sets")
     if a.dim != b.dim:

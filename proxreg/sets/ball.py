@@ -42,12 +42,14 @@ class Ball(QuadraticLeaf):
         return np.linalg.norm(P - self.center, axis=-1) - self.radius
 
     def project_closed_form(self, P):
+        """See :meth:`ConvexSet.project_closed_form`."""
         d = P - self.center
         nrm = np.linalg.norm(d, axis=-1, keepdims=True)
         scale = np.minimum(1.0, self.radius / np.maximum(nrm, 1e-300))
         return self.center + d * scale
 
     def cut(self, y, tol: float = 0.0):
+        """See :meth:`ConvexSet.cut`."""
         d = y - self.center
         nrm = float(np.linalg.norm(d))
         if nrm - self.radius <= tol:
@@ -57,12 +59,15 @@ class Ball(QuadraticLeaf):
         return u, rhs + 1e-13 * (1.0 + abs(rhs))
 
     def is_empty(self) -> bool:
+        """See :meth:`ConvexSet.is_empty`."""
         return False
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         return self.center - self.radius, self.center + self.radius
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "ball", "center": self.center.tolist(), "radius": self.radius}
 
     def __repr__(self) -> str:

@@ -62,7 +62,7 @@ class Set:
         return False
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """A box ``(lo, hi)`` containing the set; entries may be infinite."""
+        """Return a box ``(lo, hi)`` containing the set; entries may be infinite."""
         n = self.dim
         return np.full(n, -np.inf), np.full(n, np.inf)
 
@@ -74,11 +74,11 @@ class Set:
         return normal_form(self)
 
     def to_dict(self) -> dict:  # pragma: no cover - abstract
-        """The set in the interchange format (plain dicts and lists)."""
+        """Return the set in the interchange format (plain dicts and lists)."""
         raise NotImplementedError
 
     def to_json(self, **kwargs) -> str:
-        """The set as a JSON document in the interchange format."""
+        """Return the set as a JSON document in the interchange format."""
         import json
 
         return json.dumps(self.to_dict(), **kwargs)
@@ -154,6 +154,7 @@ class ConvexSet(Set):
     has_closed_form: bool = False
 
     def is_convex(self) -> bool:
+        """Return ``True``: a leaf is convex. See :meth:`Set.is_convex`."""
         return True
 
     def is_empty(self) -> bool:
@@ -165,14 +166,14 @@ class ConvexSet(Set):
         raise NotImplementedError
 
     def cut(self, y: np.ndarray):
-        """A half-space ``(a, b)`` with ``a·z <= b`` for every member ``z``, violated by ``y``.
+        """Return a half-space ``(a, b)`` with ``a·z <= b`` on the whole set, violated by ``y``.
 
         Returns ``None`` when ``y`` is inside (within a tiny tolerance). Only curved leaves need it.
         """
         raise NotImplementedError
 
     def complement_parts(self):
-        """The closure of the complement, exactly.
+        """Return the closure of the complement, exactly.
 
         Returns ``("reverse", ReverseConstraint)`` for the outside of a convex quadratic set, or
         ``("union", [ConvexSet, ...])`` for a union of half-spaces.

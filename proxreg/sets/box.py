@@ -44,9 +44,11 @@ class Box(ConvexSet):
         return np.max(np.maximum(self.lo - P, P - self.hi), axis=-1)
 
     def project_closed_form(self, P):
+        """See :meth:`ConvexSet.project_closed_form`."""
         return np.clip(P, self.lo, self.hi)
 
     def linear_rows(self):
+        """See :meth:`ConvexSet.linear_rows`."""
         n = self.dim
         eye = np.eye(n)
         up, dn = np.isfinite(self.hi), np.isfinite(self.lo)
@@ -55,6 +57,7 @@ class Box(ConvexSet):
         return G, h, np.zeros((0, n)), np.zeros(0)
 
     def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`."""
         n = self.dim
         eye = np.eye(n)
         parts = [Halfspace(eye[i], self.lo[i]) for i in range(n) if np.isfinite(self.lo[i])]
@@ -62,9 +65,11 @@ class Box(ConvexSet):
         return ("union", parts)
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         return self.lo.copy(), self.hi.copy()
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "box", "lo": self.lo.tolist(), "hi": self.hi.tolist()}
 
     def __repr__(self) -> str:

@@ -56,7 +56,9 @@ class CvxpySet(ConvexSet):
             if not isinstance(con, cp.constraints.constraint.Constraint):
                 raise InvalidSetError(f"`constraints[{i}]` is not a cvxpy constraint: {con!r}")
             if not con.is_dcp():
-                raise InvalidSetError(f"`constraints[{i}]` is not DCP, so the set may not be convex")
+                raise InvalidSetError(
+                    f"`constraints[{i}]` is not DCP, so the set may not be convex"
+                )
         self.variable = variable
         self.constraints = constraints
         self.solver = solver
@@ -103,7 +105,7 @@ class CvxpySet(ConvexSet):
         return float(self._support.value)
 
     def cut(self, y, tol: float = 0.0):
-        """A supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
+        """Return a supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
 
         The direction comes from an (approximate) projection; the offset is the support function
         ``h(a)`` solved separately, so an inaccurate projection point cannot make the cut cut
@@ -138,12 +140,14 @@ class CvxpySet(ConvexSet):
         return self._support.status in ("infeasible", "infeasible_inaccurate")
 
     def complement_parts(self):
+        """Raise :class:`~proxreg.NotRepresentableError`. See :meth:`ConvexSet.complement_parts`."""
         raise NotRepresentableError(
             "the complement of a CvxpySet has no exact representation; write the set with "
             "Ball/Ellipsoid/Quadratic/Box/Halfspace/Polytope leaves to take complements"
         )
 
     def to_dict(self) -> dict:
+        """Raise :class:`~proxreg.FormatError`: no interchange form. See :meth:`Set.to_dict`."""
         raise FormatError("a CvxpySet cannot be written in the interchange format")
 
     def __repr__(self) -> str:

@@ -56,13 +56,16 @@ class Ellipsoid(QuadraticLeaf):
         return (r - 1.0) / self._sqrt_w_min
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         half = np.sqrt(np.diag(np.linalg.inv(self.shape)))
         return self.center - half, self.center + half
 
     def is_empty(self) -> bool:
+        """See :meth:`ConvexSet.is_empty`."""
         return False
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "ellipsoid", "center": self.center.tolist(), "shape": self.shape.tolist()}
 
     def __repr__(self) -> str:

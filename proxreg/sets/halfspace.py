@@ -41,17 +41,21 @@ class Halfspace(ConvexSet):
         return (P @ self.a - self.b) / self._norm
 
     def project_closed_form(self, P):
+        """See :meth:`ConvexSet.project_closed_form`."""
         t = np.maximum(0.0, P @ self.a - self.b) / self._norm**2
         return P - t[:, None] * self.a
 
     def linear_rows(self):
+        """See :meth:`ConvexSet.linear_rows`."""
         n = self.dim
         return self.a.reshape(1, n), np.array([self.b]), np.zeros((0, n)), np.zeros(0)
 
     def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`."""
         return ("union", [Halfspace(-self.a, -self.b)])
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         n = self.dim
         lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
         nz = np.flatnonzero(self.a)
@@ -64,6 +68,7 @@ class Halfspace(ConvexSet):
         return lo, hi
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "halfspace", "a": self.a.tolist(), "b": self.b}
 
     def __repr__(self) -> str:

@@ -38,13 +38,16 @@ class Polytope(ConvexSet):
         return np.max((P @ self.A.T - self.b) / self._norms, axis=-1)
 
     def linear_rows(self):
+        """See :meth:`ConvexSet.linear_rows`."""
         n = self.dim
         return np.array(self.A), np.array(self.b), np.zeros((0, n)), np.zeros(0)
 
     def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`."""
         return ("union", [Halfspace(-self.A[i], -self.b[i]) for i in range(self.A.shape[0])])
 
     def is_empty(self) -> bool:
+        """See :meth:`ConvexSet.is_empty`."""
         from scipy.optimize import linprog
 
         res = linprog(np.zeros(self.dim), A_ub=self.A, b_ub=self.b, bounds=(None, None),
@@ -52,6 +55,7 @@ class Polytope(ConvexSet):
         return res.status == 2
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         from scipy.optimize import linprog
 
         n = self.dim
@@ -66,6 +70,7 @@ class Polytope(ConvexSet):
         return lo, hi
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "polytope", "A": self.A.tolist(), "b": self.b.tolist()}
 
     def __repr__(self) -> str:

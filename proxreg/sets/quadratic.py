@@ -29,7 +29,7 @@ class QuadraticLeaf(ConvexSet):
         return self._Q, self._q, self._c
 
     def f(self, Y: np.ndarray) -> np.ndarray:
-        """The defining quadratic at each row of ``Y``."""
+        """Evaluate the defining quadratic at each row of ``Y``."""
         return np.einsum("...i,ij,...j->...", Y, self._Q, Y) + Y @ self._q + self._c
 
     def cut(self, y: np.ndarray, tol: float = 0.0):
@@ -63,9 +63,11 @@ class QuadraticLeaf(ConvexSet):
         return grad, rhs + 1e-13 * (1.0 + abs(rhs))
 
     def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`."""
         return ("reverse", ReverseConstraint(self._Q, self._q, self._c, source=self))
 
     def is_empty(self) -> bool:
+        """See :meth:`ConvexSet.is_empty`."""
         return self._min_value() > 1e-12 * (1.0 + abs(self._c))
 
     def _min_value(self) -> float:
@@ -133,6 +135,7 @@ class Quadratic(QuadraticLeaf):
         self._interior = y if float(self.f(y)) < 0 else None
 
     def bounding_box(self):
+        """See :meth:`Set.bounding_box`."""
         Q = self.Q
         w, V = np.linalg.eigh(Q)
         if w.min() <= 1e-12 * max(1.0, w.max()):
@@ -146,6 +149,7 @@ class Quadratic(QuadraticLeaf):
         return ctr - half, ctr + half
 
     def to_dict(self) -> dict:
+        """See :meth:`Set.to_dict`."""
         return {"type": "quadratic", "Q": self.Q.tolist(), "q": self.q.tolist(), "c": self.c}
 
     def __repr__(self) -> str:

@@ -35,7 +35,7 @@ class ReverseConstraint:
     c: float
     source: object = None
     L: np.ndarray = field(init=False, repr=False)
-    l: np.ndarray = field(init=False, repr=False)
+    l: np.ndarray = field(init=False, repr=False)  # noqa: E741 - public attribute
     a: np.ndarray = field(init=False, repr=False)
     c0: float = field(init=False, repr=False)
     scale: float = field(init=False, repr=False)
@@ -48,12 +48,12 @@ class ReverseConstraint:
         w, Vr = w[keep], V[:, keep]
         L = np.sqrt(w)[:, None] * Vr.T
         qr = Vr.T @ self.q
-        l = 0.5 * qr / np.sqrt(w)
+        offset = 0.5 * qr / np.sqrt(w)
         a = self.q - Vr @ qr
         a[np.abs(a) < 1e-14 * (1 + np.abs(self.q).max(initial=0.0))] = 0.0
         c0 = float(self.c - 0.25 * np.sum(qr**2 / w))
         object.__setattr__(self, "L", L)
-        object.__setattr__(self, "l", l)
+        object.__setattr__(self, "l", offset)
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "c0", c0)
         # a length scale: ‖z‖ at the boundary, used to turn g into a distance-like violation
@@ -91,7 +91,7 @@ class ReverseConstraint:
         return -g / max(1.0, np.linalg.norm(self.a))
 
     def secant_row(self, lo: np.ndarray, hi: np.ndarray):
-        """The secant relaxation over ``lo <= z <= hi`` as a row ``(G, h)`` of ``G y <= h``.
+        """Return the secant relaxation over ``lo <= z <= hi`` as a row ``(G, h)`` of ``G y <= h``.
 
         Since ``z_i² <= (lo_i + hi_i) z_i - lo_i hi_i`` on the box, ``g >= 0`` implies
         ``Σ (lo_i + hi_i) z_i - lo_i hi_i + aᵀy + c0 >= 0``.
