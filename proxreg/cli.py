@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._cli_util import nonneg_float, positive_float, positive_int
 from ._files import atomic_write
 from .backends import DEFAULT_BACKEND, available_backends
 from .errors import ProxregError
@@ -56,33 +57,6 @@ class _Parser(argparse.ArgumentParser):
         raise CLIError(f"{message} (see '{self.prog} --help')")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not math.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    v = _nonneg_float(text)
-    if v == 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``proxreg`` command."""
     parser = _Parser(
@@ -116,13 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--backend", metavar="NAME",
                     help=f"QP backend (installed: {', '.join(available_backends())}; "
                          f"default: {DEFAULT_BACKEND})")
-    pp.add_argument("--rel-gap", type=_nonneg_float, default=DEFAULTS["rel_gap"], metavar="R",
+    pp.add_argument("--rel-gap", type=nonneg_float, default=DEFAULTS["rel_gap"], metavar="R",
                     help="relative optimality gap (default: %(default)g)")
-    pp.add_argument("--abs-gap", type=_nonneg_float, default=DEFAULTS["abs_gap"], metavar="A",
+    pp.add_argument("--abs-gap", type=nonneg_float, default=DEFAULTS["abs_gap"], metavar="A",
                     help="absolute optimality gap (default: %(default)g)")
-    pp.add_argument("--max-nodes", type=_positive_int, default=DEFAULTS["max_nodes"], metavar="N",
+    pp.add_argument("--max-nodes", type=positive_int, default=DEFAULTS["max_nodes"], metavar="N",
                     help="branch-and-bound node limit (default: %(default)d)")
-    pp.add_argument("--time-limit", type=_positive_float, default=None, metavar="SECONDS",
+    pp.add_argument("--time-limit", type=positive_float, default=None, metavar="SECONDS",
                     help="time limit per point in seconds (default: none)")
 
     pi = sub.add_parser(

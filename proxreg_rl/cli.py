@@ -8,6 +8,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from proxreg._cli_util import nonneg_int, positive_int, positive_number
 from proxreg_rl import systems as systems_mod
 from proxreg_rl.learners import METHODS
 
@@ -36,36 +37,6 @@ def _names(kind: str, valid: Sequence[str]):
     return parse
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _nonneg(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
-
-
-def _posfloat(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -88,16 +59,17 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--methods", type=_names("method", tuple(METHODS)), default=tuple(METHODS),
                    metavar="LIST",
                    help="comma-separated methods or 'all' (default mann,two_step,pnac)")
-    r.add_argument("--tasks", type=_positive, default=10, help="tasks per system (default 10)")
-    r.add_argument("--iterations", type=_positive, default=1000,
+    r.add_argument("--tasks", type=positive_int, default=10, help="tasks per system (default 10)")
+    r.add_argument("--iterations", type=positive_int, default=1000,
                    help="policy updates per run (default 1000)")
-    r.add_argument("--trajectories", type=_positive, default=50,
+    r.add_argument("--trajectories", type=positive_int, default=50,
                    help="episodes per eNAC estimate (default 50)")
-    r.add_argument("--horizon", type=_positive, default=150, help="steps per episode (default 150)")
-    r.add_argument("--seed", type=_nonneg, default=0, help="root seed (default 0)")
+    r.add_argument("--horizon", type=positive_int, default=150,
+                   help="steps per episode (default 150)")
+    r.add_argument("--seed", type=nonneg_int, default=0, help="root seed (default 0)")
     r.add_argument("--out", default="proxreg-rl-results",
                    help="run store and output folder (default ./proxreg-rl-results)")
-    r.add_argument("--jobs", type=_positive, default=min(os.cpu_count() or 1, 6),
+    r.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
                    help="systems run in parallel (default: the number of cores, at most 6); "
                         "results do not depend on it")
     r.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
@@ -108,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
                         "seed's decomposition")
     r.add_argument("--step", choices=("unit", "kl", "raw"), default="unit",
                    help="normalisation of the eNAC step (default unit: w/||w||)")
-    r.add_argument("--step-size", type=_posfloat, default=0.1,
+    r.add_argument("--step-size", type=positive_number, default=0.1,
                    help="length of the normalised step (default 0.1)")
     r.add_argument("--reuse-gradient", action="store_true",
                    help="cheap two-step variant: reuse the eNAC estimate at theta for mu")

@@ -135,14 +135,16 @@ class LinearGaussianPolicy:
             )
         return theta.reshape(theta.shape[0], self.state_dim, self.action_dim)
 
-    def _check_states(self, gains: np.ndarray, states: Any) -> np.ndarray:
+    def _states_and_mean(self, theta: Any, states: Any) -> tuple[np.ndarray, np.ndarray]:
+        # The checked ``states`` and the mean action ``K^T s`` (shared by every method).
+        gains = self.gains(theta)
         states = np.asarray(states, dtype=float)
         n_tasks = gains.shape[0]
         if states.ndim < 2 or states.shape[0] != n_tasks or states.shape[-1] != self.state_dim:
             raise ValueError(
                 f"`states` must have shape ({n_tasks}, ..., {self.state_dim}), got {states.shape}"
             )
-        return states
+        return states, np.einsum("kij,k...i->k...j", gains, states)
 
     def _check_sigma(self, sigma: Any, n_tasks: int, ndim: int) -> np.ndarray:
         sigma = np.asarray(sigma, dtype=float)
@@ -170,12 +172,11 @@ class LinearGaussianPolicy:
             ``(n_tasks, ..., action_dim)``.
 
         """
-        gains = self.gains(theta)
-        states = self._check_states(gains, states)
-        return np.einsum("kij,k...i->k...j", gains, states)
+        return self._states_and_mean(theta, states)[1]
 
     def sample(
-        self, theta: Any, states: Any, sigma: Any, *, rng: np.random.Generator
+        self, theta: Any, states: Any, sigma: Any, *, rng: np.random.Generator | None = None,
+        noise: Any = None,
     ) -> np.ndarray:
         """Draw actions ``a = K^T s + sigma * eps`` with ``eps ~ N(0, I)``.
 
@@ -187,8 +188,11 @@ class LinearGaussianPolicy:
             ``(n_tasks, ..., state_dim)``.
         sigma : array_like
             ``(n_tasks, action_dim)`` standard deviations.
-        rng : numpy.random.Generator
-            Source of the exploration noise.
+        rng : numpy.random.Generator, optional
+            Source of the exploration noise; required unless ``noise`` is given.
+        noise : array_like, optional
+            Pre-drawn standard normal ``eps`` of shape ``(n_tasks, ..., action_dim)``, used
+            instead of drawing from ``rng`` (the same numbers give the same actions).
 
         Returns
         -------
@@ -198,12 +202,16 @@ class LinearGaussianPolicy:
         """
         mean = self.mean(theta, states)
         sigma = self._check_sigma(sigma, mean.shape[0], mean.ndim)
-        return mean + sigma * check_rng(rng).standard_normal(mean.shape)
+        if noise is None:
+            eps = check_rng(rng).standard_normal(mean.shape)
+        else:
+            eps = np.asarray(noise, dtype=float)
+            if eps.shape != mean.shape:
+                raise ValueError(f"`noise` must have shape {mean.shape}, got {eps.shape}")
+        return mean + sigma * eps
 
     def _residual(self, theta: Any, states: Any, actions: Any, sigma: Any) -> tuple:
-        gains = self.gains(theta)
-        states = self._check_states(gains, states)
-        mean = np.einsum("kij,k...i->k...j", gains, states)
+        states, mean = self._states_and_mean(theta, states)
         actions = np.asarray(actions, dtype=float)
         if actions.shape != mean.shape:
             raise ValueError(f"`actions` must have shape {mean.shape}, got {actions.shape}")

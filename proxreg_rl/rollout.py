@@ -81,7 +81,9 @@ def rollout(
     n_traj: int,
     horizon: int,
     gamma: float = 0.9,
-    rng: np.random.Generator,
+    rng: np.random.Generator | None = None,
+    noise: Any = None,
+    start_states: Any = None,
 ) -> Rollouts:
     """Run ``n_traj`` episodes of ``horizon`` steps on every task of ``system``.
 
@@ -101,8 +103,17 @@ def rollout(
         Steps per episode.
     gamma : float, optional
         Discount in ``[0, 1]`` for ``psi`` and ``returns``, default 0.9.
-    rng : numpy.random.Generator
-        Source of the start states and the exploration noise.
+    rng : numpy.random.Generator, optional
+        Source of the start states and the exploration noise; required unless both
+        ``start_states`` and ``noise`` are given.
+    noise : array_like, optional
+        Pre-drawn standard normal exploration noise ``(n_tasks, n_traj, horizon, action_dim)``:
+        step ``t`` takes ``u_t = K^T x_t + sigma * noise[:, :, t]`` instead of drawing from
+        ``rng``. Lets a caller give each task its own random stream
+        (:func:`proxreg_rl.experiment.batched_rollout`).
+    start_states : array_like, optional
+        ``(n_tasks, n_traj, state_dim)`` start states ``x_0``, used instead of
+        ``system.reset(n_traj, rng=rng)``.
 
     Returns
     -------
@@ -116,7 +127,8 @@ def rollout(
     clipped rows are counted in ``n_clipped``; a NaN raises ``FloatingPointError``.
 
     """
-    rng = check_rng(rng)
+    if noise is None or start_states is None:
+        rng = check_rng(rng)
     n_traj = check_n_tasks(n_traj, "n_traj")
     horizon = check_n_tasks(horizon, "horizon")
     if not (np.isscalar(gamma) and 0.0 <= float(gamma) <= 1.0):
@@ -135,17 +147,29 @@ def rollout(
         raise ValueError("`theta` must be finite")
 
     n_tasks, ds, da = system.n_tasks, system.state_dim, system.action_dim
+    if noise is not None:
+        noise = np.asarray(noise, dtype=float)
+        if noise.shape != (n_tasks, n_traj, horizon, da):
+            raise ValueError(f"`noise` must have shape ({n_tasks}, {n_traj}, {horizon}, {da}), "
+                             f"got {noise.shape}")
+    if start_states is None:
+        x = system.reset(n_traj, rng=rng)
+    else:
+        x = np.array(start_states, dtype=float)
+        if x.shape != (n_tasks, n_traj, ds):
+            raise ValueError(f"`start_states` must have shape ({n_tasks}, {n_traj}, {ds}), "
+                             f"got {x.shape}")
     states = np.empty((n_tasks, n_traj, horizon, ds))
     actions = np.empty((n_tasks, n_traj, horizon, da))
     rewards = np.empty((n_tasks, n_traj, horizon))
     psi = np.zeros((n_tasks, n_traj, policy.n_params))
     n_clipped = np.zeros(n_tasks, dtype=int)
 
-    x = system.reset(n_traj, rng=rng)
     discount = 1.0
     with np.errstate(over="ignore"):
         for t in range(horizon):
-            u = policy.sample(theta, x, sigma, rng=rng)
+            eps = None if noise is None else noise[:, :, t]
+            u = policy.sample(theta, x, sigma, rng=rng, noise=eps)
             states[:, :, t] = x
             actions[:, :, t] = u
             rewards[:, :, t] = system.reward(x, u)

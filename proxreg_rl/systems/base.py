@@ -88,6 +88,11 @@ def per_task(value: np.ndarray, ndim: int) -> np.ndarray:
     return value.reshape((-1,) + (1,) * (ndim - 1))
 
 
+def _task_index(tasks: Any) -> Any:
+    # The index of ``select``: an int becomes a one-element list so the task axis is kept.
+    return [tasks] if isinstance(tasks, numbers.Integral) else tasks
+
+
 def linear_derivative(
     state: np.ndarray, action: np.ndarray, a: np.ndarray, b: np.ndarray
 ) -> np.ndarray:
@@ -188,7 +193,7 @@ class TaskParams:
             Same class, fields indexed by ``tasks``.
 
         """
-        index = [tasks] if isinstance(tasks, numbers.Integral) else tasks
+        index = _task_index(tasks)
         return type(self)(
             **{f.name: getattr(self, f.name)[index] for f in dataclasses.fields(self)}
         )
@@ -306,7 +311,7 @@ class System:
             Same class, with the selected parameters and start means.
 
         """
-        index = [tasks] if isinstance(tasks, numbers.Integral) else tasks
+        index = _task_index(tasks)
         return type(self)(self.params.select(index), self.start_mean[index])
 
     def derivative(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
