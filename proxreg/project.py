@@ -160,6 +160,9 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
 def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     t0 = time.perf_counter()
     P = p.reshape(1, -1)
+    stacked = getattr(K, "_stacked", None)
+    if opts.W is None and stacked is not None:
+        return _stacked_closed_form(K, stacked, p, t0)
     viol = K._violation(P)[0]
     if viol <= opts.feas_tol:
         return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
@@ -167,22 +170,6 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message="the point is already in the set")
     pieces = K.pieces
-    stacked = getattr(K, "_stacked", None)
-    if opts.W is None and stacked is not None:
-        kind, a, b = stacked  # a union of boxes or of balls: every member at once
-        if kind == "box":
-            Y = np.clip(p, a, b)
-        else:
-            D = p - a
-            nd = np.linalg.norm(D, axis=1, keepdims=True)
-            Y = a + D * np.minimum(1.0, b[:, None] / np.maximum(nd, 1e-300))
-        d = np.sqrt(np.sum((Y - p) ** 2, axis=1))
-        idx = int(np.argmin(d))
-        return ProjectionResult(x=Y[idx], distance=float(d[idx]), lower_bound=float(d[idx]),
-                                gap=0.0, status=Status.OPTIMAL, piece=idx,
-                                piece_label=pieces[idx].label, backend="closed-form",
-                                solve_time=time.perf_counter() - t0, point=p,
-                                message="closed form: exact")
     if opts.W is None and _all_closed_form(K):
         best, y, idx = np.inf, None, -1
         for k, pc in enumerate(pieces):
@@ -195,6 +182,26 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message="closed form: exact")
     return Engine(pieces, p, opts).run()
+
+
+def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> ProjectionResult:
+    """A union of boxes or of balls: project onto every member at once (inside: distance 0)."""
+    kind, a, b = stacked
+    if kind == "box":
+        D = np.clip(p, a, b) - p
+    else:
+        D = a - p
+        nd = np.sqrt(np.sum(D * D, axis=1))
+        D = D * (np.maximum(nd - b, 0.0) / np.maximum(nd, 1e-300))[:, None]
+    d = np.sqrt(np.sum(D * D, axis=1))
+    idx = int(np.argmin(d))
+    dist = float(d[idx])
+    return ProjectionResult(x=p + D[idx] if dist > 0 else p.copy(), distance=dist,
+                            lower_bound=dist, gap=0.0, status=Status.OPTIMAL, piece=idx,
+                            piece_label=K.pieces[idx].label, backend="closed-form",
+                            solve_time=time.perf_counter() - t0, point=p,
+                            message="closed form: exact" if dist > 0
+                            else "the point is already in the set")
 
 
 def _all_closed_form(K: Set) -> bool:

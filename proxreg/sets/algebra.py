@@ -61,7 +61,10 @@ class Union(Set):
             else:
                 V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
             return V.min(axis=1)
-        return np.min([s._violation(P) for s in self.sets], axis=0)
+        v = self.sets[0]._violation(P)
+        for s in self.sets[1:]:
+            v = np.minimum(v, s._violation(P))
+        return v
 
     def is_convex(self) -> bool:
         """Return whether the union has a single, convex member. See :meth:`Set.is_convex`."""
@@ -93,7 +96,10 @@ class Intersection(Set):
         self.dim = self.sets[0].dim
 
     def _violation(self, P):
-        return np.max([s._violation(P) for s in self.sets], axis=0)
+        v = self.sets[0]._violation(P)
+        for s in self.sets[1:]:
+            v = np.maximum(v, s._violation(P))
+        return v
 
     def is_convex(self) -> bool:
         """Return whether every member is convex. See :meth:`Set.is_convex`."""

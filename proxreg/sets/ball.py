@@ -39,7 +39,8 @@ class Ball(QuadraticLeaf):
         self._interior = self.center if self.radius > 0 else None
 
     def _violation(self, P):
-        return np.linalg.norm(P - self.center, axis=-1) - self.radius
+        D = P - self.center
+        return np.sqrt(np.sum(D * D, axis=-1)) - self.radius
 
     def project_closed_form(self, P):
         """See :meth:`ConvexSet.project_closed_form`."""

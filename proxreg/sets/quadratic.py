@@ -30,7 +30,7 @@ class QuadraticLeaf(ConvexSet):
 
     def f(self, Y: np.ndarray) -> np.ndarray:
         """Evaluate the defining quadratic at each row of ``Y``."""
-        return np.einsum("...i,ij,...j->...", Y, self._Q, Y) + Y @ self._q + self._c
+        return np.sum((Y @ self._Q) * Y, axis=-1) + Y @ self._q + self._c
 
     def cut(self, y: np.ndarray, tol: float = 0.0):
         """Supporting half-space at the boundary point between the interior point and ``y``.
@@ -78,9 +78,17 @@ class QuadraticLeaf(ConvexSet):
         return float(self.f(y))
 
     def _violation(self, P: np.ndarray) -> np.ndarray:
-        fy = self.f(P)
-        grad = 2.0 * P @ self._Q + self._q
-        nrm = np.maximum(np.linalg.norm(grad, axis=-1), 1.0)
+        d = self.__dict__.get("_diag_cache", False)
+        if d is False:  # cache diag(Q) when Q is diagonal (cylinders): an elementwise product
+            Q = self._Q
+            d = np.diag(Q).copy() if np.count_nonzero(Q - np.diag(np.diag(Q))) == 0 else None
+            self.__dict__["_diag_cache"] = d
+        PQ = P * d if d is not None else P @ self._Q
+        fy = np.sum(PQ * P, axis=-1) + P @ self._q + self._c
+        if fy.shape == (1,) and fy[0] <= 0:
+            return fy  # inside: the sign is all that matters, skip the scaling
+        grad = 2.0 * PQ + self._q
+        nrm = np.maximum(np.sqrt(np.sum(grad * grad, axis=-1)), 1.0)
         return fy / nrm
 
 
