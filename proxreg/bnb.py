@@ -80,6 +80,7 @@ class _Metric:
         self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
         self.f = -(self.W @ x)
         self.const = 0.5 * float(x @ self.W @ x)
+        self.objective = _Objective(self.W, x, 0.0, Hinv=self.Winv)
 
     def dist(self, y: np.ndarray) -> float:
         d = y - self.x
@@ -100,36 +101,68 @@ def _to_dist(q: float) -> float:
     return math.sqrt(2.0 * q) if q > 0 else 0.0
 
 
-def dual_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
-    """Value of the Lagrangian dual function at ``(max(lam, 0), nu)``: a valid lower bound."""
+class _Objective:
+    """A strictly convex quadratic ``base + ½(y - c)ᵀH(y - c)``, kept in centred form.
+
+    Bounds are computed around the minimiser ``c``: the terms that enter them are then of the
+    size of the answer, not of ``½xᵀWx`` (which cancels badly for tiny distances in an
+    ill-conditioned metric such as a Fisher matrix).
+    """
+
+    __slots__ = ("H", "Hinv", "c", "base", "f")
+
+    def __init__(self, H, c, base, Hinv=None):
+        self.H = H
+        self.Hinv = np.linalg.inv(H) if Hinv is None else Hinv
+        self.c = c
+        self.base = float(base)
+        self.f = -(H @ c)
+
+    def value(self, y) -> float:
+        """The objective at ``y``."""
+        d = y - self.c
+        return self.base + 0.5 * float(d @ self.H @ d)
+
+    def plus_quadratic(self, mu: float, Q, q, cq) -> _Objective:
+        """``self + μ·(yᵀQy + qᵀy + cq)`` (Hessian ``H + 2μQ``, which must stay definite)."""
+        H2 = self.H + 2.0 * mu * Q
+        c2 = np.linalg.solve(H2, self.H @ self.c - mu * q)
+        base = self.value(c2) + mu * float(c2 @ Q @ c2 + q @ c2 + cq)
+        return _Objective(H2, c2, base)
+
+
+def dual_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
+    """The Lagrangian dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
+
+    With ``s = Gᵀlam + Aᵀnu``: ``base - ½sᵀH⁻¹s + lamᵀ(Gc - h) + nuᵀ(Ac - b)``.
+    """
     if not (np.isfinite(lam).all() and np.isfinite(nu).all()):
         lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
         nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
     lam = np.maximum(lam, 0.0)
-    r = f + G.T @ lam + A.T @ nu
-    terms = (const, -0.5 * float(r @ Hinv @ r), -float(lam @ h), -float(nu @ b))
+    sv = G.T @ lam + A.T @ nu
+    terms = (obj.base, -0.5 * float(sv @ obj.Hinv @ sv), float(lam @ (G @ obj.c - h)),
+             float(nu @ (A @ obj.c - b)))
     # rounding margin proportional to the magnitudes that cancel (not to the result, which can
     # be tiny at small scales, nor a fixed absolute amount)
     return float(sum(terms)) - 1e-14 * sum(abs(t) for t in terms)
 
 
-def ray_bound(Hinv, f, const, G, h, A, b, lam, nu) -> float:
+def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
     """Best dual value along a (possibly approximate) Farkas ray ``(lam, nu)``."""
     if lam is None:
         return -math.inf
     lam = np.maximum(np.nan_to_num(lam), 0.0)
     nu = np.nan_to_num(nu) if nu is not None else np.zeros(A.shape[0])
-    r0 = G.T @ lam + A.T @ nu
-    s = float(lam @ h + nu @ b)
-    alpha = float(r0 @ Hinv @ r0)
-    beta = float(f @ Hinv @ r0)
-    base = const - 0.5 * float(f @ Hinv @ f)
-    if beta + s >= 0:
+    sv = G.T @ lam + A.T @ nu
+    beta = float(lam @ (G @ obj.c - h) + nu @ (A @ obj.c - b))
+    alpha = float(sv @ obj.Hinv @ sv)
+    if beta <= 0:
         return -math.inf
     if alpha <= 1e-300:
         return math.inf
-    gain = (beta + s) ** 2 / (2.0 * alpha)
-    return base + gain - 1e-14 * (abs(const) + 0.5 * abs(float(f @ Hinv @ f)) + gain)
+    gain = beta * beta / (2.0 * alpha)
+    return obj.base + gain - 1e-14 * (abs(obj.base) + 2.0 * gain)
 
 
 def _farkas_lp(G, h, A, b):
@@ -209,13 +242,14 @@ class Engine:
         return cuts
 
     # -- QP machinery ------------------------------------------------------------------------
-    def _elastic(self, H, f, const, Hinv, G, h, A, b):
+    def _elastic(self, obj, G, h, A, b):
         """Dual bound for a QP that a backend called infeasible, from an always-feasible QP.
 
         Solves ``min obj(y) + M·1ᵀs + ½ε‖s‖²  s.t.  G y - s <= h, s >= 0`` and evaluates the dual
         function of the ORIGINAL problem at its multipliers: valid whatever they are, and large
         (→ ∞ as M grows) when the original problem is infeasible.
         """
+        H, f = obj.H, obj.f
         n, m = H.shape[0], G.shape[0]
         if m == 0 or A.shape[0] > 0:
             return None
@@ -231,7 +265,7 @@ class Engine:
         self.qp_solves += 1
         if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
             return None
-        return dual_bound(Hinv, f, const, G, h, A, b, sol.lam[:m], np.zeros(0)), sol.y[:n]
+        return dual_bound(obj, G, h, A, b, sol.lam[:m], np.zeros(0)), sol.y[:n]
 
     def _qp(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
@@ -248,7 +282,7 @@ class Engine:
             last = sol
         return last
 
-    def _infeasible(self, H, f, const, Hinv, G, h, A, b, sol):
+    def _infeasible(self, obj, G, h, A, b, sol):
         """Decide what a backend's "infeasible" means. Never taken on trust.
 
         Returns ``None`` when proven (no point of the problem is closer than the incumbent, or
@@ -258,10 +292,10 @@ class Engine:
         limit = min(self.best_d, self.inf_radius)
         best, ybr = -math.inf, None
         if sol.lam is not None:
-            best = ray_bound(Hinv, f, const, G, h, A, b, sol.lam, sol.nu)
+            best = ray_bound(obj, G, h, A, b, sol.lam, sol.nu)
             if _to_dist(best) >= limit:
                 return None
-        el = self._elastic(H, f, const, Hinv, G, h, A, b)
+        el = self._elastic(obj, G, h, A, b)
         if el is not None:
             eb, ybr = el
             if _to_dist(eb) >= limit:
@@ -270,25 +304,25 @@ class Engine:
         for name in self.order:
             if name == sol.backend:
                 continue
-            s2 = get_backend(name).solve(H, f, G, h, A, b)
+            s2 = get_backend(name).solve(obj.H, obj.f, G, h, A, b)
             self.qp_solves += 1
             self.used_backends.add(name)
             if s2.status is QPStatus.OPTIMAL and s2.y is not None:
                 return s2
             if s2.status is QPStatus.INFEASIBLE and s2.lam is not None:
-                rb = ray_bound(Hinv, f, const, G, h, A, b, s2.lam, s2.nu)
+                rb = ray_bound(obj, G, h, A, b, s2.lam, s2.nu)
                 if _to_dist(rb) >= limit:
                     return None
                 best = max(best, rb)
         ray = _farkas_lp(G, h, A, b)
         if ray is not None:
-            rb = ray_bound(Hinv, f, const, G, h, A, b, ray[0], ray[1])
+            rb = ray_bound(obj, G, h, A, b, ray[0], ray[1])
             if _to_dist(rb) >= limit:
                 return None
             best = max(best, rb)
         return _Convex("unknown", ybr, best, exact=False)
 
-    def solve_convex(self, k: int, Gx=None, hx=None, H=None, f=None, const=None, Hinv=None,
+    def solve_convex(self, k: int, Gx=None, hx=None, obj: _Objective | None = None,
                      certify: bool = True):
         """Minimise the (default: metric) objective over piece ``k``'s core ∩ extra rows.
 
@@ -296,9 +330,9 @@ class Engine:
         (each cut is valid for the core everywhere, so later nodes reuse them).
         """
         piece = self.pieces[k]
-        m = self.metric
-        if H is None:
-            H, f, const, Hinv = m.W, m.f, m.const, m.Winv
+        if obj is None:
+            obj = self.metric.objective
+        H, f = obj.H, obj.f
         G0 = piece.G if Gx is None else np.vstack([piece.G, Gx])
         h0 = piece.h if hx is None else np.concatenate([piece.h, hx])
         pool = self.pools[k]
@@ -309,10 +343,9 @@ class Engine:
         for rnd in range(_MAX_CUT_ROUNDS):
             if rnd == _SWITCH_ROUND and len(piece.curved) == 1:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
-                out = self._single_curved(piece, piece.curved[0], G0, h0, H, f, const,
-                                          best_bound)
+                out = self._single_curved(piece, piece.curved[0], G0, h0, obj, best_bound)
                 if out is not None:
-                    val = float(0.5 * out.y @ H @ out.y + f @ out.y + const)
+                    val = obj.value(out.y)
                     if not out.exact or val - out.bound <= 1e-12 * (1.0 + abs(val)):
                         return out
                     # not closed (a degenerate leaf: e.g. a ball touching a half-space in one
@@ -331,7 +364,7 @@ class Engine:
             if sol.status is QPStatus.INFEASIBLE:
                 if not certify:  # incumbent search: an infeasible QP just gives no point
                     return _Convex("unknown", None, -math.inf, exact=False)
-                verdict = self._infeasible(H, f, const, Hinv, G, h, piece.A, piece.b, sol)
+                verdict = self._infeasible(obj, G, h, piece.A, piece.b, sol)
                 if verdict is None:
                     return _Convex("infeasible", None, math.inf)
                 if isinstance(verdict, _Convex):
@@ -339,7 +372,7 @@ class Engine:
                     return verdict
                 sol = verdict  # another backend solved it
             y = sol.y
-            bnd = dual_bound(Hinv, f, const, G, h, piece.A, piece.b, sol.lam, sol.nu)
+            bnd = dual_bound(obj, G, h, piece.A, piece.b, sol.lam, sol.nu)
             best_bound = max(best_bound, bnd)
             new = False
             for leaf in piece.curved:
@@ -361,7 +394,7 @@ class Engine:
             return fallback
         return out
 
-    def _single_curved(self, piece, leaf, G, h, H, f, const, best_bound):
+    def _single_curved(self, piece, leaf, G, h, obj, best_bound):
         """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.
 
         ``y(μ)`` minimises ``obj(y) + μ q(y)`` over the linear rows (a QP with Hessian
@@ -375,16 +408,14 @@ class Engine:
         tol_f = 0.1 * self.opts.feas_tol
 
         def evaluate(mu):
-            Hm = H + 2.0 * mu * Q
-            fm = f + mu * q
-            sol = self._qp(Hm, fm, G, h, A, b)
+            om = obj.plus_quadratic(mu, Q, q, c) if mu else obj
+            sol = self._qp(om.H, om.f, G, h, A, b)
             if sol is None or sol.status is not QPStatus.OPTIMAL:
                 return None
-            bnd = dual_bound(np.linalg.inv(Hm), fm, const + mu * c, G, h, A, b, sol.lam, sol.nu)
+            bnd = dual_bound(om, G, h, A, b, sol.lam, sol.nu)
             return float(leaf.f(sol.y)), sol.y, bnd
 
-        def obj(y):
-            return float(0.5 * y @ H @ y + f @ y + const)
+        value = obj.value
 
         ev = evaluate(0.0)
         if ev is None:
@@ -419,7 +450,7 @@ class Engine:
         side = 0
         for _ in range(80):
             if y_best is not None:
-                val = obj(y_best)
+                val = value(y_best)
                 if val - best <= 1e-12 * (1.0 + abs(val)):
                     break
             if hi - lo <= 1e-15 * hi:
@@ -434,7 +465,8 @@ class Engine:
             pm, ym, bm = ev
             best = max(best, bm)
             cand = ym if pm <= 0 else self._pulled(piece, ym, best).y
-            if cand is not None and core_ok(cand) and (y_best is None or obj(cand) < obj(y_best)):
+            if cand is not None and core_ok(cand) and (y_best is None
+                                                       or value(cand) < value(y_best)):
                 y_best = cand
             if pm > 0:
                 lo, phi_lo = mu, pm
@@ -741,20 +773,19 @@ class Engine:
         positive definite or the QP fails.
         """
         piece = self.pieces[k]
-        m = self.metric
-        H = m.W.copy()
-        f = m.f.copy()
-        const = m.const
-        for mj, rc in zip(mu, piece.reverse):
+        H = self.metric.W.copy()
+        for mj, rc in zip(mu, piece.reverse, strict=True):
             if mj:
                 H -= 2.0 * mj * rc.Q
-                f -= mj * rc.q
-                const -= mj * rc.c
         try:
             np.linalg.cholesky(H)
         except np.linalg.LinAlgError:
             return None
-        res = self.solve_convex(k, Gx, hx, H=H, f=f, const=const, Hinv=np.linalg.inv(H))
+        obj = self.metric.objective
+        for mj, rc in zip(mu, piece.reverse, strict=True):
+            if mj:
+                obj = obj.plus_quadratic(-mj, rc.Q, rc.q, rc.c)
+        res = self.solve_convex(k, Gx, hx, obj=obj)
         if res.status == "infeasible":
             return math.inf, None, None
         if res.status != "ok" or res.y is None:
