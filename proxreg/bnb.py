@@ -92,8 +92,9 @@ class _Metric:
 
 
 def _to_dist(q: float) -> float:
-    """Distance lower bound from a bound on ½d² (the bound functions already carry the rounding
-    margin; this only guards the square root).
+    """Turn a lower bound on ½d² into one on the distance d.
+
+    The bound functions already carry the rounding margin; this only guards the square root.
     """
     if q == math.inf:
         return math.inf
@@ -119,7 +120,7 @@ class _Objective:
         self.f = -(H @ c)
 
     def value(self, y) -> float:
-        """The objective at ``y``."""
+        """Evaluate the objective at ``y``."""
         d = y - self.c
         return self.base + 0.5 * float(d @ self.H @ d)
 
@@ -132,7 +133,7 @@ class _Objective:
 
 
 def dual_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
-    """The Lagrangian dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
+    """Evaluate the dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
 
     With ``s = Gᵀlam + Aᵀnu``: ``base - ½sᵀH⁻¹s + lamᵀ(Gc - h) + nuᵀ(Ac - b)``.
     """
@@ -166,7 +167,9 @@ def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
 
 
 def _farkas_lp(G, h, A, b):
-    """A Farkas ray by linear programming (HiGHS): ``lam >= 0, Gᵀlam + Aᵀnu = 0, hᵀlam + bᵀnu = -1``.
+    """Find a Farkas ray by linear programming (HiGHS).
+
+    The ray satisfies ``lam >= 0, Gᵀlam + Aᵀnu = 0, hᵀlam + bᵀnu = -1``.
 
     Used only when the QP backends disagree or fail on an infeasible node; the ray is then checked
     by :func:`ray_bound` like any other.
@@ -483,7 +486,7 @@ class Engine:
         return _Convex("ok", y_best, best, exact=True)
 
     def _cut(self, leaf, y: np.ndarray, tol: float):
-        """An outer cut of a curved leaf violated by ``y``.
+        """Return an outer cut of a curved leaf violated by ``y``.
 
         Balls in the Euclidean metric use the radial cut (tangent at the exact projection).
         Other quadratic leaves, or any leaf in a metric, use the tangent at the exact
@@ -569,8 +572,10 @@ class Engine:
         return V @ u_of(hi)
 
     def _pulled(self, piece, y, bound) -> _Convex:
-        """The cut loop stalled: pull ``y`` into each curved leaf along the segment to its
-        interior point; exact (feasible) if the result satisfies the whole core.
+        """Pull ``y`` into each curved leaf along the segment to its interior point.
+
+        Used when the cut loop stalls; the result is exact (feasible) if it satisfies the whole
+        core.
         """
         z = y.copy()
         for leaf in piece.curved:
@@ -616,7 +621,7 @@ class Engine:
         return False
 
     def _boundary_point(self, rc, y: np.ndarray) -> np.ndarray | None:
-        """A point with ``g = 0`` near ``y``: radial push in the constraint's frame."""
+        """Return a point with ``g = 0`` near ``y``: a radial push in the constraint's frame."""
         if rc.has_linear_part or rc.c0 >= 0:
             return None
         z = rc.L @ y + rc.l
@@ -693,7 +698,7 @@ class Engine:
         Returns ``(distance lower bound, boundary point or None)``.
         """
         m = self.metric
-        W, x = m.W, m.x
+        x = m.x
         if m.identity:
             S = np.eye(self.n)
         else:
@@ -838,7 +843,7 @@ class Engine:
         mu = np.maximum(np.array([float(np.squeeze(d)) for d in duals]), 0.0)
         # stay strictly inside the region where W - 2 Σ μ_j Q_j is positive definite
         for _ in range(30):
-            H = W - 2.0 * sum(m * rc.Q for m, rc in zip(mu, piece.reverse))
+            H = W - 2.0 * sum(m * rc.Q for m, rc in zip(mu, piece.reverse, strict=True))
             try:
                 np.linalg.cholesky(H)
                 return mu
@@ -872,7 +877,7 @@ class Engine:
         best = (-math.inf, mu0.copy(), None)
         mu = mu0.copy()
         guess = mu0[j] if 0 < mu0[j] < hi else 0.5 * hi
-        for it in range(iters):
+        for _ in range(iters):
             mu[j] = guess
             out = self.lagrangian(k, Gx, hx, mu)
             if out is None:
@@ -913,7 +918,7 @@ class Engine:
             return boxes
         R = self.best_d * (1 + 1e-9) + 1e-12
         out = []
-        for rc, (lo, hi) in zip(self.pieces[k].reverse, boxes):
+        for rc, (lo, hi) in zip(self.pieces[k].reverse, boxes, strict=True):
             zc = rc.L @ self.x + rc.l
             rad = R * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", rc.L, self.metric.Winv, rc.L),
                                          0.0))
@@ -1050,7 +1055,7 @@ class Engine:
             self.unknown += 1
             return
         Gs, hs = [], []
-        for rc, (lo, hi) in zip(piece.reverse, boxes):
+        for rc, (lo, hi) in zip(piece.reverse, boxes, strict=True):
             Gs += [rc.L, -rc.L]
             hs += [hi - rc.l, rc.l - lo]
             g, hh = rc.secant_row(lo, hi)

@@ -185,7 +185,7 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
 
 
 def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> ProjectionResult:
-    """A union of boxes or of balls: project onto every member at once (inside: distance 0)."""
+    """Project onto every member of a union of boxes or of balls at once (inside: distance 0)."""
     kind, a, b = stacked
     if kind == "box":
         D = np.clip(p, a, b) - p

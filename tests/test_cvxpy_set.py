@@ -60,7 +60,7 @@ def test_cvxpy_set_misuse():
     y = cp.Variable(2)
     C = pr.CvxpySet(y, [cp.norm(y, 1) <= 1])
     with pytest.raises(pr.NotRepresentableError, match="complement of a CvxpySet"):
-        ~C
+        _ = ~C
     with pytest.raises(pr.FormatError, match="interchange format"):
         C.to_dict()
     with pytest.raises(pr.InvalidSetError, match="not DCP"):
