@@ -349,7 +349,8 @@ class Engine:
                 out = self._single_curved(piece, piece.curved[0], G0, h0, obj, best_bound)
                 if out is not None:
                     val = obj.value(out.y)
-                    if not out.exact or val - out.bound <= 1e-12 * (1.0 + abs(val)):
+                    if not out.exact or val - out.bound <= 1e-10 * max(abs(val),
+                                                                        abs(out.bound)):
                         return out
                     # not closed (a degenerate leaf: e.g. a ball touching a half-space in one
                     # point, where the multiplier runs off to infinity): the cuts go on, and
@@ -454,7 +455,7 @@ class Engine:
         for _ in range(80):
             if y_best is not None:
                 val = value(y_best)
-                if val - best <= 1e-12 * (1.0 + abs(val)):
+                if val - best <= 1e-10 * max(abs(val), abs(best)):
                     break
             if hi - lo <= 1e-15 * hi:
                 break
