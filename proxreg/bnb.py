@@ -78,8 +78,6 @@ class _Metric:
         self.identity = W is None
         self.W = np.eye(n) if W is None else W
         self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
-        self.f = -(self.W @ x)
-        self.const = 0.5 * float(x @ self.W @ x)
         self.objective = _Objective(self.W, x, 0.0, Hinv=self.Winv)
 
     def dist(self, y: np.ndarray) -> float:
@@ -1170,8 +1168,3 @@ class Engine:
             piece_label=label, backend=backend, solve_time=dt, point=self.x,
             message=msgs[status], unknown_nodes=self.unknown,
         )
-
-
-def is_ball_piece(piece) -> bool:
-    """Whether a piece is a single ball (used by the batch fast path)."""
-    return piece.kind == "leaf" and isinstance(piece.leaves[0], Ball)
