@@ -936,28 +936,15 @@ class Engine:
         seq = itertools.count()
         m = self.metric
         for k, piece in enumerate(self.pieces):
-            if piece.kind == "leaf" and (m.identity or (
-                    piece.leaves[0].is_polyhedral and piece.G.shape[0] == 1
-                    and piece.A.shape[0] == 0)):
-                leaf = piece.leaves[0]
-                if m.identity:
-                    y = leaf.project_closed_form(self.x.reshape(1, -1))[0]
-                else:  # a single half-space in a metric
-                    a, b = piece.G[0], piece.h[0]
-                    Wa = m.Winv @ a
-                    y = self.x - Wa * max(0.0, float(a @ self.x) - b) / float(a @ Wa)
-                self._accept_exact(k, y)
+            if piece.has_closed_form and m.identity:
+                self._accept_exact(k, piece.project_closed_form(self.x.reshape(1, -1))[0])
                 continue
-            if piece.kind == "outside_ball" and m.identity:
-                ball = piece.reverse[0].source
-                d = self.x - ball.center
-                nd = float(np.linalg.norm(d))
-                if nd >= ball.radius:
-                    y = self.x.copy()
-                else:
-                    u = d / nd if nd > 0 else np.eye(self.n)[0]
-                    y = ball.center + ball.radius * u
-                self._accept_exact(k, y)
+            if (piece.kind == "leaf" and piece.leaves[0].is_polyhedral
+                    and piece.G.shape[0] == 1 and piece.A.shape[0] == 0):
+                a, b = piece.G[0], piece.h[0]  # a single half-space in a metric
+                Wa = m.Winv @ a
+                self._accept_exact(k, self.x - Wa * max(0.0, float(a @ self.x) - b)
+                                   / float(a @ Wa))
                 continue
             # projection onto the convex core: exact for convex pieces, a root bound otherwise
             res = self.solve_convex(k)

@@ -83,6 +83,25 @@ class Piece:
         object.__setattr__(self, "kind", kind)
 
     @property
+    def has_closed_form(self) -> bool:
+        """Whether the Euclidean projection onto the piece has a closed form."""
+        return self.kind in ("leaf", "outside_ball")
+
+    def project_closed_form(self, P: np.ndarray) -> np.ndarray:
+        """Euclidean projection of each row of ``P`` (pieces with ``has_closed_form`` only).
+
+        A single leaf uses its own formula; the outside of a ball ``{‖y - c‖ >= r}`` maps
+        ``x`` to ``c + r (x - c)/‖x - c‖`` when ``‖x - c‖ < r`` (``c + r e₁`` at the centre).
+        """
+        if self.kind == "leaf":
+            return self.leaves[0].project_closed_form(P)
+        ball = self.reverse[0].source
+        D = P - ball.center
+        nd = np.sqrt(np.sum(D * D, axis=1, keepdims=True))
+        U = np.where(nd > 0, D / np.where(nd > 0, nd, 1.0), np.eye(P.shape[1])[0])
+        return np.where(nd >= ball.radius, P, ball.center + ball.radius * U)
+
+    @property
     def is_convex(self) -> bool:
         """Whether the piece has no reverse-convex constraint."""
         return not self.reverse

@@ -173,7 +173,7 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     if opts.W is None and _all_closed_form(K):
         best, y, idx = np.inf, None, -1
         for k, pc in enumerate(pieces):
-            yk = _closed_form_piece(pc, P)[0]
+            yk = pc.project_closed_form(P)[0]
             dk = float(np.sqrt(np.dot(yk - p, yk - p)))
             if dk < best:
                 best, y, idx = dk, yk, k
@@ -207,7 +207,7 @@ def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> Projectio
 def _all_closed_form(K: Set) -> bool:
     flag = K.__dict__.get("_closed_form_flag")
     if flag is None:
-        flag = all(pc.kind in ("leaf", "outside_ball") for pc in K.pieces)
+        flag = all(pc.has_closed_form for pc in K.pieces)
         K.__dict__["_closed_form_flag"] = flag
     return flag
 
@@ -281,7 +281,7 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     P, _ = as_points(X, K.dim, "X")
     t0 = time.perf_counter()
     pieces = K.pieces
-    if opts.W is None and all(pc.kind in ("leaf", "outside_ball") for pc in pieces):
+    if opts.W is None and all(pc.has_closed_form for pc in pieces):
         return _batch_closed_form(pieces, P, t0)
     results = [_project_one(K, p, opts) for p in P]
     m = len(results)
@@ -302,23 +302,13 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     )
 
 
-def _closed_form_piece(pc, P: np.ndarray) -> np.ndarray:
-    if pc.kind == "leaf":
-        return pc.leaves[0].project_closed_form(P)
-    ball = pc.reverse[0].source
-    D = P - ball.center
-    nd = np.linalg.norm(D, axis=1, keepdims=True)
-    U = np.where(nd > 0, D / np.where(nd > 0, nd, 1.0), np.eye(P.shape[1])[0])
-    return np.where(nd >= ball.radius, P, ball.center + ball.radius * U)
-
-
 def _batch_closed_form(pieces, P: np.ndarray, t0: float) -> BatchResult:
     m, n = P.shape
     best = np.full(m, np.inf)
     Y = np.empty_like(P)
     idx = np.full(m, -1)
     for k, pc in enumerate(pieces):
-        Yk = _closed_form_piece(pc, P)
+        Yk = pc.project_closed_form(P)
         dk = np.linalg.norm(Yk - P, axis=1)
         better = dk < best
         best = np.where(better, dk, best)
