@@ -28,6 +28,7 @@ __all__: list[str] = []
 _MAX_CUT_ROUNDS = 60
 _ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
 _NODE_MU = (1, 4)  # ... and at every other node, warm-started from the parent
+_CCP_DEPTH, _CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
 _CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 _SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 _MAX_POOL = 200
@@ -1066,7 +1067,8 @@ class Engine:
                 self.offer(k, y)
                 self.solved_lb = min(self.solved_lb, lbd)
                 return  # the relaxation's answer is feasible: this node is solved
-        self.ccp(k, y, rounds=1)
+        if node.depth <= _CCP_DEPTH or self.nodes % _CCP_EVERY == 0:
+            self.ccp(k, y, rounds=1)  # deeper down, incumbents rarely improve: sample
         if lbd >= self.best_d:
             return
         j = int(np.argmin(vals / np.array([rc.scale**2 for rc in piece.reverse])))
