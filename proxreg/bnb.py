@@ -786,11 +786,18 @@ class Engine:
             np.linalg.cholesky(H)
         except np.linalg.LinAlgError:
             return None
-        obj = self.metric.objective
+        # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) in centred form, with one solve: H c = W x + Σ μ_j q_j
+        W, x = self.metric.W, self.x
+        rhs = W @ x
         for mj, rc in zip(mu, piece.reverse, strict=True):
             if mj:
-                obj = obj.plus_quadratic(-mj, rc.Q, rc.q, rc.c)
-        res = self.solve_convex(k, Gx, hx, obj=obj)
+                rhs = rhs + mj * rc.q
+        c = np.linalg.solve(H, rhs)
+        d = c - x
+        base = 0.5 * float(d @ W @ d) - sum(
+            float(mj) * float(rc.value(c.reshape(1, -1))[0])
+            for mj, rc in zip(mu, piece.reverse, strict=True) if mj)
+        res = self.solve_convex(k, Gx, hx, obj=_Objective(H, c, base))
         if res.status == "infeasible":
             return math.inf, None, None
         if res.status != "ok" or res.y is None:
