@@ -28,6 +28,9 @@ __all__: list[str] = []
 _MAX_CUT_ROUNDS = 60
 _ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
 _NODE_MU = (1, 4)  # ... and at every other node, warm-started from the parent
+_SDP_DEPTH, _SDP_MAX, _SDP_MISSES = 4, 16, 3  # nodes this shallow ask the Shor SDP for
+# multipliers, at most _SDP_MAX times per projection (a few ms each through cvxpy), and below
+# the root only until _SDP_MISSES calls in a row failed to close 5 % of the gap
 _CCP_DEPTH, _CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
 _CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 _SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
@@ -219,6 +222,9 @@ class Engine:
         self.inf_radius = 1e9 * self.scale
         self.t0 = time.perf_counter()
         self._mu_max: dict = {}
+        self.sdp_calls = 0
+        self.sdp_helps = True
+        self.sdp_misses = 0
         self._pencils: dict = {}
 
     @staticmethod
@@ -1092,16 +1098,25 @@ class Engine:
                         break
                 if lbd >= self.best_d or self._gap_ok(lbd) or len(viol) == 1:
                     break
-            if (node.depth == 0 and len(piece.reverse) > 1 and not self._gap_ok(lbd)
-                    and lbd < self.best_d):
+            if ((node.depth == 0 or (node.depth <= _SDP_DEPTH and self.sdp_helps))
+                    and self.sdp_calls < _SDP_MAX and len(piece.reverse) > 1
+                    and not self._gap_ok(lbd) and lbd < self.best_d):
                 # coordinate ascent can stall on the nonsmooth dual: ask the SDP (Shor)
                 # relaxation for joint multipliers, then evaluate them ourselves
+                self.sdp_calls += 1
                 mu_sdp = self._sdp_multipliers(k, Gx, hx)
+                gained = False
                 if mu_sdp is not None:
                     out = self.lagrangian(k, Gx, hx, mu_sdp)
                     if out is not None and _to_dist(out[0]) > lbd:
+                        gained = _to_dist(out[0]) - lbd > 0.05 * (self.best_d - lbd)
                         lbd, mu = _to_dist(out[0]), mu_sdp
                         yl = out[1]
+                if gained:
+                    self.sdp_misses = 0
+                elif node.depth > 0:
+                    self.sdp_misses += 1  # below the root only while it keeps paying off
+                    self.sdp_helps = self.sdp_misses < _SDP_MISSES
             if yl is not None and lbd < self.best_d:
                 self.ccp(k, yl, rounds=1)
             if lbd >= self.best_d:
