@@ -11,6 +11,7 @@ import pytest
 
 import proxreg as pr
 
+
 def _fisher_like(rng, n, cond):
     V, _ = np.linalg.qr(rng.normal(size=(n, n)))
     w = np.logspace(-math.log10(cond), 0.0, n)
