@@ -349,7 +349,8 @@ class Engine:
         y = None
         fallback = None
         for rnd in range(_MAX_CUT_ROUNDS):
-            if rnd == _SWITCH_ROUND and len(piece.curved) == 1:
+            if (rnd == _SWITCH_ROUND and len(piece.curved) == 1
+                    and hasattr(piece.curved[0], "quadratic_form")):
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
                 out = self._single_curved(piece, piece.curved[0], G0, h0, obj, best_bound)
                 if out is not None:
@@ -502,8 +503,9 @@ class Engine:
         """
         from .sets.quadratic import QuadraticLeaf
 
-        if not isinstance(leaf, QuadraticLeaf) or (self.metric.identity
-                                                   and isinstance(leaf, Ball)):
+        if not isinstance(leaf, QuadraticLeaf):  # a CvxpySet: cut at its own metric projection
+            return leaf.cut(y, tol, metric=None if self.metric.identity else self.metric.W)
+        if self.metric.identity and isinstance(leaf, Ball):
             return leaf.cut(y, tol)
         if float(leaf.f(y)) <= tol * max(1.0, float(np.linalg.norm(2 * leaf._Q @ y + leaf._q))):
             return None
@@ -587,7 +589,7 @@ class Engine:
         for leaf in piece.curved:
             if not hasattr(leaf, "f"):  # a CvxpySet: its own (conic) projection
                 if leaf._violation(z.reshape(1, -1))[0] > self.opts.feas_tol:
-                    q = leaf.project_point(z)
+                    q = leaf.project_point(z, None if self.metric.identity else self.metric.W)
                     if q is not None:
                         z = q
                 continue
@@ -602,10 +604,10 @@ class Engine:
                 -C0 / B1 if B1 > 0 else 1.0)
             z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
         core_v = max([lf._violation(z.reshape(1, -1))[0] for lf in piece.leaves], default=-1.0)
-        if (len(piece.leaves) == 1 and not hasattr(piece.leaves[0], "f")
-                and self.metric.identity):
+        if len(piece.leaves) == 1 and not hasattr(piece.leaves[0], "f"):
             # a lone CvxpySet: its own projection of x is the candidate answer
-            q = piece.leaves[0].project_point(self.x)
+            q = piece.leaves[0].project_point(
+                self.x, None if self.metric.identity else self.metric.W)
             if q is not None and piece.leaves[0]._violation(q.reshape(1, -1))[0] <= (
                     self.opts.feas_tol) and (core_v > self.opts.feas_tol
                                              or self.metric.dist(q) < self.metric.dist(z)):
@@ -1171,7 +1173,11 @@ class Engine:
             Status.MIN_BOX: "boxes reached min_box before the gap closed; their bounds are counted",
             Status.CALLBACK_STOP: "the callback stopped the search",
             Status.EMPTY: "the set is empty: every piece has an infeasibility certificate",
-            Status.UNKNOWN: "no certificate: node problems failed on every backend",
+            Status.UNKNOWN: (
+                "no certificate: the gap did not close because node problems failed or were too "
+                "inaccurate (see unknown_nodes); the point is feasible and the bound valid"
+                if y is not None else
+                "no certificate: no feasible point was found and emptiness is not proven"),
         }
         return ProjectionResult(
             x=x, distance=d, lower_bound=lb, gap=(d - lb) if y is not None else math.inf,

@@ -69,3 +69,35 @@ def test_cvxpy_set_misuse():
         pr.CvxpySet(cp.Variable((2, 2)), [cp.sum(y) <= 1])
     assert not C.is_empty()
     assert pr.CvxpySet(y, [y >= 1, y <= 0]).is_empty()
+
+
+SQ = np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])
+
+
+def test_cvxpy_set_minus_a_ball_far_away_regression():
+    """Once crashed: the single-curved-leaf path assumed a quadratic leaf."""
+    y = cp.Variable(2)
+    c = np.array([-0.49, 0.315])
+    K = pr.CvxpySet(y, [cp.norm(y - c, 1) <= 0.718]) - pr.Ball([0.05, -0.088], 0.157)
+    P = pr.Polytope(SQ, 0.718 + SQ @ c) - pr.Ball([0.05, -0.088], 0.157)  # the same set
+    x = np.array([2.377, 0.849])
+    r, ref = pr.project(K, x), pr.project(P, x)
+    assert r.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref.distance, rel=1e-7)
+
+
+@pytest.mark.parametrize("x, hole", [((-0.352, 2.014), None), ((-0.176, 1.007), (-0.435, -0.109))])
+def test_cvxpy_set_in_a_metric_matches_the_polytope(x, hole):
+    """Once never certified: cuts and candidates came from Euclidean projections."""
+    y = cp.Variable(2)
+    c = np.array([0.356, 0.086])
+    G = np.array([[3.437967322869265, -0.1290565986626957],
+                  [-0.1290565986626957, 0.29571415612231644]])
+    K = pr.CvxpySet(y, [cp.norm(y - c, 1) <= 1.2])
+    P = pr.Polytope(SQ, 1.2 + SQ @ c)
+    if hole is not None:
+        K, P = K - pr.Ball(hole, 0.44), P - pr.Ball(hole, 0.44)
+    r, ref = pr.project(K, x, metric=G), pr.project(P, x, metric=G)
+    assert r.status is pr.Status.OPTIMAL and ref.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref.distance, rel=1e-7)
+    assert r.lower_bound <= ref.distance * (1 + 1e-9)

@@ -28,6 +28,9 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
         cones.append(clarabel.NonnegativeConeT(m))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    # Clarabel's defaults (1e-8) are too loose for certified bounds at rel_gap 1e-7
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
+    settings.tol_feas = settings.tol_ktratio = 1e-12
     for k, v in options.items():
         setattr(settings, k, v)
     try:

@@ -18,7 +18,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
     M = sp.csc_matrix(np.vstack([G, A])) if m + p else sp.csc_matrix((0, n))
     lo = np.concatenate([np.full(m, -np.inf), b])
     hi = np.concatenate([h, b])
-    opts = {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True,
+    opts = {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False,
             "max_iter": 20000}
     opts.update(options)
     try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..errors import FormatError, InvalidSetError, NotRepresentableError
@@ -71,6 +73,9 @@ class CvxpySet(ConvexSet):
         self._problem = cp.Problem(obj, constraints)
         self._direction = cp.Parameter(self.dim)
         self._support = cp.Problem(cp.Maximize(self._direction @ variable), constraints)
+        # the projection in a metric W = LᵀL: min ‖L variable - L y‖² (DPP: L and L y are
+        # parameters), built on first use
+        self._metric_problem = None
 
     def _violation(self, P):
         out = np.empty(P.shape[0])
@@ -79,19 +84,40 @@ class CvxpySet(ConvexSet):
             out[k] = max(float(np.max(np.atleast_1d(c.violation()))) for c in self.constraints)
         return out
 
-    def _solve(self, y):
-        self._param.value = np.asarray(y, dtype=float)
+    def _solve(self, y, metric=None):
+        if metric is None:
+            self._param.value = np.asarray(y, dtype=float)
+            prob = self._problem
+        else:
+            prob = self._metric_projection(metric, y)
         try:
-            self._problem.solve(solver=self.solver, **self.solver_options)
+            with warnings.catch_warnings():  # "inaccurate" is judged by proxreg's own checks
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=self.solver, **self.solver_options)
         except Exception:  # noqa: BLE001 - any solver failure is reported as "unknown"
             return None
-        if self._problem.status not in ("optimal", "optimal_inaccurate"):
+        if prob.status not in ("optimal", "optimal_inaccurate"):
             return None
         return np.asarray(self.variable.value, dtype=float).copy()
 
-    def project_point(self, y):
-        """Projection of one point (``None`` when the conic solver fails)."""
-        return self._solve(y)
+    def _metric_projection(self, metric, y):
+        import cvxpy as cp
+
+        if self._metric_problem is None:
+            L = cp.Parameter((self.dim, self.dim))
+            Ly = cp.Parameter(self.dim)
+            prob = cp.Problem(cp.Minimize(cp.sum_squares(L @ self.variable - Ly)),
+                              self.constraints)
+            self._metric_problem = (prob, L, Ly)
+        prob, L, Ly = self._metric_problem
+        Lm = np.linalg.cholesky(np.asarray(metric, dtype=float)).T  # W = LᵀL
+        L.value = Lm
+        Ly.value = Lm @ np.asarray(y, dtype=float)
+        return prob
+
+    def project_point(self, y, metric=None):
+        """Project one point, in the metric ``metric`` if given (``None`` on solver failure)."""
+        return self._solve(y, metric)
 
     def support(self, a) -> float | None:
         """``max {a·z : z in the set}`` by cvxpy (``None`` when the solver fails)."""
@@ -104,7 +130,7 @@ class CvxpySet(ConvexSet):
             return None
         return float(self._support.value)
 
-    def cut(self, y, tol: float = 0.0):
+    def cut(self, y, tol: float = 0.0, metric=None):
         """Return a supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
 
         The direction comes from an (approximate) projection; the offset is the support function
@@ -114,10 +140,10 @@ class CvxpySet(ConvexSet):
         """
         if self._violation(np.asarray(y).reshape(1, -1))[0] <= tol:
             return None
-        q = self._solve(y)
+        q = self._solve(y, metric)
         if q is None:
             return None
-        a = y - q
+        a = y - q if metric is None else np.asarray(metric) @ (y - q)  # the normal at q
         nrm = np.linalg.norm(a)
         if nrm == 0:
             return None
