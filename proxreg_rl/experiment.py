@@ -29,6 +29,7 @@ canonical order at the end.  Every file is written to a temporary file and ``os.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import io
@@ -612,6 +613,32 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *, jobs: int = 1,
     if backend not in ("loky", "threading", "dask"):
         raise ProtocolError(f"`backend` must be loky, threading or dask, got {backend!r}")
     out.mkdir(parents=True, exist_ok=True)
+    with _store_lock(out):
+        return _reproduce_locked(protocol, out, jobs, backend, progress, log)
+
+
+@contextlib.contextmanager
+def _store_lock(out: Path):
+    """Hold an exclusive lock on ``out`` so that two runs never write one store at once."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - no POSIX locks (Windows): run unguarded
+        yield
+        return
+    fh = open(out / ".lock", "a+")  # noqa: SIM115 - held for the whole run
+    try:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            raise ProtocolError(
+                f"another `proxreg-rl reproduce` is writing to {out}; wait for it or use "
+                "another --out") from exc
+        yield
+    finally:
+        fh.close()
+
+
+def _reproduce_locked(protocol, out: Path, jobs, backend, progress, log) -> Path:
     _check_store(out, protocol)
     all_keys = [RunKey(s, m, t) for s in protocol.systems for m in protocol.methods
                 for t in range(protocol.tasks)]

@@ -205,3 +205,19 @@ def test_task_setup_is_independent_of_task_count():
     np.testing.assert_array_equal(a.theta0, b.theta0[:2])
     np.testing.assert_array_equal(a.system.start_mean, b.system.start_mean[:2])
     np.testing.assert_array_equal(a.k, b.k[:2])
+
+
+def test_a_second_run_on_the_same_store_is_refused(tmp_path):
+    """Two processes writing one run store at once would race; the second one is refused."""
+    import fcntl
+
+    out = tmp_path / "store"
+    out.mkdir()
+    with open(out / ".lock", "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running reproduce does
+        proc = subprocess.run([sys.executable, "-m", "proxreg_rl", "reproduce", *TINY,
+                               "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "another `proxreg-rl reproduce` is writing to" in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert main(["reproduce", *TINY, "--out", str(out)]) == 0  # free again: it runs
