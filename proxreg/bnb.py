@@ -88,9 +88,6 @@ class _Metric:
         d = y - self.x
         return math.sqrt(max(float(d @ self.W @ d), 0.0))
 
-    def dists(self, Y: np.ndarray) -> np.ndarray:
-        D = Y - self.x
-        return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", D, self.W, D), 0.0))
 
 
 def _to_dist(q: float) -> float:
