@@ -285,3 +285,18 @@ def test_two_outsides_on_the_line_of_centres():  # regression: BUG 4 in the note
     r = pr.project(K, [0.5, 0.0])
     assert r.status is pr.Status.OPTIMAL
     assert r.distance == pytest.approx(math.sqrt(0.75), rel=1e-7)
+
+
+def test_equal_sets_hash_equal():
+    a, b = pr.Ball([0.0, 0.0], 1.0), pr.Ball([0.0, 0.0], 1.0)
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    assert pr.Ball([0.0, 0.0], 2.0) != a
+
+
+def test_batch_rows_carry_their_piece_label():
+    K = pr.Ball([0.0, 0.0], 2.0) - pr.Ball([0.0, 0.0], 0.5)
+    batch = pr.project_batch(K, [[3.0, 0.0], [0.1, 0.0]])
+    for i, x in enumerate([[3.0, 0.0], [0.1, 0.0]]):
+        one = pr.project(K, x)
+        assert batch[i].piece_label == one.piece_label == K.pieces[one.piece].label
+        assert batch[i].distance == pytest.approx(one.distance, abs=1e-12)
