@@ -109,7 +109,7 @@ class _Objective:
     ill-conditioned metric such as a Fisher matrix).
     """
 
-    __slots__ = ("H", "Hinv", "c", "base", "f")
+    __slots__ = ("H", "Hinv", "c", "base", "f", "err")
 
     def __init__(self, H, c, base, Hinv=None):
         self.H = H
@@ -117,6 +117,11 @@ class _Objective:
         self.c = c
         self.base = float(base)
         self.f = -(H @ c)
+        # relative rounding error of quantities computed with H⁻¹ (and of c itself): a few ulps
+        # times the condition number of H, which is large when a multiplier nears its limit
+        w = np.linalg.eigvalsh(0.5 * (H + H.T))
+        cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
+        self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
@@ -144,8 +149,8 @@ def dual_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
     terms = (obj.base, -0.5 * float(sv @ obj.Hinv @ sv), float(lam @ (G @ obj.c - h)),
              float(nu @ (A @ obj.c - b)))
     # rounding margin proportional to the magnitudes that cancel (not to the result, which can
-    # be tiny at small scales, nor a fixed absolute amount)
-    return float(sum(terms)) - 1e-14 * sum(abs(t) for t in terms)
+    # be tiny at small scales, nor a fixed absolute amount), scaled by the conditioning of H
+    return float(sum(terms)) - obj.err * sum(abs(t) for t in terms)
 
 
 def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
@@ -162,7 +167,7 @@ def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
     if alpha <= 1e-300:
         return math.inf
     gain = beta * beta / (2.0 * alpha)
-    return obj.base + gain - 1e-14 * (abs(obj.base) + 2.0 * gain)
+    return obj.base + gain - obj.err * (abs(obj.base) + 2.0 * gain)
 
 
 def _farkas_lp(G, h, A, b):
@@ -882,7 +887,8 @@ class Engine:
         # keep W - 2 Σ μ_i Q_i positive definite: μ_j's room shrinks with the others' share
         others = sum(mu0[i] / self.mu_max(r) for i, r in enumerate(self.pieces[k].reverse)
                      if i != j and mu0[i] > 0 and math.isfinite(self.mu_max(r)))
-        hi = self.mu_max(rc) * max(1.0 - others, 0.0) * (1.0 - 1e-9)
+        # stop short of the limit: H(μ) must stay well conditioned for its bound to be useful
+        hi = self.mu_max(rc) * max(1.0 - others, 0.0) * (1.0 - 1e-6)
         if not math.isfinite(hi):
             hi = 1e6
         lo = 0.0

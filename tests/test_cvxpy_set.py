@@ -101,3 +101,26 @@ def test_cvxpy_set_in_a_metric_matches_the_polytope(x, hole):
     assert r.status is pr.Status.OPTIMAL and ref.status is pr.Status.OPTIMAL
     assert r.distance == pytest.approx(ref.distance, rel=1e-7)
     assert r.lower_bound <= ref.distance * (1 + 1e-9)
+
+
+def test_near_singular_lagrangian_cannot_certify_a_wrong_distance():
+    """Regression for a false certificate (found by a sweep on unseen sets).
+
+    Near its limit a multiplier makes H(μ) = W - 2μQ nearly singular (cond ~1e7 here); the dual
+    bound then carries rounding errors far beyond a fixed 1e-14 margin and exceeded the true
+    distance by 4e-5, so the optimum's region was pruned. Oracle: the equivalent polytope, which
+    SCIP agrees with (0.2053388403).
+    """
+    y = cp.Variable(2)
+    c, r = np.array([0.009660955032930907, 0.4581298812150594]), 0.7247847953060984
+    hole = pr.Ball([0.23543058450099918, 0.23952759459953077], 0.4271193873820204)
+    G = np.array([[11.45006291584345, -5.257941184811648],
+                  [-5.257941184811648, 2.50181555450679]])
+    x = np.array([0.07341449587975646, -0.3702272402178828])
+    K = pr.CvxpySet(y, [cp.norm(y - c, 1) <= r]) - hole
+    ref = pr.project(pr.Polytope(SQ, r + SQ @ c) - hole, x, metric=G)
+    assert ref.distance == pytest.approx(0.2053388403, rel=1e-7)
+    res = pr.project(K, x, metric=G)
+    assert res.lower_bound <= ref.distance * (1 + 1e-9)
+    if res.status is pr.Status.OPTIMAL:
+        assert res.distance == pytest.approx(ref.distance, rel=1e-6)

@@ -24,7 +24,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
     try:
         solver = osqp.OSQP()
         solver.setup(sp.csc_matrix(np.triu(H)), np.asarray(f, dtype=float), M, lo, hi, **opts)
-        res = solver.solve()
+        res = solver.solve(raise_error=False)
     except Exception:  # noqa: BLE001
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
     st = str(res.info.status).lower()

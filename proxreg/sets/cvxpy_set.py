@@ -123,7 +123,9 @@ class CvxpySet(ConvexSet):
         """``max {a·z : z in the set}`` by cvxpy (``None`` when the solver fails)."""
         self._direction.value = np.asarray(a, dtype=float)
         try:
-            self._support.solve(solver=self.solver, **self.solver_options)
+            with warnings.catch_warnings():  # an inaccurate status gives no cut (checked below)
+                warnings.simplefilter("ignore", UserWarning)
+                self._support.solve(solver=self.solver, **self.solver_options)
         except Exception:  # noqa: BLE001 - reported as "no cut"
             return None
         if self._support.status != "optimal":
