@@ -82,7 +82,7 @@ class _Metric:
         self.identity = W is None
         self.W = np.eye(n) if W is None else W
         self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
-        self.objective = _Objective(self.W, x, 0.0, Hinv=self.Winv)
+        self.objective = _Objective(self.W, x, Winv=self.Winv)
 
     def dist(self, y: np.ndarray) -> float:
         d = y - self.x
@@ -102,55 +102,76 @@ def _to_dist(q: float) -> float:
 
 
 class _Objective:
-    """A strictly convex quadratic ``base + ½(y - c)ᵀH(y - c)``, kept in centred form.
+    """A strictly convex quadratic ``½(y - x)ᵀW(y - x) + Σ μ_i (yᵀQ_i y + q_iᵀy + c_i)``.
 
-    Bounds are computed around the minimiser ``c``: the terms that enter them are then of the
-    size of the answer, not of ``½xᵀWx`` (which cancels badly for tiny distances in an
-    ill-conditioned metric such as a Fisher matrix).
+    It is kept by its parts, so that its value and gradient are computed without cancellation.
+
+    The metric objective has no extra terms; Lagrangians add ``-μ_j g_j`` for reverse
+    constraints and ``+μ q`` for a curved leaf. Bounds are evaluated at a primal point (the QP's
+    answer), where every term is of the size of the answer: neither ``½xᵀWx`` nor a far-away
+    unconstrained minimiser (when ``H`` is nearly singular) enters them.
     """
 
-    __slots__ = ("H", "Hinv", "c", "base", "f", "err")
+    __slots__ = ("W", "x", "quads", "H", "Hinv", "f", "err")
 
-    def __init__(self, H, c, base, Hinv=None):
+    def __init__(self, W, x, Winv=None, quads=()):
+        self.W, self.x, self.quads = W, x, tuple(quads)
+        H = W.copy() if self.quads else W
+        for mu, Q, _, _ in self.quads:
+            H = H + 2.0 * mu * Q
         self.H = H
-        self.Hinv = np.linalg.inv(H) if Hinv is None else Hinv
-        self.c = c
-        self.base = float(base)
-        self.f = -(H @ c)
-        # relative rounding error of quantities computed with H⁻¹ (and of c itself): a few ulps
-        # times the condition number of H, which is large when a multiplier nears its limit
+        self.Hinv = Winv if (Winv is not None and not self.quads) else np.linalg.inv(H)
+        self.f = self.grad(np.zeros_like(x))  # the QP's linear term: H y + f is the gradient
+        # relative rounding error of quantities computed with H⁻¹: a few ulps times cond(H),
+        # which is large when a multiplier nears its limit
         w = np.linalg.eigvalsh(0.5 * (H + H.T))
         cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
         self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
+    def value_scale(self, y):
+        """Return the objective at ``y`` and the sum of the magnitudes of its parts."""
+        d = y - self.x
+        parts = [0.5 * float(d @ self.W @ d)]
+        for mu, Q, q, cq in self.quads:
+            parts.append(mu * (float(y @ Q @ y) + float(q @ y) + cq))
+        return float(sum(parts)), float(sum(abs(t) for t in parts))
+
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
-        d = y - self.c
-        return self.base + 0.5 * float(d @ self.H @ d)
+        return self.value_scale(y)[0]
+
+    def grad(self, y):
+        """Return the gradient at ``y``."""
+        g = self.W @ (y - self.x)
+        for mu, Q, q, _ in self.quads:
+            g = g + mu * (2.0 * (Q @ y) + q)
+        return g
 
     def plus_quadratic(self, mu: float, Q, q, cq) -> _Objective:
         """``self + μ·(yᵀQy + qᵀy + cq)`` (Hessian ``H + 2μQ``, which must stay definite)."""
-        H2 = self.H + 2.0 * mu * Q
-        c2 = np.linalg.solve(H2, self.H @ self.c - mu * q)
-        base = self.value(c2) + mu * float(c2 @ Q @ c2 + q @ c2 + cq)
-        return _Objective(H2, c2, base)
+        return _Objective(self.W, self.x, quads=self.quads + ((mu, Q, q, cq),))
 
 
-def dual_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
+def dual_bound(obj: _Objective, G, h, A, b, lam, nu, y0=None) -> float:
     """Evaluate the dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
 
-    With ``s = Gᵀlam + Aᵀnu``: ``base - ½sᵀH⁻¹s + lamᵀ(Gc - h) + nuᵀ(Ac - b)``.
+    For a quadratic Lagrangian ``L`` and any point ``y0``, ``min L = L(y0) - ½rᵀH⁻¹r`` with
+    ``r = ∇L(y0)``. Taken at the QP's answer, ``r`` is the (small) KKT residual.
     """
     if not (np.isfinite(lam).all() and np.isfinite(nu).all()):
         lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
         nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
     lam = np.maximum(lam, 0.0)
-    sv = G.T @ lam + A.T @ nu
-    terms = (obj.base, -0.5 * float(sv @ obj.Hinv @ sv), float(lam @ (G @ obj.c - h)),
-             float(nu @ (A @ obj.c - b)))
-    # rounding margin proportional to the magnitudes that cancel (not to the result, which can
-    # be tiny at small scales, nor a fixed absolute amount), scaled by the conditioning of H
-    return float(sum(terms)) - obj.err * sum(abs(t) for t in terms)
+    if y0 is None or not np.all(np.isfinite(y0)):
+        y0 = obj.x
+    v0, scale = obj.value_scale(y0)
+    t1 = float(lam @ (G @ y0 - h))
+    t2 = float(nu @ (A @ y0 - b))
+    r = obj.grad(y0) + G.T @ lam + A.T @ nu
+    corr = 0.5 * float(r @ obj.Hinv @ r)
+    q = v0 + t1 + t2 - corr
+    # rounding margin: relative to the magnitudes that cancel, and cond(H)-scaled for H⁻¹
+    return q - 1e-13 * (scale + abs(t1) + abs(t2)) - obj.err * abs(corr)
 
 
 def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
@@ -159,15 +180,20 @@ def ray_bound(obj: _Objective, G, h, A, b, lam, nu) -> float:
         return -math.inf
     lam = np.maximum(np.nan_to_num(lam), 0.0)
     nu = np.nan_to_num(nu) if nu is not None else np.zeros(A.shape[0])
+    y0 = obj.x
+    v0, scale = obj.value_scale(y0)
+    g0 = obj.grad(y0)
     sv = G.T @ lam + A.T @ nu
-    beta = float(lam @ (G @ obj.c - h) + nu @ (A @ obj.c - b))
+    beta = float(lam @ (G @ y0 - h) + nu @ (A @ y0 - b))
     alpha = float(sv @ obj.Hinv @ sv)
-    if beta <= 0:
+    gamma = float(sv @ obj.Hinv @ g0)
+    if beta - gamma <= 0:
         return -math.inf
     if alpha <= 1e-300:
         return math.inf
-    gain = beta * beta / (2.0 * alpha)
-    return obj.base + gain - obj.err * (abs(obj.base) + 2.0 * gain)
+    base = v0 - 0.5 * float(g0 @ obj.Hinv @ g0)
+    gain = (beta - gamma) ** 2 / (2.0 * alpha)
+    return base + gain - 1e-13 * scale - obj.err * (abs(base - v0) + 2.0 * gain)
 
 
 def _farkas_lp(G, h, A, b):
@@ -275,7 +301,7 @@ class Engine:
         self.qp_solves += 1
         if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
             return None
-        return dual_bound(obj, G, h, A, b, sol.lam[:m], np.zeros(0)), sol.y[:n]
+        return dual_bound(obj, G, h, A, b, sol.lam[:m], np.zeros(0), sol.y[:n]), sol.y[:n]
 
     def _qp(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
@@ -384,7 +410,7 @@ class Engine:
                     return verdict
                 sol = verdict  # another backend solved it
             y = sol.y
-            bnd = dual_bound(obj, G, h, piece.A, piece.b, sol.lam, sol.nu)
+            bnd = dual_bound(obj, G, h, piece.A, piece.b, sol.lam, sol.nu, sol.y)
             best_bound = max(best_bound, bnd)
             new = False
             for leaf in piece.curved:
@@ -424,7 +450,7 @@ class Engine:
             sol = self._qp(om.H, om.f, G, h, A, b)
             if sol is None or sol.status is not QPStatus.OPTIMAL:
                 return None
-            bnd = dual_bound(om, G, h, A, b, sol.lam, sol.nu)
+            bnd = dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y)
             return float(leaf.f(sol.y)), sol.y, bnd
 
         value = obj.value
@@ -792,22 +818,14 @@ class Engine:
         for mj, rc in zip(mu, piece.reverse, strict=True):
             if mj:
                 H -= 2.0 * mj * rc.Q
-        try:
-            np.linalg.cholesky(H)
-        except np.linalg.LinAlgError:
-            return None
-        # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) in centred form, with one solve: H c = W x + Σ μ_j q_j
-        W, x = self.metric.W, self.x
-        rhs = W @ x
-        for mj, rc in zip(mu, piece.reverse, strict=True):
-            if mj:
-                rhs = rhs + mj * rc.q
-        c = np.linalg.solve(H, rhs)
-        d = c - x
-        base = 0.5 * float(d @ W @ d) - sum(
-            float(mj) * float(rc.value(c.reshape(1, -1))[0])
-            for mj, rc in zip(mu, piece.reverse, strict=True) if mj)
-        res = self.solve_convex(k, Gx, hx, obj=_Objective(H, c, base))
+        w = np.linalg.eigvalsh(0.5 * (H + H.T))
+        if w[0] <= 1e-8 * w[-1]:
+            return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
+        # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y), kept by its parts
+        obj = _Objective(self.metric.W, self.x, quads=[
+            (-float(mj), rc.Q, rc.q, rc.c) for mj, rc in zip(mu, piece.reverse, strict=True)
+            if mj])
+        res = self.solve_convex(k, Gx, hx, obj=obj)
         if res.status == "infeasible":
             return math.inf, None, None
         if res.status != "ok" or res.y is None:
@@ -888,7 +906,7 @@ class Engine:
         others = sum(mu0[i] / self.mu_max(r) for i, r in enumerate(self.pieces[k].reverse)
                      if i != j and mu0[i] > 0 and math.isfinite(self.mu_max(r)))
         # stop short of the limit: H(μ) must stay well conditioned for its bound to be useful
-        hi = self.mu_max(rc) * max(1.0 - others, 0.0) * (1.0 - 1e-6)
+        hi = self.mu_max(rc) * max(1.0 - others, 0.0) * (1.0 - 1e-9)
         if not math.isfinite(hi):
             hi = 1e6
         lo = 0.0
