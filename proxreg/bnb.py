@@ -82,7 +82,7 @@ class _Metric:
         self.identity = W is None
         self.W = np.eye(n) if W is None else W
         self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
-        self.objective = _Objective(self.W, x, Winv=self.Winv)
+        self.objective = _Objective(self.W, x, Winv=self.Winv, cond=1.0 if W is None else None)
 
     def dist(self, y: np.ndarray) -> float:
         d = y - self.x
@@ -114,7 +114,7 @@ class _Objective:
 
     __slots__ = ("W", "x", "quads", "H", "Hinv", "f", "err")
 
-    def __init__(self, W, x, Winv=None, quads=()):
+    def __init__(self, W, x, Winv=None, quads=(), cond=None):
         self.W, self.x, self.quads = W, x, tuple(quads)
         H = W.copy() if self.quads else W
         for mu, Q, _, _ in self.quads:
@@ -124,8 +124,9 @@ class _Objective:
         self.f = self.grad(np.zeros_like(x))  # the QP's linear term: H y + f is the gradient
         # relative rounding error of quantities computed with H⁻¹: a few ulps times cond(H),
         # which is large when a multiplier nears its limit
-        w = np.linalg.eigvalsh(0.5 * (H + H.T))
-        cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
+        if cond is None:
+            w = np.linalg.eigvalsh(0.5 * (H + H.T))
+            cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
         self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
     def value_scale(self, y):
@@ -824,7 +825,7 @@ class Engine:
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y), kept by its parts
         obj = _Objective(self.metric.W, self.x, quads=[
             (-float(mj), rc.Q, rc.q, rc.c) for mj, rc in zip(mu, piece.reverse, strict=True)
-            if mj])
+            if mj], cond=float(w[-1] / w[0]))
         res = self.solve_convex(k, Gx, hx, obj=obj)
         if res.status == "infeasible":
             return math.inf, None, None
