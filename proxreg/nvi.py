@@ -175,21 +175,24 @@ def _dim_of(projector) -> int | None:
 
 
 # -- the two oracles -------------------------------------------------------------------------
-def _apply_operator(operator, u: np.ndarray) -> np.ndarray:
+def _call_checked(name: str, fn, u: np.ndarray, hint: str = "") -> np.ndarray:
+    """Call ``fn(u)`` and check it returned a finite array of ``u``'s shape (named ``name``)."""
     try:
-        v = np.asarray(operator(u.copy()), dtype=float)
+        v = np.asarray(fn(u.copy()), dtype=float)
     except ProxregError:
         raise
     except (TypeError, ValueError) as exc:
-        raise InvalidPointError(f"`operator` did not return an array of numbers: {exc}") from exc
+        raise InvalidPointError(f"`{name}` did not return an array of numbers: {exc}") from exc
     if v.shape != u.shape:
-        raise DimensionError(f"`operator` must return shape {u.shape}, got {v.shape}")
+        raise DimensionError(f"`{name}` must return shape {u.shape}, got {v.shape}")
     if not np.isfinite(v).all():
-        raise InvalidPointError(
-            "`operator` returned NaN or infinite values (is rho too large, the iteration "
-            "diverging?)"
-        )
+        raise InvalidPointError(f"`{name}` returned NaN or infinite values{hint}")
     return v
+
+
+def _apply_operator(operator, u: np.ndarray) -> np.ndarray:
+    return _call_checked("operator", operator, u,
+                         " (is rho too large, the iteration diverging?)")
 
 
 def _apply_projector(projector, v: np.ndarray, options: dict) -> tuple[np.ndarray, bool]:
@@ -204,16 +207,7 @@ def _apply_projector(projector, v: np.ndarray, options: dict) -> tuple[np.ndarra
             raise SolverError(f"the projection found no feasible point (status "
                               f"{r.status.value}): {r.message}")
         return np.asarray(r.x, dtype=float), r.success
-    try:
-        y = np.asarray(projector(v.copy()), dtype=float)
-    except ProxregError:
-        raise
-    except (TypeError, ValueError) as exc:
-        raise InvalidPointError(f"`projector` did not return an array of numbers: {exc}") from exc
-    if y.shape != v.shape:
-        raise DimensionError(f"`projector` must return shape {v.shape}, got {y.shape}")
-    if not np.isfinite(y).all():
-        raise InvalidPointError("`projector` returned NaN or infinite values")
+    y = _call_checked("projector", projector, v)
     return y, True
 
 
