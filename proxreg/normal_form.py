@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from .errors import NotRepresentableError
 from .sets.algebra import Complement, Intersection, Union
-from .sets.ball import Ball
 from .sets.base import ConvexSet, Set
 from .sets.reverse import ReverseConstraint
 
@@ -71,8 +71,7 @@ class Piece:
         object.__setattr__(self, "curved", tuple(curved))
         if not self.reverse and len(self.leaves) == 1 and self.leaves[0].has_closed_form:
             kind = "leaf"
-        elif (not self.leaves and len(self.reverse) == 1
-              and isinstance(self.reverse[0].source, Ball)):
+        elif not self.leaves and len(self.reverse) == 1 and self.reverse[0].sphere is not None:
             kind = "outside_ball"
         elif not self.reverse and not self.curved:
             kind = "polyhedral"
@@ -95,11 +94,47 @@ class Piece:
         """
         if self.kind == "leaf":
             return self.leaves[0].project_closed_form(P)
-        ball = self.reverse[0].source
-        D = P - ball.center
+        center, radius = self.reverse[0].sphere
+        D = P - center
         nd = np.sqrt(np.sum(D * D, axis=1, keepdims=True))
         U = np.where(nd > 0, D / np.where(nd > 0, nd, 1.0), np.eye(P.shape[1])[0])
-        return np.where(nd >= ball.radius, P, ball.center + ball.radius * U)
+        return np.where(nd >= radius, P, center + radius * U)
+
+    # -- data the engine reads on every node, computed once ---------------------------------
+    @cached_property
+    def curved_forms(self) -> tuple:
+        """``quadratic_form()`` of each curved leaf (``None`` for leaves without one)."""
+        return tuple(leaf.quadratic_form() for leaf in self.curved)
+
+    @cached_property
+    def is_halfspace(self) -> bool:
+        """Whether the piece is a single half-space (a closed form in any metric)."""
+        return (self.kind == "leaf" and self.leaves[0].is_polyhedral
+                and self.G.shape[0] == 1 and self.A.shape[0] == 0)
+
+    @cached_property
+    def reverse_scales2(self) -> np.ndarray:
+        """Squared length scale of each reverse constraint (to compare their violations)."""
+        return np.array([rc.scale**2 for rc in self.reverse])
+
+    @cached_property
+    def box_cuts(self) -> tuple:
+        """Half-spaces of the curved leaves' bounding boxes: valid outer cuts of the core."""
+        cuts = []
+        n = self.dim
+        for leaf in self.curved:
+            try:
+                lo, hi = leaf.bounding_box()
+            except Exception:  # noqa: BLE001 - a leaf without a box just gets no seed cuts
+                continue
+            for i in range(n):
+                e = np.zeros(n)
+                e[i] = 1.0
+                if np.isfinite(hi[i]):
+                    cuts.append((e, float(hi[i]) + 1e-12 * (1 + abs(hi[i]))))
+                if np.isfinite(lo[i]):
+                    cuts.append((-e, -float(lo[i]) + 1e-12 * (1 + abs(lo[i]))))
+        return tuple(cuts)
 
     @property
     def is_convex(self) -> bool:
@@ -110,7 +145,7 @@ class Piece:
         """Largest constraint violation of each row of ``P`` (≤ 0 inside)."""
         v = np.full(P.shape[0], -np.inf)
         for leaf in self.leaves:
-            v = np.maximum(v, leaf._violation(P))
+            v = np.maximum(v, leaf.residual(P))
         for rc in self.reverse:
             v = np.maximum(v, rc.violation(P))
         return v

@@ -2,77 +2,26 @@
 
 from __future__ import annotations
 
-import math
-import numbers
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._validate import as_points
-from .backends import DEFAULT_BACKEND, get_backend
-from .bnb import Engine, Options
+from .engine.messages import CLOSED_FORM, INSIDE
+from .engine.options import DEFAULTS, NAMES, Options, default_options, validate_options
+from .engine.search import Search
 from .errors import DimensionError, InvalidPointError, OptionError
 from .result import ProjectionResult, Status
 from .sets.base import Set
 
 __all__ = ["project", "project_batch", "BatchResult", "DEFAULTS"]
 
-DEFAULTS = {
-    "abs_gap": 1e-9,
-    "rel_gap": 1e-7,
-    "min_box": 1e-9,
-    "max_nodes": 20_000,
-    "time_limit": None,
-    "feas_tol": 1e-9,
-}
-"""Default options. ``rel_gap`` and ``abs_gap`` are the seed's δ, ``min_box`` its ε."""
-
-
-def _validate_options(K, *, backend, metric, abs_gap, rel_gap, min_box, max_nodes, time_limit,
-                      feas_tol, callback, backend_options) -> Options:
-    """Validate :func:`project`'s options, the single validator (messages are pinned by tests)."""
+def _validate_options(K, **options) -> Options:
+    """Check ``K``, then validate the options (in :mod:`proxreg.engine.options`, the one place)."""
     if not isinstance(K, Set):
         raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
-    name = DEFAULT_BACKEND if backend is None else backend
-    get_backend(name)  # raises BackendError listing what is installed
-    W = None
-    if metric is not None:
-        try:
-            W = np.array(metric, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise OptionError(f"`metric` must be an ({K.dim}, {K.dim}) matrix") from exc
-        if W.shape != (K.dim, K.dim):
-            raise DimensionError(f"`metric` must have shape ({K.dim}, {K.dim}), got {W.shape}")
-        if not np.isfinite(W).all():
-            raise OptionError("`metric` must be finite")
-        if not np.allclose(W, W.T, atol=1e-10 * (1 + np.abs(W).max())):
-            raise OptionError("`metric` must be symmetric")
-        W = 0.5 * (W + W.T)
-        try:
-            np.linalg.cholesky(W)
-        except np.linalg.LinAlgError as exc:
-            raise OptionError("`metric` must be positive definite") from exc
-    for nm, v in (("abs_gap", abs_gap), ("rel_gap", rel_gap), ("min_box", min_box),
-                  ("feas_tol", feas_tol)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v < 0:
-            raise OptionError(f"`{nm}` must be a finite number >= 0, got {v!r}")
-    if abs_gap == 0 and rel_gap == 0:
-        raise OptionError("`abs_gap` and `rel_gap` must not both be 0")
-    if isinstance(max_nodes, bool) or not isinstance(max_nodes, numbers.Integral) or max_nodes < 1:
-        raise OptionError(f"`max_nodes` must be a positive integer, got {max_nodes!r}")
-    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(
-            time_limit, numbers.Real) or not time_limit > 0):
-        raise OptionError(f"`time_limit` must be a positive number or None, got {time_limit!r}")
-    if callback is not None and not callable(callback):
-        raise OptionError("`callback` must be callable(nodes, lower_bound, distance, x) -> bool")
-    if backend_options is not None and not isinstance(backend_options, dict):
-        raise OptionError("`backend_options` must be a dict of keyword arguments for the backend")
-    return Options(backend=name, W=W, abs_gap=float(abs_gap), rel_gap=float(rel_gap),
-                   min_box=float(min_box), max_nodes=int(max_nodes),
-                   time_limit=None if time_limit is None else float(time_limit),
-                   feas_tol=float(feas_tol), callback=callback,
-                   backend_options=dict(backend_options or {}))
+    return validate_options(K.dim, **options)
 
 
 def _point(K: Set, x) -> np.ndarray:
@@ -147,7 +96,7 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
             and max_nodes == DEFAULTS["max_nodes"] and time_limit is None
             and feas_tol == DEFAULTS["feas_tol"] and callback is None and not backend_options
             and isinstance(K, Set)):
-        opts = _DEFAULT_OPTIONS  # the common call: validated once at import
+        opts = default_options()  # the common call: validated once at import
     else:
         opts = _validate_options(K, backend=backend, metric=metric, abs_gap=abs_gap,
                                  rel_gap=rel_gap, min_box=min_box, max_nodes=max_nodes,
@@ -168,7 +117,7 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
         return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
                                 status=Status.OPTIMAL, piece=_inside_piece(K, p, opts),
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
-                                point=p, message="the point is already in the set")
+                                point=p, message=INSIDE)
     pieces = K.pieces
     if opts.W is None and _all_closed_form(K):
         best, y, idx = np.inf, None, -1
@@ -180,8 +129,8 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
         return ProjectionResult(x=y, distance=best, lower_bound=best, gap=0.0,
                                 status=Status.OPTIMAL, piece=idx, piece_label=pieces[idx].label,
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
-                                point=p, message="closed form: exact")
-    return Engine(pieces, p, opts).run()
+                                point=p, message=CLOSED_FORM)
+    return Search(pieces, p, opts).run()
 
 
 def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> ProjectionResult:
@@ -200,8 +149,7 @@ def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> Projectio
                             lower_bound=dist, gap=0.0, status=Status.OPTIMAL, piece=idx,
                             piece_label=K.pieces[idx].label, backend="closed-form",
                             solve_time=time.perf_counter() - t0, point=p,
-                            message="closed form: exact" if dist > 0
-                            else "the point is already in the set")
+                            message=CLOSED_FORM if dist > 0 else INSIDE)
 
 
 def _all_closed_form(K: Set) -> bool:
@@ -219,12 +167,6 @@ def _inside_piece(K, p, opts) -> int:
         if pc.violation(p.reshape(1, -1))[0] <= opts.feas_tol:
             return k
     return -1
-
-
-_DEFAULT_OPTIONS = Options(backend=DEFAULT_BACKEND, W=None, abs_gap=DEFAULTS["abs_gap"],
-                           rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
-                           max_nodes=DEFAULTS["max_nodes"], time_limit=None,
-                           feas_tol=DEFAULTS["feas_tol"])
 
 
 @dataclass(frozen=True)
@@ -271,7 +213,7 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     are projected at once with array operations; otherwise each point goes through
     :func:`project`.
     """
-    unknown = set(options) - set(DEFAULTS) - {"backend", "metric", "callback", "backend_options"}
+    unknown = set(options) - NAMES
     if unknown:
         raise OptionError(f"unknown option(s) {sorted(unknown)}; valid: "
                           f"{sorted(set(DEFAULTS) | {'backend', 'metric', 'callback'})}")

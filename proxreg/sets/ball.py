@@ -6,6 +6,7 @@ import numpy as np
 
 from .._validate import as_scalar, as_vector, frozen
 from .quadratic import QuadraticLeaf
+from .reverse import ReverseConstraint
 
 __all__ = ["Ball"]
 
@@ -49,8 +50,10 @@ class Ball(QuadraticLeaf):
         scale = np.minimum(1.0, self.radius / np.maximum(nrm, 1e-300))
         return self.center + d * scale
 
-    def cut(self, y, tol: float = 0.0):
-        """See :meth:`ConvexSet.cut`."""
+    def cut(self, y, tol: float = 0.0, metric=None):
+        """See :meth:`ConvexSet.cut`: the radial cut (tangent at the Euclidean projection)."""
+        if metric is not None:
+            return super().cut(y, tol, metric)
         d = y - self.center
         nrm = float(np.linalg.norm(d))
         if nrm - self.radius <= tol:
@@ -58,6 +61,11 @@ class Ball(QuadraticLeaf):
         u = d / nrm
         rhs = float(u @ self.center) + self.radius
         return u, rhs + 1e-13 * (1.0 + abs(rhs))
+
+    def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`: outside the ball, with its sphere."""
+        return ("reverse", ReverseConstraint(self._Q, self._q, self._c, source=self,
+                                             sphere=(self.center, self.radius)))
 
     def is_empty(self) -> bool:
         """See :meth:`ConvexSet.is_empty`."""

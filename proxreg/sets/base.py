@@ -165,12 +165,39 @@ class ConvexSet(Set):
         """``(G, h, A, b)``: the leaf is ``{y : G y <= h, A y = b}`` (polyhedral leaves only)."""
         raise NotImplementedError
 
-    def cut(self, y: np.ndarray):
+    # -- the leaf protocol: all the engine asks of a leaf ------------------------------------
+    def residual(self, P: np.ndarray) -> np.ndarray:
+        """Violation of each row of ``P``, an ``(m, n)`` float array (no input checks).
+
+        The unchecked form of :meth:`Set.violation`, for the engine's inner loops.
+        """
+        return self._violation(P)
+
+    def quadratic_form(self):
+        """``(Q, q, c)`` when the leaf is ``{y : yᵀQy + qᵀy + c <= 0}``, else ``None``."""
+        return None
+
+    def interior_point(self) -> np.ndarray | None:
+        """Return a point strictly inside the leaf, or ``None`` when none is known."""
+        return None
+
+    def cut(self, y: np.ndarray, tol: float = 0.0, metric=None):
         """Return a half-space ``(a, b)`` with ``a·z <= b`` on the whole set, violated by ``y``.
 
-        Returns ``None`` when ``y`` is inside (within a tiny tolerance). Only curved leaves need it.
+        Returns ``None`` when ``y`` is inside (within ``tol``). Only curved leaves need it. With
+        ``metric=W`` the cut should be the tangent at the projection of ``y`` in the norm
+        ``‖·‖_W`` (any valid cut is correct; that one makes projection problems close fastest).
         """
         raise NotImplementedError
+
+    def projection(self, y: np.ndarray, metric=None) -> np.ndarray | None:
+        """Projection of one point onto the leaf in the norm ``‖·‖_W`` (``W = metric``, default I).
+
+        Returns ``None`` when the leaf cannot compute it (the engine then works without it).
+        """
+        if self.has_closed_form and metric is None:
+            return self.project_closed_form(np.asarray(y, dtype=float).reshape(1, -1))[0]
+        return None
 
     def complement_parts(self):
         """Return the closure of the complement, exactly.

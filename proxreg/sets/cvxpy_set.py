@@ -115,9 +115,11 @@ class CvxpySet(ConvexSet):
         Ly.value = Lm @ np.asarray(y, dtype=float)
         return prob
 
-    def project_point(self, y, metric=None):
+    def projection(self, y, metric=None):
         """Project one point, in the metric ``metric`` if given (``None`` on solver failure)."""
         return self._solve(y, metric)
+
+    project_point = projection
 
     def support(self, a) -> float | None:
         """``max {a·z : z in the set}`` by cvxpy (``None`` when the solver fails)."""

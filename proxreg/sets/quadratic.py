@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._validate import as_matrix, as_scalar, as_vector, frozen
@@ -28,11 +30,15 @@ class QuadraticLeaf(ConvexSet):
         """``(Q, q, c)`` with the leaf ``{y : yᵀQy + qᵀy + c <= 0}``."""
         return self._Q, self._q, self._c
 
+    def interior_point(self) -> np.ndarray | None:
+        """Return a point with ``f < 0`` (a minimiser of ``f``), or ``None`` if none exists."""
+        return self._interior
+
     def f(self, Y: np.ndarray) -> np.ndarray:
         """Evaluate the defining quadratic at each row of ``Y``."""
         return np.sum((Y @ self._Q) * Y, axis=-1) + Y @ self._q + self._c
 
-    def cut(self, y: np.ndarray, tol: float = 0.0):
+    def _segment_cut(self, y: np.ndarray, tol: float):
         """Supporting half-space at the boundary point between the interior point and ``y``.
 
         The gradient inequality ``f(b) + ∇f(b)ᵀ(z - b) <= f(z) <= 0`` holds for any ``b`` and any
@@ -57,10 +63,104 @@ class QuadraticLeaf(ConvexSet):
                 t = 1.0
             if 0.0 < t < 1.0:
                 b = p + t * d
+        return self._tangent(b)
+
+    def _tangent(self, b: np.ndarray):
         grad = 2.0 * (self._Q @ b) + self._q
-        fb = float(self.f(b))
-        rhs = float(grad @ b) - fb
+        rhs = float(grad @ b) - float(self.f(b))
         return grad, rhs + 1e-13 * (1.0 + abs(rhs))
+
+    def cut(self, y: np.ndarray, tol: float = 0.0, metric=None):
+        """Tangent half-space at the projection of ``y`` in the norm ``‖·‖_W`` (``W = metric``).
+
+        Returns ``None`` when ``f(y) <= tol·max(1, ‖∇f(y)‖)``. At the exact projection a projection
+        problem closes in one or two cut rounds instead of converging linearly. When the
+        projection is not available the tangent at the boundary point on the segment from the
+        interior point to ``y`` is used. Either is valid: the gradient inequality
+        ``f(b) + ∇f(b)ᵀ(z - b) <= f(z) <= 0`` holds for any ``b`` and any member ``z``.
+        """
+        if float(self.f(y)) <= tol * max(1.0, float(np.linalg.norm(2 * self._Q @ y + self._q))):
+            return None
+        b = self.projection(y, metric)
+        if b is None:
+            return self._segment_cut(y, tol)
+        return self._tangent(b)
+
+    def _pencil(self, metric):
+        """``(λ, V, Vᵀq, VᵀW)`` with ``VᵀWV = I``, ``VᵀQV = diag(λ)``; cached per metric."""
+        import scipy.linalg
+
+        cache = self.__dict__.setdefault("_pencil_cache", {})
+        key = None if metric is None else np.asarray(metric, dtype=float).tobytes()
+        if key in cache:
+            return cache[key]
+        n = self.dim
+        W = np.eye(n) if metric is None else np.asarray(metric, dtype=float)
+        try:
+            lam, V = scipy.linalg.eigh(self._Q, W)
+        except (np.linalg.LinAlgError, ValueError):
+            pen = None
+        else:
+            lam = np.maximum(lam, 0.0)
+            pen = (lam, V, V.T @ self._q, V.T @ W)
+        if len(cache) >= 8:  # a few metrics at a time (PNAC reuses one per policy update)
+            cache.pop(next(iter(cache)))
+        cache[key] = pen
+        return pen
+
+    def projection(self, y: np.ndarray, metric=None) -> np.ndarray | None:
+        """``argmin ‖z - y‖_W  s.t.  zᵀQz + qᵀz + c <= 0`` by its secular equation.
+
+        In the frame that diagonalises the pencil ``(Q, W)`` the minimiser is
+        ``u(μ) = (u_y - μp)/(1 + 2μλ)`` for the root ``μ >= 0`` of the convex, nonincreasing
+        ``φ(μ) = Σ λ_i u_i² + pᵀu + c`` (closed form when ``Q`` is isotropic on its range).
+        Returns ``None`` when the root is not bracketed (e.g. an empty leaf).
+        """
+        y = np.asarray(y, dtype=float)
+        pen = self._pencil(metric)
+        if pen is None:
+            return None
+        lam, V, p, VtW = pen
+        c = self._c
+        ux = VtW @ y  # y = V u  ⇔  u = VᵀW y
+
+        def u_of(mu):
+            return (ux - mu * p) / (1.0 + 2.0 * mu * lam)
+
+        if float(np.sum(lam * ux * ux) + p @ ux + c) <= 0:
+            return y
+        pos = lam > 0
+        if (not np.any(p) and c < 0 and np.any(pos)
+                and float(lam[pos].max() - lam[pos].min()) <= 1e-14 * float(lam.max())):
+            # isotropic in its range (ball, cylinder): φ(μ) = λ‖u‖²/(1+2μλ)² + c has a closed root
+            lm = float(lam[pos][0])
+            mu = (math.sqrt(lm * float(np.sum(ux[pos] ** 2)) / -c) - 1.0) / (2.0 * lm)
+            return V @ u_of(max(mu, 0.0) * (1 + 1e-15))
+        # Newton from the left on the convex, nonincreasing φ: monotone, quadratic; the bracket
+        # [lo, hi] guards it (any point gives a valid cut, so accuracy only affects speed)
+        lo, hi = 0.0, math.inf
+        mu = 0.0
+        scale = 1e-14 * (1.0 + abs(c) + float(np.abs(p).sum()))
+        for _ in range(100):
+            u = u_of(mu)
+            g = 2.0 * lam * u + p
+            val = float(np.sum(lam * u * u) + p @ u + c)
+            if val > 0:
+                lo = mu
+            else:
+                hi = mu
+                if val >= -scale:
+                    break
+            dphi = -float(np.sum(g * g / (1.0 + 2.0 * mu * lam)))
+            step = mu - val / dphi if dphi < 0 else math.inf
+            if not (lo < step < hi) or step == mu:
+                step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * lo, 1.0)
+            if abs(step - mu) <= 1e-15 * max(1.0, mu):
+                break
+            mu = step
+        if not math.isfinite(hi):
+            return None
+        return V @ u_of(hi)
 
     def complement_parts(self):
         """See :meth:`ConvexSet.complement_parts`."""

@@ -28,12 +28,15 @@ class ReverseConstraint:
     ----------
     Q, q, c : the quadratic form (``Q`` symmetric positive semidefinite).
     source : the leaf whose complement this is (for provenance and serialisation).
+    sphere : ``(center, radius)`` when the constraint is the outside of a Euclidean ball (its
+        projection then has a closed form), else ``None``.
     """
 
     Q: np.ndarray
     q: np.ndarray
     c: float
     source: object = None
+    sphere: tuple | None = None
     L: np.ndarray = field(init=False, repr=False)
     l: np.ndarray = field(init=False, repr=False)  # noqa: E741 - public attribute
     a: np.ndarray = field(init=False, repr=False)

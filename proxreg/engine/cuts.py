@@ -1,0 +1,250 @@
+"""Convex node problems: a piece's polyhedral rows plus its curved leaves through cuts.
+
+Curved leaves (ellipsoids, quadratic sets, cvxpy sets) enter as supporting half-spaces, kept in
+a pool per piece: each cut is valid for the leaf everywhere, so later nodes reuse them. A single
+quadratic leaf switches, after a few rounds, to the root of its multiplier (exact, superlinear).
+Leaves are reached only through their public protocol (:class:`proxreg.ConvexSet`):
+``quadratic_form``, ``interior_point``, ``cut``, ``projection``, ``residual``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..backends import QPStatus
+from .oracle import Convex, Metric, Objective, QPOracle, dual_bound
+
+__all__ = ["ConvexSolver"]
+
+MAX_CUT_ROUNDS = 60
+SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
+MAX_POOL = 200
+
+
+def _qvalue(form, y: np.ndarray) -> float:
+    Q, q, c = form
+    return float(y @ Q @ y + q @ y + c)
+
+
+class ConvexSolver:
+    """Minimise a convex quadratic over one piece's core intersected with extra rows.
+
+    Its only state is one cut pool per piece (cuts valid everywhere: reused by later nodes).
+    """
+
+    def __init__(self, pieces, metric: Metric, oracle: QPOracle, feas_tol: float,
+                 inf_radius: float):
+        self.pieces = pieces
+        self.metric = metric
+        self.oracle = oracle
+        self.feas_tol = feas_tol
+        self.inf_radius = inf_radius
+        # outer cuts of curved core leaves, per piece; seeded with their bounding boxes (valid
+        # outer approximations that also let an LP prove emptiness)
+        self.pools = [list(pc.box_cuts) for pc in pieces]
+
+    def solve(self, k: int, Gx=None, hx=None, obj: Objective | None = None,
+              certify: bool = True, limit: float = math.inf) -> Convex:
+        """Minimise ``obj`` (default: the metric objective) over piece ``k``'s core ∩ extra rows.
+
+        ``limit``: a problem with no point closer than this (in distance) counts as infeasible
+        (the incumbent's distance); ``certify=False`` skips certificates of infeasibility (an
+        incumbent search, where an infeasible QP just gives no point).
+        """
+        piece = self.pieces[k]
+        if obj is None:
+            obj = self.metric.objective
+        limit = min(limit, self.inf_radius)
+        H, f = obj.H, obj.f
+        G0 = piece.G if Gx is None else np.vstack([piece.G, Gx])
+        h0 = piece.h if hx is None else np.concatenate([piece.h, hx])
+        pool = self.pools[k]
+        tol = 0.1 * self.feas_tol
+        best_bound = -math.inf
+        y = None
+        fallback = None
+        W = self.metric.user_metric
+        for rnd in range(MAX_CUT_ROUNDS):
+            if rnd == SWITCH_ROUND and len(piece.curved) == 1 and piece.curved_forms[0] is not None:
+                # without the cut pool: a stale cut can pin y(μ) just outside the leaf
+                out = self._single_curved(piece, 0, G0, h0, obj, best_bound)
+                if out is not None:
+                    val = obj.value(out.y)
+                    if not out.exact or val - out.bound <= 1e-10 * max(abs(val),
+                                                                        abs(out.bound)):
+                        return out
+                    # not closed (a degenerate leaf: e.g. a ball touching a half-space in one
+                    # point, where the multiplier runs off to infinity): the cuts go on, and
+                    # this answer stays as the fallback
+                    fallback = out
+                    best_bound = max(best_bound, out.bound)
+            if pool:
+                G = np.vstack([G0, np.array([c[0] for c in pool])])
+                h = np.concatenate([h0, np.array([c[1] for c in pool])])
+            else:
+                G, h = G0, h0
+            sol = self.oracle.solve(H, f, G, h, piece.A, piece.b)
+            if sol is None or sol.status is QPStatus.FAILED:
+                return Convex("unknown", y, best_bound, exact=False)
+            if sol.status is QPStatus.INFEASIBLE:
+                if not certify:
+                    return Convex("unknown", None, -math.inf, exact=False)
+                verdict = self.oracle.certify_infeasible(obj, G, h, piece.A, piece.b, sol, limit)
+                if verdict is None:
+                    return Convex("infeasible", None, math.inf)
+                if isinstance(verdict, Convex):
+                    verdict.bound = max(verdict.bound, best_bound)
+                    return verdict
+                sol = verdict  # another backend solved it
+            y = sol.y
+            bnd = dual_bound(obj, G, h, piece.A, piece.b, sol.lam, sol.nu, sol.y)
+            best_bound = max(best_bound, bnd)
+            new = False
+            for leaf in piece.curved:
+                c = leaf.cut(y, tol, W)
+                if c is not None:
+                    pool.append(c)
+                    new = True
+            if len(pool) > MAX_POOL:
+                del pool[: len(pool) - MAX_POOL]
+            if not new:
+                Y = y.reshape(1, -1)
+                if all(lf.residual(Y)[0] <= self.feas_tol for lf in piece.curved):
+                    return Convex("ok", y, best_bound, exact=True)
+                break  # no cut separates y, yet it is not inside (a solver-accuracy gap)
+        out = self.pulled(piece, y, best_bound)
+        if fallback is not None and (not out.exact or self.metric.dist(fallback.y)
+                                     < self.metric.dist(out.y)):
+            fallback.bound = max(fallback.bound, out.bound)
+            return fallback
+        return out
+
+    def _core_ok(self, piece, y) -> bool:
+        Y = y.reshape(1, -1)
+        return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
+
+    def _single_curved(self, piece, i: int, G, h, obj: Objective, best_bound):
+        """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.
+
+        ``y(μ)`` minimises ``obj(y) + μ q(y)`` over the linear rows (a QP with Hessian
+        ``H + 2μQ``). ``φ`` is nonincreasing; at its root ``y(μ)`` is the solution. Every ``μ >= 0``
+        gives a valid bound (the dual function, evaluated by proxreg), and every ``μ`` with
+        ``φ(μ) <= 0`` gives a feasible point, so the bracket closes from both sides (Illinois
+        regula falsi, superlinear). Returns ``None`` if a QP fails (the cut loop then goes on).
+        """
+        form = piece.curved_forms[i]
+        Q, q, c = form
+        A, b = piece.A, piece.b
+        tol_f = 0.1 * self.feas_tol
+        oracle = self.oracle
+
+        def evaluate(mu):
+            om = obj.plus_quadratic(mu, Q, q, c) if mu else obj
+            sol = oracle.solve(om.H, om.f, G, h, A, b)
+            if sol is None or sol.status is not QPStatus.OPTIMAL:
+                return None
+            bnd = dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y)
+            return _qvalue(form, sol.y), sol.y, bnd
+
+        value = obj.value
+
+        ev = evaluate(0.0)
+        if ev is None:
+            return None
+        phi_lo, y_lo, bnd = ev
+        best = max(best_bound, bnd)
+        if phi_lo <= tol_f:
+            return Convex("ok", y_lo, best, exact=True)
+        lo, hi = 0.0, 1.0
+        ev = evaluate(hi)
+        if ev is None:
+            return None
+        while ev[0] > 0:
+            lo, phi_lo = hi, ev[0]
+            best = max(best, ev[2])
+            hi *= 8.0
+            if hi > 1e12:
+                return None
+            ev = evaluate(hi)
+            if ev is None:
+                return None
+        phi_hi, y_hi, bnd = ev
+        best = max(best, bnd)
+
+        # best feasible point so far: y(hi), or a point of the infeasible side pulled into the
+        # leaf (its violation is tiny near the root, so the pulled point is nearly optimal)
+        y_best = y_hi if self._core_ok(piece, y_hi) else None
+        side = 0
+        for _ in range(80):
+            if y_best is not None:
+                val = value(y_best)
+                if val - best <= 1e-10 * max(abs(val), abs(best)):
+                    break
+            if hi - lo <= 1e-15 * hi:
+                break
+            mu = (lo * phi_hi - hi * phi_lo) / (phi_hi - phi_lo) if phi_hi != phi_lo else 0.5 * (
+                lo + hi)
+            if not lo < mu < hi:
+                mu = 0.5 * (lo + hi)
+            ev = evaluate(mu)
+            if ev is None:
+                return None
+            pm, ym, bm = ev
+            best = max(best, bm)
+            cand = ym if pm <= 0 else self.pulled(piece, ym, best).y
+            if cand is not None and self._core_ok(piece, cand) and (
+                    y_best is None or value(cand) < value(y_best)):
+                y_best = cand
+            if pm > 0:
+                lo, phi_lo = mu, pm
+                if side == -1:
+                    phi_hi *= 0.5
+                side = -1
+            else:
+                hi, phi_hi, y_hi = mu, pm, ym
+                if side == 1:
+                    phi_lo *= 0.5
+                side = 1
+        if y_best is None:
+            return Convex("ok", y_hi, best, exact=False)
+        return Convex("ok", y_best, best, exact=True)
+
+    def pulled(self, piece, y, bound) -> Convex:
+        """Pull ``y`` into each curved leaf along the segment to its interior point.
+
+        Leaves without a quadratic form are pulled by their own projection. Used when the cut
+        loop stalls; the result is exact (feasible) if it satisfies the whole core.
+        """
+        z = y.copy()
+        W = self.metric.user_metric
+        for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):
+            if form is None:  # e.g. a CvxpySet: its own (conic) projection
+                if leaf.residual(z.reshape(1, -1))[0] > self.feas_tol:
+                    q = leaf.projection(z, W)
+                    if q is not None:
+                        z = q
+                continue
+            p = leaf.interior_point()
+            if p is None or _qvalue(form, z) <= 0:
+                continue
+            Q, qv, _ = form
+            d = z - p
+            A2 = float(d @ Q @ d)
+            B1 = float(2 * p @ Q @ d + qv @ d)
+            C0 = _qvalue(form, p)
+            t = (-B1 + math.sqrt(max(B1 * B1 - 4 * A2 * C0, 0.0))) / (2 * A2) if A2 > 0 else (
+                -C0 / B1 if B1 > 0 else 1.0)
+            z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
+        Z = z.reshape(1, -1)
+        core_v = max([lf.residual(Z)[0] for lf in piece.leaves], default=-1.0)
+        if len(piece.leaves) == 1 and piece.curved and piece.curved_forms[0] is None:
+            # a lone leaf without a quadratic form: its own projection of x is the candidate
+            leaf = piece.leaves[0]
+            q = leaf.projection(self.metric.x, W)
+            if q is not None and leaf.residual(q.reshape(1, -1))[0] <= self.feas_tol and (
+                    core_v > self.feas_tol or self.metric.dist(q) < self.metric.dist(z)):
+                z, core_v = q, -1.0
+        return Convex("ok", z if core_v <= self.feas_tol else y, bound,
+                      exact=bool(core_v <= self.feas_tol))

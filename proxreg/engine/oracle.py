@@ -1,0 +1,288 @@
+"""QP oracle and duality certificates.
+
+Every lower bound is computed by proxreg itself from the dual function of a convex relaxation,
+evaluated at whatever multipliers the backend returned (projected onto the dual cone). Weak
+duality makes that number a valid bound however inaccurate the backend was, so a bad backend
+answer can weaken a bound but never prune the true answer. Infeasibility is accepted only through
+a Farkas ray that proxreg evaluates itself; anything else is "unknown".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..backends import FALLBACK_ORDER, QPStatus, available_backends, get_backend
+
+__all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
+
+
+@dataclass
+class Convex:
+    """Result of a convex node problem."""
+
+    status: str  # "ok", "infeasible", "unknown"
+    y: np.ndarray | None
+    bound: float  # lower bound on ½‖y - x‖²_W over the problem's feasible set (may be -inf)
+    exact: bool = True  # y satisfies every curved leaf (cut loop converged)
+
+
+def to_dist(q: float) -> float:
+    """Turn a lower bound on ½d² into one on the distance d.
+
+    The bound functions already carry the rounding margin; this only guards the square root.
+    """
+    if q == math.inf:
+        return math.inf
+    q = q * (1.0 - 1e-15)
+    return math.sqrt(2.0 * q) if q > 0 else 0.0
+
+
+class Objective:
+    """A strictly convex quadratic ``½(y - x)ᵀW(y - x) + Σ μ_i (yᵀQ_i y + q_iᵀy + c_i)``.
+
+    It is kept by its parts, so that its value and gradient are computed without cancellation.
+
+    The metric objective has no extra terms; Lagrangians add ``-μ_j g_j`` for reverse
+    constraints and ``+μ q`` for a curved leaf. Bounds are evaluated at a primal point (the QP's
+    answer), where every term is of the size of the answer: neither ``½xᵀWx`` nor a far-away
+    unconstrained minimiser (when ``H`` is nearly singular) enters them.
+    """
+
+    __slots__ = ("W", "x", "quads", "H", "Hinv", "f", "err")
+
+    def __init__(self, W, x, Winv=None, quads=(), cond=None):
+        self.W, self.x, self.quads = W, x, tuple(quads)
+        H = W.copy() if self.quads else W
+        for mu, Q, _, _ in self.quads:
+            H = H + 2.0 * mu * Q
+        self.H = H
+        self.Hinv = Winv if (Winv is not None and not self.quads) else np.linalg.inv(H)
+        self.f = self.grad(np.zeros_like(x))  # the QP's linear term: H y + f is the gradient
+        # relative rounding error of quantities computed with H⁻¹: a few ulps times cond(H),
+        # which is large when a multiplier nears its limit
+        if cond is None:
+            w = np.linalg.eigvalsh(0.5 * (H + H.T))
+            cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
+        self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
+
+    def value_scale(self, y):
+        """Return the objective at ``y`` and the sum of the magnitudes of its parts."""
+        d = y - self.x
+        parts = [0.5 * float(d @ self.W @ d)]
+        for mu, Q, q, cq in self.quads:
+            parts.append(mu * (float(y @ Q @ y) + float(q @ y) + cq))
+        return float(sum(parts)), float(sum(abs(t) for t in parts))
+
+    def value(self, y) -> float:
+        """Evaluate the objective at ``y``."""
+        return self.value_scale(y)[0]
+
+    def grad(self, y):
+        """Return the gradient at ``y``."""
+        g = self.W @ (y - self.x)
+        for mu, Q, q, _ in self.quads:
+            g = g + mu * (2.0 * (Q @ y) + q)
+        return g
+
+    def plus_quadratic(self, mu: float, Q, q, cq) -> Objective:
+        """``self + μ·(yᵀQy + qᵀy + cq)`` (Hessian ``H + 2μQ``, which must stay definite)."""
+        return Objective(self.W, self.x, quads=self.quads + ((mu, Q, q, cq),))
+
+
+class Metric:
+    """½(y - x)ᵀW(y - x) and its pieces, with W = I by default (immutable)."""
+
+    def __init__(self, x: np.ndarray, W: np.ndarray | None):
+        n = x.size
+        self.x = x
+        self.identity = W is None
+        # a writable copy: some backends (daqp) refuse read-only buffers
+        self.W = np.eye(n) if W is None else np.array(W)
+        self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
+        self.objective = Objective(self.W, x, Winv=self.Winv, cond=1.0 if W is None else None)
+
+    @property
+    def user_metric(self):
+        """The metric to hand to a leaf: ``None`` for the Euclidean norm, else ``W``."""
+        return None if self.identity else self.W
+
+    def dist(self, y: np.ndarray) -> float:
+        """``‖y - x‖_W``."""
+        d = y - self.x
+        return math.sqrt(max(float(d @ self.W @ d), 0.0))
+
+
+def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
+    """Evaluate the dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
+
+    For a quadratic Lagrangian ``L`` and any point ``y0``, ``min L = L(y0) - ½rᵀH⁻¹r`` with
+    ``r = ∇L(y0)``. Taken at the QP's answer, ``r`` is the (small) KKT residual.
+    """
+    if not (np.isfinite(lam).all() and np.isfinite(nu).all()):
+        lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
+        nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
+    lam = np.maximum(lam, 0.0)
+    if y0 is None or not np.all(np.isfinite(y0)):
+        y0 = obj.x
+    v0, scale = obj.value_scale(y0)
+    t1 = float(lam @ (G @ y0 - h))
+    t2 = float(nu @ (A @ y0 - b))
+    r = obj.grad(y0) + G.T @ lam + A.T @ nu
+    corr = 0.5 * float(r @ obj.Hinv @ r)
+    q = v0 + t1 + t2 - corr
+    # rounding margin: relative to the magnitudes that cancel, and cond(H)-scaled for H⁻¹
+    return q - 1e-13 * (scale + abs(t1) + abs(t2)) - obj.err * abs(corr)
+
+
+def ray_bound(obj: Objective, G, h, A, b, lam, nu) -> float:
+    """Best dual value along a (possibly approximate) Farkas ray ``(lam, nu)``."""
+    if lam is None:
+        return -math.inf
+    lam = np.maximum(np.nan_to_num(lam), 0.0)
+    nu = np.nan_to_num(nu) if nu is not None else np.zeros(A.shape[0])
+    y0 = obj.x
+    v0, scale = obj.value_scale(y0)
+    g0 = obj.grad(y0)
+    sv = G.T @ lam + A.T @ nu
+    beta = float(lam @ (G @ y0 - h) + nu @ (A @ y0 - b))
+    alpha = float(sv @ obj.Hinv @ sv)
+    gamma = float(sv @ obj.Hinv @ g0)
+    if beta - gamma <= 0:
+        return -math.inf
+    if alpha <= 1e-300:
+        return math.inf
+    base = v0 - 0.5 * float(g0 @ obj.Hinv @ g0)
+    gain = (beta - gamma) ** 2 / (2.0 * alpha)
+    return base + gain - 1e-13 * scale - obj.err * (abs(base - v0) + 2.0 * gain)
+
+
+def farkas_lp(G, h, A, b):
+    """Find a Farkas ray by linear programming (HiGHS).
+
+    The ray satisfies ``lam >= 0, Gᵀlam + Aᵀnu = 0, hᵀlam + bᵀnu = -1``.
+
+    Used only when the QP backends disagree or fail on an infeasible node; the ray is then checked
+    by :func:`ray_bound` like any other.
+    """
+    from scipy.optimize import linprog
+
+    m, p = G.shape[0], A.shape[0]
+    n = G.shape[1]
+    Aeq = np.vstack([np.hstack([G.T, A.T]), np.concatenate([h, b])[None, :]])
+    beq = np.concatenate([np.zeros(n), [-1.0]])
+    bounds = [(0, None)] * m + [(None, None)] * p
+    try:
+        res = linprog(np.zeros(m + p), A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs")
+    except Exception:  # noqa: BLE001 - a failed LP is no certificate
+        return None
+    if res.status != 0:
+        return None
+    return res.x[:m], res.x[m:]
+
+
+class QPOracle:
+    """QP solves with fallback through the installed backends, and checked infeasibility.
+
+    Its only state is its statistics (``qp_solves``, ``used_backends``, ``qp_time``).
+    """
+
+    def __init__(self, backend: str, backend_options, scale: float):
+        self.backend = backend
+        self.backend_options = dict(backend_options)
+        self.order = [backend] + [b for b in FALLBACK_ORDER
+                                  if b != backend and b in available_backends()]
+        self.scale = scale
+        self.qp_solves = 0
+        self.used_backends: set[str] = set()
+
+    def solve(self, H, f, G, h, A, b):
+        """Solve one QP, falling back through the other backends on failure."""
+        last = None
+        for name in self.order:
+            sol = get_backend(name).solve(H, f, G, h, A, b, **(
+                self.backend_options if name == self.backend else {}))
+            self.qp_solves += 1
+            self.used_backends.add(name)
+            if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
+                return sol
+            if sol.status is QPStatus.INFEASIBLE:
+                return sol  # the caller asks for a certificate
+            last = sol
+        return last
+
+    def elastic(self, obj: Objective, G, h, A, b):
+        """Dual bound for a QP that a backend called infeasible, from an always-feasible QP.
+
+        Solves ``min obj(y) + M·1ᵀs + ½ε‖s‖²  s.t.  G y - s <= h, s >= 0`` and evaluates the dual
+        function of the ORIGINAL problem at its multipliers: valid whatever they are, and large
+        (→ ∞ as M grows) when the original problem is infeasible.
+        """
+        H, f = obj.H, obj.f
+        n, m = H.shape[0], G.shape[0]
+        if m == 0 or A.shape[0] > 0:
+            return None
+        M = 1e4 * self.scale * (1.0 + float(np.abs(h).max(initial=0.0)))
+        eps = 1e-3
+        H2 = np.zeros((n + m, n + m))
+        H2[:n, :n] = H
+        H2[n:, n:] = eps * np.eye(m)
+        f2 = np.concatenate([f, np.full(m, M)])
+        G2 = np.block([[G, -np.eye(m)], [np.zeros((m, n)), -np.eye(m)]])
+        h2 = np.concatenate([h, np.zeros(m)])
+        sol = get_backend(self.backend).solve(H2, f2, G2, h2, np.zeros((0, n + m)), np.zeros(0))
+        self.qp_solves += 1
+        if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
+            return None
+        return dual_bound(obj, G, h, A, b, sol.lam[:m], np.zeros(0), sol.y[:n]), sol.y[:n]
+
+    def certify_infeasible(self, obj: Objective, G, h, A, b, sol, limit: float):
+        """Decide what a backend's "infeasible" means. Never taken on trust.
+
+        Returns ``None`` when proven (no point of the problem is closer than ``limit``), another
+        backend's optimal solution when one finds it feasible, or an inexact :class:`Convex`
+        carrying the best valid bound and a point to branch on.
+        """
+        best, ybr = -math.inf, None
+        if sol.lam is not None:
+            best = ray_bound(obj, G, h, A, b, sol.lam, sol.nu)
+            if to_dist(best) >= limit:
+                return None
+        el = self.elastic(obj, G, h, A, b)
+        if el is not None:
+            eb, ybr = el
+            if to_dist(eb) >= limit:
+                return None
+            best = max(best, eb)
+        for name in self.order:
+            if name == sol.backend:
+                continue
+            s2 = get_backend(name).solve(obj.H, obj.f, G, h, A, b)
+            self.qp_solves += 1
+            self.used_backends.add(name)
+            if s2.status is QPStatus.OPTIMAL and s2.y is not None:
+                return s2
+            if s2.status is QPStatus.INFEASIBLE and s2.lam is not None:
+                rb = ray_bound(obj, G, h, A, b, s2.lam, s2.nu)
+                if to_dist(rb) >= limit:
+                    return None
+                best = max(best, rb)
+        ray = farkas_lp(G, h, A, b)
+        if ray is not None:
+            rb = ray_bound(obj, G, h, A, b, ray[0], ray[1])
+            if to_dist(rb) >= limit:
+                return None
+            best = max(best, rb)
+        return Convex("unknown", ybr, best, exact=False)
+
+    def backend_label(self) -> str:
+        """Name the backend(s) that answered: ``"closed-form"`` when no QP was solved."""
+        used = self.used_backends
+        if not used:
+            return "closed-form"
+        label = self.backend if self.backend in used else sorted(used)[0]
+        if len(used) > 1:
+            label = "+".join([self.backend] + sorted(used - {self.backend}))
+        return label
