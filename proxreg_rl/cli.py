@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from proxreg._cli_util import nonneg_int, positive_int, positive_number
 from proxreg_rl import systems as systems_mod
-from proxreg_rl.learners import METHODS
+from proxreg_rl.learners import METHODS, STEPS
 
 __all__ = ["main"]
 
@@ -18,10 +20,15 @@ _DESCRIPTION = """\
 Safe policy search with the seed's Mann and two-step iterations against PNAC on six
 benchmark systems (Zhan, Bou Ammar, Taylor, Neural Computation 2017, Figure 3).
 
-  proxreg-rl reproduce                         the full default protocol into ./proxreg-rl-results
+  proxreg-rl reproduce                         the full protocol into ./proxreg-rl-results
   proxreg-rl reproduce --systems cartpole --iterations 100 --jobs 2 --out runs/cp
-  proxreg-rl plot --results runs/cp/results.csv --out cp.png
+  proxreg-rl reproduce --preset legacy-2026 --set cartpole.gamma=0.99 --out runs/g
+  proxreg-rl reproduce --print-config > my.toml;  proxreg-rl reproduce --config my.toml
+  proxreg-rl plot --results runs/cp/results.csv --out cp.pdf
 """
+
+#: Figure formats ``plot --out`` accepts (by suffix).
+PLOT_FORMATS = ("png", "pdf", "svg")
 
 
 def _names(kind: str, valid: Sequence[str]):
@@ -42,55 +49,161 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Help text wrapped at spaces only: a default or a name is never split mid-word."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        text = self._whitespace_matcher.sub(" ", text).strip()
+        return textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        text = self._whitespace_matcher.sub(" ", text).strip()
+        return textwrap.fill(text, width, initial_indent=indent, subsequent_indent=indent,
+                             break_long_words=False, break_on_hyphens=False)
+
+
+class _RawFormatter(_Formatter):
+    """:class:`_Formatter` that keeps the description's own lines (the examples)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "".join(indent + line for line in text.splitlines(keepends=True))
+
+
+class _Renamed(argparse.Action):
+    """An option that was renamed: using it is an error naming the new spelling."""
+
+    def __init__(self, option_strings, dest, new: str, **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, nargs="?", help=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"{option_string} was renamed {self.new} (how runs are executed: "
+                     f"serial, loky, threading or dask); e.g. {self.new} loky --jobs 2")
+
+
+def _legacy_default(name: str) -> str:
+    from proxreg_rl.experiment.config import DEFAULT_PRESET, resolve
+
+    value = getattr(resolve(DEFAULT_PRESET), name)
+    if isinstance(value, tuple):
+        return ", ".join(value)
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="proxreg-rl", description=_DESCRIPTION,
-                formatter_class=argparse.RawDescriptionHelpFormatter)
+    from proxreg_rl.experiment.config import DEFAULT_PRESET, PRESETS, SYSTEM_FIELDS
+
+    p = _Parser(prog="proxreg-rl", description=_DESCRIPTION, formatter_class=_RawFormatter)
     sub = p.add_subparsers(dest="command", metavar="{reproduce,plot}", parser_class=_Parser)
     sub.required = True
+    presets = "; ".join(f"{name}: {pr.description}" for name, pr in PRESETS.items())
     r = sub.add_parser(
         "reproduce", help="run systems x methods x tasks and write results.csv and figure3.png",
-        description="Run the protocol (seed defaults: 10 tasks, 1000 iterations, 50 trajectories "
-                    "of 150 steps). Finished runs in --out are kept; re-running the same command "
-                    "after an interruption continues where it stopped.")
-    r.add_argument("--systems", type=_names("system", systems_mod.NAMES),
-                   default=systems_mod.NAMES, metavar="LIST",
+        formatter_class=_Formatter,
+        description="Run the protocol into a run store. The configuration is built from a "
+                    "preset, then --config files, then --set, then the options below; the "
+                    "resolved configuration is recorded in the store (config.toml), and a "
+                    "store of another configuration is refused. Finished runs are kept: "
+                    "re-running the same command after an interruption continues where it "
+                    "stopped. results.csv and the figure always hold every run of the store, "
+                    "so running a subset of systems, methods or tasks adds to it.")
+    g = r.add_argument_group("configuration")
+    g.add_argument("--preset", choices=tuple(PRESETS), default=None,
+                   help=f"base settings (default {DEFAULT_PRESET}). {presets}")
+    g.add_argument("--config", action="append", default=[], metavar="FILE.toml",
+                   help="TOML file of settings over the preset (repeatable; the first may set "
+                        "preset = \"...\"); a store's config.toml works")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="assign",
+                   help="any setting, for every system (gamma=0.99) or one (cartpole.gamma=0.99);"
+                        f" settings: {', '.join(SYSTEM_FIELDS)} and the options below")
+    g.add_argument("--print-config", action="store_true",
+                   help="print the resolved configuration as TOML and exit")
+    g.add_argument("--systems", type=_names("system", systems_mod.NAMES), metavar="LIST",
                    help="comma-separated systems or 'all' (default all: "
-                        f"{','.join(systems_mod.NAMES)})")
-    r.add_argument("--methods", type=_names("method", tuple(METHODS)), default=tuple(METHODS),
-                   metavar="LIST",
-                   help="comma-separated methods or 'all' (default mann,two_step,pnac)")
-    r.add_argument("--tasks", type=positive_int, default=10, help="tasks per system (default 10)")
-    r.add_argument("--iterations", type=positive_int, default=1000,
-                   help="policy updates per run (default 1000)")
-    r.add_argument("--trajectories", type=positive_int, default=50,
-                   help="episodes per eNAC estimate (default 50)")
-    r.add_argument("--horizon", type=positive_int, default=150,
-                   help="steps per episode (default 150)")
-    r.add_argument("--seed", type=nonneg_int, default=0, help="root seed (default 0)")
-    r.add_argument("--out", default="proxreg-rl-results",
-                   help="run store and output folder (default ./proxreg-rl-results)")
-    r.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
-                   help="systems run in parallel (default: the number of cores, at most 6); "
-                        "results do not depend on it")
-    r.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
-                   help="joblib backend for --jobs > 1 (dask: a local dask.distributed cluster, "
-                        "or DASK_SCHEDULER_ADDRESS)")
-    r.add_argument("--projection", choices=("exact", "decomposition"), default="exact",
-                   help="projection of Mann/two-step: proxreg's certified one (default) or the "
-                        "seed's decomposition")
-    r.add_argument("--step", choices=("unit", "kl", "raw"), default="unit",
-                   help="normalisation of the eNAC step (default unit: w/||w||)")
-    r.add_argument("--step-size", type=positive_number, default=0.1,
-                   help="length of the normalised step (default 0.1)")
-    r.add_argument("--reuse-gradient", action="store_true",
-                   help="cheap two-step variant: reuse the eNAC estimate at theta for mu")
-    r.add_argument("--no-progress", action="store_true", help="hide the progress bars")
-    pl = sub.add_parser("plot", help="redraw the Figure 3 PNG from a results CSV",
+                        f"{', '.join(systems_mod.NAMES)})")
+    g.add_argument("--methods", type=_names("method", tuple(METHODS)), metavar="LIST",
+                   help="comma-separated methods or 'all' (default all: mann, two_step, pnac)")
+    for flag, kind, what in (
+            ("--tasks", positive_int, "tasks per system"),
+            ("--iterations", positive_int, "policy updates per run"),
+            ("--trajectories", positive_int, "episodes per eNAC estimate"),
+            ("--horizon", positive_int, "steps per episode"),
+            ("--seed", nonneg_int, "root seed"),
+            ("--gamma", float, "discount of psi and the returns"),
+            ("--step-size", positive_number, "step length (unit), KL bound (kl) or rate (raw)"),
+            ("--k-scale", positive_number, "multiplier of the constraint constant k"),
+            ("--alpha", positive_number, "Mann / two-step averaging weight"),
+            ("--beta", positive_number, "two-step's weight for mu"),
+            ("--rho", positive_number, "Mann / two-step step multiplier")):
+        name = flag[2:].replace("-", "_")
+        g.add_argument(flag, type=kind, default=None,
+                       help=f"{what} (default: the preset's; {DEFAULT_PRESET}: "
+                            f"{_legacy_default(name)})")
+    g.add_argument("--step", choices=STEPS, default=None,
+                   help=f"step rule: unit (step_size w/||w||), kl (KL-bounded), raw "
+                        f"(step_size w) (default: the preset's; {DEFAULT_PRESET}: "
+                        f"{_legacy_default('step')})")
+    g.add_argument("--projection", choices=("exact", "decomposition"), default=None,
+                   help="projection of Mann/two-step: proxreg's certified one or the seed's "
+                        f"decomposition (default {_legacy_default('projection')})")
+    g.add_argument("--safeguard", action=argparse.BooleanOptionalAction, default=None,
+                   help="re-project a Mann/two-step combination that cut through the ball "
+                        f"(default {_legacy_default('safeguard')})")
+    g.add_argument("--reuse-gradient", action=argparse.BooleanOptionalAction, default=None,
+                   help="cheap two-step variant: reuse the eNAC estimate at theta for mu "
+                        "(default false)")
+    e = r.add_argument_group("execution (results do not depend on it)")
+    e.add_argument("--out", default="proxreg-rl-results",
+                   help="run store and output folder, created with its parents if missing "
+                        "(default ./proxreg-rl-results)")
+    e.add_argument("--executor", choices=("auto", "serial", "loky", "threading", "dask"),
+                   default="auto",
+                   help="how units of work run: serial in this process, loky processes or "
+                        "threads through joblib, or a local dask.distributed cluster (or "
+                        "DASK_SCHEDULER_ADDRESS); auto: serial for --jobs 1, else loky "
+                        "(default auto)")
+    e.add_argument("--backend", action=_Renamed, new="--executor")
+    e.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
+                   help="units of work run at once (default: the number of cores, at most 6)")
+    e.add_argument("--runs-per-unit", type=positive_int, default=None,
+                   help="runs of one system stepped together in one batched rollout (default: "
+                        "all runs of a system)")
+    e.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    pl = sub.add_parser("plot", help="redraw the Figure 3 figure from a results CSV",
+                        formatter_class=_Formatter,
                         description="Redraw Figure 3 (mean and ±1 standard error over tasks) "
                                     "from a results.csv written by reproduce.")
     pl.add_argument("--results", required=True, help="results.csv to read")
-    pl.add_argument("--out", required=True, help="PNG to write")
+    pl.add_argument("--out", required=True,
+                    help="figure to write; the format follows the suffix "
+                         f"({', '.join(PLOT_FORMATS)}); a missing parent folder is created")
     return p
+
+
+_FLAG_FIELDS = ("systems", "methods", "tasks", "iterations", "trajectories", "horizon", "seed",
+                "gamma", "step_size", "k_scale", "alpha", "beta", "rho", "step", "projection",
+                "safeguard", "reuse_gradient")
+
+
+def protocol_from_args(args: argparse.Namespace):
+    """Resolve the :class:`~proxreg_rl.experiment.config.Protocol` of parsed arguments."""
+    from proxreg_rl.experiment.config import parse_assignment, resolve
+
+    overrides = dict(parse_assignment(a) for a in args.assign)
+    for name in _FLAG_FIELDS:
+        value = getattr(args, name)
+        if value is not None:
+            overrides[name] = value
+    return resolve(preset=args.preset, files=args.config, overrides=overrides)
+
+
+def _plot_path(text: str) -> Path:
+    path = Path(text)
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in PLOT_FORMATS:
+        raise ValueError(f"--out {text}: unknown figure format {path.suffix or '(no suffix)'!r}; "
+                         f"use one of {', '.join('.' + f for f in PLOT_FORMATS)}")
+    return path
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -98,21 +211,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from proxreg_rl import experiment, plots
 
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr)
+
     try:
         if args.command == "plot":
+            out = _plot_path(args.out)
             data = experiment.read_results(args.results)
-            plots.figure3(data, args.out)
-            print(f"wrote {args.out}")
+            if not out.parent.exists():
+                log(f"created the folder {out.parent}")
+            plots.figure3(data, out)
+            print(f"wrote {out}")
             return 0
-        protocol = experiment.Protocol(
-            systems=args.systems, methods=args.methods, tasks=args.tasks,
-            iterations=args.iterations, trajectories=args.trajectories, horizon=args.horizon,
-            seed=args.seed, step=args.step, step_size=args.step_size,
-            projection=args.projection, reuse_gradient=args.reuse_gradient)
+        protocol = protocol_from_args(args)
+        if args.print_config:
+            sys.stdout.write(protocol.to_toml(header="proxreg-rl reproduce configuration"))
+            return 0
         t0 = time.perf_counter()
-        path = experiment.reproduce(protocol, args.out, jobs=args.jobs, backend=args.backend,
-                                    progress=not args.no_progress,
-                                    log=lambda msg: print(msg, file=sys.stderr))
+        path = experiment.reproduce(protocol, args.out, executor=args.executor, jobs=args.jobs,
+                                    runs_per_unit=args.runs_per_unit,
+                                    progress=not args.no_progress, log=log)
         data = experiment.read_results(path)
         fig = plots.figure3(data, path.parent / "figure3.png")
         print(experiment.summary_table(data))

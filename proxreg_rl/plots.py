@@ -92,8 +92,9 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
     fig.tight_layout(rect=(0, 0.03, 1, 0.95))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=dpi)
+    fmt = path.suffix.lower().lstrip(".") or "png"
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, dpi=dpi, format=fmt)
     plt.close(fig)
     os.replace(tmp, path)
     return path

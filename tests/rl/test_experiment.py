@@ -1,7 +1,6 @@
 """Tests of the protocol runner: batched rollouts, batch invariance, the CLI, the run store."""
 
 import csv
-import os
 import subprocess
 import sys
 import time
@@ -16,14 +15,12 @@ from proxreg_rl.experiment import (
     Protocol,
     ProtocolError,
     RunKey,
-    batched_rollout,
-    draw_noise,
-    rollout_path,
+    reproduce,
     run_group,
     task_setup,
 )
 from proxreg_rl.policies import LinearGaussianPolicy
-from proxreg_rl.rollout import rollout
+from proxreg_rl.rollout import batched_rollout, draw_noise, rollout, rollout_path
 from proxreg_rl.systems.arm import arm_derivative
 
 TINY = ["--jobs", "1", "--systems", "spring_mass,arm", "--tasks", "2", "--iterations", "3",
@@ -123,20 +120,31 @@ def test_reproduce_end_to_end(tmp_path, capsys):
     assert png.stat().st_size > 10_000
 
 
-def test_crash_and_resume_gives_identical_csv(tmp_path):
+class _Crash(Exception):
+    pass
+
+
+def _crash_after(n):
+    def hook(key, n_written):
+        if n_written >= n:
+            raise _Crash(f"simulated crash after {n_written} runs ({key})")
+    return hook
+
+
+def test_crash_and_resume_gives_identical_csv(tmp_path, capsys):
     ref, crash = tmp_path / "ref", tmp_path / "crash"
     assert main(["reproduce", *TINY, "--out", str(ref)]) == 0
-    env = {**os.environ, "PROXREG_RL_FAIL_AFTER_RUNS": "8"}  # dies after writing 8 of 12 runs
-    cmd = [sys.executable, "-m", "proxreg_rl", "reproduce", *TINY, "--out", str(crash)]
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 17
+    proto = Protocol(systems=("spring_mass", "arm"), tasks=2, iterations=3, trajectories=5,
+                     horizon=10)
+    with pytest.raises(_Crash):  # dies after writing 8 of 12 runs
+        reproduce(proto, crash, progress=False, runs_per_unit=3, on_write=_crash_after(8))
     assert len(list((crash / "runs").glob("*/*/task*/run.json"))) == 8
     assert not (crash / "results.csv").exists()
     done = {p: p.stat().st_mtime_ns for p in (crash / "runs").glob("*/*/task*/metrics.npz")}
     time.sleep(0.01)
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert "8 of 12 runs already finished" in proc.stderr
+    capsys.readouterr()
+    assert main(["reproduce", *TINY, "--out", str(crash)]) == 0
+    assert "8 of 12 runs already finished" in capsys.readouterr().err
     for p, stamp in done.items():
         assert p.stat().st_mtime_ns == stamp  # finished runs were not redone
     rows = _read(crash / "results.csv")
@@ -186,8 +194,15 @@ def test_help_reads_well(capsys):
         main(["reproduce", "--help"])
     text = capsys.readouterr().out
     for opt in ("--systems", "--methods", "--tasks", "--iterations", "--trajectories",
-                "--horizon", "--seed", "--out", "--jobs", "--backend"):
+                "--horizon", "--seed", "--out", "--jobs", "--executor", "--preset", "--config",
+                "--set"):
         assert opt in text
+    # no default or name is split across lines: every system name appears whole
+    flat = " ".join(text.split())
+    for name in systems.NAMES:
+        assert name in flat
+    for line in text.splitlines():
+        assert not line.rstrip().endswith(("_", "-")) or line.strip().startswith("-")
 
 
 def test_protocol_validation():
@@ -197,6 +212,10 @@ def test_protocol_validation():
     assert p.systems == ("spring_mass", "arm") and p.methods == ("mann", "pnac")
     assert Protocol().iterations == 1000 and Protocol().trajectories == 50
     assert Protocol().horizon == 150 and Protocol().tasks == 10
+    with pytest.raises(ProtocolError, match="gamma"):
+        Protocol(gamma=1.5)
+    with pytest.raises(ProtocolError, match="did you mean 'gamma'"):
+        Protocol(per_system={"cartpole": {"gama": 0.9}})
 
 
 def test_task_setup_is_independent_of_task_count():
