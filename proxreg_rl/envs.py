@@ -25,15 +25,35 @@ id                                        system                 obs    action
 
 Semantics (shared by :class:`SystemEnv` and :class:`SystemVectorEnv`):
 
-* **Observation**: the full state ``x`` (float64), in ``Box(-STATE_BOUND, STATE_BOUND)``;
+* **Spaces**: float32 boxes (Gymnasium's convention; ``dtype=np.float64`` keeps full
+  precision). The observation is the full state ``x`` in ``Box(-STATE_BOUND, STATE_BOUND)``;
   like :func:`proxreg_rl.rollout.rollout`, every state is clipped to ``|x| <= STATE_BOUND``
-  (1e6) after a step, so an unstable controller gives large finite observations.
-* **Action**: the model has no action limits, so the action space is the large finite box
-  ``Box(-action_bound, action_bound)`` with ``action_bound = ACTION_BOUND = 1e6`` by default
-  (a constructor argument: ``gymnasium.make(id, action_bound=10.0)``). Actions outside the box
-  are clipped to it. Gymnasium's checker recommends ``[-1, 1]`` actions; wrap with
-  ``gymnasium.wrappers.RescaleAction`` after choosing a small ``action_bound`` if an agent
-  needs that.
+  (1e6) after a step, so an unstable controller gives large finite observations. The
+  dynamics run in float64 whatever the dtype.
+* **Action**: ``Box(-action_bound, action_bound)``; actions outside are clipped to it. The
+  seed's model has no action limits; the default ``action_bound`` is a physical actuator
+  limit per system (:data:`ACTION_BOUNDS`, proxreg_rl's choice, a few times the largest force
+  a Table 1 task needs to hold its start state):
+
+  ======================  =========================================  ===========
+  system                  action                                     bound
+  ======================  =========================================  ===========
+  ``spring_mass``         force on the mass [N]                      20
+  ``double_spring_mass``  force on mass 2 [N]                        50
+  ``cartpole``            force on the cart [N]                      20
+  ``double_pendulum``     force on the cart [N]                      50
+  ``bicycle``             handlebar torque [N m] and its rate [N m/s]  10, 10
+  ``arm``                 joint torques [N m] (no gravity)           10, 10
+  ======================  =========================================  ===========
+
+  ``action_bound=None`` (or ``"paper"``) is the seed's unbounded setting: an unbounded box,
+  no clipping (agents that need a bounded box, such as SAC, refuse it); a number sets
+  another bound. Gymnasium's checker recommends ``[-1, 1]`` actions; wrap with
+  ``gymnasium.wrappers.RescaleAction`` if an agent needs that.
+* **Rendering**: ``render_mode="rgb_array"`` returns a plot of the episode so far (states and
+  actions against time) as an ``(360, 480, 3)`` uint8 array; ``"human"`` shows it in a
+  matplotlib window at ``metadata["render_fps"] = 1 / dt`` (headless: one warning, nothing
+  shown). Recording costs one list append per step; drawing happens only in ``render()``.
 * **Reward**: ``-‖x_t‖`` of the state the action is taken in (the goal is the origin), as in
   :func:`~proxreg_rl.rollout.rollout`, so an episode's rewards are the rollout's ``rewards``.
 * **Episodes** never terminate; they are truncated after ``max_episode_steps = 150`` steps
@@ -66,11 +86,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from proxreg_rl import systems
+from proxreg_rl.render import RENDER_MODES, EpisodePlot, check_render_mode
 from proxreg_rl.rollout import STATE_BOUND
 from proxreg_rl.systems import System
 
 __all__ = [
-    "ACTION_BOUND",
+    "ACTION_BOUNDS",
     "ENV_IDS",
     "MAX_EPISODE_STEPS",
     "STATE_BOUND",
@@ -79,8 +100,15 @@ __all__ = [
     "register_envs",
 ]
 
-#: Default half-width of the action box (the model itself has no action limits).
-ACTION_BOUND = 1e6
+#: Default action bound of each system: a physical actuator limit (see the module docstring).
+ACTION_BOUNDS: dict[str, float] = {
+    "spring_mass": 20.0,
+    "double_spring_mass": 50.0,
+    "cartpole": 20.0,
+    "double_pendulum": 50.0,
+    "bicycle": 10.0,
+    "arm": 10.0,
+}
 
 #: Default episode length (the seed's horizon).
 MAX_EPISODE_STEPS = 150
@@ -103,11 +131,24 @@ def _system_class(name: Any) -> type[System]:
     return cls
 
 
-def _check_bound(action_bound: Any) -> float:
+def _check_bound(action_bound: Any, name: str) -> float:
+    """Return the action box half-width: the system's default, ``inf`` for the paper's."""
+    if isinstance(action_bound, str) and action_bound == "default":
+        return ACTION_BOUNDS[name]
+    if action_bound is None or (isinstance(action_bound, str) and action_bound == "paper"):
+        return float("inf")
     if (isinstance(action_bound, bool) or not isinstance(action_bound, numbers.Real)
             or not np.isfinite(action_bound) or action_bound <= 0):
-        raise ValueError(f"`action_bound` must be a finite number > 0, got {action_bound!r}")
+        raise ValueError(f"`action_bound` must be a finite number > 0, 'default', or None / "
+                         f"'paper' (unbounded), got {action_bound!r}")
     return float(action_bound)
+
+
+def _check_dtype(dtype: Any) -> np.dtype:
+    dt = np.dtype(dtype) if dtype in (np.float32, np.float64, "float32", "float64") else None
+    if dt is None:
+        raise ValueError(f"`dtype` must be numpy.float32 or numpy.float64, got {dtype!r}")
+    return dt
 
 
 def _check_task(task: Any, cls: type[System], n_tasks: int | tuple[int, ...], where: str) -> System:
@@ -119,10 +160,15 @@ def _check_task(task: Any, cls: type[System], n_tasks: int | tuple[int, ...], wh
     return task
 
 
-def _spaces(cls: type[System], action_bound: float) -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-STATE_BOUND, STATE_BOUND, shape=(cls.state_dim,), dtype=np.float64)
-    act = spaces.Box(-action_bound, action_bound, shape=(cls.action_dim,), dtype=np.float64)
+def _spaces(cls: type[System], action_bound: float,
+            dtype: np.dtype) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-STATE_BOUND, STATE_BOUND, shape=(cls.state_dim,), dtype=dtype)
+    act = spaces.Box(-action_bound, action_bound, shape=(cls.action_dim,), dtype=dtype)
     return obs, act
+
+
+def _fps(cls: type[System]) -> int:
+    return max(1, round(1.0 / cls.dt))
 
 
 def _draw_task(cls: type[System], rng: np.random.Generator, fixed: System | None) -> System:
@@ -153,10 +199,14 @@ class SystemEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         A name of :data:`proxreg_rl.systems.NAMES`.
     task : System, optional
         A one-task system: used for every episode. Default: a new task at every reset.
-    action_bound : float, optional
-        Half-width of the action box, default :data:`ACTION_BOUND`.
-    render_mode : None
-        No rendering is offered.
+    action_bound : float, "default", "paper" or None, optional
+        Half-width of the action box: ``"default"`` is the system's :data:`ACTION_BOUNDS`
+        entry; ``None`` or ``"paper"`` an unbounded box (the seed's setting, no clipping).
+    render_mode : {None, "rgb_array", "human"}, optional
+        ``"rgb_array"``: :meth:`render` returns a plot of the episode; ``"human"``: shown in
+        a window at every step (see the module docstring).
+    dtype : numpy.float32 or numpy.float64, optional
+        dtype of the spaces (and of the observations); default float32.
 
     Attributes
     ----------
@@ -167,16 +217,24 @@ class SystemEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
     def __init__(self, system: str = "spring_mass", *, task: System | None = None,
-                 action_bound: float = ACTION_BOUND, render_mode: str | None = None) -> None:
+                 action_bound: float | str | None = "default", render_mode: str | None = None,
+                 dtype: Any = np.float32) -> None:
         self._cls = _system_class(system)
-        if render_mode is not None:
-            raise ValueError(f"`render_mode` must be None (no rendering), got {render_mode!r}")
-        self.render_mode = None
+        self.render_mode = check_render_mode(render_mode)
+        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": _fps(self._cls)}
         self._fixed = None if task is None else _check_task(task, self._cls, 1, "`task`")
-        self.observation_space, self.action_space = _spaces(self._cls, _check_bound(action_bound))
+        self.action_bound = _check_bound(action_bound, system)
+        self._dtype = _check_dtype(dtype)
+        self.observation_space, self.action_space = _spaces(self._cls, self.action_bound,
+                                                            self._dtype)
+        self._low = self.action_space.low.astype(np.float64)
+        self._high = self.action_space.high.astype(np.float64)
+        self._plot = (None if self.render_mode is None else
+                      EpisodePlot(system, self._cls.dt, self._cls.state_dim,
+                                  self._cls.action_dim, self.action_bound))
         self.system: System | None = None
         self.state: np.ndarray | None = None
 
@@ -203,7 +261,11 @@ class SystemEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 raise ValueError(f"options['state'] must be finite with shape "
                                  f"({self._cls.state_dim},), got {x0.shape}")
         self.state = _bound(x0)
-        return self.state.copy(), {}
+        if self._plot is not None:
+            self._plot.start(self.state)
+            if self.render_mode == "human":
+                self.render()
+        return self.state.astype(self._dtype), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply ``action`` for one control period ``dt``.
@@ -215,12 +277,35 @@ class SystemEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if self.state is None or self.system is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         u = np.asarray(action, dtype=float).reshape(self.action_space.shape)
-        u = np.clip(u, self.action_space.low, self.action_space.high)
+        u = np.clip(u, self._low, self._high)
         x, u = self.state[None, None], u[None, None]
         reward = float(self.system.reward(x, u)[0, 0])
         with np.errstate(over="ignore", invalid="ignore"):
             self.state = _bound(self.system.step(x, u)[0, 0])
-        return self.state.copy(), reward, False, False, {}
+        if self._plot is not None:
+            self._plot.record(u[0, 0], self.state)
+            if self.render_mode == "human":
+                self.render()
+        return self.state.astype(self._dtype), reward, False, False, {}
+
+    def render(self) -> np.ndarray | None:
+        """Draw the episode so far: an RGB array (``"rgb_array"``) or a window (``"human"``).
+
+        Returns ``None`` when ``render_mode`` is None or ``"human"``.
+        """
+        if self._plot is None:
+            return None
+        if self.state is None:
+            raise gymnasium.error.ResetNeeded("call reset() before render()")
+        if self.render_mode == "rgb_array":
+            return self._plot.rgb_array()
+        self._plot.human(self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._plot is not None:
+            self._plot.close()
 
 
 class SystemVectorEnv(VectorEnv):
@@ -242,10 +327,14 @@ class SystemVectorEnv(VectorEnv):
     task : System, optional
         Fixed tasks: a System holding ``num_envs`` tasks (one per sub-environment) or one task
         (shared). Default: each sub-environment draws a new task at each of its resets.
-    action_bound : float, optional
-        Half-width of the action box, default :data:`ACTION_BOUND`.
-    render_mode : None
-        No rendering is offered.
+    action_bound : float, "default", "paper" or None, optional
+        As for :class:`SystemEnv`.
+    render_mode : {None, "rgb_array", "human"}, optional
+        ``"rgb_array"``: :meth:`render` returns a tuple with one frame per sub-environment
+        (as :class:`gymnasium.vector.SyncVectorEnv` does); ``"human"`` shows sub-environment
+        0 in a window.
+    dtype : numpy.float32 or numpy.float64, optional
+        dtype of the spaces; default float32.
 
     Attributes
     ----------
@@ -256,24 +345,34 @@ class SystemVectorEnv(VectorEnv):
 
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20,
+                                "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, system: str = "spring_mass", *,
                  max_episode_steps: int = MAX_EPISODE_STEPS, task: System | None = None,
-                 action_bound: float = ACTION_BOUND, render_mode: str | None = None) -> None:
+                 action_bound: float | str | None = "default", render_mode: str | None = None,
+                 dtype: Any = np.float32) -> None:
         self._cls = _system_class(system)
         self.num_envs = systems.base.check_n_tasks(num_envs, "num_envs")
         self.max_episode_steps = systems.base.check_n_tasks(max_episode_steps,
                                                             "max_episode_steps")
-        if render_mode is not None:
-            raise ValueError(f"`render_mode` must be None (no rendering), got {render_mode!r}")
-        self.render_mode = None
+        self.render_mode = check_render_mode(render_mode)
+        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": _fps(self._cls),
+                         "autoreset_mode": AutoresetMode.NEXT_STEP}
         self._fixed: list[System] | None = None
         if task is not None:
             _check_task(task, self._cls, (1, self.num_envs), "`task`")
             self._fixed = [task.select(0 if task.n_tasks == 1 else i)
                            for i in range(self.num_envs)]
-        obs, act = _spaces(self._cls, _check_bound(action_bound))
+        self.action_bound = _check_bound(action_bound, system)
+        self._dtype = _check_dtype(dtype)
+        obs, act = _spaces(self._cls, self.action_bound, self._dtype)
+        self._low = act.low.astype(np.float64)
+        self._high = act.high.astype(np.float64)
+        self._plots = ([] if self.render_mode is None else
+                       [EpisodePlot(f"{system} [{i}]", self._cls.dt, self._cls.state_dim,
+                                    self._cls.action_dim, self.action_bound)
+                        for i in range(self.num_envs)])
         self.single_observation_space, self.single_action_space = obs, act
         self.observation_space = batch_space(obs, self.num_envs)
         self.action_space = batch_space(act, self.num_envs)
@@ -332,7 +431,11 @@ class SystemVectorEnv(VectorEnv):
         self.state = _bound(x0)
         self._steps[:] = 0
         self._prev_done[:] = False
-        return self.state.copy(), {}
+        for plot, x in zip(self._plots, self.state, strict=False):
+            plot.start(x)
+        if self.render_mode == "human":
+            self.render()
+        return self.state.astype(self._dtype), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
@@ -346,7 +449,7 @@ class SystemVectorEnv(VectorEnv):
         u = np.asarray(actions, dtype=float)
         if u.shape != shape:
             raise ValueError(f"`actions` must have shape {shape}, got {u.shape}")
-        u = np.clip(u, self.action_space.low, self.action_space.high)
+        u = np.clip(u, self._low, self._high)
         x = self.state[:, None]
         rewards = self.system.reward(x, u[:, None])[:, 0]
         with np.errstate(over="ignore", invalid="ignore"):
@@ -362,8 +465,31 @@ class SystemVectorEnv(VectorEnv):
         self.state = nxt
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = self._steps >= self.max_episode_steps
+        for i, plot in enumerate(self._plots):
+            if done[i]:
+                plot.start(nxt[i])
+            else:
+                plot.record(u[i], nxt[i])
+        if self.render_mode == "human":
+            self.render()
         self._prev_done = truncated.copy()
-        return self.state.copy(), rewards, terminated, truncated, {}
+        return self.state.astype(self._dtype), rewards, terminated, truncated, {}
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One frame per sub-environment (``"rgb_array"``), or a window of sub-environment 0."""
+        if not self._plots:
+            return None
+        if self.state is None:
+            raise gymnasium.error.ResetNeeded("call reset() before render()")
+        if self.render_mode == "rgb_array":
+            return tuple(plot.rgb_array() for plot in self._plots)
+        self._plots[0].human(self.metadata["render_fps"])
+        return None
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close the render window, if any."""
+        for plot in self._plots:
+            plot.close()
 
 
 def register_envs() -> None:

@@ -14,17 +14,17 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Iterable
 from typing import Any
 
 import gymnasium
 import numpy as np
-from gymnasium.vector import VectorWrapper
+from gymnasium.vector import AutoresetMode, VectorWrapper
 
 import proxreg
 from proxreg import ProjectionResult, Set, Status
+from proxreg.fast import compile_projector
 
-__all__ = ["ProjectAction", "VectorProjectAction", "ProjectedOptimizer", "project_params"]
+__all__ = ["ProjectAction", "VectorProjectAction", "ProjectedOptimizer", "project_params"]  # noqa: F822 - ProjectedOptimizer: module __getattr__
 
 _TORCH_MESSAGE = "ProjectedOptimizer needs torch: pip install 'proxreg[torch]'"
 
@@ -95,7 +95,42 @@ def _project_rows(K: Set, A: np.ndarray, options: dict) -> dict[str, Any]:
     }
 
 
-class ProjectAction(gymnasium.ActionWrapper):
+def _inside(K: Set, piece: int, Y: np.ndarray) -> np.ndarray:
+    """Whether each row of ``Y`` lies in ``K`` (in piece ``piece`` when known), exactly."""
+    if piece >= 0:
+        return K.pieces[piece].violation(Y) <= 0.0
+    return K.violation(Y) <= 0.0
+
+
+_MAX_CORNER_DIM = 10
+
+
+def _round_into(K: Set, y: np.ndarray, piece: int, dtype: np.dtype) -> np.ndarray:
+    """``y`` in ``dtype``, rounded so that it stays in ``K`` when a neighbour allows it.
+
+    Casting a projection on a curved boundary (or on a face whose bound is not representable)
+    to float32 can move it outside ``K`` by a rounding error. Among the ``2**n`` points of
+    ``dtype`` around ``y`` (``n <= 10``), the one inside ``K``'s piece closest to ``y`` is
+    returned; when none is inside, the plain cast.
+    """
+    yc = y.astype(dtype)
+    yb = yc.astype(np.float64)
+    if bool(_inside(K, piece, yb[None])[0]) or y.size > _MAX_CORNER_DIM:
+        return yc
+    lo = np.where(yb <= y, yc, np.nextafter(yc, dtype.type(-np.inf)))
+    hi = np.where(yb >= y, yc, np.nextafter(yc, dtype.type(np.inf)))
+    n = y.size
+    bits = (np.arange(2 ** n)[:, None] >> np.arange(n)) & 1
+    C = np.where(bits == 1, hi, lo)
+    Cb = C.astype(np.float64)
+    ok = _inside(K, piece, Cb)
+    if not ok.any():
+        return yc
+    D = Cb[ok] - y
+    return C[ok][int(np.argmin(np.einsum("ij,ij->i", D, D)))]
+
+
+class ProjectAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
     """Project every action onto a proxreg set ``K`` before the environment sees it.
 
     Parameters
@@ -114,15 +149,16 @@ class ProjectAction(gymnasium.ActionWrapper):
     ----------
     K : proxreg.Set
         The safe set.
-    last_result : proxreg.ProjectionResult or proxreg.BatchResult
-        The certificate of the latest projection.
+    last_result : proxreg.ProjectionResult
+        The certificate of the latest projection (built when read).
 
     Notes
     -----
     When every normal-form piece of ``K`` has a closed form (boxes, balls, half-spaces,
-    outsides of balls and unions of these) the projection is :func:`proxreg.project_batch`'s
-    array formula (microseconds); otherwise :func:`proxreg.project` runs branch and bound. An
-    action already in ``K`` is passed through unchanged. ``info`` gains
+    outsides of balls and unions of these) and no ``metric`` is given, the projection is
+    compiled once at construction (:func:`proxreg.fast.compile_projector`): a few
+    microseconds per action, exact. Otherwise :func:`proxreg.project` runs branch and bound.
+    An action already in ``K`` is passed through unchanged. ``info`` gains
 
     ``projection_distance`` (float), ``projection_piece`` (int, index into ``K.pieces``;
     -1 when none), ``projection_piece_label`` (str, the leaves that piece came from),
@@ -130,9 +166,17 @@ class ProjectAction(gymnasium.ActionWrapper):
     ``projection_status`` (str, a :class:`~proxreg.Status` value; ``"optimal"`` certifies the
     projection).
 
+    The projection is computed in float64 and handed to the environment in its action
+    space's dtype. For a float32 space the rounding could leave ``K`` by about ``1e-8``
+    relative (a point on a sphere, a face at ``0.1``); the wrapper then picks, among the
+    float32 neighbours of the projection, the nearest one inside ``K`` (for actions of up to
+    10 components), so the action the environment executes is in ``K`` exactly.
+
     If ``K`` reaches outside the environment's action box, the environment clips the projected
     action; choose ``K`` inside the box. A projection that finds no feasible point (empty ``K``)
-    raises ``RuntimeError``.
+    raises ``RuntimeError``. The constructor arguments are recorded
+    (:class:`gymnasium.utils.RecordConstructorArgs`), so ``env.spec`` can re-create the
+    wrapped environment and ``gymnasium.utils.env_checker.check_env`` accepts it.
 
     Examples
     --------
@@ -141,53 +185,67 @@ class ProjectAction(gymnasium.ActionWrapper):
     >>> env = ProjectAction(gymnasium.make("proxreg_rl/SpringMass-v0"), K, penalty=0.1)
     >>> _ = env.reset(seed=0)
     >>> obs, r, term, trunc, info = env.step([0.2])
-    >>> round(info["projection_distance"], 12), info["action_was_safe"]
+    >>> round(info["projection_distance"], 7), info["action_was_safe"]
     (0.3, False)
 
     """
 
     def __init__(self, env: gymnasium.Env, K: Set, *, penalty: float = 0.0,
                  **project_options: Any) -> None:
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self, K=K, penalty=penalty,
+                                                       **project_options)
+        gymnasium.ActionWrapper.__init__(self, env)
         self.K = _check_set(K)
         self._shape = env.action_space.shape
         self._dim = _action_dim(env.action_space, self.K)
         self.penalty = _check_penalty(penalty)
         _check_options(self.K, project_options)
         self.project_options = dict(project_options)
-        self._closed_form = _is_closed_form(self.K, self.project_options)
-        self.last_result: Any = None
+        self._fast = (compile_projector(self.K)
+                      if _is_closed_form(self.K, self.project_options) else None)
+        self._labels = tuple(pc.label for pc in self.K.pieces)
+        self._dtype = np.dtype(getattr(env.action_space, "dtype", np.float64))
+        self._last: Any = None
+
+    @property
+    def last_result(self) -> ProjectionResult | None:
+        """The certificate of the latest projection (``None`` before the first)."""
+        last = self._last
+        if isinstance(last, tuple):  # the compiled projector's answer, built on demand
+            self._last = last = self._fast.result(*last)
+        return last
 
     def _project(self, action: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        a = np.asarray(action, dtype=float)
+        a = np.asarray(action)
+        exact_input = a.dtype == self._dtype  # an input already in dtype rounds back exactly
+        a = a.astype(np.float64, copy=True)
         if a.size != self._dim:
             raise ValueError(f"`action` must have shape {self._shape}, got {a.shape}")
         a = a.reshape(self._dim)
-        if self._closed_form:
-            out = _project_rows(self.K, a[None], self.project_options)
-            self.last_result = out.pop("result")
-            y = out.pop("x")[0]
-            info = {k: v[0] for k, v in out.items()}
+        if self._fast is not None:
+            if not np.isfinite(a).all():
+                raise proxreg.InvalidPointError("`action` must be finite, got NaN or infinite "
+                                                "entries")
+            y, dist, piece = self._fast(a)
+            self._last = (a, y, dist, piece)
+            status = "optimal"
         else:
             r = proxreg.project(self.K, a, **self.project_options)
             if not np.isfinite(r.x).all():
                 raise _no_point(r.status)
-            self.last_result = r
-            y = r.x
-            info = {"projection_distance": r.distance, "projection_piece": r.piece,
-                    "projection_piece_label": _labels(self.K, np.array([r.piece]))[0],
-                    "action_was_safe": r.distance == 0.0,
-                    "projection_status": r.status.value}
-        info = {"projection_distance": float(info["projection_distance"]),
-                "projection_piece": int(info["projection_piece"]),
-                "projection_piece_label": str(info["projection_piece_label"]),
-                "action_was_safe": bool(info["action_was_safe"]),
-                "projection_status": str(info["projection_status"])}
-        dtype = getattr(self.env.action_space, "dtype", np.float64)
-        return y.reshape(self._shape).astype(dtype, copy=False), info
+            self._last = r
+            y, dist, piece, status = r.x, r.distance, r.piece, r.status.value
+        info = {"projection_distance": float(dist), "projection_piece": int(piece),
+                "projection_piece_label": self._labels[piece] if piece >= 0 else "",
+                "action_was_safe": dist == 0.0, "projection_status": status}
+        if self._dtype == np.float64 or (dist == 0.0 and exact_input):
+            out = y.astype(self._dtype, copy=False)
+        else:
+            out = _round_into(self.K, y, piece, self._dtype)
+        return out.reshape(self._shape), info
 
     def action(self, action: Any) -> np.ndarray:
-        """Return the projection of ``action`` onto ``K``."""
+        """Return the projection of ``action`` onto ``K`` (the action the env executes)."""
         return self._project(action)[0]
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -196,10 +254,11 @@ class ProjectAction(gymnasium.ActionWrapper):
         obs, reward, terminated, truncated, info = self.env.step(y)
         if self.penalty:
             reward = reward - self.penalty * pinfo["projection_distance"]
-        return obs, reward, terminated, truncated, {**info, **pinfo}
+        info.update(pinfo)
+        return obs, reward, terminated, truncated, info
 
 
-class VectorProjectAction(VectorWrapper):
+class VectorProjectAction(VectorWrapper, gymnasium.utils.RecordConstructorArgs):
     """The vector-environment version of :class:`ProjectAction`.
 
     Parameters
@@ -226,19 +285,28 @@ class VectorProjectAction(VectorWrapper):
     All rows are projected by one :func:`proxreg.project_batch` call: array operations for
     closed-form sets, branch and bound row by row otherwise. ``info`` gains the fields of
     :class:`ProjectAction` as ``(num_envs,)`` arrays, each with its ``"_<name>"`` mask
-    (Gymnasium's vector-info convention).
+    (Gymnasium's vector-info convention). Rows are handed to the environment in its action
+    dtype, rounded into ``K`` as :class:`ProjectAction` does. Works with any
+    :class:`gymnasium.vector.VectorEnv` (``gymnasium.make_vec``, ``SyncVectorEnv``,
+    ``AsyncVectorEnv``) and any autoreset mode (the penalty assumes ``NEXT_STEP``, the
+    default, unless the environment's ``metadata["autoreset_mode"]`` says otherwise).
 
     """
 
     def __init__(self, env: Any, K: Set, *, penalty: float = 0.0,
                  **project_options: Any) -> None:
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self, K=K, penalty=penalty,
+                                                       **project_options)
+        VectorWrapper.__init__(self, env)
         self.K = _check_set(K)
         self._shape = env.single_action_space.shape
         self._dim = _action_dim(env.single_action_space, self.K)
         self.penalty = _check_penalty(penalty)
         _check_options(self.K, project_options)
         self.project_options = dict(project_options)
+        self._dtype = np.dtype(getattr(env.single_action_space, "dtype", np.float64))
+        mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        self._next_step_reset = mode in (AutoresetMode.NEXT_STEP, "NextStep", "next_step")
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
         self.last_result: Any = None
 
@@ -255,9 +323,13 @@ class VectorProjectAction(VectorWrapper):
         A = A.reshape(self.num_envs, self._dim)
         out = _project_rows(self.K, A, self.project_options)
         self.last_result = out.pop("result")
-        dtype = getattr(self.env.single_action_space, "dtype", np.float64)
-        Y = out.pop("x").reshape((self.num_envs,) + self._shape).astype(dtype, copy=False)
-        return Y, out
+        X = out.pop("x")
+        Y = X.astype(self._dtype)
+        if self._dtype != np.float64:
+            bad = self.K.violation(Y.astype(np.float64)) > 0.0
+            for i in np.flatnonzero(bad):
+                Y[i] = _round_into(self.K, X[i], int(out["projection_piece"][i]), self._dtype)
+        return Y.reshape((self.num_envs,) + self._shape), out
 
     def actions(self, actions: Any) -> np.ndarray:
         """Return the projections of the rows of ``actions`` onto ``K``."""
@@ -269,7 +341,7 @@ class VectorProjectAction(VectorWrapper):
         obs, rewards, terminated, truncated, info = self.env.step(Y)
         if self.penalty:
             # next-step autoreset: a sub-environment done last step ignored its action
-            live = ~self._prev_done
+            live = ~self._prev_done if self._next_step_reset else True
             rewards = rewards - self.penalty * out["projection_distance"] * live
         self._prev_done = np.logical_or(terminated, truncated)
         info = dict(info)
@@ -329,118 +401,22 @@ def project_params(theta: Any, K: Set, **project_options: Any) -> tuple[np.ndarr
     return np.asarray(res.x).reshape(t.shape), res
 
 
-def _require_torch():
-    try:
-        import torch
-    except ImportError as exc:
-        raise ImportError(_TORCH_MESSAGE) from exc
-    return torch
+def __getattr__(name: str) -> Any:
+    # ProjectedOptimizer is a torch.optim.Optimizer subclass: it exists only with torch, and
+    # torch is imported on first access (`from proxreg_rl.wrappers import ProjectedOptimizer`)
+    if name == "ProjectedOptimizer":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            return _NoTorchProjectedOptimizer
+        from proxreg_rl.optim import ProjectedOptimizer
+
+        return ProjectedOptimizer
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-class ProjectedOptimizer:
-    """Keep chosen parameters of a torch model in a proxreg set ``K`` while training.
+class _NoTorchProjectedOptimizer:
+    """Stands for ProjectedOptimizer when torch is not installed: constructing it explains."""
 
-    After every ``step()`` of the wrapped optimizer, the parameters in ``params`` (flattened
-    and concatenated in the order given) are replaced, under ``torch.no_grad()``, by their
-    Euclidean projection onto ``K``. The parameters are also projected once at construction, so
-    the constraint holds from the first forward pass.
-
-    Parameters
-    ----------
-    optimizer : torch.optim.Optimizer
-        Any optimizer; it still owns the update rule, its state and its ``param_groups``.
-    params : iterable of torch.Tensor
-        The constrained parameters (a subset of the optimizer's); their total number of
-        entries must be ``K.dim``. Other parameters are left to the optimizer alone.
-    K : proxreg.Set
-        The constraint set.
-    **project_options
-        Options of :func:`proxreg.project` (``max_nodes``, ``rel_gap``, ``metric``, ...).
-
-    Attributes
-    ----------
-    optimizer : torch.optim.Optimizer
-        The wrapped optimizer (give this one to a learning-rate scheduler).
-    params : list of torch.Tensor
-        The constrained parameters.
-    last_result : proxreg.ProjectionResult
-        The certificate of the latest projection (``distance`` is how far it moved them).
-
-    Notes
-    -----
-    The projection is computed in float64 and written back in the parameters' dtype: float32
-    parameters satisfy ``K`` up to float32 rounding (about 1e-7 relative); use float64
-    parameters when membership must hold to ``feas_tol``. Anything else (``zero_grad``,
-    ``state_dict``, ``param_groups``, ...) is forwarded to ``optimizer``.
-
-    Examples
-    --------
-    >>> import torch, proxreg
-    >>> w = torch.nn.Parameter(torch.zeros(2, dtype=torch.float64))
-    >>> K = proxreg.Box([-1, -1], [1, 1]) - proxreg.Ball([0, 0], 0.5)   # non-convex
-    >>> opt = ProjectedOptimizer(torch.optim.SGD([w], lr=0.1), [w], K)
-    >>> bool(K.contains(w.detach().numpy()))
-    True
-
-    """
-
-    def __init__(self, optimizer: Any, params: Iterable[Any], K: Set,
-                 **project_options: Any) -> None:
-        torch = _require_torch()
-        if not isinstance(optimizer, torch.optim.Optimizer):
-            raise TypeError(f"`optimizer` must be a torch.optim.Optimizer, "
-                            f"got {type(optimizer).__name__}")
-        self.optimizer = optimizer
-        self.params = list(params)
-        if not self.params:
-            raise ValueError("`params` must contain at least one tensor")
-        for i, p in enumerate(self.params):
-            if not isinstance(p, torch.Tensor):
-                raise TypeError(f"`params[{i}]` must be a torch.Tensor, got {type(p).__name__}")
-        owned = {id(p) for g in optimizer.param_groups for p in g["params"]}
-        if any(id(p) not in owned for p in self.params):
-            raise ValueError("every tensor in `params` must be one of the optimizer's parameters")
-        self.K = _check_set(K)
-        total = sum(p.numel() for p in self.params)
-        if total != self.K.dim:
-            raise proxreg.DimensionError(
-                f"`params` have {total} entries in total but `K` has dimension {self.K.dim}"
-            )
-        _check_options(self.K, project_options)
-        self.project_options = dict(project_options)
-        self.last_result: ProjectionResult = self.project()
-
-    def project(self) -> ProjectionResult:
-        """Project the constrained parameters onto ``K`` now; return the certificate."""
-        torch = _require_torch()
-        with torch.no_grad():
-            theta = np.concatenate([p.detach().cpu().double().reshape(-1).numpy()
-                                    for p in self.params])
-            y, res = project_params(theta, self.K, **self.project_options)
-            if res.distance > 0:
-                start = 0
-                for p in self.params:
-                    n = p.numel()
-                    p.copy_(torch.from_numpy(y[start:start + n]).reshape(p.shape))
-                    start += n
-        self.last_result = res
-        return res
-
-    def step(self, closure: Any = None) -> Any:
-        """Take the optimizer's step, then project; return the closure's loss (if any)."""
-        loss = self.optimizer.step() if closure is None else self.optimizer.step(closure)
-        self.project()
-        return loss
-
-    def zero_grad(self, set_to_none: bool = True) -> None:
-        """Forward to ``optimizer.zero_grad``."""
-        self.optimizer.zero_grad(set_to_none=set_to_none)
-
-    def __getattr__(self, name: str) -> Any:
-        if name == "optimizer":  # not yet set (during __init__)
-            raise AttributeError(name)
-        return getattr(self.optimizer, name)
-
-    def __repr__(self) -> str:
-        return (f"ProjectedOptimizer({type(self.optimizer).__name__}, "
-                f"{len(self.params)} tensor(s), K.dim={self.K.dim})")
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        raise ImportError(_TORCH_MESSAGE)

@@ -21,6 +21,7 @@ from proxreg_rl.wrappers import (
 
 IDS = list(envs.ENV_IDS.values())
 NORMALISED = "we recommend using a symmetric and normalized space"
+HEADLESS = "render_mode='human' needs an interactive matplotlib backend"
 
 
 # -- environments ---------------------------------------------------------------------------
@@ -31,8 +32,10 @@ def test_check_env_passes(env_id):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    # the only remark is the documented one: the action box is large, not [-1, 1]
-    others = [str(w.message) for w in caught if NORMALISED not in str(w.message)]
+    # the only remarks are the documented ones: the action box is not [-1, 1]; and (check_env
+    # makes one env per render mode) "human" on a headless machine shows nothing
+    others = [str(w.message) for w in caught
+              if NORMALISED not in str(w.message) and HEADLESS not in str(w.message)]
     assert others == []
     assert env.spec.max_episode_steps == 150
 
@@ -43,10 +46,21 @@ def test_spaces_match_the_system(name):
     cls = systems.SYSTEMS[name]
     assert env.observation_space.shape == (cls.state_dim,)
     assert env.action_space.shape == (cls.action_dim,)
-    assert np.all(env.action_space.high == envs.ACTION_BOUND)
+    assert env.action_space.dtype == np.float32 and env.observation_space.dtype == np.float32
+    assert np.all(env.action_space.high == envs.ACTION_BOUNDS[name])
+    assert np.all(env.action_space.low == -envs.ACTION_BOUNDS[name])
     assert np.all(env.observation_space.high == envs.STATE_BOUND)
     small = gymnasium.make(envs.ENV_IDS[name], action_bound=2.0)
     assert np.all(small.action_space.high == 2.0)
+    for paper in (None, "paper"):
+        free = gymnasium.make(envs.ENV_IDS[name], action_bound=paper)
+        assert np.all(np.isinf(free.action_space.high)) and not free.action_space.is_bounded()
+    wide = gymnasium.make(envs.ENV_IDS[name], dtype=np.float64)
+    assert wide.action_space.dtype == np.float64 and wide.observation_space.dtype == np.float64
+    with pytest.raises(ValueError, match="`action_bound` must be"):
+        gymnasium.make(envs.ENV_IDS[name], action_bound=-1.0)
+    with pytest.raises(ValueError, match="`dtype` must be"):
+        gymnasium.make(envs.ENV_IDS[name], dtype=np.int32)
 
 
 def test_episode_is_150_steps_with_reward_minus_norm_of_the_state():
@@ -66,8 +80,18 @@ def test_episode_is_150_steps_with_reward_minus_norm_of_the_state():
     assert n == 150
 
 
-def test_episode_rewards_equal_a_rollout_of_the_same_task():
+def test_float32_observations_are_the_float64_state_rounded():
     env = gymnasium.make("proxreg_rl/CartPole-v0").unwrapped
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+        np.testing.assert_array_equal(obs, env.state.astype(np.float32))
+        assert env.state.dtype == np.float64  # the dynamics run in float64
+        obs, *_ = env.step(np.array([-0.3], dtype=np.float32))
+
+
+def test_episode_rewards_equal_a_rollout_of_the_same_task():
+    env = gymnasium.make("proxreg_rl/CartPole-v0", dtype=np.float64).unwrapped
     obs, _ = env.reset(seed=0)
     system = env.system
     xs, rs = [obs], []
@@ -101,7 +125,8 @@ def test_seed_fixes_task_and_start_and_the_task_option_fixes_the_task():
         assert fixed.system is task
     x0 = np.array([0.1, 0.2, 0.0, 0.0])
     obs, _ = env.reset(options={"state": x0})
-    np.testing.assert_array_equal(obs, x0)
+    np.testing.assert_array_equal(obs, x0.astype(np.float32))
+    np.testing.assert_array_equal(env.state, x0)
     with pytest.raises(ValueError, match="holding 1 task"):
         env.reset(options={"task": systems.make("arm", 2, rng=np.random.default_rng(0))})
     with pytest.raises(ValueError, match="unknown reset option"):
@@ -152,7 +177,7 @@ def test_vector_env_truncates_then_autoresets_on_the_next_step():
     np.testing.assert_array_equal(rew, 0.0)
     assert not trunc.any() and not term.any()
     assert not np.array_equal(venv.unwrapped.system.params.m, tasks_before)  # new tasks
-    np.testing.assert_array_equal(obs, venv.unwrapped.state)
+    np.testing.assert_array_equal(obs, venv.unwrapped.state.astype(np.float32))
 
 
 def test_vector_env_fixed_task_and_seed_list():
@@ -173,7 +198,7 @@ class Recorder(gymnasium.Wrapper):
     """Remembers the action that reached the environment."""
 
     def step(self, action):
-        self.last_action = np.array(action, dtype=float)
+        self.last_action = np.array(action)  # a copy, in the dtype it arrived in
         return self.env.step(action)
 
 
@@ -196,13 +221,14 @@ def test_projected_actions_lie_in_K_and_safe_actions_pass_unchanged(env_id, K):
         _, _, _, _, info = env.step(a)
         for key, typ in FIELDS.items():
             assert isinstance(info[key], typ), key
-        assert K.contains(rec.last_action, tol=1e-7)
+        assert rec.last_action.dtype == np.float32  # the env's dtype
+        assert K.contains(rec.last_action.astype(float), tol=0.0)  # in K exactly, after rounding
         moved = np.linalg.norm(rec.last_action - a)
-        assert info["projection_distance"] == pytest.approx(moved, abs=1e-9)
+        assert info["projection_distance"] == pytest.approx(moved, abs=1e-6)
         assert info["projection_status"] == "optimal"
         assert info["action_was_safe"] == bool(K.contains(a, tol=0.0)) or moved < 1e-9
         if info["action_was_safe"]:
-            np.testing.assert_array_equal(rec.last_action, a)
+            np.testing.assert_array_equal(rec.last_action, a.astype(np.float32))
         assert 0 <= info["projection_piece"] < len(K.pieces)
         assert info["projection_piece_label"] == K.pieces[info["projection_piece"]].label
     safe = np.full(K.dim, 1.0)
@@ -218,7 +244,9 @@ def test_projection_is_the_nearest_safe_action():
     members = grid[NONCONVEX_GENERAL.contains(grid)]
     for a in (0.1, 0.3, 0.69, -0.29, 5.0):
         y = env.action(np.array([a]))
-        assert abs(y[0] - a) <= np.min(np.abs(members[:, 0] - a)) + 1e-9
+        assert y.dtype == np.float32  # the env's action dtype: float32 rounding
+        assert abs(float(y[0]) - a) <= np.min(np.abs(members[:, 0] - a)) + 1e-7
+        assert NONCONVEX_GENERAL.contains(y.astype(float), tol=0.0)
 
 
 def test_penalty_subtracts_penalty_times_distance():
