@@ -118,6 +118,32 @@ class Piece:
         return np.array([rc.scale**2 for rc in self.reverse])
 
     @cached_property
+    def reverse_quadratics(self) -> tuple:
+        """The reverse constraints stacked: ``(Qs (k, n, n), qs (k, n), cs (k,))``."""
+        n = self.dim
+        if not self.reverse:
+            return np.zeros((0, n, n)), np.zeros((0, n)), np.zeros(0)
+        return (np.array([rc.Q for rc in self.reverse]), np.array([rc.q for rc in self.reverse]),
+                np.array([rc.c for rc in self.reverse], dtype=float))
+
+    @cached_property
+    def _reverse_frames(self) -> tuple:
+        # each constraint's frame z = L y + l, padded with zero rows to n: (Ls, ls, as, c0s)
+        n, k = self.dim, len(self.reverse)
+        Ls, ls = np.zeros((k, n, n)), np.zeros((k, n))
+        for j, rc in enumerate(self.reverse):
+            r = rc.L.shape[0]
+            Ls[j, :r], ls[j, :r] = rc.L, rc.l
+        return (Ls, ls, np.array([rc.a for rc in self.reverse]).reshape(k, n),
+                np.array([rc.c0 for rc in self.reverse], dtype=float))
+
+    def reverse_values(self, y: np.ndarray) -> np.ndarray:
+        """``g_j(y)`` of every reverse constraint at one point (as ``rc.value``, all at once)."""
+        Ls, ls, a, c0 = self._reverse_frames
+        Z = Ls @ y + ls
+        return np.sum(Z * Z, axis=1) + a @ y + c0
+
+    @cached_property
     def box_cuts(self) -> tuple:
         """Half-spaces of the curved leaves' bounding boxes: valid outer cuts of the core."""
         cuts = []

@@ -74,6 +74,8 @@ class ProjectionResult:
         A sentence explaining the status.
     unknown_nodes : int
         Node problems whose solver failed on every backend; their parent's bound was kept.
+    qp_time : float
+        Seconds of ``solve_time`` spent inside the QP backends (the rest is proxreg's own work).
     """
 
     x: np.ndarray
@@ -90,6 +92,7 @@ class ProjectionResult:
     point: np.ndarray = field(default_factory=lambda: np.empty(0))
     message: str = ""
     unknown_nodes: int = 0
+    qp_time: float = 0.0
 
     @property
     def success(self) -> bool:

@@ -1,14 +1,15 @@
 """QP backends behind one registry and one signature.
 
 Every backend module exposes ``NAME`` and ``solve(H, f, G, h, A, b, **options) -> QPSolution``
-for ``min ½yᵀHy + fᵀy  s.t.  G y <= h,  A y = b`` with dense arrays. Backends are registered only
-when their package imports; :func:`get_backend` names what is installed when asked for one that
+for ``min ½yᵀHy + fᵀy  s.t.  G y <= h,  A y = b`` with dense arrays. Backends are imported on
+first use; :func:`get_backend` names what is installed when asked for one that
 is not.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 from ..errors import BackendError
 from .base import QPSolution, QPStatus
@@ -33,23 +34,46 @@ FALLBACK_ORDER = ("daqp", "clarabel", "quadprog", "osqp")
 _REGISTRY: dict = {}
 _MISSING: dict = {}
 
-for _name, _mod in _MODULES.items():
+
+def _load(name: str):
+    """Import backend ``name`` on first use (``None`` and a recorded reason when it fails)."""
+    mod = _REGISTRY.get(name)
+    if mod is None and name not in _MISSING:
+        try:
+            mod = _REGISTRY[name] = importlib.import_module(f"{__name__}.{_MODULES[name]}")
+        except ImportError as exc:  # pragma: no cover - depends on the installation
+            _MISSING[name] = str(exc)
+    return mod
+
+
+def _installed(name: str) -> bool:
+    if name in _REGISTRY:
+        return True
+    if name in _MISSING:
+        return False
     try:
-        _REGISTRY[_name] = importlib.import_module(f"{__name__}.{_mod}")
-    except ImportError as _exc:  # pragma: no cover - depends on the installation
-        _MISSING[_name] = str(_exc)
+        return importlib.util.find_spec(_PACKAGES[name]) is not None
+    except (ImportError, ValueError):  # pragma: no cover
+        return False
 
 
 def available_backends() -> tuple[str, ...]:
-    """Names of the installed backends."""
-    return tuple(_REGISTRY)
+    """Names of the installed backends (found without importing them)."""
+    return tuple(name for name in _MODULES if _installed(name))
 
 
 def get_backend(name: str):
-    """Return the backend module called ``name``, with a clear error when unknown or missing."""
+    """Return the backend module called ``name``, with a clear error when unknown or missing.
+
+    Backend modules (and their packages) are imported on first use, so ``import proxreg`` stays
+    light.
+    """
+    mod = _REGISTRY.get(name)
+    if mod is not None:
+        return mod
     if not isinstance(name, str):
         raise BackendError(f"`backend` must be a string, got {name!r}")
-    if name in _REGISTRY:
+    if name in _MODULES and _load(name) is not None:
         return _REGISTRY[name]
     if name in _MISSING:
         raise BackendError(

@@ -31,7 +31,8 @@ def _qvalue(form, y: np.ndarray) -> float:
 class ConvexSolver:
     """Minimise a convex quadratic over one piece's core intersected with extra rows.
 
-    Its only state is one cut pool per piece (cuts valid everywhere: reused by later nodes).
+    Its state: one cut pool per piece (cuts valid everywhere: reused by later nodes), and the
+    last node's rows stacked with its core's (a node asks for many Lagrangians over them).
     """
 
     def __init__(self, pieces, metric: Metric, oracle: QPOracle, feas_tol: float,
@@ -44,6 +45,7 @@ class ConvexSolver:
         # outer cuts of curved core leaves, per piece; seeded with their bounding boxes (valid
         # outer approximations that also let an LP prove emptiness)
         self.pools = [list(pc.box_cuts) for pc in pieces]
+        self._rows = (None, None, -1, None, None)  # the last node rows stacked with a core's
 
     def solve(self, k: int, Gx=None, hx=None, obj: Objective | None = None,
               certify: bool = True, limit: float = math.inf) -> Convex:
@@ -58,8 +60,13 @@ class ConvexSolver:
             obj = self.metric.objective
         limit = min(limit, self.inf_radius)
         H, f = obj.H, obj.f
-        G0 = piece.G if Gx is None else np.vstack([piece.G, Gx])
-        h0 = piece.h if hx is None else np.concatenate([piece.h, hx])
+        if Gx is None:
+            G0, h0 = piece.G, piece.h
+        elif self._rows[0] is Gx and self._rows[1] is hx and self._rows[2] == k:
+            G0, h0 = self._rows[3], self._rows[4]  # the same node rows again (Lagrangians)
+        else:
+            G0, h0 = np.vstack([piece.G, Gx]), np.concatenate([piece.h, hx])
+            self._rows = (Gx, hx, k, G0, h0)
         pool = self.pools[k]
         tol = 0.1 * self.feas_tol
         best_bound = -math.inf

@@ -10,6 +10,7 @@ a Farkas ray that proxreg evaluates itself; anything else is "unknown".
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,8 @@ class Objective:
     """A strictly convex quadratic ``½(y - x)ᵀW(y - x) + Σ μ_i (yᵀQ_i y + q_iᵀy + c_i)``.
 
     It is kept by its parts, so that its value and gradient are computed without cancellation.
+    The extra terms are stored stacked (``mus (m,)``, ``Qs (m, n, n)``, ``qs (m, n)``,
+    ``cs (m,)``) and evaluated together.
 
     The metric objective has no extra terms; Lagrangians add ``-μ_j g_j`` for reverse
     constraints and ``+μ q`` for a curved leaf. Bounds are evaluated at a primal point (the QP's
@@ -51,30 +54,41 @@ class Objective:
     unconstrained minimiser (when ``H`` is nearly singular) enters them.
     """
 
-    __slots__ = ("W", "x", "quads", "H", "Hinv", "f", "err")
+    __slots__ = ("W", "x", "mus", "Qs", "qs", "cs", "H", "Hinv", "f", "err")
 
-    def __init__(self, W, x, Winv=None, quads=(), cond=None):
-        self.W, self.x, self.quads = W, x, tuple(quads)
-        H = W.copy() if self.quads else W
-        for mu, Q, _, _ in self.quads:
-            H = H + 2.0 * mu * Q
-        self.H = H
-        self.Hinv = Winv if (Winv is not None and not self.quads) else np.linalg.inv(H)
+    def __init__(self, W, x, Winv=None, quads=(), cond=None, stack=None, H=None, Hinv=None):
+        self.W, self.x = W, x
+        if stack is None and quads:
+            quads = tuple(quads)
+            stack = (np.array([t[0] for t in quads], dtype=float),
+                     np.array([t[1] for t in quads]), np.array([t[2] for t in quads]),
+                     np.array([t[3] for t in quads], dtype=float))
+        if stack is not None and stack[0].size == 0:
+            stack = None
+        if stack is None:
+            self.mus = self.Qs = self.qs = self.cs = None
+            self.H = W
+            self.Hinv = Winv if Winv is not None else np.linalg.inv(W)
+        else:
+            self.mus, self.Qs, self.qs, self.cs = stack
+            self.H = W + 2.0 * np.tensordot(self.mus, self.Qs, axes=1) if H is None else H
+            self.Hinv = np.linalg.inv(self.H) if Hinv is None else Hinv
         self.f = self.grad(np.zeros_like(x))  # the QP's linear term: H y + f is the gradient
         # relative rounding error of quantities computed with H⁻¹: a few ulps times cond(H),
         # which is large when a multiplier nears its limit
         if cond is None:
-            w = np.linalg.eigvalsh(0.5 * (H + H.T))
+            w = np.linalg.eigvalsh(0.5 * (self.H + self.H.T))
             cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
         self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
     def value_scale(self, y):
         """Return the objective at ``y`` and the sum of the magnitudes of its parts."""
         d = y - self.x
-        parts = [0.5 * float(d @ self.W @ d)]
-        for mu, Q, q, cq in self.quads:
-            parts.append(mu * (float(y @ Q @ y) + float(q @ y) + cq))
-        return float(sum(parts)), float(sum(abs(t) for t in parts))
+        v0 = 0.5 * float(d @ self.W @ d)
+        if self.mus is None:
+            return v0, abs(v0)
+        t = self.mus * (np.einsum("i,kij,j->k", y, self.Qs, y) + self.qs @ y + self.cs)
+        return v0 + float(t.sum()), abs(v0) + float(np.abs(t).sum())
 
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
@@ -83,13 +97,18 @@ class Objective:
     def grad(self, y):
         """Return the gradient at ``y``."""
         g = self.W @ (y - self.x)
-        for mu, Q, q, _ in self.quads:
-            g = g + mu * (2.0 * (Q @ y) + q)
-        return g
+        if self.mus is None:
+            return g
+        return g + self.mus @ (2.0 * (self.Qs @ y) + self.qs)
 
     def plus_quadratic(self, mu: float, Q, q, cq) -> Objective:
         """``self + μ·(yᵀQy + qᵀy + cq)`` (Hessian ``H + 2μQ``, which must stay definite)."""
-        return Objective(self.W, self.x, quads=self.quads + ((mu, Q, q, cq),))
+        if self.mus is None:
+            stack = (np.array([float(mu)]), Q[None], q[None], np.array([float(cq)]))
+        else:
+            stack = (np.append(self.mus, mu), np.concatenate([self.Qs, Q[None]]),
+                     np.vstack([self.qs, q]), np.append(self.cs, cq))
+        return Objective(self.W, self.x, stack=stack)
 
 
 class Metric:
@@ -186,7 +205,7 @@ def farkas_lp(G, h, A, b):
 class QPOracle:
     """QP solves with fallback through the installed backends, and checked infeasibility.
 
-    Its only state is its statistics (``qp_solves``, ``used_backends``, ``qp_time``).
+    Its only state is its statistics (``qp_solves``, ``qp_time``, ``used_backends``).
     """
 
     def __init__(self, backend: str, backend_options, scale: float):
@@ -196,16 +215,24 @@ class QPOracle:
                                   if b != backend and b in available_backends()]
         self.scale = scale
         self.qp_solves = 0
+        self.qp_time = 0.0  # seconds inside the backends' solve calls
         self.used_backends: set[str] = set()
+
+    def _call(self, name, H, f, G, h, A, b, record=True, user_options=True):
+        t0 = time.perf_counter()
+        sol = get_backend(name).solve(H, f, G, h, A, b, **(
+            self.backend_options if user_options and name == self.backend else {}))
+        self.qp_time += time.perf_counter() - t0
+        self.qp_solves += 1
+        if record:
+            self.used_backends.add(name)
+        return sol
 
     def solve(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
         last = None
         for name in self.order:
-            sol = get_backend(name).solve(H, f, G, h, A, b, **(
-                self.backend_options if name == self.backend else {}))
-            self.qp_solves += 1
-            self.used_backends.add(name)
+            sol = self._call(name, H, f, G, h, A, b)
             if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
                 return sol
             if sol.status is QPStatus.INFEASIBLE:
@@ -232,8 +259,8 @@ class QPOracle:
         f2 = np.concatenate([f, np.full(m, M)])
         G2 = np.block([[G, -np.eye(m)], [np.zeros((m, n)), -np.eye(m)]])
         h2 = np.concatenate([h, np.zeros(m)])
-        sol = get_backend(self.backend).solve(H2, f2, G2, h2, np.zeros((0, n + m)), np.zeros(0))
-        self.qp_solves += 1
+        sol = self._call(self.backend, H2, f2, G2, h2, np.zeros((0, n + m)), np.zeros(0),
+                         record=False, user_options=False)
         if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
             return None
         return dual_bound(obj, G, h, A, b, sol.lam[:m], np.zeros(0), sol.y[:n]), sol.y[:n]
@@ -259,9 +286,7 @@ class QPOracle:
         for name in self.order:
             if name == sol.backend:
                 continue
-            s2 = get_backend(name).solve(obj.H, obj.f, G, h, A, b)
-            self.qp_solves += 1
-            self.used_backends.add(name)
+            s2 = self._call(name, obj.H, obj.f, G, h, A, b, user_options=False)
             if s2.status is QPStatus.OPTIMAL and s2.y is not None:
                 return s2
             if s2.status is QPStatus.INFEASIBLE and s2.lam is not None:

@@ -5,7 +5,8 @@
 - the Lagrangian ``min ½‖y-x‖²_W - Σ μ_j g_j(y)`` over a node's relaxation, a bound for any
   ``μ >= 0`` (weak duality), with ``μ`` searched by bisection on the supergradient;
 - the floor of one constraint alone, ``min ½‖y-x‖²_W s.t. g(y) >= 0``, exact by the S-lemma;
-- multipliers from the Shor SDP relaxation, used as a guess and evaluated like any other.
+- multipliers from the Shor SDP relaxation (Clarabel), used as a guess and evaluated like any
+  other.
 """
 
 from __future__ import annotations
@@ -144,68 +145,116 @@ class ReverseBounds:
         """
         piece = self.pieces[k]
         W = self.metric.W
-        H = W.copy()
-        for mj, rc in zip(mu, piece.reverse, strict=True):
-            if mj:
-                H -= 2.0 * mj * rc.Q
-        w = np.linalg.eigvalsh(0.5 * (H + H.T))
+        Qs, qs, cs = piece.reverse_quadratics
+        nz = mu != 0
+        neg = -np.asarray(mu, dtype=float)[nz]
+        H = W + 2.0 * np.tensordot(neg, Qs[nz], axes=1) if neg.size else W
+        w, V = np.linalg.eigh(0.5 * (H + H.T))
         if w[0] <= 1e-8 * w[-1]:
             return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y), kept by its parts
-        obj = Objective(W, self.metric.x, quads=[
-            (-float(mj), rc.Q, rc.q, rc.c) for mj, rc in zip(mu, piece.reverse, strict=True)
-            if mj], cond=float(w[-1] / w[0]))
+        obj = Objective(W, self.metric.x, stack=(neg, Qs[nz], qs[nz], cs[nz]), H=H,
+                        Hinv=(V / w) @ V.T, cond=float(w[-1] / w[0]))
         res = self.convex.solve(k, Gx, hx, obj=obj, limit=limit)
         if res.status == "infeasible":
             return math.inf, None, None
         if res.status != "ok" or res.y is None:
             return None
-        vals = np.array([rc.value(res.y.reshape(1, -1))[0] for rc in piece.reverse])
-        return res.bound, res.y, vals
+        return res.bound, res.y, piece.reverse_values(res.y)
 
     def sdp_multipliers(self, k: int, Gx, hx):
-        """Multipliers of the reverse constraints from the Shor SDP relaxation (cvxpy/Clarabel).
+        """Multipliers of the reverse constraints from the Shor SDP relaxation (Clarabel).
 
-        Used only as a guess: the bound is the dual function at these multipliers, evaluated by
-        :meth:`lagrangian` like any other, so an inaccurate SDP cannot make a false certificate.
-        Returns ``None`` when cvxpy or its solver fails.
+        ``min ½⟨W, Y⟩ - (Wx)ᵀy  s.t.  [[Y, y], [yᵀ, 1]] ⪰ 0``, the node's linear rows, the curved
+        leaves and the reverse constraints written in ``(y, Y)``, and the RLT products
+        ``(hi - y_i)(y_i - lo_i) >= 0`` of the piece's box; solved by Clarabel's own interface
+        (no modelling layer: about a millisecond in 3-D). Used only as a guess: the bound is the
+        dual function at these multipliers, evaluated by :meth:`lagrangian` like any other, so an
+        inaccurate SDP cannot make a false certificate. Returns ``None`` when the solver fails.
         """
-        try:
-            import cvxpy as cp
-        except ImportError:  # pragma: no cover - cvxpy is a dependency
-            return None
         piece = self.pieces[k]
         n = self.n
         W, x = self.metric.W, self.metric.x
-        y = cp.Variable(n)
-        Y = cp.Variable((n, n), symmetric=True)
-        M = cp.bmat([[Y, cp.reshape(y, (n, 1), order="F")],
-                     [cp.reshape(y, (1, n), order="F"), np.ones((1, 1))]])
+        try:
+            import clarabel
+            import scipy.sparse as sp
+        except ImportError:  # pragma: no cover - both are dependencies
+            return None
+        iu, ju = np.triu_indices(n)  # Y's free entries, i <= j
+        nt = iu.size
+        nv = n + nt
+        sym = np.where(iu == ju, 1.0, 2.0)  # ⟨M, Y⟩ = Σ_{i<=j} sym_ij M_ij Y_ij
+
+        def trace_row(Q):
+            return Q[iu, ju] * sym
+
+        rows_eq, rhs_eq, rows_in, rhs_in = [], [], [], []
         G = np.vstack([piece.G, Gx])
         h = np.concatenate([piece.h, hx])
-        cons = [M >> 0, G @ y <= h]
-        if piece.A.shape[0]:
-            cons.append(piece.A @ y == piece.b)
+        # s = b - A v >= 0 for each inequality row
+        if G.shape[0]:
+            rows_in.append(np.hstack([G, np.zeros((G.shape[0], nt))]))
+            rhs_in.append(h)
         for form in piece.curved_forms:
             if form is not None:
                 Q, q, c = form
-                cons.append(cp.trace(Q @ Y) + q @ y + c <= 0)
+                rows_in.append(np.concatenate([q, trace_row(Q)])[None, :])
+                rhs_in.append(np.array([-c]))
         lo, hi = piece.bounding_box()
-        fin = np.isfinite(lo) & np.isfinite(hi)
-        if fin.any():  # RLT products of the box bounds: (hi - y)(y - lo) >= 0
-            idx = np.flatnonzero(fin)
-            cons.append(-cp.diag(Y)[idx] + cp.multiply(lo[idx] + hi[idx], y[idx])
-                        - lo[idx] * hi[idx] >= 0)
-        rev = [cp.trace(rc.Q @ Y) + rc.q @ y + rc.c >= 0 for rc in piece.reverse]
-        obj = cp.Minimize(0.5 * cp.trace(W @ Y) - (W @ x) @ y + 0.5 * float(x @ W @ x))
+        fin = np.flatnonzero(np.isfinite(lo) & np.isfinite(hi))
+        if fin.size:
+            diag = np.flatnonzero(iu == ju)  # position of Y_ii among the free entries
+            R = np.zeros((fin.size, nv))
+            R[np.arange(fin.size), fin] = -(lo[fin] + hi[fin])
+            R[np.arange(fin.size), n + diag[fin]] = 1.0
+            rows_in.append(R)
+            rhs_in.append(-lo[fin] * hi[fin])
+        m_rev = len(piece.reverse)
+        Rv = np.array([-np.concatenate([rc.q, trace_row(rc.Q)]) for rc in piece.reverse])
+        rows_in.append(Rv)
+        rhs_in.append(np.array([rc.c for rc in piece.reverse]))
+        if piece.A.shape[0]:
+            rows_eq.append(np.hstack([piece.A, np.zeros((piece.A.shape[0], nt))]))
+            rhs_eq.append(piece.b)
+        # the PSD block: svec of [[Y, y], [yᵀ, 1]] (upper triangle by columns, off-diagonal ×√2)
+        d = n + 1
+        P_rows, P_rhs = [], []
+        pos = {(i, j): t for t, (i, j) in enumerate(zip(iu, ju, strict=True))}
+        for j in range(d):
+            for i in range(j + 1):
+                row = np.zeros(nv)
+                coef = 1.0 if i == j else math.sqrt(2.0)
+                if j < n:
+                    row[n + pos[(i, j)]] = -coef
+                    P_rhs.append(0.0)
+                elif i < n:
+                    row[i] = -coef
+                    P_rhs.append(0.0)
+                else:
+                    P_rhs.append(1.0)
+                P_rows.append(row)
+        A_eq = np.vstack(rows_eq) if rows_eq else np.zeros((0, nv))
+        A_in = np.vstack(rows_in)
+        A = np.vstack([A_eq, A_in, np.array(P_rows)])
+        b = np.concatenate(rhs_eq + rhs_in + [np.array(P_rhs)])
+        qobj = np.concatenate([-(W @ x), 0.5 * trace_row(W)])
+        cones = ([clarabel.ZeroConeT(A_eq.shape[0])] if A_eq.shape[0] else []) + [
+            clarabel.NonnegativeConeT(A_in.shape[0]), clarabel.PSDTriangleConeT(d)]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
         try:
-            cp.Problem(obj, cons + rev).solve(solver="CLARABEL")
+            solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), qobj, sp.csc_matrix(A), b,
+                                            cones, settings)
+            sol = solver.solve()
         except Exception:  # noqa: BLE001 - no guess is fine
             return None
-        duals = [c.dual_value for c in rev]
-        if any(d is None for d in duals):
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
-        mu = np.maximum(np.array([float(np.squeeze(d)) for d in duals]), 0.0)
+        z = np.asarray(sol.z, dtype=float)
+        start = A_eq.shape[0] + A_in.shape[0] - m_rev
+        mu = np.maximum(z[start:start + m_rev], 0.0)
+        if not np.all(np.isfinite(mu)):
+            return None
         # stay strictly inside the region where W - 2 Σ μ_j Q_j is positive definite
         for _ in range(30):
             H = W - 2.0 * sum(m * rc.Q for m, rc in zip(mu, piece.reverse, strict=True))

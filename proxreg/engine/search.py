@@ -262,7 +262,7 @@ class Search:
             led.close(lbd)
             return
         y = res.y
-        vals = np.array([rc.value(y.reshape(1, -1))[0] for rc in piece.reverse])
+        vals = piece.reverse_values(y)
         if res.exact:
             if piece.violation(y.reshape(1, -1))[0] <= self.opts.feas_tol:
                 inc.offer(k, y)
@@ -345,4 +345,5 @@ class Search:
             status=status, nodes=self.nodes, qp_solves=self.oracle.qp_solves, piece=inc.piece,
             piece_label=label, backend=self.oracle.backend_label(), solve_time=dt, point=self.x,
             message=status_message(status, y is not None), unknown_nodes=self.ledger.unknown,
+            qp_time=self.oracle.qp_time,
         )

@@ -1,0 +1,183 @@
+"""The general engine's cost per node, and the families only it answers, against SCIP.
+
+Usage::
+
+    python benchmarks/engine_nodes.py            # about two minutes
+    python benchmarks/engine_nodes.py --quick    # fewer cases
+
+For each family (generated with fixed seeds) it prints proxreg's median and worst time (median of
+``--repeats`` warm calls per case), SCIP's on the same cases in the same run (``tests/oracle.py``,
+same relative gap), their ratio, how many answers are certified and agree with SCIP, and the cost
+per node split into the time inside the QP backends and everything else. It also times the tour
+set (a 2-D box minus two overlapping balls) cold, in a fresh interpreter including the import of
+proxreg, and warm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+from oracle import (  # noqa: E402
+    polytope_minus_ellipsoids,
+    random_spd,
+    scip_project,
+    seed_experiment_set,
+)
+
+import proxreg as pr  # noqa: E402
+
+REL = 1e-7
+
+
+def _rotated_spd(rng, n, semi_lo, semi_hi):
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    semi = rng.uniform(semi_lo, semi_hi, n)
+    return (V / semi**2) @ V.T
+
+
+def ellipsoid_cluster(rng, n, k):
+    """A box minus ``k`` rotated ellipsoids clustered around the point (which they enclose)."""
+    x = rng.uniform(-0.3, 0.3, n)
+    K = pr.Box(-3.0 * np.ones(n), 3.0 * np.ones(n))
+    for i in range(k):
+        u = rng.standard_normal(n)
+        u /= np.linalg.norm(u)
+        off = 0.0 if i == 0 else rng.uniform(0.2, 0.6)
+        K = K - pr.Ellipsoid(x + off * u, _rotated_spd(rng, n, 0.25, 0.8))
+    return K, x
+
+
+def fisher(rng, n, cond):
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (V * np.logspace(-math.log10(cond), 0.0, n)) @ V.T
+
+
+def cases(quick: bool):
+    rng = np.random.default_rng(20261216)
+    out = []
+    reps = 1 if quick else 2
+    for n in (2, 3, 4):
+        for k in (6, 9, 12):
+            for _ in range(reps):
+                K, x = ellipsoid_cluster(rng, n, k)
+                out.append(("ellipsoid cluster (6-12, 2-4-D)", K, x, None))
+    for n in (2, 3, 4):
+        for m in (3, 5):
+            for _ in range(reps):
+                K = polytope_minus_ellipsoids(rng, n, m)
+                x = rng.uniform(-0.5, 0.5, n)
+                out.append(("polytope minus ellipsoids", K, x, None))
+    for n in (4, 6, 8):
+        for _ in range(2 * reps):
+            K = seed_experiment_set(n, 1.0)
+            x = rng.uniform(-1.2, 1.2, n)
+            out.append(("seed set, Fisher metric", K, x, fisher(rng, n, 1e3)))
+    for n in (2, 3, 5):
+        for _ in range(2 * reps):
+            K = pr.Box(-2.0 * np.ones(n), 2.0 * np.ones(n))
+            for _ in range(3):
+                K = K - pr.Ball(rng.uniform(-0.5, 0.5, n), rng.uniform(0.4, 0.9))
+            x = rng.uniform(-0.5, 0.5, n)
+            out.append(("box minus balls, weighted metric", K, x, random_spd(rng, n, 0.3, 3.0)))
+    return out
+
+
+def time_median(fn, repeats):
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), out
+
+
+COLD = r"""
+import time
+t0 = time.perf_counter()
+import numpy as np
+import proxreg as pr
+t1 = time.perf_counter()
+K = pr.Box([-1, -1], [1, 1]) - pr.Ball([0, 0], 0.5) - pr.Ball([0.6, 0.6], 0.3)
+r = pr.project(K, [0.1, 0.05])
+t2 = time.perf_counter()
+ts = []
+for _ in range(200):
+    a = time.perf_counter(); pr.project(K, [0.1, 0.05]); ts.append(time.perf_counter() - a)
+ts.sort()
+import sys
+print(t1 - t0, t2 - t1, ts[len(ts) // 2], r.status.value, r.nodes, r.qp_solves,
+      int("cvxpy" in sys.modules))
+"""
+
+
+def cold_start():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.path.join(HERE, "..") + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-c", COLD], capture_output=True, text=True, env=env,
+                         check=True).stdout.split()
+    imp, first, warm = map(float, out[:3])
+    return imp, first, warm, out[3], int(out[4]), int(out[5]), bool(int(out[6]))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scip-time", type=float, default=30.0)
+    args = ap.parse_args(argv)
+    print(f"load: {os.getloadavg()[0]:.2f} (1 min)")
+    imp, first, warm, st, nodes, qps, cvx = cold_start()
+    print(f"tour set: import {1e3 * imp:.0f} ms, first call {1e3 * first:.1f} ms, "
+          f"warm {1e3 * warm:.2f} ms ({st}, {nodes} nodes, {qps} QPs; cvxpy imported: {cvx})")
+    rows = {}
+    for fam, K, x, W in cases(args.quick):
+        pr.project(K, x, metric=W, rel_gap=REL)  # warm (normal form cached)
+        t, r = time_median(lambda: pr.project(K, x, metric=W, rel_gap=REL), args.repeats)  # noqa: B023
+        t0 = time.perf_counter()
+        _, ds, ss = scip_project(K, x, metric=W, time_limit=args.scip_time, gap=REL)
+        ts = time.perf_counter() - t0
+        agree = (r.success and ss in ("optimal", "gaplimit")
+                 and abs(r.distance - ds) <= 1e-6 * max(1.0, ds))
+        rows.setdefault(fam, []).append((t, ts, r, agree, ss))
+    print()
+    hdr = (f"{'family':36s} {'cases':>5s} {'proxreg med/worst':>19s} {'SCIP med/worst':>17s} "
+           f"{'SCIP÷proxreg':>12s} {'cert+agree':>10s} {'nodes med':>9s} {'µs/node QP+rest':>16s}")
+    print(hdr)
+    print("-" * len(hdr))
+    allp, alls = [], []
+    for fam, rs in rows.items():
+        tp = [a[0] for a in rs]
+        tsc = [a[1] for a in rs]
+        allp += tp
+        alls += tsc
+        nodes = [a[2].nodes for a in rs]
+        tot_nodes = sum(max(n, 1) for n in nodes)
+        qp = sum(a[2].qp_time for a in rs)
+        tot = sum(a[2].solve_time for a in rs)
+        print(f"{fam:36s} {len(rs):5d} {1e3 * statistics.median(tp):8.2f}/{1e3 * max(tp):8.1f}ms "
+              f"{1e3 * statistics.median(tsc):7.1f}/{1e3 * max(tsc):7.0f}ms "
+              f"{statistics.median(tsc) / statistics.median(tp):11.1f}× "
+              f"{sum(a[3] for a in rs):4d}/{len(rs):<5d} {statistics.median(nodes):9.0f} "
+              f"{1e6 * qp / tot_nodes:7.0f}+{1e6 * (tot - qp) / tot_nodes:<7.0f}")
+        for a in rs:
+            if not a[3]:
+                print(f"    disagreement: proxreg {a[2].status.value} {a[2].distance:.9g}, "
+                      f"SCIP {a[4]}")
+    print(f"{'overall':36s} {len(allp):5d} {1e3 * statistics.median(allp):8.2f} ms"
+          f"{'':10s} {1e3 * statistics.median(alls):7.1f} ms{'':9s}"
+          f"{statistics.median(alls) / statistics.median(allp):11.1f}×")
+
+
+if __name__ == "__main__":
+    main()
