@@ -172,8 +172,8 @@ def test_non_psd_quadratic():
 
 
 @pytest.mark.parametrize("P, msg", [
-    ([[1.0, 0.0], [0.0, 0.0]], "`shape` must be positive definite"),
-    ([[1.0, 0.0], [0.0, -2.0]], "`shape` must be positive definite"),
+    ([[0.0, 0.0], [0.0, 0.0]], "`shape` must be nonzero"),  # a singular PSD shape is a cylinder
+    ([[1.0, 0.0], [0.0, -2.0]], "`shape` must be positive semidefinite"),
     ([[1.0, 0.5], [0.0, 1.0]], "`shape` must be symmetric"),
 ])
 def test_ellipsoid_shape_not_positive_definite(P, msg):

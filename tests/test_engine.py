@@ -1,7 +1,16 @@
 """The engine package: light import, leaf protocol, and the PSD ellipsoid (elliptic cylinder)."""
 
+import json
+import math
+import re
 import subprocess
 import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import proxreg as pr
 
 
 def test_import_proxreg_does_not_import_heavy_modules():
@@ -9,3 +18,155 @@ def test_import_proxreg_does_not_import_heavy_modules():
             "'osqp', 'pyscipopt') if m in sys.modules]; print(','.join(heavy))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", out.stdout
+
+
+# -- the PSD ellipsoid: an elliptic cylinder ---------------------------------------------------
+
+def _cylinder(rng, n, rank):
+    """A rotated elliptic cylinder: ``shape`` of the given rank, random axes and centre."""
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    w = np.zeros(n)
+    w[:rank] = 1.0 / rng.uniform(0.5, 1.5, rank) ** 2
+    P = (V * w) @ V.T
+    c = rng.uniform(-0.5, 0.5, n)
+    return pr.Ellipsoid(c, P), pr.Quadratic(P, -2 * P @ c, float(c @ P @ c - 1.0)), V, w
+
+
+def _fisher(rng, n, cond):
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return (V * np.logspace(-math.log10(cond), 0.0, n)) @ V.T
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cylinder_membership_and_bounding_box(seed):
+    rng = np.random.default_rng(seed)
+    n = 4
+    E, Q, V, w = _cylinder(rng, n, 2)
+    P = rng.normal(size=(2000, n)) * 2
+    f = np.einsum("mi,ij,mj->m", P - E.center, E.shape, P - E.center) - 1.0
+    clear = np.abs(f) > 1e-6
+    np.testing.assert_array_equal(E.contains(P)[clear], (f <= 0)[clear])
+    np.testing.assert_array_equal(E.contains(P)[clear], Q.contains(P)[clear])
+    lo, hi = E.bounding_box()
+    # a rotated axis reaches every coordinate: the box is unbounded in all of them ...
+    assert np.all(np.isinf(lo)) and np.all(np.isinf(hi))
+    # ... and points far along the axis are members
+    axis = V[:, n - 1]
+    assert E.contains(E.center + 1e6 * axis)
+
+
+def test_axis_aligned_cylinder_box_is_unbounded_only_along_the_axis():
+    E = pr.Ellipsoid([1.0, 2.0, 3.0], np.diag([4.0, 0.25, 0.0]))  # semi-axes 0.5, 2, ∞
+    lo, hi = E.bounding_box()
+    np.testing.assert_allclose(lo[:2], [0.5, 0.0])
+    np.testing.assert_allclose(hi[:2], [1.5, 4.0])
+    assert lo[2] == -np.inf and hi[2] == np.inf
+
+
+@pytest.mark.parametrize("P, msg", [
+    ([[1.0, 0.0], [0.0, -2.0]], "`shape` must be positive semidefinite and nonzero, got "
+                                "smallest eigenvalue -2"),
+    ([[0.0, 0.0], [0.0, 0.0]], "`shape` must be nonzero"),
+])
+def test_cylinder_rejects_indefinite_or_zero_shapes(P, msg):
+    with pytest.raises(pr.InvalidSetError, match=re.escape(msg)):
+        pr.Ellipsoid([0.0, 0.0], P)
+
+
+def test_cylinder_in_the_json_format():
+    d = {"type": "ellipsoid", "center": [0.0, 0.0, 0.0],
+         "shape": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]}
+    E = pr.from_json(json.dumps(d))
+    assert isinstance(E, pr.Ellipsoid) and E.to_dict() == d
+    assert E.contains([0.5, 0.5, 1e9])
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("weighted", [False, True])
+def test_cylinder_projection_matches_cvxpy(seed, weighted):
+    cp = pytest.importorskip("cvxpy")
+    rng = np.random.default_rng(seed)
+    n = 4
+    E, _, _, _ = _cylinder(rng, n, 2 + seed % 2)
+    W = _fisher(rng, n, 1e3) if weighted else np.eye(n)
+    x = rng.normal(size=n) * 3
+    r = pr.project(E, x, metric=W if weighted else None)
+    assert r.status is pr.Status.OPTIMAL, r
+    assert E.contains(r.x, tol=1e-9)
+    y = cp.Variable(n)
+    L = np.linalg.cholesky(W).T  # W = LᵀL
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(L @ (y - x))),
+                      [cp.quad_form(y - E.center, cp.psd_wrap(E.shape)) <= 1])
+    with warnings.catch_warnings():  # "inaccurate" at these tolerances; the value is checked
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+    ref = math.sqrt(max(prob.value, 0.0))
+    assert r.distance == pytest.approx(ref, rel=1e-6, abs=1e-8)
+    assert r.lower_bound <= ref * (1 + 1e-9) + 1e-12
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cylinder_cuts_are_valid_in_a_metric(seed):
+    rng = np.random.default_rng(seed)
+    n = 3
+    E, _, V, w = _cylinder(rng, n, 2)
+    W = _fisher(rng, n, 1e2)
+    # members on the boundary: c + Σ_i u_i V_i / √w_i over the range, anything along the axis
+    U = rng.normal(size=(500, 2))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    Z = E.center + (U / np.sqrt(w[:2])) @ V[:, :2].T + rng.normal(size=(500, 1)) * 5 * V[:, 2]
+    for _ in range(20):
+        y = rng.normal(size=n) * 4
+        for metric in (None, W):
+            cut = E.cut(y, 0.0, metric)
+            if E.contains(y, tol=0.0):
+                continue
+            assert cut is not None
+            a, b = cut
+            assert float(a @ y) > b  # it separates y ...
+            assert np.all(Z @ a <= b + 1e-9 * (1 + abs(b)))  # ... and keeps every member
+
+
+def _scip_check(K, K_ref, x, metric=None):
+    pytest.importorskip("pyscipopt")
+    from oracle import scip_project
+
+    r = pr.project(K, x, metric=metric)
+    assert r.status is pr.Status.OPTIMAL, r
+    assert K.contains(r.x, tol=1e-7)
+    _, d, st = scip_project(K_ref, x, metric=metric, time_limit=8.0, gap=1e-7)
+    assert st in ("optimal", "gaplimit"), st
+    assert r.distance <= d + 1e-6 * d + 1e-7
+    assert r.distance >= d - 1e-6 * d - 1e-7
+    assert r.lower_bound <= d + 1e-6 * d + 1e-7
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_seed_set_spelled_with_a_psd_ellipsoid_agrees_with_scip_in_a_fisher_metric(seed):
+    """The seed's set with its cylinder written as an ``Ellipsoid`` of singular shape.
+
+    SCIP gets the same set with the cylinder as a ``Quadratic`` (another leaf, another path
+    through the oracle), so the two formulations are independent.
+    """
+    rng = np.random.default_rng(seed)
+    n, k = 5, 1.0
+    P = np.diag([1.0] * (n - 1) + [0.0]) / k
+    e = np.zeros(n)
+    e[-1] = -1.0
+    outside = pr.Complement(pr.Ball(np.zeros(n), math.sqrt(k)))
+    half = pr.Halfspace(e, math.sqrt(k))
+    K = outside & pr.Ellipsoid(np.zeros(n), P) & half
+    K_ref = outside & pr.Quadratic(P * k, c=-k) & half
+    x = rng.uniform(-1.2, 1.2, n)
+    _scip_check(K, K_ref, x, metric=_fisher(rng, n, 1e2))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_box_minus_a_cylinder_agrees_with_scip(seed):
+    """The complement of an elliptic cylinder is a reverse-convex constraint of rank < n."""
+    rng = np.random.default_rng(seed)
+    n = 3
+    E, Q, _, _ = _cylinder(rng, n, 2)
+    box = pr.Box(-2.0 * np.ones(n), 2.0 * np.ones(n))
+    x = E.center + rng.normal(size=n) * 0.2  # inside the hole
+    _scip_check(box - E, box - Q, x)

@@ -204,7 +204,7 @@ BALL = {"type": "ball", "center": [0, 0], "radius": 1}
     ({"type": "polytope", "A": [[1, 0], [0, 1]], "b": [1]},
      "b: expected length 2 (to match the rows of A), got 1"),
     ({"type": "ellipsoid", "center": [0, 0], "shape": [[1, 0], [0, -1]]},
-     "(root): `shape` must be positive definite, got smallest eigenvalue -1"),
+     "(root): `shape` must be positive semidefinite and nonzero, got smallest eigenvalue -1"),
     ({"type": "ellipsoid", "center": [0, 0], "shape": [[1]]},
      "shape: expected a 2x2 matrix (to match center), got 1x1"),
     ({"type": "quadratic", "Q": [[1, 0], [0, 1]], "q": [0, 0, 0], "c": 0},

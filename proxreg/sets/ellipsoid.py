@@ -1,4 +1,4 @@
-"""Ellipsoids ``(y - c)ᵀ P (y - c) <= 1``."""
+"""Ellipsoids ``(y - c)ᵀ P (y - c) <= 1``, and elliptic cylinders when ``P`` is singular."""
 
 from __future__ import annotations
 
@@ -12,20 +12,26 @@ __all__ = ["Ellipsoid"]
 
 
 class Ellipsoid(QuadraticLeaf):
-    """The ellipsoid ``{y : (y - c)ᵀ P (y - c) <= 1}`` with ``P`` symmetric positive definite.
+    """The set ``{y : (y - c)ᵀ P (y - c) <= 1}`` with ``P`` symmetric positive semidefinite.
+
+    With ``P`` positive definite this is an ellipsoid. With a singular ``P`` it is an elliptic
+    cylinder, unbounded along the null space of ``P`` (still convex): ``P = diag(1, …, 1, 0)/k``
+    is the seed's cylinder ``y₁² + … + y_{n-1}² <= k`` around ``c``.
 
     Parameters
     ----------
     center : array_like, shape (n,)
     shape : array_like, shape (n, n)
-        The matrix ``P``; its eigenvalues are ``1 / semi-axis²``.
+        The matrix ``P`` (symmetric, positive semidefinite, nonzero); its positive eigenvalues
+        are ``1 / semi-axis²``, its null space the cylinder's axis directions.
 
     Notes
     -----
     The Euclidean projection has no closed form: it is ``(I + μP)⁻¹(x + μPc)`` for the root
     ``μ >= 0`` of a secular equation. proxreg computes it as a QP with supporting-hyperplane cuts
-    (each cut tangent at the boundary point on the segment from ``c`` to the iterate), with a dual
-    lower bound. The closure of the complement, ``{(y - c)ᵀP(y - c) >= 1}``, is reverse-convex.
+    (each cut tangent at the projection of the iterate onto the ellipsoid alone, in the metric of
+    the projection), with a dual lower bound. The closure of the complement,
+    ``{(y - c)ᵀP(y - c) >= 1}``, is reverse-convex.
     """
 
     def __init__(self, center, shape):
@@ -35,18 +41,31 @@ class Ellipsoid(QuadraticLeaf):
         if not np.allclose(P, P.T, atol=1e-10 * (1 + np.abs(P).max())):
             raise InvalidSetError("`shape` must be symmetric")
         P = 0.5 * (P + P.T)
-        w = np.linalg.eigvalsh(P)
-        if w.min() <= 0:
+        w, V = np.linalg.eigh(P)
+        top = float(np.abs(w).max())
+        if w.min() < -1e-12 * max(top, 1e-300) or top == 0.0:
             raise InvalidSetError(
-                f"`shape` must be positive definite, got smallest eigenvalue {w.min():.3g}"
+                "`shape` must be positive semidefinite and nonzero, got smallest eigenvalue "
+                f"{w.min():.3g}" if top > 0 else "`shape` must be nonzero (it is the zero matrix)"
             )
+        keep = w > 1e-12 * top
         self.shape = frozen(P)
         self.dim = n
         self._Q = self.shape
         self._q = frozen(-2.0 * P @ self.center)
         self._c = float(self.center @ P @ self.center - 1.0)
         self._interior = self.center
-        self._sqrt_w_min = float(np.sqrt(w.min()))
+        # smallest positive eigenvalue: the cross-section's largest semi-axis is 1/√ of it
+        self._sqrt_w_min = float(np.sqrt(w[keep].min()))
+        # half-widths of the bounding box: √((P⁺)_ii) along range directions, ∞ along any
+        # coordinate with a component in the null space
+        if keep.all():
+            half = np.sqrt(np.diag(np.linalg.inv(P)))
+        else:
+            Vr, V0 = V[:, keep], V[:, ~keep]
+            half = np.sqrt(np.maximum(np.einsum("ij,j,ij->i", Vr, 1.0 / w[keep], Vr), 0.0))
+            half[np.linalg.norm(V0, axis=1) > 1e-9] = np.inf
+        self._half = frozen(half)
 
     def _violation(self, P):
         d = P - self.center
@@ -56,9 +75,8 @@ class Ellipsoid(QuadraticLeaf):
         return (r - 1.0) / self._sqrt_w_min
 
     def bounding_box(self):
-        """See :meth:`Set.bounding_box`."""
-        half = np.sqrt(np.diag(np.linalg.inv(self.shape)))
-        return self.center - half, self.center + half
+        """See :meth:`Set.bounding_box` (infinite along the axis of a cylinder)."""
+        return self.center - self._half, self.center + self._half
 
     def is_empty(self) -> bool:
         """See :meth:`ConvexSet.is_empty`."""
