@@ -8,41 +8,45 @@ Bad input ends with one line ``proxreg: error: ...`` on stderr and exit status 2
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import json
-import math
+import importlib.util
+import os
 import re
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ._cli_util import nonneg_float, positive_float, positive_int
-from ._files import atomic_write
-from .backends import DEFAULT_BACKEND, available_backends
-from .errors import ProxregError
-from .io import from_json
-from .project import DEFAULTS, project, project_batch
-from .sets.base import Set
 
 __all__ = ["main", "build_parser"]
 
 PROG = "proxreg"
+
+# The defaults of proxreg.project (tests/test_cli.py checks they agree): written out here so
+# that ``proxreg --help`` does not import numpy and the solvers.
+DEFAULTS = {"rel_gap": 1e-7, "abs_gap": 1e-9, "max_nodes": 20_000}
+_BACKENDS = ("daqp", "clarabel", "quadprog", "osqp")
+DEFAULT_BACKEND = "daqp"
+
+EXIT_OK, EXIT_EMPTY, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 _EPILOG = """\
 examples:
   proxreg project --set examples/sets/seed_example1.json --point 0.1,1.9
   proxreg project --set K.json --point -1,0.5
   proxreg project --set K.json --points X.csv --format csv --output Y.csv
+  proxreg project --set K.json --points X.npy --format csv --jobs 2 > Y.csv
   proxreg project --set K.json --points X.csv --format json --rel-gap 1e-9 --backend clarabel
   proxreg info --set examples/sets/box_minus_two_balls.json
 
 The set file follows the interchange format of proxreg.from_json (see proxreg.io): leaves ball,
-box, halfspace, ellipsoid, polytope, quadratic; nodes union, intersection, complement.
-A points file has one point per row, comma-separated, with an optional header row; blank lines
-and lines starting with '#' are skipped. Exit status: 0 on success (check the status column:
-only "optimal" is certified), 2 on bad input.
+box, halfspace, ellipsoid, polytope, quadratic; nodes union, intersection, complement,
+difference. A points file is a .npy array of shape (rows, n), or text with one point per line,
+comma-separated, with an optional header row; blank lines and lines starting with '#' are
+skipped. Results are written as they come, in input order; --output FILE goes through
+FILE.part and needs an existing folder.
+
+exit status: 0 done (check the status column: only "optimal" is certified), 1 the set is
+empty, 2 bad input, 130 interrupted (Ctrl-C: the rows done are kept, and one line on stderr
+says how many).
 """
 
 
@@ -68,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    installed = [b for b in _BACKENDS if importlib.util.find_spec(b) is not None]
     sub = parser.add_subparsers(dest="command", metavar="{project,info}")
 
     pp = sub.add_parser(
@@ -81,14 +86,17 @@ def build_parser() -> argparse.ArgumentParser:
     src = pp.add_mutually_exclusive_group(required=True)
     src.add_argument("--point", metavar="X1,X2,...",
                      help="one point, comma-separated, e.g. --point -1,2.5")
-    src.add_argument("--points", metavar="FILE.csv",
-                     help="a CSV file with one point per row (optional header row)")
+    src.add_argument("--points", metavar="FILE",
+                     help="a .npy array (rows, n) or a CSV file with one point per row "
+                          "(optional header row); '-' reads CSV from stdin")
     pp.add_argument("--format", choices=("table", "csv", "json"), default="table",
-                    help="output format (default: table)")
+                    help="output format (default: table); with --points, json writes JSON "
+                         "lines, one object per point")
     pp.add_argument("--output", metavar="FILE",
-                    help="write the output to FILE (atomically) instead of stdout")
+                    help="write the output to FILE instead of stdout (through FILE.part, "
+                         "renamed at the end; the folder must exist)")
     pp.add_argument("--backend", metavar="NAME",
-                    help=f"QP backend (installed: {', '.join(available_backends())}; "
+                    help=f"QP solver for the node problems (installed: {', '.join(installed)}; "
                          f"default: {DEFAULT_BACKEND})")
     pp.add_argument("--rel-gap", type=nonneg_float, default=DEFAULTS["rel_gap"], metavar="R",
                     help="relative optimality gap (default: %(default)g)")
@@ -98,6 +106,20 @@ def build_parser() -> argparse.ArgumentParser:
                     help="branch-and-bound node limit (default: %(default)d)")
     pp.add_argument("--time-limit", type=positive_float, default=None, metavar="SECONDS",
                     help="time limit per point in seconds (default: none)")
+    par = pp.add_argument_group("large point files (--points)")
+    par.add_argument("--jobs", type=positive_int, default=1, metavar="N",
+                     help="worker processes for the chunks (joblib; default: 1); with "
+                          "--scheduler local, the number of Dask workers")
+    par.add_argument("--scheduler", metavar="ADDRESS",
+                     help="spread the chunks over a Dask cluster: tcp://host:port, or 'local' "
+                          "for a local cluster of --jobs workers (needs proxreg[dask])")
+    par.add_argument("--chunk-size", type=positive_int, default=None, metavar="ROWS",
+                     help="rows per chunk (default: 65536 for closed-form sets, 256 otherwise)")
+    prog = par.add_mutually_exclusive_group()
+    prog.add_argument("--progress", dest="progress", action="store_true", default=None,
+                      help="show a progress bar on stderr (default: when stderr is a terminal)")
+    prog.add_argument("--no-progress", dest="progress", action="store_false",
+                      help="never show a progress bar")
 
     pi = sub.add_parser(
         "info", help="print the normal form of a set", epilog=_EPILOG,
@@ -112,22 +134,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # -- input -----------------------------------------------------------------------------------
-def _read_set(path: str) -> Set:
+def _read_set(path: str):
+    from .errors import FormatError
+    from .io import from_json
+
     if path == "-":
         text = sys.stdin.read()
         if not text.lstrip().startswith("{"):
             raise CLIError("--set -: stdin does not hold a JSON object")
-        return from_json(text)
+        try:
+            return from_json(text)
+        except FormatError as exc:
+            raise CLIError(f"--set -: {exc}") from exc
     p = Path(path)
+    if p.is_dir():
+        raise CLIError(f"--set: {path!r} is a directory, not a JSON file")
     if not p.is_file():
         raise CLIError(f"--set: no such file: {path!r}")
     try:
         return from_json(p)
-    except ProxregError as exc:
-        raise CLIError(f"--set {path}: {exc}") from exc
+    except FormatError as exc:  # the message starts with the file name
+        raise CLIError(f"--set {exc}") from exc
 
 
 def _parse_numbers(cells: list[str], where: str) -> list[float]:
+    import math
+
     out = []
     for j, cell in enumerate(cells):
         text = cell.strip()
@@ -141,7 +173,9 @@ def _parse_numbers(cells: list[str], where: str) -> list[float]:
     return out
 
 
-def _read_point(text: str, dim: int) -> np.ndarray:
+def _read_point(text: str, dim: int):
+    import numpy as np
+
     cells = text.replace(";", ",").split(",")
     if len(cells) == 1 and len(text.split()) > 1:
         cells = text.split()
@@ -151,153 +185,109 @@ def _read_point(text: str, dim: int) -> np.ndarray:
     return np.array(x)
 
 
-def _read_points(path: str, dim: int) -> np.ndarray:
-    p = Path(path)
-    if not p.is_file():
-        raise CLIError(f"--points: no such file: {path!r}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CLIError(f"--points: cannot read {path!r}: {exc}") from exc
-    rows = []
-    first = True
-    for lineno, row in enumerate(csv.reader(io.StringIO(text)), start=1):
-        if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
-            continue
-        where = f"{path} line {lineno}"
-        if first:
-            first = False
-            try:
-                [float(c) for c in row]
-            except ValueError:
-                continue  # a header row
-        x = _parse_numbers(row, where)
-        if len(x) != dim:
-            raise CLIError(f"{where}: expected {dim} numbers (the set's dimension), got {len(x)}")
-        rows.append(x)
-    if not rows:
-        raise CLIError(f"--points: {path!r} holds no points")
-    return np.array(rows, dtype=float).reshape(len(rows), dim)
-
-
-# -- output ----------------------------------------------------------------------------------
+# -- output of one point ---------------------------------------------------------------------
 def _num(v: float) -> str:
     return f"{v:.10g}"
 
 
 def _vec(x) -> str:
-    return "[" + ", ".join(_num(float(v)) for v in np.asarray(x)) + "]"
+    return "[" + ", ".join(_num(float(v)) for v in x) + "]"
 
 
 def _jnum(v):
+    import math
+
     v = float(v)
     return v if math.isfinite(v) else None
 
 
-def _records(K: Set, P: np.ndarray, single: bool, opts: dict) -> tuple[list[dict], float]:
+def _record(K, p, r) -> dict:
     labels = [pc.label for pc in K.pieces]
-    if single:
-        r = project(K, P[0], **opts)
-        rows = [(P[0], r.x, r.status, r.distance, r.lower_bound, r.gap, r.piece, r.nodes,
-                 r.qp_solves, r.backend, r.message)]
-        total = r.solve_time
-    else:
-        b = project_batch(K, P, **opts)
-        rows = [(P[i], b.x[i], b.status[i], b.distance[i], b.lower_bound[i], b.gap[i],
-                 b.piece[i], b.nodes[i], b.qp_solves[i], b.backend, "") for i in range(len(b))]
-        total = b.solve_time
-    out = []
-    for point, x, status, dist, lb, gap, piece, nodes, qps, backend, msg in rows:
-        piece = int(piece)
-        out.append({
-            "point": [float(v) for v in point],
-            "status": status.value,
-            "success": bool(status.success),
-            "distance": float(dist),
-            "lower_bound": float(lb),
-            "gap": float(gap),
-            "x": [float(v) for v in x],
-            "piece": piece,
-            "piece_label": labels[piece] if 0 <= piece < len(labels) else "",
-            "nodes": int(nodes),
-            "qp_solves": int(qps),
-            "backend": backend,
-            "message": msg,
-        })
-    return out, total
+    piece = int(r.piece)
+    return {
+        "point": [float(v) for v in p],
+        "status": r.status.value,
+        "success": bool(r.status.success),
+        "distance": float(r.distance),
+        "lower_bound": float(r.lower_bound),
+        "gap": float(r.gap),
+        "x": [float(v) for v in r.x],
+        "piece": piece,
+        "piece_label": labels[piece] if 0 <= piece < len(labels) else "",
+        "nodes": int(r.nodes),
+        "qp_solves": int(r.qp_solves),
+        "backend": r.backend,
+        "message": r.message,
+    }
 
 
-def _format_table(recs: list[dict], total: float, single: bool) -> str:
-    if single:
-        r = recs[0]
+def _format_one(rec: dict, total: float, fmt: str, dim: int) -> str:
+    import json
+
+    if fmt == "table":
         lines = [
-            f"status       {r['status']}" + ("" if r["success"] else "  (not certified)"),
-            f"distance     {_num(r['distance'])}",
-            f"lower bound  {_num(r['lower_bound'])}",
-            f"gap          {_num(r['gap'])}",
-            f"point        {_vec(r['point'])}",
-            f"projection   {_vec(r['x'])}",
-            f"piece        {r['piece']}: {r['piece_label']}",
-            f"nodes        {r['nodes']} ({r['qp_solves']} QP solves)",
-            f"backend      {r['backend']}",
+            f"status       {rec['status']}" + ("" if rec["success"] else "  (not certified)"),
+            f"distance     {_num(rec['distance'])}",
+            f"lower bound  {_num(rec['lower_bound'])}",
+            f"gap          {_num(rec['gap'])}",
+            f"point        {_vec(rec['point'])}",
+            f"projection   {_vec(rec['x'])}",
+            f"piece        {rec['piece']}: {rec['piece_label']}",
+            f"nodes        {rec['nodes']} ({rec['qp_solves']} QP solves)",
+            f"backend      {rec['backend']}",
             f"time         {total * 1e3:.3f} ms",
         ]
-        if r["message"]:
-            lines.append(f"message      {r['message']}")
+        if rec["message"]:
+            lines.append(f"message      {rec['message']}")
         return "\n".join(lines) + "\n"
-    head = ["#", "status", "distance", "lower_bound", "gap", "piece", "nodes", "projection"]
-    body = [[str(i), r["status"], _num(r["distance"]), _num(r["lower_bound"]), _num(r["gap"]),
-             str(r["piece"]), str(r["nodes"]), _vec(r["x"])] for i, r in enumerate(recs)]
-    widths = [max(len(c[j]) for c in [head, *body]) for j in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
-             for row in [head, *body]]
-    ok = sum(r["success"] for r in recs)
-    backend = recs[0]["backend"] if recs else ""
-    lines.append(f"{len(recs)} points, {ok} certified optimal, backend {backend}, "
-                 f"{total * 1e3:.3f} ms")
-    return "\n".join(lines) + "\n"
+    if fmt == "csv":
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["status", "distance", "lower_bound", "gap", "piece", "piece_label", "nodes",
+                    "qp_solves", "backend"] + [f"point_{j}" for j in range(dim)]
+                   + [f"x_{j}" for j in range(dim)])
+        w.writerow([rec["status"], repr(rec["distance"]), repr(rec["lower_bound"]),
+                    repr(rec["gap"]), rec["piece"], rec["piece_label"], rec["nodes"],
+                    rec["qp_solves"], rec["backend"]]
+                   + [repr(v) for v in rec["point"]] + [repr(v) for v in rec["x"]])
+        return buf.getvalue()
+    clean = {k: ([_jnum(x) for x in v] if k in ("point", "x") else
+                 _jnum(v) if k in ("distance", "lower_bound", "gap") else v)
+             for k, v in rec.items()}
+    return json.dumps({**clean, "solve_time": total}, indent=2, allow_nan=False) + "\n"
 
 
-def _format_csv(recs: list[dict], dim: int) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["status", "distance", "lower_bound", "gap", "piece", "piece_label", "nodes",
-                "qp_solves", "backend"] + [f"point_{j}" for j in range(dim)]
-               + [f"x_{j}" for j in range(dim)])
-    for r in recs:
-        w.writerow([r["status"], repr(r["distance"]), repr(r["lower_bound"]), repr(r["gap"]),
-                    r["piece"], r["piece_label"], r["nodes"], r["qp_solves"], r["backend"]]
-                   + [repr(v) for v in r["point"]] + [repr(v) for v in r["x"]])
-    return buf.getvalue()
-
-
-def _format_json(recs: list[dict], total: float, single: bool) -> str:
-    clean = [{k: ([_jnum(x) for x in v] if k in ("point", "x") else
-                  _jnum(v) if k in ("distance", "lower_bound", "gap") else v)
-              for k, v in r.items()} for r in recs]
-    if single:
-        doc = {**clean[0], "solve_time": total}
-    else:
-        doc = {"results": clean, "solve_time": total}
-    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+def _check_output(output: str | None) -> None:
+    if output is None:
+        return
+    target = Path(output)
+    if target.is_dir():
+        raise CLIError(f"--output: {output!r} is a directory")
+    folder = target.parent
+    if not folder.is_dir():
+        raise CLIError(f"--output: the folder {str(folder)!r} does not exist (proxreg does not "
+                       "create folders)")
 
 
 def _write(text: str, output: str | None) -> None:
     if output is None:
         sys.stdout.write(text)
+        sys.stdout.flush()
         return
-    target = Path(output)
-    directory = target.parent if str(target.parent) else Path(".")
-    if not directory.is_dir():
-        raise CLIError(f"--output: directory does not exist: {str(directory)!r}")
-    atomic_write(target, text)
+    from ._files import atomic_write
+
+    _check_output(output)
+    atomic_write(Path(output), text)
 
 
-def _info_text(K: Set) -> str:
+def _info_text(K) -> str:
     pieces = K.pieces
     lines = [f"dimension    {K.dim}",
              f"convex       {'yes' if K.is_convex() else 'no (by construction rules)'}",
-             f"pieces       {len(pieces)}"]
+             f"pieces       {len(pieces)}" + ("  (the set is empty)" if not pieces else "")]
     for k, pc in enumerate(pieces):
         leaves = ", ".join(type(leaf).__name__ for leaf in pc.leaves) or "none (R^n)"
         rev = ", ".join(f"outside {type(rc.source).__name__}" for rc in pc.reverse) or "none"
@@ -307,30 +297,74 @@ def _info_text(K: Set) -> str:
 
 
 # -- commands --------------------------------------------------------------------------------
-def _cmd_project(args) -> int:
-    K = _read_set(args.set)
-    single = args.point is not None
-    P = (_read_point(args.point, K.dim).reshape(1, -1) if single
-         else _read_points(args.points, K.dim))
+class _Empty(Exception):
+    """The set is empty: one line on stderr, exit status 1."""
+
+
+def _options(args) -> dict:
     opts = {"rel_gap": args.rel_gap, "abs_gap": args.abs_gap, "max_nodes": args.max_nodes,
             "time_limit": args.time_limit}
     if args.backend is not None:
         opts["backend"] = args.backend
-    recs, total = _records(K, P, single, opts)
-    if args.format == "table":
-        text = _format_table(recs, total, single)
-    elif args.format == "csv":
-        text = _format_csv(recs, K.dim)
-    else:
-        text = _format_json(recs, total, single)
-    _write(text, args.output)
-    return 0
+    return opts
+
+
+def _cmd_project(args) -> int:
+    if args.points is not None and args.points == "-" and args.set == "-":
+        raise CLIError("--set - and --points - cannot both read stdin")
+    if args.point is not None:
+        for flag, value, default in (("--jobs", args.jobs, 1), ("--scheduler", args.scheduler,
+                                                                None),
+                                     ("--chunk-size", args.chunk_size, None)):
+            if value != default:
+                raise CLIError(f"{flag} applies to --points, not to --point")
+    _check_output(args.output)
+    K = _read_set(args.set)
+    if not K.pieces:
+        raise _Empty("the set is empty (its normal form has no pieces): there is nothing to "
+                     "project onto")
+    opts = _options(args)
+    if args.point is not None:
+        from .project import project
+        from .result import Status
+
+        p = _read_point(args.point, K.dim)
+        r = project(K, p, **opts)
+        if r.status is Status.EMPTY:
+            raise _Empty("the set is empty (every piece of its normal form is proven "
+                         "infeasible): there is nothing to project onto")
+        _write(_format_one(_record(K, p, r), r.solve_time, args.format, K.dim), args.output)
+        return EXIT_OK
+    return _project_points(K, args, opts)
+
+
+def _project_points(K, args, opts) -> int:
+    from .errors import InvalidSetError
+    from .stream import StreamInterrupted, project_file
+
+    fmt = {"json": "jsonl"}.get(args.format, args.format)
+    progress = args.progress if args.progress is not None else sys.stderr.isatty()
+    output = args.output if args.output is not None else sys.stdout
+    try:
+        project_file(K, args.points, output, format=fmt, chunk_size=args.chunk_size,
+                     jobs=args.jobs, scheduler=args.scheduler, progress=progress,
+                     allow_empty=False, **opts)
+    except StreamInterrupted as exc:
+        where = f"written to {args.output}" if args.output else "written to stdout"
+        print(f"{PROG}: interrupted: {exc.rows} points done, {where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except InvalidSetError as exc:
+        if "empty" in str(exc):
+            raise _Empty(str(exc)) from exc
+        raise
+    return EXIT_OK
 
 
 def _cmd_info(args) -> int:
+    _check_output(args.output)
     K = _read_set(args.set)
     _write(_info_text(K), args.output)
-    return 0
+    return EXIT_OK
 
 
 _NEGATIVE_POINT = re.compile(r"-[0-9.][0-9.,;eE+\- ]*")
@@ -360,9 +394,12 @@ def main(argv: list[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on bad input (after one line ``proxreg: error: ...`` on stderr).
+        0 on success, 1 when the set is empty, 2 on bad input (after one line
+        ``proxreg: error: ...`` on stderr), 130 when interrupted (the rows done are kept).
 
     """
+    from .errors import ProxregError
+
     parser = build_parser()
     try:
         try:
@@ -372,14 +409,32 @@ def main(argv: list[str] | None = None) -> int:
             return int(exc.code or 0)
         if args.command is None:
             parser.print_help(sys.stderr)
-            return 2
+            return EXIT_USAGE
         if args.command == "project":
             return _cmd_project(args)
         return _cmd_info(args)
+    except _Empty as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_EMPTY
     except (CLIError, ProxregError, OSError) as exc:
+        if isinstance(exc, BrokenPipeError):
+            return _broken_pipe()
         msg = " ".join(str(exc).split())
         print(f"{PROG}: error: {msg}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _broken_pipe() -> int:
+    """Stop quietly when the reader of stdout went away (``proxreg ... | head``)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - stdout without a file descriptor
+        pass
+    return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,10 +14,22 @@ Nodes::
     {"type": "union", "sets": [...]}
     {"type": "intersection", "sets": [...]}
     {"type": "complement", "set": leaf}                        closure of the leaf's complement
+    {"type": "difference", "sets": [a, b, ...]}                a minus b minus ... (read only)
 
-Every key shown is required and no other key is allowed. ``from_dict(K.to_dict()) == K`` for every
-set ``K`` built from these leaves and nodes, and ``from_dict(d).to_dict() == d`` for every valid
-dict ``d`` written with numeric values (integers come back as floats, which compare equal).
+Every key shown is required and no other key is allowed; a misspelt key is named, with the key
+it probably meant (``unknown key 'centre' for a ball (did you mean 'center'?)``).
+``from_dict(K.to_dict()) == K`` for every set ``K`` built from these leaves and nodes, and
+``from_dict(d).to_dict() == d`` for every valid dict ``d`` without ``"difference"`` nodes written
+with numeric values (integers come back as floats, which compare equal).
+
+Differences
+    :func:`~proxreg.Difference` is not a node of the set algebra but a shorthand:
+    ``Difference(a, b)`` *is* ``Intersection(a, ~b)``, with ``~`` applying De Morgan's laws down
+    to the leaves. A ``"difference"`` node is read the same way (``a ∩ ~b ∩ ~c ...``), so it may
+    subtract any set, a union or an intersection included, and ``to_dict`` writes it back as
+    that intersection (with complements of leaves only, which the format accepts). Reading a
+    difference and writing it again therefore gives an ``"intersection"`` dict that reads back
+    to an equal set.
 
 Infinite box bounds
     ``Box.to_dict`` writes Python floats ``±inf``. :func:`json.dumps` writes them as the tokens
@@ -34,13 +46,18 @@ Complements
 
 Errors
     Malformed input raises :class:`~proxreg.FormatError` whose message starts with the path of the
-    bad node, e.g. ``"sets[1].radius: expected a number >= 0, got 'abc'"``. Errors raised by the
-    set constructors (:class:`~proxreg.InvalidSetError`, :class:`~proxreg.DimensionError`) are
-    re-raised as :class:`~proxreg.FormatError` with the node's path prefixed.
+    bad node, e.g. ``"sets[1].radius: expected a number >= 0, got 'abc'"`` (and, from
+    :func:`from_json` on a file, with the file's name before it). Errors raised by the set
+    constructors (:class:`~proxreg.InvalidSetError`, :class:`~proxreg.DimensionError`) are
+    re-raised as :class:`~proxreg.FormatError` with the node's path prefixed. Documents nested
+    deeper than :data:`MAX_DEPTH` nodes, and integers too large for a float (``10**400``), are
+    refused with a :class:`~proxreg.FormatError` too, never a ``RecursionError`` or an
+    ``OverflowError``.
 """
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import numbers
@@ -55,6 +72,7 @@ from .sets import (
     Box,
     Complement,
     ConvexSet,
+    Difference,
     Ellipsoid,
     Halfspace,
     Intersection,
@@ -64,7 +82,10 @@ from .sets import (
     Union,
 )
 
-__all__ = ["from_dict", "from_json", "to_json", "LEAF_TYPES", "NODE_TYPES"]
+__all__ = ["from_dict", "from_json", "to_json", "LEAF_TYPES", "NODE_TYPES", "MAX_DEPTH"]
+
+MAX_DEPTH = 100
+"""The deepest nesting of nodes :func:`from_dict` reads (the root is depth 1)."""
 
 LEAF_TYPES: dict[str, tuple[str, ...]] = {
     "ball": ("center", "radius"),
@@ -80,6 +101,7 @@ NODE_TYPES: dict[str, tuple[str, ...]] = {
     "union": ("sets",),
     "intersection": ("sets",),
     "complement": ("set",),
+    "difference": ("sets",),
 }
 """The node types of the format and their keys (besides ``"type"``)."""
 
@@ -121,8 +143,18 @@ def _is_number(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
+def _as_float(value, path: str) -> float:
+    """``float(value)`` for a number; a FormatError for an integer too large for a float."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = int(int(value).bit_length() * math.log10(2)) + 1
+        raise FormatError(f"{path}: expected a finite number, got an integer too large for a "
+                          f"float (about {digits} digits)") from None
+
+
 def _number(value, path: str, *, minimum: float | None = None) -> float:
-    if not _is_number(value) or not math.isfinite(float(value)):
+    if not _is_number(value) or not math.isfinite(_as_float(value, path)):
         what = "a finite number" if minimum is None else f"a number >= {minimum:g}"
         raise FormatError(f"{path}: expected {what}, got {_show(value)}")
     v = float(value)
@@ -151,9 +183,11 @@ def _vector(value, path: str, *, allow_inf: bool = False) -> list[float]:
         if allow_inf and isinstance(v, str) and v.strip().lower() in _INF_STRINGS:
             out.append(_INF_STRINGS[v.strip().lower()])
             continue
-        if _is_number(v) and (math.isfinite(float(v)) or (allow_inf and not math.isnan(v))):
-            out.append(float(v))
-            continue
+        if _is_number(v):
+            f = _as_float(v, f"{path}[{i}]")
+            if math.isfinite(f) or (allow_inf and not math.isnan(f)):
+                out.append(f)
+                continue
         what = 'a number or "inf"/"-inf"' if allow_inf else "a finite number"
         raise FormatError(f"{path}[{i}]: expected {what}, got {_show(v)}")
     return out
@@ -236,29 +270,43 @@ _LEAF_BUILDERS = {
 
 
 # -- the tree --------------------------------------------------------------------------------
-def _node(d, path: str) -> Set:
+def _suggest(key, keys) -> str:
+    if not isinstance(key, str):
+        return ""
+    close = difflib.get_close_matches(key, keys, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _node(d, path: str, depth: int = 1) -> Set:
     where = _where(path)
+    if depth > MAX_DEPTH:
+        short = where if len(where) <= 80 else f"{where[:36]}...{where[-36:]}"
+        raise FormatError(f"{short}: nested deeper than {MAX_DEPTH} nodes "
+                          "(proxreg.io.MAX_DEPTH)")
     if not isinstance(d, dict):
         raise FormatError(f"{where}: expected an object with a \"type\" key, got {_jtype(d)}")
     if "type" not in d:
-        raise FormatError(f"{where}: missing key \"type\" (one of {', '.join(_ALL_TYPES)})")
+        near = next((k for k in d if _suggest(k, ["type"])), None)
+        hint = f"; unknown key {near!r} (did you mean 'type'?)" if near is not None else ""
+        raise FormatError(f"{where}: missing key \"type\" (one of {', '.join(_ALL_TYPES)})"
+                          + hint)
     kind = d["type"]
     if not isinstance(kind, str) or kind not in _ALL_TYPES:
         raise FormatError(
             f"{_join(path, 'type')}: expected one of {', '.join(_ALL_TYPES)}, got {_show(kind)}"
+            + _suggest(kind, _ALL_TYPES)
         )
     keys = LEAF_TYPES.get(kind) or NODE_TYPES[kind]
+    expected = f"(expected keys: type, {', '.join(keys)})"
+    extra = [k for k in d if k != "type" and k not in keys]
     missing = [k for k in keys if k not in d]
+    if extra:
+        unknown = "; ".join(f"{k!r}{_suggest(k, missing or keys)}" for k in extra)
+        also = (f"; missing key(s) {', '.join(map(repr, missing))}" if missing else "")
+        raise FormatError(f"{where}: unknown key(s) {unknown} for a {kind}{also} {expected}")
     if missing:
         raise FormatError(
-            f"{where}: missing key(s) {', '.join(map(repr, missing))} for a {kind} "
-            f"(expected keys: type, {', '.join(keys)})"
-        )
-    extra = [k for k in d if k != "type" and k not in keys]
-    if extra:
-        raise FormatError(
-            f"{where}: unknown key(s) {', '.join(map(repr, extra))} for a {kind} "
-            f"(expected keys: type, {', '.join(keys)})"
+            f"{where}: missing key(s) {', '.join(map(repr, missing))} for a {kind} {expected}"
         )
     if kind in LEAF_TYPES:
         try:
@@ -276,7 +324,7 @@ def _node(d, path: str) -> Set:
                 f"{inner['type']}; write the complement of a node with De Morgan's laws "
                 "(or build it in Python with ~S)"
             )
-        leaf = _node(inner, inner_path)
+        leaf = _node(inner, inner_path, depth + 1)
         assert isinstance(leaf, ConvexSet)
         try:
             return Complement(leaf)
@@ -286,17 +334,25 @@ def _node(d, path: str) -> Set:
     items = _seq(d["sets"], sets_path, "an array of sets")
     if not items:
         raise FormatError(f"{sets_path}: expected a non-empty array of sets, got []")
-    children = [_node(c, f"{sets_path}[{i}]") for i, c in enumerate(items)]
+    if kind == "difference" and len(items) < 2:
+        raise FormatError(f"{sets_path}: expected at least two sets (a set, then the sets to "
+                          f"remove from it), got {len(items)}")
+    children = [_node(c, f"{sets_path}[{i}]", depth + 1) for i, c in enumerate(items)]
     for i, c in enumerate(children[1:], start=1):
         if c.dim != children[0].dim:
             raise FormatError(
                 f"{sets_path}[{i}]: expected dimension {children[0].dim} (like "
                 f"{sets_path}[0]), got dimension {c.dim}"
             )
-    cls = Union if kind == "union" else Intersection
     try:
+        if kind == "difference":
+            out = children[0]
+            for c in children[1:]:
+                out = Difference(out, c)
+            return out
+        cls = Union if kind == "union" else Intersection
         return cls(*children)
-    except ProxregError as exc:  # pragma: no cover - dimensions are checked above
+    except ProxregError as exc:
         raise FormatError(f"{where}: {exc}") from exc
 
 
@@ -342,26 +398,36 @@ def from_json(text_or_path: str | os.PathLike | bytes) -> Set:
         file holding one. ``Infinity`` / ``-Infinity`` tokens (what :func:`json.dumps` writes for
         infinite box bounds) are accepted, as are the strings ``"inf"`` / ``"-inf"``.
 
+    Returns
+    -------
+    Set
+        The set the document describes.
+
     Raises
     ------
     FormatError
         On invalid JSON (with line and column), a path that is not a file, or a document that does
-        not follow the format.
+        not follow the format. Read from a file, every message starts with the file's name.
 
     """
     if isinstance(text_or_path, bytes | bytearray):
-        text = bytes(text_or_path).decode("utf-8")
+        try:
+            text = bytes(text_or_path).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise FormatError(f"<bytes>: the document is not UTF-8 text ({exc})") from exc
         source = "<bytes>"
     elif isinstance(text_or_path, os.PathLike) or (
         isinstance(text_or_path, str) and not text_or_path.lstrip().startswith(("{", "["))
     ):
         p = Path(text_or_path)
+        if p.is_dir():
+            raise FormatError(f"{str(p)!r} is a directory, not a JSON file")
         if not p.is_file():
             raise FormatError(f"{str(p)!r} is neither a JSON document nor an existing file")
         try:
             text = p.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
-            raise FormatError(f"cannot read {str(p)!r}: {exc}") from exc
+            raise FormatError(f"{p}: cannot read the file: {exc}") from exc
         source = str(p)
     elif isinstance(text_or_path, str):
         text = text_or_path
@@ -370,13 +436,24 @@ def from_json(text_or_path: str | os.PathLike | bytes) -> Set:
         raise FormatError(
             f"expected JSON text or a file path, got {type(text_or_path).__name__}"
         )
+    prefix = f"{source}: "
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise FormatError(
-            f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+            f"{prefix}invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from exc
-    return from_dict(data)
+    except RecursionError:
+        raise FormatError(f"{prefix}the JSON document is nested too deeply "
+                          f"(more than {MAX_DEPTH} nodes are refused)") from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
+        raise FormatError(f"{prefix}invalid JSON: {exc}") from exc
+    try:
+        return from_dict(data)
+    except FormatError as exc:
+        if source.startswith("<"):
+            raise
+        raise FormatError(f"{prefix}{exc}") from exc
 
 
 def _strict(value):

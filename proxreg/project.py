@@ -169,15 +169,33 @@ def _inside_piece(K, p, opts) -> int:
     return -1
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class BatchResult:
     """Results of :func:`project_batch`, one row per point.
 
     Attributes
     ----------
-    x : (m, n) projected points; distance, lower_bound, gap : (m,) arrays;
-    status : list of Status; success : (m,) bool; piece : (m,) int; nodes, qp_solves : (m,) int;
-    solve_time : float, total seconds; backend : str or "mixed".
+    x : numpy.ndarray, shape (m, n)
+        The projected points.
+    distance, lower_bound, gap : numpy.ndarray, shape (m,)
+        Per row, as in :class:`ProjectionResult`.
+    status : list of Status
+        Per row; only ``Status.OPTIMAL`` certifies a row.
+    success : numpy.ndarray of bool, shape (m,)
+        ``status == Status.OPTIMAL`` per row.
+    piece : numpy.ndarray of int, shape (m,)
+        The normal-form piece each answer lies on (``-1`` when none).
+    nodes, qp_solves : numpy.ndarray of int, shape (m,)
+        Search statistics per row.
+    solve_time : float
+        Total wall time in seconds.
+    backend : str
+        The backend of every row, or ``"mixed"`` when rows used different ones (see
+        :attr:`backends`).
+    piece_label : list of str, optional
+        The label of each row's piece.
+    backends : tuple of str, optional
+        The backend of each row, when known (``None``: every row used :attr:`backend`).
     """
 
     x: np.ndarray
@@ -192,9 +210,14 @@ class BatchResult:
     solve_time: float
     backend: str
     piece_label: list = None  # type: ignore[assignment]
+    backends: tuple | None = None
 
     def __len__(self) -> int:
         return self.x.shape[0]
+
+    def row_backend(self, i: int) -> str:
+        """Return the backend that answered row ``i``."""
+        return self.backend if self.backends is None else self.backends[i]
 
     def __getitem__(self, i: int) -> ProjectionResult:
         return ProjectionResult(x=self.x[i], distance=float(self.distance[i]),
@@ -202,7 +225,20 @@ class BatchResult:
                                 status=self.status[i], nodes=int(self.nodes[i]),
                                 qp_solves=int(self.qp_solves[i]), piece=int(self.piece[i]),
                                 piece_label=(self.piece_label or [""] * len(self))[i],
-                                backend=self.backend)
+                                backend=self.row_backend(i))
+
+    def __repr__(self) -> str:
+        m = len(self)
+        n = self.x.shape[1] if self.x.ndim == 2 else 0
+        counts: dict[str, int] = {}
+        for s in self.status:
+            counts[s.value] = counts.get(s.value, 0) + 1
+        statuses = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        dist = np.asarray(self.distance, dtype=float)
+        finite = dist[np.isfinite(dist)]
+        span = (f", distance {finite.min():.6g}..{finite.max():.6g}" if finite.size else "")
+        return (f"BatchResult({m} points in {n}-D: {statuses or 'none'}{span}, "
+                f"backend {self.backend}, {self.solve_time * 1e3:.3f} ms)")
 
 
 def project_batch(K: Set, X, **options) -> BatchResult:

@@ -101,10 +101,11 @@ def test_project_points_json_and_table(tmp_path, set_file, capsys):
     code, out, err = run(["project", "--set", set_file, "--points", pts, "--format", "json",
                           "--rel-gap", "1e-9", "--max-nodes", "5000"], capsys)
     assert code == 0, err
-    doc = json.loads(out)
-    assert len(doc["results"]) == len(P)
-    ref = proxreg.project_batch(K_BALLS, P)
-    np.testing.assert_allclose([r["x"] for r in doc["results"]], ref.x, atol=1e-7)
+    docs = [json.loads(line) for line in out.splitlines()]  # JSON lines, one per point
+    assert len(docs) == len(P)
+    ref = proxreg.project_batch(K_BALLS, P, rel_gap=1e-9, max_nodes=5000)
+    np.testing.assert_array_equal([r["x"] for r in docs], ref.x)
+    assert [r["point"] for r in docs] == P.tolist()
     code, out, err = run(["project", "--set", set_file, "--points", pts], capsys)
     assert code == 0, err
     lines = out.strip().splitlines()
@@ -165,7 +166,21 @@ def test_info_union_lists_every_piece(capsys):
     (lambda d, s: ["project", "--set", s, "--points", d / "nan.csv"], "must be finite"),
     (lambda d, s: ["project", "--set", s, "--points", d / "missing.csv"], "no such file"),
     (lambda d, s: ["project", "--set", s, "--point", "1,2", "--output", d / "no" / "o.txt"],
-     "directory does not exist"),
+     "/no' does not exist"),
+    (lambda d, s: ["project", "--set", s, "--points", d / "nan.csv", "--output",
+                   d / "no" / "o.txt"], "/no' does not exist"),
+    (lambda d, s: ["project", "--set", s, "--point", "1,2", "--output", d], "is a directory"),
+    (lambda d, s: ["project", "--set", d, "--point", "1,2"], "is a directory, not a JSON file"),
+    (lambda d, s: ["info", "--set", d], "is a directory, not a JSON file"),
+    (lambda d, s: ["project", "--set", d / "centre.json", "--point", "1,2"],
+     "unknown key(s) 'centre' (did you mean 'center'?)"),
+    (lambda d, s: ["project", "--set", s, "--points", d / "empty.csv"], "holds no points"),
+    (lambda d, s: ["project", "--set", s, "--points", d / "X.npy"], "shape (3, 3)"),
+    (lambda d, s: ["project", "--set", s, "--point", "1,2", "--jobs", "2"],
+     "--jobs applies to --points"),
+    (lambda d, s: ["project", "--set", s, "--points", d / "nan.csv", "--scheduler", "nowhere"],
+     "`scheduler` must be 'local', an address"),
+    (lambda d, s: ["project", "--set", s, "--points", d / "nan.csv", "--jobs", "0"], "--jobs"),
     (lambda d, s: ["frobnicate"], "invalid choice"),
 ])
 def test_bad_input(tmp_path, set_file, capsys, make_args, fragment):
@@ -174,8 +189,139 @@ def test_bad_input(tmp_path, set_file, capsys, make_args, fragment):
         json.dumps({"type": "ball", "center": [0, 0], "radius": -2}))
     (tmp_path / "wrongdim.csv").write_text("x,y\n1,2\n1,2,3\n")
     (tmp_path / "nan.csv").write_text("1,2\nnan,1\n")
+    (tmp_path / "empty.csv").write_text("x,y\n# nothing\n\n")
+    np.save(tmp_path / "X.npy", np.zeros((3, 3)))
+    (tmp_path / "centre.json").write_text(
+        json.dumps({"type": "ball", "centre": [0, 0], "radius": 1}))
     code, out, err = run(make_args(tmp_path, set_file), capsys)
     assert_one_line_error(code, out, err, fragment)
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_bad_set_file_is_named_once(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"type": "ball", ')
+    code, out, err = run(["project", "--set", bad, "--point", "1,2"], capsys)
+    assert_one_line_error(code, out, err, "invalid JSON")
+    assert err.count("bad.json") == 1
+
+
+EMPTY_SETS = {
+    "certified": proxreg.Ball([0, 0], 1) & proxreg.Ball([5, 0], 1),  # EMPTY from the search
+    "no pieces": proxreg.Box([-1, -1], [1, 1]) - proxreg.Box([-np.inf] * 2, [np.inf] * 2),
+}
+
+
+@pytest.mark.parametrize("name", list(EMPTY_SETS))
+@pytest.mark.parametrize("mode", ["point", "points"])
+def test_empty_set_exits_1_with_a_clear_message(tmp_path, capsys, name, mode):
+    K = EMPTY_SETS[name]
+    f = tmp_path / "E.json"
+    f.write_text(K.to_json())
+    if name == "certified":
+        assert proxreg.project(K, [0.0, 0.0]).status is proxreg.Status.EMPTY
+    else:
+        assert len(K.pieces) == 0
+    pts = tmp_path / "X.csv"
+    pts.write_text("1,2\n3,4\n")
+    target = tmp_path / "out.csv"
+    src = ["--point", "1,2"] if mode == "point" else ["--points", pts]
+    code, out, err = run(["project", "--set", f, *src, "--format", "csv", "--output", target],
+                         capsys)
+    assert code == 1
+    assert out == ""
+    assert err.strip().splitlines() == [err.strip()]
+    assert err.startswith("proxreg: the set is empty") and "nothing to project onto" in err
+    assert "infeasibility certificate" not in err
+    assert not target.exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_info_says_an_empty_normal_form(tmp_path, capsys):
+    f = tmp_path / "E.json"
+    f.write_text(EMPTY_SETS["no pieces"].to_json())
+    code, out, err = run(["info", "--set", f], capsys)
+    assert code == 0, err
+    assert "pieces       0  (the set is empty)" in out
+
+
+def test_csv_backend_column_is_per_row(tmp_path, set_file, capsys):
+    pts, P = _points_file(tmp_path)
+    code, out, err = run(["project", "--set", set_file, "--points", pts, "--format", "csv"],
+                         capsys)
+    assert code == 0, err
+    rows = list(csv.DictReader(io.StringIO(out)))
+    for row, p in zip(rows, P, strict=True):
+        assert row["backend"] == proxreg.project(K_BALLS, p).backend
+    assert {row["backend"] for row in rows} == {"closed-form", "daqp"}
+
+
+def test_npy_and_stdin_points(tmp_path, set_file, capsys, monkeypatch):
+    _, P = _points_file(tmp_path)
+    np.save(tmp_path / "X.npy", P)
+    code, out_npy, err = run(["project", "--set", set_file, "--points", tmp_path / "X.npy",
+                              "--format", "csv"], capsys)
+    assert code == 0, err
+    monkeypatch.setattr(sys, "stdin", io.StringIO("\n".join(f"{a!r},{b!r}" for a, b in P.tolist())))
+    code, out_stdin, err = run(["project", "--set", set_file, "--points", "-", "--format",
+                                "csv"], capsys)
+    assert code == 0, err
+    assert out_npy == out_stdin
+    rows = list(csv.DictReader(io.StringIO(out_npy)))
+    ref = proxreg.project_batch(K_BALLS, P)
+    assert [float(r["distance"]) for r in rows] == ref.distance.tolist()
+    assert [[float(r["point_0"]), float(r["point_1"])] for r in rows] == P.tolist()
+
+
+def test_cli_defaults_are_the_library_defaults():
+    from proxreg.cli import DEFAULT_BACKEND, DEFAULTS
+    from proxreg.project import DEFAULTS as LIB
+
+    for key, value in DEFAULTS.items():
+        assert LIB[key] == value, key
+    from proxreg.backends import DEFAULT_BACKEND as LIB_BACKEND
+
+    assert DEFAULT_BACKEND == LIB_BACKEND
+
+
+def test_progress_bar_only_when_asked_or_on_a_terminal(tmp_path, set_file):
+    pts, P = _points_file(tmp_path)
+    base = [sys.executable, "-m", "proxreg", "project", "--set", str(set_file), "--points",
+            str(pts), "--format", "csv", "--output", str(tmp_path / "o.csv")]
+    quiet = subprocess.run(base, capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and quiet.stderr == ""  # stderr is a pipe: no bar
+    loud = subprocess.run(base + ["--progress"], capture_output=True, text=True, timeout=120)
+    assert loud.returncode == 0, loud.stderr
+    assert f"{len(P)}/{len(P)}" in loud.stderr and "pt" in loud.stderr
+    assert (tmp_path / "o.csv").read_text().count("\n") == len(P) + 1
+
+
+@pytest.mark.parametrize("args", [["--version"], ["--help"], ["project", "--help"]])
+def test_light_commands_import_no_numerical_package(args):
+    code = ("import sys, runpy; sys.argv = ['proxreg', *sys.argv[1:]]\n"
+            "try:\n    runpy.run_module('proxreg', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "heavy = [m for m in ('numpy', 'scipy', 'cvxpy', 'clarabel', 'osqp', 'daqp', "
+            "'matplotlib', 'joblib', 'tqdm') if m in sys.modules]\n"
+            "print('HEAVY', heavy, file=sys.stderr)")
+    res = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                         timeout=120)
+    assert "HEAVY []" in res.stderr, res.stderr
+
+
+def test_import_proxreg_is_light_and_complete():
+    code = ("import sys, proxreg\n"
+            "assert not [m for m in ('numpy', 'scipy', 'cvxpy', 'matplotlib', 'clarabel', "
+            "'osqp') if m in sys.modules], sorted(sys.modules)\n"
+            "import proxreg.project\n"
+            "assert callable(proxreg.project) and proxreg.project.__module__ == 'proxreg.project'\n"
+            "missing = [n for n in proxreg.__all__ if not hasattr(proxreg, n)]\n"
+            "assert not missing, missing\n"
+            "ns = {}\nexec('from proxreg import *', ns)\n"
+            "assert set(proxreg.__all__) <= set(ns)\n"
+            "print('ok')")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr
 
 
 def test_help_in_process(capsys):

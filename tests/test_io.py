@@ -175,7 +175,7 @@ BALL = {"type": "ball", "center": [0, 0], "radius": 1}
      "radius: expected a number >= 0, got -1"),
     ({"type": "sphere", "center": [0], "radius": 1},
      "type: expected one of ball, box, halfspace, ellipsoid, polytope, quadratic, union, "
-     "intersection, complement, got 'sphere'"),
+     "intersection, complement, difference, got 'sphere'"),
     ({"center": [0], "radius": 1}, '(root): missing key "type"'),
     ({"type": "ball", "center": [0, 0]},
      "(root): missing key(s) 'radius' for a ball (expected keys: type, center, radius)"),
@@ -257,3 +257,109 @@ def test_cvxpy_set_cannot_be_written():
     K = proxreg.CvxpySet(y, [cp.norm(y, 1) <= 1])
     with pytest.raises(proxreg.FormatError):
         to_json(K)
+
+
+# -- misspelt keys, differences, deep nesting, huge numbers ----------------------------------
+@pytest.mark.parametrize("d, fragments", [
+    ({"type": "ball", "centre": [0, 0], "radius": 1},
+     ["unknown key(s) 'centre' (did you mean 'center'?) for a ball", "missing key(s) 'center'"]),
+    ({"type": "box", "low": [0, 0], "hi": [1, 1]}, ["'low' (did you mean 'lo'?)"]),
+    ({"type": "union", "set": [BALL]}, ["'set' (did you mean 'sets'?)"]),
+    ({"tpye": "ball", "center": [0, 0], "radius": 1},
+     ['missing key "type"', "unknown key 'tpye' (did you mean 'type'?)"]),
+    ({"type": "bal", "center": [0, 0], "radius": 1}, ["got 'bal' (did you mean 'ball'?)"]),
+    ({"type": "union", "sets": [BALL, {"type": "ball", "center": [0, 0], "radius": 1,
+                                       "radious": 2}]},
+     ["sets[1]: unknown key(s) 'radious' (did you mean 'radius'?)"]),
+])
+def test_misspelt_keys_are_named(d, fragments):
+    with pytest.raises(proxreg.FormatError) as info:
+        from_dict(d)
+    for f in fragments:
+        assert f in str(info.value)
+
+
+def test_difference_node_reads_as_the_algebra():
+    A = {"type": "box", "lo": [-2, -2], "hi": [2, 2]}
+    B = {"type": "ball", "center": [0, 0], "radius": 1}
+    C = {"type": "union", "sets": [B, {"type": "ball", "center": [1, 1], "radius": 0.5}]}
+    K = from_dict({"type": "difference", "sets": [A, C, B]})
+    assert K == from_dict(A) - from_dict(C) - from_dict(B)
+    out = K.to_dict()  # written as the intersection it is
+    assert out["type"] == "intersection"
+    assert from_dict(out) == K and from_json(to_json(K)) == K
+    P = np.random.default_rng(3).uniform(-3, 3, size=(400, 2))
+    inside_A = np.all(np.abs(P) <= 2, axis=1)
+    in_holes = (np.linalg.norm(P, axis=1) < 1) | (np.linalg.norm(P - 1, axis=1) < 0.5)
+    assert np.array_equal(K.contains(P, tol=0.0), inside_A & ~in_holes)
+
+
+@pytest.mark.parametrize("d, message", [
+    ({"type": "difference", "sets": [BALL]}, "sets: expected at least two sets"),
+    ({"type": "difference", "sets": []}, "sets: expected a non-empty array of sets"),
+    ({"type": "complement", "set": {"type": "difference", "sets": [BALL, BALL]}},
+     "set: expected a leaf"),
+    ({"type": "difference", "sets": [BALL, {"type": "ball", "center": [0], "radius": 1}]},
+     "sets[1]: expected dimension 2 (like sets[0]), got dimension 1"),
+])
+def test_difference_errors(d, message):
+    with pytest.raises(proxreg.FormatError, match="^" + re.escape(message)):
+        from_dict(d)
+
+
+@pytest.mark.parametrize("depth", [proxreg.io.MAX_DEPTH + 1, 5_000, 100_000])
+def test_deep_nesting_is_a_format_error(depth):
+    d = BALL
+    for _ in range(depth - 1):
+        d = {"type": "union", "sets": [d]}
+    with pytest.raises(proxreg.FormatError, match=r"nested deeper than 100 nodes"):
+        from_dict(d)
+    text = '{"type": "union", "sets": [' * (depth - 1) + json.dumps(BALL) + "]}" * (depth - 1)
+    with pytest.raises(proxreg.FormatError, match=r"nest"):
+        from_json(text)
+
+
+def test_deepest_allowed_nesting_projects():
+    d = BALL
+    for i in range(proxreg.io.MAX_DEPTH - 1):
+        d = {"type": "union" if i % 2 else "intersection", "sets": [d]}
+    K = from_dict(d)
+    assert from_dict(K.to_dict()) == K
+    r = proxreg.project(K, [3.0, 4.0])
+    assert r.success and r.distance == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize("d, message", [
+    ({"type": "ball", "center": [0, 0], "radius": 10**400},
+     "radius: expected a finite number, got an integer too large for a float (about 401 digits)"),
+    ({"type": "ball", "center": [0, -10**400], "radius": 1},
+     "center[1]: expected a finite number, got an integer too large for a float"),
+    ({"type": "box", "lo": [0, 0], "hi": [1, 10**400]}, "hi[1]: expected a finite number"),
+    ({"type": "polytope", "A": [[1, 0], [0, 10**309]], "b": [1, 1]}, "A[1][1]: expected a finite"),
+])
+def test_huge_integers_are_format_errors(d, message):
+    with pytest.raises(proxreg.FormatError, match="^" + re.escape(message)):
+        from_dict(d)
+
+
+def test_huge_integer_in_json_text(tmp_path):
+    with pytest.raises(proxreg.FormatError, match="radius: expected a finite number, got an "
+                                                  "integer too large"):
+        from_json('{"type": "ball", "center": [0, 0], "radius": 1' + "0" * 400 + "}")
+    with pytest.raises(proxreg.FormatError, match="^<string>: invalid JSON"):
+        from_json('{"type": "ball", "center": [0, 0], "radius": 1' + "0" * 5000 + "}")
+    with pytest.raises(proxreg.FormatError, match="radius: expected a number >= 0, got inf"):
+        from_json('{"type": "ball", "center": [0, 0], "radius": 1e400}')
+
+
+def test_file_errors_name_the_file_once(tmp_path):
+    bad = tmp_path / "k.json"
+    bad.write_text(json.dumps({"type": "union", "sets": [BALL, {"type": "ball", "centre": [0, 0],
+                                                                 "radius": 1}]}))
+    with pytest.raises(proxreg.FormatError) as info:
+        from_json(bad)
+    msg = str(info.value)
+    assert msg.startswith(f"{bad}: sets[1]: unknown key(s) 'centre'")
+    assert msg.count("k.json") == 1
+    with pytest.raises(proxreg.FormatError, match="is a directory, not a JSON file"):
+        from_json(tmp_path)
