@@ -33,7 +33,7 @@ _LAZY = {
 
 #: submodules reachable as attributes (``proxreg.nvi``) without an explicit import
 _SUBMODULES = ("nvi", "sets", "io", "project", "result", "errors", "backends", "stream", "plot",
-               "normal_form", "cli")
+               "normal_form", "cli", "engine", "fast")
 
 __all__ = [
     "Set", "ConvexSet", "Ball", "Box", "Halfspace", "Polytope", "Ellipsoid", "Quadratic",

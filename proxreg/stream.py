@@ -352,7 +352,7 @@ def _dask_client(scheduler, jobs):
 def _dask(K, chunks, options, scheduler, jobs):
     with _dask_client(scheduler, jobs) as client:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        [K_remote] = client.scatter([K], broadcast=True)
+        [K_remote] = client.scatter([K], broadcast=True, hash=False)  # a key of its own
         yield from _bounded(lambda P: client.submit(project_chunk, K_remote, P, options,
                                                     pure=False), chunks, 2 * workers)
 
