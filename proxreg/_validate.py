@@ -8,7 +8,36 @@ import numpy as np
 
 from .errors import DimensionError, InvalidPointError, InvalidSetError
 
-__all__ = ["as_vector", "as_matrix", "as_scalar", "as_points", "frozen"]
+__all__ = ["as_vector", "as_matrix", "as_scalar", "as_points", "frozen", "MAX_ABS"]
+
+MAX_ABS = 1e100
+"""Largest magnitude of a finite entry of a set or a point: squares and their products must not
+overflow (1e160 squared is infinite), so larger entries are refused with a typed error."""
+
+
+def _real(value, name: str, err):
+    """Refuse complex input (converting it to float would drop the imaginary part silently)."""
+    if isinstance(value, complex) or np.iscomplexobj(value):
+        raise err(f"`{name}` must be real, got complex entries")
+    if isinstance(value, list | tuple) and any(isinstance(v, complex) for v in _flat(value)):
+        raise err(f"`{name}` must be real, got complex entries")
+
+
+def _flat(value, depth: int = 0):
+    if depth > 3:
+        return
+    for v in value:
+        if isinstance(v, list | tuple):
+            yield from _flat(v, depth + 1)
+        else:
+            yield v
+
+
+def _too_large(a: np.ndarray, name: str, err) -> None:
+    big = np.abs(a[np.isfinite(a)]) > MAX_ABS
+    if big.any():
+        raise err(f"`{name}` has entries of magnitude above {MAX_ABS:.0e} (their squares "
+                  "overflow); rescale the problem")
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -19,6 +48,7 @@ def frozen(a: np.ndarray) -> np.ndarray:
 
 def as_vector(value, name: str, dim: int | None = None, *, allow_inf: bool = False) -> np.ndarray:
     """Convert ``value`` to a finite 1-D float array, with a clear error otherwise."""
+    _real(value, name, InvalidSetError)
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -35,11 +65,13 @@ def as_vector(value, name: str, dim: int | None = None, *, allow_inf: bool = Fal
     if bad.any():
         what = "NaN" if allow_inf else "NaN or infinite"
         raise InvalidSetError(f"`{name}` must not contain {what} entries, got {a}")
+    _too_large(a, name, InvalidSetError)
     return frozen(a)
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
     """Convert ``value`` to a finite 2-D float array of the given shape (None = any)."""
+    _real(value, name, InvalidSetError)
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -55,6 +87,7 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, No
         raise InvalidSetError(f"`{name}` must not be empty, got shape {a.shape}")
     if not np.isfinite(a).all():
         raise InvalidSetError(f"`{name}` must not contain NaN or infinite entries")
+    _too_large(a, name, InvalidSetError)
     return frozen(a)
 
 
@@ -68,6 +101,9 @@ def as_scalar(value, name: str, *, minimum: float | None = None, strict: bool = 
         raise InvalidSetError(f"`{name}` must be a real number, got {value!r}") from exc
     if not np.isfinite(v):
         raise InvalidSetError(f"`{name}` must be finite, got {v}")
+    if abs(v) > MAX_ABS:
+        raise InvalidSetError(f"`{name}` must be at most {MAX_ABS:.0e} in magnitude (its square "
+                              f"overflows), got {v:.3g}")
     if minimum is not None and (v < minimum or (strict and v == minimum)):
         op = ">" if strict else ">="
         raise InvalidSetError(f"`{name}` must be {op} {minimum}, got {v}")
@@ -76,6 +112,7 @@ def as_scalar(value, name: str, *, minimum: float | None = None, strict: bool = 
 
 def as_points(points, dim: int, name: str = "points") -> tuple[np.ndarray, bool]:
     """Return ``points`` as an ``(m, dim)`` float array and whether the input was a single point."""
+    _real(points, name, InvalidPointError)
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -93,4 +130,5 @@ def as_points(points, dim: int, name: str = "points") -> tuple[np.ndarray, bool]
         raise DimensionError(f"`{name}` must have shape (m, {dim}) or ({dim},), got {p.shape}")
     if not np.isfinite(p).all():
         raise InvalidPointError(f"`{name}` must be finite, got NaN or infinite entries")
+    _too_large(p, name, InvalidPointError)
     return p, single

@@ -35,8 +35,11 @@ class InvalidPointError(ProxregError):
     """A point to project has the wrong shape or non-finite entries."""
 
 
-class OptionError(ProxregError):
-    """An unknown option, or an option with an invalid value."""
+class OptionError(ProxregError, TypeError):
+    """An unknown option, or an option with an invalid value.
+
+    Also a :class:`TypeError`, like any unexpected keyword argument in Python.
+    """
 
 
 class BackendError(ProxregError):

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_points
-from .engine.messages import CLOSED_FORM, INSIDE
+from ._frame import frame_of, project_in_frame
+from ._validate import MAX_ABS, _real, _too_large, as_points
+from .engine.messages import CLOSED_FORM, INSIDE, status_message
 from .engine.options import DEFAULTS, NAMES, Options, default_options, validate_options
 from .engine.search import Search
 from .errors import DimensionError, InvalidPointError, OptionError
@@ -26,9 +27,11 @@ def _validate_options(K, **options) -> Options:
 
 def _point(K: Set, x) -> np.ndarray:
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (K.dim,):
-        if np.isfinite(x).all():
+        if np.isfinite(x).all() and float(np.abs(x).max(initial=0.0)) <= MAX_ABS:
             return x
+        _too_large(x, "x", InvalidPointError)
         raise InvalidPointError("`x` must be finite, got NaN or infinite entries")
+    _real(x, "x", InvalidPointError)
     try:
         p = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -37,14 +40,16 @@ def _point(K: Set, x) -> np.ndarray:
         raise DimensionError(f"`x` must have shape ({K.dim},), got {p.shape}")
     if not np.isfinite(p).all():
         raise InvalidPointError("`x` must be finite, got NaN or infinite entries")
+    _too_large(p, "x", InvalidPointError)
     return p
 
 
 def project(K: Set, x, *, backend: str | None = None, metric=None,
             abs_gap: float = DEFAULTS["abs_gap"], rel_gap: float = DEFAULTS["rel_gap"],
             min_box: float = DEFAULTS["min_box"], max_nodes: int = DEFAULTS["max_nodes"],
-            time_limit: float | None = None, feas_tol: float = DEFAULTS["feas_tol"],
-            callback=None, backend_options: dict | None = None) -> ProjectionResult:
+            time_limit: float | None = DEFAULTS["time_limit"],
+            feas_tol: float = DEFAULTS["feas_tol"],
+            callback=None, backend_options: dict | None = None, **unknown) -> ProjectionResult:
     """Project ``x`` onto ``K`` exactly, with a certificate.
 
     Solves ``min ‖y - x‖  s.t.  y ∈ K`` (in the norm ``‖v‖_G = sqrt(vᵀGv)`` when ``metric=G``)
@@ -67,9 +72,15 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
         Boxes narrower than this (relative to the constraint's scale) are not split further; their
         bound stays in the certificate (the seed's ε).
     max_nodes : int
-        Node limit. ``time_limit`` : float or None, seconds.
+        Node limit. ``time_limit`` : float or None, seconds (default 60; ``None``: no limit).
     feas_tol : float
-        A point counts as a member when every constraint is violated by at most this much.
+        A point counts as a member when every leaf's violation is at most ``feas_tol``, a
+        distance in the user's coordinates: for a box, half-space or polytope the distance to
+        the violated face, for a ball the distance to the sphere, for a curved leaf
+        ``f(y)/‖∇f(y)‖`` (the distance to first order, whatever the scale of ``f``), for the
+        outside of a curved leaf ``-g(y)/‖∇g(y)‖`` (at least the distance to it). Membership of
+        ``x``, the returned point and the certificate all use it. Far from the origin it is
+        floored at 4 ulp of the coordinates (their own rounding).
     callback : callable, optional
         ``callback(nodes, lower_bound, distance, x) -> bool``; returning True stops the search
         with status ``CALLBACK_STOP``.
@@ -91,9 +102,11 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     >>> r.status.value, round(r.distance, 6)
     ('optimal', 0.4)
     """
+    if unknown:
+        _unknown_options(unknown)
     if (backend is None and metric is None and abs_gap == DEFAULTS["abs_gap"]
             and rel_gap == DEFAULTS["rel_gap"] and min_box == DEFAULTS["min_box"]
-            and max_nodes == DEFAULTS["max_nodes"] and time_limit is None
+            and max_nodes == DEFAULTS["max_nodes"] and time_limit == DEFAULTS["time_limit"]
             and feas_tol == DEFAULTS["feas_tol"] and callback is None and not backend_options
             and isinstance(K, Set)):
         opts = default_options()  # the common call: validated once at import
@@ -106,7 +119,19 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     return _project_one(K, p, opts)
 
 
+def _unknown_options(unknown) -> None:
+    """Raise the one error of an unknown keyword, in :func:`project` and :func:`project_batch`."""
+    raise OptionError(f"unknown option(s) {sorted(map(str, unknown))}; valid: {sorted(NAMES)}")
+
+
 def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
+    fr = frame_of(K)  # far from the origin or at an odd scale: centre and scale it first
+    if fr is not None:
+        return project_in_frame(fr, K, p, opts, _project_direct)
+    return _project_direct(K, p, opts)
+
+
+def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     t0 = time.perf_counter()
     P = p.reshape(1, -1)
     stacked = getattr(K, "_stacked", None)
@@ -119,6 +144,11 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message=INSIDE)
     pieces = K.pieces
+    if not pieces:  # e.g. Difference(K, whole space): the normal form has no piece
+        return ProjectionResult(x=np.full_like(p, np.nan), distance=np.inf, lower_bound=np.inf,
+                                gap=np.inf, status=Status.EMPTY, point=p,
+                                solve_time=time.perf_counter() - t0,
+                                message=status_message(Status.EMPTY, False))
     if opts.W is None and _all_closed_form(K):
         best, y, idx = np.inf, None, -1
         for k, pc in enumerate(pieces):
@@ -251,15 +281,14 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     """
     unknown = set(options) - NAMES
     if unknown:
-        raise OptionError(f"unknown option(s) {sorted(unknown)}; valid: "
-                          f"{sorted(set(DEFAULTS) | {'backend', 'metric', 'callback'})}")
+        _unknown_options(unknown)
     kw = {**DEFAULTS, "backend": None, "metric": None, "callback": None, "backend_options": None}
     kw.update(options)
     opts = _validate_options(K, **kw)
     P, _ = as_points(X, K.dim, "X")
     t0 = time.perf_counter()
     pieces = K.pieces
-    if opts.W is None and all(pc.has_closed_form for pc in pieces):
+    if opts.W is None and pieces and all(pc.has_closed_form for pc in pieces):
         return _batch_closed_form(pieces, P, t0)
     results = [_project_one(K, p, opts) for p in P]
     m = len(results)
@@ -283,7 +312,7 @@ def project_batch(K: Set, X, **options) -> BatchResult:
 def _batch_closed_form(pieces, P: np.ndarray, t0: float) -> BatchResult:
     m, n = P.shape
     best = np.full(m, np.inf)
-    Y = np.empty_like(P)
+    Y = np.full_like(P, np.nan)  # a row no piece answered stays NaN, never uninitialised memory
     idx = np.full(m, -1)
     for k, pc in enumerate(pieces):
         Yk = pc.project_closed_form(P)
@@ -292,8 +321,11 @@ def _batch_closed_form(pieces, P: np.ndarray, t0: float) -> BatchResult:
         best = np.where(better, dk, best)
         Y[better] = Yk[better]
         idx[better] = k
-    return BatchResult(x=Y, distance=best, lower_bound=best.copy(), gap=np.zeros(m),
-                       status=[Status.OPTIMAL] * m, success=np.ones(m, dtype=bool), piece=idx,
+    ok = idx >= 0
+    return BatchResult(x=Y, distance=best, lower_bound=np.where(ok, best, 0.0),
+                       gap=np.where(ok, 0.0, np.inf),
+                       status=[Status.OPTIMAL if o else Status.UNKNOWN for o in ok],
+                       success=ok.copy(), piece=idx,
                        nodes=np.zeros(m, dtype=int), qp_solves=np.zeros(m, dtype=int),
                        solve_time=time.perf_counter() - t0, backend="closed-form",
                        piece_label=[pieces[k].label if k >= 0 else "" for k in idx])

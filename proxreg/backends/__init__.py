@@ -14,8 +14,8 @@ import importlib.util
 from ..errors import BackendError
 from .base import QPSolution, QPStatus
 
-__all__ = ["QPSolution", "QPStatus", "available_backends", "get_backend", "DEFAULT_BACKEND",
-           "FALLBACK_ORDER"]
+__all__ = ["QPSolution", "QPStatus", "available_backends", "get_backend", "register_backend",
+           "DEFAULT_BACKEND", "FALLBACK_ORDER"]
 
 _MODULES = {
     "daqp": "daqp_",
@@ -60,6 +60,19 @@ def _installed(name: str) -> bool:
 def available_backends() -> tuple[str, ...]:
     """Names of the installed backends (found without importing them)."""
     return tuple(name for name in _MODULES if _installed(name))
+
+
+def register_backend(module) -> None:
+    """Register a backend: any object with ``NAME`` and ``solve(H, f, G, h, A, b, **options)``.
+
+    An optional ``OPTIONS`` (a set of names) lets ``backend_options`` be checked. It is not put
+    in ``FALLBACK_ORDER``: it is used only when asked for by name (tests inject faults so).
+    """
+    name = getattr(module, "NAME", None)
+    if not isinstance(name, str) or not callable(getattr(module, "solve", None)):
+        raise BackendError("a backend needs a string `NAME` and a callable `solve`")
+    _REGISTRY[name] = module
+    _MISSING.pop(name, None)
 
 
 def get_backend(name: str):

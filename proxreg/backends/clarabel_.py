@@ -9,6 +9,8 @@ import scipy.sparse as sp
 from .base import QPSolution, QPStatus
 
 NAME = "clarabel"
+OPTIONS = frozenset(a for a in dir(clarabel.DefaultSettings()) if not a.startswith("_"))
+"""The attributes of ``clarabel.DefaultSettings`` that ``backend_options`` may set."""
 
 
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
@@ -37,7 +39,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
         solver = clarabel.DefaultSolver(sp.csc_matrix(np.triu(H)), np.asarray(f, dtype=float),
                                         M, rhs, cones, settings)
         sol = solver.solve()
-    except Exception:  # noqa: BLE001
+    except (ValueError, TypeError, ArithmeticError, RuntimeError):  # only a solver failure
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
     z = np.asarray(sol.z, dtype=float)
     status = str(sol.status)

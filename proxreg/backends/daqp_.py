@@ -10,6 +10,11 @@ from .base import QPSolution, QPStatus
 NAME = "daqp"
 _INF = 1e30
 _DEFAULTS = {"primal_tol": 1e-11, "dual_tol": 1e-12}
+OPTIONS = frozenset({
+    "primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol", "iter_limit",
+    "fval_bound", "eps_prox", "eta_prox", "rho_soft", "w_soft", "rel_subopt", "abs_subopt",
+    "sing_tol", "refactor_tol", "time_limit", "eq_reduction", "presolve"})
+"""The keyword arguments of ``daqp.solve`` that ``backend_options`` may set."""
 """daqp's own default primal tolerance (1e-6) is too loose for certified bounds."""
 
 
@@ -30,7 +35,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
             np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense,
             **{**_DEFAULTS, **options}
         )
-    except Exception:  # noqa: BLE001 - a crash is a failure, never "infeasible"
+    except (ValueError, TypeError, ArithmeticError):  # a failure, never "infeasible"
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
     if flag == 1 or flag == 2:
         lam = np.asarray(info["lam"], dtype=float)

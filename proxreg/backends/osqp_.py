@@ -9,6 +9,12 @@ import scipy.sparse as sp
 from .base import QPSolution, QPStatus
 
 NAME = "osqp"
+OPTIONS = frozenset({
+    "rho", "sigma", "scaling", "adaptive_rho", "adaptive_rho_interval", "adaptive_rho_tolerance",
+    "adaptive_rho_fraction", "max_iter", "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf",
+    "alpha", "linsys_solver", "delta", "polishing", "polish_refine_iter", "verbose",
+    "scaled_termination", "check_termination", "warm_starting", "time_limit"})
+"""The settings of ``osqp.OSQP.setup`` that ``backend_options`` may set."""
 
 
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
@@ -25,7 +31,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
         solver = osqp.OSQP()
         solver.setup(sp.csc_matrix(np.triu(H)), np.asarray(f, dtype=float), M, lo, hi, **opts)
         res = solver.solve(raise_error=False)
-    except Exception:  # noqa: BLE001
+    except (ValueError, TypeError, ArithmeticError, RuntimeError):  # only a solver failure
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
     st = str(res.info.status).lower()
     if "solved" in st and "inaccurate" not in st:

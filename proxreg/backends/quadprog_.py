@@ -8,6 +8,8 @@ import quadprog  # noqa: E402
 from .base import QPSolution, QPStatus
 
 NAME = "quadprog"
+OPTIONS = frozenset()
+"""``quadprog.solve_qp`` takes no options."""
 
 
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
@@ -23,7 +25,7 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
         if "constraints are inconsistent" in str(exc):
             return QPSolution(QPStatus.INFEASIBLE, None, None, None, NAME)
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
-    except Exception:  # noqa: BLE001
+    except (TypeError, ArithmeticError):  # only a solver failure
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)
     lag = np.asarray(lag, dtype=float)
     # quadprog's multipliers are for Cᵀy >= d: equality part sign-flipped relative to ours

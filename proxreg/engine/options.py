@@ -19,10 +19,17 @@ DEFAULTS = {
     "rel_gap": 1e-7,
     "min_box": 1e-9,
     "max_nodes": 20_000,
-    "time_limit": None,
+    "time_limit": 60.0,
     "feas_tol": 1e-9,
 }
-"""Default options. ``rel_gap`` and ``abs_gap`` are the seed's δ, ``min_box`` its ε."""
+"""Default options. ``rel_gap`` and ``abs_gap`` are the seed's δ, ``min_box`` its ε.
+
+``time_limit`` is 60 s by default, so that a call with default options always returns (a hard
+instance then ends ``TIME_LIMIT`` with its best point and proven bound); ``time_limit=None``
+removes the limit."""
+
+MAX_METRIC_COND = 1e12
+"""Largest condition number of a metric (bounds need ``cond · ε`` well below the gap)."""
 
 NAMES = frozenset(DEFAULTS) | {"backend", "metric", "callback", "backend_options"}
 """Every option :func:`proxreg.project` takes."""
@@ -71,13 +78,18 @@ def _metric(metric, dim: int) -> np.ndarray | None:
         np.linalg.cholesky(W)
     except np.linalg.LinAlgError as exc:
         raise OptionError("`metric` must be positive definite") from exc
+    w = np.linalg.eigvalsh(W)
+    cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
+    if not cond <= MAX_METRIC_COND:
+        raise OptionError(f"`metric` has condition number {cond:.3g} (> {MAX_METRIC_COND:.0e}): "
+                          "distances in it cannot be certified in double precision")
     W.setflags(write=False)
     return W
 
 
 def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
                      rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
-                     max_nodes=DEFAULTS["max_nodes"], time_limit=None,
+                     max_nodes=DEFAULTS["max_nodes"], time_limit=DEFAULTS["time_limit"],
                      feas_tol=DEFAULTS["feas_tol"], callback=None,
                      backend_options=None) -> Options:
     """Validate the options of a projection in ``dim`` dimensions (messages are pinned by tests)."""
@@ -99,6 +111,12 @@ def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["a
         raise OptionError("`callback` must be callable(nodes, lower_bound, distance, x) -> bool")
     if backend_options is not None and not isinstance(backend_options, dict):
         raise OptionError("`backend_options` must be a dict of keyword arguments for the backend")
+    allowed = getattr(get_backend(name), "OPTIONS", None)
+    if backend_options and allowed is not None:
+        bad = sorted(str(k) for k in backend_options if k not in allowed)
+        if bad:
+            raise OptionError(f"unknown `backend_options` {bad} for backend {name!r}; valid: "
+                              f"{sorted(allowed)}")
     return Options(backend=name, W=W, abs_gap=float(abs_gap), rel_gap=float(rel_gap),
                    min_box=float(min_box), max_nodes=int(max_nodes),
                    time_limit=None if time_limit is None else float(time_limit),
@@ -108,7 +126,7 @@ def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["a
 
 _DEFAULT = Options(backend=DEFAULT_BACKEND, W=None, abs_gap=DEFAULTS["abs_gap"],
                    rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
-                   max_nodes=DEFAULTS["max_nodes"], time_limit=None,
+                   max_nodes=DEFAULTS["max_nodes"], time_limit=DEFAULTS["time_limit"],
                    feas_tol=DEFAULTS["feas_tol"])
 
 

@@ -20,6 +20,8 @@ from .oracle import Metric, Objective, to_dist
 
 __all__ = ["ReverseBounds", "SdpBudget"]
 
+SDP_MAX_DIM = 40  # the Shor SDP has (n+1)²/2 variables and a KKT system of about n⁴ entries:
+# never built past this dimension (a 200-D instance needed more than 20 GB)
 SDP_DEPTH, SDP_MAX, SDP_MISSES = 4, 16, 3  # nodes this shallow ask the Shor SDP for
 # multipliers, at most SDP_MAX times per projection (a few ms each through cvxpy), and below
 # the root only until SDP_MISSES calls in a row failed to close 5 % of the gap
@@ -172,6 +174,8 @@ class ReverseBounds:
         dual function at these multipliers, evaluated by :meth:`lagrangian` like any other, so an
         inaccurate SDP cannot make a false certificate. Returns ``None`` when the solver fails.
         """
+        if self.n > SDP_MAX_DIM:
+            return None  # memory grows like n⁴: no SDP without a budget
         piece = self.pieces[k]
         n = self.n
         W, x = self.metric.W, self.metric.x
@@ -246,7 +250,7 @@ class ReverseBounds:
             solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), qobj, sp.csc_matrix(A), b,
                                             cones, settings)
             sol = solver.solve()
-        except Exception:  # noqa: BLE001 - no guess is fine
+        except (ValueError, TypeError, ArithmeticError, RuntimeError):  # no guess is fine
             return None
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None

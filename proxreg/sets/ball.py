@@ -65,7 +65,8 @@ class Ball(QuadraticLeaf):
     def complement_parts(self):
         """See :meth:`ConvexSet.complement_parts`: outside the ball, with its sphere."""
         return ("reverse", ReverseConstraint(self._Q, self._q, self._c, source=self,
-                                             sphere=(self.center, self.radius)))
+                                             sphere=(self.center, self.radius),
+                                             centre=(self.center, -self.radius**2)))
 
     def is_empty(self) -> bool:
         """See :meth:`ConvexSet.is_empty`."""

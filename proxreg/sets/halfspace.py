@@ -46,9 +46,13 @@ class Halfspace(ConvexSet):
         return P - t[:, None] * self.a
 
     def linear_rows(self):
-        """See :meth:`ConvexSet.linear_rows`."""
+        """See :meth:`ConvexSet.linear_rows`: the row scaled to unit norm.
+
+        Solvers' row tolerances are then distances, whatever the scale of ``a``.
+        """
         n = self.dim
-        return self.a.reshape(1, n), np.array([self.b]), np.zeros((0, n)), np.zeros(0)
+        return ((self.a / self._norm).reshape(1, n), np.array([self.b / self._norm]),
+                np.zeros((0, n)), np.zeros(0))
 
     def complement_parts(self):
         """See :meth:`ConvexSet.complement_parts`."""

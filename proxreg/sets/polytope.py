@@ -38,9 +38,10 @@ class Polytope(ConvexSet):
         return np.max((P @ self.A.T - self.b) / self._norms, axis=-1)
 
     def linear_rows(self):
-        """See :meth:`ConvexSet.linear_rows`."""
+        """See :meth:`ConvexSet.linear_rows`: unit rows (tolerances are distances)."""
         n = self.dim
-        return np.array(self.A), np.array(self.b), np.zeros((0, n)), np.zeros(0)
+        return (self.A / self._norms[:, None], self.b / self._norms, np.zeros((0, n)),
+                np.zeros(0))
 
     def complement_parts(self):
         """See :meth:`ConvexSet.complement_parts`."""

@@ -79,7 +79,7 @@ class QuadraticLeaf(ConvexSet):
         interior point to ``y`` is used. Either is valid: the gradient inequality
         ``f(b) + ∇f(b)ᵀ(z - b) <= f(z) <= 0`` holds for any ``b`` and any member ``z``.
         """
-        if float(self.f(y)) <= tol * max(1.0, float(np.linalg.norm(2 * self._Q @ y + self._q))):
+        if float(self.f(y)) <= tol * float(np.linalg.norm(2 * self._Q @ y + self._q)):
             return None
         b = self.projection(y, metric)
         if b is None:
@@ -164,7 +164,20 @@ class QuadraticLeaf(ConvexSet):
 
     def complement_parts(self):
         """See :meth:`ConvexSet.complement_parts`."""
-        return ("reverse", ReverseConstraint(self._Q, self._q, self._c, source=self))
+        return ("reverse", ReverseConstraint(self._Q, self._q, self._c, source=self,
+                                             centre=self._centre_form()))
+
+    def _centre_form(self):
+        """``(center, c0)`` with ``f(y) = (y - center)ᵀQ(y - center) + c0`` exactly, or ``None``.
+
+        Known exactly for ellipsoids ``(y - c)ᵀP(y - c) <= 1`` (``c0 = -1``); a general
+        quadratic's constant carries whatever cancellation its data has.
+        """
+        center = getattr(self, "center", None)
+        shape = getattr(self, "shape", None)
+        if isinstance(center, np.ndarray) and isinstance(shape, np.ndarray) and shape.ndim == 2:
+            return center, -1.0
+        return None
 
     def is_empty(self) -> bool:
         """See :meth:`ConvexSet.is_empty`."""
@@ -178,6 +191,12 @@ class QuadraticLeaf(ConvexSet):
         return float(self.f(y))
 
     def _violation(self, P: np.ndarray) -> np.ndarray:
+        """``f(y)/‖∇f(y)‖``: the distance to ``{f <= 0}`` to first order, and a lower bound on it.
+
+        In the user's coordinates whatever the scale of ``Q`` (``1e-8·(‖y‖² - 1)`` and
+        ``‖y‖² - 1`` give the same violation); ``-inf`` at a minimiser of ``f`` inside, ``+inf``
+        where ``f > 0`` and ``∇f = 0`` (an empty leaf).
+        """
         d = self.__dict__.get("_diag_cache", False)
         if d is False:  # cache diag(Q) when Q is diagonal (cylinders): an elementwise product
             Q = self._Q
@@ -185,11 +204,11 @@ class QuadraticLeaf(ConvexSet):
             self.__dict__["_diag_cache"] = d
         PQ = P * d if d is not None else P @ self._Q
         fy = np.sum(PQ * P, axis=-1) + P @ self._q + self._c
-        if fy.shape == (1,) and fy[0] <= 0:
-            return fy  # inside: the sign is all that matters, skip the scaling
         grad = 2.0 * PQ + self._q
-        nrm = np.maximum(np.sqrt(np.sum(grad * grad, axis=-1)), 1.0)
-        return fy / nrm
+        nrm = np.sqrt(np.sum(grad * grad, axis=-1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = np.where(nrm > 0, fy / np.where(nrm > 0, nrm, 1.0), np.sign(fy) * np.inf)
+        return np.where(fy == 0, 0.0, v)
 
 
 class Quadratic(QuadraticLeaf):
@@ -241,6 +260,34 @@ class Quadratic(QuadraticLeaf):
         self._Q, self._q, self._c = self.Q, self.q, self.c
         y = -0.5 * np.linalg.lstsq(Q, self.q, rcond=None)[0]
         self._interior = y if float(self.f(y)) < 0 else None
+        if not np.any(Q):
+            # rank 0: the half-space qᵀy + c <= 0 (the whole space or nothing when q = 0)
+            self.is_polyhedral = True
+            self.has_closed_form = False
+
+    def linear_rows(self):
+        """``qᵀy <= -c`` for a quadratic with ``Q = 0`` (see :meth:`ConvexSet.linear_rows`)."""
+        if not self.is_polyhedral:
+            raise NotImplementedError("a quadratic with Q != 0 has no linear rows")
+        n = self.dim
+        if not np.any(self.q):
+            if self.c <= 0:  # the whole space: no rows
+                return np.zeros((0, n)), np.zeros(0), np.zeros((0, n)), np.zeros(0)
+            return np.zeros((1, n)), np.array([-self.c]), np.zeros((0, n)), np.zeros(0)
+        nq = float(np.linalg.norm(self.q))  # a unit row: the solvers' tolerances are distances
+        return (self.q / nq).reshape(1, n), np.array([-self.c / nq]), np.zeros((0, n)), np.zeros(0)
+
+    def complement_parts(self):
+        """See :meth:`ConvexSet.complement_parts`; with ``Q = 0`` a half-space (or nothing)."""
+        if not self.is_polyhedral:
+            return super().complement_parts()
+        from .halfspace import Halfspace
+
+        if np.any(self.q):
+            return ("union", [Halfspace(-self.q, self.c)])
+        if self.c <= 0:
+            return ("union", [])  # the complement of the whole space is empty
+        return ("union", [Quadratic(np.zeros((self.dim, self.dim)), c=-1.0)])
 
     def bounding_box(self):
         """See :meth:`Set.bounding_box`."""

@@ -1,0 +1,226 @@
+"""A frame centred and scaled for a set: ``y = o + s·u``.
+
+Far from the origin (``‖o‖ ≫`` the set's size) or at scales far from 1, the engine's quantities
+in absolute coordinates cancel: ``‖c‖² - r² - ‖c‖²`` loses ``r²`` at ``‖c‖ = 1e8``, and absolute
+constants (cut padding, box widths) dominate a set of size ``1e-8``. A projection is invariant
+under ``y ↦ o + s·u`` (``s > 0``): ``dist(x, K) = s · dist((x - o)/s, (K - o)/s)``, in any metric.
+:func:`frame_of` finds ``(o, s)`` for a set once (cached on it): ``o`` a centre of its leaves and
+``s`` a power of two near its size (so that the scaling itself is exact), and the set rewritten
+in the frame, leaf by leaf. Sets already near the origin at unit scale keep the identity frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["Frame", "frame_of"]
+
+FAR = 1e3
+"""A frame is used when the set's centre is farther than ``FAR`` sizes from the origin ..."""
+SCALE_RANGE = (1e-3, 1e3)
+"""... or when its size is outside this range."""
+
+
+class Frame:
+    """``y = o + s·u`` and the set ``(K - o)/s``."""
+
+    __slots__ = ("o", "s", "K")
+
+    def __init__(self, o: np.ndarray, s: float, K):
+        self.o, self.s, self.K = o, s, K
+
+    def to_local(self, P: np.ndarray) -> np.ndarray:
+        """Map points (rows) of the user's coordinates into the frame."""
+        return (P - self.o) / self.s
+
+    def to_user(self, U: np.ndarray) -> np.ndarray:
+        """Map points (rows) of the frame back to the user's coordinates."""
+        return self.o + self.s * U
+
+
+def _leaf_extent(leaf):
+    """``(centre or None, size or None)`` of one leaf, from its public data."""
+    from .sets.ball import Ball
+    from .sets.box import Box
+    from .sets.ellipsoid import Ellipsoid
+    from .sets.quadratic import Quadratic
+
+    if isinstance(leaf, Ball):
+        return leaf.center, leaf.radius if leaf.radius > 0 else None
+    if isinstance(leaf, Ellipsoid):
+        w = np.linalg.eigvalsh(leaf.shape)
+        return leaf.center, float(1.0 / math.sqrt(w[-1])) if w[-1] > 0 else None
+    if isinstance(leaf, Box):
+        fin = np.isfinite(leaf.lo) & np.isfinite(leaf.hi)
+        if fin.all():
+            w = leaf.hi - leaf.lo
+            return 0.5 * (leaf.lo + leaf.hi), float(w.max()) / 2 if w.max() > 0 else None
+        return None, None
+    if isinstance(leaf, Quadratic):
+        return None, None
+    return None, None
+
+
+def _leaves(K, out):
+    from .sets.algebra import Complement, Intersection, Union
+    from .sets.base import ConvexSet
+
+    if isinstance(K, ConvexSet):
+        out.append(K)
+    elif isinstance(K, Complement):
+        out.append(K.set)
+    elif isinstance(K, Union | Intersection):
+        for c in K.sets:
+            _leaves(c, out)
+    else:  # pragma: no cover - every Set is one of these
+        raise TypeError(type(K).__name__)
+    return out
+
+
+def _map_leaf(leaf, o, s):
+    """Return the leaf ``(leaf - o)/s``, or ``None`` when the leaf cannot be rewritten."""
+    from .sets.ball import Ball
+    from .sets.box import Box
+    from .sets.ellipsoid import Ellipsoid
+    from .sets.halfspace import Halfspace
+    from .sets.polytope import Polytope
+    from .sets.quadratic import Quadratic
+
+    t = type(leaf)
+    if t is Ball:
+        return Ball((leaf.center - o) / s, leaf.radius / s)
+    if t is Box:
+        return Box((leaf.lo - o) / s, (leaf.hi - o) / s)
+    if t is Halfspace:
+        return Halfspace(leaf.a, (leaf.b - float(leaf.a @ o)) / s)
+    if t is Polytope:
+        return Polytope(leaf.A, (leaf.b - leaf.A @ o) / s)
+    if t is Ellipsoid:
+        return Ellipsoid((leaf.center - o) / s, leaf.shape * (s * s))
+    if t is Quadratic:
+        # f(o + s u) / s² = uᵀQu + ((2Qo + q)/s)ᵀu + f(o)/s²
+        fo = float(o @ leaf.Q @ o + leaf.q @ o + leaf.c)
+        return Quadratic(leaf.Q, (2.0 * leaf.Q @ o + leaf.q) / s, fo / (s * s))
+    return None
+
+
+def _map(K, o, s):
+    from .sets.algebra import Complement, Intersection, Union
+    from .sets.base import ConvexSet
+
+    if isinstance(K, ConvexSet):
+        return _map_leaf(K, o, s)
+    if isinstance(K, Complement):
+        inner = _map_leaf(K.set, o, s)
+        return None if inner is None else Complement(inner)
+    kids = [_map(c, o, s) for c in K.sets]
+    if any(k is None for k in kids):
+        return None
+    return (Union if isinstance(K, Union) else Intersection)(*kids)
+
+
+def frame_of(K) -> Frame | None:
+    """Return the frame of ``K`` (cached on it), or ``None`` when the identity frame is right."""
+    cache = K.__dict__
+    if "_frame_cache" in cache:
+        return cache["_frame_cache"]
+    fr = None
+    try:
+        centres, sizes = [], []
+        for leaf in _leaves(K, []):
+            c, r = _leaf_extent(leaf)
+            if c is not None:
+                centres.append(c)
+            if r is not None:
+                sizes.append(r)
+        if centres or sizes:
+            o = np.mean(centres, axis=0) if centres else np.zeros(K.dim)
+            size = max(sizes) if sizes else 1.0
+            far = float(np.abs(o).max()) > FAR * size
+            odd = not (SCALE_RANGE[0] <= size <= SCALE_RANGE[1])
+            if far or odd:
+                s = 2.0 ** round(math.log2(size)) if odd else 1.0  # exact scaling
+                if not far:
+                    o = np.zeros(K.dim)
+                Kf = _map(K, o, s)
+                if Kf is not None:
+                    fr = Frame(o, s, Kf)
+    except (ArithmeticError, ValueError):  # a set that cannot be rewritten keeps its frame
+        fr = None
+    cache["_frame_cache"] = fr
+    return fr
+
+
+def _two_diff(a: np.ndarray, b: np.ndarray):
+    """Return ``a - b`` and its exact rounding error (Knuth's TwoSum)."""
+    r = a - b
+    bb = r - a
+    err = (a - (r - bb)) + (-b - bb)
+    return r, err
+
+
+def rounding_floor(Y: np.ndarray) -> float:
+    """Return the membership tolerance floor at these coordinates: 4 ulp of the largest."""
+    m = float(np.abs(Y).max(initial=0.0))
+    return 4.0 * float(np.spacing(m)) if math.isfinite(m) else math.inf
+
+
+def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
+    """Project ``p`` onto ``K`` through the frame ``fr``; the answer in the user's coordinates.
+
+    The frame's problem has ``feas_tol/s`` and ``abs_gap/s``. Its lower bound maps back by
+    ``s·lb`` less the (exactly computed) rounding of ``(p - o)/s``; the distance is that of the
+    returned point, recomputed in the user's coordinates, and that point is checked against
+    ``K`` itself with ``feas_tol`` (floored at the rounding of its coordinates,
+    :func:`rounding_floor`). A point that fails the check is not returned. The gap of an
+    OPTIMAL answer is ``max(abs_gap, rel_gap·d)`` or, when that is below what the coordinates
+    can resolve, 8 times the rounding floor.
+    """
+    import dataclasses
+
+    from .engine.messages import status_message
+    from .result import Status
+
+    s, o = fr.s, fr.o
+    r_, e_ = _two_diff(p, o)
+    u = r_ / s  # s is a power of two: exact unless it underflows
+    cb = opts.callback
+    if cb is not None:
+        def cb_local(nodes, lb, d, y, _cb=cb):
+            return _cb(nodes, s * lb, s * d, None if y is None else fr.to_user(y))
+    lopts = dataclasses.replace(opts, feas_tol=opts.feas_tol / s, abs_gap=opts.abs_gap / s,
+                                callback=cb_local if cb is not None else None)
+    r = project_one(fr.K, u, lopts)
+    W = opts.W
+    # ‖(p - o)/s - u‖ in the metric, from the exact error of the subtraction
+    e = (e_ + (r_ - s * u)) / s
+    shift = float(math.sqrt(max(float(e @ (e if W is None else W @ e)), 0.0)))
+    shift = shift * (1 + 1e-12) + (0.0 if shift == 0 else 1e-300)
+    lb = max(s * (r.lower_bound - shift), 0.0) if math.isfinite(r.lower_bound) else r.lower_bound
+    x = r.x
+    status = r.status
+    if r.distance == 0 and np.all(np.isfinite(x)):
+        y, d = p.copy(), 0.0  # inside
+    elif np.all(np.isfinite(x)):
+        y = fr.to_user(x)
+        tol = max(opts.feas_tol, rounding_floor(y))
+        if K._violation(y.reshape(1, -1))[0] > tol:
+            y = np.full_like(p, np.nan)
+        d_vec = y - p
+        d = float(math.sqrt(max(float(d_vec @ (d_vec if W is None else W @ d_vec)), 0.0)))
+    else:
+        y, d = np.full_like(p, np.nan), math.inf
+    if not math.isfinite(d):
+        y, d = np.full_like(p, np.nan), math.inf
+        if status is not Status.EMPTY:
+            status = Status.UNKNOWN
+    lb = min(lb, d)
+    if status is Status.OPTIMAL and not opts.gap_ok(lb, d) and not (
+            d - lb <= 8.0 * rounding_floor(np.concatenate([p, y]))):
+        status = Status.UNKNOWN  # the rounding of the frame ate the gap: no certificate
+    gap = d - lb if math.isfinite(d) else math.inf
+    msg = r.message if status is r.status else status_message(status, math.isfinite(d))
+    return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
+                               point=p, message=msg)
