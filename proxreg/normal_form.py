@@ -151,7 +151,7 @@ class Piece:
         for leaf in self.curved:
             try:
                 lo, hi = leaf.bounding_box()
-            except Exception:  # noqa: BLE001 - a leaf without a box just gets no seed cuts
+            except (NotImplementedError, ValueError, ArithmeticError):  # no box: no seed cuts
                 continue
             for i in range(n):
                 e = np.zeros(n)

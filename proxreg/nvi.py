@@ -116,7 +116,7 @@ def _step(value, name: str, t: int) -> float:
         v = value(t)
     except ProxregError:
         raise
-    except Exception as exc:
+    except (TypeError, ValueError, ArithmeticError, LookupError) as exc:
         raise OptionError(f"`{name}` schedule raised {type(exc).__name__} at t={t}: {exc}") from exc
     if isinstance(v, np.ndarray) and v.shape == ():
         v = v.item()

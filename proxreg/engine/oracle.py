@@ -195,7 +195,7 @@ def farkas_lp(G, h, A, b):
     bounds = [(0, None)] * m + [(None, None)] * p
     try:
         res = linprog(np.zeros(m + p), A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs")
-    except Exception:  # noqa: BLE001 - a failed LP is no certificate
+    except (ValueError, ArithmeticError, RuntimeError):  # a failed LP is no certificate
         return None
     if res.status != 0:
         return None

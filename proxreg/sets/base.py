@@ -138,7 +138,7 @@ class Set:
             import json
 
             return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
-        except Exception:  # noqa: BLE001 - sets without a dict form (CvxpySet) hash by identity
+        except (NotImplementedError, TypeError, ValueError):  # no dict form (CvxpySet): identity
             return id(self)
 
 

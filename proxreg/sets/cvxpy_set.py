@@ -9,6 +9,13 @@ import numpy as np
 from ..errors import FormatError, InvalidSetError, NotRepresentableError
 from .base import ConvexSet
 
+
+def _solver_errors() -> tuple:
+    """Return what a failing cvxpy solve raises (evaluated only once something was raised)."""
+    import cvxpy as cp
+
+    return (cp.error.SolverError, cp.error.DCPError, ValueError, ArithmeticError)
+
 __all__ = ["CvxpySet"]
 
 
@@ -94,7 +101,7 @@ class CvxpySet(ConvexSet):
             with warnings.catch_warnings():  # "inaccurate" is judged by proxreg's own checks
                 warnings.simplefilter("ignore", UserWarning)
                 prob.solve(solver=self.solver, **self.solver_options)
-        except Exception:  # noqa: BLE001 - any solver failure is reported as "unknown"
+        except _solver_errors():  # a solver failure is "unknown"
             return None
         if prob.status not in ("optimal", "optimal_inaccurate"):
             return None
@@ -128,7 +135,7 @@ class CvxpySet(ConvexSet):
             with warnings.catch_warnings():  # an inaccurate status gives no cut (checked below)
                 warnings.simplefilter("ignore", UserWarning)
                 self._support.solve(solver=self.solver, **self.solver_options)
-        except Exception:  # noqa: BLE001 - reported as "no cut"
+        except _solver_errors():  # reported as "no cut"
             return None
         if self._support.status != "optimal":
             return None
@@ -165,7 +172,7 @@ class CvxpySet(ConvexSet):
         self._direction.value = np.zeros(self.dim)
         try:
             self._support.solve(solver=self.solver)
-        except Exception:  # noqa: BLE001
+        except _solver_errors():
             return False
         return self._support.status in ("infeasible", "infeasible_inaccurate")
 
