@@ -105,6 +105,22 @@ def _piece_function(kind: str, pc, e1: np.ndarray):
     return f
 
 
+def _intervals(kind: str, pc) -> tuple[tuple[float, float], ...]:
+    """Return a one-dimensional closed-form piece as a union of closed intervals."""
+    inf = math.inf
+    if kind == "box":
+        return ((float(pc.leaves[0].lo[0]), float(pc.leaves[0].hi[0])),)
+    if kind == "ball":
+        c, r = float(pc.leaves[0].center[0]), float(pc.leaves[0].radius)
+        return ((c - r, c + r),)
+    if kind == "halfspace":
+        a, b = float(pc.leaves[0].a[0]), float(pc.leaves[0].b)
+        return ((-inf, b / a),) if a > 0 else ((b / a, inf),)
+    src = pc.reverse[0].source  # outside of a ball; its centre goes to c + r (as e1 does)
+    c, r = float(src.center[0]), float(src.radius)
+    return ((c + r, inf), (-inf, c - r))
+
+
 class ClosedFormProjector:
     """The Euclidean projection onto a closed-form set ``K``, for one point at a time.
 
@@ -164,6 +180,10 @@ class ClosedFormProjector:
         self._scalar = None
         if self._m <= _SCALAR_PIECES and all(_kind(pc) != "other" for pc in pieces):
             self._scalar = [_piece_function(_kind(pc), pc, self._e1) for pc in pieces]
+        # one dimension: every closed-form piece is one interval or two (outside a ball)
+        self._intervals = None
+        if self.dim == 1 and all(_kind(pc) != "other" for pc in pieces):
+            self._intervals = [_intervals(_kind(pc), pc) for pc in pieces]
 
     # -- the projection ----------------------------------------------------------------------
     def _candidates(self, kind: str, data, x: np.ndarray) -> np.ndarray:
@@ -220,6 +240,29 @@ class ClosedFormProjector:
         k = int(d2.argmin())
         dist = math.sqrt(d2[k])
         return (Ys[k] if dist > 0 else x.copy()), dist, k
+
+    def scalar(self, x: float) -> tuple[float, float, int]:
+        """Project one number (sets of dimension 1): ``(y, distance, piece)``, plain floats.
+
+        ``piece`` is -1 for a NaN input. Raises ``ValueError`` when ``dim != 1``.
+        """
+        ivs = self._intervals
+        if ivs is None:
+            raise ValueError(f"scalar() needs a set of dimension 1, this one has {self.dim}")
+        best, yb, kb = math.inf, x, -1
+        for k, piece in enumerate(ivs):
+            for lo, hi in piece:
+                y = lo if x < lo else (hi if x > hi else x)
+                d = abs(y - x)
+                if d == 0.0:
+                    return x, 0.0, k
+                if d < best:
+                    best, yb, kb = d, y, k
+        return yb, best, kb
+
+    def scalar_inside(self, piece: int, y: float) -> bool:
+        """Whether the number ``y`` lies in piece ``piece`` exactly (sets of dimension 1)."""
+        return any(lo <= y <= hi for lo, hi in self._intervals[piece])
 
     def result(self, x: np.ndarray, y: np.ndarray, distance: float, piece: int,
                solve_time: float = 0.0) -> ProjectionResult:

@@ -115,6 +115,8 @@ def _round_into(K: Set, y: np.ndarray, piece: int, dtype: np.dtype) -> np.ndarra
     """
     yc = y.astype(dtype)
     yb = yc.astype(np.float64)
+    if (yb == y).all():  # representable: nothing moved (faces at float32 bounds, most cases)
+        return yc
     if bool(_inside(K, piece, yb[None])[0]) or y.size > _MAX_CORNER_DIM:
         return yc
     lo = np.where(yb <= y, yc, np.nextafter(yc, dtype.type(-np.inf)))
@@ -203,8 +205,10 @@ class ProjectAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         self.project_options = dict(project_options)
         self._fast = (compile_projector(self.K)
                       if _is_closed_form(self.K, self.project_options) else None)
+        self._scalar = self._fast is not None and self._fast._intervals is not None
         self._labels = tuple(pc.label for pc in self.K.pieces)
         self._dtype = np.dtype(getattr(env.action_space, "dtype", np.float64))
+        self._f32 = self._dtype != np.float64
         self._last: Any = None
 
     @property
@@ -212,21 +216,49 @@ class ProjectAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         """The certificate of the latest projection (``None`` before the first)."""
         last = self._last
         if isinstance(last, tuple):  # the compiled projector's answer, built on demand
-            self._last = last = self._fast.result(*last)
+            x, y, d, k = last
+            self._last = last = self._fast.result(np.atleast_1d(np.float64(x)),
+                                                  np.atleast_1d(np.float64(y)), d, k)
         return last
+
+    def _project_scalar(self, a: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """Project one number: the 1-D closed-form path, plain floats, no arrays."""
+        v = float(a.item())
+        y, dist, piece = self._fast.scalar(v)
+        if piece < 0 or dist != dist:
+            raise proxreg.InvalidPointError("`action` must be finite, got NaN or infinite "
+                                            "entries")
+        self._last = (v, y, dist, piece)
+        info = {"projection_distance": dist, "projection_piece": piece,
+                "projection_piece_label": self._labels[piece],
+                "action_was_safe": dist == 0.0, "projection_status": "optimal"}
+        dtype = self._dtype
+        if self._f32 and not (dist == 0.0 and a.dtype == dtype):
+            yc = dtype.type(y)
+            if float(yc) != y and not self._fast.scalar_inside(piece, float(yc)):
+                # the rounded value left the piece: its neighbour towards the inside
+                for cand in (np.nextafter(yc, dtype.type(-np.inf)),
+                             np.nextafter(yc, dtype.type(np.inf))):
+                    if self._fast.scalar_inside(piece, float(cand)):
+                        yc = cand
+                        break
+            y = yc
+        out = np.array([y], dtype=dtype)
+        return (out if self._shape == (1,) else out.reshape(self._shape)), info
 
     def _project(self, action: Any) -> tuple[np.ndarray, dict[str, Any]]:
         a = np.asarray(action)
+        if self._scalar and a.size == 1:
+            return self._project_scalar(a)
         exact_input = a.dtype == self._dtype  # an input already in dtype rounds back exactly
-        a = a.astype(np.float64, copy=True)
         if a.size != self._dim:
             raise ValueError(f"`action` must have shape {self._shape}, got {a.shape}")
-        a = a.reshape(self._dim)
+        a = a.astype(np.float64).reshape(self._dim)
         if self._fast is not None:
-            if not np.isfinite(a).all():
+            y, dist, piece = self._fast(a)
+            if piece < 0 or dist != dist:  # NaN or infinite entries: no piece is nearest
                 raise proxreg.InvalidPointError("`action` must be finite, got NaN or infinite "
                                                 "entries")
-            y, dist, piece = self._fast(a)
             self._last = (a, y, dist, piece)
             status = "optimal"
         else:

@@ -196,7 +196,10 @@ def test_float32_actions_are_rounded_into_K():
     circle = proxreg.Ball([0.1, 0.2], 0.7)
     rng = np.random.default_rng(0)
     plain_outside = 0
-    for K, dim in ((circle, 2), (INTERVALS, 1), (~proxreg.Ball([0, 0], 0.3), 2)):
+    one_d = (INTERVALS, ~proxreg.Ball([0.05], 0.3), proxreg.Ball([0.1], 0.7) | proxreg.Halfspace(
+        [-3.0], 3.3))   # the wrapper's scalar path
+    cases = [(circle, 2), (~proxreg.Ball([0, 0], 0.3), 2)] + [(K, 1) for K in one_d]
+    for K, dim in cases:
         env = ProjectAction(gymnasium.make("proxreg_rl/Arm-v0" if dim == 2 else
                                            "proxreg_rl/SpringMass-v0"), K)
         for a in rng.uniform(-1.5, 1.5, size=(300, dim)):
