@@ -312,11 +312,12 @@ def _check_mode(uncertified: Any) -> str:
 def _polish_rows(K: Set, X: np.ndarray, res: BatchResult, options: dict) -> BatchResult:
     """Refine certified answers on curved pieces by Newton on their KKT system.
 
-    A refined point replaces the engine's only when it is feasible (``feas_tol``), no
-    farther from ``x`` and still within the requested gap of the proven lower bound: the
-    certificate stays true, and the point is accurate to rounding, as finite differences and
-    the implicit derivative need (the engine certifies the distance; its point may be
-    ``1e-6`` off along a curved boundary while the distance is exact to ``1e-12``).
+    A refined point replaces the engine's only when it is feasible (``feas_tol``) and its
+    distance is within the requested gap of the proven lower bound: the certificate stays
+    true, and the point is accurate to rounding, as finite differences and the implicit
+    derivative need (the engine certifies the distance; its point may be ``1e-6`` off along
+    a curved boundary while the distance is exact to ``1e-12``, and it may be infeasible by
+    up to ``feas_tol``, which makes it slightly closer than the true projection).
     """
     W = options.get("metric")
     W = None if W is None else np.array(W, dtype=float)
@@ -339,8 +340,7 @@ def _polish_rows(K: Set, X: np.ndarray, res: BatchResult, options: dict) -> Batc
             continue
         d = z - X[i]
         dz = float(np.sqrt(d @ d if W is None else d @ W @ d))
-        if (dz <= dist[i] * (1 + 1e-12) + 1e-15
-                and dz - res.lower_bound[i] <= max(abs_gap, rel_gap * dz)
+        if (dz - res.lower_bound[i] <= max(abs_gap, rel_gap * dz)
                 and K.violation(z[None])[0] <= feas_tol):
             Y[i], dist[i], changed = z, dz, True
     if not changed:
@@ -419,7 +419,7 @@ def project(K: Set, x: torch.Tensor, *, uncertified: str = "raise",
         Also return the :class:`~proxreg.BatchResult` (the certificates).
     polish : bool
         Refine answers on curved pieces by Newton's method on the active piece's KKT system
-        (kept only when feasible, no farther, and within the certified gap; default True).
+        (kept only when feasible and within the certified gap; default True).
     **options
         Options of :func:`proxreg.project` (``metric``, ``max_nodes``, ``rel_gap``, ...).
 
@@ -470,8 +470,9 @@ def jacobian(K: Set, x, *, polish: bool = True, **options: Any) -> np.ndarray:
     W = options.get("metric")
     W = None if W is None else np.array(W, dtype=float)
     n = K.dim
+    # row i of the vector-Jacobian products with e_i is e_iᵀ J: the rows of J
     return _vjp(K, np.repeat(X, n, 0), np.repeat(res.x, n, 0), np.repeat(res.piece, n),
-                np.repeat(res.distance, n), np.eye(n), W).T
+                np.repeat(res.distance, n), np.eye(n), W)
 
 
 class ProjectionLayer(torch.nn.Module):

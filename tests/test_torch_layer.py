@@ -75,7 +75,9 @@ def test_gradcheck_on_every_leaf_and_on_unions_and_holes(name):
     assert res.success.all()
     ref = proxreg.project_batch(K, X.detach().numpy())
     np.testing.assert_allclose(res.distance, ref.distance, rtol=1e-9, atol=1e-12)
-    assert (res.distance <= ref.distance * (1 + 1e-12) + 1e-15).all()  # polishing: no farther
+    # polishing keeps the certificate: within the gap of the engine's proven lower bound
+    assert (res.distance - ref.lower_bound <= np.maximum(1e-9, 1e-7 * res.distance)).all()
+    assert (res.lower_bound == ref.lower_bound).all()
     assert K.contains(y.detach().numpy(), tol=1e-9).all()
 
 
@@ -132,6 +134,14 @@ def test_metric_projection_gradients_match_finite_differences():
                          requires_grad=True)
         assert torch.autograd.gradcheck(lambda x, K=K: pt.project(K, x, metric=W), (X,),
                                         eps=1e-6, atol=1e-6, rtol=1e-5)
+        # jacobian() is ∂y/∂x itself (not its transpose: with a metric it is not symmetric)
+        x0 = X.detach().numpy()[0]
+        J = pt.jacobian(K, x0, metric=W)
+        fd = np.column_stack([(pt.project(K, torch.tensor(x0 + 1e-6 * e)[None], metric=W)
+                               - pt.project(K, torch.tensor(x0 - 1e-6 * e)[None], metric=W))
+                              .numpy()[0] / 2e-6 for e in np.eye(3)])
+        np.testing.assert_allclose(J, fd, atol=1e-6)
+        assert not np.allclose(J, J.T)
 
 
 def test_uncertified_rows_are_refused_or_flagged():
