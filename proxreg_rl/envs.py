@@ -12,16 +12,16 @@ imports gymnasium)::
 Without the import, ``gymnasium.make("proxreg_rl.envs:proxreg_rl/SpringMass-v0")`` imports the
 module itself.
 
-========================================  =====================  =====  ======
-id                                        system                 obs    action
-========================================  =====================  =====  ======
-``proxreg_rl/SpringMass-v0``              ``spring_mass``        2      1
+========================================  ======================  =====  ======
+id                                        system                  obs    action
+========================================  ======================  =====  ======
+``proxreg_rl/SpringMass-v0``              ``spring_mass``         2      1
 ``proxreg_rl/DoubleSpringMass-v0``        ``double_spring_mass``  4      1
-``proxreg_rl/CartPole-v0``                ``cartpole``           4      1
-``proxreg_rl/DoublePendulum-v0``          ``double_pendulum``    6      1
-``proxreg_rl/Bicycle-v0``                 ``bicycle``            2      2
-``proxreg_rl/Arm-v0``                     ``arm``                4      2
-========================================  =====================  =====  ======
+``proxreg_rl/CartPole-v0``                ``cartpole``            4      1
+``proxreg_rl/DoublePendulum-v0``          ``double_pendulum``     6      1
+``proxreg_rl/Bicycle-v0``                 ``bicycle``             2      2
+``proxreg_rl/Arm-v0``                     ``arm``                 4      2
+========================================  ======================  =====  ======
 
 Semantics (shared by :class:`SystemEnv` and :class:`SystemVectorEnv`):
 
@@ -35,16 +35,16 @@ Semantics (shared by :class:`SystemEnv` and :class:`SystemVectorEnv`):
   limit per system (:data:`ACTION_BOUNDS`, proxreg_rl's choice, a few times the largest force
   a Table 1 task needs to hold its start state):
 
-  ======================  =========================================  ===========
-  system                  action                                     bound
-  ======================  =========================================  ===========
-  ``spring_mass``         force on the mass [N]                      20
-  ``double_spring_mass``  force on mass 2 [N]                        50
-  ``cartpole``            force on the cart [N]                      20
-  ``double_pendulum``     force on the cart [N]                      50
-  ``bicycle``             handlebar torque [N m] and its rate [N m/s]  10, 10
-  ``arm``                 joint torques [N m] (no gravity)           10, 10
-  ======================  =========================================  ===========
+  ======================  ============================================  ===========
+  system                  action                                        bound
+  ======================  ============================================  ===========
+  ``spring_mass``         force on the mass [N]                         20
+  ``double_spring_mass``  force on mass 2 [N]                           50
+  ``cartpole``            force on the cart [N]                         20
+  ``double_pendulum``     force on the cart [N]                         50
+  ``bicycle``             handlebar torque [N m] and its rate [N m/s]   10, 10
+  ``arm``                 joint torques [N m] (no gravity)              10, 10
+  ======================  ============================================  ===========
 
   ``action_bound=None`` (or ``"paper"``) is the seed's unbounded setting: an unbounded box,
   no clipping (agents that need a bounded box, such as SAC, refuse it); a number sets
