@@ -77,8 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     pp = sub.add_parser(
         "project", help="project points onto a set", epilog=_EPILOG,
-        description="Project one point (--point) or every row of a CSV file (--points) onto the "
-                    "set in a JSON file, and print each result with its certificate.",
+        description="Project one point (--point) or every row of a CSV or .npy file (--points)\n"
+                    "onto the set in a JSON file, and print each result with its certificate.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     pp.add_argument("--set", required=True, metavar="K.json",
@@ -105,14 +105,15 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--max-nodes", type=positive_int, default=DEFAULTS["max_nodes"], metavar="N",
                     help="branch-and-bound node limit (default: %(default)d)")
     pp.add_argument("--time-limit", type=positive_float, default=None, metavar="SECONDS",
-                    help="time limit per point in seconds (default: none)")
+                    help="time limit per point in seconds (default: proxreg.project's)")
     par = pp.add_argument_group("large point files (--points)")
     par.add_argument("--jobs", type=positive_int, default=1, metavar="N",
                      help="worker processes for the chunks (joblib; default: 1); with "
                           "--scheduler local, the number of Dask workers")
     par.add_argument("--scheduler", metavar="ADDRESS",
                      help="spread the chunks over a Dask cluster: tcp://host:port, or 'local' "
-                          "for a local cluster of --jobs workers (needs proxreg[dask])")
+                          "for a local cluster of --jobs workers (needs dask.distributed: "
+                          "pip install -e '.[dask]')")
     par.add_argument("--chunk-size", type=positive_int, default=None, metavar="ROWS",
                      help="rows per chunk (default: 65536 for closed-form sets, 256 otherwise)")
     prog = par.add_mutually_exclusive_group()
@@ -123,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pi = sub.add_parser(
         "info", help="print the normal form of a set", epilog=_EPILOG,
-        description="Print the set's dimension and its normal form: the pieces (convex core "
+        description="Print the set's dimension and its normal form: the pieces (convex core\n"
                     "plus reverse-convex constraints) with their labels and kinds.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -302,8 +303,9 @@ class _Empty(Exception):
 
 
 def _options(args) -> dict:
-    opts = {"rel_gap": args.rel_gap, "abs_gap": args.abs_gap, "max_nodes": args.max_nodes,
-            "time_limit": args.time_limit}
+    opts = {"rel_gap": args.rel_gap, "abs_gap": args.abs_gap, "max_nodes": args.max_nodes}
+    if args.time_limit is not None:
+        opts["time_limit"] = args.time_limit
     if args.backend is not None:
         opts["backend"] = args.backend
     return opts
