@@ -170,6 +170,16 @@ def test_sigalrm_handler_exception_stops_a_long_search():
     for i in range(3):
         K = K - pr.Ball(0.3 * np.eye(n)[i], 0.9)
 
+    # warm up: clarabel loads SciPy's LAPACK on its first solve, and a signal arriving during
+    # that load comes out of its Rust code as a pyo3 PanicException wrapping the Alarm
+    import clarabel
+    import scipy.sparse as sp
+
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    clarabel.DefaultSolver(sp.csc_matrix((3, 3)), np.ones(3), sp.csc_matrix(-np.eye(3)),
+                           np.zeros(3), [clarabel.PSDTriangleConeT(2)], st).solve()
+
     def handler(signum, frame):
         raise Alarm("time is up")
 
