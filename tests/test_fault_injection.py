@@ -165,29 +165,22 @@ def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
 def test_sigalrm_handler_exception_stops_a_long_search():
-    n = 30
+    """A 50-D box minus 3 balls runs for minutes (no SDP above 40-D); the alarm must stop it."""
+    n = 50
     K = pr.Box(-np.ones(n), np.ones(n))
     for i in range(3):
         K = K - pr.Ball(0.3 * np.eye(n)[i], 0.9)
-
-    # warm up: clarabel loads SciPy's LAPACK on its first solve, and a signal arriving during
-    # that load comes out of its Rust code as a pyo3 PanicException wrapping the Alarm
-    import clarabel
-    import scipy.sparse as sp
-
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    clarabel.DefaultSolver(sp.csc_matrix((3, 3)), np.ones(3), sp.csc_matrix(-np.eye(3)),
-                           np.zeros(3), [clarabel.PSDTriangleConeT(2)], st).solve()
 
     def handler(signum, frame):
         raise Alarm("time is up")
 
     old = signal.signal(signal.SIGALRM, handler)
     try:
-        signal.setitimer(signal.ITIMER_REAL, 0.5)
+        # fire every 0.2 s after the first 0.5 s: an alarm that lands in a finalizer (where
+        # Python prints and ignores exceptions) is followed by another
+        signal.setitimer(signal.ITIMER_REAL, 0.5, 0.2)
         with pytest.raises(Alarm):
-            pr.project(K, np.zeros(n), time_limit=None)
+            pr.project(K, np.zeros(n), time_limit=30.0)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
