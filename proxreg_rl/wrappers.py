@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorWrapper
 
 import proxreg
-from proxreg import ProjectionResult, Set, Status
+from proxreg import BatchResult, ProjectionResult, Set, Status
 from proxreg.fast import compile_projector
 
 __all__ = ["ProjectAction", "VectorProjectAction", "ProjectedOptimizer", "project_params"]  # noqa: F822 - ProjectedOptimizer: module __getattr__
@@ -103,6 +103,9 @@ def _inside(K: Set, piece: int, Y: np.ndarray) -> np.ndarray:
 
 
 _MAX_CORNER_DIM = 10
+
+#: Up to this many sub-environments, VectorProjectAction projects row by row (compiled).
+_FAST_ROWS = 64
 
 
 def _round_into(K: Set, y: np.ndarray, piece: int, dtype: np.dtype) -> np.ndarray:
@@ -314,8 +317,9 @@ class VectorProjectAction(VectorWrapper, gymnasium.utils.RecordConstructorArgs):
 
     Notes
     -----
-    All rows are projected by one :func:`proxreg.project_batch` call: array operations for
-    closed-form sets, branch and bound row by row otherwise. ``info`` gains the fields of
+    On a closed-form set the rows are projected by the compiled projector (up to 64
+    sub-environments) or by :func:`proxreg.project_batch`'s array formula (more); other sets
+    go through branch and bound row by row. ``info`` gains the fields of
     :class:`ProjectAction` as ``(num_envs,)`` arrays, each with its ``"_<name>"`` mask
     (Gymnasium's vector-info convention). Rows are handed to the environment in its action
     dtype, rounded into ``K`` as :class:`ProjectAction` does. Works with any
@@ -340,7 +344,46 @@ class VectorProjectAction(VectorWrapper, gymnasium.utils.RecordConstructorArgs):
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         self._next_step_reset = mode in (AutoresetMode.NEXT_STEP, "NextStep", "next_step")
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
-        self.last_result: Any = None
+        # a few rows of a closed-form set: the compiled projector row by row beats the batch
+        # call's fixed cost; many rows: project_batch's array formula
+        self._fast = (compile_projector(self.K) if self.num_envs <= _FAST_ROWS
+                      and _is_closed_form(self.K, self.project_options) else None)
+        self._labels = np.array([pc.label for pc in self.K.pieces] + [""], dtype=object)
+        self._last: Any = None
+
+    @property
+    def last_result(self) -> Any:
+        """The certificates of the latest projections (a :class:`proxreg.BatchResult`)."""
+        last = self._last
+        if isinstance(last, tuple):  # the compiled projector's answers, built on demand
+            A, Y, dist, piece = last
+            m = len(dist)
+            self._last = last = BatchResult(
+                x=Y, distance=dist, lower_bound=dist.copy(), gap=np.zeros(m),
+                status=[Status.OPTIMAL] * m, success=np.ones(m, dtype=bool), piece=piece,
+                nodes=np.zeros(m, dtype=int), qp_solves=np.zeros(m, dtype=int),
+                solve_time=0.0, backend="closed-form",
+                piece_label=[str(x) for x in self._labels[piece]])
+        return last
+
+    def _project_fast(self, A: np.ndarray) -> dict[str, Any]:
+        fast, n = self._fast, A.shape[0]
+        if fast._intervals is not None:
+            ys, ds, ks = zip(*[fast.scalar(v) for v in A[:, 0].tolist()], strict=True)
+            Y = np.array(ys).reshape(n, 1)
+        else:
+            rows, ds, ks = zip(*[fast(a) for a in A], strict=True)
+            Y = np.array(rows)
+        if min(ks) < 0 or any(d != d for d in ds):
+            raise proxreg.InvalidPointError("`actions` must be finite, got NaN or infinite "
+                                            "entries")
+        dist = np.array(ds)
+        piece = np.array(ks)
+        self._last = (A, Y, dist, piece)
+        return {"x": Y, "projection_distance": dist, "projection_piece": piece,
+                "projection_piece_label": self._labels[piece],
+                "action_was_safe": dist == 0.0,
+                "projection_status": np.full(n, "optimal", dtype=object)}
 
     def reset(self, *, seed: Any = None, options: dict[str, Any] | None = None) -> Any:
         """Reset the environments (and forget which ones were done)."""
@@ -353,13 +396,16 @@ class VectorProjectAction(VectorWrapper, gymnasium.utils.RecordConstructorArgs):
             raise ValueError(f"`actions` must have shape {(self.num_envs,) + self._shape}, "
                              f"got {A.shape}")
         A = A.reshape(self.num_envs, self._dim)
-        out = _project_rows(self.K, A, self.project_options)
-        self.last_result = out.pop("result")
+        if self._fast is not None:
+            out = self._project_fast(A)
+        else:
+            out = _project_rows(self.K, A, self.project_options)
+            self._last = out.pop("result")
         X = out.pop("x")
         Y = X.astype(self._dtype)
         if self._dtype != np.float64:
-            bad = self.K.violation(Y.astype(np.float64)) > 0.0
-            for i in np.flatnonzero(bad):
+            moved = np.flatnonzero((Y.astype(np.float64) != X).any(axis=1))  # rounded rows
+            for i in moved:
                 Y[i] = _round_into(self.K, X[i], int(out["projection_piece"][i]), self._dtype)
         return Y.reshape((self.num_envs,) + self._shape), out
 

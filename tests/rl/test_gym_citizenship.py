@@ -229,3 +229,33 @@ def test_make_vec_env_accepts_the_wrapper(env_id, K):
         assert venv.render_mode == "rgb_array"  # what make_vec_env asks for
         assert venv.get_images()[0].shape == (360, 480, 3)
     venv.close()
+
+
+@pytest.mark.parametrize("K", [INTERVALS, DISC, ~proxreg.Ball([0.0], 0.4)])
+def test_vector_compiled_rows_agree_with_the_batch_path(K):
+    n = 6
+    env_id = "proxreg_rl/SpringMass-v0" if K.dim == 1 else "proxreg_rl/Arm-v0"
+    fast = VectorProjectAction(gymnasium.make_vec(env_id, num_envs=n), K)
+    batch = VectorProjectAction(gymnasium.make_vec(env_id, num_envs=n), K)
+    batch._fast = None  # as for more than 64 sub-environments: project_batch
+    assert fast._fast is not None
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        A = rng.uniform(-3, 3, size=(n, K.dim)).astype(np.float32)
+        Yf, infof = fast._project(A)
+        Yb, infob = batch._project(A)
+        np.testing.assert_array_equal(Yf, Yb)
+        for key in ("projection_distance", "projection_piece"):
+            np.testing.assert_allclose(infof[key], infob[key], atol=1e-12)
+        # the compiled rows pass a member through exactly (the batch formula of a ball may
+        # move it by a rounding error, 1e-17, and then calls it unsafe)
+        safe = K.contains(A.astype(float), tol=0.0)
+        np.testing.assert_array_equal(infof["action_was_safe"], safe)
+        np.testing.assert_array_equal(Yf[safe], A[safe])
+        assert list(infof["projection_piece_label"]) == list(infob["projection_piece_label"])
+        rf, rb = fast.last_result, batch.last_result
+        assert rf.success.all() and len(rf) == n
+        np.testing.assert_allclose(rf.x, rb.x, atol=1e-12)
+        assert rf.piece_label == rb.piece_label
+    with pytest.raises(proxreg.InvalidPointError, match="finite"):
+        fast._project(np.full((n, K.dim), np.nan))
