@@ -52,8 +52,8 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *,
     jobs : int
         Units run at once (for a named executor).
     runs_per_unit : int, optional
-        Runs of one system batched into one unit of work (default: all of them); results
-        do not depend on it.
+        Runs of one system batched into one unit of work (default: all of them, or the
+        executor's ``default_runs_per_unit``: one run for Dask); results do not depend on it.
     progress : bool
         Show a progress bar (run-iterations).
     log : callable, optional
@@ -77,6 +77,8 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *,
         done = store.finished()
         todo = [k for k in wanted if k not in done]
         say(f"{len(wanted) - len(todo)} of {len(wanted)} runs already finished in {out}")
+        if runs_per_unit is None:  # the executor's preferred unit (Dask: one run)
+            runs_per_unit = getattr(ex, "default_runs_per_unit", None)
         units = plan_units(todo, runs_per_unit)
         if units:
             _execute(protocol, store, ex, units, progress)
@@ -94,6 +96,13 @@ def _execute(protocol: Protocol, store: RunStore, ex: Executor, units: list[list
     from tqdm import tqdm
 
     total = sum(len(u) for u in units) * protocol.iterations
+    written: set[RunKey] = set()  # a run computed twice (a lost worker's) is written once
+
+    def write(r: RunResult) -> None:
+        if r.key not in written:
+            written.add(r.key)
+            store.write(r)
+
     bar = tqdm(total=total, desc="runs x iterations", unit="it", disable=not progress,
                unit_scale=True)
     try:
@@ -103,12 +112,12 @@ def _execute(protocol: Protocol, store: RunStore, ex: Executor, units: list[list
                     return run_unit(protocol, unit, lambda _: bar.update(len(unit)))
                 for results in ex.map_unordered(fn, units):
                     for r in results:
-                        store.write(r)
+                        write(r)
             else:
                 fn = functools.partial(run_unit, protocol)
                 for results in ex.map_unordered(fn, units):
                     for r in results:
-                        store.write(r)
+                        write(r)
                     bar.update(len(results) * protocol.iterations)
     finally:
         bar.close()

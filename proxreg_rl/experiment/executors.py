@@ -182,3 +182,16 @@ def plan_units(keys: Iterable[RunKey], runs_per_unit: int | None = None) -> list
         n = math.ceil(len(runs) / size)
         units += [runs[i * size:(i + 1) * size] for i in range(n)]
     return sorted(units, key=lambda u: -COST.get(u[0].system, 1.0) * len(u))
+
+
+# -- the native Dask executor (proxreg_rl.experiment.dask_executor) --------------------------
+def _dask_executor(jobs: int) -> Executor:
+    from proxreg_rl.experiment.dask_executor import DaskExecutor
+
+    return DaskExecutor(jobs)
+
+
+#: ``dask``: :class:`~proxreg_rl.experiment.dask_executor.DaskExecutor`, one future per run on
+#: a local cluster (or ``DASK_SCHEDULER_ADDRESS``); joblib's Dask backend stays available as
+#: ``JoblibExecutor(jobs, "dask")``.
+EXECUTORS["dask"] = _dask_executor
