@@ -25,6 +25,7 @@ benchmark systems (Zhan, Bou Ammar, Taylor, Neural Computation 2017, Figure 3).
   proxreg-rl reproduce --preset legacy-2026 --set cartpole.gamma=0.99 --out runs/g
   proxreg-rl reproduce --print-config > my.toml;  proxreg-rl reproduce --config my.toml
   proxreg-rl plot --results runs/cp/results.csv --out cp.pdf
+  proxreg-rl sweep examples/sweep.toml --out runs/sweep --executor dask --jobs 4
 """
 
 #: Figure formats ``plot --out`` accepts (by suffix).
@@ -94,7 +95,8 @@ def _parser() -> argparse.ArgumentParser:
     from proxreg_rl.experiment.config import DEFAULT_PRESET, PRESETS, SYSTEM_FIELDS
 
     p = _Parser(prog="proxreg-rl", description=_DESCRIPTION, formatter_class=_RawFormatter)
-    sub = p.add_subparsers(dest="command", metavar="{reproduce,plot}", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="{reproduce,plot,sweep}",
+                           parser_class=_Parser)
     sub.required = True
     presets = "; ".join(f"{name}: {pr.description}" for name, pr in PRESETS.items())
     r = sub.add_parser(
@@ -169,6 +171,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="runs of one system stepped together in one batched rollout (default: "
                         "all runs of a system)")
     e.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _scheduler_option(e)
     pl = sub.add_parser("plot", help="redraw the Figure 3 figure from a results CSV",
                         formatter_class=_Formatter,
                         description="Redraw Figure 3 (mean and ±1 standard error over tasks) "
@@ -177,7 +180,85 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", required=True,
                     help="figure to write; the format follows the suffix "
                          f"({', '.join(PLOT_FORMATS)}); a missing parent folder is created")
+    _sweep_parser(sub)
     return p
+
+
+def _scheduler_option(group) -> None:
+    group.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on a dask.distributed cluster: a scheduler address "
+                            "(tcp://host:8786) or 'local' (a local cluster of --jobs worker "
+                            "processes); implies --executor dask")
+
+
+def _sweep_parser(sub) -> None:
+    s = sub.add_parser(
+        "sweep", help="run a grid of settings x seeds x systems x methods x tasks",
+        formatter_class=_Formatter,
+        description="Run the sweep file CONFIG.toml (seeds = [...]; [base]: the protocol "
+                    "every setting starts from; [grid]: lists of values of any setting, "
+                    "crossed; [[settings]]: explicit settings) into a sweep store, and write "
+                    "results.csv (one row per setting, seed, system, method, task, "
+                    "iteration, with the swept settings as columns), timings.csv, "
+                    "summary.csv, paired.csv and summary.md (final reward per method, and "
+                    "paired comparisons of the methods over the (seed, task) replicates) and "
+                    "sweep.png. Re-running the same command continues an interrupted sweep; "
+                    "a store of another sweep is refused unless --merge.")
+    s.add_argument("config", metavar="CONFIG.toml", help="the sweep file")
+    s.add_argument("--out", default=None,
+                   help="sweep store, created with its parents if missing (default "
+                        "./<CONFIG>-sweep)")
+    s.add_argument("--merge", action="store_true",
+                   help="add this sweep's settings to a store that holds another sweep; "
+                        "results and summary then hold every setting of the store")
+    s.add_argument("--executor", choices=("auto", "serial", "loky", "threading", "dask"),
+                   default="auto",
+                   help="how units of work run: serial, loky processes, threads, or Dask "
+                        "(one run per future; a local cluster of --jobs workers unless "
+                        "--scheduler); auto: serial for --jobs 1, else loky (default auto)")
+    s.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
+                   help="units of work run at once, or local Dask workers (default: the "
+                        "number of cores, at most 6)")
+    _scheduler_option(s)
+    s.add_argument("--runs-per-unit", type=positive_int, default=None,
+                   help="runs of one setting, seed and system per unit of work (default: "
+                        "all of them; 1 with Dask)")
+    s.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    s.add_argument("--print-plan", action="store_true",
+                   help="print the settings and the number of runs, and exit")
+
+
+def _executor(args: argparse.Namespace):
+    """Return the executor of ``--executor``, ``--jobs`` and ``--scheduler``."""
+    if args.scheduler is None:
+        return args.executor
+    if args.executor not in ("auto", "dask"):
+        raise ValueError(f"--scheduler runs on Dask; it cannot be combined with --executor "
+                         f"{args.executor}")
+    from proxreg_rl.experiment.dask_executor import DaskExecutor
+
+    return DaskExecutor(args.jobs, scheduler=args.scheduler)
+
+
+def _sweep(args: argparse.Namespace, log) -> int:
+    from proxreg_rl.experiment import sweep as sweep_mod
+
+    sw = sweep_mod.load_sweep(args.config)
+    if args.print_plan:
+        print(f"{len(sw.settings)} settings x {len(sw.seeds)} seeds x {len(sw.systems)} "
+              f"systems x {len(sw.methods)} methods x {sw.tasks} tasks = {len(sw.runs())} runs")
+        for s in sw.settings:
+            print(f"  {s.label()}")
+        return 0
+    out = Path(args.out) if args.out else Path(f"{Path(args.config).stem}-sweep")
+    t0 = time.perf_counter()
+    path = sweep_mod.run_sweep(sw, out, executor=_executor(args), jobs=args.jobs,
+                               runs_per_unit=args.runs_per_unit, merge=args.merge,
+                               progress=not args.no_progress, log=log)
+    print((out / "summary.md").read_text(), end="")
+    print(f"wrote {path}, {out / 'summary.md'} and {out / 'sweep.png'} in "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
 
 
 _FLAG_FIELDS = ("systems", "methods", "tasks", "iterations", "trajectories", "horizon", "seed",
@@ -223,12 +304,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             plots.figure3(data, out)
             print(f"wrote {out}")
             return 0
+        if args.command == "sweep":
+            return _sweep(args, log)
         protocol = protocol_from_args(args)
         if args.print_config:
             sys.stdout.write(protocol.to_toml(header="proxreg-rl reproduce configuration"))
             return 0
         t0 = time.perf_counter()
-        path = experiment.reproduce(protocol, args.out, executor=args.executor, jobs=args.jobs,
+        path = experiment.reproduce(protocol, args.out, executor=_executor(args), jobs=args.jobs,
                                     runs_per_unit=args.runs_per_unit,
                                     progress=not args.no_progress, log=log)
         data = experiment.read_results(path)
