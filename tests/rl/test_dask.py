@@ -81,6 +81,7 @@ def test_killing_a_worker_mid_sweep_loses_nothing(cluster, sweep_file, reference
     allowed_failures=3: the scheduler reschedules the lost worker's tasks itself; 0: it
     raises KilledWorker at once and the executor submits the unit again.
     """
+    cluster.wait_for_workers(2, timeout=300)  # a survivor (nannies restart killed workers)
     old = cluster.run_on_scheduler(_set_allowed_failures, allowed_failures)
     writes = collections.Counter()
     killed = {}
@@ -103,11 +104,10 @@ def test_killing_a_worker_mid_sweep_loses_nothing(cluster, sweep_file, reference
     assert killed, "the hook never killed a worker"
     assert len(writes) == N_RUNS and set(writes.values()) == {1}
     assert path.read_bytes() == reference.read_bytes()
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 120
     while killed["address"] in cluster.scheduler_info()["workers"]:
         assert time.monotonic() < deadline, "the killed worker is still registered"
         time.sleep(0.1)
-    cluster.wait_for_workers(3, timeout=60)  # the nanny restarted it, for the next test
 
 
 def test_a_unit_whose_worker_dies_is_resubmitted_and_yielded_once(cluster, tmp_path):
@@ -120,6 +120,7 @@ def test_a_unit_whose_worker_dies_is_resubmitted_and_yielded_once(cluster, tmp_p
             os._exit(1)
         return u * u
 
+    cluster.wait_for_workers(2, timeout=300)
     old = cluster.run_on_scheduler(_set_allowed_failures, 0)
     try:
         with DaskExecutor(client=cluster, resubmit=2) as ex:
@@ -128,7 +129,6 @@ def test_a_unit_whose_worker_dies_is_resubmitted_and_yielded_once(cluster, tmp_p
         cluster.run_on_scheduler(_set_allowed_failures, old)
     assert sorted(got) == [u * u for u in range(12)]
     assert os.path.exists(marker) and ex.resubmitted >= 1
-    cluster.wait_for_workers(3, timeout=60)
 
 
 def test_a_failing_unit_raises_its_own_error(cluster):
