@@ -475,6 +475,16 @@ def _store_folder(out: Path, setting_id: str, seed: int) -> Path:
     return out / "settings" / setting_id / f"seed{seed}"
 
 
+def _run_content(protocol: Protocol, system: str) -> str:
+    """Return what a run of ``system`` depends on besides its (method, task).
+
+    Its system's settings, the run fields and the seed (:mod:`~proxreg_rl.experiment.runs`).
+    """
+    cfg = protocol.resolved()
+    cfg["system"] = {system: cfg["system"][system]}
+    return json.dumps(cfg, sort_keys=True)
+
+
 def _sweep_unit(payload: tuple[Any, Protocol, Sequence[RunKey]]) -> tuple[Any, list[RunResult]]:
     """Run one unit (what executors map): ``(tag, protocol, keys) -> (tag, results)``."""
     tag, protocol, keys = payload
@@ -496,7 +506,7 @@ def run_sweep(sweep: Sweep | str | os.PathLike, out: str | os.PathLike, *,
               executor: str | Executor = "auto", jobs: int = 1,
               runs_per_unit: int | None = None, merge: bool = False, progress: bool = True,
               log: Callable[[str], None] | None = None, on_write: SweepHook | None = None,
-              figure: bool = True) -> Path:
+              figure: bool = True, share_runs: bool = True) -> Path:
     """Run (or continue) a sweep into the store ``out``; write its results and summary.
 
     Parameters
@@ -522,6 +532,10 @@ def run_sweep(sweep: Sweep | str | os.PathLike, out: str | os.PathLike, *,
         Receives one-line status messages.
     on_write : callable, optional
         ``on_write(run, n_written)`` after each run written (crash tests).
+    share_runs : bool
+        Compute once the runs that two settings share (same seed, and the same settings for
+        that system: a sweep of ``cartpole.gamma`` leaves the other systems' runs the same)
+        and write them to both; ``False`` computes every run (the same numbers).
     figure : bool
         Draw ``sweep.png`` (``summary.csv``, ``paired.csv`` and ``summary.md`` are always
         written).
@@ -547,7 +561,8 @@ def run_sweep(sweep: Sweep | str | os.PathLike, out: str | os.PathLike, *,
     with _sweep_lock(out):
         settings, ids, columns = _reconcile(out, sweep, merge)
         stores: dict[tuple[str, int], RunStore] = {}
-        todo: list[tuple[tuple[str, int], Protocol, list[RunKey]]] = []
+        missing: dict[tuple[str, int], list[RunKey]] = {}
+        protos: dict[tuple[str, int], Protocol] = {}
         n_wanted = n_done = 0
         for s in sweep.settings:
             sid = ids[s.id]
@@ -557,18 +572,40 @@ def run_sweep(sweep: Sweep | str | os.PathLike, out: str | os.PathLike, *,
                 with store:  # checks and records the configuration
                     done = store.finished()
                 stores[(sid, seed)] = store
+                protos[(sid, seed)] = proto
                 keys = [RunKey(sy, m, t) for sy in sweep.systems for m in sweep.methods
                         for t in range(sweep.tasks)]
-                missing = [k for k in keys if k not in done]
+                missing[(sid, seed)] = [k for k in keys if k not in done]
                 n_wanted += len(keys)
-                n_done += len(keys) - len(missing)
-                for unit in plan_units(missing, runs_per_unit):
-                    todo.append(((sid, seed), proto, unit))
+                n_done += len(keys) - len(missing[(sid, seed)])
+        # a run whose system sees the same settings in two settings (a sweep of
+        # cartpole.gamma leaves the other systems alone) has the same numbers: run it once
+        # and write it to every store that asks for it
+        copies: dict[SweepRun, list[tuple[str, int]]] = {}
+        todo: list[tuple[tuple[str, int], Protocol, list[RunKey]]] = []
+        first: dict[tuple[str, RunKey], SweepRun] = {}
+        compute: dict[tuple[str, int], list[RunKey]] = {}
+        for tag, keys in missing.items():
+            for k in keys:
+                content = (_run_content(protos[tag], k.system), k) if share_runs else \
+                    (f"{tag}", k)
+                owner = first.setdefault(content, SweepRun(tag[0], tag[1], k))
+                copies.setdefault(owner, []).append(tag)
+                if owner.setting == tag[0] and owner.seed == tag[1]:
+                    compute.setdefault(tag, []).append(k)
+        for tag, keys in compute.items():
+            for unit in plan_units(keys, runs_per_unit):
+                todo.append((tag, protos[tag], unit))
+        n_todo = n_wanted - n_done
+        n_compute = sum(len(u) for _, _, u in todo)
         say(f"{n_done} of {n_wanted} runs of {len(sweep.settings)} settings x "
-            f"{len(sweep.seeds)} seeds already finished in {out}")
+            f"{len(sweep.seeds)} seeds already finished in {out}"
+            + (f"; {n_todo - n_compute} of the {n_todo} to run repeat another setting's run "
+               "(same settings for that system) and are computed once" if n_compute < n_todo
+               else ""))
         todo.sort(key=lambda u: -_unit_cost(u[1], u[2]))
         if todo:
-            _execute(todo, stores, ex, progress, on_write)
+            _execute(todo, stores, copies, ex, progress, on_write)
         path = _assemble(out, settings, columns)
     data = read_sweep_results(path)
     summary = summarise(data)
@@ -578,7 +615,8 @@ def run_sweep(sweep: Sweep | str | os.PathLike, out: str | os.PathLike, *,
     return path
 
 
-def _execute(todo, stores: dict[tuple[str, int], RunStore], ex: Executor, progress: bool,
+def _execute(todo, stores: dict[tuple[str, int], RunStore],
+             copies: dict[SweepRun, list[tuple[str, int]]], ex: Executor, progress: bool,
              on_write: SweepHook | None) -> None:
     from tqdm import tqdm
 
@@ -590,13 +628,14 @@ def _execute(todo, stores: dict[tuple[str, int], RunStore], ex: Executor, progre
 
     def write(tag: tuple[str, int], results: Iterable[RunResult]) -> None:
         for r in results:
-            run = SweepRun(tag[0], tag[1], r.key)
-            if run in written:  # a lost worker's run computed twice: written once
-                continue
-            stores[tag].write(r)
-            written.add(run)
-            if on_write is not None:
-                on_write(run, len(written))
+            for target in copies.get(SweepRun(tag[0], tag[1], r.key), [tag]):
+                run = SweepRun(target[0], target[1], r.key)
+                if run in written:  # a lost worker's run computed twice: written once
+                    continue
+                stores[target].write(r)
+                written.add(run)
+                if on_write is not None:
+                    on_write(run, len(written))
 
     try:
         with ex:

@@ -47,9 +47,10 @@ def _rows(path):
 
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory):
-    """The small sweep run serially (the reference of the other tests)."""
+    """The small sweep run serially, every run computed (the reference of the other tests)."""
     tmp = tmp_path_factory.mktemp("serial")
-    path = run_sweep(_file(tmp, SMALL), tmp / "out", executor="serial", progress=False)
+    path = run_sweep(_file(tmp, SMALL), tmp / "out", executor="serial", progress=False,
+                     share_runs=False)
     return path
 
 
@@ -117,8 +118,12 @@ def test_malformed_sweep_files_name_the_bad_key(tmp_path, text, needle):
 
 
 def test_serial_and_loky_sweeps_write_identical_files(tmp_path, serial):
+    """loky, sharing the runs the settings have in common, writes the serial bytes."""
+    said = []
     path = run_sweep(_file(tmp_path, SMALL), tmp_path / "loky", executor="loky", jobs=2,
-                     progress=False, figure=False)
+                     progress=False, figure=False, log=said.append)
+    # cartpole.gamma leaves spring_mass alone: its runs are computed for 2 of the 4 settings
+    assert f"; {N_RUNS // 4} of the {N_RUNS} to run repeat another setting's run" in said[-1]
     for name in ("results.csv", "summary.csv", "paired.csv", "summary.md"):
         assert (path.parent / name).read_bytes() == (serial.parent / name).read_bytes(), name
     assert len(_rows(serial)) == 1 + N_RUNS * 3
