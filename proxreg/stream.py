@@ -115,6 +115,22 @@ def _array_chunks(X, dim: int, chunk: int, where: str) -> Iterator[np.ndarray]:
         yield _check_chunk(P, dim, start, where)
 
 
+def _npy_chunks(path: Path, dtype, shape, offset: int, dim: int,
+                chunk: int) -> Iterator[np.ndarray]:
+    m = shape[0]
+    width = shape[1] if len(shape) == 2 else 1
+    with open(path, "rb") as fh:
+        fh.seek(offset)
+        for start in range(0, m, chunk):
+            k = min(chunk, m - start)
+            flat = np.fromfile(fh, dtype=dtype, count=k * width)
+            if flat.size != k * width:
+                raise FormatError(f"{path}: the file ends after row {start + flat.size // width}"
+                                  f" of {m}")
+            P = flat.reshape(k, width).astype(float, copy=False)
+            yield _check_chunk(P, dim, start, str(path))
+
+
 def _parse_line(line: str, lineno: int, dim: int, where: str) -> list[float]:
     cells = next(csv.reader([line]))
     out = []
@@ -235,6 +251,12 @@ def read_points(points, dim: int, *, chunk_size: int = _VECTOR_CHUNK,
             if X.ndim not in (1, 2) or (X.ndim == 1 and dim != 1):
                 raise DimensionError(f"{name}: {str(path)!r} holds an array of shape {X.shape}; "
                                      f"expected (rows, {dim})")
+            if (isinstance(X, np.memmap) and X.flags.c_contiguous and X.dtype.kind in "fiu"
+                    and X.size):
+                # plain reads, chunk by chunk: a memory map would keep every page it touched
+                # resident (and counted in the process's memory) until the end
+                return (_npy_chunks(path, X.dtype, X.shape, X.offset, dim, chunk_size),
+                        int(X.shape[0]))
             return _array_chunks(X, dim, chunk_size, str(path)), int(X.shape[0])
 
         def lines():

@@ -242,3 +242,28 @@ def test_ctrl_c_on_the_command_line(tmp_path, jobs):
     K = proxreg.from_json(set_file)
     _check_csv_exact(out.read_text(), K, X[:done])
     assert not part.exists()
+
+
+@pytest.mark.parametrize("X", [np.arange(14.0).reshape(7, 2),
+                               np.arange(14, dtype=np.int32).reshape(7, 2),
+                               np.asfortranarray(np.arange(14.0).reshape(7, 2)),
+                               np.arange(14, dtype=np.float32).reshape(7, 2)],
+                         ids=["float64", "int32", "fortran", "float32"])
+def test_npy_files_of_every_layout(tmp_path, X):
+    np.save(tmp_path / "X.npy", X)
+    chunks, total = read_points(tmp_path / "X.npy", 2, chunk_size=3)
+    got = list(chunks)
+    assert total == 7 and [len(c) for c in got] == [3, 3, 1]
+    np.testing.assert_array_equal(np.vstack(got), np.asarray(X, dtype=float))
+
+
+def test_one_dimensional_npy_and_a_truncated_file(tmp_path):
+    K1 = proxreg.Box([-1], [1]) | proxreg.Box([2], [3])
+    x = np.linspace(-3, 4, 11)
+    np.save(tmp_path / "x.npy", x)
+    got = concat(list(iter_project(K1, tmp_path / "x.npy", chunk_size=4)))
+    np.testing.assert_array_equal(got["x"], proxreg.project_batch(K1, x[:, None]).x)
+    data = (tmp_path / "x.npy").read_bytes()
+    (tmp_path / "cut.npy").write_bytes(data[:-20])
+    with pytest.raises(proxreg.FormatError, match="cut.npy"):
+        list(iter_project(K1, tmp_path / "cut.npy", chunk_size=4))
