@@ -70,7 +70,7 @@ report("PPO on Pendulum-v1 ", DEAD_ZONE, log, ppo, env)
 log = []
 env = safe(gymnasium.make("Pendulum-v1"), DEAD_ZONE, log)
 sac = SAC("MlpPolicy", env, learning_starts=200, batch_size=64, buffer_size=5000, **small())
-sac.learn(total_timesteps=500)
+sac.learn(total_timesteps=400)
 report("SAC on Pendulum-v1 ", DEAD_ZONE, log, sac, env)
 
 # the project's environment, four copies through SB3's make_vec_env; forces of at least 1 N
@@ -79,7 +79,7 @@ log = []
 venv = make_vec_env("proxreg_rl/SpringMass-v0", n_envs=4, seed=0, wrapper_class=safe,
                     wrapper_kwargs={"K": FORCE, "log": log, "penalty": 0.1})
 vppo = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, **small())
-vppo.learn(total_timesteps=2048)
+vppo.learn(total_timesteps=1024)
 report("PPO on SpringMass  ", FORCE, log, vppo,
        safe(gymnasium.make("proxreg_rl/SpringMass-v0"), FORCE, []))
 frame = venv.get_images()[0]

@@ -29,13 +29,13 @@ K = (proxreg.Ball([0, 0], 2.0) - proxreg.Ball([0, 0], 0.5)) - proxreg.Box([0.2, 
 print(f"K has {len(K.pieces)} normal-form pieces (a ring minus a box: not convex)")
 
 # -- part 1: end-to-end training through the projection ---------------------------------------
-states = torch.tensor(rng.normal(size=(64, 4)))
+states = torch.tensor(rng.normal(size=(32, 4)))
 teacher = proxreg.torch.project(K, states[:, :2] * 1.5 - states[:, 2:] * 0.5)  # actions in K
 layer = proxreg.torch.ProjectionLayer(K)
 policy = torch.nn.Sequential(torch.nn.Linear(4, 32, dtype=torch.float64), torch.nn.Tanh(),
                              torch.nn.Linear(32, 2, dtype=torch.float64), layer)
 opt = torch.optim.Adam(policy.parameters(), lr=0.02)
-for step in range(40):
+for step in range(30):
     opt.zero_grad()
     u = policy(states)
     loss = ((u - teacher) ** 2).sum(dim=1).mean()
@@ -43,7 +43,7 @@ for step in range(40):
     opt.step()
     assert K.contains(u.detach().numpy(), tol=1e-9).all()
     assert layer.last_result.success.all()
-    if step % 10 == 0 or step == 39:
+    if step % 10 == 0 or step == 29:
         print(f"step {step:2d}: imitation loss {loss.item():.4f}, "
               f"outputs in K {len(u)}/{len(u)}, certified {int(layer.last_result.success.sum())}")
 
@@ -84,7 +84,7 @@ mean = torch.nn.Linear(4, 2)
 log_std = torch.nn.Parameter(torch.zeros(2))
 opt = torch.optim.Adam([*mean.parameters(), log_std], lr=0.02)
 obs, _ = envs.reset(seed=0)
-for it in range(6):
+for it in range(4):
     logps, rewards = [], []
     for _ in range(50):
         o = torch.tensor(obs, dtype=torch.float32)
