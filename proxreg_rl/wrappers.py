@@ -7,7 +7,8 @@
 * :func:`project_params`: the same projection for a plain numpy parameter array (a callback for
   any training loop).
 
-torch is optional: it is imported only when a :class:`ProjectedOptimizer` is created.
+torch is optional: it is imported when :class:`ProjectedOptimizer` is first accessed (the class,
+a ``torch.optim.Optimizer``, lives in :mod:`proxreg_rl.optim`).
 """
 
 from __future__ import annotations
