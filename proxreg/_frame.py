@@ -186,6 +186,10 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     s, o = fr.s, fr.o
     r_, e_ = _two_diff(p, o)
     u = r_ / s  # s is a power of two: exact unless it underflows
+    if not np.all(np.abs(u) <= 1e100):
+        # the point is so far from a tiny set that its frame coordinates overflow: the frame
+        # has nothing to offer there (the distance dwarfs the set), project directly
+        return project_one(K, p, opts)
     cb = opts.callback
     if cb is not None:
         def cb_local(nodes, lb, d, y, _cb=cb):

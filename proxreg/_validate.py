@@ -17,7 +17,8 @@ overflow (1e160 squared is infinite), so larger entries are refused with a typed
 
 def _real(value, name: str, err):
     """Refuse complex input (converting it to float would drop the imaginary part silently)."""
-    if isinstance(value, complex) or np.iscomplexobj(value):
+    if isinstance(value, complex | np.complexfloating) or (
+            isinstance(value, np.ndarray) and np.iscomplexobj(value)):
         raise err(f"`{name}` must be real, got complex entries")
     if isinstance(value, list | tuple) and any(isinstance(v, complex) for v in _flat(value)):
         raise err(f"`{name}` must be real, got complex entries")
@@ -51,7 +52,7 @@ def as_vector(value, name: str, dim: int | None = None, *, allow_inf: bool = Fal
     _real(value, name, InvalidSetError)
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidSetError(f"`{name}` must be a 1-D array of numbers, got {value!r}") from exc
     if a.ndim == 0:
         a = a.reshape(1)
@@ -74,7 +75,7 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] = (None, No
     _real(value, name, InvalidSetError)
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidSetError(f"`{name}` must be a 2-D array of numbers, got {value!r}") from exc
     if a.ndim == 1 and shape[0] == 1:
         a = a.reshape(1, -1)
@@ -97,7 +98,7 @@ def as_scalar(value, name: str, *, minimum: float | None = None, strict: bool = 
         raise InvalidSetError(f"`{name}` must be a real number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidSetError(f"`{name}` must be a real number, got {value!r}") from exc
     if not np.isfinite(v):
         raise InvalidSetError(f"`{name}` must be finite, got {v}")
@@ -115,7 +116,7 @@ def as_points(points, dim: int, name: str = "points") -> tuple[np.ndarray, bool]
     _real(points, name, InvalidPointError)
     try:
         p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidPointError(f"`{name}` must be an array of numbers, got {points!r}") from exc
     if p.ndim == 1:
         if p.shape[0] != dim:

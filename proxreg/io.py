@@ -318,7 +318,8 @@ def _node(d, path: str, depth: int = 1) -> Set:
     if kind == "complement":
         inner_path = _join(path, "set")
         inner = d["set"]
-        if isinstance(inner, dict) and inner.get("type") in NODE_TYPES:
+        if (isinstance(inner, dict) and isinstance(inner.get("type"), str)
+                and inner["type"] in NODE_TYPES):
             raise FormatError(
                 f"{inner_path}: expected a leaf ({', '.join(LEAF_TYPES)}), got a "
                 f"{inner['type']}; write the complement of a node with De Morgan's laws "

@@ -34,7 +34,7 @@ def _point(K: Set, x) -> np.ndarray:
     _real(x, "x", InvalidPointError)
     try:
         p = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidPointError(f"`x` must be an array of numbers, got {x!r}") from exc
     if p.shape != (K.dim,):
         raise DimensionError(f"`x` must have shape ({K.dim},), got {p.shape}")

@@ -81,11 +81,11 @@ def get_backend(name: str):
     Backend modules (and their packages) are imported on first use, so ``import proxreg`` stays
     light.
     """
+    if not isinstance(name, str):
+        raise BackendError(f"`backend` must be a string, got {name!r}")
     mod = _REGISTRY.get(name)
     if mod is not None:
         return mod
-    if not isinstance(name, str):
-        raise BackendError(f"`backend` must be a string, got {name!r}")
     if name in _MODULES and _load(name) is not None:
         return _REGISTRY[name]
     if name in _MISSING:

@@ -65,7 +65,7 @@ def _metric(metric, dim: int) -> np.ndarray | None:
         return None
     try:
         W = np.array(metric, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise OptionError(f"`metric` must be an ({dim}, {dim}) matrix") from exc
     if W.shape != (dim, dim):
         raise DimensionError(f"`metric` must have shape ({dim}, {dim}), got {W.shape}")
@@ -87,6 +87,14 @@ def _metric(metric, dim: int) -> np.ndarray | None:
     return W
 
 
+def _finite(v) -> bool:
+    """``math.isfinite`` that is ``False`` for integers too large for a float (10**400)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
                      rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
                      max_nodes=DEFAULTS["max_nodes"], time_limit=DEFAULTS["time_limit"],
@@ -98,14 +106,14 @@ def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["a
     W = _metric(metric, dim)
     for nm, v in (("abs_gap", abs_gap), ("rel_gap", rel_gap), ("min_box", min_box),
                   ("feas_tol", feas_tol)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v < 0:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not _finite(v) or v < 0:
             raise OptionError(f"`{nm}` must be a finite number >= 0, got {v!r}")
     if abs_gap == 0 and rel_gap == 0:
         raise OptionError("`abs_gap` and `rel_gap` must not both be 0")
     if isinstance(max_nodes, bool) or not isinstance(max_nodes, numbers.Integral) or max_nodes < 1:
         raise OptionError(f"`max_nodes` must be a positive integer, got {max_nodes!r}")
     if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(
-            time_limit, numbers.Real) or not time_limit > 0):
+            time_limit, numbers.Real) or not _finite(time_limit) or not time_limit > 0):
         raise OptionError(f"`time_limit` must be a positive number or None, got {time_limit!r}")
     if callback is not None and not callable(callback):
         raise OptionError("`callback` must be callable(nodes, lower_bound, distance, x) -> bool")

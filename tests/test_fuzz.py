@@ -1,0 +1,240 @@
+"""Fuzzing with hypothesis: only ``ProxregError`` subclasses or a certified, feasible answer.
+
+Targets: ``from_dict`` (arbitrary JSON-like values and near-valid set documents), the set
+constructors (arbitrary array-likes: NaN, inf, huge, complex, ragged, strings), the options of
+``project`` / ``project_batch``, and both command lines (``proxreg`` in-process with an output
+file that must never be corrupted, ``proxreg-rl`` argument parsing through ``--print-config``).
+Each example runs under a short time limit; the CI profile is derandomised (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import proxreg as pr
+
+FAST = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                      HealthCheck.function_scoped_fixture])
+
+# -- values ---------------------------------------------------------------------------------------
+floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-10, 10),
+    st.sampled_from([0.0, -0.0, 1e-300, 1e160, -1e160, 1e100, 1e101, 5e-324]),
+)
+scalars = st.one_of(floats, st.integers(-10**400, 10**400), st.booleans(), st.none(),
+                    st.text(max_size=4), st.complex_numbers(max_magnitude=10))
+json_like = st.recursive(
+    st.one_of(scalars.filter(lambda v: not isinstance(v, complex))),
+    lambda kids: st.one_of(st.lists(kids, max_size=4),
+                           st.dictionaries(st.text(max_size=6), kids, max_size=4)),
+    max_leaves=20,
+)
+vec = st.one_of(st.lists(floats, min_size=0, max_size=4), st.lists(scalars, max_size=3),
+                st.lists(st.lists(floats, max_size=3), max_size=3), scalars)
+small_vec2 = st.lists(st.floats(-3, 3), min_size=2, max_size=2)
+
+TYPES = ["ball", "box", "halfspace", "polytope", "ellipsoid", "quadratic", "union",
+         "intersection", "complement", "difference", "cylinder", "nonsense"]
+FIELDS = ["center", "radius", "lo", "hi", "a", "b", "A", "shape", "Q", "q", "c", "sets", "set",
+          "type", "extra"]
+
+
+@st.composite
+def set_docs(draw, depth=0):
+    """Near-valid interchange documents: right type names, fields of any value."""
+    t = draw(st.sampled_from(TYPES))
+    d = {"type": t}
+    if t in ("union", "intersection", "difference") and depth < 3:
+        d["sets"] = draw(st.lists(set_docs(depth + 1), min_size=0, max_size=3))
+    elif t == "complement" and depth < 3:
+        d["set"] = draw(set_docs(depth + 1))
+    else:
+        good = {"ball": {"center": small_vec2, "radius": st.floats(0, 2)},
+                "box": {"lo": st.just([-1.0, -1.0]), "hi": st.just([1.0, 1.0])},
+                "halfspace": {"a": small_vec2, "b": st.floats(-1, 1)},
+                "ellipsoid": {"center": small_vec2, "shape": st.just([[1.0, 0.0], [0.0, 2.0]])},
+                }.get(t, {})
+        for k, strat in good.items():
+            d[k] = draw(st.one_of(strat, vec) if draw(st.booleans()) else strat)
+        for k in draw(st.lists(st.sampled_from(FIELDS), max_size=2)):
+            d[k] = draw(vec)
+    return d
+
+
+def _certified_or_honest(K, x, r, feas_tol=1e-9):
+    """A result is either certified (feasible point at its distance) or honestly not."""
+    assert isinstance(r, pr.ProjectionResult)
+    assert r.lower_bound <= r.distance * (1 + 1e-12) + 1e-300 or math.isnan(r.distance)
+    if r.status is pr.Status.OPTIMAL:
+        assert np.all(np.isfinite(r.x))
+        floor = 4 * float(np.spacing(np.abs(r.x).max(initial=0.0)))
+        assert K.violation(r.x) <= max(feas_tol, floor) * 1.01 + 1e-12
+    if np.all(np.isfinite(r.x)) and r.status is not pr.Status.EMPTY:
+        assert K.violation(r.x) <= max(feas_tol, 1e-8) * 1.01
+
+
+# -- from_dict ------------------------------------------------------------------------------------
+@FAST
+@given(st.one_of(json_like, set_docs()))
+def test_from_dict_only_raises_proxreg_errors(d):
+    try:
+        K = pr.from_dict(d)
+    except pr.ProxregError:
+        return
+    assert isinstance(K, pr.Set)
+    assert pr.from_dict(K.to_dict()) == K  # what was read is written back the same
+
+
+@FAST
+@given(set_docs(), small_vec2)
+def test_from_dict_sets_project_honestly(d, x):
+    try:
+        K = pr.from_dict(d)
+        if K.dim != 2:
+            return
+        r = pr.project(K, x, time_limit=2.0, max_nodes=300)
+    except pr.ProxregError:
+        return
+    _certified_or_honest(K, np.asarray(x), r)
+
+
+def test_from_dict_deep_nesting_and_huge_integers():
+    d = {"type": "ball", "center": [0.0, 0.0], "radius": 1.0}
+    for _ in range(5000):
+        d = {"type": "union", "sets": [d]}
+    with pytest.raises(pr.ProxregError):
+        pr.from_dict(d)
+    with pytest.raises(pr.ProxregError):
+        pr.from_dict({"type": "ball", "center": [0, 0], "radius": 10**400})
+
+
+# -- constructors ---------------------------------------------------------------------------------
+CTORS = {
+    "Ball": lambda a, b, c: pr.Ball(a, b),
+    "Box": lambda a, b, c: pr.Box(a, b),
+    "Halfspace": lambda a, b, c: pr.Halfspace(a, b),
+    "Polytope": lambda a, b, c: pr.Polytope(a, b),
+    "Ellipsoid": lambda a, b, c: pr.Ellipsoid(a, b),
+    "Quadratic": lambda a, b, c: pr.Quadratic(a, b, c),
+    "Complement": lambda a, b, c: pr.Complement(pr.Quadratic(a, b, c)),
+}
+
+
+@FAST
+@given(st.sampled_from(sorted(CTORS)), vec, vec, scalars)
+def test_constructors_only_raise_proxreg_errors(name, a, b, c):
+    try:
+        K = CTORS[name](a, b, c)
+    except pr.ProxregError:
+        return
+    assert isinstance(K, pr.Set) and K.dim >= 1
+    x = np.linspace(-1.0, 1.0, K.dim)
+    try:
+        r = pr.project(K, x, time_limit=2.0, max_nodes=300)
+    except pr.ProxregError:
+        return
+    _certified_or_honest(K, x, r)
+
+
+# -- options --------------------------------------------------------------------------------------
+option_values = st.one_of(scalars, st.just(None), st.dictionaries(st.text(max_size=8), scalars,
+                                                                  max_size=2),
+                          st.lists(st.lists(floats, max_size=2), max_size=2), st.just(print))
+OPTION_NAMES = ["backend", "metric", "abs_gap", "rel_gap", "min_box", "max_nodes", "time_limit",
+                "feas_tol", "callback", "backend_options", "bogus"]
+K_FUZZ = pr.Box([-2.0, -2.0], [2.0, 2.0]) - pr.Ball([0.0, 0.0], 1.0)
+
+
+@FAST
+@given(st.dictionaries(st.sampled_from(OPTION_NAMES), option_values, max_size=3),
+       st.one_of(small_vec2, vec), st.booleans())
+def test_project_options_only_raise_proxreg_errors(opts, x, batch):
+    opts.setdefault("time_limit", 2.0)
+    if opts.get("time_limit") is None:
+        opts["time_limit"] = 2.0
+    if opts.get("callback") is print:
+        opts["callback"] = None
+    try:
+        if batch:
+            nested = isinstance(x, list) and bool(x) and isinstance(x[0], list)
+            res = pr.project_batch(K_FUZZ, x if nested else [x], **opts)
+            rows = [res[i] for i in range(len(res))]
+            X = np.atleast_2d(np.asarray(x, dtype=float))
+        else:
+            rows = [pr.project(K_FUZZ, x, **opts)]
+            X = np.asarray(x, dtype=float).reshape(1, -1)
+    except pr.ProxregError:
+        return
+    for xi, r in zip(X, rows, strict=True):
+        _certified_or_honest(K_FUZZ, xi, r, float(opts.get("feas_tol", 1e-9)))
+
+
+# -- command lines ------------------------------------------------------------------------------
+CLI_TOKENS = ["project", "info", "--set", "--point", "--points", "--format", "table", "csv",
+              "json", "--output", "--backend", "daqp", "nope", "--rel-gap", "--abs-gap",
+              "--max-nodes", "--time-limit", "--progress", "--no-progress", "--chunk-size",
+              "1,2", "-1,0.5", "0.3,0.1", "nan,1", "1e400,0", "0", "-3", "1e-3", "x", "",
+              "--help", "--version", "K.json", "bad.json", "pts.csv", "out.txt", "missing.json"]
+
+
+@pytest.fixture
+def cli_dir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "K.json").write_text(pr.Box([-2, -2], [2, 2]).__sub__(
+        pr.Ball([0, 0], 1.0)).to_json())
+    (tmp_path / "bad.json").write_text('{"type": "ball", "radius": -1}')
+    (tmp_path / "pts.csv").write_text("0.3,0.1\n1,1\n")
+    (tmp_path / "out.txt").write_text("ORIGINAL\n")
+    return tmp_path
+
+
+@settings(FAST, max_examples=60)
+@given(st.lists(st.one_of(st.sampled_from(CLI_TOKENS), st.text(max_size=5).filter(
+    lambda s: s not in ("-", "--scheduler", "--jobs") and not s.startswith("--sch"))),
+    max_size=8))
+def test_proxreg_cli_fuzz(cli_dir, capsys, argv):
+    from proxreg.cli import main
+
+    before = (cli_dir / "out.txt").read_text()
+    code = main(argv)
+    capsys.readouterr()
+    assert code in (0, 1, 2, 130)
+    after = (cli_dir / "out.txt").read_text() if (cli_dir / "out.txt").exists() else None
+    if code != 0:
+        assert after == before  # a failed run never touches its output file
+    elif after != before:
+        assert after and not after.startswith("ORIGINAL")  # replaced whole, never appended
+    (cli_dir / "out.txt").write_text("ORIGINAL\n")
+
+
+RL_TOKENS = ["--preset", "smoke", "paper", "bogus", "--systems", "spring_mass", "cartpole,arm",
+             "nope", "--methods", "mann", "pnac", "--set", "gamma=0.5", "seeds=[1,2]", "k=x",
+             "--step", "--projection", "exact", "--safeguard", "--no-safeguard", "--jobs", "0",
+             "2", "--executor", "serial", "dask", "--config", "missing.toml", "--runs-per-unit",
+             "-1", "--help", "", "=", "1e400"]
+
+
+@settings(FAST, max_examples=60)
+@given(st.lists(st.one_of(st.sampled_from(RL_TOKENS), st.text(max_size=5)), max_size=6),
+       st.booleans())
+def test_proxreg_rl_cli_parsing_fuzz(tmp_path, monkeypatch, capsys, argv, plot):
+    from proxreg_rl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    # never start an experiment: reproduce only prints its configuration; plot reads a file
+    # that does not exist
+    full = (["plot", "--results", "missing.csv", "--out", "f.png", *argv] if plot
+            else ["reproduce", *argv, "--print-config"])
+    try:
+        code = main(full)
+    except SystemExit as exc:  # argparse's usage error (2) or --help (0)
+        code = exc.code
+    capsys.readouterr()
+    assert code in (0, 2)
+    assert not (tmp_path / "f.png").exists()
