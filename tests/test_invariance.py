@@ -323,3 +323,13 @@ def test_line_without_interior_is_honest():
     if r.status is pr.Status.OPTIMAL:
         assert abs(r.x[0]) <= 2e-9 and r.distance == pytest.approx(1.0, abs=1e-8)
     assert r.lower_bound <= 1.0 + 1e-12
+
+
+@pytest.mark.parametrize("big", [1.0, 1e8])
+def test_tiny_hole_away_from_the_origin_in_a_large_box(big):
+    """A hole of radius 1e-8 at 0.5: ‖c‖² - r² rounds r² away; the bounds must not use it."""
+    K = pr.Box([-big] * 2, [big] * 2) - pr.Ball([0.5, 0.0], 1e-8)
+    r = pr.project(K, [0.5, 0.0], feas_tol=1e-17, abs_gap=1e-17)
+    assert r.lower_bound <= 1e-8 * (1 + 1e-12)  # it was 1.0537e-8, certified
+    if r.status is pr.Status.OPTIMAL:
+        assert r.distance == pytest.approx(1e-8, rel=1e-6)

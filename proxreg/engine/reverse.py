@@ -73,8 +73,10 @@ class ReverseBounds:
             S = np.linalg.cholesky(m.Winv)  # W⁻¹ = S Sᵀ, y = x + S u
         # in u: ½‖u‖² , g(x + S u) = uᵀ Qt u + qtᵀ u + ct
         Qt = S.T @ rc.Q @ S
-        qt = S.T @ (2 * rc.Q @ x + rc.q)
-        ct = float(x @ rc.Q @ x + rc.q @ x + rc.c)
+        # g and ∇g at x from the constraint's own (centred) frame: the absolute form
+        # xᵀQx + qᵀx + c cancels ‖c‖² against r² for a small ball away from the origin
+        qt = S.T @ rc.gradient(x)
+        ct = float(rc.value(x.reshape(1, -1))[0])
         if ct >= 0:
             return 0.0, x.copy()
         w, U = np.linalg.eigh(0.5 * (Qt + Qt.T))
