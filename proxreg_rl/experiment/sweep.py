@@ -436,6 +436,7 @@ def _reconcile(out: Path, sweep: Sweep, merge: bool) -> tuple[list[Setting], dic
         ids[s.id] = sid
         entries.append(_record_entry(dataclasses.replace(s, id=sid)))
     columns += [c for c in sweep.columns if c not in columns]
+    columns += _identifying(entries, columns)
     request = _request(sweep, [ids[s.id] for s in sweep.settings])
     if request not in requests:
         requests.append(request)
@@ -448,6 +449,31 @@ def _reconcile(out: Path, sweep: Sweep, merge: bool) -> tuple[list[Setting], dic
     settings = [dataclasses.replace(s, values={c: s.column(c) for c in columns})
                 for s in settings]
     return settings, ids, columns
+
+
+def _identifying(entries: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[str]:
+    """Return the settings to add as columns so that the columns tell the settings apart.
+
+    Only a merge of sweeps with different ``[base]`` tables needs them (two settings that
+    agree on every swept column): then every setting that varies across the store is added.
+    """
+    settings = [_entry_setting(e) for e in entries]
+    rows = {tuple(json.dumps(s.column(c)) for c in columns) for s in settings}
+    if len(rows) == len(settings):
+        return []
+    out = []
+    names = ["preset"] + [f for f in _SPECS if f not in _AXES and f != "systems"]
+    for name in names:
+        if name not in columns and len({json.dumps(s.column(name)) for s in settings}) > 1:
+            out.append(name)
+    for system in systems_mod.NAMES:
+        for field in SYSTEM_FIELDS:
+            key = f"{system}.{field}"
+            if field in out or field in columns or key in columns:
+                continue
+            if len({json.dumps(s.column(key)) for s in settings}) > 1:
+                out.append(key)
+    return out
 
 
 def _sweep_diff(entries: list[dict[str, Any]], requests: list[dict[str, Any]],

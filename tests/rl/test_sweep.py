@@ -318,3 +318,20 @@ def test_the_example_sweep_file_parses():
     sw = load_sweep(path)
     assert sw.columns == ("step_size", "k_scale") and sw.seeds == (0, 1, 2)
     assert len(sw.runs()) == 4 * 3 * 6 * 3 * 4
+
+
+def test_a_merge_of_sweeps_with_different_bases_adds_the_columns_that_tell_them_apart(
+        tmp_path):
+    out = tmp_path / "out"
+    one = SMALL.replace("[grid]\nstep_size = [0.05, 0.1]\ncartpole.gamma = [0.9, 0.99]\n",
+                        "[grid]\nstep_size = [0.05]\n").replace("seeds = [0, 1]", "seeds = [0]")
+    run_sweep(_file(tmp_path, one, "a.toml"), out, executor="serial", progress=False,
+              figure=False)
+    two = one.replace("iterations = 3", "iterations = 2")
+    run_sweep(_file(tmp_path, two, "b.toml"), out, executor="serial", progress=False,
+              figure=False, merge=True)
+    rows = _rows(out / "results.csv")
+    assert rows[0][:4] == ["setting", "step_size", "iterations", "seed"]
+    got = {(r[0], r[2]) for r in rows[1:]}
+    assert got == {("s00", "3"), ("s01", "2")}
+    assert sum(r[0] == "s01" for r in rows[1:]) == 2 * 3 * 2 * 2  # systems x methods x tasks x it
