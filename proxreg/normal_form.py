@@ -10,17 +10,18 @@ the projection landed.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from .errors import NotRepresentableError
-from .sets.algebra import Complement, Intersection, Union
+from .sets.algebra import Complement, Intersection, Union, flat_members
 from .sets.base import ConvexSet, Set
 from .sets.reverse import ReverseConstraint
 
-__all__ = ["Piece", "normal_form", "MAX_PIECES"]
+__all__ = ["Piece", "normal_form", "MAX_PIECES", "LAZY_PIECES"]
 
 MAX_PIECES = 100_000
 """Distributing intersections over unions may multiply pieces; past this count proxreg refuses."""
@@ -38,12 +39,17 @@ class Piece:
         Reverse-convex constraints.
     label : str
         Provenance: the path of each leaf in the original tree.
+    disjunctions : tuple of (G, h)
+        Unions of half-spaces kept whole (complements of boxes and polytopes, when distributing
+        them would multiply pieces): a member satisfies at least one row of each ``G y <= h``.
+        The engine branches on them lazily, one face at a time.
     """
 
     leaves: tuple
     reverse: tuple
     label: str
     dim: int
+    disjunctions: tuple = ()
     G: np.ndarray = field(init=False, repr=False)
     h: np.ndarray = field(init=False, repr=False)
     A: np.ndarray = field(init=False, repr=False)
@@ -69,7 +75,9 @@ class Piece:
         object.__setattr__(self, "A", np.vstack(As))
         object.__setattr__(self, "b", np.concatenate(bs))
         object.__setattr__(self, "curved", tuple(curved))
-        if not self.reverse and len(self.leaves) == 1 and self.leaves[0].has_closed_form:
+        if self.disjunctions:
+            kind = "general"
+        elif not self.reverse and len(self.leaves) == 1 and self.leaves[0].has_closed_form:
             kind = "leaf"
         elif not self.leaves and len(self.reverse) == 1 and self.reverse[0].sphere is not None:
             kind = "outside_ball"
@@ -164,8 +172,17 @@ class Piece:
 
     @property
     def is_convex(self) -> bool:
-        """Whether the piece has no reverse-convex constraint."""
-        return not self.reverse
+        """Whether the piece has no reverse-convex constraint and no disjunction."""
+        return not self.reverse and not self.disjunctions
+
+    @cached_property
+    def _disjunction_norms(self) -> tuple:
+        return tuple(np.maximum(np.linalg.norm(G, axis=1), 1e-300) for G, _ in self.disjunctions)
+
+    def disjunction_violations(self, y: np.ndarray) -> np.ndarray:
+        """Violation of each disjunction at one point: the least over its faces (≤ 0 inside)."""
+        return np.array([float(np.min((G @ y - h) / nrm)) for (G, h), nrm
+                         in zip(self.disjunctions, self._disjunction_norms, strict=True)])
 
     def violation(self, P: np.ndarray) -> np.ndarray:
         """Largest constraint violation of each row of ``P`` (≤ 0 inside)."""
@@ -174,34 +191,74 @@ class Piece:
             v = np.maximum(v, leaf.residual(P))
         for rc in self.reverse:
             v = np.maximum(v, rc.violation(P))
+        for (G, h), nrm in zip(self.disjunctions, self._disjunction_norms, strict=True):
+            v = np.maximum(v, np.min((P @ G.T - h) / nrm, axis=1))
         return v
 
     def bounding_box(self):
         """Return a box containing the piece (from its leaves; entries may be infinite)."""
+        box = self.__dict__.get("_bbox")
+        if box is None:  # leaves are immutable: computed once (a polytope's costs 2n LPs)
+            lo, hi = np.full(self.dim, -np.inf), np.full(self.dim, np.inf)
+            for leaf in self.leaves:
+                a, c = leaf.bounding_box()
+                lo, hi = np.maximum(lo, a), np.minimum(hi, c)
+            box = self.__dict__["_bbox"] = (lo, hi)
+        return box[0].copy(), box[1].copy()
+
+    @cached_property
+    def curved_box(self) -> tuple:
+        """A box containing the curved leaves (their boxes are closed forms; may be infinite)."""
         lo, hi = np.full(self.dim, -np.inf), np.full(self.dim, np.inf)
-        for leaf in self.leaves:
-            a, c = leaf.bounding_box()
+        for leaf in self.curved:
+            try:
+                a, c = leaf.bounding_box()
+            except Exception:  # noqa: BLE001 - no box: no bound from it
+                continue
             lo, hi = np.maximum(lo, a), np.minimum(hi, c)
         return lo, hi
 
 
-def _conjunctions(s: Set, path: str):
-    """Return a list of ``(leaves, reverses, labels)`` whose union is ``s``."""
+LAZY_PIECES = 64
+"""Above this many pieces, complements of boxes and polytopes stay whole (lazy disjunctions)."""
+
+
+def _count(s: Set) -> float:
+    """Count the pieces of the eager normal form of ``s`` (without building them)."""
     if isinstance(s, ConvexSet):
-        return [((s,), (), (path,))]
+        return 1.0
+    if isinstance(s, Complement):
+        kind, parts = s.parts
+        return 1.0 if kind == "reverse" else float(len(parts))
+    if isinstance(s, Union):
+        return float(sum(_count(c) for c, _ in flat_members(s)))
+    if isinstance(s, Intersection):
+        return float(math.prod(_count(c) for c, _ in flat_members(s)))
+    raise NotRepresentableError(f"cannot normalise a {type(s).__name__}")
+
+
+def _conjunctions(s: Set, path: str, lazy: bool = False):
+    """Return a list of ``(leaves, reverses, labels, disjunctions)`` whose union is ``s``."""
+    if isinstance(s, ConvexSet):
+        return [((s,), (), (path,), ())]
     if isinstance(s, Complement):
         kind, parts = s.parts
         if kind == "reverse":
             assert isinstance(parts, ReverseConstraint)
-            return [((), (parts,), ("~" + path,))]
-        return [((hs,), (), (f"~{path}.face[{i}]",)) for i, hs in enumerate(parts)]
+            return [((), (parts,), ("~" + path,), ())]
+        if lazy and len(parts) > 1:
+            rows = [hs.linear_rows() for hs in parts]
+            G = np.vstack([r[0] for r in rows])
+            h = np.concatenate([r[1] for r in rows])
+            return [((), (), ("~" + path,), ((G, h),))]
+        return [((hs,), (), (f"~{path}.face[{i}]",), ()) for i, hs in enumerate(parts)]
     if isinstance(s, Union):
         out = []
-        for i, c in enumerate(s.sets):
-            out.extend(_conjunctions(c, f"{path}[{i}]"))
+        for c, sub in flat_members(s):
+            out.extend(_conjunctions(c, path + sub, lazy))
         return out
     if isinstance(s, Intersection):
-        lists = [_conjunctions(c, f"{path}[{i}]") for i, c in enumerate(s.sets)]
+        lists = [_conjunctions(c, path + sub, lazy) for c, sub in flat_members(s)]
         count = int(np.prod([len(x) for x in lists], dtype=float))
         if count > MAX_PIECES:
             raise NotRepresentableError(
@@ -213,18 +270,25 @@ def _conjunctions(s: Set, path: str):
             leaves = tuple(itertools.chain.from_iterable(c[0] for c in combo))
             rev = tuple(itertools.chain.from_iterable(c[1] for c in combo))
             lab = tuple(itertools.chain.from_iterable(c[2] for c in combo))
-            out.append((leaves, rev, lab))
+            dis = tuple(itertools.chain.from_iterable(c[3] for c in combo))
+            out.append((leaves, rev, lab, dis))
         return out
     raise NotRepresentableError(f"cannot normalise a {type(s).__name__}")
 
 
 def normal_form(s: Set) -> tuple[Piece, ...]:
-    """Return the normal form of ``s``: a tuple of :class:`Piece` whose union is ``s``."""
-    conj = _conjunctions(s, "K")
+    """Return the normal form of ``s``: a tuple of :class:`Piece` whose union is ``s``.
+
+    Intersections distribute over unions. When that would make more than :data:`LAZY_PIECES`
+    pieces, the complements of boxes and polytopes are kept whole as disjunctions of their
+    faces, which the engine branches on lazily (memory linear in the number of leaves).
+    """
+    conj = _conjunctions(s, "K", lazy=_count(s) > LAZY_PIECES)
     if len(conj) > MAX_PIECES:
         raise NotRepresentableError(
             f"the normal form has {len(conj)} pieces (> {MAX_PIECES}); simplify the set"
         )
     return tuple(
-        Piece(leaves=lv, reverse=rv, label=" & ".join(lb), dim=s.dim) for lv, rv, lb in conj
+        Piece(leaves=lv, reverse=rv, label=" & ".join(lb), dim=s.dim, disjunctions=ds)
+        for lv, rv, lb, ds in conj
     )

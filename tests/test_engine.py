@@ -170,3 +170,106 @@ def test_box_minus_a_cylinder_agrees_with_scip(seed):
     box = pr.Box(-2.0 * np.ones(n), 2.0 * np.ones(n))
     x = E.center + rng.normal(size=n) * 0.2  # inside the hole
     _scip_check(box - E, box - Q, x)
+
+
+# -- lazy disjunctions and pieces that cannot matter ------------------------------------------
+def _ellipsoid_minus_boxes(rng, n, m, P=None):
+    from oracle import random_spd
+
+    E = pr.Ellipsoid(np.zeros(n), random_spd(rng, n, 0.3, 1.0) if P is None else P)
+    K = E
+    boxes = []
+    for _ in range(m):
+        c = rng.uniform(-1.0, 1.0, n)
+        w = rng.uniform(0.15, 0.4, n)
+        boxes.append(pr.Box(c - w, c + w))
+        K = K - boxes[-1]
+    x = 0.5 * (boxes[0].lo + boxes[0].hi)  # inside a hole
+    return K, x
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("n", [2, 3])
+def test_ellipsoid_minus_ten_boxes_is_lazy_and_agrees_with_scip(seed, n):
+    rng = np.random.default_rng(100 + seed)
+    K, x = _ellipsoid_minus_boxes(rng, n, 10)
+    assert len(K.pieces) == 1 and len(K.pieces[0].disjunctions) == 10  # not (2n)^10 pieces
+    _scip_check(K, K, x)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_cylinder_minus_boxes_in_a_fisher_metric_agrees_with_scip(seed):
+    rng = np.random.default_rng(200 + seed)
+    n = 3
+    P = np.diag([1.0, 1.0, 0.0])
+    K, x = _ellipsoid_minus_boxes(rng, n, 8, P=P)
+    K_ref = pr.Quadratic(P, c=-1.0)
+    # the same holes, with the cylinder as a Quadratic for SCIP
+    holes = []
+    node = K
+    while isinstance(node, pr.Intersection):
+        holes.append(node.sets[1].set)
+        node = node.sets[0]
+    for b in reversed(holes):
+        K_ref = K_ref - b
+    _scip_check(K, K_ref, x, metric=_fisher(rng, n, 1e2) + 0.1 * np.eye(n))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_lazy_and_eager_normal_forms_give_the_same_projection(seed, monkeypatch):
+    import proxreg.normal_form as nf
+
+    rng = np.random.default_rng(300 + seed)
+    K, x = _ellipsoid_minus_boxes(rng, 2, 3)  # 64 eager pieces: eager by default
+    eager = pr.project(K, x)
+    assert len(K.pieces) == 64
+    monkeypatch.setattr(nf, "LAZY_PIECES", 1)
+    K2, _ = _ellipsoid_minus_boxes(np.random.default_rng(300 + seed), 2, 3)
+    assert len(K2.pieces) == 1
+    lazy = pr.project(K2, x)
+    assert eager.status is lazy.status is pr.Status.OPTIMAL
+    assert lazy.distance == pytest.approx(eager.distance, rel=1e-7, abs=1e-9)
+    assert K.contains(lazy.x, tol=1e-9)
+
+
+def test_a_set_of_a_thousand_leaves_is_answered():
+    rng = np.random.default_rng(7)
+    n = 20
+    K, x = _ellipsoid_minus_boxes(rng, n, 999)
+    pieces = K.pieces
+    assert len(pieces) == 1 and len(pieces[0].disjunctions) == 999
+    r = pr.project(K, x, time_limit=30)
+    assert r.status is pr.Status.OPTIMAL, r
+    assert K.contains(r.x, tol=1e-9)
+    # the ellipsoid alone is a relaxation: its projection bounds the answer from below
+    E = pr.Ellipsoid(np.zeros(n), _inner_shape(K))
+    assert r.distance >= pr.project(E, x).distance - 1e-9
+
+
+def _inner_shape(K):
+    node = K
+    while isinstance(node, pr.Intersection):
+        node = node.sets[0]
+    return node.shape
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_union_of_many_ellipsoids_and_polytopes_agrees_with_scip(seed):
+    """Far members are skipped by their distance bound; the answer must not change."""
+    from oracle import random_spd
+
+    rng = np.random.default_rng(400 + seed)
+    n, members = 3, []
+    for _ in range(20):
+        members.append(pr.Ellipsoid(rng.uniform(-6, 6, n), random_spd(rng, n, 1.0, 4.0)))
+        A = rng.normal(size=(2 * n, n))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        c = rng.uniform(-6, 6, n)
+        members.append(pr.Polytope(A, A @ c + rng.uniform(0.3, 1.0, 2 * n)))
+    U = pr.Union(*members)
+    x = rng.uniform(-6, 6, n)
+    r = pr.project(U, x)
+    ref = min(pr.project(m, x).distance for m in members)  # each member is convex
+    assert r.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref, rel=1e-7, abs=1e-9)
+    _scip_check(U, U, x)

@@ -69,13 +69,14 @@ class InnerApproximation:
         self.convex = convex
         self.incumbent = incumbent
 
-    def ccp(self, k: int, y0: np.ndarray, rounds: int = 3) -> None:
+    def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None) -> None:
         """Inner convex approximation: linearise each reverse constraint, solve, repeat.
 
         Each solve gives a feasible point (the linearised half-spaces lie inside the reverse
         constraints), and the sequence decreases to a KKT point; it stops after ``rounds``
         solves or when a round gains less than 1e-10 relative, and when it is heading for a
-        point no better than the incumbent.
+        point no better than the incumbent. ``rows = (G, h)``: extra rows kept in every solve
+        (a node's chosen faces).
         """
         piece = self.pieces[k]
         y = y0
@@ -93,7 +94,12 @@ class InnerApproximation:
                     return
                 Gs.append(g)
                 hs.append(hh)
-            res = self.convex.solve(k, np.array(Gs), np.array(hs), certify=False)
+            Gl, hl = np.array(Gs).reshape(-1, y0.size), np.array(hs)
+            if rows is not None and rows[0].shape[0]:
+                Gl, hl = np.vstack([rows[0], Gl]), np.concatenate([rows[1], hl])
+            if Gl.shape[0] == 0:
+                return
+            res = self.convex.solve(k, Gl, hl, certify=False)
             if res.status != "ok" or res.y is None:
                 return
             self.incumbent.offer(k, res.y)

@@ -35,7 +35,10 @@ CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when con
 
 @dataclass(order=True)
 class Node:
-    """An open node: a piece and one box per reverse constraint (``None``: not yet built)."""
+    """An open node: a piece, its reverse constraints' boxes, the faces chosen so far.
+
+    ``boxes`` is ``None`` until built; ``faces`` lists ``(disjunction, face)`` pairs.
+    """
 
     bound: float  # lower bound on the distance
     seq: int
@@ -43,6 +46,7 @@ class Node:
     boxes: list = field(compare=False)
     depth: int = field(compare=False, default=0)
     mu: np.ndarray | None = field(compare=False, default=None)
+    faces: tuple = field(compare=False, default=())  # (disjunction, face) chosen so far
 
 
 class Ledger:
@@ -149,7 +153,10 @@ class Search:
         seq = itertools.count()
         m = self.metric
         inc, led = self.incumbent, self.ledger
-        for k, piece in enumerate(self.pieces):
+        for k in self._piece_order():
+            piece = self.pieces[k]
+            if self._box_bound[k] >= inc.d:
+                continue  # its box is no closer than the incumbent: it cannot matter
             if piece.has_closed_form and m.identity:
                 self._accept_exact(k, piece.project_closed_form(self.x.reshape(1, -1))[0])
                 continue
@@ -208,6 +215,59 @@ class Search:
                 status = Status.UNKNOWN
         return self._result(status, lb)
 
+    def _piece_order(self):
+        """Return the pieces nearest first, by a cheap lower bound on their distance.
+
+        The bound is the larger of the distance to the farthest of the piece's half-spaces
+        (exact in the metric) and to its curved leaves' box. The incumbent found on near pieces
+        then lets far ones be skipped unexamined.
+        """
+        P = len(self.pieces)
+        self._box_bound = np.zeros(P)
+        if P == 1:
+            return [0]
+        x, Winv = self.x, self.metric.Winv
+        shrink = 1.0 if self.metric.identity else math.sqrt(
+            max(float(np.linalg.eigvalsh(self.metric.W)[0]), 0.0))
+        for k, pc in enumerate(self.pieces):
+            lb = 0.0
+            if pc.G.shape[0]:
+                nrm = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", pc.G, Winv, pc.G), 1e-300))
+                lb = max(lb, float(np.max((pc.G @ x - pc.h) / nrm)))
+            if pc.curved:
+                lo, hi = pc.curved_box
+                lb = max(lb, shrink * float(np.linalg.norm(np.clip(x, lo, hi) - x)))
+            self._box_bound[k] = lb * (1.0 - 1e-12)
+        return [int(k) for k in np.argsort(self._box_bound, kind="stable")]
+
+    def _face_rows(self, k: int, faces):
+        piece = self.pieces[k]
+        if not faces:
+            return np.zeros((0, self.n)), np.zeros(0)
+        G = np.array([piece.disjunctions[d][0][i] for d, i in faces])
+        h = np.array([piece.disjunctions[d][1][i] for d, i in faces])
+        return G, h
+
+    def _branch_disjunction(self, node: Node, boxes, lbd: float, dv, heap, seq) -> None:
+        """Branch on the most violated disjunction: one child per face that can still matter.
+
+        A face ``aᵀy <= b`` farther than the incumbent from ``x`` (in the metric) cannot hold
+        the answer; the distance to the face is a valid bound for its child.
+        """
+        k = node.piece
+        d = int(np.argmax(dv))
+        G, h = self.pieces[k].disjunctions[d]
+        Winv = self.metric.Winv
+        gap = G @ self.x - h
+        nrm = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, Winv, G), 1e-300))
+        fdist = np.maximum(gap, 0.0) / nrm * (1.0 - 1e-12)
+        for i in np.argsort(fdist):
+            cb = max(lbd, float(fdist[i]))
+            if cb >= self.incumbent.d:
+                break
+            heapq.heappush(heap, Node(cb, next(seq), k, boxes, node.depth + 1, node.mu,
+                                      node.faces + ((d, int(i)),)))
+
     def _search(self, heap):
         opts, inc, led = self.opts, self.incumbent, self.ledger
         seq = itertools.count(len(heap) + 1)
@@ -241,7 +301,8 @@ class Search:
             # no finite box (no incumbent and an unbounded core): no relaxation to branch on
             led.close(node.bound, unknown=True)
             return
-        Gs, hs = [], []
+        Gf, hf = self._face_rows(k, node.faces)
+        Gs, hs = [Gf], [hf]
         for rc, (lo, hi) in zip(piece.reverse, boxes, strict=True):
             Gs += [rc.L, -rc.L]
             hs += [hi - rc.l, rc.l - lo]
@@ -268,8 +329,20 @@ class Search:
                 inc.offer(k, y)
                 led.solve(lbd)
                 return  # the relaxation's answer is feasible: this node is solved
+        if piece.disjunctions:
+            dv = piece.disjunction_violations(y)
+            if dv.max() > self.opts.feas_tol:  # a hole the relaxation ignores: choose a face
+                if piece.reverse and (node.depth <= CCP_DEPTH
+                                      or self.nodes % CCP_EVERY == 0):
+                    self.inner.ccp(k, y, rounds=1, rows=(Gf, hf))
+                self._branch_disjunction(node, boxes, lbd, dv, heap, seq)
+                return
+            if not piece.reverse:  # every hole avoided, yet not exact: a numerical stall
+                led.close(lbd, unknown=True)
+                return
         if node.depth <= CCP_DEPTH or self.nodes % CCP_EVERY == 0:
-            self.inner.ccp(k, y, rounds=1)  # deeper down, incumbents rarely improve: sample
+            # deeper down, incumbents rarely improve: sample
+            self.inner.ccp(k, y, rounds=1, rows=(Gf, hf))
         if lbd >= inc.d:
             return
         j = int(np.argmin(vals / piece.reverse_scales2))
@@ -301,7 +374,7 @@ class Search:
                         yl = out[1]
                 self.sdp.record(node.depth, gained)
             if yl is not None and lbd < inc.d:
-                self.inner.ccp(k, yl, rounds=1)
+                self.inner.ccp(k, yl, rounds=1, rows=(Gf, hf))
             if lbd >= inc.d:
                 return
         if self._gap_ok(lbd):
@@ -326,7 +399,7 @@ class Search:
                 nlo[i] = split
             nb = list(boxes)
             nb[j] = (nlo, nhi)
-            heapq.heappush(heap, Node(lbd, next(seq), k, nb, node.depth + 1, mu))
+            heapq.heappush(heap, Node(lbd, next(seq), k, nb, node.depth + 1, mu, node.faces))
 
     def _result(self, status: Status, lb: float) -> ProjectionResult:
         inc = self.incumbent

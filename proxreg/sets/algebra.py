@@ -29,6 +29,32 @@ def _check_children(sets, kind: str) -> tuple[Set, ...]:
     return tuple(sets)
 
 
+def flat_members(s: Set) -> list:
+    """Members of a union (or intersection) with nested unions (intersections) expanded.
+
+    Returns ``[(member, path), ...]`` in order, where ``path`` is the index path below ``s``
+    (a string such as ``"[0][1]"``). Iterative, so a set built as ``K = K - B`` in a loop of any
+    length does not exhaust the interpreter's recursion limit.
+    """
+    kind = type(s)
+    out, stack = [], [(s, "")]
+    while stack:
+        node, path = stack.pop()
+        if type(node) is kind:
+            stack.extend((c, f"{path}[{i}]") for i, c in reversed(list(enumerate(node.sets))))
+        else:
+            out.append((node, path))
+    return out
+
+
+def _flat(s: Set) -> tuple:
+    parts = s.__dict__.get("_flat_parts")
+    if parts is None:
+        parts = tuple(c for c, _ in flat_members(s))
+        s.__dict__["_flat_parts"] = parts
+    return parts
+
+
 class Union(Set):
     """The union of sets: ``{y : y ∈ S_1 or … or y ∈ S_k}``.
 
@@ -61,8 +87,9 @@ class Union(Set):
             else:
                 V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
             return V.min(axis=1)
-        v = self.sets[0]._violation(P)
-        for s in self.sets[1:]:
+        parts = _flat(self)
+        v = parts[0]._violation(P)
+        for s in parts[1:]:
             v = np.minimum(v, s._violation(P))
         return v
 
@@ -72,7 +99,7 @@ class Union(Set):
 
     def bounding_box(self):
         """Return the box hull of the members' boxes. See :meth:`Set.bounding_box`."""
-        boxes = [s.bounding_box() for s in self.sets]
+        boxes = [s.bounding_box() for s in _flat(self)]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
     def to_dict(self) -> dict:
@@ -96,18 +123,19 @@ class Intersection(Set):
         self.dim = self.sets[0].dim
 
     def _violation(self, P):
-        v = self.sets[0]._violation(P)
-        for s in self.sets[1:]:
+        parts = _flat(self)
+        v = parts[0]._violation(P)
+        for s in parts[1:]:
             v = np.maximum(v, s._violation(P))
         return v
 
     def is_convex(self) -> bool:
         """Return whether every member is convex. See :meth:`Set.is_convex`."""
-        return all(s.is_convex() for s in self.sets)
+        return all(s.is_convex() for s in _flat(self))
 
     def bounding_box(self):
         """Return the intersection of the members' boxes. See :meth:`Set.bounding_box`."""
-        boxes = [s.bounding_box() for s in self.sets]
+        boxes = [s.bounding_box() for s in _flat(self)]
         return np.max([b[0] for b in boxes], axis=0), np.min([b[1] for b in boxes], axis=0)
 
     def to_dict(self) -> dict:
