@@ -177,13 +177,12 @@ def _ellipsoid_minus_boxes(rng, n, m, P=None):
     from oracle import random_spd
 
     E = pr.Ellipsoid(np.zeros(n), random_spd(rng, n, 0.3, 1.0) if P is None else P)
-    K = E
     boxes = []
     for _ in range(m):
         c = rng.uniform(-1.0, 1.0, n)
         w = rng.uniform(0.15, 0.4, n)
         boxes.append(pr.Box(c - w, c + w))
-        K = K - boxes[-1]
+    K = pr.Intersection(E, *[pr.Complement(b) for b in boxes])  # E minus every box
     x = 0.5 * (boxes[0].lo + boxes[0].hi)  # inside a hole
     return K, x
 
@@ -205,13 +204,7 @@ def test_cylinder_minus_boxes_in_a_fisher_metric_agrees_with_scip(seed):
     K, x = _ellipsoid_minus_boxes(rng, n, 8, P=P)
     K_ref = pr.Quadratic(P, c=-1.0)
     # the same holes, with the cylinder as a Quadratic for SCIP
-    holes = []
-    node = K
-    while isinstance(node, pr.Intersection):
-        holes.append(node.sets[1].set)
-        node = node.sets[0]
-    for b in reversed(holes):
-        K_ref = K_ref - b
+    K_ref = pr.Intersection(K_ref, *K.sets[1:])
     _scip_check(K, K_ref, x, metric=_fisher(rng, n, 1e2) + 0.1 * np.eye(n))
 
 
@@ -242,15 +235,7 @@ def test_a_set_of_a_thousand_leaves_is_answered():
     assert r.status is pr.Status.OPTIMAL, r
     assert K.contains(r.x, tol=1e-9)
     # the ellipsoid alone is a relaxation: its projection bounds the answer from below
-    E = pr.Ellipsoid(np.zeros(n), _inner_shape(K))
-    assert r.distance >= pr.project(E, x).distance - 1e-9
-
-
-def _inner_shape(K):
-    node = K
-    while isinstance(node, pr.Intersection):
-        node = node.sets[0]
-    return node.shape
+    assert r.distance >= pr.project(K.sets[0], x).distance - 1e-9
 
 
 @pytest.mark.parametrize("seed", range(2))
@@ -273,3 +258,23 @@ def test_union_of_many_ellipsoids_and_polytopes_agrees_with_scip(seed):
     assert r.status is pr.Status.OPTIMAL
     assert r.distance == pytest.approx(ref, rel=1e-7, abs=1e-9)
     _scip_check(U, U, x)
+
+
+def test_sets_nested_a_thousand_deep_are_evaluated_and_normalised():
+    """``K = K - B`` in a loop nests intersections; membership and the normal form cope."""
+    rng = np.random.default_rng(8)
+    n = 3
+    K = pr.Ball(np.zeros(n), 2.0)
+    C = rng.uniform(-2, 2, (1000, n))
+    for c in C:
+        K = K - pr.Box(c - 0.05, c + 0.05)
+    P = np.vstack([rng.uniform(-2.2, 2.2, (300, n)), C[:50]])  # some points in holes
+    in_ball = np.linalg.norm(P, axis=1) <= 2.0 - 1e-6
+    in_hole = (np.abs(P[:, None, :] - C[None]) < 0.05 - 1e-6).all(axis=2).any(axis=1)
+    clear = in_ball & ~in_hole
+    edge = np.linalg.norm(P, axis=1) > 2.0 + 1e-6
+    np.testing.assert_array_equal(K.contains(P)[clear | edge], clear[clear | edge])
+    assert not K.contains(C[:50]).any()  # box centres are removed
+    lo, hi = K.bounding_box()
+    np.testing.assert_allclose(lo, -2.0)
+    assert len(K.pieces) == 1 and len(K.pieces[0].disjunctions) == 1000
