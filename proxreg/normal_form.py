@@ -213,7 +213,7 @@ class Piece:
         for leaf in self.curved:
             try:
                 a, c = leaf.bounding_box()
-            except Exception:  # noqa: BLE001 - no box: no bound from it
+            except (NotImplementedError, ValueError, ArithmeticError):  # no box: no bound
                 continue
             lo, hi = np.maximum(lo, a), np.minimum(hi, c)
         return lo, hi
