@@ -176,7 +176,12 @@ def _parser() -> argparse.ArgumentParser:
                         formatter_class=_Formatter,
                         description="Redraw Figure 3 (mean and ±1 standard error over tasks) "
                                     "from a results.csv written by reproduce.")
-    pl.add_argument("--results", required=True, help="results.csv to read")
+    pl.add_argument("--results", required=True,
+                    help="results.csv to read (references.csv beside it adds the reference "
+                         "lines)")
+    pl.add_argument("--column", choices=("reward", "learner_reward"), default="reward",
+                    help="reward (no penalty) or learner_reward (PNAC with its penalty) "
+                         "(default reward)")
     pl.add_argument("--out", required=True,
                     help="figure to write; the format follows the suffix "
                          f"({', '.join(PLOT_FORMATS)}); a missing parent folder is created")
@@ -301,7 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             data = experiment.read_results(args.results)
             if not out.parent.exists():
                 log(f"created the folder {out.parent}")
-            plots.figure3(data, out)
+            refs = plots.read_references(Path(args.results).with_name("references.csv"))
+            plots.figure3(data, out, references=refs, column=args.column)
             print(f"wrote {out}")
             return 0
         if args.command == "sweep":
@@ -315,9 +321,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                                     runs_per_unit=args.runs_per_unit,
                                     progress=not args.no_progress, log=log)
         data = experiment.read_results(path)
-        fig = plots.figure3(data, path.parent / "figure3.png")
+        refs = plots.read_references(path.parent / "references.csv")
+        fig = plots.figure3(data, path.parent / "figure3.png", references=refs)
+        fig2 = plots.figure3(data, path.parent / "figure3_penalised.png", references=refs,
+                             column="learner_reward")
+        from proxreg_rl.experiment.analysis import verdict_table
+
         print(experiment.summary_table(data))
-        print(f"wrote {path} and {fig} in {time.perf_counter() - t0:.1f} s")
+        print()
+        print(verdict_table(data, refs))
+        print(f"wrote {path}, {fig} and {fig2} in {time.perf_counter() - t0:.1f} s")
         return 0
     except KeyboardInterrupt:
         print("proxreg-rl: interrupted; re-run the same command to continue", file=sys.stderr)

@@ -46,6 +46,7 @@ __all__ = [
     "PNAC",
     "Sample",
     "TwoStep",
+    "Unconstrained",
     "make_learner",
     "normalised_step",
 ]
@@ -146,8 +147,9 @@ def normalised_step(w: np.ndarray, fisher: np.ndarray, kind: str, size: float) -
         ``(m, d, d)`` Fisher estimates (used by ``"kl"``).
     kind : {"unit", "kl", "raw"}
         Normalisation (module docstring).
-    size : float
-        Step length (``"unit"``), KL bound ``eps`` (``"kl"``) or multiplier (``"raw"``).
+    size : float or numpy.ndarray
+        Step length (``"unit"``), KL bound ``eps`` (``"kl"``) or multiplier (``"raw"``); an
+        ``(m,)`` array gives each row its own (a per-task learning rate).
 
     Returns
     -------
@@ -155,6 +157,9 @@ def normalised_step(w: np.ndarray, fisher: np.ndarray, kind: str, size: float) -
         ``(m, d)``; rows with ``w = 0`` (or ``w^T F w = 0``) give a zero step.
 
     """
+    size = np.asarray(size, dtype=float)
+    if size.ndim == 1:
+        size = size[:, None]
     if kind == "raw":
         return size * w
     if kind == "unit":
@@ -198,8 +203,12 @@ class _Base:
             raise ValueError(f"`step` must be one of {STEPS}, got {self.step!r}")
         if self.projection not in PROJECTIONS:
             raise ValueError(f"`projection` must be one of {PROJECTIONS}, got {self.projection!r}")
-        if not (np.isfinite(self.step_size) and self.step_size > 0):
-            raise ValueError(f"`step_size` must be a positive number, got {self.step_size!r}")
+        size = np.asarray(self.step_size, dtype=float)
+        if size.ndim > 1 or not (np.all(np.isfinite(size)) and np.all(size > 0)) or size.size == 0:
+            raise ValueError(f"`step_size` must be a positive number or a 1-D array of them, "
+                             f"got {self.step_size!r}")
+        if size.ndim == 1:
+            object.__setattr__(self, "step_size", tuple(float(v) for v in size))
 
     # -- constraint helpers, row i uses constraint[i] (or the single one) ------------------
     def _rows(self, m: int) -> tuple[PaperConstraint, ...]:
@@ -528,8 +537,41 @@ class PNAC(_Base):
         )
 
 
-#: Method names of the protocol, in their canonical order.
-METHODS: dict[str, type[_Base]] = {"mann": Mann, "two_step": TwoStep, "pnac": PNAC}
+@dataclasses.dataclass(frozen=True)
+class Unconstrained(_Base):
+    r"""Plain eNAC natural-gradient ascent without any constraint: the reference learner.
+
+    ``theta <- theta + step_scale * w~``; ``step_scale`` defaults to ``0.72 = alpha * rho``,
+    the step Mann and two-step take inside ``K``, so the curves differ only by the
+    constraint.  The constraint is used for reporting only (``contains``: how often the
+    unconstrained iterate lies in ``K``; ``projected``: whether its step left ``K``).
+    """
+
+    step_scale: float = 0.72
+
+    def _init_projection(self, theta: np.ndarray) -> np.ndarray:
+        return theta
+
+    def advance(self, state: LearnerState, stage: int, sample: Sample) -> LearnerState:
+        """Consume the sample at ``theta`` and take the natural-gradient step."""
+        theta = state.theta
+        w, est = self._direction(sample, sample.returns)
+        new = theta + self.step_scale * w
+        m = len(theta)
+        return LearnerState(
+            iteration=state.iteration + 1, theta=new, aux=new, evaluations=state.evaluations + 1,
+            residual=np.linalg.norm(new - theta, axis=1), reward=sample.reward,
+            learner_reward=sample.reward, projection_distance=np.zeros(m),
+            projection_time=np.zeros(m), projected=~self.contains(new),
+            safeguarded=np.zeros(m, dtype=bool), rank_deficient=~est.full_rank,
+            uncertified=np.zeros(m, dtype=int),
+        )
+
+
+#: Method names of the protocol, in their canonical order (``enac``: the unconstrained
+#: reference learner).
+METHODS: dict[str, type[_Base]] = {"mann": Mann, "two_step": TwoStep, "pnac": PNAC,
+                                   "enac": Unconstrained}
 
 
 def make_learner(method: str, constraint: Any, **options: Any) -> _Base:

@@ -10,17 +10,23 @@ import numpy as np
 from proxreg_rl import systems as systems_mod
 from proxreg_rl.learners import METHODS
 
-__all__ = ["LABELS", "figure3"]
+__all__ = ["LABELS", "figure3", "read_references"]
 
 #: Display names of the methods.
-LABELS = {"mann": "Mann iteration", "two_step": "Two-step iteration", "pnac": "PNAC"}
-_COLORS = {"mann": "tab:blue", "two_step": "tab:green", "pnac": "tab:red"}
+LABELS = {"mann": "Mann iteration", "two_step": "Two-step iteration", "pnac": "PNAC",
+          "enac": "eNAC, unconstrained (reference)"}
+_COLORS = {"mann": "tab:blue", "two_step": "tab:green", "pnac": "tab:red", "enac": "0.45"}
+_STYLES = {"enac": "--"}
+#: Reference lines drawn from ``references.csv`` (column, label, style).
+REFERENCE_LINES = (("best_linear", "best linear policy", ("k", ":")),
+                   ("best_in_k", "best policy in K", ("tab:purple", "-.")),
+                   ("zero", "zero action", ("0.6", (0, (1, 3)))))
 _TITLES = {"spring_mass": "Simple mass (SM)", "double_spring_mass": "Double mass (DM)",
            "cartpole": "Cart-pole (CP)", "double_pendulum": "Double inverted pendulum (DIP)",
            "bicycle": "Bicycle (BK)", "arm": "Robotic arm (RA)"}
 
 
-def _curves(data: dict[str, np.ndarray], system: str, method: str):
+def _curves(data: dict[str, np.ndarray], system: str, method: str, column: str = "reward"):
     sel = (data["system"] == system) & (data["method"] == method)
     if not sel.any():
         return None
@@ -29,16 +35,37 @@ def _curves(data: dict[str, np.ndarray], system: str, method: str):
     grid = np.full((len(tasks), len(iters)), np.nan)
     ti = np.searchsorted(tasks, data["task"][sel])
     ii = np.searchsorted(iters, data["iteration"][sel])
-    grid[ti, ii] = data["reward"][sel]
+    grid[ti, ii] = data[column][sel]
     return iters, grid
 
 
-def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 120) -> Path:
+def read_references(path: str | os.PathLike) -> dict[str, np.ndarray] | None:
+    """Read a ``references.csv`` (None if it does not exist)."""
+    import csv
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return None
+    return {k: (np.array([r[k] for r in rows]) if k == "system" else
+                np.array([float(r[k]) for r in rows])) for k in rows[0]}
+
+
+def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 120,
+            references: dict[str, np.ndarray] | None = None, column: str = "reward",
+            title: str | None = None) -> Path:
     """Draw the Figure 3 panels from results columns (:func:`~proxreg_rl.experiment.read_results`).
 
-    Each panel shows, per method, the mean over tasks of the average reward per step and a
-    band of +/- one standard error of that mean over tasks.  A panel whose rewards span more
-    than three orders of magnitude uses a symmetric-log y axis.
+    Each panel shows, per method, the mean over tasks of ``column`` (``reward``: the average
+    reward per step; ``learner_reward``: the same with PNAC's penalty, what PNAC optimises) and a
+    band of +/- one standard error of that mean over tasks; the unconstrained eNAC learner is
+    dashed grey.  With ``references`` (:func:`read_references`) each panel also shows the mean
+    over the panel's tasks of the zero-action, best-linear and best-in-K rewards.  A panel
+    whose rewards span more than three orders of magnitude uses a symmetric-log y axis.  The
+    format follows the suffix of ``path`` (png, pdf, svg).
 
     Returns
     -------
@@ -63,7 +90,7 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
     for ax, name in zip(axes.flat, names, strict=False):
         lo, hi = np.inf, -np.inf
         for method in methods:
-            got = _curves(data, name, method)
+            got = _curves(data, name, method, column)
             if got is None:
                 continue
             iters, grid = got
@@ -72,10 +99,19 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
             se = (np.nanstd(grid, axis=0, ddof=1) / np.sqrt(grid.shape[0])
                   if grid.shape[0] > 1 else np.zeros_like(mean))
             ax.plot(iters, mean, color=_COLORS.get(method), lw=1.6,
-                    label=LABELS.get(method, method))
+                    ls=_STYLES.get(method, "-"), label=LABELS.get(method, method))
             ax.fill_between(iters, mean - se, mean + se, color=_COLORS.get(method), alpha=0.2,
                             lw=0)
             lo, hi = min(lo, np.nanmin(mean - se)), max(hi, np.nanmax(mean + se))
+        if references is not None:
+            sel = references["system"] == name
+            tasks_here = np.unique(data["task"][data["system"] == name])
+            sel &= np.isin(references["task"], tasks_here)
+            if sel.any():
+                for col, label, (color, ls) in REFERENCE_LINES:
+                    v = float(np.mean(references[col][sel]))
+                    ax.axhline(v, color=color, ls=ls, lw=1.1, label=label)
+                    lo, hi = min(lo, v), max(hi, v)
         if np.isfinite(lo) and np.isfinite(hi) and lo < 0 and abs(lo) > 1e3 * max(abs(hi), 1e-12):
             ax.set_yscale("symlog", linthresh=max(abs(hi), 1e-3))
         ax.set_title(_TITLES.get(name, name), fontsize=11)
@@ -85,11 +121,14 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(methods), frameon=False,
-               bbox_to_anchor=(0.5, 1.0))
-    fig.text(0.5, 0.005, f"lines: mean over {n_tasks} tasks; shaded: ±1 standard error over tasks",
-             ha="center", fontsize=9)
-    fig.tight_layout(rect=(0, 0.03, 1, 0.95))
+    fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 4), frameon=False,
+               bbox_to_anchor=(0.5, 1.0), fontsize=9)
+    what = ("reward the learner optimises (PNAC: with its penalty)" if column == "learner_reward"
+            else "average reward per step (no penalty)")
+    fig.text(0.5, 0.005, f"{title + ': ' if title else ''}{what}; lines: mean over {n_tasks} "
+             "tasks; shaded: ±1 standard error over tasks", ha="center", fontsize=9)
+    top = 0.95 if len(labels) <= 4 else 0.91
+    fig.tight_layout(rect=(0, 0.03, 1, top))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix.lower().lstrip(".") or "png"

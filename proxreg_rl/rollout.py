@@ -1,8 +1,29 @@
-"""Batched rollouts of a policy on every task of a system at once.
+"""The one batched rollout of linear Gaussian policies on the systems.
 
-:func:`rollout` runs a policy with its own sampling; :func:`batched_rollout` runs the policies
-of ``m`` runs with pre-drawn noise (:func:`draw_noise`) and returns the eNAC statistics the
-learners need.
+Every rollout of the project goes through the kernels of this module (:func:`simulate`):
+
+* ``"linear"`` for Euler-integrated linear systems: the policy folded into the closed-loop
+  matrix ``I + dt (A + B K^T)`` of the system's own ``A`` and ``B``;
+* ``"arm"`` for the arm: RK4 of :func:`proxreg_rl.systems.arm.arm_accelerations` (the arm's one
+  physics, also behind ``Arm.derivative``) on component-major arrays, ~8x faster than the
+  ``(..., 4)`` layout;
+* ``"generic"`` for anything else: the system's ``derivative`` through the shared integrator.
+
+Episode handling (``episode``):
+
+* ``"legacy"``: after each step the system's clip and angle wrap, then every component is
+  clipped to ``[-STATE_BOUND, STATE_BOUND]`` (counted in ``n_clipped``); a NaN raises
+  ``FloatingPointError`` (:func:`bound_states`, the one state bound);
+* ``"terminate"``: no clip and no wrap (a wrap has no meaning in a linearised model); an
+  episode ends at the first state with ``||x|| > state_limit``; from then on each step costs
+  ``state_limit`` (an absorbing state at the limit) and adds no score.  So no diverging
+  state weighs more than ``state_limit`` per step.  ``n_clipped`` counts the terminated
+  (trajectory, step) pairs.
+
+:func:`rollout` returns whole trajectories from a policy object and a generator;
+:func:`batched_rollout` returns only the eNAC statistics of ``m`` runs from pre-drawn noise
+(:func:`draw_noise`), with every per-run sum reduced run by run so that a run's numbers do not
+depend on the other runs of the batch.
 """
 
 from __future__ import annotations
@@ -13,14 +34,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from proxreg_rl.policies import LinearGaussianPolicy
 from proxreg_rl.systems.base import START_STD, check_n_tasks, check_rng
-from proxreg_rl.systems.integrate import apply_limits
+from proxreg_rl.systems.integrate import apply_limits, integrate_step
 
 if TYPE_CHECKING:
     from proxreg_rl.learners import Sample
 
-__all__ = ["STATE_BOUND", "Rollouts", "batched_rollout", "draw_noise", "rollout", "rollout_path"]
+__all__ = ["EPISODES", "STATE_BOUND", "Rollouts", "batched_rollout", "bound_states", "draw_noise",
+           "rollout", "rollout_path", "simulate"]
+
+#: Episode handling rules (module docstring).
+EPISODES = ("legacy", "terminate")
 
 #: Every state component is clipped to ``[-STATE_BOUND, STATE_BOUND]`` after each step, so a
 #: wildly unstable policy gives large but finite states, rewards and scores, never NaN.
@@ -69,20 +93,6 @@ class Rollouts:
         )
 
 
-def _bound_states(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clip states to the finite bound; return them and the per-task count of clipped rows."""
-    if np.isnan(states).any():
-        raise FloatingPointError(
-            "a system step produced NaN; the policy parameters are probably non-finite or "
-            "too large for the state bound to contain"
-        )
-    out_of_bound = np.abs(states) > STATE_BOUND
-    if not out_of_bound.any():
-        return states, np.zeros(states.shape[0], dtype=int)
-    counts = out_of_bound.any(axis=-1).sum(axis=tuple(range(1, states.ndim - 1)))
-    return np.clip(states, -STATE_BOUND, STATE_BOUND), counts
-
-
 def rollout(
     system: Any,
     policy: Any,
@@ -95,6 +105,8 @@ def rollout(
     rng: np.random.Generator | None = None,
     noise: Any = None,
     start_states: Any = None,
+    episode: str = "legacy",
+    state_limit: float | None = None,
 ) -> Rollouts:
     """Run ``n_traj`` episodes of ``horizon`` steps on every task of ``system``.
 
@@ -122,6 +134,8 @@ def rollout(
         step ``t`` takes ``u_t = K^T x_t + sigma * noise[:, :, t]`` instead of drawing from
         ``rng``. Lets a caller give each task its own random stream
         (:func:`batched_rollout`).
+    episode, state_limit : str, float, optional
+        Episode handling (module docstring); ``state_limit`` is needed by ``"terminate"``.
     start_states : array_like, optional
         ``(n_tasks, n_traj, state_dim)`` start states ``x_0``, used instead of
         ``system.reset(n_traj, rng=rng)``.
@@ -133,9 +147,11 @@ def rollout(
 
     Notes
     -----
-    The loop over time is a Python loop; each step is vectorised over tasks and
-    trajectories. After every step the state is clipped to ``|x| <= STATE_BOUND`` and the
-    clipped rows are counted in ``n_clipped``; a NaN raises ``FloatingPointError``.
+    The states come from :func:`simulate` (one kernel for every rollout of the project). With
+    the default ``episode="legacy"`` every state is clipped to ``|x| <= STATE_BOUND`` after
+    each step and the clipped rows are counted in ``n_clipped``; a NaN raises
+    ``FloatingPointError``. The noise is drawn from ``rng`` as the start states
+    ``(n_tasks, n_traj, state_dim)`` and then ``(n_tasks, n_traj, action_dim)`` per step.
 
     """
     if noise is None or start_states is None:
@@ -156,13 +172,8 @@ def rollout(
         )
     if not np.all(np.isfinite(theta)):
         raise ValueError("`theta` must be finite")
-
     n_tasks, ds, da = system.n_tasks, system.state_dim, system.action_dim
-    if noise is not None:
-        noise = np.asarray(noise, dtype=float)
-        if noise.shape != (n_tasks, n_traj, horizon, da):
-            raise ValueError(f"`noise` must have shape ({n_tasks}, {n_traj}, {horizon}, {da}), "
-                             f"got {noise.shape}")
+    sigma = policy._check_sigma(sigma, n_tasks, 2)
     if start_states is None:
         x = system.reset(n_traj, rng=rng)
     else:
@@ -170,93 +181,94 @@ def rollout(
         if x.shape != (n_tasks, n_traj, ds):
             raise ValueError(f"`start_states` must have shape ({n_tasks}, {n_traj}, {ds}), "
                              f"got {x.shape}")
-    states = np.empty((n_tasks, n_traj, horizon, ds))
-    actions = np.empty((n_tasks, n_traj, horizon, da))
-    rewards = np.empty((n_tasks, n_traj, horizon))
-    psi = np.zeros((n_tasks, n_traj, policy.n_params))
-    n_clipped = np.zeros(n_tasks, dtype=int)
-
-    discount = 1.0
-    with np.errstate(over="ignore"):
-        for t in range(horizon):
-            eps = None if noise is None else noise[:, :, t]
-            u = policy.sample(theta, x, sigma, rng=rng, noise=eps)
-            states[:, :, t] = x
-            actions[:, :, t] = u
-            rewards[:, :, t] = system.reward(x, u)
-            psi += discount * policy.grad_log_prob(theta, x, u, sigma)
-            discount *= gamma
-            if t + 1 < horizon:
-                x, clipped = _bound_states(system.step(x, u))
-                n_clipped += clipped
-
-    returns = rewards @ (float(gamma) ** np.arange(horizon))
-    return Rollouts(
-        states=states,
-        actions=actions,
-        rewards=rewards,
-        psi=psi,
-        returns=returns,
-        average_reward=rewards.mean(axis=(1, 2)),
-        n_clipped=n_clipped,
-    )
+    if noise is None:
+        eps = rng.standard_normal((horizon, n_tasks, n_traj, da))  # the per-step draws, at once
+    else:
+        noise = np.asarray(noise, dtype=float)
+        if noise.shape != (n_tasks, n_traj, horizon, da):
+            raise ValueError(f"`noise` must have shape ({n_tasks}, {n_traj}, {horizon}, {da}), "
+                             f"got {noise.shape}")
+        eps = noise.transpose(2, 0, 1, 3)
+    gains = theta.reshape(n_tasks, ds, da)
+    sig = sigma[:, None, :]
+    states, n_clipped, t_end = simulate(system, gains, sig, x, eps, episode=episode,
+                                        state_limit=state_limit)
+    states = states.transpose(1, 2, 0, 3)  # (n_tasks, E, H, ds)
+    eps = eps.transpose(1, 2, 0, 3)
+    actions = np.einsum("kij,keti->ketj", gains, states) + sig[:, :, None, :] * eps
+    alive = np.arange(horizon) < t_end[..., None]  # (n_tasks, E, H)
+    rewards = np.where(alive, system.reward(states, actions), -_limit(episode, state_limit))
+    disc = float(gamma) ** np.arange(horizon)
+    z = np.where(alive[..., None], eps / sig[:, :, None, :], 0.0)
+    psi = np.einsum("keti,ketj,t->keij", states, z, disc).reshape(n_tasks, n_traj, -1)
+    returns = rewards @ disc
+    return Rollouts(states=states, actions=actions, rewards=rewards, psi=psi, returns=returns,
+                    average_reward=rewards.mean(axis=(1, 2)), n_clipped=n_clipped)
 
 
-# -- the protocol's batched rollout -------------------------------------------------------
-def draw_noise(rngs: Sequence[np.random.Generator], system: Any, n_traj: int, horizon: int
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """Draw each run's start and action noise from its own generator, in one call per run.
+def _limit(episode: str, state_limit: float | None) -> float:
+    if episode not in EPISODES:
+        raise ValueError(f"`episode` must be one of {EPISODES}, got {episode!r}")
+    if episode == "legacy":
+        return 0.0
+    if state_limit is None or not (np.isfinite(state_limit) and state_limit > 0):
+        raise ValueError(f"episode 'terminate' needs a positive finite `state_limit`, got "
+                         f"{state_limit!r}")
+    return float(state_limit)
 
-    Returns ``start (m, n_traj, state_dim)`` and ``action (horizon, m, n_traj, action_dim)``;
-    the order within a run's draw (start noise first, then step by step) is the order in which
-    :func:`proxreg_rl.rollout.rollout` draws, so a single run reproduces it exactly.
+
+def bound_states(x: np.ndarray, n_clipped: np.ndarray | None = None) -> np.ndarray:
+    """Clip every component to ``[-STATE_BOUND, STATE_BOUND]``; the one state bound.
+
+    ``x`` is ``(m, ..., state_dim)``; ``n_clipped`` (``(m,)`` int, updated in place) counts the
+    rows (all but the first and last axes) that had a component beyond the bound or infinite.
+    A NaN raises ``FloatingPointError`` (a policy whose states overflow is not representable).
+    Returns ``x`` itself when nothing is out of bound.
     """
-    ds, da = system.state_dim, system.action_dim
-    n0 = n_traj * ds
-    flat = np.stack([r.standard_normal(n0 + horizon * n_traj * da) for r in rngs])
-    start = flat[:, :n0].reshape(len(rngs), n_traj, ds)
-    action = flat[:, n0:].reshape(len(rngs), horizon, n_traj, da).transpose(1, 0, 2, 3)
-    return start, action
-
-
-def rollout_path(system: Any) -> str:
-    """Which implementation :func:`batched_rollout` uses for ``system``.
-
-    ``"linear"`` for Euler-integrated systems whose parameters expose ``A`` and ``B`` (the
-    derivative is ``A x + B u``; checked by the tests for every such system), ``"arm"`` for
-    the robotic arm, ``"generic"`` otherwise.
-    """
-    if system.integrator == "euler" and hasattr(system.params, "A") and hasattr(system.params, "B"):
-        return "linear"
-    if system.name == "arm" and not system.clip and not system.wrap:
-        return "arm"
-    return "generic"
-
-
-def _bound(x: np.ndarray, n_clipped: np.ndarray) -> np.ndarray:
     if x.max() <= STATE_BOUND and x.min() >= -STATE_BOUND:  # fast check (False on NaN)
         return x
+    if np.isnan(x).any():
+        raise FloatingPointError(
+            "a system step produced NaN; the policy parameters are probably non-finite or "
+            "too large for the state bound to contain")
     bad = ~(np.abs(x) <= STATE_BOUND)
-    if bad.any():
-        if np.isnan(x).any():
-            raise FloatingPointError("a system step produced NaN")
-        n_clipped += bad.any(axis=-1).sum(axis=1)
-        x = np.clip(x, -STATE_BOUND, STATE_BOUND)
-    return x
+    if n_clipped is not None:
+        n_clipped += bad.any(axis=-1).reshape(x.shape[0], -1).sum(axis=1)
+    return np.clip(x, -STATE_BOUND, STATE_BOUND)
 
 
-def _states_generic(system, gains, sig, x, action_noise, states, n_clipped):
-    # The shared rollout (proxreg_rl.rollout.rollout) with this batch's pre-drawn noise: the
-    # policy's own sampling, the system's own step and limits, the same state bound.
-    horizon, m, n_traj, da = action_noise.shape
-    policy = LinearGaussianPolicy(states.shape[-1], da)
-    ro = rollout(system, policy, gains.reshape(m, -1), sig[:, 0, :], n_traj=n_traj,
-                 horizon=horizon, noise=action_noise.transpose(1, 2, 0, 3), start_states=x)
-    states[...] = ro.states.transpose(2, 0, 1, 3)
-    n_clipped += ro.n_clipped
+class _Episode:
+    """Post-step handling of a batch (module docstring); ``after(x_next, x, t)``."""
+
+    def __init__(self, system: Any, episode: str, state_limit: float | None, m: int,
+                 n_traj: int, horizon: int) -> None:
+        self.limit = _limit(episode, state_limit)
+        self.legacy = episode == "legacy"
+        self.clip, self.wrap = system.clip, system.wrap
+        self.n_clipped = np.zeros(m, dtype=int)
+        self.t_end = np.full((m, n_traj), horizon, dtype=int)
+        self.alive = np.ones((m, n_traj), dtype=bool)
+        self.horizon = horizon
+
+    def after(self, x_next: np.ndarray, x: np.ndarray, t: int) -> np.ndarray:
+        if self.legacy:
+            return bound_states(apply_limits(x_next, self.clip, self.wrap), self.n_clipped)
+        sq = np.einsum("...i,...i->...", x_next, x_next)
+        over = ~(sq <= self.limit**2)  # NaN and inf terminate too
+        if not over.any():
+            return x_next
+        ended = over & self.alive
+        if ended.any():
+            self.t_end[ended] = t + 1
+            self.alive &= ~over
+        return np.where(self.alive[..., None], x_next, x)
+
+    def finish(self) -> None:
+        if not self.legacy:
+            self.n_clipped[:] = (self.horizon - self.t_end).sum(axis=1)
 
 
-def _states_linear(system, gains, sig, x, action_noise, states, n_clipped):
+def _states_linear(system, gains, sig, x, action_noise, states, ep):
     # x' = x + dt (A x + B u), u = K^T x + sigma eps  =>  x' = M x + dt B sigma eps
     horizon = states.shape[0]
     a, b, dt = system.params.A, system.params.B, system.dt
@@ -267,37 +279,22 @@ def _states_linear(system, gains, sig, x, action_noise, states, n_clipped):
     for j in range(1, b.shape[-1]):
         drive = drive + b[None, :, None, :, j] * scaled[..., j, None]
     drive *= dt  # dt B sigma eps, (H, m, E, ds)
-    clip, wrap = system.clip, system.wrap
     for t in range(horizon):
         states[t] = x
         if t + 1 == horizon:
             break
-        x = _bound(apply_limits(np.matmul(x, mt) + drive[t], clip, wrap), n_clipped)
+        x = ep.after(np.matmul(x, mt) + drive[t], x, t)
 
 
-def _states_arm(system, gains, sig, x, action_noise, states, n_clipped):
-    # The arm's equations (proxreg_rl.systems.arm.arm_derivative) in component-major form:
-    # the same formulas on contiguous (m, E) arrays, ~8x faster than the (m, E, 4) layout.
-    # tests/rl/test_experiment.py checks it against arm_derivative.
-    p = system.params
-    def col(v):
-        return (np.asarray(v, dtype=float)[:, None])
-    m22 = col(p.m2 * p.l2**2)
-    c = col(p.m2 * p.l1 * p.l2)
-    base11 = col((p.m1 + p.m2) * p.l1**2) + m22
-    bv = col(p.friction)
+def _states_arm(system, gains, sig, x, action_noise, states, ep):
+    from proxreg_rl.systems.arm import arm_accelerations, arm_constants
+
+    const = arm_constants(system.params, 2)
     dt = system.dt
     horizon = states.shape[0]
 
     def f(q2, dq1, dq2, tau1, tau2):
-        cos2, sin2 = np.cos(q2), np.sin(q2)
-        m12 = m22 + c * cos2
-        m11 = base11 + 2.0 * c * cos2
-        h = c * sin2
-        rhs1 = tau1 + h * (2.0 * dq1 * dq2 + dq2**2) - bv * dq1
-        rhs2 = tau2 - h * dq1**2 - bv * dq2
-        det = m11 * m22 - m12**2
-        return dq1, dq2, (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
+        return (dq1, dq2) + arm_accelerations(q2, dq1, dq2, tau1, tau2, const)
 
     q = [np.ascontiguousarray(x[..., i]) for i in range(4)]
     g = [[gains[:, i, j, None] for j in range(2)] for i in range(4)]
@@ -308,41 +305,123 @@ def _states_arm(system, gains, sig, x, action_noise, states, n_clipped):
         tau = [g[0][j] * q[0] + g[1][j] * q[1] + g[2][j] * q[2] + g[3][j] * q[3]
                + sig[:, :, j] * action_noise[t, :, :, j] for j in range(2)]
         k1 = f(q[1], q[2], q[3], *tau)
-        s2 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k1, strict=False)]
+        s2 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k1, strict=True)]
         k2 = f(s2[1], s2[2], s2[3], *tau)
-        s3 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k2, strict=False)]
+        s3 = [qi + 0.5 * dt * ki for qi, ki in zip(q, k2, strict=True)]
         k3 = f(s3[1], s3[2], s3[3], *tau)
-        s4 = [qi + dt * ki for qi, ki in zip(q, k3, strict=False)]
+        s4 = [qi + dt * ki for qi, ki in zip(q, k3, strict=True)]
         k4 = f(s4[1], s4[2], s4[3], *tau)
-        q = [qi + (dt / 6.0) * (a + 2.0 * b + 2.0 * cc + d)
-             for qi, a, b, cc, d in zip(q, k1, k2, k3, k4, strict=False)]
-        worst = np.maximum.reduce([np.abs(qi) for qi in q])
-        if not (worst <= STATE_BOUND).all():
-            xs = _bound(np.stack(q, axis=-1), n_clipped)
-            q = [np.ascontiguousarray(xs[..., i]) for i in range(4)]
+        new = [qi + (dt / 6.0) * (a + 2.0 * b + 2.0 * cc + d)
+               for qi, a, b, cc, d in zip(q, k1, k2, k3, k4, strict=True)]
+        if ep.legacy and not ep.clip and not ep.wrap:
+            worst = np.maximum.reduce([np.abs(qi) for qi in new])
+            if (worst <= STATE_BOUND).all():
+                q = new
+                continue
+        xs = ep.after(np.stack(new, axis=-1), states[t], t)
+        q = [np.ascontiguousarray(xs[..., i]) for i in range(4)]
+
+
+def _states_generic(system, gains, sig, x, action_noise, states, ep):
+    horizon = states.shape[0]
+    for t in range(horizon):
+        states[t] = x
+        if t + 1 == horizon:
+            break
+        u = np.einsum("kij,kei->kej", gains, x) + sig * action_noise[t]
+        nxt = integrate_step(system.derivative, x, u, system.dt, system.integrator)
+        x = ep.after(nxt, x, t)
 
 
 _PATHS = {"generic": _states_generic, "linear": _states_linear, "arm": _states_arm}
 
 
+def simulate(system: Any, gains: np.ndarray, sig: np.ndarray, x0: np.ndarray,
+             action_noise: np.ndarray, *, episode: str = "legacy",
+             state_limit: float | None = None, path: str | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate ``m`` closed loops ``u = K^T x + sigma eps``: the one kernel of every rollout.
+
+    Parameters
+    ----------
+    system : System
+        ``m`` rows (tasks, possibly repeated).
+    gains : numpy.ndarray
+        ``(m, state_dim, action_dim)``: ``K`` per row.
+    sig : numpy.ndarray
+        ``(m, 1, action_dim)`` standard deviations.
+    x0 : numpy.ndarray
+        ``(m, n_traj, state_dim)`` start states.
+    action_noise : numpy.ndarray
+        ``(horizon, m, n_traj, action_dim)`` standard normal ``eps``.
+    episode, state_limit : str, float
+        Episode handling (module docstring).
+    path : {"linear", "arm", "generic"}, optional
+        Kernel (default :func:`rollout_path`); all agree to rounding.
+
+    Returns
+    -------
+    states : numpy.ndarray
+        ``(horizon, m, n_traj, state_dim)``.
+    n_clipped : numpy.ndarray
+        ``(m,)`` clipped (legacy) or terminated (terminate) (trajectory, step) pairs.
+    t_end : numpy.ndarray
+        ``(m, n_traj)``: the steps before termination (``horizon`` if none).
+
+    """
+    horizon, m, n_traj, _ = action_noise.shape
+    states = np.empty((horizon, m, n_traj, system.state_dim))
+    ep = _Episode(system, episode, state_limit, m, n_traj, horizon)
+    with np.errstate(over="ignore", invalid="ignore"):
+        _PATHS[path or rollout_path(system)](system, gains, sig, np.asarray(x0, dtype=float),
+                                             action_noise, states, ep)
+    ep.finish()
+    return states, ep.n_clipped, ep.t_end
+
+
+# -- the protocol's batched rollout -------------------------------------------------------
+def draw_noise(rngs: Sequence[np.random.Generator], system: Any, n_traj: int, horizon: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Draw each run's start and action noise from its own generator, in one call per run.
+
+    Returns ``start (m, n_traj, state_dim)`` and ``action (horizon, m, n_traj, action_dim)``;
+    for one run the order (start noise first, then step by step) is the order in which
+    :func:`rollout` draws, so a single run reproduces it exactly.
+    """
+    ds, da = system.state_dim, system.action_dim
+    n0 = n_traj * ds
+    flat = np.stack([r.standard_normal(n0 + horizon * n_traj * da) for r in rngs])
+    start = flat[:, :n0].reshape(len(rngs), n_traj, ds)
+    action = flat[:, n0:].reshape(len(rngs), horizon, n_traj, da).transpose(1, 0, 2, 3)
+    return start, action
+
+
+def rollout_path(system: Any) -> str:
+    """Which kernel :func:`simulate` uses for ``system``.
+
+    ``"linear"`` for Euler-integrated systems whose parameters expose ``A`` and ``B`` (the
+    derivative is ``A x + B u``; checked by the tests for every such system), ``"arm"`` for
+    the robotic arm, ``"generic"`` otherwise.
+    """
+    if system.integrator == "euler" and hasattr(system.params, "A") and hasattr(system.params, "B"):
+        return "linear"
+    if system.name == "arm" and system.integrator == "rk4":
+        return "arm"
+    return "generic"
+
+
 def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noise: np.ndarray,
-                    action_noise: np.ndarray, gamma: float, *, path: str | None = None
+                    action_noise: np.ndarray, gamma: float, *, path: str | None = None,
+                    episode: str = "legacy", state_limit: float | None = None
                     ) -> tuple[Sample, np.ndarray]:
     """Roll out ``m`` linear Gaussian policies on the ``m`` rows of ``system`` with given noise.
 
     The noise is an input (so that each run's noise comes from its own generator), and only
-    what eNAC needs is kept.  The ``"generic"`` path is :func:`proxreg_rl.rollout.rollout` itself
-    (given that noise and the start states); the statistics are then formed here from the states
-    and the noise (score ``s_i eps_j / sigma_j``) as run-major sums, so that a run's numbers do
-    not depend on the other runs in the batch.
-
-    Why the two fast paths exist: the protocol's systems all take them (five linear systems and
-    the arm), and they are 2-3x faster per rollout than the shared path (measured with 30 runs x
-    50 trajectories x 150 steps: spring_mass 32 vs 105 ms, cartpole 54 vs 134 ms, arm 95 vs
-    212 ms). The linear path's closed-loop matrix also rounds differently from ``x + dt (A x +
-    B u)`` (relative 1e-16 to 1e-8 on ``psi``), so switching the linear systems to the shared
-    path would change the published protocol numbers. Both fast paths are checked against the
-    shared one by ``tests/rl/test_experiment.py``.
+    what eNAC needs is kept: per episode the discounted score sum ``psi`` (score
+    ``x_i eps_j / sigma_j``), the discounted return and cost return, and per row the mean
+    reward per step.  Every per-run statistic is an elementwise product followed by a sum along
+    the last, contiguous axis of a run-major array, so a run's numbers do not depend on which
+    (or how many) other runs share the batch: bitwise reproducible under resume and batching.
 
     Parameters
     ----------
@@ -357,17 +436,16 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     gamma : float
         Discount.
     path : {"generic", "linear", "arm"}, optional
-        Implementation (default :func:`rollout_path`).  ``"generic"`` steps the system's own
-        ``derivative`` with the shared integrator; ``"linear"`` folds the policy into the
-        closed-loop matrix ``I + dt (A + B K^T)`` of the system's ``A``, ``B``; ``"arm"`` runs
-        the arm's equations on component-major arrays. All agree to rounding.
+        Kernel of :func:`simulate` (default :func:`rollout_path`).
+    episode, state_limit : str, float, optional
+        Episode handling (module docstring).
 
     Returns
     -------
     sample : Sample
         eNAC statistics per row.
     n_clipped : numpy.ndarray
-        ``(m,)`` (trajectory, step) pairs clipped at the state bound.
+        ``(m,)`` clipped or terminated (trajectory, step) pairs.
 
     """
     from proxreg_rl.learners import Sample  # lazily: learners imports proxreg
@@ -377,14 +455,8 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     gains = theta.reshape(m, ds, da)
     sig = sigma[:, None, :]
     x = system.start_mean[:, None, :] + START_STD * start_noise
-    states = np.empty((horizon, m, n_traj, ds))
-    n_clipped = np.zeros(m, dtype=int)
-    run = _PATHS[path or rollout_path(system)]
-    with np.errstate(over="ignore", invalid="ignore"):
-        run(system, gains, sig, x, action_noise, states, n_clipped)
-    # Every per-run statistic below is an elementwise product followed by a sum along the
-    # last, contiguous axis of a run-major array, so that a run's numbers do not depend on
-    # which (or how many) other runs share the batch: bitwise reproducible under resume.
+    states, n_clipped, t_end = simulate(system, gains, sig, x, action_noise, episode=episode,
+                                        state_limit=state_limit, path=path)
     disc = float(gamma) ** np.arange(horizon)
     s_r = np.ascontiguousarray(states.transpose(1, 2, 3, 0))  # (m, E, ds, H)
     z_r = np.ascontiguousarray((action_noise / sig).transpose(1, 2, 3, 0))  # (m, E, da, H)
@@ -393,6 +465,10 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     for i in range(1, ds):
         sq = sq + s_r[:, :, i] ** 2
     cost = np.sqrt(sq)  # ||x_t - x_g|| with the goal at the origin; (m, E, H)
+    if episode != "legacy" and (t_end < horizon).any():
+        alive = np.arange(horizon) < t_end[..., None]  # (m, E, H)
+        cost = np.where(alive, cost, _limit(episode, state_limit))
+        z_r = z_r * alive[:, :, None, :]
     cost_returns = np.sum(cost * disc, axis=-1)
     s_disc = s_r * disc
     psi = np.empty((m, n_traj, ds, da))
@@ -403,5 +479,3 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     sample = Sample(psi=psi.reshape(m, n_traj, ds * da), returns=-cost_returns,
                     cost_returns=cost_returns, reward=-mean_cost, cost=mean_cost)
     return sample, n_clipped
-
-

@@ -86,14 +86,22 @@ def _names_ok(valid: Sequence[str]) -> Callable[[Any], bool]:
     return lambda v: bool(v) and all(n in valid for n in v) and len(set(v)) == len(v)
 
 
-#: Start rules of the policy gains (``gains``).
-GAIN_RULES = ("uniform",)
-#: Rules for the constraint constant ``k`` (``k_rule``).
-K_RULES = ("initial_gains",)
-#: Start-state rules (``start``).
+#: Start rules of the policy gains (``gains``): ``uniform`` ``U[0, 1]`` (the seed's), ``lqr``
+#: the LQR gain of the task's model for ``Q = I, R = gains_r I`` (a stabilising start).
+GAIN_RULES = ("uniform", "lqr")
+#: Rules for the constraint constant ``k`` (``k_rule``): ``initial_gains``
+#: ``k = k_scale ||theta0_{1:n-1}||^2``; ``lqr``: ``k = k_scale max(||theta_r,1:n-1||^2,
+#: theta_r,n^2)`` with ``theta_r`` the LQR gain for ``R = k_r I``, which then lies in ``K``
+#: (for ``k_scale <= 1``).
+K_RULES = ("initial_gains", "lqr")
+#: Start-state rules (``start``): ``uniform``: means ``U[0, start_scale * start_high]``.
 START_RULES = ("uniform",)
-#: Episode handling (``episode``).
-EPISODE_RULES = ("legacy",)
+#: Episode handling (``episode``; :mod:`proxreg_rl.rollout`).
+EPISODE_RULES = ("legacy", "terminate")
+#: Learning-rate rules (``rate``): ``fixed`` (``step_size`` as given), ``kl_first`` (with
+#: ``step = "raw"``: one rate per task, ``sqrt(2 step_size / w0^T F0 w0)``, so that the first
+#: natural-gradient step from ``theta0`` has KL bound ``step_size``; then fixed).
+RATE_RULES = ("fixed", "kl_first")
 
 _SPECS: dict[str, _Spec] = {
     # run fields
@@ -123,12 +131,22 @@ _SPECS: dict[str, _Spec] = {
                      "multiplier of the constraint constant k"),
     "k_rule": _Spec(str, f"one of {', '.join(K_RULES)}", _choice(K_RULES),
                     "how k is chosen per task"),
+    "k_r": _Spec(float, "a positive number", lambda v: v > 0 and math.isfinite(v),
+                 "action weight R of the LQR gain that sets k (k_rule lqr)"),
     "gains": _Spec(str, f"one of {', '.join(GAIN_RULES)}", _choice(GAIN_RULES),
                    "start rule of the policy gains theta0"),
+    "gains_r": _Spec(float, "a positive number", lambda v: v > 0 and math.isfinite(v),
+                     "action weight R of the LQR start gain (gains lqr)"),
     "start": _Spec(str, f"one of {', '.join(START_RULES)}", _choice(START_RULES),
                    "start-state rule"),
+    "start_scale": _Spec(float, "a positive number", lambda v: v > 0 and math.isfinite(v),
+                         "start means U[0, start_scale * the system's start_high]"),
     "episode": _Spec(str, f"one of {', '.join(EPISODE_RULES)}", _choice(EPISODE_RULES),
                      "episode handling of diverging states"),
+    "state_limit": _Spec(float, "a non-negative number", lambda v: v >= 0 and math.isfinite(v),
+                         "||x|| that ends an episode (episode terminate; 0: unset)"),
+    "rate": _Spec(str, f"one of {', '.join(RATE_RULES)}", _choice(RATE_RULES),
+                  "learning-rate rule"),
     "alpha": _Spec(float, "a number in (0, 1]", lambda v: 0.0 < v <= 1.0,
                    "Mann / two-step averaging weight"),
     "beta": _Spec(float, "a number in (0, 1]", lambda v: 0.0 < v <= 1.0,
@@ -196,9 +214,14 @@ class SystemSettings:
     step_size: float
     k_scale: float
     k_rule: str
+    k_r: float
     gains: str
+    gains_r: float
     start: str
+    start_scale: float
     episode: str
+    state_limit: float
+    rate: str
     alpha: float
     beta: float
     rho: float
@@ -212,6 +235,9 @@ class SystemSettings:
         opts: dict[str, Any] = {"step": self.step, "step_size": self.step_size}
         if method == "pnac":
             opts.update(step_scale=self.pnac_step_scale, penalty=self.penalty)
+            return opts
+        if method == "enac":
+            opts.update(step_scale=self.alpha * self.rho)
             return opts
         opts.update(projection=projection, alpha=self.alpha, rho=self.rho,
                     safeguard=self.safeguard)
@@ -265,7 +291,7 @@ class Protocol:
     """
 
     systems: tuple[str, ...] = systems_mod.NAMES
-    methods: tuple[str, ...] = tuple(METHODS)
+    methods: tuple[str, ...] = ("mann", "two_step", "pnac")
     tasks: int = 10
     iterations: int = 1000
     seed: int = 0
@@ -278,9 +304,14 @@ class Protocol:
     step_size: float = 0.1
     k_scale: float = 1.0
     k_rule: str = "initial_gains"
+    k_r: float = 1e-3
     gains: str = "uniform"
+    gains_r: float = 1e3
     start: str = "uniform"
+    start_scale: float = 1.0
     episode: str = "legacy"
+    state_limit: float = 0.0
+    rate: str = "fixed"
     alpha: float = 0.8
     beta: float = 0.8
     rho: float = 0.9
@@ -440,8 +471,24 @@ PRESETS: dict[str, Preset] = {
         {}),
 }
 
+PRESETS["paper"] = Preset(
+    "paper",
+    "a protocol in which learning happens: LQR start gains (R = 1e3 I) that stabilise every "
+    "task, k from the LQR gain of R = 1e-3 I (inside K), episodes that end at ||x|| > "
+    "state_limit with the limit as cost, raw natural gradient with a per-task rate (first "
+    "step KL 0.1), gamma 0.99, and the unconstrained eNAC learner as a reference",
+    {"methods": ["mann", "two_step", "pnac", "enac"], "gains": "lqr", "gains_r": 1e3,
+     "k_rule": "lqr", "k_r": 1e-3, "k_scale": 1.0, "episode": "terminate", "step": "raw",
+     "rate": "kl_first", "step_size": 0.1, "gamma": 0.99,
+     # state_limit = 10 x the largest start norm sqrt(n) * start_high (rounded)
+     "spring_mass": {"state_limit": 28.3}, "double_spring_mass": {"state_limit": 100.0},
+     "cartpole": {"state_limit": 10.5}, "bicycle": {"state_limit": 14.1},
+     "arm": {"state_limit": 20.0},
+     # the LQR start terminates about half the steps from U[0, 1]^6: start 10x closer
+     "double_pendulum": {"state_limit": 24.5, "start_scale": 0.1}})
+
 #: The preset used when none is named.
-DEFAULT_PRESET = "legacy-2026"
+DEFAULT_PRESET = "paper"
 
 
 def _preset_layer(name: str) -> dict[str, Any]:

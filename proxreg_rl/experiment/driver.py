@@ -7,6 +7,7 @@ run store (:class:`~proxreg_rl.experiment.store.RunStore`); the executor's worke
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from collections.abc import Callable, Sequence
@@ -30,6 +31,22 @@ def run_unit(protocol: Protocol, keys: Sequence[RunKey],
              progress: Callable[[int], None] | None = None) -> list[RunResult]:
     """Run one unit of work (what executors map): :func:`~.runs.run_batch`."""
     return run_batch(protocol, keys, progress)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceUnit:
+    """A unit of work computing the reference rewards of some tasks of one system."""
+
+    system: str
+    tasks: tuple[int, ...]
+
+
+def _work(protocol: Protocol, unit, progress: Callable[[int], None] | None = None):
+    if isinstance(unit, ReferenceUnit):
+        from proxreg_rl.experiment.references import task_references
+
+        return task_references(protocol, unit.system, unit.tasks)
+    return run_unit(protocol, unit, progress)
 
 
 def reproduce(protocol: Protocol, out: str | os.PathLike, *,
@@ -79,10 +96,16 @@ def reproduce(protocol: Protocol, out: str | os.PathLike, *,
         say(f"{len(wanted) - len(todo)} of {len(wanted)} runs already finished in {out}")
         if runs_per_unit is None:  # the executor's preferred unit (Dask: one run)
             runs_per_unit = getattr(ex, "default_runs_per_unit", None)
-        units = plan_units(todo, runs_per_unit)
+        units: list = plan_units(todo, runs_per_unit)
+        have_refs = store.references_done()
+        for system in protocol.systems:
+            missing = tuple(t for t in range(protocol.tasks) if (system, t) not in have_refs)
+            if missing:
+                units.append(ReferenceUnit(system, missing))
         if units:
             _execute(protocol, store, ex, units, progress)
         path, n_runs = store.assemble()
+        store.assemble_references()
     extra = n_runs - len(wanted)
     if extra > 0:
         say(f"results.csv holds all {n_runs} runs of the store: the {len(wanted)} requested "
@@ -95,29 +118,34 @@ def _execute(protocol: Protocol, store: RunStore, ex: Executor, units: list[list
              progress: bool) -> None:
     from tqdm import tqdm
 
-    total = sum(len(u) for u in units) * protocol.iterations
-    written: set[RunKey] = set()  # a run computed twice (a lost worker's) is written once
-
-    def write(r: RunResult) -> None:
-        if r.key not in written:
-            written.add(r.key)
-            store.write(r)
-
+    total = sum(len(u) for u in units if not isinstance(u, ReferenceUnit)) * protocol.iterations
+    written: set = set()  # a run (or a task's references) computed twice is written once
     bar = tqdm(total=total, desc="runs x iterations", unit="it", disable=not progress,
                unit_scale=True)
+
+    def take(results) -> None:
+        for r in results:
+            ident = r.key if isinstance(r, RunResult) else ("references", r["system"], r["task"])
+            if ident in written:
+                continue
+            written.add(ident)
+            if isinstance(r, RunResult):
+                store.write(r)
+            else:
+                store.write_reference(r)
+
     try:
         with ex:
             if ex.in_process:
                 def fn(unit):
-                    return run_unit(protocol, unit, lambda _: bar.update(len(unit)))
+                    n = 0 if isinstance(unit, ReferenceUnit) else len(unit)
+                    return _work(protocol, unit, lambda _: bar.update(n))
                 for results in ex.map_unordered(fn, units):
-                    for r in results:
-                        write(r)
+                    take(results)
             else:
-                fn = functools.partial(run_unit, protocol)
-                for results in ex.map_unordered(fn, units):
-                    for r in results:
-                        write(r)
-                    bar.update(len(results) * protocol.iterations)
+                for results in ex.map_unordered(functools.partial(_work, protocol), units):
+                    take(results)
+                    bar.update(sum(protocol.iterations for r in results
+                                   if isinstance(r, RunResult)))
     finally:
         bar.close()

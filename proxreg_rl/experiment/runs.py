@@ -88,12 +88,17 @@ class RunResult:
 # -- tasks ------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class TaskSetup:
-    """Everything shared by the methods on some tasks of one system (rows = tasks)."""
+    """Everything shared by the methods on some tasks of one system (rows = tasks).
+
+    ``theta_ref`` is the gain that set ``k`` (``k_rule = "lqr"``: the LQR gain of
+    ``R = k_r I``, inside ``K``; ``"initial_gains"``: ``theta0``).
+    """
 
     system: Any
     theta0: np.ndarray
     sigma: np.ndarray
     k: np.ndarray
+    theta_ref: np.ndarray
 
 
 def task_setup(name: str, tasks: Iterable[int], seed: int,
@@ -104,6 +109,8 @@ def task_setup(name: str, tasks: Iterable[int], seed: int,
     ``t`` does not depend on how many tasks are drawn.  ``settings`` (default: the
     ``legacy-2026`` preset's) choose the start gains, start states and ``k``.
     """
+    from proxreg_rl.experiment.references import lqr_gain
+
     if settings is None:
         settings = Protocol().settings(name)
     tasks = list(tasks)
@@ -111,7 +118,7 @@ def task_setup(name: str, tasks: Iterable[int], seed: int,
     for t in tasks:
         rng = np.random.default_rng(np.random.SeedSequence(
             seed, spawn_key=(0, systems_mod.NAMES.index(name), t)))
-        sysk = systems_mod.make(name, 1, rng=rng)
+        sysk = systems_mod.make(name, 1, rng=rng)  # draws the start mean U[0, start_high]
         policy = LinearGaussianPolicy.for_system(sysk)
         theta0.append(policy.initial_theta(1, rng=rng)[0])
         sigma.append(sample_sigma(1, sysk.action_dim, rng=rng)[0])
@@ -120,9 +127,43 @@ def task_setup(name: str, tasks: Iterable[int], seed: int,
     fields = [f.name for f in dataclasses.fields(parts[0].params)]
     params = type(parts[0].params)(
         **{f: np.concatenate([getattr(p.params, f) for p in parts]) for f in fields})
-    system = cls(params, np.concatenate([p.start_mean for p in parts]))
+    start_mean = np.concatenate([p.start_mean for p in parts])
+    if settings.start_scale != 1.0:
+        start_mean = settings.start_scale * start_mean
+    system = cls(params, start_mean)
     theta0 = np.array(theta0)
-    return TaskSetup(system, theta0, np.array(sigma), choose_k(theta0, settings.k_scale))
+    if settings.gains == "lqr":
+        theta0 = lqr_gain(system, settings.gains_r)
+    if settings.k_rule == "lqr":
+        ref = lqr_gain(system, settings.k_r)
+        k = settings.k_scale * np.maximum(np.sum(ref[:, :-1] ** 2, axis=1), ref[:, -1] ** 2)
+    else:
+        ref = theta0
+        k = choose_k(theta0, settings.k_scale)
+    return TaskSetup(system, theta0, np.array(sigma), k, ref)
+
+
+def task_rates(protocol: Protocol, system: str, setup: TaskSetup, tasks: Sequence[int]
+               ) -> np.ndarray:
+    """Per-task learning rates of ``rate = "kl_first"`` (:data:`~.config.RATE_RULES`).
+
+    One pilot eNAC estimate at each task's ``theta0`` (its own stream ``SeedSequence(seed,
+    spawn_key=(2, system, task))``, shared by the methods): ``sqrt(2 eps / w0^T F0 w0)`` with
+    ``eps = step_size``.
+    """
+    from proxreg_rl.enac import enac
+
+    s = protocol.settings(system)
+    rngs = [np.random.default_rng(np.random.SeedSequence(
+        protocol.seed, spawn_key=(2, systems_mod.NAMES.index(system), t))) for t in tasks]
+    start, action = draw_noise(rngs, setup.system, s.trajectories, s.horizon)
+    sample, _ = batched_rollout(setup.system, setup.theta0, setup.sigma, start, action, s.gamma,
+                                episode=s.episode, state_limit=s.state_limit or None)
+    est = enac(sample.psi, sample.returns)
+    w = est.natural_gradient
+    quad = np.einsum("mi,mij,mj->m", w, est.fisher, w)
+    ok = np.isfinite(quad) & (quad > 0)
+    return np.where(ok, np.sqrt(2.0 * s.step_size / np.where(ok, quad, 1.0)), s.step_size)
 
 
 # -- runs -------------------------------------------------------------------------------------
@@ -186,6 +227,10 @@ def _run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
     keys = sorted(keys, key=lambda k: (list(METHODS).index(k.method), k.task))
     tasks = sorted({k.task for k in keys})
     setup = task_setup(system, tasks, protocol.seed, settings)
+    if settings.episode == "terminate" and not settings.state_limit > 0:
+        raise ProtocolError(f"{system}: episode 'terminate' needs state_limit > 0")
+    limit = settings.state_limit or None
+    rates = task_rates(protocol, system, setup, tasks) if settings.rate == "kl_first" else None
     row_of_task = {t: i for i, t in enumerate(tasks)}
     n_it, n_traj, horizon = protocol.iterations, settings.trajectories, settings.horizon
     methods = [m for m in METHODS if any(k.method == m for k in keys)]
@@ -195,6 +240,8 @@ def _run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
         rows = np.array([row_of_task[k.task] for k in mkeys])
         constraints = [PaperConstraint(setup.theta0.shape[1], float(setup.k[r])) for r in rows]
         options = settings.learner_options(method, protocol.projection, protocol.reuse_gradient)
+        if rates is not None:
+            options["step_size"] = rates[rows]
         plan.append((method, make_learner(method, constraints, **options), mkeys, rows))
     all_rows = np.concatenate([p[3] for p in plan])
     rngs = {k: np.random.default_rng(k.seed_sequence(protocol.seed)) for k in keys}
@@ -220,7 +267,8 @@ def _run_group(protocol: Protocol, system: str, keys: Sequence[RunKey],
                                        horizon)
             sig = sigma_all if stage == 0 else setup.sigma[rows]
             sample, n_clip = batched_rollout(sys_stage[stage], theta, sig, start, action,
-                                             settings.gamma)
+                                             settings.gamma, episode=settings.episode,
+                                             state_limit=limit)
             lo = 0
             for i in idx:
                 n = len(plan[i][2])

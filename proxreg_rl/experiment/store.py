@@ -7,7 +7,10 @@ Layout of ``<out>``::
     runs/<system>/<method>/task<NN>/metrics.npz   one array per metric column
     runs/<system>/<method>/task<NN>/run.json      identity, configuration, seed; written last,
                                                   so it marks a finished run
+    references/<system>/task<NN>.json             reference rewards of a task
+                                                  (proxreg_rl.experiment.references)
     results.csv            every finished run of the store, in canonical order
+    references.csv         every task's reference rewards
     .lock                  held (flock) while a client writes the store
 
 Every file is written to a temporary file and ``os.replace``-d, so a crash leaves either the
@@ -164,6 +167,46 @@ class RunStore:
         """Read one finished run back."""
         with np.load(key.folder(self.out) / "metrics.npz") as data:
             return RunResult(key, {c: data[c] for c in METRICS})
+
+    # -- references -----------------------------------------------------------------------
+    def _ref_path(self, system: str, task: int) -> Path:
+        return self.out / "references" / system / f"task{int(task):02d}.json"
+
+    def references_done(self) -> set[tuple[str, int]]:
+        """Return the (system, task) pairs whose references are stored."""
+        out = set()
+        for path in (self.out / "references").glob("*/task*.json"):
+            try:
+                row = json.loads(path.read_text())
+                out.add((row["system"], int(row["task"])))
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+        return out
+
+    def write_reference(self, row: dict[str, Any]) -> None:
+        """Write one task's reference rewards (client only)."""
+        atomic_write(self._ref_path(row["system"], row["task"]), _json_bytes(row))
+
+    def assemble_references(self) -> Path | None:
+        """Write ``references.csv`` from every stored task; ``None`` if there is none."""
+        from proxreg_rl.experiment.references import REFERENCE_COLUMNS
+
+        rows = []
+        for system, task in self.references_done():
+            rows.append(json.loads(self._ref_path(system, task).read_text()))
+        if not rows:
+            return None
+        rows.sort(key=lambda r: (systems_mod.NAMES.index(r["system"]), r["task"]))
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(REFERENCE_COLUMNS)
+        for r in rows:
+            w.writerow([r[c] if isinstance(r[c], str) else
+                        (str(int(r[c])) if isinstance(r[c], (bool, int)) else repr(r[c]))
+                        for c in REFERENCE_COLUMNS])
+        path = self.out / "references.csv"
+        atomic_write(path, buf.getvalue().encode())
+        return path
 
     def assemble(self) -> tuple[Path, int]:
         """Write ``results.csv`` from every finished run; return its path and the run count."""

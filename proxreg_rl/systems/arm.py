@@ -9,7 +9,8 @@ import numpy as np
 
 from proxreg_rl.systems.base import System, TaskParams, per_task
 
-__all__ = ["Arm", "ArmParams", "arm_derivative", "arm_mass_matrix"]
+__all__ = ["Arm", "ArmParams", "arm_accelerations", "arm_constants", "arm_derivative",
+           "arm_linearisation", "arm_mass_matrix"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +69,40 @@ def arm_mass_matrix(q2: np.ndarray, params: ArmParams) -> np.ndarray:
     return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
 
 
+def arm_constants(params: ArmParams, ndim: int) -> tuple[np.ndarray, ...]:
+    """Return the per-task constants of :func:`arm_accelerations`, shaped for ``ndim`` axes.
+
+    ``(m22, c, base11, bv)`` with ``m22 = m2 l2^2``, ``c = m2 l1 l2``,
+    ``base11 = (m1 + m2) l1^2 + m22`` and ``bv`` the friction, each ``(n_tasks, 1, ..., 1)``.
+    """
+    m22 = per_task(params.m2 * params.l2**2, ndim)
+    c = per_task(params.m2 * params.l1 * params.l2, ndim)
+    base11 = per_task((params.m1 + params.m2) * params.l1**2, ndim) + m22
+    return m22, c, base11, per_task(params.friction, ndim)
+
+
+def arm_accelerations(q2, dq1, dq2, tau1, tau2, constants):
+    r"""Return the joint accelerations ``(q1_ddot, q2_ddot)``: the arm's one physics.
+
+    Every argument is an array of the same (broadcastable) shape, one component each, so the
+    same formulas serve :func:`arm_derivative` (``(..., 4)`` states) and the component-major
+    rollout of :mod:`proxreg_rl.rollout`.  ``constants`` is :func:`arm_constants`.
+
+    With :math:`M(q)` of :func:`arm_mass_matrix`, :math:`h = m_2 l_1 l_2 \sin q_2`:
+    :math:`M \ddot q = \tau + h\,(2\dot q_1\dot q_2 + \dot q_2^2,\; -\dot q_1^2) - B_v \dot q`,
+    solved by Cramer's rule.
+    """
+    m22, c, base11, bv = constants
+    cos2, sin2 = np.cos(q2), np.sin(q2)
+    m12 = m22 + c * cos2
+    m11 = base11 + 2.0 * c * cos2
+    h = c * sin2
+    rhs1 = tau1 + h * (2.0 * dq1 * dq2 + dq2**2) - bv * dq1
+    rhs2 = tau2 - h * dq1**2 - bv * dq2
+    det = m11 * m22 - m12**2
+    return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
+
+
 def arm_derivative(state: np.ndarray, action: np.ndarray, params: ArmParams) -> np.ndarray:
     """Return ``d[q1, q2, q1_dot, q2_dot]/dt`` of the two-link arm.
 
@@ -87,17 +122,24 @@ def arm_derivative(state: np.ndarray, action: np.ndarray, params: ArmParams) -> 
 
     """
     q2, dq1, dq2 = state[..., 1], state[..., 2], state[..., 3]
-    mass = arm_mass_matrix(q2, params)
-    nd = q2.ndim
-    h = per_task(params.m2 * params.l1 * params.l2, nd) * np.sin(q2)
-    bv = per_task(params.friction, nd)
-    rhs1 = action[..., 0] + h * (2.0 * dq1 * dq2 + dq2**2) - bv * dq1
-    rhs2 = action[..., 1] - h * dq1**2 - bv * dq2
-    m11, m12, m22 = mass[..., 0, 0], mass[..., 0, 1], mass[..., 1, 1]
-    det = m11 * m22 - m12**2
-    ddq1 = (m22 * rhs1 - m12 * rhs2) / det
-    ddq2 = (m11 * rhs2 - m12 * rhs1) / det
+    ddq1, ddq2 = arm_accelerations(q2, dq1, dq2, action[..., 0], action[..., 1],
+                                   arm_constants(params, q2.ndim))
     return np.stack([dq1, dq2, ddq1, ddq2], axis=-1)
+
+
+def arm_linearisation(params: ArmParams) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``A (n_tasks, 4, 4)`` and ``B (n_tasks, 4, 2)`` of the arm linearised at 0.
+
+    At ``q = q_dot = 0`` the Coriolis terms vanish: ``q_ddot = M(0)^{-1} (tau - B_v q_dot)``.
+    """
+    n = params.n_tasks
+    minv = np.linalg.inv(arm_mass_matrix(np.zeros(n), params))  # (n, 2, 2)
+    a = np.zeros((n, 4, 4))
+    a[:, 0, 2] = a[:, 1, 3] = 1.0
+    a[:, 2:, 2:] = -minv * params.friction[:, None, None]
+    b = np.zeros((n, 4, 2))
+    b[:, 2:, :] = minv
+    return a, b
 
 
 class Arm(System):

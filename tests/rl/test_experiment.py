@@ -23,8 +23,8 @@ from proxreg_rl.policies import LinearGaussianPolicy
 from proxreg_rl.rollout import batched_rollout, draw_noise, rollout, rollout_path
 from proxreg_rl.systems.arm import arm_derivative
 
-TINY = ["--jobs", "1", "--systems", "spring_mass,arm", "--tasks", "2", "--iterations", "3",
-        "--trajectories", "5", "--horizon", "10", "--no-progress"]
+TINY = ["--preset", "legacy-2026", "--jobs", "1", "--systems", "spring_mass,arm", "--tasks", "2",
+        "--iterations", "3", "--trajectories", "5", "--horizon", "10", "--no-progress"]
 N_ROWS = 2 * 3 * 2 * 3  # systems x methods x tasks x iterations
 
 
@@ -155,7 +155,8 @@ def test_crash_and_resume_gives_identical_csv(tmp_path, capsys):
 
 def test_kill_during_a_group_then_resume(tmp_path):
     out = tmp_path / "k"
-    args = ["reproduce", "--systems", "spring_mass,double_spring_mass", "--tasks", "2",
+    args = ["reproduce", "--preset", "legacy-2026", "--systems", "spring_mass,double_spring_mass",
+            "--tasks", "2",
             "--iterations", "30", "--trajectories", "5", "--horizon", "10", "--no-progress",
             "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "proxreg_rl", *args],

@@ -110,9 +110,9 @@ def test_overrides_change_the_results_and_the_store_refuses_them(tmp_path, capsy
     assert not np.array_equal(a.metrics["reward"][1:], b.metrics["reward"][1:])
     np.testing.assert_array_equal(a.metrics["reward"], c.metrics["reward"])
     out = tmp_path / "s"
-    argv = ["reproduce", "--systems", "spring_mass", "--tasks", "1", "--iterations", "2",
-            "--trajectories", "4", "--horizon", "5", "--jobs", "1", "--no-progress",
-            "--out", str(out)]
+    argv = ["reproduce", "--preset", "legacy-2026", "--systems", "spring_mass", "--tasks", "1",
+            "--iterations", "2", "--trajectories", "4", "--horizon", "5", "--jobs", "1",
+            "--no-progress", "--out", str(out)]
     assert main(argv) == 0
     capsys.readouterr()
     assert main([*argv, "--set", "spring_mass.gamma=0.95"]) == 2
@@ -166,8 +166,9 @@ def test_plan_units_covers_every_run_once():
 
 def test_the_store_never_shrinks(tmp_path, capsys):
     out = tmp_path / "s"
-    base = ["reproduce", "--tasks", "2", "--iterations", "2", "--trajectories", "4",
-            "--horizon", "5", "--jobs", "1", "--no-progress", "--out", str(out)]
+    base = ["reproduce", "--preset", "legacy-2026", "--tasks", "2", "--iterations", "2",
+            "--trajectories", "4", "--horizon", "5", "--jobs", "1", "--no-progress",
+            "--out", str(out)]
     assert main([*base, "--systems", "spring_mass,arm"]) == 0
     full = _rows(out / "results.csv")
     png = (out / "figure3.png").stat().st_size
@@ -208,7 +209,8 @@ def test_renamed_backend_option_is_a_clear_error(capsys):
 
 def test_plot_formats_follow_the_suffix(tmp_path, capsys):
     out = tmp_path / "s"
-    assert main(["reproduce", "--systems", "spring_mass", "--tasks", "1", "--iterations", "2",
+    assert main(["reproduce", "--preset", "legacy-2026", "--systems", "spring_mass", "--tasks", "1",
+                 "--iterations", "2",
                  "--trajectories", "4", "--horizon", "5", "--jobs", "1", "--no-progress",
                  "--out", str(out)]) == 0
     results = str(out / "results.csv")
