@@ -95,7 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     from proxreg_rl.experiment.config import DEFAULT_PRESET, PRESETS, SYSTEM_FIELDS
 
     p = _Parser(prog="proxreg-rl", description=_DESCRIPTION, formatter_class=_RawFormatter)
-    sub = p.add_subparsers(dest="command", metavar="{reproduce,plot,sweep}",
+    sub = p.add_subparsers(dest="command", metavar="{reproduce,plot,sweep,report}",
                            parser_class=_Parser)
     sub.required = True
     presets = "; ".join(f"{name}: {pr.description}" for name, pr in PRESETS.items())
@@ -186,6 +186,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="figure to write; the format follows the suffix "
                          f"({', '.join(PLOT_FORMATS)}); a missing parent folder is created")
     _sweep_parser(sub)
+    rp = sub.add_parser("report", help="print Markdown tables of a results CSV",
+                        formatter_class=_Formatter,
+                        description="Print the per-method table, the reference rewards "
+                                    "(references.csv beside the results) and the verdict on "
+                                    "the seed's claim with paired statistics, as Markdown.")
+    rp.add_argument("--results", required=True, help="results.csv to read")
     return p
 
 
@@ -312,6 +318,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == "sweep":
             return _sweep(args, log)
+        if args.command == "report":
+            from proxreg_rl.experiment.analysis import markdown_report
+
+            data = experiment.read_results(args.results)
+            refs = plots.read_references(Path(args.results).with_name("references.csv"))
+            print(markdown_report(data, refs))
+            return 0
         protocol = protocol_from_args(args)
         if args.print_config:
             sys.stdout.write(protocol.to_toml(header="proxreg-rl reproduce configuration"))

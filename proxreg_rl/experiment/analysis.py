@@ -150,3 +150,62 @@ def verdict_table(data: dict[str, np.ndarray], refs: dict[str, np.ndarray] | Non
             if parts:
                 lines.append(f"  {system:<19}" + ", ".join(parts))
     return "\n".join(lines)
+
+
+def _mean_se(v: np.ndarray) -> str:
+    v = np.asarray(v, dtype=float)
+    se = v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else float("nan")
+    return f"{v.mean():.4g} ± {se:.2g}"
+
+
+def markdown_report(data: dict[str, np.ndarray], refs: dict[str, np.ndarray] | None = None
+                    ) -> str:
+    """Return Markdown tables of a results CSV: per method, references, verdict.
+
+    Per system and method: mean reward per step over the first 10 and the last 100
+    iterations (mean ± s.e. over tasks), fraction of iterations in K, fraction of updates whose
+    step left K (the constraint binding), fraction safeguarded, clipped or terminated
+    (trajectory, step) pairs per iteration over the last 100 iterations, and the gap closed.
+    """
+    out = ["| system | method | first 10 iterations | last 100 iterations | in K | step left K "
+           "| safeguarded | clipped / ended steps per iteration, last 100 | gap closed |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for system in _systems(data):
+        for m in ("mann", "two_step", "pnac", "enac"):
+            sel = (data["system"] == system) & (data["method"] == m)
+            if not sel.any():
+                continue
+            start = np.array(list(phase_scores(data, system, m, "start").values()))
+            end = np.array(list(phase_scores(data, system, m, "end").values()))
+            it = data["iteration"][sel]
+            last = it >= it.max() - 99
+            g = gap_closed(data, refs, system, m)
+            gap = f"{g['mean']:.2f} ± {g['se']:.2f}" if g else "-"
+            out.append(
+                f"| {system} | {m} | {_mean_se(start)} | {_mean_se(end)} | "
+                f"{data['in_set'][sel].mean():.3f} | {data['projected'][sel].mean():.3f} | "
+                f"{data['safeguarded'][sel].mean():.3f} | "
+                f"{data['n_clipped'][sel][last].mean():.3g} | {gap} |")
+    if refs is not None:
+        out += ["", "| system | zero action | start θ₀ | start projected onto K | LQR | "
+                "best linear | best in K | best in K / best linear | LQR gain in K |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for system in _systems(data):
+            sel = refs["system"] == system
+            if not sel.any():
+                continue
+            r = {c: refs[c][sel] for c in refs if c != "system"}
+            ratio = np.mean(r["best_in_k"]) / np.mean(r["best_linear"])
+            out.append(f"| {system} | " + " | ".join(
+                f"{np.mean(r[c]):.4g}" for c in ("zero", "start", "start_in_k", "lqr",
+                                                  "best_linear", "best_in_k"))
+                + f" | {ratio:.3f} | {int(np.sum(r['lqr_in_k']))}/{int(sel.sum())} |")
+    out += ["", "| system | PNAC reward | Mann − PNAC, start | Mann − PNAC, speed | "
+            "two-step − PNAC, start | two-step − PNAC, speed | claim |",
+            "|---|---|---|---|---|---|---|"]
+    for r in verdict(data):
+        cells = [_fmt(r[k]) if k in r else "-" for k in
+                 ("mann_start", "mann_speed", "two_step_start", "two_step_speed")]
+        label = "with penalty" if r["pnac_reward"] == "learner_reward" else "without penalty"
+        out.append(f"| {r['system']} | {label} | " + " | ".join(cells) + f" | {r['claim']} |")
+    return "\n".join(out)
