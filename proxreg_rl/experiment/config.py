@@ -248,13 +248,17 @@ class SystemSettings:
 
 @dataclasses.dataclass(frozen=True)
 class Protocol:
-    """Everything a reproduce run does (defaults: the ``legacy-2026`` preset).
+    """Everything a reproduce run does (field defaults: the ``legacy-2026`` preset).
 
-    Run fields
+    The run fields (:data:`RUN_FIELDS`) hold one value; the system fields
+    (:data:`SYSTEM_FIELDS`, marked "per system" below) hold the value for every system, and
+    ``per_system`` the values that differ for some systems (:meth:`settings` resolves them).
+
+    Parameters
     ----------
     systems, methods : tuple of str
         Which systems (:data:`proxreg_rl.systems.NAMES`) and methods (``mann``, ``two_step``,
-        ``pnac``); kept in canonical order.
+        ``pnac``, ``enac``: the unconstrained reference); kept in canonical order.
     tasks : int
         Tasks per system (10).  Task ``t`` is the same whatever ``tasks`` is.
     iterations : int
@@ -265,29 +269,32 @@ class Protocol:
         Projection of Mann and two-step.
     reuse_gradient : bool
         Two-step's cheap variant (one eNAC estimate per update).
-
-    System fields (the value for every system; ``per_system`` overrides them)
-    -------------------------------------------------------------------------
     trajectories, horizon : int
-        50 episodes of 150 steps per eNAC estimate.
+        Per system: 50 episodes of 150 steps per eNAC estimate.
     gamma : float
-        Discount of ``psi`` and the returns (0.9).
-    step, step_size : str, float
-        Step rule of the learners (:func:`proxreg_rl.learners.normalised_step`): ``unit``
-        (``step_size * w / ||w||``), ``kl`` or ``raw`` (``step_size * w``).
-    k_scale, k_rule : float, str
-        The constraint constant ``k`` per task: ``initial_gains`` is
-        ``k = k_scale * ||theta0_{1:n-1}||^2``.
-    gains, start, episode : str
-        Start gains (``uniform``: ``U[0, 1]``), start states (``uniform``: means
-        ``U[0, start_high]``) and episode handling (``legacy``: the system's clip and wrap and
-        the state bound of :mod:`proxreg_rl.rollout`).
+        Per system: discount of ``psi`` and the returns (0.9).
+    step, step_size, rate : str, float, str
+        Per system: step rule of the learners (:func:`proxreg_rl.learners.normalised_step`):
+        ``unit`` (``step_size * w / ||w||``), ``kl`` or ``raw`` (``rate * w``), and the rate
+        rule (:data:`RATE_RULES`).
+    k_scale, k_rule, k_r : float, str, float
+        Per system: the constraint constant ``k`` per task (:data:`K_RULES`).
+    gains, gains_r : str, float
+        Per system: start gains (:data:`GAIN_RULES`).
+    start, start_scale : str, float
+        Per system: start states (:data:`START_RULES`).
+    episode, state_limit : str, float
+        Per system: episode handling (:mod:`proxreg_rl.rollout`; ``legacy``: the system's
+        clip and wrap and the state bound; ``terminate``: episodes end at
+        ``||x|| > state_limit``).
     alpha, beta, rho, safeguard : float, float, float, bool
-        Mann / two-step (0.8, 0.8, 0.9, re-projection of combinations that leave K on).
+        Per system: Mann / two-step (0.8, 0.8, 0.9, re-projection of combinations that leave
+        K on).
     pnac_step_scale, penalty : float
-        PNAC's step multiplier (0.72) and penalty factor (10).
+        Per system: PNAC's step multiplier (0.72) and penalty factor (10).
     per_system : mapping
         ``{system: {field: value}}`` for values that differ from the flat field.
+
     """
 
     systems: tuple[str, ...] = systems_mod.NAMES
