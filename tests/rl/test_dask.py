@@ -17,6 +17,7 @@ from proxreg_rl.experiment.sweep import load_sweep, run_sweep  # noqa: E402
 SWEEP = """
 seeds = [0, 1]
 [base]
+preset = "legacy-2026"
 systems = ["spring_mass", "cartpole"]
 tasks = 2
 iterations = 4

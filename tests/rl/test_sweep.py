@@ -22,6 +22,7 @@ from proxreg_rl.experiment.sweep import (
 SMALL = """
 seeds = [0, 1]
 [base]
+preset = "legacy-2026"
 systems = ["spring_mass", "cartpole"]
 tasks = 2
 iterations = 3
