@@ -12,7 +12,7 @@ from proxreg_rl.systems.base import check_n_tasks, check_rng
 __all__ = ["SIGMA_RANGE", "LinearGaussianPolicy", "sample_sigma"]
 
 #: Exploration standard deviations are drawn from ``U[SIGMA_RANGE]`` (the 0.1 floor avoids a
-#: near-singular Fisher matrix; research note section 1).
+#: near-singular Fisher matrix; see the README).
 SIGMA_RANGE = (0.1, 1.0)
 
 

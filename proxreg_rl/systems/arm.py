@@ -168,7 +168,7 @@ class Arm(System):
             \dot q_1^2 \end{pmatrix}, \quad B_v = 0.1 I .
 
     The kinetic energy is :math:`\tfrac12 \dot q^\top M(q) \dot q`; with ``B_v = 0`` and no
-    torque it is conserved. Choices (research note section 7 and section 11, PROPOSAL; no
+    torque it is conserved. Choices (the README lists these model choices, PROPOSAL; no
     public source describes the seed's arm): horizontal plane (gravity 0) so the origin is
     an equilibrium; masses ``U[0.05, 1]``; ``B_v = 0.1 I``; RK4 at ``dt = 0.01``; angles
     are not wrapped (the reward ``-||x||`` then stays continuous); start means

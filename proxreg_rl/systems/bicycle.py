@@ -137,7 +137,7 @@ class Bicycle(System):
             + \frac{b (V^2 h - a c g)}{a c \Gamma} T
             + \frac{D V b}{a c m \Gamma} \dot T .
 
-    Choices (research note section 6.3 and section 11, PROPOSAL): the seed's ranges (with
+    Choices (the README lists these model choices, PROPOSAL): the seed's ranges (with
     them about 71% of tasks are open-loop unstable; the code's ranges give self-stable
     bikes), ``V = 20``, ``g = 9.81``, the 2-D action, forward Euler at ``dt = 0.01``, ``phi``
     wrapped to (-pi, pi] after each step, start means ``U[0, 1]^2``, goal 0.

@@ -122,7 +122,7 @@ class CartPole(System):
         \qquad
         \ddot\phi = \frac{-m_p l d \dot s + m_p g l (m_c + m_p) \phi + m_p l u}{q} .
 
-    Choices (research note section 4.3 and section 11, PROPOSAL): the linearised model
+    Choices (the README lists these model choices, PROPOSAL): the linearised model
     rather than the nonlinear Sutton & Barto one; the code's missing division by ``q`` in
     the ``phi`` term of ``s_ddot`` is fixed; masses from ``U[0.05, 1]``; ``I = mp l^2/3``;
     ``d ~ U[0.01, 0.1]``; ``g = 9.81``; forward Euler at ``dt = 0.05`` (the note's default;

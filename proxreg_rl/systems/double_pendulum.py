@@ -119,7 +119,7 @@ class DoublePendulum(System):
         \ddot s = \frac{u - \mu \dot s - m_1 g \phi_1 - m_2 g \phi_2}{m_0}, \qquad
         \ddot\phi_i = \frac{g \phi_i - \ddot s}{l_i} \quad (i = 1, 2).
 
-    Choices (research note section 5.3 and section 11, PROPOSAL): the parallel reading of
+    Choices (the README lists these model choices, PROPOSAL): the parallel reading of
     the authors' code with ``J_i = 0`` (the seed's wording); the friction sign in the pole
     rows is the physical one, ``+mu / (l_i m0)`` (the code has ``-``); ``mu ~ U[0.03, 0.07]``;
     ``g = 9.81``; forward Euler at ``dt = 0.01``; no clipping; start means ``U[0, 1]^6``;

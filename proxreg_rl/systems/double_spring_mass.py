@@ -112,7 +112,7 @@ class DoubleSpringMass(System):
         m_1 \dot v_1 = -k_1 p_1 - d_1 v_1 + k_2 (p_2 - p_1) + d_2 (v_2 - v_1), \\
         m_2 \dot v_2 = -k_2 (p_2 - p_1) - d_2 (v_2 - v_1) + u, \qquad \dot p_i = v_i .
 
-    Choices (research note section 3 and section 11): the seed's ranges (wider than the
+    Choices (the README lists these model choices): the seed's ranges (wider than the
     code's), forward Euler at ``dt = 0.05``, no clipping, start means ``U[0, 5]^4``, goal 0.
     Euler can grow the open-loop state by up to about 6.5x over 150 steps.
 

@@ -91,7 +91,7 @@ class SpringMass(System):
 
         \dot p = v, \qquad \dot v = (u - k p - d v) / m .
 
-    Choices (research note section 2 and section 11): forward Euler at ``dt = 0.05``;
+    Choices (the README lists these model choices): forward Euler at ``dt = 0.05``;
     after each step ``p`` is clipped to ``[-20, 20]``; start means ``U[0, 2]^2``; goal 0.
     Euler at this step adds a little energy (spectral radius of ``I + dt A`` up to about
     1.003), kept to match the authors' code.

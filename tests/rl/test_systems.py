@@ -17,7 +17,7 @@ LINEAR = [name for name in NAMES if name != "arm"]
 G = 9.81
 PI = np.pi
 
-# Written out from the seed's Table 1 and the research note's section 11 (floors, fixed
+# Written out from the seed's Table 1 and the README's model choices (floors, fixed
 # values), independently of the library's RANGES tables.
 TABLE = {
     "spring_mass": {"m": (3, 5), "k": (1, 7), "d": (0.01, 0.1)},
@@ -324,7 +324,7 @@ def _arm_energy_cartesian(x, p):
 
 
 def _arm_energy_mass_matrix(x, p):
-    """Kinetic energy 1/2 qdot^T M(q) qdot, with M written out from the research note."""
+    """Kinetic energy 1/2 qdot^T M(q) qdot, with M written out from the arm's equations of motion."""
     q2, dq1, dq2 = x[..., 1], x[..., 2], x[..., 3]
     l1, l2, m1, m2 = (p[n][:, None] for n in ("l1", "l2", "m1", "m2"))
     c = np.cos(q2)
