@@ -2,9 +2,18 @@
 
 Usage::
 
-    python benchmarks/projection.py --quick          # about a minute
-    python benchmarks/projection.py                  # full run, a few minutes
+    python benchmarks/projection.py --tiny           # a smoke run (seconds; the test suite runs it)
+    python benchmarks/projection.py --quick          # every family once, a few minutes
+    python benchmarks/projection.py                  # full run
     python benchmarks/projection.py --json out.json  # also write the raw numbers
+
+Families (fixed seeds): the point enclosed by 12–32 overlapping balls (3–8-D), Swiss cheese (a box
+with 15–50 round holes, 2–3-D), obstacle fields (a box minus 10–30 boxes, 2–8-D), clusters of
+6–12 rotated ellipsoids around the point, the outside of polytopes with 70–170 facets (10–20-D),
+unions of 70–140 mostly far decoys plus a few near pieces (3–20-D), ties and tangencies, and the
+families of the first benchmark; then every case again scaled by 1e-3 and by 1e3 and shifted by
+1e3. Also: a set of 1 000 leaves in 50-D, set-up time and memory against the number of leaves,
+the README tour set cold (a fresh process, imports included) and warm, and root-ending calls.
 
 Every figure is measured in the same run: proxreg's time is the median of ``--repeats`` calls,
 SCIP and Gurobi (if its size-limited licence accepts the model) solve the MIQCQP written from the
@@ -33,6 +42,7 @@ from oracle import (  # noqa: E402
     gurobi_project,
     outside_ellipsoid_and_box,
     polytope_minus_ellipsoids,
+    random_spd,
     scip_project,
     seed_example1,
     seed_example2,
@@ -48,12 +58,19 @@ GAP = 1e-7
 
 
 # -- cases ------------------------------------------------------------------------------------
-def make_cases(quick: bool, seed: int = 20240601):
+def make_cases(quick: bool, seed: int = 20240601, tiny: bool = False):
     rng = np.random.default_rng(seed)
     cases = []
 
     def add(family, K, x):
         cases.append((family, K, np.asarray(x, dtype=float)))
+
+    if tiny:
+        for n in (2, 3):
+            add("swiss cheese", swiss_cheese(rng, n, 15), np.full(n, 1.2))
+            add("obstacle field", *obstacle_case(rng, n, 10))
+        return cases
+    new_families(rng, add, quick)
 
     g1 = [(a, b) for a in np.linspace(-3, 3, 4 if quick else 7)
           for b in np.linspace(-3, 5, 3 if quick else 6)]
@@ -84,6 +101,167 @@ def make_cases(quick: bool, seed: int = 20240601):
             add("outside ellipsoid ∩ box", outside_ellipsoid_and_box(rng, n),
                 rng.uniform(-1, 1, n) * 0.5)
     return cases
+
+
+# -- the families of the second engine ----------------------------------------------------------
+def enclosed_case(rng, n, m):
+    """The origin (jittered) inside at least one of ``m`` overlapping balls, in a far box."""
+    K = pr.Box(-4 * np.ones(n), 4 * np.ones(n))
+    for j in range(m):
+        c = rng.normal(size=n) * (0.15 if j == 0 else 0.5)
+        K = K - pr.Ball(c, rng.uniform(0.5, 1.0))
+    return K, rng.normal(size=n) * 0.05
+
+
+def swiss_cheese(rng, n, m):
+    """``[-1, 1]^n`` minus ``m`` round holes."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    holes = []
+    for _ in range(m):
+        h = pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.05, 0.3))
+        holes.append(h)
+        K = K - h
+    K._holes = holes  # for placing points
+    return K
+
+
+def obstacle_case(rng, n, m):
+    """``[-2, 2]^n`` minus ``m`` boxes; the point inside one obstacle."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    obs = []
+    for _ in range(m):
+        c = rng.uniform(-2, 2, n)
+        b = pr.Box(c - rng.uniform(0.1, 0.6, n), c + rng.uniform(0.1, 0.6, n))
+        obs.append(b)
+        K = K - b
+    o = obs[int(rng.integers(m))]
+    return K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo)
+
+
+def ellipsoid_cluster(rng, n, m):
+    """A box minus ``m`` rotated ellipsoids around the origin."""
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for _ in range(m):
+        K = K - pr.Ellipsoid(rng.normal(size=n) * 0.3, random_spd(rng, n, 1.0, 6.0))
+    return K, rng.normal(size=n) * 0.05
+
+
+def outside_polytope(rng, n, rows):
+    """The closure of the outside of a polytope with ``rows`` facets; the point inside."""
+    A = rng.standard_normal((rows, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return pr.Complement(pr.Polytope(A, rng.uniform(0.8, 1.5, rows))), rng.normal(size=n) * 0.1
+
+
+def decoy_union(rng, n, m, near=3):
+    """``m`` far decoys (balls, boxes, boxes minus balls) and ``near`` pieces near the origin."""
+    members = []
+    for j in range(m):
+        c = rng.uniform(-3, 3, n)
+        c *= rng.uniform(8, 30) / np.linalg.norm(c)
+        kind = j % 3
+        if kind == 0:
+            members.append(pr.Ball(c, rng.uniform(0.5, 2.0)))
+        elif kind == 1:
+            members.append(pr.Box(c - rng.uniform(0.3, 1.5, n), c + rng.uniform(0.3, 1.5, n)))
+        else:
+            members.append(pr.Box(c - 1.0, c + 1.0) - pr.Ball(c, 0.8))
+    for _ in range(near):
+        c = rng.uniform(-1, 1, n) * 1.5
+        b = pr.Box(c - rng.uniform(0.2, 0.8, n), c + rng.uniform(0.2, 0.8, n))
+        if rng.random() < 0.5:
+            b = b - pr.Ball(c, 0.2)
+        members.insert(int(rng.integers(len(members) + 1)), b)
+    return pr.Union(*members), rng.normal(size=n) * 0.2
+
+
+def tie_cases():
+    """Ties and tangencies: equidistant answers, tangent holes, coincident faces."""
+    out = []
+    out.append((pr.Box([-2, -2, -2], [2, 2, 2]) - pr.Ball([0, 0, 0], 1.0), [0.0, 0.0, 0.0]))
+    K = (pr.Box([-2, -2, -2], [2, 2, 2]) - pr.Ball([0, 0, 0], 1.0) - pr.Ball([1, 0, 0], 0.4)
+         - pr.Ball([-1, 0, 0], 0.4) - pr.Ball([0, 1, 0], 0.4) - pr.Ball([0, -1, 0], 0.4))
+    out.append((K, [0.0, 0.0, 0.0]))
+    K = pr.Box([-3, -3], [3, 3]) - pr.Ball([-1, 0], 1.0) - pr.Ball([1, 0], 1.0)
+    out.append((K, [0.3, 0.05]))
+    out.append((pr.Ball([-1, 0], 1.0) | pr.Ball([1, 0], 1.0), [0.0, 0.3]))
+    out.append((pr.Ball([-1, 0, 0], 1.0) | pr.Ball([1, 0, 0], 1.0), [0.0, 0.0, 2.0]))
+    K = pr.Box([-1, -1], [1, 1]) - pr.Box([-1, -0.5], [0, 0.5]) - pr.Box([0, -0.5], [1, 0.5])
+    out.append((K, [0.3, 0.1]))
+    out.append((pr.Box(-np.ones(4), np.ones(4)) - pr.Box(-0.5 * np.ones(4), 0.5 * np.ones(4)),
+                np.zeros(4)))
+    K = pr.Box(-2 * np.ones(3), 2 * np.ones(3))
+    for c in np.vstack([np.eye(3), -np.eye(3)]):
+        K = K - pr.Ball(0.6 * c, 0.75)
+    out.append((K, np.zeros(3)))
+    return out
+
+
+def new_families(rng, add, quick):
+    k = 1 if quick else 3
+    for n in ((3, 5, 8) if quick else (3, 4, 5, 6, 8)):
+        for _ in range(k):
+            K, x = enclosed_case(rng, n, int(rng.integers(12, 33)))
+            add("enclosed by balls", K, x)
+    for n in (2, 3):
+        for _ in range(k + 1):
+            K = swiss_cheese(rng, n, int(rng.integers(15, 51)))
+            h = K._holes[int(rng.integers(len(K._holes)))]
+            add("Swiss cheese", K, h.center + rng.uniform(-0.3, 0.3, n) * h.radius)
+            add("Swiss cheese", K, rng.uniform(-1, 1, n) * 1.3 + np.sign(rng.uniform(-1, 1, n)))
+    for n in ((2, 4, 8) if quick else (2, 3, 4, 6, 8)):
+        for _ in range(k):
+            add("obstacle field", *obstacle_case(rng, n, int(rng.integers(10, 31))))
+    for n in ((3,) if quick else (2, 3, 4)):
+        add("ellipsoid cluster", *ellipsoid_cluster(rng, n, int(rng.integers(6, 13))))
+    for n in ((10, 20) if quick else (10, 15, 20)):
+        for _ in range(k):
+            add("outside polytope", *outside_polytope(rng, n, int(rng.integers(70, 171))))
+    for n in ((3, 10, 20) if quick else (3, 6, 10, 15, 20)):
+        for _ in range(k):
+            add("decoy union", *decoy_union(rng, n, int(rng.integers(70, 141))))
+    for K, x in tie_cases():
+        add("ties and tangencies", K, x)
+
+
+def transform(K, s: float, t: float):
+    """The image of ``K`` under ``y -> s y + t`` (every coordinate shifted by ``t``)."""
+    if isinstance(K, pr.Union):
+        return pr.Union(*[transform(c, s, t) for c in K.sets])
+    if isinstance(K, pr.Intersection):
+        return pr.Intersection(*[transform(c, s, t) for c in K.sets])
+    if isinstance(K, pr.Complement):
+        return pr.Complement(transform(K.set, s, t))
+    n = K.dim
+    tv = np.full(n, float(t))
+    if isinstance(K, pr.Ball):
+        return pr.Ball(K.center * s + tv, K.radius * s)
+    if isinstance(K, pr.Box):
+        return pr.Box(K.lo * s + tv, K.hi * s + tv)
+    if isinstance(K, pr.Halfspace):
+        return pr.Halfspace(K.a, K.b * s + float(K.a @ tv))
+    if isinstance(K, pr.Polytope):
+        return pr.Polytope(K.A, K.b * s + K.A @ tv)
+    if isinstance(K, pr.Ellipsoid):
+        return pr.Ellipsoid(K.center * s + tv, K.shape / s**2)
+    if isinstance(K, pr.Quadratic):  # f((y - t)/s)
+        Q, q, c = K.Q / s**2, K.q / s, K.c
+        return pr.Quadratic(Q, q - 2 * Q @ tv, float(tv @ Q @ tv - q @ tv + c))
+    raise TypeError(type(K).__name__)
+
+
+VARIANTS = (("", 1.0, 0.0), (" ×1e-3", 1e-3, 0.0), (" ×1e3", 1e3, 0.0), (" +1e3", 1.0, 1e3))
+
+
+def with_variants(cases, quick):
+    out = []
+    for fam, K, x in cases:
+        for tag, s, t in (VARIANTS if not quick else VARIANTS[:1] + VARIANTS[2:3]):
+            if tag:
+                out.append((fam + tag, transform(K, s, t), x * s + t, s))
+            else:
+                out.append((fam, K, x, 1.0))
+    return out
 
 
 # -- the uncertified baseline -----------------------------------------------------------------
@@ -133,11 +311,20 @@ def time_median(fn, repeats):
     return statistics.median(ts), out
 
 
+def _inside(K, rng):
+    lo, hi = K.bounding_box()
+    while True:
+        x = rng.uniform(np.maximum(lo, -3), np.minimum(hi, 3))
+        if K.contains(x):
+            return K, x
+
+
 def root_timings(repeats=2000):
     """Microseconds per projection for points that end at the root (inside a closed-form piece)."""
     rng = np.random.default_rng(1)
     cases = [
         ("Ball, inside", pr.Ball(np.zeros(10), 1.0), np.full(10, 0.1)),
+        ("box minus 30 boxes (4-D), inside", *_inside(obstacle_case(rng, 4, 30)[0], rng)),
         ("Box − Ball, inside", pr.Box(-np.ones(2), np.ones(2)) - pr.Ball(np.zeros(2), 0.5),
          np.array([0.8, 0.8])),
         ("union of 50 boxes (30-D), inside", union_of_boxes(rng, 30, 50), None),
@@ -166,14 +353,22 @@ def root_timings(repeats=2000):
     return out
 
 
-def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float):
-    cases = make_cases(quick)
+def _pieces_small(K, limit=60):
+    from proxreg.project import _piece_count
+
+    return _piece_count(K) <= limit
+
+
+def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: bool = False):
+    cases = with_variants(make_cases(quick, tiny=tiny), quick or tiny)
     rng = np.random.default_rng(7)
     rows = []
     gurobi_ok = use_gurobi
-    for i, (fam, K, x) in enumerate(cases):
-        pr.project(K, x)  # warm-up: caches the normal form
-        tp, r = time_median(lambda K=K, x=x: pr.project(K, x), repeats)
+    for i, (fam, K, x, scale) in enumerate(cases):
+        t0 = time.perf_counter()
+        r = pr.project(K, x)  # first call: compiles the tree (or builds the normal form)
+        t_first = time.perf_counter() - t0
+        tp, r = time_median(lambda K=K, x=x: pr.project(K, x), 1 if t_first > 0.3 else repeats)
         t0 = time.perf_counter()
         try:
             _, ds, sst = scip_project(K, x, time_limit=scip_time, gap=GAP)
@@ -188,52 +383,81 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float):
             except ImportError:
                 gurobi_ok, sg = False, "not installed"
             except Exception as exc:  # noqa: BLE001 - licence limits
-                sg = "licence/size limit" if "size-limited" in str(exc) or "license" in str(
+                sg = "n/a (size limit)" if "size-limited" in str(exc) or "license" in str(
                     exc).lower() else f"error: {exc}"[:60]
             tg = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        _, dl = slsqp_multistart(K, x, rng)
-        tl = time.perf_counter() - t0
+        dl, tl = math.nan, math.nan
+        if not tiny and _pieces_small(K):
+            t0 = time.perf_counter()
+            _, dl = slsqp_multistart(K, x, rng)
+            tl = time.perf_counter() - t0
         scip_ok = sst in ("optimal", "gaplimit")
         gur_ok = sg == "optimal"
         ref = ds if scip_ok else (dg if gur_ok else (r.distance if r.success else math.nan))
         ref_src = "scip" if scip_ok else ("gurobi" if gur_ok else "proxreg")
-        tol = REL * (ref if math.isfinite(ref) else 0) + ABS
+        tol = REL * (ref if math.isfinite(ref) else 0) + ABS * scale
+        st = r.stats or {}
         rows.append({
-            "family": fam, "dim": K.dim, "pieces": len(K.pieces),
-            "proxreg_s": tp, "proxreg_status": r.status.value, "proxreg_dist": r.distance,
-            "proxreg_nodes": r.nodes, "scip_s": ts, "scip_status": sst, "scip_dist": ds,
+            "family": fam, "dim": K.dim, "scale": scale,
+            "proxreg_s": tp, "proxreg_first_s": t_first, "proxreg_status": r.status.value,
+            "proxreg_dist": r.distance, "proxreg_nodes": r.nodes, "backend": r.backend,
+            "us_node_qp": st.get("us_per_node_qp", math.nan),
+            "us_node_other": st.get("us_per_node_other", math.nan),
+            "scip_s": ts, "scip_status": sst, "scip_dist": ds,
             "gurobi_s": tg, "gurobi_status": sg, "gurobi_dist": dg,
             "slsqp_s": tl, "slsqp_dist": dl, "ref": ref, "ref_src": ref_src,
             "proxreg_match": bool(r.success and abs(r.distance - ref) <= tol),
-            "slsqp_wrong": bool(not (dl <= ref + tol)),
+            "slsqp_wrong": bool(math.isfinite(dl) and not (dl <= ref + tol)),
         })
-        print(f"[{i + 1}/{len(cases)}] {fam:28s} n={K.dim:2d} proxreg {tp * 1e3:8.2f} ms "
-              f"{r.status.value:9s} scip {ts:6.2f} s {sst:9s} gurobi {sg:9s} "
-              f"d={r.distance:.9g} ref={ref:.9g}", file=sys.stderr, flush=True)
+        print(f"[{i + 1}/{len(cases)}] {fam:30s} n={K.dim:2d} proxreg {tp * 1e3:8.2f} ms "
+              f"{r.status.value:9s} nodes {r.nodes:5d} scip {ts:6.2f} s {sst:9s} "
+              f"gurobi {sg:9s} d={r.distance:.9g} ref={ref:.9g}", file=sys.stderr, flush=True)
     return rows
+
+
+def _med(v):
+    v = [t for t in v if math.isfinite(t)]
+    return statistics.median(v) if v else math.nan
 
 
 def table(rows, root):
     fams = list(dict.fromkeys(r["family"] for r in rows))
     out = ["| family | cases | dims | proxreg median | proxreg worst | SCIP median | SCIP worst "
-           "| SCIP/proxreg (medians) | Gurobi median | proxreg certified & matching | "
-           "SLSQP wrong | SCIP not certified |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for f in fams:
-        R = [r for r in rows if r["family"] == f]
+           "| Gurobi median | Gurobi worst | SCIP/proxreg | Gurobi/proxreg | certified & matching "
+           "| nodes (median) | µs/node QP + rest |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def line(name, R):
         tp = [r["proxreg_s"] for r in R]
         ts = [r["scip_s"] for r in R]
         tg = [r["gurobi_s"] for r in R if r["gurobi_status"] == "optimal"]
         dims = sorted({r["dim"] for r in R})
-        mp, ms = statistics.median(tp), statistics.median(ts)
-        out.append(
-            f"| {f} | {len(R)} | {dims[0]}–{dims[-1]} | {fmt(mp)} | {fmt(max(tp))} | {fmt(ms)} | "
-            f"{fmt(max(ts))} | {ms / mp:.0f}× | "
-            f"{fmt(statistics.median(tg)) if tg else 'n/a'} ({len(tg)}/{len(R)}) | "
-            f"{sum(r['proxreg_match'] for r in R)}/{len(R)} | "
-            f"{sum(r['slsqp_wrong'] for r in R)}/{len(R)} | "
-            f"{sum(r['scip_status'] not in ('optimal', 'gaplimit') for r in R)} |")
+        mp, ms, mg = _med(tp), _med(ts), _med(tg)
+        qp, other = _med([r["us_node_qp"] for r in R]), _med([r["us_node_other"] for r in R])
+        split = f"{qp:.0f} + {other:.0f}" if math.isfinite(other) else "n/a"
+        return (f"| {name} | {len(R)} | {dims[0]}–{dims[-1]} | {fmt(mp)} | {fmt(max(tp))} | "
+                f"{fmt(ms)} | {fmt(max(ts))} | "
+                f"{fmt(mg) if tg else 'n/a'} ({len(tg)}/{len(R)}) | "
+                f"{fmt(max(tg)) if tg else 'n/a'} | {ms / mp:.0f}× | "
+                f"{(f'{mg / mp:.0f}×') if tg else 'n/a'} | "
+                f"{sum(r['proxreg_match'] for r in R)}/{len(R)} | "
+                f"{_med([r['proxreg_nodes'] for r in R]):.0f} | {split} |")
+
+    for f in fams:
+        out.append(line(f, [r for r in rows if r["family"] == f]))
+    base = {r["family"].split(" ×")[0].split(" +")[0] for r in rows}
+    out.append(line("**all**", rows))
+    tp, ts = [r["proxreg_s"] for r in rows], [r["scip_s"] for r in rows]
+    tg = [(r["gurobi_s"], r["proxreg_s"]) for r in rows if r["gurobi_status"] == "optimal"]
+    out += ["", f"Overall ({len(rows)} cases, {len(base)} base families × scalings): proxreg "
+            f"median {fmt(_med(tp))}, SCIP median {fmt(_med(ts))} "
+            f"(ratio of medians {_med(ts) / _med(tp):.0f}×, median of per-case ratios "
+            f"{_med([b / a for a, b in zip(tp, ts, strict=True)]):.0f}×); Gurobi (where its "
+            f"licence took the model, {len(tg)} cases) median {fmt(_med([g for g, _ in tg]))}, "
+            f"per-case ratio "
+            f"median {_med([g / p for g, p in tg]):.0f}×; worst proxreg case {fmt(max(tp))}; "
+            f"not OPTIMAL: {sum(r['proxreg_status'] != 'optimal' for r in rows)}; "
+            f"over 1 s: {sum(t > 1 for t in tp)}."]
     out += ["", "Root-ending projections (point in the set, or all pieces closed form):", "",
             "| case | project() µs | project_batch µs/point | nodes | backend |",
             "|---|---|---|---|---|"]
@@ -244,21 +468,128 @@ def table(rows, root):
 
 
 def fmt(t):
+    if not math.isfinite(t):
+        return "n/a"
+    if t < 1e-3:
+        return f"{t * 1e6:.0f} µs"
     return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+
+TOUR = ("import proxreg as pr; "
+        "K = pr.Box([-1, -1], [1, 1]) - pr.Ball([0, 0], 0.5) - pr.Ball([0.6, 0.6], 0.3); "
+        "r = pr.project(K, [0.1, 0.05])")
+
+
+def tour_timings(runs=5, warm_calls=2000):
+    """The README tour set: cold (fresh process: imports + first call) and warm."""
+    import subprocess
+
+    code = ("import time; t0 = time.perf_counter(); " + TOUR
+            + "; t1 = time.perf_counter(); assert r.success; print(t1 - t0)")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")]
+        + os.environ.get("PYTHONPATH", "").split(os.pathsep))}
+    cold = []
+    for _ in range(runs):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, check=True)
+        cold.append(float(out.stdout.strip().splitlines()[-1]))
+    ns: dict = {}
+    exec(TOUR, ns)  # noqa: S102 - our own snippet
+    K, ppr = ns["K"], ns["pr"]
+    x = np.array([0.1, 0.05])
+    ts = []
+    for _ in range(warm_calls):
+        t0 = time.perf_counter()
+        r = ppr.project(K, x)
+        ts.append(time.perf_counter() - t0)
+    inside = np.array([0.9, -0.9])
+    ti = []
+    for _ in range(warm_calls):
+        t0 = time.perf_counter()
+        ppr.project(K, inside)
+        ti.append(time.perf_counter() - t0)
+    return {"cold_median_s": statistics.median(cold), "cold_all_s": cold,
+            "warm_median_s": statistics.median(ts), "warm_nodes": r.nodes,
+            "inside_median_s": statistics.median(ti)}
+
+
+def thousand_leaves(rng, n=50, holes=600, boxes=399):
+    """A 50-D box minus ``holes`` balls and ``boxes`` boxes."""
+    hs = [pr.Ball(rng.uniform(-2, 2, n), rng.uniform(0.5, 1.0)) for _ in range(holes)]
+    bs = []
+    for _ in range(boxes):
+        c = rng.uniform(-2.5, 2.5, n)
+        bs.append(pr.Box(c - rng.uniform(0.2, 0.5, n), c + rng.uniform(0.2, 0.5, n)))
+    K = pr.Intersection(pr.Box(-3 * np.ones(n), 3 * np.ones(n)),
+                        *[pr.Complement(h) for h in hs], *[~b for b in bs])
+    return K, hs, bs
+
+
+def large_sets(quick):
+    """1 000 leaves answered; set-up time and memory against the number of leaves."""
+    import tracemalloc
+
+    from proxreg.engine.tree import compile_set
+
+    rng = np.random.default_rng(11)
+    out = {"scaling": []}
+    for leaves in ((125, 250, 500, 1000) if not quick else (250, 1000)):
+        K, hs, bs = thousand_leaves(np.random.default_rng(leaves), 50, (leaves * 3) // 5,
+                                    leaves - 1 - (leaves * 3) // 5)
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        cp = compile_set(K)
+        cp.problem()
+        ts = time.perf_counter() - t0
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        out["scaling"].append({"leaves": leaves, "atoms": cp.n_atoms, "setup_s": ts,
+                               "peak_MB": peak / 1e6})
+    K, hs, bs = thousand_leaves(rng)
+    res = []
+    for name, x in (("in a hole", hs[0].center + 0.1), ("in an obstacle", 0.5 * (bs[0].lo
+                                                                                 + bs[0].hi)),
+                    ("outside the box", np.full(50, 3.5))):
+        t0 = time.perf_counter()
+        r = pr.project(K, x)
+        res.append({"point": name, "s": time.perf_counter() - t0, "status": r.status.value,
+                    "nodes": r.nodes, "member": bool(K.contains(r.x, tol=1e-7))})
+    out["answers"] = res
+    return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="a small run (about a minute)")
+    ap.add_argument("--quick", action="store_true", help="every family once (a few minutes)")
+    ap.add_argument("--tiny", action="store_true", help="a smoke run of two small families")
     ap.add_argument("--repeats", type=int, default=None, help="proxreg timing repeats")
     ap.add_argument("--no-gurobi", action="store_true", help="skip Gurobi")
     ap.add_argument("--scip-time", type=float, default=10.0, help="SCIP/Gurobi limit per case (s)")
     ap.add_argument("--json", metavar="FILE", help="write the raw numbers as JSON")
     a = ap.parse_args(argv)
-    repeats = a.repeats or (3 if a.quick else 5)
-    rows = run(a.quick, repeats, not a.no_gurobi, a.scip_time)
-    root = root_timings(500 if a.quick else 3000)
+    repeats = a.repeats or (3 if (a.quick or a.tiny) else 5)
+    rows = run(a.quick, repeats, not a.no_gurobi, a.scip_time, tiny=a.tiny)
+    root = root_timings(50 if a.tiny else (500 if a.quick else 3000))
     print(table(rows, root))
+    extra = {}
+    if not a.tiny:
+        tour = tour_timings(3 if a.quick else 7)
+        big = large_sets(a.quick)
+        extra = {"tour": tour, "large": big}
+        print(f"\nTour set (README): cold {tour['cold_median_s'] * 1e3:.1f} ms (fresh process, "
+              f"imports + first call, median of {len(tour['cold_all_s'])}), warm "
+              f"{tour['warm_median_s'] * 1e6:.0f} µs ({tour['warm_nodes']} nodes), point inside "
+              f"{tour['inside_median_s'] * 1e6:.1f} µs.")
+        print("\n1 000 leaves in 50-D (a box minus 600 balls and 399 boxes):")
+        for c in big["answers"]:
+            print(f"- point {c['point']}: {fmt(c['s'])}, {c['status']}, {c['nodes']} nodes, "
+                  f"member {c['member']}")
+        print("\nSet-up (compiling the tree) against the number of leaves, 50-D:\n")
+        print("| leaves | atoms | set-up | per leaf | peak memory |\n|---|---|---|---|---|")
+        for c in big["scaling"]:
+            print(f"| {c['leaves']} | {c['atoms']} | {fmt(c['setup_s'])} | "
+                  f"{c['setup_s'] / c['leaves'] * 1e6:.0f} µs | {c['peak_MB']:.1f} MB |")
     mism = [r for r in rows if not r["proxreg_match"]]
     if mism:
         print("\nproxreg answers not certified or not matching the reference:")
@@ -267,8 +598,9 @@ def main(argv=None):
                   f"{r['proxreg_dist']:.10g}, ref ({r['ref_src']}) {r['ref']:.10g}")
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump({"cases": rows, "root": root, "quick": a.quick,
+            json.dump({"cases": rows, "root": root, "quick": a.quick, **extra,
                        "proxreg": pr.__version__}, fh, indent=1, default=float)
+    return rows
 
 
 if __name__ == "__main__":

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ._frame import frame_of, project_in_frame
 from ._validate import MAX_ABS, _real, _too_large, as_points
+from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
 from .engine.options import DEFAULTS, NAMES, Options, default_options, validate_options
 from .engine.search import Search
+from .engine.tree import compile_set as _compile_set
 from .errors import DimensionError, InvalidPointError, OptionError
 from .result import ProjectionResult, Status
 from .sets.base import Set
@@ -137,12 +139,14 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     stacked = getattr(K, "_stacked", None)
     if opts.W is None and stacked is not None:
         return _stacked_closed_form(K, stacked, p, t0)
+    cp = _active(K, opts)
+    if cp is not None:  # balls and polyhedra: the compiled formula, never the normal form
+        if cp.problem().violation(P)[0] <= opts.feas_tol:
+            return _inside_result(K, p, opts, t0)
+        return _with_piece(K, _active_set.solve(cp, p, opts, t0), opts)
     viol = K._violation(P)[0]
     if viol <= opts.feas_tol:
-        return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
-                                status=Status.OPTIMAL, piece=_inside_piece(K, p, opts),
-                                backend="closed-form", solve_time=time.perf_counter() - t0,
-                                point=p, message=INSIDE)
+        return _inside_result(K, p, opts, t0)
     pieces = K.pieces
     if not pieces:  # e.g. Difference(K, whole space): the normal form has no piece
         return ProjectionResult(x=np.full_like(p, np.nan), distance=np.inf, lower_bound=np.inf,
@@ -161,6 +165,71 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message=CLOSED_FORM)
     return Search(pieces, p, opts).run()
+
+
+def _inside_result(K, p, opts, t0) -> ProjectionResult:
+    return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
+                            status=Status.OPTIMAL, piece=_inside_piece(K, p, opts),
+                            backend="closed-form", solve_time=time.perf_counter() - t0,
+                            point=p, message=INSIDE)
+
+
+def _active(K: Set, opts: Options):
+    """Return the compiled tree when the active-set engine applies (else ``None``)."""
+    if opts.W is not None:
+        return None
+    cp = _compile_set(K)
+    if cp is None or cp.constant is not None:
+        return None
+    return cp
+
+
+_SMALL_NORMAL_FORM = 16
+
+
+def _piece_count(s) -> int:
+    """Count the pieces of the normal form without building it."""
+    from .sets.algebra import Complement, Intersection, Union
+
+    if isinstance(s, Union):
+        return sum(_piece_count(c) for c in s.sets)
+    if isinstance(s, Intersection):
+        out = 1
+        for c in s.sets:
+            out *= _piece_count(c)
+            if out > 10**9:
+                return out
+        return out
+    if isinstance(s, Complement) and s.parts[0] == "union":
+        return len(s.parts[1])
+    return 1
+
+
+def _small_normal_form(K) -> bool:
+    cnt = K.__dict__.get("_piece_count")
+    if cnt is None:
+        cnt = K.__dict__["_piece_count"] = _piece_count(K)
+    return cnt <= _SMALL_NORMAL_FORM
+
+
+def _with_piece(K: Set, res: ProjectionResult, opts: Options) -> ProjectionResult:
+    """Name the normal-form piece of the answer when the normal form is small.
+
+    The active-set engine never builds the normal form; for small sets it is built (once, cached)
+    so that ``piece`` keeps indexing ``K.pieces``. For larger sets ``piece`` is the union member
+    (or -1) and ``piece_label`` names the leaves whose boundary holds the answer.
+    """
+    if not np.all(np.isfinite(res.x)) or not _small_normal_form(K):
+        return res
+    pieces = K.pieces
+    if not pieces:
+        return res
+    k = 0
+    if len(pieces) > 1:
+        Y = res.x.reshape(1, -1)
+        v = [float(pc.violation(Y)[0]) for pc in pieces]
+        k = int(np.argmin(v))
+    return replace(res, piece=k, piece_label=pieces[k].label)
 
 
 def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> ProjectionResult:
@@ -191,6 +260,8 @@ def _all_closed_form(K: Set) -> bool:
 
 
 def _inside_piece(K, p, opts) -> int:
+    if not _small_normal_form(K) and _active(K, opts) is not None:
+        return -1  # the normal form is never built for large sets of balls and polyhedra
     if len(K.pieces) == 1:
         return 0
     for k, pc in enumerate(K.pieces):
@@ -287,10 +358,16 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     opts = _validate_options(K, **kw)
     P, _ = as_points(X, K.dim, "X")
     t0 = time.perf_counter()
-    pieces = K.pieces
-    if opts.W is None and pieces and all(pc.has_closed_form for pc in pieces):
-        return _batch_closed_form(pieces, P, t0)
-    results = [_project_one(K, p, opts) for p in P]
+    cp = None if getattr(K, "_stacked", None) is not None else _active(K, opts)
+    if cp is None:
+        pieces = K.pieces
+        if opts.W is None and pieces and all(pc.has_closed_form for pc in pieces):
+            return _batch_closed_form(pieces, P, t0)
+        results = [_project_one(K, p, opts) for p in P]
+    else:  # balls and polyhedra: membership of every row at once, then row by row
+        ins = cp.problem().violation(P) <= opts.feas_tol
+        results = [_inside_result(K, p, opts, t0) if i else _project_one(K, p, opts)
+                   for p, i in zip(P, ins, strict=True)]
     m = len(results)
     backends = {r.backend for r in results}
     return BatchResult(

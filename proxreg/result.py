@@ -76,6 +76,9 @@ class ProjectionResult:
         Node problems whose solver failed on every backend; their parent's bound was kept.
     qp_time : float
         Seconds of ``solve_time`` spent inside the QP backends (the rest is proxreg's own work).
+    stats : dict or None
+        Search counters of the engine that answered (for the active-set engine: nodes, QP
+        solves, QP time and the rest, microseconds per node), or ``None`` for fast paths.
     """
 
     x: np.ndarray
@@ -93,6 +96,7 @@ class ProjectionResult:
     message: str = ""
     unknown_nodes: int = 0
     qp_time: float = 0.0
+    stats: dict | None = None
 
     @property
     def success(self) -> bool:

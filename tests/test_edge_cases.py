@@ -231,7 +231,8 @@ def test_every_backend_gives_the_same_answer(backend):
     ref = pr.project(BOX_MINUS_BALL, [0.1, 0.05])
     r = pr.project(BOX_MINUS_BALL, [0.1, 0.05], backend=backend)
     assert r.status is pr.Status.OPTIMAL
-    assert backend in r.backend
+    # the backend that answered is named; closed forms (no QP at all) say so
+    assert backend in r.backend or (r.qp_solves == 0 and r.backend == "closed-form")
     assert r.distance == pytest.approx(0.5 - math.hypot(0.1, 0.05), abs=1e-7)
     assert r.distance == pytest.approx(ref.distance, abs=1e-7)
     np.testing.assert_allclose(r.x, ref.x, atol=1e-6)

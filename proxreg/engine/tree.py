@@ -1,0 +1,434 @@
+"""Compile a set tree into arrays: hyperplanes, spheres and a monotone formula over closed atoms.
+
+The domain: any tree of unions, intersections and complements whose leaves are
+:class:`~proxreg.Ball`, :class:`~proxreg.Box`, :class:`~proxreg.Halfspace`,
+:class:`~proxreg.Polytope`, or quadratic leaves that are exactly a ball (``Q = αI``, ``α > 0``) or
+a half-space (``Q = 0``). Each leaf becomes closed *atoms*:
+
+=====================  =================================  ==================================
+leaf                   the leaf                           closure of its complement
+=====================  =================================  ==================================
+half-space ``a·y<=b``  ``a·y <= b``                       ``a·y >= b``
+box ``[lo, hi]``       AND of ``y_i<=hi_i``, ``y_i>=lo_i``  OR of ``y_i<=lo_i``, ``y_i>=hi_i``
+polytope ``Ay <= b``   AND of its rows                    OR of the reversed rows
+ball ``(c, r)``        ``‖y - c‖ <= r``                   ``‖y - c‖ >= r``
+=====================  =================================  ==================================
+
+(infinite box bounds give no atom). Unions become OR, intersections AND; nested operators of
+the same kind are flattened. A point is in the set exactly when the formula is true, and the
+formula is *monotone* in the atoms, so it can be evaluated on signed violations: an atom's value
+is its violation in distance units (``<= 0`` when it holds), AND takes the maximum and OR the
+minimum. The same bottom-up pass evaluates lower bounds (AND = max, OR = min) in the search.
+
+Every atom has its own boundary (a hyperplane of unit normal, or a sphere), so atoms and
+boundaries share one index: hyperplanes first, then spheres, each block in depth-first order of
+the tree, so that every subtree owns contiguous index ranges. Memory and set-up time are linear
+in the number of atoms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NotInDomain", "Compiled", "Problem", "compile_set"]
+
+LE, GE, IN, OUT = 0, 1, 2, 3
+AND, OR = 0, 1
+
+
+class NotInDomain(Exception):
+    """The set has a leaf outside this engine's domain (it goes to the general engine)."""
+
+
+def _quadratic_as_ball_or_halfspace(leaf):
+    """``("ball", c, r)``, ``("half", a, b)``, ``("true"|"false",)`` or ``None``."""
+    qf = getattr(leaf, "quadratic_form", None)
+    if qf is None:
+        return None
+    Q, q, c = qf()
+    Q = np.asarray(Q, dtype=float)
+    q = np.asarray(q, dtype=float)
+    c = float(c)
+    d = np.diag(Q)
+    if np.count_nonzero(Q - np.diag(d)):
+        return None
+    if np.all(d == 0):
+        nq = float(np.linalg.norm(q))
+        if nq == 0:
+            return ("true",) if c <= 0 else ("false",)
+        return ("half", q / nq, -c / nq)
+    if d.min() <= 0 or d.max() != d.min():
+        return None
+    alpha = float(d[0])
+    center = -q / (2.0 * alpha)
+    r2 = float(center @ center) - c / alpha
+    if r2 < 0:
+        return ("false",)
+    return ("ball", center, float(np.sqrt(r2)))
+
+
+def _leaf_expr(leaf, neg: bool, path: str):
+    from ..sets.ball import Ball
+    from ..sets.box import Box
+    from ..sets.halfspace import Halfspace
+    from ..sets.polytope import Polytope
+
+    n = leaf.dim
+    if isinstance(leaf, Box):
+        lo, hi = leaf.lo, leaf.hi
+        atoms = []
+        if neg:  # the order of Box.complement_parts: lower faces, then upper faces
+            j = 0
+            for i in range(n):
+                if np.isfinite(lo[i]):
+                    atoms.append(("atom", LE, _unit(n, i), float(lo[i]), f"~{path}.face[{j}]"))
+                    j += 1
+            for i in range(n):
+                if np.isfinite(hi[i]):
+                    atoms.append(("atom", GE, _unit(n, i), float(hi[i]), f"~{path}.face[{j}]"))
+                    j += 1
+            return ("or", atoms)
+        for i in range(n):
+            if np.isfinite(hi[i]):
+                atoms.append(("atom", LE, _unit(n, i), float(hi[i]), path))
+            if np.isfinite(lo[i]):
+                atoms.append(("atom", GE, _unit(n, i), float(lo[i]), path))
+        return ("and", atoms)
+    if isinstance(leaf, Halfspace):
+        nrm = float(np.linalg.norm(leaf.a))
+        a, b = leaf.a / nrm, leaf.b / nrm
+        if neg:
+            return ("atom", GE, a, b, f"~{path}.face[0]")
+        return ("atom", LE, a, b, path)
+    if isinstance(leaf, Polytope):
+        A, b = leaf.A, leaf.b
+        nr = np.linalg.norm(A, axis=1)
+        rows = []
+        for i in range(A.shape[0]):
+            if neg:
+                rows.append(("atom", GE, A[i] / nr[i], b[i] / nr[i], f"~{path}.face[{i}]"))
+            else:
+                rows.append(("atom", LE, A[i] / nr[i], b[i] / nr[i], path))
+        return ("or" if neg else "and", rows)
+    if isinstance(leaf, Ball):
+        c, r = leaf.center, float(leaf.radius)
+        return ("atom", OUT, c, r, "~" + path) if neg else ("atom", IN, c, r, path)
+    form = _quadratic_as_ball_or_halfspace(leaf)
+    if form is None:
+        raise NotInDomain(type(leaf).__name__)
+    if form[0] in ("true", "false"):
+        truth = (form[0] == "true") != neg
+        return ("true",) if truth else ("false",)
+    if form[0] == "half":
+        _, a, b = form
+        return ("atom", GE, a, b, f"~{path}.face[0]") if neg else ("atom", LE, a, b, path)
+    _, c, r = form
+    return ("atom", OUT, c, r, "~" + path) if neg else ("atom", IN, c, r, path)
+
+
+def _unit(n, i):
+    e = np.zeros(n)
+    e[i] = 1.0
+    return e
+
+
+def _expr(s, path: str):
+    from ..sets.algebra import Complement, Intersection, Union
+    from ..sets.base import ConvexSet
+
+    if isinstance(s, Union):
+        return ("or", [_expr(c, f"{path}[{i}]") for i, c in enumerate(s.sets)])
+    if isinstance(s, Intersection):
+        return ("and", [_expr(c, f"{path}[{i}]") for i, c in enumerate(s.sets)])
+    if isinstance(s, Complement):
+        return _leaf_expr(s.set, True, path)
+    if isinstance(s, ConvexSet):
+        return _leaf_expr(s, False, path)
+    raise NotInDomain(type(s).__name__)
+
+
+def _simplify(e):
+    tag = e[0]
+    if tag in ("atom", "true", "false"):
+        return e
+    kids = []
+    for k in e[1]:
+        k = _simplify(k)
+        if k[0] == tag:
+            kids.extend(k[1])
+        else:
+            kids.append(k)
+    absorbing, neutral = ("false", "true") if tag == "and" else ("true", "false")
+    if any(k[0] == absorbing for k in kids):
+        return (absorbing,)
+    kids = [k for k in kids if k[0] != neutral]
+    if not kids:
+        return (neutral,)
+    if len(kids) == 1:
+        return kids[0]
+    return (tag, kids)
+
+
+class Compiled:
+    """The arrays of one set tree (see the module docstring).
+
+    Attributes
+    ----------
+    dim : int
+    A, b, lsgn : hyperplanes ``A[h]·y = b[h]`` (unit rows); atom ``h`` is
+        ``lsgn[h] * (A[h]·y - b[h]) <= 0`` (``lsgn = +1`` for ``<=``, ``-1`` for ``>=``).
+    C, R, ssgn : spheres; atom ``mh + s`` is ``ssgn[s] * (‖y - C[s]‖ - R[s]) <= 0``.
+    paths : the leaf path (in the normal form's label syntax) of every atom.
+    op, kids : internal nodes in post-order, ``kids[i]`` are value indices (atoms first).
+    ranges : per internal node ``(h0, h1, s0, s1, i0)``: its subtree's hyperplanes, spheres and
+        first internal node (the node itself is the last one of its subtree).
+    root : the value index of the root, or ``"true"`` / ``"false"`` for a constant set.
+    """
+
+    def __init__(self, K):
+        e = _simplify(_expr(K, "K"))
+        self.dim = n = K.dim
+        lin, sph = [], []
+        self.op: list[int] = []
+        kids_raw: list[list] = []
+        ranges: list[tuple] = []
+
+        def walk(x):
+            tag = x[0]
+            if tag == "atom":
+                if x[1] in (LE, GE):
+                    lin.append(x)
+                    return ("h", len(lin) - 1)
+                sph.append(x)
+                return ("s", len(sph) - 1)
+            h0, s0, i0 = len(lin), len(sph), len(self.op)
+            refs = [walk(k) for k in x[1]]
+            self.op.append(AND if tag == "and" else OR)
+            kids_raw.append(refs)
+            ranges.append((h0, len(lin), s0, len(sph), i0))
+            return ("n", len(self.op) - 1)
+
+        if e[0] in ("true", "false"):
+            self.root = e[0]
+            top = None
+        else:
+            top = walk(e)
+        mh, ms = len(lin), len(sph)
+        self.mh, self.ms, self.n_atoms = mh, ms, mh + ms
+        self.A = np.array([x[2] for x in lin], dtype=float).reshape(mh, n)
+        self.b = np.array([x[3] for x in lin], dtype=float)
+        self.lsgn = np.array([1.0 if x[1] == LE else -1.0 for x in lin])
+        self.C = np.array([x[2] for x in sph], dtype=float).reshape(ms, n)
+        self.R = np.array([x[3] for x in sph], dtype=float)
+        self.ssgn = np.array([1.0 if x[1] == IN else -1.0 for x in sph])
+        self.paths = [x[4] for x in lin] + [x[4] for x in sph]
+
+        def vidx(ref):
+            t, i = ref
+            return i if t == "h" else (mh + i if t == "s" else mh + ms + i)
+
+        self.kids = [[vidx(r) for r in refs] for refs in kids_raw]
+        self.ranges = ranges
+        if top is not None:
+            self.root = vidx(top)
+        self._problems: dict = {}
+
+    @property
+    def constant(self):
+        """``"true"`` (the whole space), ``"false"`` (empty) or ``None``."""
+        return self.root if isinstance(self.root, str) else None
+
+    def problem(self, ref: int | None = None) -> Problem:
+        """Return the sub-problem rooted at value index ``ref`` (default: the root), cached."""
+        ref = self.root if ref is None else ref
+        pb = self._problems.get(ref)
+        if pb is None:
+            pb = self._problems[ref] = Problem(self, ref)
+        return pb
+
+
+class Problem:
+    """A subtree of a :class:`Compiled` tree with its own local arrays and formula levels.
+
+    Local value indices: the subtree's hyperplane atoms, then its sphere atoms, then its internal
+    nodes in post-order.
+    """
+
+    def __init__(self, cp: Compiled, ref: int):
+        n = cp.dim
+        mh, na = cp.mh, cp.n_atoms
+        self.dim = n
+        if ref < mh:
+            h0, h1, s0, s1, i0, i1 = ref, ref + 1, 0, 0, 0, 0
+        elif ref < na:
+            h0, h1, s0, s1, i0, i1 = 0, 0, ref - mh, ref - mh + 1, 0, 0
+        else:
+            i1 = ref - na + 1
+            h0, h1, s0, s1, i0 = cp.ranges[i1 - 1]
+        self.A = cp.A[h0:h1]
+        self.b = cp.b[h0:h1]
+        self.lsgn = cp.lsgn[h0:h1]
+        self.C = cp.C[s0:s1]
+        self.R = cp.R[s0:s1]
+        self.ssgn = cp.ssgn[s0:s1]
+        self.mh, self.ms = h1 - h0, s1 - s0
+        self.n_atoms = self.mh + self.ms
+        self.paths = cp.paths[h0:h1] + cp.paths[mh + s0:mh + s1]
+        nl = self.n_atoms
+
+        def local(v):
+            if v < mh:
+                return v - h0
+            if v < na:
+                return self.mh + v - mh - s0
+            return nl + v - na - i0
+
+        self.n_nodes = i1 - i0
+        ops = cp.op[i0:i1]
+        kids = [[local(v) for v in cp.kids[i]] for i in range(i0, i1)]
+        self.root = local(ref)
+        # formula levels: every node after all of its children
+        height = np.zeros(nl + self.n_nodes, dtype=int)
+        for j, ks in enumerate(kids):
+            height[nl + j] = 1 + max(height[k] for k in ks)
+        self.levels = []
+        for hgt in range(1, int(height.max(initial=0)) + 1):
+            for op in (AND, OR):
+                tg = [j for j in range(self.n_nodes) if height[nl + j] == hgt and ops[j] == op]
+                if not tg:
+                    continue
+                idx = np.concatenate([np.asarray(kids[j], dtype=np.intp) for j in tg])
+                starts = np.cumsum([0] + [len(kids[j]) for j in tg[:-1]]).astype(np.intp)
+                self.levels.append((op, nl + np.asarray(tg, dtype=np.intp), idx, starts))
+        # the atoms every member must satisfy: the root itself or the root AND's atom children
+        if self.root < nl:
+            mand = [self.root]
+        elif ops[-1] == AND:
+            mand = [k for k in kids[-1] if k < nl]
+        else:
+            mand = []
+        self.is_or = self.root >= nl and ops[-1] == OR
+        self.members = kids[-1] if self.is_or else []
+        self.member_refs = [self._global(cp, v, h0, s0, i0) for v in self.members]
+        mand = np.asarray(mand, dtype=np.intp)
+        self.mand_lin = mand[mand < self.mh]
+        self.mand_sph = mand[mand >= self.mh] - self.mh
+        self.G = self.lsgn[self.mand_lin, None] * self.A[self.mand_lin]
+        self.h = self.lsgn[self.mand_lin] * self.b[self.mand_lin]
+        self._hull_and_usable()
+        # canonical order of boundaries: the others in index order, then the mandatory hyperplanes
+        rank = np.arange(nl)
+        ml = np.zeros(nl, dtype=bool)
+        ml[self.mand_lin] = True
+        self.mand_mask = ml
+        rank[ml] = nl + np.arange(int(ml.sum()))
+        self.rank = rank
+        # axis-aligned mandatory rows: the root relaxation is then a clip
+        G = self.G
+        self.box_only = bool(G.shape[0]) and bool(np.all(np.count_nonzero(G, axis=1) == 1))
+
+    def _global(self, cp, v, h0, s0, i0):
+        mh, nl = self.mh, self.n_atoms
+        if v < mh:
+            return v + h0
+        if v < nl:
+            return cp.mh + s0 + v - mh
+        return cp.n_atoms + i0 + v - nl
+
+    def _hull_and_usable(self):
+        """Box hull of the mandatory part; boundaries that cannot meet it are never active."""
+        n = self.dim
+        lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+        G, h = self.G, self.h
+        for r in range(G.shape[0]):
+            nz = np.flatnonzero(G[r])
+            if nz.size == 1:
+                i = nz[0]
+                v = h[r] / G[r, i]
+                if G[r, i] > 0:
+                    hi[i] = min(hi[i], v)
+                else:
+                    lo[i] = max(lo[i], v)
+        for s in self.mand_sph:
+            if self.ssgn[s] > 0:
+                lo = np.maximum(lo, self.C[s] - self.R[s])
+                hi = np.minimum(hi, self.C[s] + self.R[s])
+        pad = 1e-9 * (1.0 + np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0)),
+                                       np.abs(np.where(np.isfinite(hi), hi, 0))))
+        lo, hi = lo - pad, hi + pad
+        self.hull = (lo, hi)
+        self.hull_empty = bool(np.any(lo > hi))
+        usable = np.ones(self.n_atoms, dtype=bool)
+        if np.isfinite(lo).any() or np.isfinite(hi).any():
+            A = self.A
+            # range of a·y over the box (inf * 0 terms are 0)
+            with np.errstate(invalid="ignore"):
+                tlo = np.where(A > 0, A * lo, np.where(A < 0, A * hi, 0.0))
+                thi = np.where(A > 0, A * hi, np.where(A < 0, A * lo, 0.0))
+            amin, amax = tlo.sum(axis=1), thi.sum(axis=1)
+            tol = 1e-9 * (1.0 + np.abs(self.b))
+            usable[:self.mh] = (amin <= self.b + tol) & (amax >= self.b - tol)
+            C, R = self.C, self.R
+            near = np.clip(C, lo, hi) - C
+            dmin = np.sqrt(np.sum(near * near, axis=1))
+            far = np.maximum(np.abs(C - lo), np.abs(hi - C))
+            dmax = np.sqrt(np.sum(far * far, axis=1))
+            tol = 1e-9 * (1.0 + R)
+            usable[self.mh:] = (dmin <= R + tol) & (dmax >= R - tol)
+        self.usable = usable
+
+    # -- evaluation -------------------------------------------------------------------------
+    def evaluate(self, vals: np.ndarray, all_nodes: bool = False):
+        """Evaluate the formula bottom-up on atom values: AND = max, OR = min.
+
+        ``vals`` has shape ``(n_atoms,)`` or ``(n_atoms, m)``. Returns the root's value (or every
+        value when ``all_nodes``).
+        """
+        nl = self.n_atoms
+        if not self.levels:
+            return vals if all_nodes else vals[self.root]
+        V = np.empty((nl + self.n_nodes,) + vals.shape[1:])
+        V[:nl] = vals
+        for op, tg, idx, starts in self.levels:
+            red = np.maximum if op == AND else np.minimum
+            V[tg] = red.reduceat(V[idx], starts, axis=0)
+        return V if all_nodes else V[self.root]
+
+    def violations(self, Y: np.ndarray, xc: np.ndarray | None = None) -> np.ndarray:
+        """Atom violations at the rows of ``Y`` (shape ``(n_atoms, m)``), in distance units.
+
+        With ``xc`` given, ``Y`` is in coordinates centred at ``xc`` and the centred data
+        ``(bc, Cc)`` of :meth:`centred` is used.
+        """
+        if xc is None:
+            b, C = self.b, self.C
+        else:
+            b, C = xc
+        m = Y.shape[0]
+        out = np.empty((self.n_atoms, m))
+        if self.mh:
+            out[:self.mh] = self.lsgn[:, None] * (self.A @ Y.T - b[:, None])
+        if self.ms:
+            step = max(1, 2_000_000 // (self.ms * self.dim))
+            for k in range(0, m, step):
+                D = C[:, None, :] - Y[None, k:k + step, :]
+                out[self.mh:, k:k + step] = self.ssgn[:, None] * (
+                    np.sqrt(np.sum(D * D, axis=2)) - self.R[:, None])
+        return out
+
+    def violation(self, Y: np.ndarray) -> np.ndarray:
+        """Return the formula violation of each row of ``Y`` (original coordinates)."""
+        return self.evaluate(self.violations(Y))
+
+
+def compile_set(K) -> Compiled | None:
+    """Compile ``K`` (cached on the set); ``None`` when a leaf is outside the domain."""
+    d = K.__dict__
+    if "_active_compiled" in d:
+        return d["_active_compiled"]
+    try:
+        cp = Compiled(K)
+    except NotInDomain:
+        cp = None
+    d["_active_compiled"] = cp
+    return cp
