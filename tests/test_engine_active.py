@@ -7,8 +7,8 @@ membership, and the general engine (``bnb``) where both apply.
 
 from __future__ import annotations
 
+import importlib
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -26,7 +26,7 @@ from oracle import (
 import proxreg as pr
 from proxreg.engine.tree import compile_set
 
-PROJECT = sys.modules["proxreg.project"]
+PROJECT = importlib.import_module("proxreg.project")
 
 
 def general_engine(K, x, monkeypatch, **kw):

@@ -353,8 +353,9 @@ class _Search:
     # -- expansion ------------------------------------------------------------------------------
     def _expand(self, node: _Node, V, y, eps, saved):
         pb, sh = self.pb, self.sh
+        base = np.array(self.dB)  # per atom: a bound of M(S ∪ {∂α}), for the children's bounds
         if saved is not None:
-            E, eb, status, cm, fb = saved
+            child, fb, Ev, ebv, stv = saved
             node.saved = None
         else:
             U = sh.U
@@ -364,45 +365,52 @@ class _Search:
                 child &= ~pb.mand_mask
             if node.S:
                 child[list(node.S)] = False
-            viol = None
+            fb = node.bound
+            Ev = ebv = stv = None
             if V is not None:
                 viol = V > self.tol + eps * (1.0 + float(np.sqrt(y @ y)))
-                E = np.flatnonzero(child | (viol & cand))
-            else:
-                E = np.flatnonzero(child)
-            eb, status = self._ext(node, E)[:2]
-            fb = node.bound
-            if viol is not None and viol.any():
-                vals = np.full(pb.n_atoms, node.bound)
-                vals[viol] = np.maximum(self.dB[viol], node.bound)
-                ve = viol[E] & (status != 1)
-                vals[E[ve]] = np.maximum(eb[ve], node.bound)
-                fb = max(node.bound, float(pb.evaluate(vals)))
+                if viol.any():
+                    # the formula bound first, from the violated atoms only: often it prunes
+                    Ev = np.flatnonzero(viol & cand)
+                    ebv, stv = self._ext(node, Ev)[:2]
+                    vals = np.full(pb.n_atoms, node.bound)
+                    vals[viol] = np.maximum(self.dB[viol], node.bound)
+                    ve = stv != 1
+                    vals[Ev[ve]] = np.maximum(ebv[ve], node.bound)
+                    fb = max(node.bound, float(pb.evaluate(vals)))
             if fb >= sh.cut():
                 sh.pruned = min(sh.pruned, fb)
                 return
-            cm = child[E]
             if fb > node.bound and self.heap and fb > self.heap[0][0]:
                 node.bound = fb
                 node.stage = 2
-                node.saved = (None, None, None, (E, eb, status, cm, fb))
+                node.saved = (None, None, None, (child, fb, Ev, ebv, stv))
                 self._push(fb, 0, node)
                 return
+        if Ev is not None and Ev.size:
+            ok = stv == 0
+            base[Ev[ok]] = np.maximum(ebv[ok], self.dB[Ev[ok]])
+            base[Ev[stv == 1]] = 0.0
+        E = np.flatnonzero(child)
+        eb, status = self._ext(node, E)[:2]
+        ok = status == 0
+        base[E[ok]] = np.maximum(eb[ok], self.dB[E[ok]])
+        base[E[status == 1]] = 0.0
         cb = np.maximum(eb, fb)
-        sel = np.flatnonzero(cm & (status == 0) & (cb < sh.cut()))
+        sel = np.flatnonzero(ok & (cb < sh.cut()))
         if sel.size == 0:
             return
         # children are screened in blocks, in the order of their bounds; among equal bounds the
         # child whose own manifold is farthest first (its bound is its own, not inherited)
         order = sel[np.lexsort((-eb[sel], cb[sel]))]
-        self._screen_block([node, E, eb, status, order, cb, 0])
+        self._screen_block([node, E, eb, base, order, cb, 0])
 
     def _screen_block(self, raw):
-        node, E, eb, status, order, cb, pos = raw
+        node, E, eb, base, order, cb, pos = raw
         sh = self.sh
         blk = order[pos:pos + _BLOCK]
         raw[6] = pos + _BLOCK
-        keep, kb, own = self._screen_children(node, E, eb, status, blk, cb)
+        keep, kb, own = self._screen_children(node, E, eb, base, blk, cb)
         if keep.size:  # pushed first: it wins ties against the rest of the block
             o = np.lexsort((-own, kb))
             self._push(float(kb[o[0]]), 1, [node, keep[o], kb[o], 0])
@@ -413,7 +421,7 @@ class _Search:
             else:
                 sh.pruned = min(sh.pruned, nb)
 
-    def _screen_children(self, node: _Node, E, eb, status, sel, cb):
+    def _screen_children(self, node: _Node, E, eb, base, sel, cb):
         """Test the nearest points of a block of children at once; bound the rest by the formula.
 
         A child whose nearest point is feasible is closed (nothing in its subtree is nearer); a
@@ -483,10 +491,6 @@ class _Search:
             Vc = Vt[:, ev]
             yn = np.sqrt(np.sum(Yt[ev] ** 2, axis=1))
             viol = Vc > self.tol[:, None] + _EPS_CF * (1.0 + yn)[None, :]
-            base = np.array(self.dB)
-            ok_e = status == 0
-            base[E[ok_e]] = np.maximum(eb[ok_e], self.dB[E[ok_e]])
-            base[E[status == 1]] = 0.0
             bcs = bounds[cols]
             vals = np.where(viol, np.maximum(base[:, None], bcs[None, :]), bcs[None, :])
             bounds[cols] = np.maximum(bcs, pb.evaluate(vals))
