@@ -43,9 +43,10 @@ class NotInDomain(Exception):
 def _quadratic_as_ball_or_halfspace(leaf):
     """``("ball", c, r)``, ``("half", a, b)``, ``("true"|"false",)`` or ``None``."""
     qf = getattr(leaf, "quadratic_form", None)
-    if qf is None:
+    form = qf() if qf is not None else None
+    if form is None:  # the leaf protocol: no quadratic form (e.g. a CvxpySet)
         return None
-    Q, q, c = qf()
+    Q, q, c = form
     Q = np.asarray(Q, dtype=float)
     q = np.asarray(q, dtype=float)
     c = float(c)
