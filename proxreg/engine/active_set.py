@@ -410,10 +410,11 @@ class _Search:
         sh = self.sh
         blk = order[pos:pos + _BLOCK]
         raw[6] = pos + _BLOCK
-        keep, kb, own = self._screen_children(node, E, eb, base, blk, cb)
+        keep, kb, own, rows = self._screen_children(node, E, eb, base, blk, cb)
         if keep.size:  # pushed first: it wins ties against the rest of the block
             o = np.lexsort((-own, kb))
-            self._push(float(kb[o[0]]), 1, [node, keep[o], kb[o], 0])
+            rows = tuple(None if r is None else r[o] for r in rows)
+            self._push(float(kb[o[0]]), 1, [node, keep[o], kb[o], 0, rows])
         if raw[6] < order.size:
             nb = float(cb[order[raw[6]]])
             if nb < sh.cut():
@@ -470,7 +471,7 @@ class _Search:
             Yt = np.vstack([Yt] + extra)
         cbs = cb[sel]
         if Yt.shape[0] == 0:
-            return Es, cbs, eb[sel]
+            return Es, cbs, eb[sel], (kind, ahat, s, qn, rhon)
         Vt = self._viol(Yt)
         ok = pb.evaluate(Vt - self.tol[:, None]) <= 0.0
         if ok.any():
@@ -499,7 +500,8 @@ class _Search:
         if over.any():
             sh.pruned = min(sh.pruned, float(bounds[alive][over].min()))
         alive = alive[~over]
-        return Es[alive], bounds[alive], eb[sel][alive]
+        return (Es[alive], bounds[alive], eb[sel][alive],
+                (kind[alive], ahat[alive], s[alive], qn[alive], rhon[alive]))
 
     def _line_dirs(self, node, ahat, m):
         """Return the unit directions of the lines of 0-sphere children (one per ``ahat`` row)."""
@@ -511,7 +513,7 @@ class _Search:
         return Z / np.sqrt(np.sum(Z * Z, axis=1))[:, None]
 
     def _from_cursor(self, cur):
-        node, keep, kb, pos = cur
+        node, keep, kb, pos, rows = cur
         if pos + 1 < keep.size:
             nb = float(kb[pos + 1])
             cur[3] = pos + 1
@@ -519,7 +521,8 @@ class _Search:
                 self._push(nb, 1, cur)
             else:
                 self.sh.pruned = min(self.sh.pruned, nb)
-        return self._child(node, int(keep[pos]), float(kb[pos]))
+        return self._child(node, int(keep[pos]), float(kb[pos]),
+                           tuple(r[pos:pos + 1] for r in rows))
 
     def _ext(self, node: _Node, E, full: bool = False):
         """Closed-form data of ``M(S ∪ {e})`` for every boundary ``e`` in ``E``, vectorised.
@@ -639,8 +642,8 @@ class _Search:
         kind[:] = np.where(point | (dimL <= 1), POINTS, SPHERE)
         return bound, status, kind, ahat, s, qn, rhon
 
-    def _child(self, node: _Node, e: int, bound: float) -> _Node:
-        _, _, kind, ahat, s, qn, rhon = self._ext(node, np.array([e]), full=True)
+    def _child(self, node: _Node, e: int, bound: float, rows) -> _Node:
+        kind, ahat, s, qn, rhon = rows  # this child's closed-form data, from the screening
         S = node.S + (e,)
         last = int(self.pb.rank[e])
         N, p = node.N, node.p
