@@ -168,8 +168,10 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
 
 
 def _inside_result(K, p, opts, t0) -> ProjectionResult:
+    k = _inside_piece(K, p, opts)
     return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
-                            status=Status.OPTIMAL, piece=_inside_piece(K, p, opts),
+                            status=Status.OPTIMAL, piece=k,
+                            piece_label=K.pieces[k].label if k >= 0 else "",
                             backend="closed-form", solve_time=time.perf_counter() - t0,
                             point=p, message=INSIDE)
 
