@@ -120,7 +120,9 @@ def test_faults_never_give_false_certificates_or_infeasible_points(references):
     counts, bad = run_campaign(RUNS, 20261216, references)
     print("\nfault injection:", counts)
     assert not bad, bad[:5]
-    assert counts["faults"] > RUNS  # the faults were really injected ...
+    # the faults were really injected (the active-set engine answers many of these sets by
+    # closed forms, with fewer backend calls to fault) ...
+    assert counts["faults"] > RUNS // 2
     assert all(counts["by_kind"][k] > 0 for k in KINDS if k != "sleep")
     assert counts["optimal"] > RUNS // 2  # ... and the engine still certifies most runs
 
