@@ -16,7 +16,7 @@ from .engine.search import Search
 from .engine.tree import compile_set as _compile_set
 from .errors import DimensionError, InvalidPointError, OptionError
 from .result import ProjectionResult, Status
-from .sets.base import Set
+from .sets.base import ConvexSet, Set
 
 __all__ = ["project", "project_batch", "BatchResult", "DEFAULTS"]
 
@@ -178,8 +178,8 @@ def _inside_result(K, p, opts, t0) -> ProjectionResult:
 
 def _active(K: Set, opts: Options):
     """Return the compiled tree when the active-set engine applies (else ``None``)."""
-    if opts.W is not None:
-        return None
+    if opts.W is not None or isinstance(K, ConvexSet):
+        return None  # a lone leaf keeps its own closed form (or QP)
     cp = _compile_set(K)
     if cp is None or cp.constant is not None:
         return None

@@ -134,6 +134,9 @@ def test_sleeping_backend_ends_at_the_time_limit_honestly(references):
     for name in ("box-minus-two-balls", "box3-minus-ellipsoid", "ellipsoid"):
         K, x, W = CASES[name]
         fb.reset(np.random.default_rng(1), rate=1.0, kinds=("sleep",))
+        # an identity metric keeps the general engine (its QPs sleep); the active-set engine
+        # answers this set of balls and a box by closed forms, calling no backend at all
+        W = np.eye(K.dim) if W is None else W
         r = pr.project(K, x, metric=W, backend="faulty", time_limit=0.01)
         statuses.add(r.status)
         assert _check_run(name, r, references[name]) is None
@@ -161,8 +164,8 @@ def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
 
     monkeypatch.setattr(daqp, "solve", solve)
     K, x, _ = CASES["box-minus-two-balls"]
-    with pytest.raises(exc):
-        pr.project(K, x, time_limit=None)
+    with pytest.raises(exc):  # the general engine (identity metric): its QPs call daqp
+        pr.project(K, x, time_limit=None, metric=np.eye(K.dim))
 
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
@@ -182,7 +185,8 @@ def test_sigalrm_handler_exception_stops_a_long_search():
         # Python prints and ignores exceptions) is followed by another
         signal.setitimer(signal.ITIMER_REAL, 0.5, 0.2)
         with pytest.raises(Alarm):
-            pr.project(K, np.zeros(n), time_limit=30.0)
+            # the identity metric keeps the general engine, whose search here runs for minutes
+            pr.project(K, np.zeros(n), time_limit=30.0, metric=np.eye(n))
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)

@@ -328,11 +328,9 @@ class _Search:
         Aeq = self.pb.A[S] if S else np.zeros((0, self.n))
         beq = self.bc[S] if S else np.zeros(0)
         t0 = time.perf_counter()
-        try:
-            sol = get_backend(self.backend).solve(np.eye(self.n), np.zeros(self.n), G, hc, Aeq,
-                                                  beq, **sh.opts.backend_options)
-        except Exception:  # noqa: BLE001 - a crashing backend is a failure, never a proof
-            sol = None
+        # a backend reports its own failures as FAILED; anything it raises is not ours to hide
+        sol = get_backend(self.backend).solve(np.eye(self.n), np.zeros(self.n), G, hc, Aeq, beq,
+                                              **sh.opts.backend_options)
         sh.stats.qp_time += time.perf_counter() - t0
         sh.stats.qp_solves += 1
         if (sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None
