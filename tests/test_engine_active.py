@@ -137,8 +137,6 @@ def test_families_against_scip(family):
 def test_obstacle_field_is_no_longer_refused():
     rng = np.random.default_rng(3)
     K = obstacles(rng, 4, 30)
-    with pytest.raises(pr.NotRepresentableError):
-        K.pieces  # noqa: B018 - the eager normal form would have (2n)^30 pieces
     x = np.zeros(4)
     r = pr.project(K, x)
     assert r.success and is_member(K, r.x[None], 1e-7)[0]

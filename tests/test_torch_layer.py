@@ -149,9 +149,10 @@ def test_uncertified_rows_are_refused_or_flagged():
                                              | proxreg.Ball([0, 1, 0], 1))
     x = torch.tensor([[0.3, 0.4, 0.1], [2.9, 2.9, 2.9]], dtype=torch.float64)
     with pytest.raises(pt.UncertifiedProjectionError, match=r"not certified optimal \(row 0"):
-        pt.project(hard, x, max_nodes=1)
+        pt.project(hard, x, max_nodes=1, metric=np.eye(3))
     with pytest.warns(UserWarning, match="best points found are returned"):
-        y, res = pt.project(hard, x, max_nodes=1, uncertified="warn", return_result=True)
+        y, res = pt.project(hard, x, max_nodes=1, metric=np.eye(3), uncertified="warn",
+                            return_result=True)
     assert not res.success[0] and res.success[1]
     assert hard.contains(y.numpy(), tol=1e-9).all()
     empty = proxreg.Box([0, 0], [1, 1]) & proxreg.Box([2, 2], [3, 3])
