@@ -180,10 +180,27 @@ def _active(K: Set, opts: Options):
     """Return the compiled tree when the active-set engine applies (else ``None``)."""
     if opts.W is not None or isinstance(K, ConvexSet):
         return None  # a lone leaf keeps its own closed form (or QP)
+    if _union_of_closed_forms(K):
+        return None  # projecting onto every member at once is cheaper than any search
     cp = _compile_set(K)
     if cp is None or cp.constant is not None:
         return None
     return cp
+
+
+def _union_of_closed_forms(K: Set) -> bool:
+    """Whether ``K`` is a union (of unions) of leaves that each have a closed-form projection."""
+    flag = K.__dict__.get("_union_closed_flag")
+    if flag is None:
+        from .sets.algebra import Union
+
+        def ok(s) -> bool:
+            if isinstance(s, Union):
+                return all(ok(c) for c in s.sets)
+            return isinstance(s, ConvexSet) and s.has_closed_form
+
+        flag = K.__dict__["_union_closed_flag"] = isinstance(K, Union) and ok(K)
+    return flag
 
 
 _SMALL_NORMAL_FORM = 16

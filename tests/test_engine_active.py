@@ -91,7 +91,10 @@ FAMILIES = {
 
 def check(K, x, r, rng, samples=3000):
     assert r.status is pr.Status.OPTIMAL, r
-    assert r.stats["engine"] == "active-set", r
+    if isinstance(K, pr.Union) and all(isinstance(c, pr.Union) for c in K.sets):
+        assert r.backend == "closed-form", r  # a union of closed forms: every member at once
+    else:
+        assert r.stats["engine"] == "active-set", r
     assert is_member(K, r.x[None], 1e-7)[0]
     assert r.lower_bound <= r.distance + 1e-15
     assert r.distance - r.lower_bound <= max(1e-9, 1e-7 * r.distance) + 1e-15
