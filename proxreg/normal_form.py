@@ -135,8 +135,11 @@ class Piece:
                 np.array([rc.c for rc in self.reverse], dtype=float))
 
     @cached_property
-    def _reverse_frames(self) -> tuple:
-        # each constraint's frame z = L y + l, padded with zero rows to n: (Ls, ls, as, c0s)
+    def reverse_frames(self) -> tuple:
+        """Each reverse constraint's frame ``z = L y + l`` padded with zero rows to ``n``.
+
+        ``(Ls (k, n, n), ls (k, n), as (k, n), c0s (k,))``: ``g_j = ‖z_j‖² + a_jᵀy + c0_j``.
+        """
         n, k = self.dim, len(self.reverse)
         Ls, ls = np.zeros((k, n, n)), np.zeros((k, n))
         for j, rc in enumerate(self.reverse):
@@ -145,11 +148,49 @@ class Piece:
         return (Ls, ls, np.array([rc.a for rc in self.reverse]).reshape(k, n),
                 np.array([rc.c0 for rc in self.reverse], dtype=float))
 
+    @cached_property
+    def reverse_centres(self) -> tuple:
+        """``(C, l')`` with ``z_j = L_j (y - C_j) + l'_j``: centred for balls and ellipsoids.
+
+        ``C_j`` is the centre and ``l'_j = 0`` where the constraint has one (evaluated as
+        :class:`~proxreg.sets.reverse.ReverseConstraint` does, without cancellation), else
+        ``C_j = 0`` and ``l'_j = l_j``.
+        """
+        n, k = self.dim, len(self.reverse)
+        C, lc = np.zeros((k, n)), self.reverse_frames[1].copy()
+        for j, rc in enumerate(self.reverse):
+            if rc.centre is not None:
+                C[j], lc[j] = rc.centre[0], 0.0
+        return C, lc
+
+    @cached_property
+    def reverse_frame_pinv(self) -> np.ndarray:
+        """Pseudo-inverse of each padded frame matrix ``L_j``: ``(k, n, n)``."""
+        Ls = self.reverse_frames[0]
+        return np.linalg.pinv(Ls) if len(self.reverse) else np.zeros((0, self.dim, self.dim))
+
+    def reverse_z(self, P: np.ndarray) -> np.ndarray:
+        """Frame coordinates of every reverse constraint at the rows of ``P``: ``(p, k, n)``."""
+        Ls = self.reverse_frames[0]
+        C, lc = self.reverse_centres
+        return np.einsum("kij,pkj->pki", Ls, P[:, None, :] - C[None]) + lc
+
     def reverse_values(self, y: np.ndarray) -> np.ndarray:
         """``g_j(y)`` of every reverse constraint at one point (as ``rc.value``, all at once)."""
-        Ls, ls, a, c0 = self._reverse_frames
-        Z = Ls @ y + ls
+        _, _, a, c0 = self.reverse_frames
+        Z = self.reverse_z(y.reshape(1, -1))[0]
         return np.sum(Z * Z, axis=1) + a @ y + c0
+
+    def reverse_violations(self, P: np.ndarray) -> np.ndarray:
+        """``rc.violation`` of every reverse constraint at the rows of ``P``: ``(p, k)``."""
+        Ls, _, a, c0 = self.reverse_frames
+        Z = self.reverse_z(P)
+        g = np.sum(Z * Z, axis=2) + P @ a.T + c0
+        grad = 2.0 * np.einsum("pki,kij->pkj", Z, Ls) + a
+        nrm = np.sqrt(np.sum(grad * grad, axis=2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = np.where(nrm > 0, -g / np.where(nrm > 0, nrm, 1.0), -np.sign(g) * np.inf)
+        return np.where(g == 0, 0.0, v)
 
     @cached_property
     def box_cuts(self) -> tuple:
@@ -189,8 +230,8 @@ class Piece:
         v = np.full(P.shape[0], -np.inf)
         for leaf in self.leaves:
             v = np.maximum(v, leaf.residual(P))
-        for rc in self.reverse:
-            v = np.maximum(v, rc.violation(P))
+        if self.reverse:
+            v = np.maximum(v, self.reverse_violations(P).max(axis=1))
         for (G, h), nrm in zip(self.disjunctions, self._disjunction_norms, strict=True):
             v = np.maximum(v, np.min((P @ G.T - h) / nrm, axis=1))
         return v

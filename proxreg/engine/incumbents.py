@@ -60,6 +60,41 @@ def boundary_point(rc, y: np.ndarray) -> np.ndarray | None:
     return y + dy
 
 
+def linearised_rows(piece, y: np.ndarray):
+    """Rows ``G y <= h`` of every reverse constraint linearised, all at once.
+
+    Each is linearised at ``y``, or where ``y`` violates it at :func:`boundary_point`:
+    half-spaces inside the constraints (the inner approximation). Returns ``(None, None)`` when
+    a gradient vanishes (no half-space).
+    """
+    n = y.size
+    if not piece.reverse:
+        return np.zeros((0, n)), np.zeros(0)
+    Ls, ls, a, c0 = piece.reverse_frames
+    scale = piece.reverse_scales2 ** 0.5
+    Z = Ls @ y + ls  # the frames of boundary_point
+    g = piece.reverse_values(y)
+    push = (g < 0) & ~np.any(a != 0, axis=1) & (c0 < 0)
+    at = np.broadcast_to(y, (len(piece.reverse), n)).copy()
+    if push.any():
+        Zp = Z[push]
+        nz = np.sqrt(np.sum(Zp * Zp, axis=1))
+        small = nz < 1e-12 * scale[push]
+        if small.any():
+            Zp[small] = 0.0
+            Zp[small, 0] = 1.0
+            nz[small] = 1.0
+        Zb = Zp * (scale[push] / nz)[:, None]
+        at[push] = y + np.einsum("kij,kj->ki", piece.reverse_frame_pinv[push], Zb - Zp)
+    C, lc = piece.reverse_centres
+    Za = np.einsum("kij,kj->ki", Ls, at - C) + lc
+    grad = 2.0 * np.einsum("kij,ki->kj", Ls, Za) + a
+    if np.any(np.sum(grad * grad, axis=1) == 0):
+        return None, None
+    g0 = np.sum(Za * Za, axis=1) + np.sum(a * at, axis=1) + c0
+    return -grad, g0 - np.sum(grad * at, axis=1)
+
+
 class InnerApproximation:
     """Find feasible points of general pieces and offer them to the incumbent (no own state)."""
 
@@ -82,19 +117,9 @@ class InnerApproximation:
         y = y0
         d_prev = math.inf
         for it in range(rounds):
-            Gs, hs = [], []
-            for rc in piece.reverse:
-                at = y
-                if rc.value(y.reshape(1, -1))[0] < 0:
-                    bp = boundary_point(rc, y)
-                    if bp is not None:
-                        at = bp
-                g, hh = rc.linearization_row(at)
-                if np.linalg.norm(g) == 0:
-                    return
-                Gs.append(g)
-                hs.append(hh)
-            Gl, hl = np.array(Gs).reshape(-1, y0.size), np.array(hs)
+            Gl, hl = linearised_rows(piece, y)
+            if Gl is None:
+                return
             if rows is not None and rows[0].shape[0]:
                 Gl, hl = np.vstack([rows[0], Gl]), np.concatenate([rows[1], hl])
             if Gl.shape[0] == 0:

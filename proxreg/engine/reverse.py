@@ -319,3 +319,42 @@ class ReverseBounds:
                     break
             guess = 0.5 * (lo + hi)
         return best
+
+    def ascent(self, k: int, Gx, hx, mu0: np.ndarray, live, iters: int, limit: float, done):
+        """Joint supergradient ascent on the concave dual, Polyak steps toward ``½ limit²``.
+
+        Every evaluated ``μ`` gives a valid bound (:meth:`lagrangian`); the best is kept. A
+        step that leaves the region where ``H(μ)`` is definite is halved. Returns ``(best bound
+        on ½d², best μ, y at the best μ)``.
+        """
+        mu = np.where(live, mu0, 0.0)
+        best = (-math.inf, mu.copy(), None)
+        target = 0.5 * limit * limit if math.isfinite(limit) else None
+        out = self.lagrangian(k, Gx, hx, mu, limit)
+        for _ in range(iters):
+            if out is None:
+                return best
+            bnd, y, vals = out
+            if bnd > best[0]:
+                best = (bnd, mu.copy(), y)
+            if bnd == math.inf or done(to_dist(best[0])) or target is None:
+                return best
+            sg = np.where(live, -vals, 0.0)
+            sg[(mu <= 0) & (sg < 0)] = 0.0  # the projection onto μ >= 0
+            nrm2 = float(sg @ sg)
+            if nrm2 <= 0:
+                return best
+            t = (target - bnd) / nrm2
+            for _ in range(4):
+                trial = np.maximum(mu + t * sg, 0.0)
+                out = self.lagrangian(k, Gx, hx, trial, limit)
+                if out is not None:
+                    mu = trial
+                    break
+                t *= 0.25
+            else:
+                return best
+        if out is not None and out[0] > best[0]:
+            best = (out[0], mu.copy(), out[1])
+        return best
+

@@ -5,6 +5,14 @@
 approximations (:mod:`.incumbents`) and the reverse-convex bounds (:mod:`.reverse`). Every bound
 that closes a node is recorded in the :class:`Ledger`; the reported lower bound is the smallest
 of them, so a node is never dropped without its bound being accounted for.
+
+Pieces with two or more reverse constraints (a box minus a cluster of ellipsoids) branch in y:
+a node is a box of y, every constraint's frame box is tightened to the range of its frame over
+it (interval arithmetic), a constraint whose range is nonnegative on the box is dropped from the
+node, one that is negative everywhere on it closes the node (no point of it is feasible), and each
+live constraint enters the node's QP through two linear relaxations (the secant in its frame and
+a tangent overestimator over the box); the multipliers of the Lagrangian bound move jointly
+(supergradient steps). A piece with one reverse constraint branches in that constraint's frame.
 """
 
 from __future__ import annotations
@@ -28,7 +36,8 @@ from .reverse import ReverseBounds, SdpBudget
 __all__ = ["Search", "Ledger"]
 
 ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
-NODE_MU = (1, 4)  # ... and at every other node, warm-started from the parent
+NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-started from the parent
+ASCENT = 3  # joint supergradient steps on the multipliers at every other node
 CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 
@@ -37,13 +46,15 @@ CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when con
 class Node:
     """An open node: a piece, its reverse constraints' boxes, the faces chosen so far.
 
-    ``boxes`` is ``None`` until built; ``faces`` lists ``(disjunction, face)`` pairs.
+    ``boxes`` is ``None`` until built, else ``(Zlo, Zhi)`` (the frame boxes, one row per reverse
+    constraint) or ``(Zlo, Zhi, ylo, yhi)`` (with the node's box of y); ``faces`` lists
+    ``(disjunction, face)`` pairs.
     """
 
     bound: float  # lower bound on the distance
     seq: int
     piece: int = field(compare=False)
-    boxes: list = field(compare=False)
+    boxes: tuple | None = field(compare=False)
     depth: int = field(compare=False, default=0)
     mu: np.ndarray | None = field(compare=False, default=None)
     faces: tuple = field(compare=False, default=())  # (disjunction, face) chosen so far
@@ -103,6 +114,7 @@ class Search:
         self.sdp = SdpBudget()
         self.ledger = Ledger()
         self.nodes = 0
+        self._frame_cache: dict = {}
 
     # -- small helpers ---------------------------------------------------------------------
     def _gap_ok(self, lb: float) -> bool:
@@ -118,33 +130,126 @@ class Search:
         self.incumbent.accept(k, y, d)
 
     # -- boxes of the reverse constraints ----------------------------------------------------
+    # A node's boxes are two arrays ``(Zlo, Zhi)`` of shape (m, n): row j bounds constraint j's
+    # frame coordinates z_j = L_j y + l_j (rows past its rank are padded with [0, 0]).
+    def _frames(self, k: int):
+        """Per-piece data of the reverse constraints' frames, computed once."""
+        fr = self._frame_cache.get(k)
+        if fr is None:
+            piece = self.pieces[k]
+            Ls, ls, a, c0 = piece.reverse_frames
+            m, n = len(piece.reverse), self.n
+            ranks = np.array([rc.L.shape[0] for rc in piece.reverse], dtype=int)
+            valid = (np.arange(n)[None, :] < ranks[:, None])  # (m, n) real frame rows
+            full = ranks == n
+            Linv = np.zeros((m, n, n))
+            for j in np.flatnonzero(full):
+                Linv[j] = np.linalg.inv(Ls[j])
+            Lrows = Ls[valid]  # every real frame row, constraint by constraint
+            fr = self._frame_cache[k] = {
+                "L": Ls, "l": ls, "a": a, "c0": c0, "valid": valid, "full": full,
+                "Lp": np.maximum(Ls, 0.0), "Ln": np.minimum(Ls, 0.0),
+                "Mp": np.maximum(Linv, 0.0)[full], "Mn": np.minimum(Linv, 0.0)[full],
+                "pure": ~np.any(a != 0, axis=1), "Lrows": Lrows,
+                "absQ": np.abs(np.einsum("kij,kil->kjl", Ls, Ls)),
+                "rows": np.vstack([Lrows, -Lrows]) if m else np.zeros((0, n)),
+                "bbox": piece.bounding_box(),
+                "wdiag": np.sqrt(np.maximum(np.diag(self.metric.Winv), 0.0)),
+                "rad": np.sqrt(np.maximum(np.einsum("kij,jl,kil->ki", Ls, self.metric.Winv,
+                                                    Ls), 0.0)),
+            }
+        return fr
+
     def _initial_boxes(self, k: int):
-        piece = self.pieces[k]
-        blo, bhi = piece.bounding_box()
-        boxes = []
-        for rc in piece.reverse:
-            lo = np.full(rc.L.shape[0], -np.inf)
-            hi = np.full(rc.L.shape[0], np.inf)
-            if np.all(np.isfinite(blo)) and np.all(np.isfinite(bhi)):
-                Lp, Ln = np.maximum(rc.L, 0), np.minimum(rc.L, 0)
-                lo = Lp @ blo + Ln @ bhi + rc.l
-                hi = Lp @ bhi + Ln @ blo + rc.l
-            boxes.append((lo, hi))
-        return self._tighten(k, boxes)
+        fr = self._frames(k)
+        Zlo = np.where(fr["valid"], -np.inf, 0.0)
+        Zhi = np.where(fr["valid"], np.inf, 0.0)
+        return self._tighten(k, (Zlo, Zhi))
 
     def _tighten(self, k: int, boxes):
-        """Intersect each box with the range of z over the ball ``‖y - x‖_W <= best``."""
+        """Bound tightening of a node's boxes; returns ``(Zlo, Zhi, (ylo, yhi))``.
+
+        Intersects them with the range of each z_j over a box of y that contains the node: the
+        piece's box, the box of the ball ``‖y - x‖_W <= best`` (no better point lies outside it),
+        and, for full-rank frames, the image ``y = L_j⁻¹(z_j - l_j)`` of each constraint's box.
+        Interval arithmetic only: every point of the node keeps its z_j inside the new boxes.
+        """
+        fr = self._frames(k)
+        Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
+        ylo, yhi = fr["bbox"]
+        if len(boxes) > 2:  # the node's own box of y (spatial branching)
+            ylo, yhi = np.maximum(ylo, boxes[2]), np.minimum(yhi, boxes[3])
         best = self.incumbent.d
-        if not math.isfinite(best):
-            return boxes
-        R = best * (1 + 1e-9) + 1e-12
-        out = []
-        for rc, (lo, hi) in zip(self.pieces[k].reverse, boxes, strict=True):
-            zc = rc.L @ self.x + rc.l
-            rad = R * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", rc.L, self.metric.Winv, rc.L),
-                                         0.0))
-            out.append((np.maximum(lo, zc - rad), np.minimum(hi, zc + rad)))
-        return out
+        x = self.x
+        if math.isfinite(best):
+            R = best * (1 + 1e-9) + 1e-12
+            ylo = np.maximum(ylo, x - R * fr["wdiag"])
+            yhi = np.minimum(yhi, x + R * fr["wdiag"])
+            zc = fr["L"] @ x + fr["l"]
+            Zlo = np.maximum(Zlo, zc - R * fr["rad"])
+            Zhi = np.minimum(Zhi, zc + R * fr["rad"])
+        full = fr["full"]
+        # a node with its own box of y needs only the z ranges over it; a node branched on a
+        # constraint's frame first carries the frames' boxes back to y
+        for _ in range(1 if len(boxes) > 2 else 2):
+            if (len(boxes) == 2 and full.any() and np.all(np.isfinite(Zlo[full]))
+                    and np.all(np.isfinite(Zhi[full]))):
+                dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
+                Ylo = (np.einsum("kij,kj->ki", fr["Mp"], dlo)
+                       + np.einsum("kij,kj->ki", fr["Mn"], dhi))
+                Yhi = (np.einsum("kij,kj->ki", fr["Mp"], dhi)
+                       + np.einsum("kij,kj->ki", fr["Mn"], dlo))
+                # outward rounding: interval products are computed in floating point
+                pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
+                ylo = np.maximum(ylo, (Ylo - pad).max(axis=0))
+                yhi = np.minimum(yhi, (Yhi + pad).min(axis=0))
+            if not (np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi))):
+                break
+            zl = fr["Lp"] @ ylo + fr["Ln"] @ yhi + fr["l"]
+            zh = fr["Lp"] @ yhi + fr["Ln"] @ ylo + fr["l"]
+            pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
+            Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
+            Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
+        ybox = (ylo, yhi) if np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi)) else None
+        return Zlo, Zhi, ybox
+
+    def _g_bounds(self, k: int, ybox):
+        """Bounds of every ``g_j`` over a box of y, and a linear overestimator of each.
+
+        With centre ``c``, half widths ``r`` and ``u = y - c`` (``|u| <= r``), convexity and
+        ``|uᵀQu| <= Σ|Q_ik| r_i r_k`` give ``g(c) + ∇g(c)ᵀu <= g(y) <= g(c) + ∇g(c)ᵀu + rᵀ|Q|r``.
+        Returns ``(lower, upper, (grad, rhs))``: ``g_j >= 0`` implies ``-grad_jᵀy <= rhs_j``.
+        Each bound is padded outward for rounding.
+        """
+        fr = self._frames(k)
+        c = 0.5 * (ybox[0] + ybox[1])
+        r = 0.5 * (ybox[1] - ybox[0])
+        Zc = fr["L"] @ c + fr["l"]
+        gc = np.sum(Zc * Zc, axis=1) + fr["a"] @ c + fr["c0"]
+        grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc) + fr["a"]
+        curv = fr["absQ"].reshape(len(gc), -1) @ np.outer(r, r).ravel()
+        slope = np.abs(grad) @ r
+        pad = 1e-12 * (np.abs(gc) + np.abs(grad) @ np.abs(c) + curv + np.abs(fr["c0"]) + 1.0)
+        return gc - slope - pad, gc + slope + curv + pad, (grad, gc - grad @ c + curv + pad)
+
+    def _status_of_constraints(self, k: int, Zlo, Zhi):
+        """Which reverse constraints can still fail in the node; whether one fails everywhere.
+
+        For a constraint without a linear part, ``g = ‖z‖² + c0``: over the node's box
+        ``min ‖z‖² + c0 >= 0`` means it holds everywhere in the node (inactive), and
+        ``max ‖z‖² + c0 < 0`` that no point of the node satisfies it (the node is empty).
+        """
+        fr = self._frames(k)
+        near = np.where(Zlo > 0, Zlo, np.where(Zhi < 0, -Zhi, 0.0))
+        far = np.maximum(np.abs(Zlo), np.abs(Zhi))
+        mn = np.sum(near * near, axis=1)
+        mx = np.sum(far * far, axis=1)
+        c0 = fr["c0"]
+        pure = fr["pure"]
+        margin = 1e-12 * (np.abs(c0) + mx)
+        inactive = pure & (mn + c0 >= margin)
+        empty = bool(np.any(pure & (mx + c0 < -margin)))
+        return ~inactive, empty
 
     # -- the search --------------------------------------------------------------------------
     def run(self) -> ProjectionResult:
@@ -294,21 +399,47 @@ class Search:
         k = node.piece
         piece = self.pieces[k]
         inc, led = self.incumbent, self.ledger
-        boxes = self._initial_boxes(k) if node.boxes is None else self._tighten(k, node.boxes)
-        if any(np.any(lo > hi) for lo, hi in boxes):
+        if node.boxes is None:
+            Zlo, Zhi, ybox = self._initial_boxes(k)
+        else:
+            Zlo, Zhi, ybox = self._tighten(k, node.boxes)
+        if np.any(Zlo > Zhi) or (ybox is not None and np.any(ybox[0] > ybox[1])):
             return  # no point of this node is closer than the incumbent
-        if any(not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) for lo, hi in boxes):
+        if not (np.all(np.isfinite(Zlo)) and np.all(np.isfinite(Zhi))):
             # no finite box (no incumbent and an unbounded core): no relaxation to branch on
             led.close(node.bound, unknown=True)
             return
+        fr = self._frames(k)
+        live, empty = self._status_of_constraints(k, Zlo, Zhi)
+        tangent = None
+        if ybox is not None and live.any():
+            gmin, gmax, row = self._g_bounds(k, ybox)
+            if np.any(live & (gmax < 0)):
+                return  # a reverse constraint fails at every point of the box
+            live &= gmin < 0  # else it holds on the whole box
+            tangent = row
+        if empty:
+            return  # a reverse constraint fails at every point of the node
+        boxes = (Zlo, Zhi)
         Gf, hf = self._face_rows(k, node.faces)
-        Gs, hs = [Gf], [hf]
-        for rc, (lo, hi) in zip(piece.reverse, boxes, strict=True):
-            Gs += [rc.L, -rc.L]
-            hs += [hi - rc.l, rc.l - lo]
-            g, hh = rc.secant_row(lo, hi)
-            Gs.append(g.reshape(1, -1))
-            hs.append(np.array([hh]))
+        valid = fr["valid"]
+        s_ = Zlo + Zhi
+        # the secant of each z_ji² over [lo, hi]: g_j >= 0 implies a linear row
+        Gsec = -(np.einsum("ki,kij->kj", s_, fr["L"]) + fr["a"])
+        hsec = np.einsum("ki,ki->k", s_, fr["l"]) - np.sum(Zlo * Zhi, axis=1) + fr["c0"]
+        ybranch = ybox is not None and int(live.sum()) >= 2
+        if ybranch:  # the box of y bounds the node
+            Gs, hs = [Gf, Gsec[live]], [hf, hsec[live]]
+        else:  # branched on a constraint's frame: its slabs bound the node
+            Gs = [Gf, fr["rows"], Gsec[live]]
+            hs = [hf, Zhi[valid] - fr["l"][valid], fr["l"][valid] - Zlo[valid], hsec[live]]
+        if ybox is not None:
+            eye = np.eye(self.n)
+            Gs += [eye, -eye]
+            hs += [ybox[1], -ybox[0]]
+            if tangent is not None and live.any():
+                Gs.append(-tangent[0][live])
+                hs.append(tangent[1][live])
         Gx, hx = np.vstack(Gs), np.concatenate(hs)
         res = self.convex.solve(k, Gx, hx, limit=inc.d)
         self.nodes += 1
@@ -345,12 +476,18 @@ class Search:
             self.inner.ccp(k, y, rounds=1, rows=(Gf, hf))
         if lbd >= inc.d:
             return
-        j = int(np.argmin(vals / piece.reverse_scales2))
-        mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu
+        rel = np.where(live, vals / piece.reverse_scales2, np.inf)
+        j = int(np.argmin(rel))
+        mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu.copy()
+        mu[~live] = 0.0  # constraints that hold on the whole node need no multiplier
         if not self._gap_ok(lbd):
-            viol = [int(i) for i in np.argsort(vals) if vals[i] < 0] or [j]
+            viol = [int(i) for i in np.argsort(vals) if vals[i] < 0 and live[i]] or [j]
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
+            if node.depth > 0 and ybranch:
+                qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done)
+                lbd = max(lbd, to_dist(qb))
+                passes = 0
             for _ in range(passes):
                 for jj in viol:
                     qb, mu, yl = self.bounds.search_mu(k, Gx, hx, mu, jj, iters, inc.d,
@@ -380,9 +517,29 @@ class Search:
         if self._gap_ok(lbd):
             led.settle(lbd)  # within the gap: nothing to gain
             return
+        if ybranch:
+            # spatial branching on y: every constraint's box shrinks through the tightening
+            ylo, yhi = ybox
+            wy = (yhi - ylo) / fr["wdiag"]
+            i = int(np.argmax(wy))
+            width = yhi[i] - ylo[i]
+            if width <= self.opts.min_box * max(1.0, float(np.abs(ybox).max())):
+                led.close(lbd, min_box=True)
+                return
+            split = 0.5 * (ylo[i] + yhi[i])
+            for side in (0, 1):
+                nlo, nhi = ylo.copy(), yhi.copy()
+                if side == 0:
+                    nhi[i] = split
+                else:
+                    nlo[i] = split
+                heapq.heappush(heap, Node(lbd, next(seq), k, (Zlo, Zhi, nlo, nhi),
+                                          node.depth + 1, mu, node.faces))
+            return
         # branch: most violated constraint, coordinate with the largest secant error
         rc = piece.reverse[j]
-        lo, hi = boxes[j]
+        r = rc.L.shape[0]
+        lo, hi = Zlo[j, :r], Zhi[j, :r]
         z = rc.L @ y + rc.l
         err = (z - lo) * (hi - z)
         i = int(np.argmax(hi - lo if err.max() <= 0 else err))
@@ -392,13 +549,12 @@ class Search:
             return
         split = float(np.clip(z[i], lo[i] + 0.1 * width, hi[i] - 0.1 * width))
         for side in (0, 1):
-            nlo, nhi = lo.copy(), hi.copy()
+            nlo, nhi = Zlo.copy(), Zhi.copy()
             if side == 0:
-                nhi[i] = split
+                nhi[j, i] = split
             else:
-                nlo[i] = split
-            nb = list(boxes)
-            nb[j] = (nlo, nhi)
+                nlo[j, i] = split
+            nb = (nlo, nhi) + ((ybox[0], ybox[1]) if ybox is not None else ())
             heapq.heappush(heap, Node(lbd, next(seq), k, nb, node.depth + 1, mu, node.faces))
 
     def _result(self, status: Status, lb: float) -> ProjectionResult:
