@@ -36,6 +36,20 @@ Two strengthenings keep the search small:
   relaxation the constraint must be active, and a single removed ball must be too). Combining
   those atom bounds through the formula (AND = max, OR = min) bounds the node's whole subtree.
 
+Two more make sphere nodes cheap:
+
+* the *convex relaxation of a sphere node* (:meth:`_Search._sphere_relax`): on the sphere every
+  mandatory atom is a half-space (a ball through its radical hyperplane), the squared distance is
+  affine, and relaxing the sphere to its ball gives a problem whose Lagrangian dual is closed form
+  at any multipliers -- evaluated by proxreg, at multipliers taken from projections onto the
+  polyhedron. It bounds the node's whole subtree, proves it empty (the sphere misses the
+  polyhedron), or attains its minimum on the sphere (then the node is closed by that point);
+* *batched subtrees* (:meth:`_Search._subtree`): below a few dimensions every descendant of a
+  sphere node is the sphere cut by a flat of radical hyperplanes, so whole levels of nodes (their
+  nearest points, membership tests, formula bounds and children) are computed in single array
+  passes, and the rows of a level wait in the same heap as every other node, behind their
+  smallest bound, so the order stays best-first.
+
 Only boundaries that come within the incumbent's distance of ``x`` and meet the box hull of
 ``P`` are ever looked at; a union at the root is split into its members, visited in the order of
 a vectorised lower bound and skipped once that bound reaches the incumbent. A backend failure
@@ -60,6 +74,10 @@ AFFINE, SPHERE, POINTS = 0, 1, 2
 _EPS_CF = 1e-9   # relative accuracy of closed-form candidates when deciding "violated"
 _EPS_QP = 1e-7   # ... and of QP candidates
 _BLOCK = 32      # children screened together
+_BATCH_DIM = 6   # sphere nodes in an affine hull of at most this dimension: batched subtree
+_SOCP_DIM = 4    # sphere nodes of larger affine hulls get the convex relaxation first
+_CHUNK = 4096    # (rows × boundaries) per array pass of the batched subtree search
+_MIN_ROWS = 48   # rows of a batched level processed together at least
 
 
 class Stats:
@@ -87,7 +105,7 @@ class Stats:
 
 class _Node:
     __slots__ = ("S", "last", "N", "p", "q", "rho", "kind", "pts", "bound", "stage", "y",
-                 "pure", "saved", "eps")
+                 "pure", "saved", "eps", "cvx")
 
     def __init__(self, S, last, N, p, kind, bound, q=None, rho=0.0, pts=None, pure=False):
         self.S, self.last, self.N, self.p, self.kind, self.bound = S, last, N, p, kind, bound
@@ -96,6 +114,7 @@ class _Node:
         self.y = None
         self.saved = None
         self.eps = _EPS_CF
+        self.cvx = False  # the convex relaxation of a sphere node was evaluated
 
 
 class _Stop(Exception):
@@ -192,6 +211,9 @@ class _Search:
             _, _, typ, obj = heapq.heappop(heap)
             if typ == 2:
                 self._screen_block(obj)
+                continue
+            if typ == 3:
+                self._batch(*obj)
                 continue
             node = self._from_cursor(obj) if typ == 1 else obj
             self._process(node)
@@ -348,6 +370,428 @@ class _Search:
         lb = math.sqrt(2.0 * val) if val > 0 else 0.0
         return np.asarray(sol.y, dtype=float), lb
 
+    # -- the convex relaxation of a sphere node ----------------------------------------------------
+    def _sphere_rows(self, node: _Node):
+        """Return the mandatory atoms on the sphere as half-spaces ``U z <= tau`` (``z = y - q``).
+
+        On a sphere ``‖z‖ = ρ`` an atom ``‖y - c‖ >= r`` is exactly ``2 (c - q)·z <= ρ² + ‖c - q‖²
+        - r²`` (and ``<=`` reverses it); hyperplane atoms are linear already. Radii and offsets are
+        loosened by the atoms' feasibility tolerances, so the half-spaces contain every point the
+        formula accepts.
+        """
+        pb = self.pb
+        q, rho = node.q, node.rho
+        inS = node.S
+        Us, ts = [], []
+        ml = pb.mand_lin
+        if ml.size:
+            keep = ~np.isin(ml, inS) if inS else np.ones(ml.size, dtype=bool)
+            G = self.G[keep]
+            Us.append(G)
+            ts.append(self.hc[keep] - G @ q + self.tol[ml[keep]])
+        msp = pb.mand_sph
+        if msp.size:
+            if inS:
+                msp = msp[~np.isin(msp + pb.mh, inS)]
+            D = self.Cc[msp] - q
+            sg = pb.ssgn[msp]
+            eps = self.tol[pb.mh + msp]
+            rr = np.where(sg < 0, np.maximum(pb.R[msp] - eps, 0.0), pb.R[msp] + eps)
+            val = 0.5 * (rho * rho + np.sum(D * D, axis=1) - rr * rr)
+            # OUT (sg = -1): 2 D·z >= ... reversed: D·z <= val;  IN (sg = +1): -D·z <= -val
+            Us.append(-sg[:, None] * D)
+            ts.append(-sg * val)
+        if not Us:
+            return None
+        return np.concatenate(Us, axis=0), np.concatenate(ts)
+
+    def _sphere_relax(self, node: _Node):
+        r"""Lower bound of ``‖y‖`` over the node's sphere and the mandatory atoms, maybe attained.
+
+        On the sphere ``M(S) = {q + z : z ∈ dir L, ‖z‖ = ρ}`` the squared distance is affine,
+        ``‖y‖² = ‖p‖² + ρ² + ‖g‖² + 2 g·z`` with ``g = q - p``, and every mandatory atom is a
+        half-space ``U z <= τ`` (:meth:`_sphere_rows`). Relaxing the sphere to its ball gives a
+        convex problem whose Lagrangian dual at any ``λ >= 0`` is, in closed form,
+
+        ``F(λ) = ‖p‖² + ρ² + ‖g‖² - ρ ‖Π(2g + Uᵀλ)‖ - λ·τ``   (``Π`` the projector onto dir L),
+
+        a lower bound of ``‖y‖²`` over the node's whole subtree (weak duality; proxreg evaluates
+        it). The multipliers come from projections of ``q + s (p - q)`` onto the polyhedron
+        (``s = 1/μ`` for the ball's multiplier ``μ``), one QP each, refined in closed form on the
+        active rows: when the projection lands on the sphere it is the relaxation's exact
+        minimiser, a point of ``M(S)`` satisfying every mandatory atom (tested by the formula).
+        Returns the bound on ``‖y‖`` (``inf`` when the sphere misses the polyhedron), or ``None``.
+        """
+        sh = self.sh
+        q, rho, p = node.q, node.rho, node.p
+        g = q - p
+        gg = float(g @ g)
+        pp = float(p @ p)
+        if rho <= 0 or gg <= 1e-24 * (rho * rho + pp):
+            return None  # every point of the sphere is equally far: nothing to gain
+        rows = self._sphere_rows(node)
+        if rows is None:
+            return None
+        U, tau = rows
+        k = node.N.shape[1]
+        if k:
+            B = _directions(node.N, self.n).T  # n × d, an orthonormal basis of dir L
+            Ub, gh = U @ B, B.T @ g
+        else:
+            B, Ub, gh = None, U, g
+        nb = np.sqrt(np.sum(Ub * Ub, axis=1))
+        nU = np.sqrt(np.sum(U * U, axis=1))
+        live = nb > 1e-9 * nU
+        th = np.where(live, tau / np.where(live, nb, 1.0), tau)
+        # a constant row (normal orthogonal to L) that fails everywhere: nothing lives here
+        if np.any(~live & (tau < -1e-9 * (np.abs(tau) + 1.0))):
+            pass  # not claimed: left to the search (rounding of nearly parallel rows)
+        live &= th < rho * (1.0 + 1e-12)  # rows the ball does not satisfy entirely
+        if not live.any():
+            return None
+        Uh = Ub[live] / nb[live, None]
+        th = th[live]
+        if np.any(th < -rho * (1.0 + 1e-9)):
+            return math.inf  # the whole ball violates one mandatory atom
+        base = pp + rho * rho + gg
+        a = 2.0 * gh
+        best = -math.inf
+
+        def F(lam):
+            """Evaluate the dual function at ``c·lam``, the best scale ``c >= 0`` in closed form."""
+            b = Uh.T @ lam
+            beta = float(lam @ th)
+            nbb = float(np.sqrt(b @ b))
+            if nbb <= 0.0:
+                return -math.inf
+            kap = -beta / (rho * nbb)
+            if kap > 1.0 + 1e-9:
+                return math.inf  # the aggregated half-space misses the ball
+            al = float(a @ b) / nbb
+            gam = math.sqrt(max(float(a @ a) - al * al, 0.0))
+            if kap < 1.0 - 1e-12:
+                t = kap * gam / math.sqrt(1.0 - kap * kap)
+            else:
+                t = al + 1e6 * (abs(al) + gam + 1.0)
+            c = max((t - al) / nbb, 0.0)
+            v = a + c * b
+            nv = float(np.sqrt(v @ v))
+            cb = c * beta
+            val = base - rho * nv - cb
+            return val - 1e-12 * (base + rho * nv + abs(cb))
+
+        from ..backends import QPStatus, get_backend
+        backend = get_backend(self.backend)
+        d = Uh.shape[1]
+        eye = np.eye(d)
+        s = rho / math.sqrt(gg)
+        st = sh.stats
+        point = None
+        for _ in range(4):
+            t0 = time.perf_counter()
+            sol = backend.solve(eye, s * gh, Uh, th, np.zeros((0, d)), np.zeros(0),
+                                **sh.opts.backend_options)
+            st.qp_time += time.perf_counter() - t0
+            st.qp_solves += 1
+            if sol is not None and sol.status is QPStatus.INFEASIBLE:
+                # the backend's word is not a proof: look for multipliers that make F infinite
+                lam = self._farkas(Uh, th, backend)
+                if lam is not None:
+                    best = max(best, F(lam))
+                break
+            if (sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None
+                    or sol.lam is None or not np.all(np.isfinite(sol.y))):
+                break
+            lam = np.maximum(np.nan_to_num(sol.lam, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+            best = max(best, F(lam))
+            if best >= sh.cut() ** 2:
+                break
+            w = np.asarray(sol.y, dtype=float)
+            act = np.flatnonzero((lam > 0) | (Uh @ w >= th - 1e-10 * (rho + np.abs(th))))
+            # on these rows the projection of -s·gh is affine in s: w(s) = w0 - s Π_A gh
+            if act.size:
+                UA = Uh[act]
+                Mi = np.linalg.pinv(UA @ UA.T)
+                w0 = UA.T @ (Mi @ th[act])
+                pg = gh - UA.T @ (Mi @ (UA @ gh))
+            else:
+                w0, pg = np.zeros(d), gh
+            r2 = rho * rho - float(w0 @ w0)
+            pgg = float(pg @ pg)
+            if r2 < 0 or pgg <= 1e-24 * gg:
+                if r2 >= 0 and act.size:  # the objective is flat on this face: reach the sphere
+                    point = self._face_points(w0, UA, rho)
+                s = s * 0.25 if r2 < 0 else s * 4.0
+                if point is not None:
+                    break
+                continue
+            s2 = math.sqrt(r2 / pgg)
+            ws = w0 - s2 * pg
+            lamA = -(Mi @ (th[act] + s2 * (UA @ gh))) if act.size else np.zeros(0)
+            if np.all(Uh @ ws <= th + 1e-9 * (rho + np.abs(th))) and np.all(lamA >= -1e-12):
+                full = np.zeros(th.size)
+                full[act] = np.maximum(lamA, 0.0)
+                best = max(best, F(full))
+                point = ws.reshape(1, -1)
+                break
+            if abs(s2 - s) <= 1e-12 * s:
+                break
+            s = s2
+        if point is not None:
+            Z = point / np.sqrt(np.sum(point * point, axis=1))[:, None] * rho
+            Y = q + (Z @ B.T if B is not None else Z)
+            self._offer(Y)
+        if best == -math.inf:
+            return None
+        return math.inf if best == math.inf else math.sqrt(max(best, 0.0))
+
+    def _farkas(self, Uh, th, backend):
+        """Multipliers ``λ >= 0`` with ``Uhᵀλ`` small and ``λ·th < 0`` (a candidate Farkas ray).
+
+        The dual of the projection of the origin, regularised: ``min ½‖Uhᵀλ‖² + ½ε‖λ‖² + λ·th``
+        over ``λ >= 0``; when the polyhedron is empty its minimiser is a long nearly-Farkas ray.
+        Only a candidate: the caller evaluates the dual function at it.
+        """
+        from ..backends import QPStatus
+
+        m = th.size
+        H = Uh @ Uh.T
+        H[np.diag_indices(m)] += 1e-9 * (1.0 + float(np.trace(H)) / m)
+        sh = self.sh
+        t0 = time.perf_counter()
+        sol = backend.solve(H, th, -np.eye(m), np.zeros(m), np.zeros((0, m)), np.zeros(0),
+                            **sh.opts.backend_options)
+        sh.stats.qp_time += time.perf_counter() - t0
+        sh.stats.qp_solves += 1
+        if (sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None
+                or not np.all(np.isfinite(sol.y))):
+            return None
+        return np.maximum(np.asarray(sol.y, dtype=float), 0.0)
+
+    def _subtree(self, node: _Node, fb: float):
+        r"""Search the whole subtree of a sphere node level by level, many nodes per array pass.
+
+        In coordinates ``y = q + B w`` (``B`` an orthonormal basis of dir L) the node is the
+        sphere ``‖w‖ = ρ`` and every candidate boundary meets it in a hyperplane ``û·w = σ`` (a
+        sphere through its radical hyperplane), so a descendant ``T`` is the sphere ``‖w‖ = ρ``
+        cut by the flat ``{û_e·w = σ_e, e ∈ T}``: with ``w0`` the flat's point nearest the
+        origin and ``Π`` the projector onto its directions, ``M(T)`` has centre ``w0`` and radius
+        ``r = √(ρ² - ‖w0‖²)``, and ``‖y‖² = base + 2 ĝ·w`` is smallest at ``w0 - r Πĝ/‖Πĝ‖``.
+        Exactly the nodes of the one-at-a-time search are visited (same canonical ranks, same
+        closed-form bounds, the same formula bound from the atoms violated at each nearest point);
+        only the order is level by level, a whole level in one pass.
+        """
+        pb, sh = self.pb, self.sh
+        n = self.n
+        q, rho, p = node.q, node.rho, node.p
+        k0 = node.N.shape[1]
+        B = _directions(node.N, n).T if k0 else np.eye(n)
+        d = B.shape[1]
+        gh = B.T @ (q - p)
+        pp = float(p @ p)
+        base = pp + rho * rho + float(gh @ gh)
+        scale = rho + math.sqrt(pp) + math.sqrt(float(gh @ gh))
+        U = sh.U
+        cand = pb.usable & (self.dB < U) if math.isfinite(U) else pb.usable.copy()
+        if node.S:
+            cand[list(node.S)] = False
+        E = np.flatnonzero(cand)
+        m = E.size
+        mh = pb.mh
+        Uw = np.empty((m, d))
+        sg = np.empty(m)
+        ih = E < mh
+        if ih.any():
+            eh = E[ih]
+            Rw = pb.A[eh]
+            Uw[ih] = Rw @ B
+            sg[ih] = self.bc[eh] - Rw @ q
+        if (~ih).any():
+            es = E[~ih] - mh
+            D = self.Cc[es] - q
+            Uw[~ih] = D @ B
+            sg[~ih] = 0.5 * (rho * rho + np.sum(D * D, axis=1) - pb.R[es] ** 2)
+        refn = np.ones(m)
+        if (~ih).any():
+            refn[~ih] = np.sqrt(np.sum(D * D, axis=1)) + 1e-300
+        nu = np.sqrt(np.sum(Uw * Uw, axis=1))
+        par_row = nu <= 1e-12 * refn
+        nus = np.where(par_row, 1.0, nu)
+        Uh = Uw / nus[:, None]
+        sh_ = sg / nus
+        rankE = pb.rank[E]
+        ctx = (q, B, base, scale, E, Uh, sh_, par_row, rankE, d, rho)
+        # level 0: the node itself (Qb, w0, r2, Πĝ, last rank, bound, ĝ·w0)
+        rows = (np.zeros((1, d, 0)), np.zeros((1, d)), np.array([rho * rho]), gh.reshape(1, d),
+                np.array([node.last]), np.array([fb]), np.zeros(1))
+        self._batch(ctx, rows, first=True)
+
+    def _batch(self, ctx, rows, first=False):
+        """Process the best rows of one level of a batched subtree; push the rest and children.
+
+        Rows are kept sorted by bound. At least ``_MIN_ROWS`` rows (or every row whose bound is
+        below the next heap entry's) are processed in one pass, so the order stays close to
+        best-first while the array passes stay long.
+        """
+        pb, sh = self.pb, self.sh
+        q, B, base, scale, E, Uh, sgE, par_row, rankE, d, rho = ctx
+        bnd = rows[5]
+        cut = sh.cut()
+        nlive = int(np.searchsorted(bnd, cut, side="left"))
+        if nlive < bnd.size:
+            sh.pruned = min(sh.pruned, float(bnd[nlive]))
+        if nlive == 0:
+            return
+        nxt_key = self.heap[0][0] if self.heap else math.inf
+        c = int(np.searchsorted(bnd, nxt_key, side="right"))
+        c = min(max(c, _MIN_ROWS), nlive)
+        if c < nlive:  # the rest waits in the heap behind its smallest bound
+            self._push(float(bnd[c]), 3, (ctx, tuple(r[c:nlive] for r in rows)))
+        Qb, w0, r2, pg, last, bnd, g0 = (r[:c] for r in rows)
+        m = E.size
+        kq = Qb.shape[2]
+        flat = d - kq                  # dimension of the flat
+        r = np.sqrt(np.maximum(r2, 0.0))
+        if flat == 0:  # points (tangencies): test them, nothing below
+            self._offer((q + w0 @ B.T)[r2 <= 1e-11 * rho * rho])
+            return
+        if flat == 1:  # 0-spheres: test both points, nothing below
+            Z = _complement_dir(Qb)
+            W = np.concatenate([w0 + r[:, None] * Z, w0 - r[:, None] * Z], axis=0)
+            self._offer(q + W @ B.T)
+            return
+        npg = np.sqrt(np.sum(pg * pg, axis=1))
+        degen = npg <= 1e-10 * scale
+        W = w0 - (r / np.where(degen, 1.0, npg))[:, None] * pg
+        Y = q + W @ B.T
+        V = self._viol(Y)
+        ok = pb.evaluate(V - self.tol[:, None]) <= 0.0
+        if ok.any():
+            dd = np.where(ok, np.sqrt(np.sum(Y * Y, axis=1)), np.inf)
+            i = int(np.argmin(dd))
+            if dd[i] < sh.U:
+                sh.U, sh.y, sh.ymember = float(dd[i]), Y[i].copy(), self.member
+        openf = ~ok | degen
+        if degen.any():  # equidistant spheres: a few points, and keep enumerating
+            for f in np.flatnonzero(degen):
+                Zf = _flat_dirs(Qb[f], d)
+                P = np.vstack([w0[f] + r[f] * Zf, w0[f] - r[f] * Zf])
+                if self._offer(q + P @ B.T):
+                    openf[f] = False
+        if not openf.any() or m == 0:
+            return
+        sel = np.flatnonzero(openf)
+        F = sel.size
+        # the rows opened here are the nodes (closed ones count as screened, as in _screen_block)
+        if not first:
+            budget = sh.opts.max_nodes - sh.stats.nodes
+            if F > budget:  # the rows beyond the node budget go back, unopened
+                back = sel[max(budget, 0):]
+                o = back[np.argsort(bnd[back], kind="stable")]
+                self._push(float(bnd[o[0]]), 3,
+                           (ctx, tuple(a[o] for a in (Qb, w0, r2, pg, last, bnd, g0))))
+                sel = sel[:max(budget, 0)]
+                F = sel.size
+            sh.stats.nodes += max(F, 1) - 1
+            self._limits(float(bnd[sel[0]]) if F else float(bnd[o[0]]))
+        step = max(1, _CHUNK // m)
+        nxt = []
+        for c0 in range(0, F, step):
+            sl = sel[c0:c0 + step]
+            t = self._subtree_level(Qb[sl], w0[sl], r2[sl], pg[sl], last[sl], bnd[sl], g0[sl],
+                                    V[:, sl], W[sl], degen[sl], E, Uh, sgE, par_row, rankE,
+                                    base, rho, scale, d, q, B)
+            if t is not None:
+                nxt.append(t)
+        if not nxt:
+            return
+        child = tuple(np.concatenate([t[i] for t in nxt], axis=0) for i in range(7))
+        o = np.argsort(child[5], kind="stable")
+        child = tuple(a[o] for a in child)
+        self._push(float(child[5][0]), 3, (ctx, child))
+
+    def _subtree_level(self, Qb, w0, r2, pg, last, bnd, g0, V, W, degen, E, Uh, sg, par_row,
+                       rankE, base, rho, scale, d, q, B):
+        """Extend a chunk of frontier nodes by every candidate boundary at once (see _subtree)."""
+        pb, sh = self.pb, self.sh
+        F = bnd.size
+        m = E.size
+        kq = Qb.shape[2]
+        if kq:
+            c = np.matmul(Uh[None, :, :], Qb)  # (F, m, k): the normals' parts in the flat's normals
+            e2 = 1.0 - np.sum(c * c, axis=2)
+            eta = np.sqrt(np.maximum(e2, 0.0))
+            small = e2 < 1e-6
+            if small.any():  # exact where cancellation would lose it
+                fs, es_ = np.nonzero(small)
+                As = Uh[es_] - np.einsum("sdk,sk->sd", Qb[fs], c[fs, es_])
+                eta[fs, es_] = np.sqrt(np.sum(As * As, axis=1))
+        else:
+            c = None
+            eta = np.ones((F, m))
+        num = sg[None, :] - w0 @ Uh.T
+        par = (eta <= 1e-10) | par_row[None, :]
+        red = par & (np.abs(num) <= 1e-11 * (np.abs(sg)[None, :] + scale))
+        etas = np.where(par, 1.0, eta)
+        sv = num / etas
+        r2n = r2[:, None] - sv * sv
+        tol2 = 1e-11 * rho * rho
+        empty = (par & ~red) | (r2n < -tol2)
+        ap = (pg @ Uh.T) / etas  # â·Πĝ (Πĝ is orthogonal to the flat's normals)
+        pgn2 = np.maximum(np.sum(pg * pg, axis=1)[:, None] - ap * ap, 0.0)
+        # ĝ·w0' = ĝ·w0 + sv (â·ĝ), and â·ĝ = â·Πĝ (â is orthogonal to the flat's normals)
+        g1 = g0[:, None] + sv * ap
+        val = base + 2.0 * (g1 - np.sqrt(np.maximum(r2n, 0.0) * pgn2))
+        val = val - 1e-12 * (base + 2.0 * np.abs(g1))
+        Lb = np.where(empty | red, np.inf, np.sqrt(np.maximum(val, 0.0)))
+        # the formula bound from the atoms violated at each nearest point
+        Y = q + W @ B.T
+        yn = np.sqrt(np.sum(Y * Y, axis=1))
+        viol = V > self.tol[:, None] + _EPS_CF * (1.0 + yn)[None, :]
+        vals = np.broadcast_to(bnd[None, :], V.shape).copy()
+        dBv = np.maximum(self.dB[:, None], bnd[None, :])
+        vals = np.where(viol, dBv, vals)
+        vE = viol[E, :].T  # (F, m)
+        LbE = np.where(red, 0.0, Lb)
+        sub = np.where(vE, np.maximum(LbE, bnd[:, None]), vals[E, :].T)
+        vals[E, :] = sub.T
+        fbv = np.maximum(bnd, pb.evaluate(vals))
+        fbv = np.where(degen, bnd, fbv)
+        cut = sh.cut()
+        alive = fbv < cut
+        if (~alive).any():
+            sh.pruned = min(sh.pruned, float(fbv[~alive].min()))
+        cb = np.maximum(Lb, fbv[:, None])
+        child = (alive[:, None] & (rankE[None, :] > last[:, None]) & ~empty & ~red
+                 & (cb < cut))
+        over = alive[:, None] & (rankE[None, :] > last[:, None]) & ~empty & ~red & ~(cb < cut)
+        if over.any():
+            sh.pruned = min(sh.pruned, float(cb[over].min()))
+        fi, ei = np.nonzero(child)
+        if fi.size == 0:
+            return None
+        ahat = Uh[ei] if c is None else Uh[ei] - np.einsum("sdk,sk->sd", Qb[fi], c[fi, ei])
+        ahat = ahat / etas[fi, ei][:, None]
+        Qn = np.concatenate([Qb[fi], ahat[:, :, None]], axis=2)
+        w0n = w0[fi] + sv[fi, ei][:, None] * ahat
+        r2c = np.maximum(r2n[fi, ei], 0.0)
+        pgc = pg[fi] - ap[fi, ei][:, None] * ahat
+        return Qn, w0n, r2c, pgc, rankE[ei], cb[fi, ei], g1[fi, ei]
+
+    def _face_points(self, w0, UA, rho):
+        """Points of the sphere on a face where the relaxation's objective is flat (ties)."""
+        d = w0.size
+        Pm = np.eye(d) - UA.T @ np.linalg.pinv(UA @ UA.T) @ UA
+        j = int(np.argmax(np.sum(Pm * Pm, axis=0)))
+        z = Pm[:, j]
+        nz = float(np.sqrt(z @ z))
+        if nz <= 1e-9:
+            return None
+        z = z / nz
+        r2 = rho * rho - float(w0 @ w0)
+        t = math.sqrt(max(r2, 0.0))
+        return np.vstack([w0 + t * z, w0 - t * z])
+
     # -- expansion ------------------------------------------------------------------------------
     def _expand(self, node: _Node, V, y, eps, saved):
         pb, sh = self.pb, self.sh
@@ -355,6 +799,20 @@ class _Search:
         if saved is not None:
             child, fb, Ev, ebv, stv = saved
             node.saved = None
+            if (node.kind == SPHERE and not node.cvx and not node.pure
+                    and self.n - node.N.shape[1] > _SOCP_DIM):
+                node.cvx = True
+                cb_ = self._sphere_relax(node)
+                if cb_ is not None and cb_ > fb:
+                    fb = cb_
+                    if fb >= sh.cut():
+                        sh.pruned = min(sh.pruned, fb)
+                        return
+                    if self.heap and fb > self.heap[0][0]:
+                        node.bound = fb
+                        node.saved = (None, None, None, (child, fb, Ev, ebv, stv))
+                        self._push(fb, 0, node)
+                        return
         else:
             U = sh.U
             cand = pb.usable & (self.dB < U) if math.isfinite(U) else pb.usable.copy()
@@ -379,12 +837,26 @@ class _Search:
             if fb >= sh.cut():
                 sh.pruned = min(sh.pruned, fb)
                 return
+            if (node.kind == SPHERE and not node.cvx and not node.pure
+                    and self.n - node.N.shape[1] > _SOCP_DIM
+                    and not (self.heap and fb > self.heap[0][0])):
+                # the convex relaxation of M(S) ∩ {mandatory atoms}: closes or bounds the subtree
+                node.cvx = True
+                cb_ = self._sphere_relax(node)
+                if cb_ is not None:
+                    fb = max(fb, cb_)
+                    if fb >= sh.cut():
+                        sh.pruned = min(sh.pruned, fb)
+                        return
             if fb > node.bound and self.heap and fb > self.heap[0][0]:
                 node.bound = fb
                 node.stage = 2
                 node.saved = (None, None, None, (child, fb, Ev, ebv, stv))
                 self._push(fb, 0, node)
                 return
+        if node.kind == SPHERE and self.n - node.N.shape[1] <= _BATCH_DIM:
+            self._subtree(node, fb)  # small spheres: the whole subtree in a few array passes
+            return
         if Ev is not None and Ev.size:
             ok = stv == 0
             base[Ev[ok]] = np.maximum(ebv[ok], self.dB[Ev[ok]])
@@ -683,6 +1155,24 @@ def _perp_norms(rows, N):
         Ap = rows[small] - RN[small] @ N.T
         eta[small] = np.sqrt(np.sum(Ap * Ap, axis=1))
     return eta, RN
+
+
+def _complement_dir(Qb):
+    """Return unit vectors orthogonal to the ``d - 1`` orthonormal columns of each ``Qb[f]``."""
+    F, d, k = Qb.shape
+    Pm = np.eye(d)[None] - np.einsum("fdk,fek->fde", Qb, Qb)
+    j = np.argmax(np.sum(Pm * Pm, axis=1), axis=1)
+    z = Pm[np.arange(F), :, j]
+    return z / np.sqrt(np.sum(z * z, axis=1))[:, None]
+
+
+def _flat_dirs(Q, d):
+    """Return an orthonormal basis (rows) of the orthogonal complement of the columns of ``Q``."""
+    k = Q.shape[1]
+    if k == 0:
+        return np.eye(d)
+    Qm, _ = np.linalg.qr(np.concatenate([Q, np.eye(d)], axis=1))
+    return Qm[:, k:d].T
 
 
 def _directions(N, n):
