@@ -10,16 +10,15 @@ For each family (generated with fixed seeds) it prints proxreg's median and wors
 same relative gap), their ratio, how many answers are certified and agree with SCIP, and the cost
 per node split into the time inside the QP backends and everything else. It also times the tour
 set (a 2-D box minus two overlapping balls) cold, in a fresh interpreter including the import of
-proxreg, and warm.
+proxreg, and warm. The families come from ``benchmarks/families.py`` and ``tests/oracle.py``
+(shared with ``benchmarks/projection.py`` and the tests).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
-import subprocess
 import sys
 import time
 
@@ -27,7 +26,9 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path.insert(0, HERE)
 
+from families import enclosing_ellipsoids, fisher, time_median, tour_timings  # noqa: E402
 from oracle import (  # noqa: E402
     polytope_minus_ellipsoids,
     random_spd,
@@ -40,27 +41,10 @@ import proxreg as pr  # noqa: E402
 REL = 1e-7
 
 
-def _rotated_spd(rng, n, semi_lo, semi_hi):
-    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    semi = rng.uniform(semi_lo, semi_hi, n)
-    return (V / semi**2) @ V.T
-
-
-def ellipsoid_cluster(rng, n, k):
-    """A box minus ``k`` rotated ellipsoids clustered around the point (which they enclose)."""
-    x = rng.uniform(-0.3, 0.3, n)
-    K = pr.Box(-3.0 * np.ones(n), 3.0 * np.ones(n))
-    for i in range(k):
-        u = rng.standard_normal(n)
-        u /= np.linalg.norm(u)
-        off = 0.0 if i == 0 else rng.uniform(0.2, 0.6)
-        K = K - pr.Ellipsoid(x + off * u, _rotated_spd(rng, n, 0.25, 0.8))
-    return K, x
-
-
-def fisher(rng, n, cond):
-    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    return (V * np.logspace(-math.log10(cond), 0.0, n)) @ V.T
+def _polytope(rng, n):
+    A = rng.standard_normal((3 * n + 4, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return pr.Polytope(A, rng.uniform(2.0, 3.0, A.shape[0]))
 
 
 def cases(quick: bool):
@@ -70,8 +54,20 @@ def cases(quick: bool):
     for n in (2, 3, 4):
         for k in (6, 9, 12):
             for _ in range(reps):
-                K, x = ellipsoid_cluster(rng, n, k)
+                K, x = enclosing_ellipsoids(rng, n, k)
                 out.append(("ellipsoid cluster (6-12, 2-4-D)", K, x, None))
+    for n, k in ((5, 6), (5, 9), (6, 6)) if quick else ((5, 6), (5, 9), (5, 12), (6, 6), (6, 9)):
+        K, x = enclosing_ellipsoids(rng, n, k)
+        out.append(("ellipsoid cluster (5-6-D)", K, x, None))
+    for n in (2, 3, 4):
+        for _ in range(reps):
+            K, x = enclosing_ellipsoids(rng, n, int(rng.integers(6, 11)), outer=_polytope(rng, n))
+            out.append(("polytope minus an ellipsoid cluster", K, x, None))
+    for n in (2, 3, 4):
+        for _ in range(reps):
+            K, x = enclosing_ellipsoids(rng, n, int(rng.integers(6, 11)), balls=True)
+            out.append(("balls and ellipsoids, weighted metric", K, x,
+                        random_spd(rng, n, 0.5, 2.0)))
     for n in (2, 3, 4):
         for m in (3, 5):
             for _ in range(reps):
@@ -93,43 +89,6 @@ def cases(quick: bool):
     return out
 
 
-def time_median(fn, repeats):
-    ts, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), out
-
-
-COLD = r"""
-import time
-t0 = time.perf_counter()
-import numpy as np
-import proxreg as pr
-t1 = time.perf_counter()
-K = pr.Box([-1, -1], [1, 1]) - pr.Ball([0, 0], 0.5) - pr.Ball([0.6, 0.6], 0.3)
-r = pr.project(K, [0.1, 0.05])
-t2 = time.perf_counter()
-ts = []
-for _ in range(200):
-    a = time.perf_counter(); pr.project(K, [0.1, 0.05]); ts.append(time.perf_counter() - a)
-ts.sort()
-import sys
-print(t1 - t0, t2 - t1, ts[len(ts) // 2], r.status.value, r.nodes, r.qp_solves,
-      int("cvxpy" in sys.modules))
-"""
-
-
-def cold_start():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.path.join(HERE, "..") + os.pathsep + env.get("PYTHONPATH", "")
-    out = subprocess.run([sys.executable, "-c", COLD], capture_output=True, text=True, env=env,
-                         check=True).stdout.split()
-    imp, first, warm = map(float, out[:3])
-    return imp, first, warm, out[3], int(out[4]), int(out[5]), bool(int(out[6]))
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
@@ -137,9 +96,12 @@ def main(argv=None):
     ap.add_argument("--scip-time", type=float, default=30.0)
     args = ap.parse_args(argv)
     print(f"load: {os.getloadavg()[0]:.2f} (1 min)")
-    imp, first, warm, st, nodes, qps, cvx = cold_start()
-    print(f"tour set: import {1e3 * imp:.0f} ms, first call {1e3 * first:.1f} ms, "
-          f"warm {1e3 * warm:.2f} ms ({st}, {nodes} nodes, {qps} QPs; cvxpy imported: {cvx})")
+    tour = tour_timings(3, 500)
+    c = tour["cached"]
+    print(f"tour set: cold {1e3 * c['total_s']:.1f} ms (import numpy {1e3 * c['numpy_s']:.1f} ms, "
+          f"import proxreg + first call {1e3 * c['proxreg_s']:.1f} ms; scipy imported: "
+          f"{c['scipy_imported']}), warm {1e3 * tour['warm_median_s']:.2f} ms "
+          f"({tour['warm_nodes']} nodes)")
     rows = {}
     for fam, K, x, W in cases(args.quick):
         pr.project(K, x, metric=W, rel_gap=REL)  # warm (normal form cached)

@@ -36,13 +36,28 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from families import (  # noqa: E402
+    decoy_union,
+    ellipsoid_cluster,
+    enclosed_case,
+    enclosing_ellipsoids,
+    obstacle_case,
+    outside_polytope,
+    swiss_cheese,
+    thousand_leaves,
+    tie_cases,
+    time_median,
+    tour_timings,
+    transform,  # noqa: F401 - part of this module's interface (tests/test_engine_active_bench.py)
+    with_variants,
+)
 from oracle import (  # noqa: E402
     box_minus_balls,
     gurobi_project,
     outside_ellipsoid_and_box,
     polytope_minus_ellipsoids,
-    random_spd,
     scip_project,
     seed_example1,
     seed_example2,
@@ -103,100 +118,6 @@ def make_cases(quick: bool, seed: int = 20240601, tiny: bool = False):
     return cases
 
 
-# -- the families of the second engine ----------------------------------------------------------
-def enclosed_case(rng, n, m):
-    """The origin (jittered) inside at least one of ``m`` overlapping balls, in a far box."""
-    K = pr.Box(-4 * np.ones(n), 4 * np.ones(n))
-    for j in range(m):
-        c = rng.normal(size=n) * (0.15 if j == 0 else 0.5)
-        K = K - pr.Ball(c, rng.uniform(0.5, 1.0))
-    return K, rng.normal(size=n) * 0.05
-
-
-def swiss_cheese(rng, n, m):
-    """``[-1, 1]^n`` minus ``m`` round holes."""
-    K = pr.Box(-np.ones(n), np.ones(n))
-    holes = []
-    for _ in range(m):
-        h = pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.05, 0.3))
-        holes.append(h)
-        K = K - h
-    K._holes = holes  # for placing points
-    return K
-
-
-def obstacle_case(rng, n, m):
-    """``[-2, 2]^n`` minus ``m`` boxes; the point inside one obstacle."""
-    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
-    obs = []
-    for _ in range(m):
-        c = rng.uniform(-2, 2, n)
-        b = pr.Box(c - rng.uniform(0.1, 0.6, n), c + rng.uniform(0.1, 0.6, n))
-        obs.append(b)
-        K = K - b
-    o = obs[int(rng.integers(m))]
-    return K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo)
-
-
-def ellipsoid_cluster(rng, n, m):
-    """A box minus ``m`` rotated ellipsoids around the origin."""
-    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
-    for _ in range(m):
-        K = K - pr.Ellipsoid(rng.normal(size=n) * 0.3, random_spd(rng, n, 1.0, 6.0))
-    return K, rng.normal(size=n) * 0.05
-
-
-def outside_polytope(rng, n, rows):
-    """The closure of the outside of a polytope with ``rows`` facets; the point inside."""
-    A = rng.standard_normal((rows, n))
-    A /= np.linalg.norm(A, axis=1, keepdims=True)
-    return pr.Complement(pr.Polytope(A, rng.uniform(0.8, 1.5, rows))), rng.normal(size=n) * 0.1
-
-
-def decoy_union(rng, n, m, near=3):
-    """``m`` far decoys (balls, boxes, boxes minus balls) and ``near`` pieces near the origin."""
-    members = []
-    for j in range(m):
-        c = rng.uniform(-3, 3, n)
-        c *= rng.uniform(8, 30) / np.linalg.norm(c)
-        kind = j % 3
-        if kind == 0:
-            members.append(pr.Ball(c, rng.uniform(0.5, 2.0)))
-        elif kind == 1:
-            members.append(pr.Box(c - rng.uniform(0.3, 1.5, n), c + rng.uniform(0.3, 1.5, n)))
-        else:
-            members.append(pr.Box(c - 1.0, c + 1.0) - pr.Ball(c, 0.8))
-    for _ in range(near):
-        c = rng.uniform(-1, 1, n) * 1.5
-        b = pr.Box(c - rng.uniform(0.2, 0.8, n), c + rng.uniform(0.2, 0.8, n))
-        if rng.random() < 0.5:
-            b = b - pr.Ball(c, 0.2)
-        members.insert(int(rng.integers(len(members) + 1)), b)
-    return pr.Union(*members), rng.normal(size=n) * 0.2
-
-
-def tie_cases():
-    """Ties and tangencies: equidistant answers, tangent holes, coincident faces."""
-    out = []
-    out.append((pr.Box([-2, -2, -2], [2, 2, 2]) - pr.Ball([0, 0, 0], 1.0), [0.0, 0.0, 0.0]))
-    K = (pr.Box([-2, -2, -2], [2, 2, 2]) - pr.Ball([0, 0, 0], 1.0) - pr.Ball([1, 0, 0], 0.4)
-         - pr.Ball([-1, 0, 0], 0.4) - pr.Ball([0, 1, 0], 0.4) - pr.Ball([0, -1, 0], 0.4))
-    out.append((K, [0.0, 0.0, 0.0]))
-    K = pr.Box([-3, -3], [3, 3]) - pr.Ball([-1, 0], 1.0) - pr.Ball([1, 0], 1.0)
-    out.append((K, [0.3, 0.05]))
-    out.append((pr.Ball([-1, 0], 1.0) | pr.Ball([1, 0], 1.0), [0.0, 0.3]))
-    out.append((pr.Ball([-1, 0, 0], 1.0) | pr.Ball([1, 0, 0], 1.0), [0.0, 0.0, 2.0]))
-    K = pr.Box([-1, -1], [1, 1]) - pr.Box([-1, -0.5], [0, 0.5]) - pr.Box([0, -0.5], [1, 0.5])
-    out.append((K, [0.3, 0.1]))
-    out.append((pr.Box(-np.ones(4), np.ones(4)) - pr.Box(-0.5 * np.ones(4), 0.5 * np.ones(4)),
-                np.zeros(4)))
-    K = pr.Box(-2 * np.ones(3), 2 * np.ones(3))
-    for c in np.vstack([np.eye(3), -np.eye(3)]):
-        K = K - pr.Ball(0.6 * c, 0.75)
-    out.append((K, np.zeros(3)))
-    return out
-
-
 def new_families(rng, add, quick):
     k = 1 if quick else 3
     for n in ((3, 5, 8) if quick else (3, 4, 5, 6, 8)):
@@ -212,8 +133,10 @@ def new_families(rng, add, quick):
     for n in ((2, 4, 8) if quick else (2, 3, 4, 6, 8)):
         for _ in range(k):
             add("obstacle field", *obstacle_case(rng, n, int(rng.integers(10, 31))))
-    for n in ((3,) if quick else (2, 3, 4)):
+    for n in (2, 3, 4):
         add("ellipsoid cluster", *ellipsoid_cluster(rng, n, int(rng.integers(6, 13))))
+        for _ in range(1 if quick else 2):
+            add("ellipsoid cluster", *enclosing_ellipsoids(rng, n, int(rng.integers(6, 13))))
     for n in ((10, 20) if quick else (10, 15, 20)):
         for _ in range(k):
             add("outside polytope", *outside_polytope(rng, n, int(rng.integers(70, 171))))
@@ -222,46 +145,6 @@ def new_families(rng, add, quick):
             add("decoy union", *decoy_union(rng, n, int(rng.integers(70, 141))))
     for K, x in tie_cases():
         add("ties and tangencies", K, x)
-
-
-def transform(K, s: float, t: float):
-    """The image of ``K`` under ``y -> s y + t`` (every coordinate shifted by ``t``)."""
-    if isinstance(K, pr.Union):
-        return pr.Union(*[transform(c, s, t) for c in K.sets])
-    if isinstance(K, pr.Intersection):
-        return pr.Intersection(*[transform(c, s, t) for c in K.sets])
-    if isinstance(K, pr.Complement):
-        return pr.Complement(transform(K.set, s, t))
-    n = K.dim
-    tv = np.full(n, float(t))
-    if isinstance(K, pr.Ball):
-        return pr.Ball(K.center * s + tv, K.radius * s)
-    if isinstance(K, pr.Box):
-        return pr.Box(K.lo * s + tv, K.hi * s + tv)
-    if isinstance(K, pr.Halfspace):
-        return pr.Halfspace(K.a, K.b * s + float(K.a @ tv))
-    if isinstance(K, pr.Polytope):
-        return pr.Polytope(K.A, K.b * s + K.A @ tv)
-    if isinstance(K, pr.Ellipsoid):
-        return pr.Ellipsoid(K.center * s + tv, K.shape / s**2)
-    if isinstance(K, pr.Quadratic):  # f((y - t)/s)
-        Q, q, c = K.Q / s**2, K.q / s, K.c
-        return pr.Quadratic(Q, q - 2 * Q @ tv, float(tv @ Q @ tv - q @ tv + c))
-    raise TypeError(type(K).__name__)
-
-
-VARIANTS = (("", 1.0, 0.0), (" ×1e-3", 1e-3, 0.0), (" ×1e3", 1e3, 0.0), (" +1e3", 1.0, 1e3))
-
-
-def with_variants(cases, quick):
-    out = []
-    for fam, K, x in cases:
-        for tag, s, t in (VARIANTS if not quick else VARIANTS[:1] + VARIANTS[2:3]):
-            if tag:
-                out.append((fam + tag, transform(K, s, t), x * s + t, s))
-            else:
-                out.append((fam, K, x, 1.0))
-    return out
 
 
 # -- the uncertified baseline -----------------------------------------------------------------
@@ -302,15 +185,6 @@ def slsqp_multistart(K, x, rng, starts: int = 10, max_pieces: int = 50):
 
 
 # -- timing -----------------------------------------------------------------------------------
-def time_median(fn, repeats):
-    ts, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), out
-
-
 def _inside(K, rng):
     lo, hi = K.bounding_box()
     while True:
@@ -475,57 +349,6 @@ def fmt(t):
     return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
 
-TOUR = ("import proxreg as pr; "
-        "K = pr.Box([-1, -1], [1, 1]) - pr.Ball([0, 0], 0.5) - pr.Ball([0.6, 0.6], 0.3); "
-        "r = pr.project(K, [0.1, 0.05])")
-
-
-def tour_timings(runs=5, warm_calls=2000):
-    """The README tour set: cold (fresh process: imports + first call) and warm."""
-    import subprocess
-
-    code = ("import time; t0 = time.perf_counter(); " + TOUR
-            + "; t1 = time.perf_counter(); assert r.success; print(t1 - t0)")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")]
-        + os.environ.get("PYTHONPATH", "").split(os.pathsep))}
-    cold = []
-    for _ in range(runs):
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             env=env, check=True)
-        cold.append(float(out.stdout.strip().splitlines()[-1]))
-    ns: dict = {}
-    exec(TOUR, ns)  # noqa: S102 - our own snippet
-    K, ppr = ns["K"], ns["pr"]
-    x = np.array([0.1, 0.05])
-    ts = []
-    for _ in range(warm_calls):
-        t0 = time.perf_counter()
-        r = ppr.project(K, x)
-        ts.append(time.perf_counter() - t0)
-    inside = np.array([0.9, -0.9])
-    ti = []
-    for _ in range(warm_calls):
-        t0 = time.perf_counter()
-        ppr.project(K, inside)
-        ti.append(time.perf_counter() - t0)
-    return {"cold_median_s": statistics.median(cold), "cold_all_s": cold,
-            "warm_median_s": statistics.median(ts), "warm_nodes": r.nodes,
-            "inside_median_s": statistics.median(ti)}
-
-
-def thousand_leaves(rng, n=50, holes=600, boxes=399):
-    """A 50-D box minus ``holes`` balls and ``boxes`` boxes."""
-    hs = [pr.Ball(rng.uniform(-2, 2, n), rng.uniform(0.5, 1.0)) for _ in range(holes)]
-    bs = []
-    for _ in range(boxes):
-        c = rng.uniform(-2.5, 2.5, n)
-        bs.append(pr.Box(c - rng.uniform(0.2, 0.5, n), c + rng.uniform(0.2, 0.5, n)))
-    K = pr.Intersection(pr.Box(-3 * np.ones(n), 3 * np.ones(n)),
-                        *[pr.Complement(h) for h in hs], *[~b for b in bs])
-    return K, hs, bs
-
-
 def large_sets(quick):
     """1 000 leaves answered; set-up time and memory against the number of leaves."""
     import tracemalloc
@@ -577,10 +400,14 @@ def main(argv=None):
         tour = tour_timings(3 if a.quick else 7)
         big = large_sets(a.quick)
         extra = {"tour": tour, "large": big}
-        print(f"\nTour set (README): cold {tour['cold_median_s'] * 1e3:.1f} ms (fresh process, "
-              f"imports + first call, median of {len(tour['cold_all_s'])}), warm "
-              f"{tour['warm_median_s'] * 1e6:.0f} µs ({tour['warm_nodes']} nodes), point inside "
-              f"{tour['inside_median_s'] * 1e6:.1f} µs.")
+        c, sc = tour["cached"], tour["source"]
+        print(f"\nTour set (README): cold (fresh process, median of {len(c['all_s'])}) "
+              f"{c['total_s'] * 1e3:.1f} ms = import numpy {c['numpy_s'] * 1e3:.1f} ms + import "
+              f"proxreg, set and first call {c['proxreg_s'] * 1e3:.1f} ms (bytecode cached, as "
+              f"installed; without bytecode {sc['total_s'] * 1e3:.1f} ms = "
+              f"{sc['numpy_s'] * 1e3:.1f} + {sc['proxreg_s'] * 1e3:.1f} ms; scipy imported: "
+              f"{c['scipy_imported']}); warm {tour['warm_median_s'] * 1e6:.0f} µs "
+              f"({tour['warm_nodes']} nodes), point inside {tour['inside_median_s'] * 1e6:.1f} µs.")
         print("\n1 000 leaves in 50-D (a box minus 600 balls and 399 boxes):")
         for c in big["answers"]:
             print(f"- point {c['point']}: {fmt(c['s'])}, {c['status']}, {c['nodes']} nodes, "

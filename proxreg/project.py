@@ -12,7 +12,6 @@ from ._validate import MAX_ABS, _real, _too_large, as_points
 from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
 from .engine.options import DEFAULTS, NAMES, Options, default_options, validate_options
-from .engine.search import Search
 from .engine.tree import compile_set as _compile_set
 from .errors import DimensionError, InvalidPointError, OptionError
 from .result import ProjectionResult, Status
@@ -164,6 +163,8 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                                 status=Status.OPTIMAL, piece=idx, piece_label=pieces[idx].label,
                                 backend="closed-form", solve_time=time.perf_counter() - t0,
                                 point=p, message=CLOSED_FORM)
+    from .engine.search import Search  # the general engine: not imported on closed-form paths
+
     return Search(pieces, p, opts).run()
 
 

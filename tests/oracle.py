@@ -674,6 +674,33 @@ def random_spd(rng, n, lo=0.3, hi=3.0):
     return (V * rng.uniform(lo, hi, n)) @ V.T
 
 
+def rotated_spd(rng, n, semi_lo, semi_hi):
+    """Shape of a randomly rotated ellipsoid with semi-axes in ``[semi_lo, semi_hi]``."""
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    semi = rng.uniform(semi_lo, semi_hi, n)
+    return (V / semi**2) @ V.T
+
+
+def enclosing_ellipsoids(rng, n, k, outer=None, balls=False):
+    """``outer`` (default ``[-3, 3]^n``) minus ``k`` rotated ellipsoids around the point ``x``.
+
+    The first hole is centred at ``x``, the others within 0.2–0.6 of it (semi-axes 0.25–0.8),
+    so ``x`` must leave through the boundary of their union. ``balls=True`` makes every other
+    hole a ball. Returns ``(K, x)``.
+    """
+    x = rng.uniform(-0.3, 0.3, n)
+    K = pr.Box(-3.0 * np.ones(n), 3.0 * np.ones(n)) if outer is None else outer
+    for i in range(k):
+        u = rng.standard_normal(n)
+        u /= np.linalg.norm(u)
+        c = x + (0.0 if i == 0 else rng.uniform(0.2, 0.6)) * u
+        if balls and i % 2:
+            K = K - pr.Ball(c, rng.uniform(0.3, 0.7))
+        else:
+            K = K - pr.Ellipsoid(c, rotated_spd(rng, n, 0.25, 0.8))
+    return K, x
+
+
 def union_of_boxes(rng, n, m=3):
     """``m`` random boxes in ``[-3, 3]^n``."""
     boxes = []

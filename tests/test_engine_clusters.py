@@ -9,37 +9,19 @@ import math
 
 import numpy as np
 import pytest
+from oracle import enclosing_ellipsoids as cluster  # noqa: E402
+from oracle import rotated_spd  # noqa: E402
 
 import proxreg as pr
 from proxreg.engine.options import validate_options
 from proxreg.engine.search import Search
 
 
-def _rotated(rng, n, lo, hi):
-    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    return (V / rng.uniform(lo, hi, n) ** 2) @ V.T
-
-
-def cluster(rng, n, k, outer=None, balls=False):
-    """``outer`` minus ``k`` rotated ellipsoids (every other one a ball) around the point."""
-    x = rng.uniform(-0.3, 0.3, n)
-    K = pr.Box(-3.0 * np.ones(n), 3.0 * np.ones(n)) if outer is None else outer
-    for i in range(k):
-        u = rng.standard_normal(n)
-        u /= np.linalg.norm(u)
-        c = x + (0.0 if i == 0 else rng.uniform(0.2, 0.6)) * u
-        if balls and i % 2:
-            K = K - pr.Ball(c, rng.uniform(0.3, 0.7))
-        else:
-            K = K - pr.Ellipsoid(c, _rotated(rng, n, 0.25, 0.8))
-    return K, x
-
-
 def _mixed_piece(rng, n):
     """A piece with ellipsoid, cylinder and linear-part reverse constraints."""
     K = pr.Box(-2.0 * np.ones(n), 2.0 * np.ones(n))
     for _ in range(3):
-        K = K - pr.Ellipsoid(rng.normal(size=n) * 0.5, _rotated(rng, n, 0.3, 1.0))
+        K = K - pr.Ellipsoid(rng.normal(size=n) * 0.5, rotated_spd(rng, n, 0.3, 1.0))
     P = np.diag([1.0] * (n - 1) + [0.0])
     K = K - pr.Ellipsoid(rng.normal(size=n) * 0.3, P)  # a cylinder: rank n - 1
     q = np.zeros(n)

@@ -82,13 +82,22 @@ class Objective:
         self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
     def value_scale(self, y):
-        """Return the objective at ``y`` and the sum of the magnitudes of its parts."""
+        """Return the objective at ``y`` and the sum of the magnitudes of its terms.
+
+        The magnitude of each extra part counts its terms, ``|μ|·(|yᵀQy| + |qᵀy| + |c|)``, not
+        their sum: the sum can be far smaller than the terms that cancel in it (a small ball
+        away from the origin: ``‖c‖²`` against ``r²``), and the rounding error is that of the
+        terms.
+        """
         d = y - self.x
         v0 = 0.5 * float(d @ self.W @ d)
         if self.mus is None:
             return v0, abs(v0)
-        t = self.mus * (np.einsum("i,kij,j->k", y, self.Qs, y) + self.qs @ y + self.cs)
-        return v0 + float(t.sum()), abs(v0) + float(np.abs(t).sum())
+        quad = np.einsum("i,kij,j->k", y, self.Qs, y)
+        lin = self.qs @ y
+        t = self.mus * (quad + lin + self.cs)
+        mag = np.abs(self.mus) * (np.abs(quad) + np.abs(lin) + np.abs(self.cs))
+        return v0 + float(t.sum()), abs(v0) + float(mag.sum())
 
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
