@@ -33,14 +33,21 @@ def test_legacy_preset_reproduces_the_first_reproduction(tmp_path):
     with open(out / "results.csv", newline="") as fh:
         got = list(csv.reader(fh))
     assert got[0] == ref[0] and len(got) == len(ref)
-    j = ref[0].index("projection_time")
+    head = ref[0]
+    # The projection engine certifies a distance to within its gap (abs 1e-9, rel 1e-7), not
+    # the last digits of the point: another certified answer may lie up to ~sqrt(2·d·gap) from
+    # it along the boundary (d ≈ 0.1 here). So distances are compared to twice that gap and the
+    # natural residual ‖θ − P(θ + ρw̃)‖ (a distance to a projected point) to the point bound;
+    # everything else, counts and flags exactly, rewards to 1e-9.
+    tol = {"projection_distance": (2e-7, 2e-9), "residual": (0.0, 2 * (2 * 0.1 * 1e-9) ** 0.5)}
     for a, b in zip(ref[1:], got[1:], strict=True):
         assert a[:4] == b[:4]
-        fa = np.array([float(v) for i, v in enumerate(a[4:], 4) if i != j])
-        fb = np.array([float(v) for i, v in enumerate(b[4:], 4) if i != j])
-        # bitwise but for the last digits of projection distances (the projection engine
-        # may round differently between versions)
-        np.testing.assert_allclose(fb, fa, rtol=1e-9, atol=1e-12)
+        for i in range(4, len(head)):
+            if head[i] == "projection_time":
+                continue
+            rtol, atol = tol.get(head[i], (1e-9, 1e-12))
+            np.testing.assert_allclose(float(b[i]), float(a[i]), rtol=rtol, atol=atol,
+                                       err_msg=f"{head[i]} of {a[:4]}")
 
 
 def test_paper_preset_settings():
