@@ -129,3 +129,31 @@ def test_a_cluster_answer_is_no_farther_than_dense_sampling():
     assert r.distance <= d + 1e-12
     assert d - r.distance < 0.02  # the samples come close: the answer is not a far point
     assert math.isfinite(r.lower_bound) and r.lower_bound <= r.distance
+
+
+def test_hundreds_of_small_holes_in_a_metric_agree_with_the_euclidean_engine():
+    """Box minus 300 small balls: the general engine (identity metric) against the active-set
+    engine (Euclidean), two independent searches over the same set."""
+    rng = np.random.default_rng(0)
+    cs = rng.uniform(-9, 9, size=(300, 2))
+    K = pr.Intersection(pr.Box([-10.0] * 2, [10.0] * 2),
+                        *[pr.Complement(pr.Ball(c, 0.01)) for c in cs])
+    x = cs[150] + 0.001
+    r_gen = pr.project(K, x, metric=np.eye(2))
+    r_act = pr.project(K, x)
+    assert r_gen.status is pr.Status.OPTIMAL and r_act.status is pr.Status.OPTIMAL
+    assert r_gen.stats is None and r_act.stats is not None  # two different engines answered
+    assert abs(r_gen.distance - r_act.distance) <= 1e-9
+    assert K.contains(r_gen.x, tol=1e-9)
+
+
+def test_the_inner_approximation_starts_no_round_past_its_deadline():
+    K, x = cluster(np.random.default_rng(1), 3, 6)
+    (piece,) = K.pieces
+    S = _search(piece, x)
+    y0 = x + 0.3
+    before = S.oracle.qp_solves
+    S.inner.ccp(0, y0, rounds=5, deadline=0.0)  # perf_counter() is past 0: nothing runs
+    assert S.oracle.qp_solves == before
+    S.inner.ccp(0, y0, rounds=5, deadline=None)
+    assert S.oracle.qp_solves > before

@@ -8,6 +8,7 @@ the linearised half-space lies inside the constraint, so every solve gives a fea
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -104,19 +105,23 @@ class InnerApproximation:
         self.convex = convex
         self.incumbent = incumbent
 
-    def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None) -> None:
+    def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None,
+            deadline: float | None = None) -> None:
         """Inner convex approximation: linearise each reverse constraint, solve, repeat.
 
         Each solve gives a feasible point (the linearised half-spaces lie inside the reverse
         constraints), and the sequence decreases to a KKT point; it stops after ``rounds``
         solves or when a round gains less than 1e-10 relative, and when it is heading for a
         point no better than the incumbent. ``rows = (G, h)``: extra rows kept in every solve
-        (a node's chosen faces).
+        (a node's chosen faces). ``deadline``: a ``time.perf_counter()`` value after which no
+        further round starts (the projection's time limit).
         """
         piece = self.pieces[k]
         y = y0
         d_prev = math.inf
         for it in range(rounds):
+            if deadline is not None and time.perf_counter() > deadline:
+                return
             Gl, hl = linearised_rows(piece, y)
             if Gl is None:
                 return

@@ -40,6 +40,7 @@ NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-starte
 ASCENT = 3  # joint supergradient steps on the multipliers at every other node
 CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
+CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 
 
 @dataclass(order=True)
@@ -115,8 +116,12 @@ class Search:
         self.ledger = Ledger()
         self.nodes = 0
         self._frame_cache: dict = {}
+        self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
     # -- small helpers ---------------------------------------------------------------------
+    def _late(self) -> bool:
+        return self._deadline is not None and time.perf_counter() > self._deadline
+
     def _gap_ok(self, lb: float) -> bool:
         return self.opts.gap_ok(lb, self.incumbent.d)
 
@@ -289,17 +294,24 @@ class Search:
                     led.close(root_lb, unknown=res.status != "unknown")
                 continue
             floor_lb = 0.0
+            starts = []
             for rc in piece.reverse:
+                if self._late():
+                    break  # floors only raise the bound: skipping the rest is safe
                 fl, yb = self.bounds.floor(rc)
                 floor_lb = max(floor_lb, fl)
                 if yb is not None and not inc.offer(k, yb):
-                    self.inner.ccp(k, yb, rounds=CCP_ROOT)
+                    starts.append((fl, len(starts), yb))
+            # the inner approximation from the nearest boundary points only (each start costs
+            # a few QPs over every constraint)
+            for _, _, yb in sorted(starts, key=lambda t: t[:2])[:CCP_STARTS]:
+                self.inner.ccp(k, yb, rounds=CCP_ROOT, deadline=self._deadline)
             lb0 = max(root_lb, floor_lb)
             if math.isfinite(inc.d) and (lb0 >= inc.d or self._gap_ok(lb0)):
                 led.settle(lb0)  # solved at the root
                 continue
             if res.y is not None:
-                self.inner.ccp(k, res.y, rounds=CCP_ROOT)
+                self.inner.ccp(k, res.y, rounds=CCP_ROOT, deadline=self._deadline)
             if not math.isfinite(inc.d):
                 self.inner.probe(k)
             heapq.heappush(heap, Node(max(root_lb, floor_lb), next(seq), k, None, 0))
