@@ -1,7 +1,10 @@
-"""Print the invariance table: for each set kind, translation t and scale s, whether the moved
-projection is certified (C), certified and equal to the reference at that scale (=), honest but
-not certified (u), not representable in floating point (-: a quadratic's constant cancels
-in the moved data), or WRONG (a certified answer that differs, or an infeasible point).
+"""Print the invariance table, for both engines.
+
+For each set kind, translation t and scale s, and engine (``A`` the active-set engine for sets
+of balls and polyhedra, ``G`` the general engine), whether the moved projection is certified and
+equal to the reference at that scale (=), honest but not certified (u), not a test (-: not
+representable in floating point after the move, or outside the engine's domain), or WRONG (a
+certified answer that differs, a lower bound above the truth, or an infeasible point).
 
 Run: ``PYTHONPATH=. python benchmarks/invariance_table.py`` (uses tests/test_invariance.py).
 """
@@ -16,27 +19,26 @@ import test_invariance as ti  # noqa: E402
 
 def main():
     cols = [(t, s) for t in ti.TRANSLATIONS for s in ti.SCALES]
-    print("t:     " + " ".join(f"{t:>5.0e}" for t, _ in cols))
-    print("s:     " + " ".join(f"{s:>5.0e}" for _, s in cols))
-    wrong = cert = total = 0
+    print("t:                             " + " ".join(f"{t:>5.0e}" for t, _ in cols))
+    print("s:                             " + " ".join(f"{s:>5.0e}" for _, s in cols))
+    totals = {}
     for name in sorted(ti.SETS):
-        row = []
-        for t, s in cols:
-            total += 1
-            try:
-                ok = ti._check(name, t, s)
-                if ok is None:
-                    row.append("-")
-                    total -= 1
-                    continue
-                row.append("=" if ok else "u")
-                cert += ok
-            except AssertionError:
-                row.append("WRONG")
-                wrong += 1
-        print(f"{name:20s} " + " ".join(f"{c:>5s}" for c in row))
-    print(f"cases {total}  certified-and-equal {cert}  honest-uncertified {total - cert - wrong}"
-          f"  wrong {wrong}")
+        for eng in ti.ENGINES:
+            row = []
+            tot = totals.setdefault(eng, {"cases": 0, "=": 0, "u": 0, "WRONG": 0, "-": 0})
+            for t, s in cols:
+                try:
+                    ok = ti._check(name, t, s, eng)
+                    c = "-" if ok is None else "=" if ok else "u"
+                except AssertionError:
+                    c = "WRONG"
+                row.append(c)
+                tot[c] += 1
+                tot["cases"] += c != "-"
+            print(f"{name:26s} {eng[0].upper()}   " + " ".join(f"{c:>5s}" for c in row))
+    for eng, tot in totals.items():
+        print(f"{eng:10s}: cases {tot['cases']}  certified-and-equal {tot['=']}  "
+              f"honest-uncertified {tot['u']}  wrong {tot['WRONG']}  not-a-test {tot['-']}")
 
 
 if __name__ == "__main__":

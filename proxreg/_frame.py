@@ -64,18 +64,19 @@ def _leaf_extent(leaf):
 
 
 def _leaves(K, out):
-    from .sets.algebra import Complement, Intersection, Union
+    from .sets.algebra import Complement
     from .sets.base import ConvexSet
+    from .sets.walk import fold
 
-    if isinstance(K, ConvexSet):
-        out.append(K)
-    elif isinstance(K, Complement):
-        out.append(K.set)
-    elif isinstance(K, Union | Intersection):
-        for c in K.sets:
-            _leaves(c, out)
-    else:  # pragma: no cover - every Set is one of these
-        raise TypeError(type(K).__name__)
+    def leaf(s):
+        if isinstance(s, ConvexSet):
+            out.append(s)
+        elif isinstance(s, Complement):
+            out.append(s.set)
+        else:  # pragma: no cover - every Set is one of these
+            raise TypeError(type(s).__name__)
+
+    fold(K, leaf, lambda s, vals: None)  # iterative: any depth
     return out
 
 
@@ -109,16 +110,22 @@ def _map_leaf(leaf, o, s):
 def _map(K, o, s):
     from .sets.algebra import Complement, Intersection, Union
     from .sets.base import ConvexSet
+    from .sets.walk import fold
 
-    if isinstance(K, ConvexSet):
-        return _map_leaf(K, o, s)
-    if isinstance(K, Complement):
-        inner = _map_leaf(K.set, o, s)
-        return None if inner is None else Complement(inner)
-    kids = [_map(c, o, s) for c in K.sets]
-    if any(k is None for k in kids):
+    def leaf(c):
+        if isinstance(c, ConvexSet):
+            return _map_leaf(c, o, s)
+        if isinstance(c, Complement):
+            inner = _map_leaf(c.set, o, s)
+            return None if inner is None else Complement(inner)
         return None
-    return (Union if isinstance(K, Union) else Intersection)(*kids)
+
+    def node(c, kids):
+        if any(k is None for k in kids):
+            return None
+        return (Union if isinstance(c, Union) else Intersection)(*kids)
+
+    return fold(K, leaf, node)  # iterative: any depth
 
 
 def frame_of(K) -> Frame | None:
@@ -211,7 +218,7 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         y = fr.to_user(x)
         tol = max(opts.feas_tol, rounding_floor(y))
         if K._violation(y.reshape(1, -1))[0] > tol:
-            y = np.full_like(p, np.nan)
+            y = _polish(K, y, opts, project_one)
         d_vec = y - p
         d = float(math.sqrt(max(float(d_vec @ (d_vec if W is None else W @ d_vec)), 0.0)))
     else:
@@ -228,3 +235,67 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     msg = r.message if status is r.status else status_message(status, math.isfinite(d))
     return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
                                point=p, message=msg)
+
+
+def _polish(K, y: np.ndarray, opts, project_one) -> np.ndarray:
+    """Return a member of ``K`` next to ``y`` (a near-member), or NaN when none is certified.
+
+    A search centred at a point far from ``K`` returns ``x + (y - x)``, which carries the
+    rounding of ``x``'s coordinates (about ``ε·‖x‖``), more than ``feas_tol`` when ``‖x‖`` is
+    large. Projecting ``y`` itself (within that rounding of ``K``) gives a member ``y'`` in
+    ``K``'s own coordinates with ``‖y' - y*‖ <= 2‖y - y*‖``: the distance from ``x`` moves by
+    no more than the rounding already in it.
+    """
+    import dataclasses
+
+    from .result import Status
+
+    nan = np.full_like(y, np.nan)
+    r = project_one(K, y, dataclasses.replace(opts, callback=None))
+    if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
+        return nan
+    tol = max(opts.feas_tol, rounding_floor(r.x))
+    return r.x if K._violation(r.x.reshape(1, -1))[0] <= tol else nan
+
+
+FAR_POINT = 1e13
+"""A point with ``max|x| > FAR_POINT·feas_tol`` has its answer checked against the set in the
+user's coordinates (its own rounding could exceed ``feas_tol``)."""
+
+
+def checked_far_point(K, p: np.ndarray, opts, r, project_one):
+    """Return ``r`` with its point checked (and if need be polished) in the user's coordinates.
+
+    Used for points far from the origin (see :data:`FAR_POINT`): the returned point must be a
+    member with ``feas_tol`` (floored at its coordinates' rounding); one that is not is
+    replaced by :func:`_polish`'s member (the distance recomputed, the gap re-judged), or the
+    answer loses its point and its certificate.
+    """
+    import dataclasses
+
+    from .engine.messages import status_message
+    from .result import Status
+
+    y = r.x
+    if r.distance == 0 or not np.all(np.isfinite(y)):
+        return r
+    if K._violation(y.reshape(1, -1))[0] <= max(opts.feas_tol, rounding_floor(y)):
+        return r
+    y = _polish(K, y, opts, project_one)
+    W = opts.W
+    status = r.status
+    if np.all(np.isfinite(y)):
+        dv = y - p
+        d = float(math.sqrt(max(float(dv @ (dv if W is None else W @ dv)), 0.0)))
+    else:
+        d = math.inf
+        if status is not Status.EMPTY:
+            status = Status.UNKNOWN
+    lb = min(r.lower_bound, d)
+    if status is Status.OPTIMAL and not opts.gap_ok(lb, d) and not (
+            d - lb <= 8.0 * rounding_floor(np.concatenate([p, y]))):
+        status = Status.UNKNOWN
+    gap = d - lb if math.isfinite(d) else math.inf
+    msg = r.message if status is r.status else status_message(status, math.isfinite(d))
+    return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
+                               message=msg)

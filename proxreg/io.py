@@ -484,6 +484,12 @@ def to_json(K: Set, *, strict: bool = False, **kwargs) -> str:
     """
     if not isinstance(K, Set):
         raise FormatError(f"expected a proxreg set, got {type(K).__name__}")
+    from .sets.walk import depth
+
+    nest = depth(K)
+    if nest > MAX_DEPTH:  # from_json would refuse the document (and json.dumps recurses)
+        raise FormatError(f"the set is nested {nest} nodes deep; the interchange format holds "
+                          f"at most {MAX_DEPTH} (proxreg.io.MAX_DEPTH)")
     d = K.to_dict()
     if strict:
         return json.dumps(_strict(d), allow_nan=False, **kwargs)

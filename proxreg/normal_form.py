@@ -264,6 +264,22 @@ LAZY_PIECES = 64
 """Above this many pieces, complements of boxes and polytopes stay whole (lazy disjunctions)."""
 
 
+MAX_NESTING = 150
+"""The deepest alternation of unions and intersections the normal form is built for (its
+construction recurses once per alternation; nested operators of one kind are flattened)."""
+
+
+def _alternations(s: Set) -> int:
+    """Return how many times unions and intersections alternate along the deepest branch."""
+    from .sets.walk import fold
+
+    def node(c, vals):
+        kind = type(c)
+        return (max(d + (k is not kind) for d, k in vals), kind)
+
+    return fold(s, lambda c: (0, None), node)[0]  # iterative: any depth
+
+
 def _count(s: Set) -> float:
     """Count the pieces of the eager normal form of ``s`` (without building them)."""
     if isinstance(s, ConvexSet):
@@ -324,6 +340,13 @@ def normal_form(s: Set) -> tuple[Piece, ...]:
     pieces, the complements of boxes and polytopes are kept whole as disjunctions of their
     faces, which the engine branches on lazily (memory linear in the number of leaves).
     """
+    nest = _alternations(s)
+    if nest > MAX_NESTING:
+        raise NotRepresentableError(
+            f"the set alternates unions and intersections {nest} levels deep (> {MAX_NESTING}, "
+            "proxreg.normal_form.MAX_NESTING); its normal form is not built. Sets of balls and "
+            "polyhedra in the Euclidean norm are projected without it, at any depth"
+        )
     conj = _conjunctions(s, "K", lazy=_count(s) > LAZY_PIECES)
     if len(conj) > MAX_PIECES:
         raise NotRepresentableError(

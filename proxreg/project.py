@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._frame import frame_of, project_in_frame
+from ._frame import FAR_POINT, checked_far_point, frame_of, project_in_frame
 from ._validate import MAX_ABS, _real, _too_large, as_points
 from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
@@ -129,7 +129,10 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     fr = frame_of(K)  # far from the origin or at an odd scale: centre and scale it first
     if fr is not None:
         return project_in_frame(fr, K, p, opts, _project_direct)
-    return _project_direct(K, p, opts)
+    r = _project_direct(K, p, opts)
+    if float(np.abs(p).max(initial=0.0)) > FAR_POINT * opts.feas_tol:
+        return checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
+    return r
 
 
 def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
@@ -194,13 +197,11 @@ def _union_of_closed_forms(K: Set) -> bool:
     flag = K.__dict__.get("_union_closed_flag")
     if flag is None:
         from .sets.algebra import Union
+        from .sets.walk import fold
 
-        def ok(s) -> bool:
-            if isinstance(s, Union):
-                return all(ok(c) for c in s.sets)
-            return isinstance(s, ConvexSet) and s.has_closed_form
-
-        flag = K.__dict__["_union_closed_flag"] = isinstance(K, Union) and ok(K)
+        flag = K.__dict__["_union_closed_flag"] = isinstance(K, Union) and fold(
+            K, lambda s: isinstance(s, ConvexSet) and s.has_closed_form,
+            lambda s, vals: isinstance(s, Union) and all(vals))
     return flag
 
 
@@ -209,20 +210,21 @@ _SMALL_NORMAL_FORM = 16
 
 def _piece_count(s) -> int:
     """Count the pieces of the normal form without building it."""
-    from .sets.algebra import Complement, Intersection, Union
+    from .sets.algebra import Complement, Union
+    from .sets.walk import fold
 
-    if isinstance(s, Union):
-        return sum(_piece_count(c) for c in s.sets)
-    if isinstance(s, Intersection):
+    def leaf(c):
+        return len(c.parts[1]) if isinstance(c, Complement) and c.parts[0] == "union" else 1
+
+    def node(c, vals):
+        if isinstance(c, Union):
+            return min(sum(vals), 10**9 + 1)
         out = 1
-        for c in s.sets:
-            out *= _piece_count(c)
-            if out > 10**9:
-                return out
+        for v in vals:
+            out = min(out * v, 10**9 + 1)
         return out
-    if isinstance(s, Complement) and s.parts[0] == "union":
-        return len(s.parts[1])
-    return 1
+
+    return fold(s, leaf, node)  # iterative: any depth
 
 
 def _small_normal_form(K) -> bool:

@@ -190,3 +190,192 @@ def test_sigalrm_handler_exception_stops_a_long_search():
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+
+
+# -- the active-set engine ----------------------------------------------------------------------
+# It calls the backend only at affine nodes where two or more rows of the mandatory polyhedron
+# bind, so its cases are polytopes (not boxes) in 3-D and 4-D with holes (boxes and balls)
+# around the projection onto the polytope: the search walks the polytope's faces through QPs.
+
+
+def _polytope(rng, n, rows):
+    A = rng.standard_normal((rows, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return pr.Polytope(A, rng.uniform(0.8, 1.5, rows))
+
+
+def _active_case(seed):
+    rng = np.random.default_rng(seed)
+    n = 3 + seed % 2
+    P = _polytope(rng, n, 3 * n)
+    x = rng.standard_normal(n)
+    x *= 3.0 / np.linalg.norm(x)
+    y0 = pr.project(P, x).x
+    K = P
+    for j in range(4):
+        c = y0 + 0.3 * rng.standard_normal(n)
+        if seed % 3 == 0 and j % 2 == 0:
+            K = K - pr.Ball(c, rng.uniform(0.2, 0.5))
+        else:
+            K = K - pr.Box(c - rng.uniform(0.1, 0.4, n), c + rng.uniform(0.1, 0.4, n))
+    return K, x
+
+
+# seeds whose fault-free search solves >= 10 QPs (checked by test_active_cases_use_the_backend)
+ACTIVE_SEEDS = (1, 2, 5, 8, 12, 21, 22, 24)
+ACTIVE_RUNS = int(os.environ.get("PROXREG_FAULT_RUNS", "240"))
+
+
+@pytest.fixture(scope="module")
+def active_cases():
+    out = {}
+    for seed in ACTIVE_SEEDS:
+        K, x = _active_case(seed)
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL, (seed, r)
+        out[seed] = (K, x, r)
+    return out
+
+
+def test_active_cases_use_the_backend(active_cases):
+    for seed, (_, _, r) in active_cases.items():
+        assert r.stats["engine"] == "active-set", seed
+        assert r.qp_solves >= 10, (seed, r.qp_solves)
+
+
+@pytest.mark.parametrize("seed", [1, 8])
+def test_active_references_agree_with_scip(seed, active_cases):
+    K, x, r = active_cases[seed]
+    _, d, st = scip_project(K, x, time_limit=60, gap=1e-8)
+    assert st in ("optimal", "gaplimit")
+    assert abs(r.distance - d) <= 1e-6 * (1 + d)
+
+
+def _check_active(K, x, r, d_ref, feas_tol=1e-9):
+    slack = 1e-9 + 1e-8 * d_ref
+    if r.lower_bound > d_ref + slack:
+        return f"lower bound {r.lower_bound!r} above the true {d_ref!r}"
+    if r.status is pr.Status.EMPTY:
+        return "EMPTY for a nonempty set"
+    if np.all(np.isfinite(r.x)):
+        v = member_violation(K, r.x[None])[0]
+        if v > 1.01 * feas_tol + 1e-15:
+            return f"infeasible point (violation {v:.3g})"
+        d = float(np.linalg.norm(r.x - x))
+        if abs(d - r.distance) > 1e-9 * (1 + d):
+            return f"distance {r.distance!r} is not that of the point ({d!r})"
+    elif r.status is pr.Status.OPTIMAL:
+        return "OPTIMAL without a point"
+    if r.status is pr.Status.OPTIMAL and abs(r.distance - d_ref) > max(1e-9, 1e-7 * d_ref) + slack:
+        return f"false certificate: {r.distance!r} against {d_ref!r}"
+    return None
+
+
+def run_active_campaign(runs: int, seed: int, cases, kinds=tuple(k for k in KINDS if k != "sleep")):
+    """Faulty projections through the active-set engine; counts and the violations found."""
+    rng = np.random.default_rng(seed)
+    fb = install(rng)
+    seeds = sorted(cases)
+    counts = {"runs": 0, "optimal": 0, "faults": 0, "runs_with_faults": 0, "calls": 0,
+              "false_certificates": 0, "infeasible_points": 0, "other": 0}
+    bad = []
+    for i in range(runs):
+        K, x, ref = cases[seeds[i % len(seeds)]]
+        before = fb.injected
+        fb.reset(np.random.default_rng([seed, i]), rate=float(rng.choice([0.1, 0.3, 0.6])),
+                 kinds=kinds)
+        r = pr.project(K, x, backend="faulty", time_limit=10.0)
+        assert r.stats["engine"] == "active-set"
+        counts["runs"] += 1
+        counts["optimal"] += r.status is pr.Status.OPTIMAL
+        counts["faults"] += fb.injected - before
+        counts["runs_with_faults"] += fb.injected > before
+        problem = _check_active(K, x, r, ref.distance)
+        if problem is not None:
+            key = ("false_certificates" if "certificate" in problem or "bound" in problem
+                   or "EMPTY" in problem else "infeasible_points" if "infeasible" in problem
+                   else "other")
+            counts[key] += 1
+            bad.append((seeds[i % len(seeds)], i, r.status.value, problem))
+    counts["calls"] = fb.calls
+    counts["by_kind"] = dict(fb.faults)
+    return counts, bad
+
+
+def test_active_set_engine_under_faults(active_cases):
+    """No false certificate, no infeasible point; a wrong QP point must not feed the bounds.
+
+    (Before the backend's point was checked against its own duality gap, 38 of 160 runs with
+    only "point" faults certified a distance above the true one.)
+    """
+    counts, bad = run_active_campaign(ACTIVE_RUNS, 20261217, active_cases)
+    print("\nfault injection (active-set engine):", counts)
+    assert not bad, bad[:5]
+    assert counts["runs_with_faults"] > 0.9 * ACTIVE_RUNS
+    assert all(counts["by_kind"][k] > 0 for k in KINDS if k != "sleep")
+    assert counts["optimal"] > 0.9 * ACTIVE_RUNS
+
+
+def test_active_set_wrong_points_only(active_cases):
+    """Every fault a wrong point (the defect found here): still no false certificate."""
+    counts, bad = run_active_campaign(48, 5, active_cases, kinds=("point",))
+    assert not bad, bad[:5]
+    assert counts["faults"] > 48
+
+
+def test_active_set_sleeping_backend_ends_at_the_time_limit(active_cases):
+    fb = install(np.random.default_rng(3), rate=1.0, kinds=("sleep",), sleep=0.03)
+    statuses = set()
+    for seed in (1, 5, 22):
+        K, x, ref = active_cases[seed]
+        fb.reset(np.random.default_rng(seed), rate=1.0, kinds=("sleep",))
+        r = pr.project(K, x, backend="faulty", time_limit=0.05)
+        statuses.add(r.status)
+        assert _check_active(K, x, r, ref.distance) is None
+    assert pr.Status.TIME_LIMIT in statuses
+
+
+@pytest.mark.parametrize("exc", [Alarm, KeyboardInterrupt])
+def test_foreign_exceptions_inside_the_active_set_engine_propagate(monkeypatch, exc,
+                                                                   active_cases):
+    import daqp
+
+    calls = {"n": 0}
+    real = daqp.solve
+
+    def solve(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise exc("from outside")
+        return real(*a, **k)
+
+    monkeypatch.setattr(daqp, "solve", solve)
+    K, x, _ = active_cases[1]
+    with pytest.raises(exc):
+        pr.project(K, x, time_limit=None)
+    assert calls["n"] == 3
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
+def test_sigalrm_handler_exception_stops_an_active_set_search():
+    """Big holes cut by the faces of a 30-D box: an active-set search of minutes (over 12 000
+    nodes in 5 s), which the alarm must stop."""
+    rng = np.random.default_rng(2)
+    n = 30
+    K = pr.Box(-np.ones(n), np.ones(n))
+    for _ in range(20):
+        c = rng.uniform(-0.3, 0.3, n)
+        c[rng.integers(n)] = rng.choice([-1, 1])
+        K = K - pr.Ball(c, rng.uniform(1.2, 2.0))
+
+    def handler(signum, frame):
+        raise Alarm("time is up")
+
+    old = signal.signal(signal.SIGALRM, handler)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3, 0.2)
+        with pytest.raises(Alarm):
+            pr.project(K, np.zeros(n), time_limit=60.0, max_nodes=10**9)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)

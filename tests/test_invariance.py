@@ -11,6 +11,8 @@ OPTIMAL never is. The reference itself is checked against SCIP (tests/oracle.py)
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import math
 
 import numpy as np
@@ -18,6 +20,43 @@ import pytest
 from oracle import member_violation, scip_project
 
 import proxreg as pr
+from proxreg.engine.tree import compile_set
+
+PROJECT = importlib.import_module("proxreg.project")
+ENGINES = ("active-set", "general")
+
+
+def in_active_domain(K) -> bool:
+    """Whether the active-set engine can answer ``K`` (balls and polyhedra, a non-constant tree)."""
+    cp = compile_set(K)
+    return cp is not None and cp.constant is None
+
+
+@contextlib.contextmanager
+def engine(name):
+    """Route every projection to one engine: ``"active-set"`` or ``"general"``.
+
+    The dispatch (``proxreg.project._active``) is replaced: ``"general"`` never takes the
+    active-set engine; ``"active-set"`` takes it for every set of its domain, lone leaves and
+    unions of closed forms included (which normally keep their closed forms). The frames of
+    ``proxreg._frame`` sit above the dispatch, so both engines get them.
+    """
+    orig = PROJECT._active
+    if name == "general":
+        PROJECT._active = lambda K, opts: None
+    elif name == "active-set":
+        def forced(K, opts):
+            if opts.W is not None or not in_active_domain(K):
+                return None
+            return compile_set(K)
+
+        PROJECT._active = forced
+    else:
+        raise ValueError(name)
+    try:
+        yield
+    finally:
+        PROJECT._active = orig
 
 # -- moving a set -------------------------------------------------------------------------------
 
@@ -70,14 +109,43 @@ SETS = {
     "nested": ((BOX - pr.Ball([-0.8, 0.0], 0.5)) | (pr.Ball([1.0, 0.0], 0.8)
                                                      - pr.Ball([1.0, 0.0], 0.3)), [1.1, 0.1]),
     "two-holes": (BOX - pr.Ball([-0.6, 0.0], 0.5) - pr.Ball([0.6, 0.0], 0.5), [0.0, 0.05]),
+    # leaves that are exactly balls / half-spaces (the active-set engine compiles them)
+    "round-ellipsoid": (pr.Ellipsoid([0.2, 0.1], 4.0 * np.eye(2)), [1.5, 1.0]),
+    "box-minus-round-quadratic": (BOX - pr.Quadratic(2.0 * np.eye(2), [0.4, 0.0], -0.5),
+                                  [-0.05, 0.1]),
+    "outside-polytope": (pr.Complement(pr.Polytope([[1, 0], [0, 1], [-1, -1]], [1.0, 1.0, 0.5])),
+                         [0.1, 0.2]),
+    "union-of-differences": ((pr.Box([-1, -1], [1, 1]) - pr.Ball([0.0, 0.0], 0.6))
+                             | (pr.Ball([1.5, 0.0], 0.7) - pr.Box([1.2, -0.2], [1.8, 0.2])),
+                             [1.45, 0.05]),
+    # parts at very different scales: a hole of radius 1e-8 in a box of size 1e8
+    "mixed-scales": (pr.Box([-1e8] * 2, [1e8] * 2) - pr.Ball([0.5, 0.0], 1e-8),
+                     [0.5 + 3e-9, 1e-9]),
+    "mixed-scales-union": (pr.Ball([0.0, 0.0], 1e-6) | pr.Box([1e6, 1e6], [3e6, 2e6]),
+                           [3e-6, 1e-6]),
+    # a point far from the set (‖x‖ ≫ its size): the search is centred at x
+    "far-point": (BOX - pr.Ball([0.0, 0.0], 1.0), [4e6 / 3, 1e6 / 7]),
+    "far-point-polytope": (pr.Polytope([[1, 0.3], [0, 1], [-1, -1]], [1.0, 1.0, 0.5])
+                           - pr.Ball([0.0, 0.0], 0.2), [1e8 / 3 + 0.1, 0.3]),
 }
+# 3-D and 4-D polytopes with holes around the projection: the active-set engine's QP path
+_rng = np.random.default_rng(8)
+_A = _rng.standard_normal((9, 3))
+_A /= np.linalg.norm(_A, axis=1, keepdims=True)
+_P3 = pr.Polytope(_A, _rng.uniform(0.8, 1.5, 9))
+_x3 = _rng.standard_normal(3)
+_x3 *= 3.0 / np.linalg.norm(_x3)
+_y3 = pr.project(_P3, _x3).x
+SETS["polytope-holes-3d"] = (
+    _P3 - pr.Box(_y3 - 0.3, _y3 + 0.25) - pr.Ball(_y3 + [0.2, -0.1, 0.1], 0.35)
+    - pr.Box(_y3 + [0.1, 0.2, -0.3] - 0.2, _y3 + [0.1, 0.2, -0.3] + 0.3), _x3)
 TRANSLATIONS = [0.0, 1e3, 1e5, 1e8]
 SCALES = [1e-8, 1e-4, 1.0, 1e4, 1e8]
 
 
-def tolerance(t, s, d_ref):
-    """Rounding at the moved scale: the coordinates' own (ulp of |t|) and the gap's (relative)."""
-    return 64 * np.spacing(abs(t) + s * 10) * 4 + s * (1e-8 + 2e-7 * d_ref)
+def tolerance(t, s, d_ref, xmax=10.0):
+    """Rounding at the moved scale: the coordinates' own (ulp of |t| + s·|x|) and the gap's."""
+    return 64 * np.spacing(abs(t) + s * max(xmax, 10.0)) * 4 + s * (1e-8 + 2e-7 * d_ref)
 
 
 def representable(K, t, s) -> bool:
@@ -85,12 +153,19 @@ def representable(K, t, s) -> bool:
 
     A quadratic's data carry the translation in its constant ``c·s² - s·qᵀt + tᵀQt``, which
     cancels: past ``ε·tᵀQt ≈ 1e-10·s²`` the moved data describe another set (the user's data
-    problem, which no engine can undo).
+    problem, which no engine can undo). A ball's radius must stay well above the rounding of
+    its moved centre (the 1e-8 hole of ``mixed-scales`` moved to 1e5 at scale 1e-4 has radius
+    1e-12 against an ulp of 1.5e-11).
     """
     if isinstance(K, pr.Quadratic):
         tv = np.full(K.dim, t)
         big = float(tv @ K.Q @ tv) + s * abs(float(K.q @ tv))
         return np.finfo(float).eps * big <= 1e-10 * s * s
+    if isinstance(K, pr.Ball):
+        # a ball narrower than 64 ulp of its moved centre is not carried by the moved data
+        # (its centre's rounding is a sizeable part of its radius; below one ulp no point of
+        # its sphere is a float at all)
+        return s * K.radius >= 64 * float(np.spacing(abs(t) + s * np.abs(K.center).max()))
     for attr in ("sets",):
         if hasattr(K, attr):
             return all(representable(c, t, s) for c in K.sets)
@@ -99,25 +174,28 @@ def representable(K, t, s) -> bool:
     return True
 
 
-def _check(name, t, s):
+def _check(name, t, s, eng="active-set"):
     """Return True (certified and equal), False (honest, not certified), None (not a test)."""
     K, x = SETS[name]
     if not representable(K, t, s):
         return None
+    if eng == "active-set" and not in_active_domain(K):
+        return None
     x = np.asarray(x, dtype=float)
-    ref = pr.project(K, x)
+    ref = pr.project(K, x)  # the default dispatch at the reference frame
     assert ref.status is pr.Status.OPTIMAL, (name, ref)
-    tv = np.full(2, t)
+    tv = np.full(K.dim, t)
     Km = moved(K, tv, s)
     xm = tv + s * x
-    r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)
+    with engine(eng):
+        r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)
     assert r.lower_bound <= r.distance + 1e-300
     if r.status is not pr.Status.OPTIMAL:
         return False
     # the reference at the moved point's actual (rounded) offset
     dx = (xm - tv) / s
     ref2 = pr.project(K, dx) if not np.array_equal(dx, x) else ref
-    tol = tolerance(t, s, ref2.distance)
+    tol = tolerance(t, s, ref2.distance, float(np.abs(x).max()))
     assert abs(r.distance - s * ref2.distance) <= tol, (name, t, s, r, ref2.distance * s)
     assert r.lower_bound <= s * ref2.distance + tol, (name, t, s, r.lower_bound, s * ref2.distance)
     # the point is in the moved set, judged by the independent oracle, at the rounding floor
@@ -127,13 +205,34 @@ def _check(name, t, s):
     return True
 
 
+@pytest.mark.parametrize("eng", ENGINES)
 @pytest.mark.parametrize("name", sorted(SETS))
-def test_scale_and_translation_invariance(name):
-    """Every leaf and composite kind: moved OPTIMAL answers equal the reference; most certify."""
-    outcomes = [_check(name, t, s) for t in TRANSLATIONS for s in SCALES]
+def test_scale_and_translation_invariance(name, eng):
+    """Every leaf and composite kind, through both engines: moved OPTIMAL answers equal the
+    reference; (nearly) all certify."""
+    if eng == "active-set" and not in_active_domain(SETS[name][0]):
+        pytest.skip("outside the active-set engine's domain (curved leaves that are not balls)")
+    outcomes = [_check(name, t, s, eng) for t in TRANSLATIONS for s in SCALES]
     cases = [o for o in outcomes if o is not None]
     # honesty alone would allow every moved call to say UNKNOWN; the frames make them certify
     assert sum(cases) >= len(cases) - 1, outcomes
+
+
+@pytest.mark.parametrize("name", sorted(SETS))
+def test_both_engines_agree_at_the_reference(name):
+    """The two engines give the same certified distance at ``t = 0, s = 1`` (where both apply)."""
+    K, x = SETS[name]
+    if not in_active_domain(K):
+        pytest.skip("outside the active-set engine's domain")
+    with engine("active-set"):
+        a = pr.project(K, x)
+    with engine("general"):
+        g = pr.project(K, x, time_limit=30)
+    assert a.status is pr.Status.OPTIMAL, a
+    if g.status is pr.Status.OPTIMAL:
+        assert a.distance == pytest.approx(g.distance, rel=1e-7, abs=1e-9 * (1 + g.distance))
+    assert a.lower_bound <= g.distance * (1 + 1e-9) + 1e-15
+    assert g.lower_bound <= a.distance * (1 + 1e-9) + 1e-15
 
 
 @pytest.mark.parametrize("name", ["box-minus-ball", "ball-minus-ball", "two-holes", "nested",
@@ -325,11 +424,35 @@ def test_line_without_interior_is_honest():
     assert r.lower_bound <= 1.0 + 1e-12
 
 
+@pytest.mark.parametrize("eng", ENGINES)
 @pytest.mark.parametrize("big", [1.0, 1e8])
-def test_tiny_hole_away_from_the_origin_in_a_large_box(big):
-    """A hole of radius 1e-8 at 0.5: ‖c‖² - r² rounds r² away; the bounds must not use it."""
+def test_tiny_hole_away_from_the_origin_in_a_large_box(big, eng):
+    """A hole of radius 1e-8 at 0.5: ‖c‖² - r² rounds r² away; the bounds must not use it.
+
+    With ``big = 1e8`` the parts live 16 orders of magnitude apart (one frame for the whole
+    set): both engines must still certify 1e-8 (or say UNKNOWN).
+    """
     K = pr.Box([-big] * 2, [big] * 2) - pr.Ball([0.5, 0.0], 1e-8)
-    r = pr.project(K, [0.5, 0.0], feas_tol=1e-17, abs_gap=1e-17)
-    assert r.lower_bound <= 1e-8 * (1 + 1e-12)  # it was 1.0537e-8, certified
-    if r.status is pr.Status.OPTIMAL:
-        assert r.distance == pytest.approx(1e-8, rel=1e-6)
+    for x, d in (([0.5, 0.0], 1e-8), ([0.5 + 3e-9, 1e-9], 1e-8 - math.hypot(3e-9, 1e-9))):
+        with engine(eng):
+            r = pr.project(K, x, feas_tol=1e-17, abs_gap=1e-17)
+        assert r.lower_bound <= d * (1 + 1e-9)  # it was 1.0537e-8, certified
+        assert r.status is pr.Status.OPTIMAL
+        assert r.distance == pytest.approx(d, rel=1e-6)
+        assert member_violation(K, r.x[None])[0] <= 1e-16
+
+
+@pytest.mark.parametrize("eng", ENGINES)
+def test_far_point_answer_is_a_member_in_user_coordinates(eng):
+    """A point at 3e7 from a unit set: the search is centred at it, and ``x + (y - x)`` carries
+    its rounding (3.1e-9 outside the polytope, certified, before the answer was checked and
+    polished in the user's coordinates)."""
+    K = pr.Polytope([[1, 0.3], [0, 1], [-1, -1]], [1.0, 1.0, 0.5]) - pr.Ball([0.0, 0.0], 0.2)
+    for x in ([1e8 / 3 + 0.1, 0.3], [3e7 / 7, -1e8 / 3], [1e6 + 0.1, 1e7 / 3]):
+        x = np.asarray(x)
+        with engine(eng):
+            r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL
+        assert member_violation(K, r.x[None])[0] <= 1e-9
+        assert r.distance == pytest.approx(float(np.linalg.norm(r.x - x)), rel=1e-15)
+        assert r.lower_bound <= r.distance

@@ -319,9 +319,11 @@ class _Search:
             node.y = None
             sh.stats.unknown_nodes += 1
             return
-        y, lb = out
+        y, lb, delta = out
         node.y = y
-        node.eps = _EPS_QP
+        # the formula bound needs the relaxation's minimiser: trust the backend's point only to
+        # the distance its own duality gap proves (never the backend's word for it)
+        node.eps = max(_EPS_QP, delta / (1.0 + float(np.sqrt(y @ y))))
         node.bound = max(node.bound, lb)
 
     def _box_bounds(self):
@@ -368,7 +370,16 @@ class _Search:
         val = -gg - t1 - t2
         val -= 1e-13 * (gg + abs(t1) + abs(t2))
         lb = math.sqrt(2.0 * val) if val > 0 else 0.0
-        return np.asarray(sol.y, dtype=float), lb
+        # The point: feasible for L ∩ P (within the rows' tolerances), else unusable. For a
+        # feasible y, ½‖y - y*‖² <= ½‖y‖² - ½‖y*‖² <= ½‖y‖² - val (strong convexity, weak
+        # duality), so y is within delta of the exact minimiser y*.
+        y = np.asarray(sol.y, dtype=float)
+        tolr = self.tol[self.pb.mand_lin][keep]
+        if (G.shape[0] and np.any(G @ y - hc > tolr)) or (
+                len(S) and np.any(np.abs(Aeq @ y - beq) > self.tol[S])):
+            return None
+        delta = math.sqrt(max(float(y @ y) - 2.0 * val, 0.0))
+        return y, lb, delta
 
     # -- the convex relaxation of a sphere node ----------------------------------------------------
     def _sphere_rows(self, node: _Node):

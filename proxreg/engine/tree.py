@@ -134,40 +134,62 @@ def _unit(n, i):
 
 
 def _expr(s, path: str):
-    from ..sets.algebra import Complement, Intersection, Union
+    from ..sets.algebra import Complement, Union
     from ..sets.base import ConvexSet
+    from ..sets.walk import fold
 
-    if isinstance(s, Union):
-        return ("or", [_expr(c, f"{path}[{i}]") for i, c in enumerate(s.sets)])
-    if isinstance(s, Intersection):
-        return ("and", [_expr(c, f"{path}[{i}]") for i, c in enumerate(s.sets)])
-    if isinstance(s, Complement):
-        return _leaf_expr(s.set, True, path)
-    if isinstance(s, ConvexSet):
-        return _leaf_expr(s, False, path)
-    raise NotInDomain(type(s).__name__)
+    def leaf(c, p):
+        if isinstance(c, Complement):
+            return _leaf_expr(c.set, True, p)
+        if isinstance(c, ConvexSet):
+            return _leaf_expr(c, False, p)
+        raise NotInDomain(type(c).__name__)
+
+    def node(c, kids, p):
+        return ("or" if isinstance(c, Union) else "and", kids)
+
+    return fold(s, leaf, node, paths=True, root=path)  # iterative: any depth
 
 
 def _simplify(e):
-    tag = e[0]
-    if tag in ("atom", "true", "false"):
-        return e
-    kids = []
-    for k in e[1]:
-        k = _simplify(k)
-        if k[0] == tag:
-            kids.extend(k[1])
+    """Flatten nested operators of one kind and fold constants (iteratively: any depth)."""
+    out: list = []
+    stack: list = [(e, False)]
+    while stack:
+        x, done = stack.pop()
+        tag = x[0]
+        if tag in ("atom", "true", "false"):
+            out.append(x)
+            continue
+        if not done:
+            stack.append((x, True))
+            stack.extend((k, False) for k in reversed(x[1]))
+            continue
+        nk = len(x[1])
+        simple = out[len(out) - nk:]
+        del out[len(out) - nk:]
+        absorbing, neutral = ("false", "true") if tag == "and" else ("true", "false")
+        # a simplified member of the same kind has no constants left: its list is taken over
+        # (it was built here, nothing else holds it), so a chain of any length is linear
+        kids = simple[0][1] if simple[0][0] == tag else []
+        absorbed = False
+        for k in simple[1:] if simple[0][0] == tag else simple:
+            if k[0] == tag:
+                kids.extend(k[1])
+            elif k[0] == absorbing:
+                absorbed = True
+                break
+            elif k[0] != neutral:
+                kids.append(k)
+        if absorbed:
+            out.append((absorbing,))
+        elif not kids:
+            out.append((neutral,))
+        elif len(kids) == 1:
+            out.append(kids[0])
         else:
-            kids.append(k)
-    absorbing, neutral = ("false", "true") if tag == "and" else ("true", "false")
-    if any(k[0] == absorbing for k in kids):
-        return (absorbing,)
-    kids = [k for k in kids if k[0] != neutral]
-    if not kids:
-        return (neutral,)
-    if len(kids) == 1:
-        return kids[0]
-    return (tag, kids)
+            out.append((tag, kids))
+    return out[0]
 
 
 class Compiled:
@@ -194,20 +216,33 @@ class Compiled:
         kids_raw: list[list] = []
         ranges: list[tuple] = []
 
-        def walk(x):
-            tag = x[0]
-            if tag == "atom":
-                if x[1] in (LE, GE):
-                    lin.append(x)
-                    return ("h", len(lin) - 1)
-                sph.append(x)
-                return ("s", len(sph) - 1)
-            h0, s0, i0 = len(lin), len(sph), len(self.op)
-            refs = [walk(k) for k in x[1]]
-            self.op.append(AND if tag == "and" else OR)
-            kids_raw.append(refs)
-            ranges.append((h0, len(lin), s0, len(sph), i0))
-            return ("n", len(self.op) - 1)
+        def walk(e):  # depth-first, left to right, with an explicit stack (any depth)
+            res: list = []
+            stack: list = [(e, None)]
+            while stack:
+                x, entry = stack.pop()
+                tag = x[0]
+                if tag == "atom":
+                    if x[1] in (LE, GE):
+                        lin.append(x)
+                        res.append(("h", len(lin) - 1))
+                    else:
+                        sph.append(x)
+                        res.append(("s", len(sph) - 1))
+                    continue
+                if entry is None:
+                    stack.append((x, (len(lin), len(sph), len(self.op))))
+                    stack.extend((k, None) for k in reversed(x[1]))
+                    continue
+                h0, s0, i0 = entry
+                nk = len(x[1])
+                refs = res[len(res) - nk:]
+                del res[len(res) - nk:]
+                self.op.append(AND if tag == "and" else OR)
+                kids_raw.append(refs)
+                ranges.append((h0, len(lin), s0, len(sph), i0))
+                res.append(("n", len(self.op) - 1))
+            return res[0]
 
         if e[0] in ("true", "false"):
             self.root = e[0]
@@ -293,9 +328,12 @@ class Problem:
         for j, ks in enumerate(kids):
             height[nl + j] = 1 + max(height[k] for k in ks)
         self.levels = []
+        groups: dict = {}
+        for j in range(self.n_nodes):
+            groups.setdefault((int(height[nl + j]), ops[j]), []).append(j)
         for hgt in range(1, int(height.max(initial=0)) + 1):
             for op in (AND, OR):
-                tg = [j for j in range(self.n_nodes) if height[nl + j] == hgt and ops[j] == op]
+                tg = groups.get((hgt, op))
                 if not tg:
                     continue
                 idx = np.concatenate([np.asarray(kids[j], dtype=np.intp) for j in tg])

@@ -47,14 +47,6 @@ def flat_members(s: Set) -> list:
     return out
 
 
-def _flat(s: Set) -> tuple:
-    parts = s.__dict__.get("_flat_parts")
-    if parts is None:
-        parts = tuple(c for c, _ in flat_members(s))
-        s.__dict__["_flat_parts"] = parts
-    return parts
-
-
 class Union(Set):
     """The union of sets: ``{y : y ∈ S_1 or … or y ∈ S_k}``.
 
@@ -79,19 +71,16 @@ class Union(Set):
             self._stacked = ("ball", np.array([c.center for c in self.sets]),
                              np.array([c.radius for c in self.sets]))
 
+    def _stacked_violation(self, P):
+        kind, a, b = self._stacked
+        if kind == "box":  # (m, k, n) -> max over n, min over k
+            V = np.maximum(a[None] - P[:, None], P[:, None] - b[None]).max(axis=2)
+        else:
+            V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
+        return V.min(axis=1)
+
     def _violation(self, P):
-        if self._stacked is not None:
-            kind, a, b = self._stacked
-            if kind == "box":  # (m, k, n) -> max over n, min over k
-                V = np.maximum(a[None] - P[:, None], P[:, None] - b[None]).max(axis=2)
-            else:
-                V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
-            return V.min(axis=1)
-        parts = _flat(self)
-        v = parts[0]._violation(P)
-        for s in parts[1:]:
-            v = np.minimum(v, s._violation(P))
-        return v
+        return _tree_violation(self, P)
 
     def is_convex(self) -> bool:
         """Return whether the union has a single, convex member. See :meth:`Set.is_convex`."""
@@ -99,15 +88,14 @@ class Union(Set):
 
     def bounding_box(self):
         """Return the box hull of the members' boxes. See :meth:`Set.bounding_box`."""
-        boxes = [s.bounding_box() for s in _flat(self)]
-        return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+        return _tree_bounding_box(self)
 
     def to_dict(self) -> dict:
         """See :meth:`Set.to_dict`."""
-        return {"type": "union", "sets": [s.to_dict() for s in self.sets]}
+        return _tree_to_dict(self)
 
     def __repr__(self) -> str:
-        return "Union(" + ", ".join(map(repr, self.sets)) + ")"
+        return _tree_repr(self)
 
 
 class Intersection(Set):
@@ -123,27 +111,69 @@ class Intersection(Set):
         self.dim = self.sets[0].dim
 
     def _violation(self, P):
-        parts = _flat(self)
-        v = parts[0]._violation(P)
-        for s in parts[1:]:
-            v = np.maximum(v, s._violation(P))
-        return v
+        return _tree_violation(self, P)
 
     def is_convex(self) -> bool:
         """Return whether every member is convex. See :meth:`Set.is_convex`."""
-        return all(s.is_convex() for s in _flat(self))
+        from .walk import fold
+
+        return fold(self, lambda c: c.is_convex(),
+                    lambda c, vals: all(vals) if isinstance(c, Intersection)
+                    else len(vals) == 1 and vals[0])
 
     def bounding_box(self):
         """Return the intersection of the members' boxes. See :meth:`Set.bounding_box`."""
-        boxes = [s.bounding_box() for s in _flat(self)]
-        return np.max([b[0] for b in boxes], axis=0), np.min([b[1] for b in boxes], axis=0)
+        return _tree_bounding_box(self)
 
     def to_dict(self) -> dict:
         """See :meth:`Set.to_dict`."""
-        return {"type": "intersection", "sets": [s.to_dict() for s in self.sets]}
+        return _tree_to_dict(self)
 
     def __repr__(self) -> str:
-        return "Intersection(" + ", ".join(map(repr, self.sets)) + ")"
+        return _tree_repr(self)
+
+
+# -- iterative walks (a set built in a loop is as deep as the loop is long) --------------------
+def _tree_violation(K, P):
+    from .walk import fold
+
+    def node(c, vals):
+        red = np.minimum if isinstance(c, Union) else np.maximum
+        v = vals[0]
+        for w in vals[1:]:
+            v = red(v, w)
+        return v
+
+    if getattr(K, "_stacked", None) is not None:  # a union of many boxes or balls: at once
+        return Union._stacked_violation(K, P)
+    return fold(K, lambda c: c._violation(P), node)
+
+
+def _tree_bounding_box(K):
+    from .walk import fold
+
+    def node(c, boxes):
+        lo = np.array([b[0] for b in boxes])
+        hi = np.array([b[1] for b in boxes])
+        if isinstance(c, Union):
+            return lo.min(axis=0), hi.max(axis=0)
+        return lo.max(axis=0), hi.min(axis=0)
+
+    return fold(K, lambda c: c.bounding_box(), node)
+
+
+def _tree_to_dict(K):
+    from .walk import fold
+
+    return fold(K, lambda c: c.to_dict(), lambda c, vals: {
+        "type": "union" if isinstance(c, Union) else "intersection", "sets": vals})
+
+
+def _tree_repr(K):
+    from .walk import fold
+
+    return fold(K, repr, lambda c, vals: ("Union(" if isinstance(c, Union) else "Intersection(")
+                + ", ".join(vals) + ")")
 
 
 class Complement(Set):

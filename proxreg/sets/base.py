@@ -78,10 +78,10 @@ class Set:
         raise NotImplementedError
 
     def to_json(self, **kwargs) -> str:
-        """Return the set as a JSON document in the interchange format."""
-        import json
+        """Return the set as a JSON document in the interchange format (see ``io.to_json``)."""
+        from ..io import to_json
 
-        return json.dumps(self.to_dict(), **kwargs)
+        return to_json(self, **kwargs)
 
     def project(self, points, **options):
         """Project one point or a batch onto the set (see :func:`proxreg.project_batch`).
@@ -127,17 +127,38 @@ class Set:
 
         return complement(self)
 
+    def _tokens(self) -> tuple:
+        """Return the tree in pre-order, one token per node (iterative: any depth), cached.
+
+        A union or an intersection is its type and member count, a leaf or a complement its
+        interchange dict as sorted JSON: equal tokens are equal interchange dicts.
+        """
+        toks = self.__dict__.get("_eq_tokens")
+        if toks is None:
+            import json
+
+            from .algebra import Intersection, Union
+
+            out, stack = [], [self]
+            while stack:
+                s = stack.pop()
+                if isinstance(s, Union | Intersection):
+                    out.append((type(s).__name__, len(s.sets)))
+                    stack.extend(reversed(s.sets))
+                else:
+                    out.append(json.dumps(s.to_dict(), sort_keys=True))
+            toks = self.__dict__["_eq_tokens"] = tuple(out)
+        return toks
+
     def __eq__(self, other) -> bool:
         return isinstance(other, Set) and type(other) is type(self) and (
-            self.to_dict() == other.to_dict()
+            self._tokens() == other._tokens()
         )
 
     def __hash__(self) -> int:
-        # consistent with __eq__: equal sets have equal interchange dicts
+        # consistent with __eq__: equal sets have equal tokens (equal interchange dicts)
         try:
-            import json
-
-            return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
+            return hash((type(self).__name__, self._tokens()))
         except (NotImplementedError, TypeError, ValueError):  # no dict form (CvxpySet): identity
             return id(self)
 
