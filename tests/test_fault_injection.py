@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from fault_backend import KINDS, install
 from oracle import member_violation, scip_project
+from test_invariance import engine
 
 import proxreg as pr
 
@@ -87,7 +88,7 @@ def _check_run(name, r, d_ref, feas_tol=1e-9):
 
 
 def run_campaign(runs: int, seed: int, references, kinds=tuple(k for k in KINDS if k != "sleep")):
-    """Run ``runs`` faulty projections; return counts and the violations found."""
+    """Run ``runs`` faulty projections through the general engine; counts and violations."""
     rng = np.random.default_rng(seed)
     fb = install(rng)
     names = sorted(CASES)
@@ -100,7 +101,8 @@ def run_campaign(runs: int, seed: int, references, kinds=tuple(k for k in KINDS 
         before = fb.injected
         fb.reset(np.random.default_rng([seed, i]), rate=float(rng.choice([0.1, 0.3, 0.6])),
                  kinds=kinds)
-        r = pr.project(K, x, metric=W, backend="faulty", time_limit=10.0)
+        with engine("general"):  # the active-set engine has its own campaign below
+            r = pr.project(K, x, metric=W, backend="faulty", time_limit=10.0)
         counts["runs"] += 1
         counts["optimal"] += r.status is pr.Status.OPTIMAL
         counts["faults"] += fb.injected - before
@@ -120,9 +122,8 @@ def test_faults_never_give_false_certificates_or_infeasible_points(references):
     counts, bad = run_campaign(RUNS, 20261216, references)
     print("\nfault injection:", counts)
     assert not bad, bad[:5]
-    # the faults were really injected (the active-set engine answers many of these sets by
-    # closed forms, with fewer backend calls to fault) ...
-    assert counts["faults"] > RUNS // 2
+    # the faults were really injected (the general engine's QPs) ...
+    assert counts["faults"] > 2 * RUNS
     assert all(counts["by_kind"][k] > 0 for k in KINDS if k != "sleep")
     assert counts["optimal"] > RUNS // 2  # ... and the engine still certifies most runs
 
@@ -358,12 +359,15 @@ def test_foreign_exceptions_inside_the_active_set_engine_propagate(monkeypatch, 
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
 def test_sigalrm_handler_exception_stops_an_active_set_search():
-    """Big holes cut by the faces of a 30-D box: an active-set search of minutes (over 12 000
-    nodes in 5 s), which the alarm must stop."""
-    rng = np.random.default_rng(2)
-    n = 30
+    """Big holes cut by the faces of a 20-D box (thousands of nodes, seconds): the alarm's
+    exception must come out of the active-set search itself (its traceback passes through the
+    engine), not be swallowed. Projected repeatedly so that a faster engine is still hit."""
+    import traceback
+
+    rng = np.random.default_rng(1)
+    n = 20
     K = pr.Box(-np.ones(n), np.ones(n))
-    for _ in range(20):
+    for _ in range(40):
         c = rng.uniform(-0.3, 0.3, n)
         c[rng.integers(n)] = rng.choice([-1, 1])
         K = K - pr.Ball(c, rng.uniform(1.2, 2.0))
@@ -372,10 +376,17 @@ def test_sigalrm_handler_exception_stops_an_active_set_search():
         raise Alarm("time is up")
 
     old = signal.signal(signal.SIGALRM, handler)
+    caught = None
     try:
-        signal.setitimer(signal.ITIMER_REAL, 0.3, 0.2)
-        with pytest.raises(Alarm):
-            pr.project(K, np.zeros(n), time_limit=60.0, max_nodes=10**9)
+        signal.setitimer(signal.ITIMER_REAL, 0.3, 0.1)
+        try:
+            for _ in range(200):
+                pr.project(K, np.zeros(n), time_limit=60.0, max_nodes=10**9)
+        except Alarm as exc:
+            caught = exc
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+    assert caught is not None
+    files = [f.filename for f in traceback.extract_tb(caught.__traceback__)]
+    assert any(os.path.join("proxreg", "engine") in f for f in files), files

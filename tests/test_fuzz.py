@@ -238,3 +238,221 @@ def test_proxreg_rl_cli_parsing_fuzz(tmp_path, monkeypatch, capsys, argv, plot):
     capsys.readouterr()
     assert code in (0, 2)
     assert not (tmp_path / "f.png").exists()
+
+
+# -- random trees of balls and polyhedra, projected and checked against oracles -----------------
+# Coordinates on a grid of step 1/4 (ties, tangencies, coincident faces are likely), leaves the
+# active-set engine compiles (balls, boxes, half-spaces, triangles, round ellipsoids, quadratics
+# that are balls), any nesting of unions, intersections, complements and differences. Oracles
+# in 2-D, independent of proxreg: the exact candidate set (the nearest point of every boundary
+# curve, every pairwise intersection of them; the projection of x onto a closed set bounded by
+# lines and circles is one of these) and dense sampling (no sampled member nearer than the
+# certified distance).
+from oracle import member_violation  # noqa: E402
+
+grid = st.integers(-8, 8).map(lambda k: k / 4.0)
+pos = st.integers(1, 6).map(lambda k: k / 4.0)
+FUZZ_COUNTS = {"inputs": 0, "errors": 0, "certified": 0, "uncertified": 0, "failures": 0}
+
+
+@st.composite
+def leaves2(draw):
+    kind = draw(st.sampled_from(["ball", "box", "halfspace", "triangle", "ellipsoid",
+                                 "quadratic"]))
+    c = [draw(grid), draw(grid)]
+    if kind == "ball":
+        return pr.Ball(c, draw(pos))
+    if kind == "box":
+        return pr.Box(c, [c[0] + draw(pos) * 2, c[1] + draw(pos) * 2])
+    if kind == "halfspace":
+        a = draw(st.sampled_from([[1, 0], [0, 1], [-1, 0], [0, -1], [1, 1], [1, -2], [-3, 1]]))
+        return pr.Halfspace(a, draw(grid))
+    if kind == "triangle":
+        A = [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]] if draw(st.booleans()) else [
+            [-1.0, 0.0], [0.0, -1.0], [1.0, 1.0]]
+        return pr.Polytope(A, [draw(pos) + abs(c[0]), draw(pos) + abs(c[1]), draw(pos)])
+    r = draw(pos)
+    if kind == "ellipsoid":  # a round ellipsoid: exactly a ball
+        return pr.Ellipsoid(c, np.eye(2) / (r * r))
+    # 2(‖y - c‖² - r²) <= 0 written as a quadratic
+    cc = np.asarray(c)
+    return pr.Quadratic(2.0 * np.eye(2), -4.0 * cc, 2.0 * (float(cc @ cc) - r * r))
+
+
+def trees2(max_depth=3):
+    def extend(kids):
+        return st.one_of(
+            st.lists(kids, min_size=2, max_size=3).map(lambda s: pr.Union(*s)),
+            st.lists(kids, min_size=2, max_size=3).map(lambda s: pr.Intersection(*s)),
+            st.tuples(kids, kids).map(lambda ab: ab[0] - ab[1]),
+            st.tuples(kids, leaves2()).map(lambda ab: ab[0] - ab[1]),
+        )
+
+    base = st.one_of(leaves2(), leaves2().map(pr.Complement))
+    return st.recursive(base, extend, max_leaves=7)
+
+
+def _boundaries(K):
+    """Lines ``(a, b)`` (unit a) and circles ``(c, r)`` of every leaf, from the public data."""
+    lines, circles = [], []
+    stack = [K]
+    while stack:
+        s = stack.pop()
+        if isinstance(s, pr.Union | pr.Intersection):
+            stack.extend(s.sets)
+            continue
+        if isinstance(s, pr.Complement):
+            s = s.set
+        if isinstance(s, pr.Ball):
+            circles.append((np.asarray(s.center, float), float(s.radius)))
+        elif isinstance(s, pr.Ellipsoid):
+            circles.append((np.asarray(s.center, float), 1.0 / math.sqrt(s.shape[0, 0])))
+        elif isinstance(s, pr.Quadratic):
+            al = s.Q[0, 0]
+            c = -s.q / (2 * al)
+            circles.append((c, math.sqrt(max(float(c @ c) - s.c / al, 0.0))))
+        elif isinstance(s, pr.Box):
+            for i in range(2):
+                e = np.eye(2)[i]
+                lines += [(e, float(s.lo[i])), (e, float(s.hi[i]))]
+        elif isinstance(s, pr.Halfspace):
+            n = float(np.linalg.norm(s.a))
+            lines.append((np.asarray(s.a, float) / n, float(s.b) / n))
+        elif isinstance(s, pr.Polytope):
+            for a, b in zip(s.A, s.b, strict=True):
+                n = float(np.linalg.norm(a))
+                lines.append((a / n, float(b) / n))
+        else:  # pragma: no cover - the strategy's leaves only
+            raise TypeError(type(s).__name__)
+    return lines, circles
+
+
+def exact_distance_2d(K, x):
+    """The distance from ``x`` to ``K`` (2-D, boundaries lines and circles) by candidates."""
+    lines, circles = _boundaries(K)
+    C = [x]
+    for a, b in lines:
+        C.append(x - (a @ x - b) * a)
+    ang = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    for c, r in circles:
+        d = x - c
+        nd = float(np.linalg.norm(d))
+        if nd > 1e-12:
+            C.append(c + r * d / nd)
+        else:  # every point of the circle is equally far
+            C.extend(c + r * ring)
+    for i, (a1, b1) in enumerate(lines):
+        for a2, b2 in lines[i + 1:]:
+            M = np.array([a1, a2])
+            if abs(np.linalg.det(M)) > 1e-12:
+                C.append(np.linalg.solve(M, [b1, b2]))
+        for c, r in circles:
+            f = c - (a1 @ c - b1) * a1
+            h2 = r * r - float((a1 @ c - b1) ** 2)
+            if h2 >= 0:
+                t = np.array([-a1[1], a1[0]]) * math.sqrt(h2)
+                C += [f + t, f - t]
+    for i, (c1, r1) in enumerate(circles):
+        for c2, r2 in circles[i + 1:]:
+            d = c2 - c1
+            dd = float(np.linalg.norm(d))
+            if dd < 1e-14 or dd > r1 + r2 or dd < abs(r1 - r2):
+                continue
+            u = d / dd
+            a = (r1 * r1 - r2 * r2 + dd * dd) / (2 * dd)
+            h = math.sqrt(max(r1 * r1 - a * a, 0.0))
+            m = c1 + a * u
+            w = np.array([-u[1], u[0]]) * h
+            C += [m + w, m - w]
+    P = np.array(C)
+    ok = member_violation(K, P) <= 1e-12 * (1.0 + np.abs(P).max(axis=1))
+    if not ok.any():
+        return math.inf
+    return float(np.min(np.linalg.norm(P[ok] - x, axis=1)))
+
+
+def check_tree_projection(K, x, r, rng, feas_tol=1e-9):
+    """Return ``None`` or the violation found (see the section comment)."""
+    if not r.lower_bound <= r.distance * (1 + 1e-12) + 1e-300:
+        return f"lower bound {r.lower_bound} above the distance {r.distance}"
+    fin = bool(np.all(np.isfinite(r.x)))
+    if fin:
+        v = float(member_violation(K, r.x[None])[0])
+        if v > 1.01 * feas_tol + 1e-15:
+            return f"infeasible point (violation {v:.3g})"
+        d = float(np.linalg.norm(r.x - x))
+        if abs(d - r.distance) > 1e-9 * (1 + d):
+            return f"distance {r.distance} is not that of the point ({d})"
+    elif r.status is pr.Status.OPTIMAL:
+        return "OPTIMAL without a point"
+    d_true = exact_distance_2d(K, x)
+    if r.status is pr.Status.EMPTY and math.isfinite(d_true):
+        return f"EMPTY, but a member is at distance {d_true}"
+    if r.lower_bound > d_true + 1e-9 * (1 + d_true):
+        return f"lower bound {r.lower_bound} above the true distance {d_true}"
+    if r.status is pr.Status.OPTIMAL:
+        gap = max(1e-9, 1e-7 * d_true)
+        if r.distance > d_true + gap + 1e-9:
+            return f"false certificate: {r.distance} against {d_true}"
+        # dense sampling: no member nearer than the certified distance (independent of theory)
+        rad = r.distance * np.sqrt(rng.uniform(0, 1, 3000))
+        th = rng.uniform(0, 2 * np.pi, 3000)
+        S = x + np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1)
+        inside = member_violation(K, S) <= -1e-9
+        if inside.any():
+            dm = float(np.min(np.linalg.norm(S[inside] - x, axis=1)))
+            if dm < r.distance - 1e-9:
+                return f"a sampled member at {dm} is nearer than the certified {r.distance}"
+    return None
+
+
+def _fuzz_tree_once(K, x, eng, rng):
+    from test_invariance import engine
+
+    FUZZ_COUNTS["inputs"] += 1
+    try:
+        with engine(eng):
+            r = pr.project(K, x, time_limit=3.0, max_nodes=5000)
+    except pr.ProxregError:
+        FUZZ_COUNTS["errors"] += 1
+        return None
+    FUZZ_COUNTS["certified" if r.status is pr.Status.OPTIMAL else "uncertified"] += 1
+    problem = check_tree_projection(K, np.asarray(x, float), r, rng)
+    if problem is not None:
+        FUZZ_COUNTS["failures"] += 1
+    return problem
+
+
+xs2 = st.one_of(st.tuples(grid, grid), st.tuples(st.floats(-3, 3), st.floats(-3, 3)))
+
+
+@settings(FAST, max_examples=80)
+@given(trees2(), xs2)
+def test_random_trees_active_set_engine(K, x):
+    x = np.asarray(x, dtype=float)
+    problem = _fuzz_tree_once(K, x, "active-set", np.random.default_rng(0))
+    assert problem is None, (problem, repr(K), x)
+
+
+@settings(FAST, max_examples=30)
+@given(trees2(), xs2)
+def test_random_trees_general_engine(K, x):
+    x = np.asarray(x, dtype=float)
+    problem = _fuzz_tree_once(K, x, "general", np.random.default_rng(0))
+    assert problem is None, (problem, repr(K), x)
+
+
+def test_exact_distance_oracle_on_known_sets():
+    """The candidate oracle itself, on answers known by hand."""
+    K = pr.Box([-2, -2], [2, 2]) - pr.Ball([0, 0], 1.0)
+    assert exact_distance_2d(K, np.array([0.3, 0.4])) == pytest.approx(0.5)
+    assert exact_distance_2d(K, np.array([0.0, 0.0])) == pytest.approx(1.0)
+    assert exact_distance_2d(K, np.array([3.0, 3.0])) == pytest.approx(math.sqrt(2))
+    assert exact_distance_2d(pr.Complement(pr.Ball([0, 0], 2.0)) & pr.Box([-3, -1], [3, 1]),
+                             np.array([0.0, 0.0])) == pytest.approx(2.0)
+    L = pr.Ball([0, 0], 1.0) | pr.Ball([3, 0], 1.0)
+    assert exact_distance_2d(L, np.array([1.4, 0.0])) == pytest.approx(0.4)
+    T = pr.Polytope([[1, 0], [0, 1], [-1, -1]], [1.0, 1.0, 0.5])  # vertex (1, 1) nearest
+    assert exact_distance_2d(T, np.array([2.0, 3.0])) == pytest.approx(math.sqrt(5))
+    print("\nrandom trees so far:", FUZZ_COUNTS)
