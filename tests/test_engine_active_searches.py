@@ -124,3 +124,85 @@ def test_a_sphere_covered_by_the_others_is_proven_empty(monkeypatch):
         assert r.distance <= 0.8 + 0.45 + 1e-9
     ref = project_with("plain", K, x, monkeypatch)
     assert pr.project(K, x).distance == pytest.approx(ref.distance, rel=1e-9)
+
+
+# -- far points: the answer in the set's own coordinates ---------------------------------------
+@pytest.mark.parametrize("far", [1e6, 1e8, 1e12])
+def test_far_points_land_exactly_on_their_boundary(far):
+    # the search runs centred at x; the answer is recomputed on its active boundaries, so its
+    # absolute error is the set's rounding, not eps·‖x‖ (before: 3e-9 at 1e8, 5e-5 at 1e12)
+    K = pr.Box([-1, -1], [0.7, 1]) - pr.Ball([0, 0], 0.5)
+    r = pr.project(K, [far, 0.3])
+    assert r.status is pr.Status.OPTIMAL
+    assert r.x[0] == 0.7 and r.x[1] == 0.3
+    assert r.distance == pytest.approx(far - 0.7, rel=1e-15)
+    c = np.array([0.1, 0.2, 0.3])
+    K2 = pr.Ball(c, 0.7) & pr.Halfspace([1.0, 1.0, 1.0], 0.5)
+    x = np.array([far, -0.3 * far, 0.1 * far])
+    r = pr.project(K2, x)
+    assert r.status is pr.Status.OPTIMAL
+    assert r.stats["engine"] == "active-set"
+    assert abs(float(np.linalg.norm(r.x - c)) - 0.7) <= 4e-16
+    assert r.x.sum() <= 0.5 + 4e-16
+    # the nearest point of the cap: on both boundaries (the rim), by the geometry of this x
+    assert abs(r.x.sum() - 0.5) <= 4e-16
+    assert r.distance == pytest.approx(float(np.linalg.norm(r.x - x)), rel=1e-15)
+    # two holes and a box: the answer lies on a sphere and box faces
+    K3 = pr.Box(-np.ones(3), np.ones(3)) - pr.Ball([1, 1, 1], 0.9) - pr.Ball([1, 0.9, 0.5], 0.8)
+    x3 = np.array([far, far, 0.9 * far])
+    r = pr.project(K3, x3)
+    assert r.status is pr.Status.OPTIMAL and is_member(K3, r.x[None], 1e-15)[0]
+    assert r.distance == pytest.approx(float(np.linalg.norm(r.x - x3)), rel=1e-15)
+
+
+# -- a hole through the faces of a high-dimensional box ----------------------------------------
+def corner_hole(rng, n, holes):
+    """``[-1, 1]^n`` minus a ball around a point near the corner ``(0.8, …)`` that contains the
+    corner, and ``holes - 1`` smaller balls; the point inside, pushed towards the corner."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    c0 = np.full(n, 0.8) + rng.uniform(-0.05, 0.05, n)
+    K = K - pr.Ball(c0, 1.2)
+    for _ in range(holes - 1):
+        K = K - pr.Ball(c0 + rng.normal(size=n) * 0.3, rng.uniform(0.3, 0.8))
+    return K, c0 + 0.05 + rng.uniform(-0.01, 0.01, n), c0
+
+
+@pytest.mark.parametrize("n,holes", [(6, 1), (10, 1), (10, 3), (12, 3)])
+def test_hole_through_many_box_faces(n, holes, monkeypatch):
+    # the sphere's own nearest point is outside all n faces and the corner is inside the hole:
+    # the plain search enumerates subsets of faces (2^n); the vertex cut closes it in a few nodes
+    K, x, _ = corner_hole(np.random.default_rng(10 * n + holes), n, holes)
+    r = pr.project(K, x)
+    certified(K, x, r)
+    assert r.nodes <= 10
+    ref = project_with("batched", K, x, monkeypatch)
+    certified(K, x, ref)
+    assert ref.nodes > 2 ** (n - 1) - 10  # the subsets of faces, without the relaxation
+    assert r.distance == pytest.approx(ref.distance, rel=2e-7)
+    if n == 6:
+        _, ds, status = scip_project(K, x, time_limit=30, gap=1e-8)
+        assert status in ("optimal", "gaplimit")
+        assert r.distance == pytest.approx(ds, rel=1e-6)
+
+
+@pytest.mark.parametrize("n", [16, 30])
+def test_hole_through_the_faces_of_a_big_box_is_certified(n, monkeypatch):
+    K, x, c0 = corner_hole(np.random.default_rng(n), n, 3)
+    r = pr.project(K, x)
+    certified(K, x, r)
+    assert r.nodes <= 10
+    if n == 16:  # the subsets of faces without the relaxation: 2^15 nodes, in batches
+        ref = project_with("batched", K, x, monkeypatch, max_nodes=200_000)
+        certified(K, x, ref)
+        assert r.distance == pytest.approx(ref.distance, rel=2e-7)
+    # members of the big hole's sphere inside the box: all coordinates but one just below the
+    # upper face, the last one where the sphere is (the shape of the answer); none is nearer
+    rad = 1.2
+    rng = np.random.default_rng(1)
+    Y = np.repeat(1.0 - rng.uniform(0, 0.05, (n, 1)) ** 2 * rng.uniform(0, 1, (n, n)), 1, axis=0)
+    j = np.arange(n)
+    Y[j, j] = 0.0
+    rest = np.sum((Y - c0) ** 2, axis=1) - (0.0 - c0[j]) ** 2
+    Y[j, j] = c0[j] - np.sqrt(np.maximum(rad * rad - rest, 0.0))
+    ok = is_member(K, Y, 1e-12)
+    assert np.min(np.linalg.norm(Y[ok] - x, axis=1)) >= r.distance - 1e-12

@@ -74,7 +74,7 @@ AFFINE, SPHERE, POINTS = 0, 1, 2
 _EPS_CF = 1e-9   # relative accuracy of closed-form candidates when deciding "violated"
 _EPS_QP = 1e-7   # ... and of QP candidates
 _BLOCK = 32      # children screened together
-_BATCH_DIM = 6   # sphere nodes in an affine hull of at most this dimension: batched subtree
+_BATCH_DIM = 64  # sphere nodes in affine hulls of at most this dimension: batched subtrees
 _SOCP_DIM = 4    # sphere nodes of larger affine hulls get the convex relaxation first
 _CHUNK = 4096    # (rows × boundaries) per array pass of the batched subtree search
 _MIN_ROWS = 48   # rows of a batched level processed together at least
@@ -393,13 +393,14 @@ class _Search:
         pb = self.pb
         q, rho = node.q, node.rho
         inS = node.S
-        Us, ts = [], []
+        Us, ts, tt = [], [], []
         ml = pb.mand_lin
         if ml.size:
             keep = ~np.isin(ml, inS) if inS else np.ones(ml.size, dtype=bool)
             G = self.G[keep]
             Us.append(G)
-            ts.append(self.hc[keep] - G @ q + self.tol[ml[keep]])
+            tt.append(self.hc[keep] - G @ q)
+            ts.append(tt[-1] + self.tol[ml[keep]])
         msp = pb.mand_sph
         if msp.size:
             if inS:
@@ -408,13 +409,15 @@ class _Search:
             sg = pb.ssgn[msp]
             eps = self.tol[pb.mh + msp]
             rr = np.where(sg < 0, np.maximum(pb.R[msp] - eps, 0.0), pb.R[msp] + eps)
-            val = 0.5 * (rho * rho + np.sum(D * D, axis=1) - rr * rr)
+            DD = np.sum(D * D, axis=1)
+            val = 0.5 * (rho * rho + DD - rr * rr)
             # OUT (sg = -1): 2 D·z >= ... reversed: D·z <= val;  IN (sg = +1): -D·z <= -val
             Us.append(-sg[:, None] * D)
             ts.append(-sg * val)
+            tt.append(-sg * 0.5 * (rho * rho + DD - pb.R[msp] ** 2))
         if not Us:
             return None
-        return np.concatenate(Us, axis=0), np.concatenate(ts)
+        return np.concatenate(Us, axis=0), np.concatenate(ts), np.concatenate(tt)
 
     def _sphere_relax(self, node: _Node):
         r"""Lower bound of ``‖y‖`` over the node's sphere and the mandatory atoms, maybe attained.
@@ -443,7 +446,7 @@ class _Search:
         rows = self._sphere_rows(node)
         if rows is None:
             return None
-        U, tau = rows
+        U, tau, tau_t = rows
         k = node.N.shape[1]
         if k:
             B = _directions(node.N, self.n).T  # n × d, an orthonormal basis of dir L
@@ -454,6 +457,7 @@ class _Search:
         nU = np.sqrt(np.sum(U * U, axis=1))
         live = nb > 1e-9 * nU
         th = np.where(live, tau / np.where(live, nb, 1.0), tau)
+        tht = np.where(live, tau_t / np.where(live, nb, 1.0), tau_t)
         # a constant row (normal orthogonal to L) that fails everywhere: nothing lives here
         if np.any(~live & (tau < -1e-9 * (np.abs(tau) + 1.0))):
             pass  # not claimed: left to the search (rounding of nearly parallel rows)
@@ -462,6 +466,7 @@ class _Search:
             return None
         Uh = Ub[live] / nb[live, None]
         th = th[live]
+        tht = tht[live]
         if np.any(th < -rho * (1.0 + 1e-9)):
             return math.inf  # the whole ball violates one mandatory atom
         base = pp + rho * rho + gg
@@ -530,6 +535,13 @@ class _Search:
             r2 = rho * rho - float(w0 @ w0)
             pgg = float(pg @ pg)
             if r2 < 0 or pgg <= 1e-24 * gg:
+                if r2 > 1e-12 * rho * rho and act.size >= d:
+                    # a vertex of the polyhedron strictly inside the ball: a concavity cut
+                    vc = _vertex_cut(UA, th[act], tht[act], gh, base, rho)
+                    if vc is not None:
+                        best = max(best, vc[0])
+                        point = vc[1]
+                        break
                 if r2 >= 0 and act.size:  # the objective is flat on this face: reach the sphere
                     point = self._face_points(w0, UA, rho)
                 s = s * 0.25 if r2 < 0 else s * 4.0
@@ -1168,6 +1180,63 @@ def _perp_norms(rows, N):
     return eta, RN
 
 
+def _vertex_cut(UA, tA, tT, gh, base, rho):
+    r"""Bound ``base + 2 ĝ·w`` over the sphere ``‖w‖ = ρ`` near a vertex of ``UA w <= tA``.
+
+    With ``d`` independent rows ``G`` of ``UA`` at the vertex ``v = G⁻¹τ`` (strictly inside the
+    ball), every point of the polyhedron is ``w = v + Eλ`` with ``E = -G⁻¹`` and slacks
+    ``λ = τ - G w >= 0``. Let ``t_i`` be where edge ``i`` meets the sphere (slightly
+    shortened). If ``Σ λ_i / t_i < 1``, ``w`` is a convex combination of ``v`` and the points
+    ``v + t_i E_i``, all inside the open ball, so not on the sphere (Tuy's concavity cut).
+    Hence on the sphere ``ℓ(w) = ℓ(v) + c·λ >= ℓ(v) + min_i c_i t_i`` when every edge rate
+    ``c_i = 2 ĝ·E_i >= 0``. Returns ``(bound on ℓ, the edge points on the sphere)`` or ``None``;
+    the bound uses the loosened offsets ``tA``, the points the exact ones ``tT``.
+    """
+    d = gh.size
+    # d independent rows, greedily
+    keep, Qr = [], np.zeros((d, 0))
+    for i in range(UA.shape[0]):
+        u = UA[i] - Qr @ (Qr.T @ UA[i]) if Qr.shape[1] else UA[i].copy()
+        nu = float(np.sqrt(u @ u))
+        if nu > 1e-8:
+            keep.append(i)
+            Qr = np.concatenate([Qr, (u / nu)[:, None]], axis=1)
+            if len(keep) == d:
+                break
+    if len(keep) < d:
+        return None
+    G, tau = UA[keep], tA[keep]
+    try:
+        Gi = np.linalg.inv(G)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(Gi)):
+        return None
+    v = Gi @ tau
+    E = -Gi  # columns: the edges
+    vv = float(v @ v)
+    if vv >= rho * rho * (1.0 - 1e-12):
+        return None
+    c = 2.0 * (gh @ E)
+    cs = 2.0 * float(np.sqrt(gh @ gh)) * np.sqrt(np.sum(E * E, axis=0))
+    if np.any(c < -1e-12 * cs):
+        return None  # not the relaxation's minimiser along every edge: no bound from here
+    c = np.maximum(c, 0.0)
+    a = np.sum(E * E, axis=0)
+    b = 2.0 * (v @ E)
+    disc = b * b - 4.0 * a * (vv - rho * rho)
+    t = (-b + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+    ts = t * (1.0 - 1e-9)
+    lv = base + 2.0 * float(gh @ v)
+    val = lv + float(np.min(c * ts))
+    val -= 1e-12 * (abs(base) + abs(lv) + float(np.max(c * ts)))
+    v = Gi @ tT[keep]  # the candidates from the exact rows (the loosened ones leave them)
+    vv = float(v @ v)
+    b = 2.0 * (v @ E)
+    t = (-b + np.sqrt(np.maximum(b * b - 4.0 * a * (vv - rho * rho), 0.0))) / (2.0 * a)
+    return val, (v[None, :] + t[:, None] * E.T)
+
+
 def _complement_dir(Qb):
     """Return unit vectors orthogonal to the ``d - 1`` orthonormal columns of each ``Qb[f]``."""
     F, d, k = Qb.shape
@@ -1198,6 +1267,68 @@ def _directions(N, n):
         return (z / np.sqrt(z @ z)).reshape(1, -1)
     Qm, _ = np.linalg.qr(np.concatenate([N, Pm], axis=1))
     return Qm[:, k:n].T
+
+
+def _polish(pb: Problem, x: np.ndarray, yc: np.ndarray, U: float, ft: float):
+    """Return the answer ``x + yc`` recomputed on its active boundaries in the set's coordinates.
+
+    The search runs centred at ``x``, so ``x + yc`` carries an absolute error of order
+    ``eps·‖x‖``: nothing when ``x`` is near the set, but far more than the set's own rounding
+    when ``‖x‖`` dwarfs it. The boundaries through the answer (to that error) are intersected
+    in the original coordinates -- hyperplanes as they are, spheres as the first one cut by the
+    radical hyperplanes of the others -- and the answer is projected onto that manifold. The
+    polished point is kept only when it satisfies the formula and is no farther from ``x``
+    than the rounding allows; otherwise the centred answer stands.
+    """
+    y = x + yc
+    xn = float(np.sqrt(x @ x))
+    yn = float(np.sqrt(y @ y))
+    if xn <= 16.0 * yn or U == 0.0:
+        return y, U  # x is not far from the answer's coordinates: nothing to gain
+    err = 4e-16 * (xn + yn + U)
+    mh = pb.mh
+    V = pb.violations(y.reshape(1, -1))[:, 0]
+    scale = np.empty(pb.n_atoms)
+    scale[:mh] = np.abs(pb.b) + np.abs(pb.A @ y)
+    scale[mh:] = pb.R + np.sqrt(np.sum(pb.C * pb.C, axis=1)) + yn
+    act = np.abs(V) <= 8.0 * err + 8e-16 * scale
+    H = np.flatnonzero(act[:mh])
+    S = np.flatnonzero(act[mh:])
+    if H.size + S.size == 0 or H.size + S.size > pb.dim:
+        return y, U
+    R = [pb.A[H]]
+    t = [pb.b[H]]
+    if S.size:
+        c0, r0 = pb.C[S[0]], float(pb.R[S[0]])
+        Cj, Rj = pb.C[S[1:]], pb.R[S[1:]]
+        # radical hyperplanes 2 (c_j - c_0)·y = |c_j|² - |c_0|² - r_j² + r_0², factored
+        R.append(2.0 * (Cj - c0))
+        t.append(np.sum((Cj - c0) * (Cj + c0), axis=1) - (Rj - r0) * (Rj + r0))
+    R = np.concatenate(R, axis=0)
+    t = np.concatenate(t)
+    with np.errstate(all="ignore"):
+        Mi = np.linalg.pinv(R @ R.T) if R.shape[0] else np.zeros((0, 0))
+        if S.size:
+            c1 = c0 - R.T @ (Mi @ (R @ c0 - t)) if R.shape[0] else c0
+            dc = c0 - c1
+            rho2 = r0 * r0 - float(dc @ dc)
+            v = y - c1
+            if R.shape[0]:
+                v = v - R.T @ (Mi @ (R @ v))
+            nv = float(np.sqrt(v @ v))
+            if not (rho2 > 0 and nv > 0):
+                return y, U
+            yp = c1 + (math.sqrt(rho2) / nv) * v
+        else:
+            yp = y - R.T @ (Mi @ (R @ y - t))
+    if not np.all(np.isfinite(yp)):
+        return y, U
+    Vp = pb.violations(yp.reshape(1, -1))[:, 0]
+    tol = ft + 8e-16 * scale
+    dp = float(np.sqrt(np.sum((yp - x) ** 2)))
+    if pb.evaluate(Vp - tol) <= 0.0 and dp <= U + 8.0 * err:
+        return yp, dp
+    return y, U
 
 
 def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> ProjectionResult:
@@ -1250,9 +1381,9 @@ def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> Projecti
                                 solve_time=total, point=x, message=msg,
                                 unknown_nodes=st.unknown_nodes, qp_time=st.qp_time,
                             stats=st.as_dict(total))
-    y = x + sh.y
     mp = cp.problem(pb.member_refs[sh.ymember]) if sh.ymember >= 0 else pb
-    va = mp.violations(sh.y.reshape(1, -1), (mp.b - mp.A @ x, mp.C - x))[:, 0]
+    y, U = _polish(mp, x, sh.y, U, opts.feas_tol)
+    va = mp.violations(y.reshape(1, -1))[:, 0]
     act = np.flatnonzero(np.abs(va) <= 1e-7 * (1.0 + U))
     label = " & ".join(dict.fromkeys(mp.paths[a] for a in act))
     lb = max(min(lb, U), 0.0)
