@@ -10,7 +10,8 @@ Usage::
 Families (fixed seeds): the point enclosed by 12–32 overlapping balls (3–8-D), Swiss cheese (a box
 with 15–50 round holes, 2–3-D), obstacle fields (a box minus 10–30 boxes, 2–8-D), clusters of
 6–12 rotated ellipsoids around the point, the outside of polytopes with 70–170 facets (10–20-D),
-unions of 70–140 mostly far decoys plus a few near pieces (3–20-D), ties and tangencies, and the
+unions of 70–140 mostly far decoys plus a few near pieces (3–20-D), ties and tangencies, a ball
+hole through the faces of a 6–30-D box (the point near the corner it contains), and the
 families of the first benchmark; then every case again scaled by 1e-3 and by 1e3 and shifted by
 1e3. Also: a set of 1 000 leaves in 50-D, set-up time and memory against the number of leaves,
 the README tour set cold (a fresh process, imports included) and warm, and root-ending calls.
@@ -145,6 +146,21 @@ def new_families(rng, add, quick):
             add("decoy union", *decoy_union(rng, n, int(rng.integers(70, 141))))
     for K, x in tie_cases():
         add("ties and tangencies", K, x)
+    hr = np.random.default_rng(20261216)  # its own stream: the other families keep their cases
+    for n in ((8, 16) if quick else (6, 8, 12, 16, 20, 30)):
+        add("hole through box faces", *corner_hole(hr, n, 3))
+
+
+def corner_hole(rng, n, holes):
+    """``[-1, 1]^n`` minus a ball that contains the corner ``(1, …, 1)`` and ``holes - 1``
+    smaller ones nearby; the point inside the big one, pushed towards the corner, so that its
+    sphere's nearest point is outside every face."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    c0 = np.full(n, 0.8) + rng.uniform(-0.05, 0.05, n)
+    K = K - pr.Ball(c0, 1.2)
+    for _ in range(holes - 1):
+        K = K - pr.Ball(c0 + rng.normal(size=n) * 0.3, rng.uniform(0.3, 0.8))
+    return K, c0 + 0.05 + rng.uniform(-0.01, 0.01, n)
 
 
 # -- the uncertified baseline -----------------------------------------------------------------

@@ -143,7 +143,7 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
         return _stacked_closed_form(K, stacked, p, t0)
     cp = _active(K, opts)
     if cp is not None:  # balls and polyhedra: the compiled formula, never the normal form
-        if cp.problem().violation(P)[0] <= opts.feas_tol:
+        if _active_set.violation(cp, P)[0] <= opts.feas_tol:
             return _inside_result(K, p, opts, t0)
         return _with_piece(K, _active_set.solve(cp, p, opts, t0), opts)
     viol = K._violation(P)[0]
@@ -182,8 +182,10 @@ def _inside_result(K, p, opts, t0) -> ProjectionResult:
 
 def _active(K: Set, opts: Options):
     """Return the compiled tree when the active-set engine applies (else ``None``)."""
-    if opts.W is not None or isinstance(K, ConvexSet):
+    if isinstance(K, ConvexSet):
         return None  # a lone leaf keeps its own closed form (or QP)
+    if opts.W is not None:  # polyhedral trees in z = R y; anything curved: the general engine
+        return _active_set.compile_metric(K, opts.W)
     if _union_of_closed_forms(K):
         return None  # projecting onto every member at once is cheaper than any search
     cp = _compile_set(K)
@@ -387,7 +389,7 @@ def project_batch(K: Set, X, **options) -> BatchResult:
             return _batch_closed_form(pieces, P, t0)
         results = [_project_one(K, p, opts) for p in P]
     else:  # balls and polyhedra: membership of every row at once, then row by row
-        ins = cp.problem().violation(P) <= opts.feas_tol
+        ins = _active_set.violation(cp, P) <= opts.feas_tol
         results = [_inside_result(K, p, opts, t0) if i else _project_one(K, p, opts)
                    for p, i in zip(P, ins, strict=True)]
     m = len(results)

@@ -206,3 +206,74 @@ def test_hole_through_the_faces_of_a_big_box_is_certified(n, monkeypatch):
     Y[j, j] = c0[j] - np.sqrt(np.maximum(rad * rad - rest, 0.0))
     ok = is_member(K, Y, 1e-12)
     assert np.min(np.linalg.norm(Y[ok] - x, axis=1)) >= r.distance - 1e-12
+
+
+# -- a metric on polyhedral trees ----------------------------------------------------------------
+def general_engine(K, x, **kw):
+    import importlib
+
+    project = importlib.import_module("proxreg.project")
+    old = project._active
+    project._active = lambda K, opts: None
+    try:
+        return pr.project(K, x, **kw)
+    finally:
+        project._active = old
+
+
+def obstacle_metric_case(rng, n, polytope):
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    for _ in range(int(rng.integers(2, 5))):
+        c = rng.uniform(-2, 2, n)
+        K = K - pr.Box(c - rng.uniform(0.2, 0.8, n), c + rng.uniform(0.2, 0.8, n))
+    if polytope:
+        K = K - pr.Polytope(rng.normal(size=(n + 3, n)), rng.uniform(0.3, 1, n + 3))
+    M = rng.normal(size=(n, n))
+    return K, M @ M.T + 0.3 * np.eye(n)
+
+
+@pytest.mark.parametrize("seed,n,polytope", [(0, 2, True), (1, 3, False), (2, 4, False),
+                                             (3, 3, True), (4, 2, False)])
+def test_polyhedral_trees_in_a_metric_against_the_general_engine(seed, n, polytope):
+    rng = np.random.default_rng(seed)
+    K, W = obstacle_metric_case(rng, n, polytope)
+    done = 0
+    for _ in range(6):
+        x = rng.uniform(-2.5, 2.5, n)
+        if K.contains(x):
+            continue
+        r = pr.project(K, x, metric=W)
+        assert r.status is pr.Status.OPTIMAL, r
+        assert r.stats["engine"] == "active-set"
+        assert is_member(K, r.x[None], 1e-7)[0]
+        d = r.x - x
+        assert r.distance == pytest.approx(math.sqrt(d @ W @ d), rel=1e-12)
+        assert r.lower_bound <= r.distance
+        g = general_engine(K, x, metric=W, time_limit=30)
+        assert g.status is pr.Status.OPTIMAL
+        assert r.distance == pytest.approx(g.distance, rel=1e-7, abs=1e-10)
+        done += 1
+    assert done
+    b = pr.project_batch(K, rng.uniform(-2.5, 2.5, (4, n)), metric=W)
+    assert all(s is pr.Status.OPTIMAL for s in b.status)
+
+
+def test_curved_leaves_in_a_metric_stay_with_the_general_engine():
+    K = pr.Box([-2, -2], [2, 2]) - pr.Ball([0, 0], 0.5)
+    W = np.array([[2.0, 0.3], [0.3, 1.0]])
+    r = pr.project(K, [0.1, 0.05], metric=W)
+    assert r.success and (r.stats or {}).get("engine") != "active-set"
+
+
+def test_an_ill_conditioned_metric_is_honest():
+    rng = np.random.default_rng(7)
+    K, _ = obstacle_metric_case(rng, 3, False)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    W = Q @ np.diag([1e-5, 1.0, 1e5]) @ Q.T  # condition 1e10
+    x = np.array([0.3, -0.2, 2.4])
+    r = pr.project(K, x, metric=W)
+    g = general_engine(K, x, metric=W, time_limit=30)
+    assert r.lower_bound <= g.distance * (1 + 1e-9) + 1e-12
+    if r.success:
+        assert r.distance == pytest.approx(g.distance, rel=1e-6)
+        assert is_member(K, r.x[None], 1e-6)[0]

@@ -1331,8 +1331,128 @@ def _polish(pb: Problem, x: np.ndarray, yc: np.ndarray, U: float, ft: float):
     return y, U
 
 
+def _image(K, Rinv):
+    """Return the image of ``K`` under ``z = R y``, or ``None`` outside the domain.
+
+    Only polyhedral leaves map to leaves of the same engine (a row ``a·y <= b`` becomes
+    ``(a R⁻¹)·z <= b``); a ball becomes an ellipsoid, which this engine does not search.
+    """
+    from ..sets.algebra import Complement, Intersection, Union
+    from ..sets.box import Box
+    from ..sets.halfspace import Halfspace
+    from ..sets.polytope import Polytope
+
+    def leaf(c):
+        if isinstance(c, Box):
+            n = c.dim
+            rows, rhs = [], []
+            for i in range(n):  # the order of Box.complement_parts: lower faces, then upper
+                if np.isfinite(c.lo[i]):
+                    rows.append(-Rinv[i])
+                    rhs.append(-c.lo[i])
+            for i in range(n):
+                if np.isfinite(c.hi[i]):
+                    rows.append(Rinv[i])
+                    rhs.append(c.hi[i])
+            if not rows:
+                return None
+            return Polytope(np.array(rows), np.array(rhs))
+        if isinstance(c, Halfspace):
+            return Halfspace(c.a @ Rinv, c.b)
+        if isinstance(c, Polytope):
+            return Polytope(c.A @ Rinv, c.b)
+        return None
+
+    def walk(s):
+        if isinstance(s, Union | Intersection):
+            kids = [walk(c) for c in s.sets]
+            if any(k is None for k in kids):
+                return None
+            return (Union if isinstance(s, Union) else Intersection)(*kids)
+        if isinstance(s, Complement):
+            c = leaf(s.set)
+            return None if c is None else Complement(c)
+        return leaf(s)
+
+    try:
+        return walk(K)
+    except (RecursionError, ValueError, ArithmeticError):
+        return None
+
+
+def compile_metric(K, W):
+    """Compile ``K`` for the metric ``W`` (polyhedral trees only; cached per metric) or ``None``.
+
+    With ``W = RᵀR`` (Cholesky), ``‖y - x‖_W = ‖R y - R x‖``: the projection is the Euclidean
+    one of ``R x`` onto the image of ``K``, mapped back by ``R⁻¹``.
+    """
+    from .tree import compile_set
+
+    cache = K.__dict__.setdefault("_active_metric", {})
+    key = W.tobytes()
+    if key in cache:
+        return cache[key]
+    cp = None
+    orig = compile_set(K)
+    if orig is not None and orig.constant is None and orig.ms == 0:
+        R = np.linalg.cholesky(W).T
+        Rinv = np.linalg.inv(R)
+        img = _image(K, Rinv)
+        cp = compile_set(img) if img is not None else None
+        if cp is not None and cp.constant is None:
+            cp.metric = (R, Rinv, float(np.linalg.cond(R)), orig)
+        else:
+            cp = None
+    if len(cache) >= 8:
+        cache.pop(next(iter(cache)))
+    cache[key] = cp
+    return cp
+
+
+def violation(cp, P: np.ndarray) -> np.ndarray:
+    """Return the formula violation of the rows of ``P`` (user coordinates)."""
+    met = getattr(cp, "metric", None)
+    return (cp if met is None else met[3]).problem().violation(P)
+
+
 def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> ProjectionResult:
-    """Project ``x`` onto the compiled set ``cp`` (see the module docstring)."""
+    """Project ``x`` onto the compiled set ``cp`` (see the module docstring).
+
+    A set compiled for a metric (:func:`compile_metric`) is searched in ``z = R y``; the answer
+    is mapped back, checked against the set in the user's coordinates, its distance recomputed
+    in the metric, and its lower bound lowered by the rounding of the rewritten rows
+    (``16 ε·cond(R)`` relative): a gap the rounding can hide is reported, never certified.
+    """
+    import dataclasses
+
+    met = getattr(cp, "metric", None)
+    if met is None:
+        return _solve_euclid(cp, x, opts, t0)
+    R, Rinv, cond, orig = met
+    r = _solve_euclid(cp, R @ x, opts, t0)
+    lb = r.lower_bound
+    if math.isfinite(lb) and lb > 0:
+        lb = lb * (1.0 - 16 * 2.2e-16 * cond) - 16 * 2.2e-16 * cond * float(np.abs(R @ x).max())
+        lb = max(lb, 0.0)
+    if not np.all(np.isfinite(r.x)):
+        return dataclasses.replace(r, point=x, lower_bound=lb,
+                                   solve_time=time.perf_counter() - t0)
+    y = Rinv @ r.x
+    d = float(np.sqrt(np.sum((R @ (y - x)) ** 2)))
+    status, msg = r.status, r.message
+    tol = opts.feas_tol * float(np.linalg.norm(Rinv, 2)) + 1e-15 * (1.0 + float(np.abs(y).max()))
+    if orig.problem().violation(y.reshape(1, -1))[0] > tol:
+        status, msg = Status.UNKNOWN, "the answer mapped back from the metric misses the set"
+    lb = min(lb, d)
+    gap = d - lb
+    if status is Status.OPTIMAL and gap > max(opts.abs_gap, opts.rel_gap * d):
+        status, msg = Status.UNKNOWN, "the metric's rounding keeps the gap open"
+    return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
+                               message=msg, point=x, solve_time=time.perf_counter() - t0)
+
+
+def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
+    """Project ``x`` onto the compiled set ``cp`` in the Euclidean metric."""
     pb = cp.problem()
     n = cp.dim
     sh = _Shared(opts, n)
