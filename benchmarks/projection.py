@@ -297,6 +297,9 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: boo
             "gurobi_s": tg, "gurobi_status": sg, "gurobi_dist": dg,
             "slsqp_s": tl, "slsqp_dist": dl, "ref": ref, "ref_src": ref_src,
             "proxreg_match": bool(r.success and abs(r.distance - ref) <= tol),
+            # closer than the reference with a point checked in K: the reference is suboptimal
+            "ref_beaten": bool(r.success and r.distance < ref - tol
+                               and K.contains(r.x, tol=1e-9 * scale)),
             "slsqp_wrong": bool(math.isfinite(dl) and not (dl <= ref + tol)),
         })
         print(f"[{i + 1}/{len(cases)}] {fam:30s} n={K.dim:2d} proxreg {tp * 1e3:8.2f} ms "
@@ -437,8 +440,10 @@ def main(argv=None):
     if mism:
         print("\nproxreg answers not certified or not matching the reference:")
         for r in mism:
+            note = (" — proxreg's point is in K and closer: the reference is suboptimal"
+                    if r.get("ref_beaten") else "")
             print(f"- {r['family']} n={r['dim']}: proxreg {r['proxreg_status']} "
-                  f"{r['proxreg_dist']:.10g}, ref ({r['ref_src']}) {r['ref']:.10g}")
+                  f"{r['proxreg_dist']:.10g}, ref ({r['ref_src']}) {r['ref']:.10g}{note}")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"cases": rows, "root": root, "quick": a.quick, **extra,

@@ -152,7 +152,12 @@ class ReverseBounds:
         Qs, qs, cs = piece.reverse_quadratics
         nz = mu != 0
         neg = -np.asarray(mu, dtype=float)[nz]
-        H = W + 2.0 * np.tensordot(neg, Qs[nz], axes=1) if neg.size else W
+        n = W.shape[0]
+        H = W + 2.0 * (neg @ Qs[nz].reshape(neg.size, n * n)).reshape(n, n) if neg.size else W
+        try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
+            np.linalg.cholesky(H)
+        except np.linalg.LinAlgError:
+            return None
         w, V = np.linalg.eigh(0.5 * (H + H.T))
         if w[0] <= 1e-8 * w[-1]:
             return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
