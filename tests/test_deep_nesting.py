@@ -169,3 +169,14 @@ def test_cli_on_a_deep_document(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert code != 0 and "nested" in err and "Traceback" not in err
     assert (tmp_path / "out.txt").read_text() == "ORIGINAL\n"
+
+
+def test_deep_chain_through_the_general_engine():
+    """A metric sends the chain to the general engine (normal form: one piece, 1 000 holes)."""
+    K, centres, _ = _chain(1000, np.random.default_rng(4))
+    x = centres[500] + np.array([0.003, -0.002])
+    y, d = _nearest_exit(x, centres)
+    r = pr.project(K, x, metric=np.eye(2), time_limit=60)
+    assert r.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(d, rel=1e-7)
+    assert np.allclose(r.x, y, atol=1e-9)
