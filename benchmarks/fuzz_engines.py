@@ -2,11 +2,13 @@
 
 The CI runs ``tests/test_fuzz.py`` with a few dozen examples; this script runs the same
 strategy (hypothesis, random seeds) for many more, in 2-D against the exact candidate oracle and
-dense sampling, and in 3-D (with ``--scip N``) against SCIP's global optimum on N small trees.
+dense sampling, moved and scaled (``--moved N``: translations up to 1e8, scales 1e-8…1e8, the
+certified distance against ``s`` times the unmoved exact one), and in 3-D (``--scip N``)
+against SCIP's global optimum on N small trees.
 It prints the counts: inputs, typed errors, certified and uncertified answers (by status),
 failures (each with its set and point).
 
-Run: ``PYTHONPATH=. python benchmarks/fuzz_engines.py --examples 2000 --scip 40``.
+Run: ``PYTHONPATH=. python benchmarks/fuzz_engines.py --examples 2000 --moved 2000 --scip 40``.
 """
 
 import argparse
@@ -29,6 +31,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--examples", type=int, default=1000, help="2-D examples per engine")
     ap.add_argument("--scip", type=int, default=0, help="3-D examples checked against SCIP")
+    ap.add_argument("--moved", type=int, default=0,
+                    help="2-D trees moved by t <= 1e8 and scaled by 1e-8..1e8, both engines")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     import test_fuzz as tf
@@ -61,6 +65,27 @@ def main():
         t0 = time.perf_counter()
         make_run(eng, np.random.default_rng(args.seed))()
         print(f"{eng}: {args.examples} examples in {time.perf_counter() - t0:.1f} s")
+
+    if args.moved:
+        t0 = time.perf_counter()
+
+        @settings(max_examples=args.moved, **common)
+        @given(tf.trees2(), st.tuples(tf.grid, tf.grid), st.sampled_from([0.0, 1e3, 1e6, 1e8]),
+               st.sampled_from([1e-8, 1e-4, 1.0, 1e4, 1e8]),
+               st.sampled_from(["active-set", "general"]))
+        def run_moved(K, x, t, s, eng):
+            before = dict(tf.FUZZ_COUNTS)
+            problem = tf.check_moved_tree(K, np.asarray(x, dtype=float), t, s, eng)
+            if tf.FUZZ_COUNTS["inputs"] > before["inputs"]:
+                key = ("errors" if tf.FUZZ_COUNTS["errors"] > before["errors"] else
+                       "certified" if tf.FUZZ_COUNTS["certified"] > before["certified"]
+                       else "uncertified")
+                statuses[(eng + "/moved", key)] += 1
+            if problem is not None:
+                failures.append((eng, f"moved t={t} s={s}: {problem}", repr(K), list(x)))
+
+        run_moved()
+        print(f"moved and scaled: {args.moved} examples in {time.perf_counter() - t0:.1f} s")
 
     if args.scip:
         leaf3 = st.one_of(

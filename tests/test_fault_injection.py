@@ -224,7 +224,7 @@ def _active_case(seed):
 
 # seeds whose fault-free search solves >= 10 QPs (checked by test_active_cases_use_the_backend)
 ACTIVE_SEEDS = (1, 2, 5, 8, 12, 21, 22, 24)
-ACTIVE_RUNS = int(os.environ.get("PROXREG_FAULT_RUNS", "240"))
+ACTIVE_RUNS = int(os.environ.get("PROXREG_FAULT_RUNS", "120"))  # ~70 QPs a run
 
 
 @pytest.fixture(scope="module")

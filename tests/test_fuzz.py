@@ -327,8 +327,9 @@ def _boundaries(K):
     return lines, circles
 
 
-def exact_distance_2d(K, x):
-    """The distance from ``x`` to ``K`` (2-D, boundaries lines and circles) by candidates."""
+def exact_distance_2d(K, x, point=False):
+    """The distance from ``x`` to ``K`` (2-D, boundaries lines and circles) by candidates
+    (with ``point``: also the nearest candidate, ``None`` when ``K`` is empty)."""
     lines, circles = _boundaries(K)
     C = [x]
     for a, b in lines:
@@ -368,8 +369,19 @@ def exact_distance_2d(K, x):
     P = np.array(C)
     ok = member_violation(K, P) <= 1e-12 * (1.0 + np.abs(P).max(axis=1))
     if not ok.any():
-        return math.inf
-    return float(np.min(np.linalg.norm(P[ok] - x, axis=1)))
+        return (math.inf, None) if point else math.inf
+    dist = np.linalg.norm(P[ok] - x, axis=1)
+    i = int(np.argmin(dist))
+    return (float(dist[i]), P[ok][i]) if point else float(dist[i])
+
+
+def thin_at(K, y, rng, radius=1e-3) -> bool:
+    """Whether ``K`` has no interior point within ``radius`` of ``y`` (a line, a point, an arc:
+    rounding in the moved data can empty it or move it by more than its own size)."""
+    rad = radius * np.sqrt(rng.uniform(0, 1, 400))
+    th = rng.uniform(0, 2 * np.pi, 400)
+    S = y + np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1)
+    return not bool(np.any(member_violation(K, S) < -1e-6))
 
 
 def check_tree_projection(K, x, r, rng, feas_tol=1e-9):
@@ -456,3 +468,63 @@ def test_exact_distance_oracle_on_known_sets():
     T = pr.Polytope([[1, 0], [0, 1], [-1, -1]], [1.0, 1.0, 0.5])  # vertex (1, 1) nearest
     assert exact_distance_2d(T, np.array([2.0, 3.0])) == pytest.approx(math.sqrt(5))
     print("\nrandom trees so far:", FUZZ_COUNTS)
+
+
+def check_moved_tree(K, x, t, s, eng):
+    """Project ``t + s·K`` from ``t + s·x`` through ``eng``; ``None`` or the violation found.
+
+    The reference is the exact 2-D distance of the unmoved tree at the moved point's rounded
+    offset; a certified moved answer must equal ``s`` times it up to the rounding at that scale
+    (``test_invariance.tolerance``), its bound must not exceed it, and its point must be in
+    the moved set.
+    """
+    from test_invariance import engine, moved, representable, tolerance
+
+    # the grid step (1/4) must stay far above the rounding of the moved coordinates, and the
+    # set must have interior at its answer: else the moved data describe another set
+    if not representable(K, t, s) or 0.25 * s < 1024 * float(np.spacing(abs(t) + 4 * s)):
+        return None
+    d0, y0 = exact_distance_2d(K, x, point=True)
+    if y0 is None or thin_at(K, y0, np.random.default_rng(0)):
+        return None
+    tv = np.full(2, t)
+    Km = moved(K, tv, s)
+    xm = tv + s * x
+    FUZZ_COUNTS["inputs"] += 1
+    try:
+        with engine(eng):
+            r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s, time_limit=3.0,
+                           max_nodes=5000)
+    except pr.ProxregError:
+        FUZZ_COUNTS["errors"] += 1
+        return None
+    FUZZ_COUNTS["certified" if r.status is pr.Status.OPTIMAL else "uncertified"] += 1
+    d = exact_distance_2d(K, (xm - tv) / s)
+    if not math.isfinite(d):
+        ok = r.status is not pr.Status.OPTIMAL or not np.all(np.isfinite(r.x))
+        return None if ok else f"a certified point {r.x} for an empty set"
+    tol = tolerance(t, s, d, float(np.abs(x).max()))
+    problem = None
+    if r.lower_bound > s * d + tol:
+        problem = f"lower bound {r.lower_bound} above {s * d}"
+    elif r.status is pr.Status.OPTIMAL:
+        floor = 4 * float(np.spacing(np.abs(r.x).max()))
+        v = float(member_violation(Km, r.x[None])[0])
+        # below the exact distance only by what a point within feas_tol of a tangency can gain
+        # (about sqrt(2·radius·feas_tol), the README's "tangency" caveat)
+        tangency = s * math.sqrt(2 * 10.0 * 1e-9)
+        if r.distance > s * d + tol or r.distance < s * d - tol - tangency:
+            problem = f"certified {r.distance} against {s * d}"
+        elif v > max(1e-9 * s, floor) * 1.01:
+            problem = f"infeasible point (violation {v:.3g})"
+    if problem is not None:
+        FUZZ_COUNTS["failures"] += 1
+    return problem
+
+
+@settings(FAST, max_examples=40)
+@given(trees2(max_depth=2), st.tuples(grid, grid), st.sampled_from([0.0, 1e3, 1e6]),
+       st.sampled_from([1e-4, 1.0, 1e4]), st.sampled_from(["active-set", "general"]))
+def test_random_trees_moved_and_scaled(K, x, t, s, eng):
+    problem = check_moved_tree(K, np.asarray(x, dtype=float), t, s, eng)
+    assert problem is None, (problem, repr(K), x, t, s, eng)
