@@ -277,3 +277,40 @@ def test_an_ill_conditioned_metric_is_honest():
     if r.success:
         assert r.distance == pytest.approx(g.distance, rel=1e-6)
         assert is_member(K, r.x[None], 1e-6)[0]
+
+
+def faces_case(rng, n, kind):
+    """A ball hole cutting many faces of ``[-1, 1]^n`` in three placements, 0–3 more holes."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    if kind == "corner":
+        c0, r = np.full(n, 0.9) + rng.uniform(-0.1, 0.1, n), rng.uniform(0.8, 1.5)
+    elif kind == "half the faces":
+        c0, r = np.concatenate([np.full(n // 2, 0.85), rng.uniform(-0.3, 0.3, n - n // 2)]), 1.0
+    else:  # a big ball at the centre through every face
+        c0, r = rng.uniform(-0.1, 0.1, n), 1.05 * np.sqrt(n) * rng.uniform(0.6, 0.95)
+    K = K - pr.Ball(c0, r)
+    for _ in range(int(rng.integers(0, 4))):
+        K = K - pr.Ball(c0 + rng.normal(size=n) * 0.4, rng.uniform(0.3, 0.8))
+    return K, c0 + rng.normal(size=n) * 0.05 * r
+
+
+@pytest.mark.parametrize("kind", ["corner", "half the faces", "centre"])
+@pytest.mark.parametrize("n", [10, 24])
+def test_balls_through_many_faces_in_other_placements(kind, n, monkeypatch):
+    K, x = faces_case(np.random.default_rng(n + len(kind)), n, kind)
+    r = pr.project(K, x)
+    certified(K, x, r)
+    assert r.nodes <= 10
+    if n == 10:  # the enumeration of face subsets, batched, without any relaxation
+        ref = project_with("batched", K, x, monkeypatch, max_nodes=100_000)
+        certified(K, x, ref)
+        assert r.distance == pytest.approx(ref.distance, rel=2e-7)
+
+
+def test_a_big_ball_through_every_face_against_scip():
+    K, x = faces_case(np.random.default_rng(6 + len("centre")), 6, "centre")
+    r = pr.project(K, x)
+    certified(K, x, r)
+    _, ds, status = scip_project(K, x, time_limit=30, gap=1e-8)
+    assert status in ("optimal", "gaplimit")
+    assert r.distance == pytest.approx(ds, rel=1e-6)

@@ -503,7 +503,7 @@ class _Search:
         s = rho / math.sqrt(gg)
         st = sh.stats
         point = None
-        for _ in range(4):
+        for _ in range(min(4 + d, 24)):  # each pass adds rows to the active set
             t0 = time.perf_counter()
             sol = backend.solve(eye, s * gh, Uh, th, np.zeros((0, d)), np.zeros(0),
                                 **sh.opts.backend_options)
@@ -543,7 +543,7 @@ class _Search:
                         point = vc[1]
                         break
                 if r2 >= 0 and act.size:  # the objective is flat on this face: reach the sphere
-                    point = self._face_points(w0, UA, rho)
+                    point = self._face_points(UA.T @ (Mi @ tht[act]), UA, rho)
                 s = s * 0.25 if r2 < 0 else s * 4.0
                 if point is not None:
                     break
@@ -555,7 +555,10 @@ class _Search:
                 full = np.zeros(th.size)
                 full[act] = np.maximum(lamA, 0.0)
                 best = max(best, F(full))
-                point = ws.reshape(1, -1)
+                # the candidate from the exact offsets (the loosened ones put it just outside)
+                w0t = UA.T @ (Mi @ tht[act]) if act.size else np.zeros(d)
+                r2t = rho * rho - float(w0t @ w0t)
+                point = (w0t - math.sqrt(r2t / pgg) * pg if r2t >= 0 else ws).reshape(1, -1)
                 break
             if abs(s2 - s) <= 1e-12 * s:
                 break
