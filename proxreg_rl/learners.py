@@ -136,6 +136,23 @@ class LearnerState(NamedTuple):
     uncertified: np.ndarray
 
 
+def row_quadratic_form(w: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """Return ``w_r^T M_r w_r`` per row ``r`` (``w (m, d)``, ``matrix (m, d, d)``).
+
+    Computed with elementwise operations across the rows only, so a row's value is bitwise
+    the same whatever other rows share the batch (``numpy.einsum`` does not guarantee this:
+    its summation order depends on the batch size for some ``d``).
+    """
+    m, d = w.shape
+    out = np.zeros(m)
+    for i in range(d):
+        row = np.zeros(m)
+        for j in range(d):
+            row = row + matrix[:, i, j] * w[:, j]
+        out = out + w[:, i] * row
+    return out
+
+
 def normalised_step(w: np.ndarray, fisher: np.ndarray, kind: str, size: float) -> np.ndarray:
     """Return the normalised ascent step ``w~`` row by row.
 
@@ -166,7 +183,7 @@ def normalised_step(w: np.ndarray, fisher: np.ndarray, kind: str, size: float) -
         norm = np.linalg.norm(w, axis=1, keepdims=True)
         return np.where(norm > 0, size * w / np.where(norm > 0, norm, 1.0), 0.0)
     if kind == "kl":
-        quad = np.einsum("mi,mij,mj->m", w, fisher, w)[:, None]
+        quad = row_quadratic_form(w, fisher)[:, None]
         ok = np.isfinite(quad) & (quad > 0)
         return np.where(ok, np.sqrt(2.0 * size / np.where(ok, quad, 1.0)) * w, 0.0)
     raise ValueError(f"`step` must be one of {STEPS}, got {kind!r}")

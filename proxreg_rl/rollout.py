@@ -249,11 +249,17 @@ class _Episode:
         self.t_end = np.full((m, n_traj), horizon, dtype=int)
         self.alive = np.ones((m, n_traj), dtype=bool)
         self.horizon = horizon
+        # |x_i| <= box for every i implies ||x|| <= limit (with a margin for rounding)
+        self.box = self.limit / np.sqrt(system.state_dim) * (1.0 - 1e-9)
 
     def after(self, x_next: np.ndarray, x: np.ndarray, t: int) -> np.ndarray:
         if self.legacy:
             return bound_states(apply_limits(x_next, self.clip, self.wrap), self.n_clipped)
-        sq = np.einsum("...i,...i->...", x_next, x_next)
+        if x_next.max() <= self.box and x_next.min() >= -self.box:  # no ||x|| beyond the limit
+            return x_next  # (False on NaN)
+        sq = x_next[..., 0] * x_next[..., 0]  # elementwise, row by row: batch invariant
+        for i in range(1, x_next.shape[-1]):
+            sq += x_next[..., i] * x_next[..., i]
         over = ~(sq <= self.limit**2)  # NaN and inf terminate too
         if not over.any():
             return x_next
@@ -274,16 +280,23 @@ def _states_linear(system, gains, sig, x, action_noise, states, ep):
     a, b, dt = system.params.A, system.params.B, system.dt
     ds = a.shape[-1]
     mt = np.swapaxes(np.eye(ds) + dt * (a + b @ np.swapaxes(gains, 1, 2)), 1, 2).copy()
+    bj = [b[:, None, :, j] for j in range(b.shape[-1])]
     scaled = sig * action_noise  # (H, m, E, da)
-    drive = b[None, :, None, :, 0] * scaled[..., 0, None]
-    for j in range(1, b.shape[-1]):
-        drive = drive + b[None, :, None, :, j] * scaled[..., j, None]
-    drive *= dt  # dt B sigma eps, (H, m, E, ds)
-    for t in range(horizon):
-        states[t] = x
-        if t + 1 == horizon:
-            break
-        x = ep.after(np.matmul(x, mt) + drive[t], x, t)
+    drive = np.empty_like(x)
+    term = np.empty_like(x)
+    states[0] = x
+    for t in range(horizon - 1):
+        # dt B sigma eps_t, step by step in place (the operations of one (H, m, E, ds) array,
+        # without its memory traffic)
+        np.multiply(bj[0], scaled[t, ..., 0, None], out=drive)
+        for j in range(1, len(bj)):
+            drive += np.multiply(bj[j], scaled[t, ..., j, None], out=term)
+        drive *= dt
+        nxt = np.matmul(states[t], mt, out=states[t + 1])
+        nxt += drive
+        res = ep.after(nxt, states[t], t)
+        if res is not nxt:
+            states[t + 1] = res
 
 
 def _states_arm(system, gains, sig, x, action_noise, states, ep):
@@ -298,6 +311,8 @@ def _states_arm(system, gains, sig, x, action_noise, states, ep):
 
     q = [np.ascontiguousarray(x[..., i]) for i in range(4)]
     g = [[gains[:, i, j, None] for j in range(2)] for i in range(4)]
+    # the bound on every component below which ep.after changes nothing (False on NaN)
+    fast = ep.box if not ep.legacy else (STATE_BOUND if not ep.clip and not ep.wrap else None)
     for t in range(horizon):
         states[t] = np.stack(q, axis=-1)
         if t + 1 == horizon:
@@ -313,11 +328,9 @@ def _states_arm(system, gains, sig, x, action_noise, states, ep):
         k4 = f(s4[1], s4[2], s4[3], *tau)
         new = [qi + (dt / 6.0) * (a + 2.0 * b + 2.0 * cc + d)
                for qi, a, b, cc, d in zip(q, k1, k2, k3, k4, strict=True)]
-        if ep.legacy and not ep.clip and not ep.wrap:
-            worst = np.maximum.reduce([np.abs(qi) for qi in new])
-            if (worst <= STATE_BOUND).all():
-                q = new
-                continue
+        if fast is not None and all(qi.max() <= fast and qi.min() >= -fast for qi in new):
+            q = new  # nothing to clip or terminate: ep.after would return the states as they are
+            continue
         xs = ep.after(np.stack(new, axis=-1), states[t], t)
         q = [np.ascontiguousarray(xs[..., i]) for i in range(4)]
 
@@ -390,9 +403,13 @@ def draw_noise(rngs: Sequence[np.random.Generator], system: Any, n_traj: int, ho
     """
     ds, da = system.state_dim, system.action_dim
     n0 = n_traj * ds
-    flat = np.stack([r.standard_normal(n0 + horizon * n_traj * da) for r in rngs])
+    flat = np.empty((len(rngs), n0 + horizon * n_traj * da))
+    for row, r in zip(flat, rngs, strict=True):
+        r.standard_normal(out=row)  # the same numbers as r.standard_normal(len(row))
     start = flat[:, :n0].reshape(len(rngs), n_traj, ds)
-    action = flat[:, n0:].reshape(len(rngs), horizon, n_traj, da).transpose(1, 0, 2, 3)
+    # time-major and contiguous: the simulation reads one (m, n_traj, da) slice per step
+    action = np.ascontiguousarray(
+        flat[:, n0:].reshape(len(rngs), horizon, n_traj, da).transpose(1, 0, 2, 3))
     return start, action
 
 
@@ -458,6 +475,23 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
     states, n_clipped, t_end = simulate(system, gains, sig, x, action_noise, episode=episode,
                                         state_limit=state_limit, path=path)
     disc = float(gamma) ** np.arange(horizon)
+    # "legacy" keeps the summation order of the first reproduction (its numbers reproduce)
+    stats = _statistics_legacy if episode == "legacy" else _statistics
+    psi, cost_returns, mean_cost = stats(states, action_noise, sig, disc, t_end, episode,
+                                         state_limit)
+    sample = Sample(psi=psi.reshape(m, n_traj, ds * da), returns=-cost_returns,
+                    cost_returns=cost_returns, reward=-mean_cost, cost=mean_cost)
+    return sample, n_clipped
+
+
+def _statistics_legacy(states, action_noise, sig, disc, t_end, episode, state_limit):
+    """:func:`_statistics` in the run-major layout and summation order of the first version.
+
+    Used for ``episode="legacy"`` so that the ``legacy-2026`` preset reproduces its numbers
+    (every sum is along the last, contiguous axis of a run-major copy: also batch invariant).
+    """
+    horizon, m, n_traj, ds = states.shape
+    da = action_noise.shape[-1]
     s_r = np.ascontiguousarray(states.transpose(1, 2, 3, 0))  # (m, E, ds, H)
     z_r = np.ascontiguousarray((action_noise / sig).transpose(1, 2, 3, 0))  # (m, E, da, H)
     # the score of K_ij is s_i (a_j - (K^T s)_j) / sigma_j^2 = s_i z_j with z = eps / sigma
@@ -476,6 +510,49 @@ def batched_rollout(system: Any, theta: np.ndarray, sigma: np.ndarray, start_noi
         for j in range(da):
             psi[:, :, i, j] = np.sum(s_disc[:, :, i] * z_r[:, :, j], axis=-1)
     mean_cost = np.mean(cost.reshape(m, -1), axis=-1)
-    sample = Sample(psi=psi.reshape(m, n_traj, ds * da), returns=-cost_returns,
-                    cost_returns=cost_returns, reward=-mean_cost, cost=mean_cost)
-    return sample, n_clipped
+    return psi, cost_returns, mean_cost
+
+
+def _time_sum(a: np.ndarray) -> np.ndarray:
+    # sum over the leading (time) axis, slice after slice: the same order for every element
+    # whatever the other axes are (numpy's own reduction switches to pairwise summation
+    # when the other axes have size 1)
+    out = a[0].copy()
+    for t in range(1, a.shape[0]):
+        out += a[t]
+    return out
+
+
+def _statistics(states, action_noise, sig, disc, t_end, episode, state_limit):
+    """Return the eNAC statistics of ``states (H, m, E, ds)`` and ``action_noise (H, m, E, da)``.
+
+    Returns ``psi (m, E, ds, da)``, the discounted cost returns ``(m, E)`` and the mean cost
+    per step ``(m,)``.  Every operation is elementwise or a sum over time in time order
+    (:func:`_time_sum`), so a run's numbers do not depend on the other runs of the batch
+    (tested bitwise), and nothing is copied into a run-major layout.
+    """
+    horizon, m, n_traj, ds = states.shape
+    sq = np.multiply(states[..., 0], states[..., 0])
+    tmp = np.empty_like(sq)
+    for i in range(1, ds):
+        sq += np.multiply(states[..., i], states[..., i], out=tmp)
+    cost = np.sqrt(sq, out=sq)  # ||x_t - x_g|| with the goal at the origin; (H, m, E)
+    # the score of K_ij is s_i (a_j - (K^T s)_j) / sigma_j^2 = s_i z_j with z = eps / sigma
+    tdisc = disc[:, None, None]
+    if episode != "legacy" and (t_end < horizon).any():
+        alive = np.arange(horizon)[:, None, None] < t_end  # (H, m, E)
+        cost = np.where(alive, cost, _limit(episode, state_limit))
+        zd = action_noise / sig * (tdisc * alive)[..., None]
+    else:
+        zd = action_noise / sig * tdisc[..., None]  # (H, m, E, da)
+    cost_returns = _time_sum(cost * tdisc)  # (m, E)
+    mean_cost = np.sum(_time_sum(cost), axis=-1) / (n_traj * horizon)
+    psi = np.empty((m, n_traj, ds, zd.shape[-1]))
+    prod = np.empty((m, n_traj, ds))
+    for j in range(zd.shape[-1]):
+        zj = np.ascontiguousarray(zd[..., j, None])  # (H, m, E, 1)
+        acc = states[0] * zj[0]
+        for t in range(1, horizon):
+            acc += np.multiply(states[t], zj[t], out=prod)
+        psi[..., j] = acc
+    return psi, cost_returns, mean_cost

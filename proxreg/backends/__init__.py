@@ -46,15 +46,22 @@ def _load(name: str):
     return mod
 
 
+_FOUND: dict = {}  # package lookups, once per process: find_spec walks sys.path every time
+
+
 def _installed(name: str) -> bool:
     if name in _REGISTRY:
         return True
     if name in _MISSING:
         return False
-    try:
-        return importlib.util.find_spec(_PACKAGES[name]) is not None
-    except (ImportError, ValueError):  # pragma: no cover
-        return False
+    found = _FOUND.get(name)
+    if found is None:
+        try:
+            found = importlib.util.find_spec(_PACKAGES[name]) is not None
+        except (ImportError, ValueError):  # pragma: no cover
+            found = False
+        _FOUND[name] = found
+    return found
 
 
 def available_backends() -> tuple[str, ...]:

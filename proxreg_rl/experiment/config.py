@@ -141,6 +141,8 @@ _SPECS: dict[str, _Spec] = {
                    "start-state rule"),
     "start_scale": _Spec(float, "a positive number", lambda v: v > 0 and math.isfinite(v),
                          "start means U[0, start_scale * the system's start_high]"),
+    "sigma_scale": _Spec(float, "a positive number", lambda v: v > 0 and math.isfinite(v),
+                         "multiplier of the exploration standard deviations sigma ~ U[0.1, 1]"),
     "episode": _Spec(str, f"one of {', '.join(EPISODE_RULES)}", _choice(EPISODE_RULES),
                      "episode handling of diverging states"),
     "state_limit": _Spec(float, "a non-negative number", lambda v: v >= 0 and math.isfinite(v),
@@ -219,6 +221,7 @@ class SystemSettings:
     gains_r: float
     start: str
     start_scale: float
+    sigma_scale: float
     episode: str
     state_limit: float
     rate: str
@@ -283,6 +286,9 @@ class Protocol:
         Per system: start gains (:data:`GAIN_RULES`).
     start, start_scale : str, float
         Per system: start states (:data:`START_RULES`).
+    sigma_scale : float
+        Per system: the exploration standard deviations are ``sigma_scale * U[0.1, 1]`` per
+        task and action dimension (1).
     episode, state_limit : str, float
         Per system: episode handling (:mod:`proxreg_rl.rollout`; ``legacy``: the system's
         clip and wrap and the state bound; ``terminate``: episodes end at
@@ -316,6 +322,7 @@ class Protocol:
     gains_r: float = 1e3
     start: str = "uniform"
     start_scale: float = 1.0
+    sigma_scale: float = 1.0
     episode: str = "legacy"
     state_limit: float = 0.0
     rate: str = "fixed"
@@ -491,8 +498,10 @@ PRESETS["paper"] = Preset(
      "spring_mass": {"state_limit": 28.3}, "double_spring_mass": {"state_limit": 100.0},
      "cartpole": {"state_limit": 10.5}, "bicycle": {"state_limit": 14.1},
      "arm": {"state_limit": 20.0},
-     # the LQR start terminates about half the steps from U[0, 1]^6: start 10x closer
-     "double_pendulum": {"state_limit": 24.5, "start_scale": 0.1}})
+     # the LQR start terminates about half the steps from U[0, 1]^6: start 10x closer;
+     # its gains are 10^2-10^4 N/rad (light poles on a heavy cart), so the exploration must
+     # be of the order of the actions (sigma ~ U[10, 100] N) for a KL-bounded step to move them
+     "double_pendulum": {"state_limit": 24.5, "start_scale": 0.1, "sigma_scale": 100.0}})
 
 #: The preset used when none is named.
 DEFAULT_PRESET = "paper"

@@ -28,7 +28,7 @@ import numpy as np
 from proxreg_rl import systems as systems_mod
 from proxreg_rl.constraints import PaperConstraint, choose_k
 from proxreg_rl.experiment.config import Protocol, ProtocolError, RunKey, SystemSettings
-from proxreg_rl.learners import METHODS, Sample, make_learner
+from proxreg_rl.learners import METHODS, Sample, make_learner, row_quadratic_form
 from proxreg_rl.policies import LinearGaussianPolicy, sample_sigma
 from proxreg_rl.rollout import batched_rollout, draw_noise
 
@@ -132,6 +132,9 @@ def task_setup(name: str, tasks: Iterable[int], seed: int,
         start_mean = settings.start_scale * start_mean
     system = cls(params, start_mean)
     theta0 = np.array(theta0)
+    sigma = np.array(sigma)
+    if settings.sigma_scale != 1.0:
+        sigma = settings.sigma_scale * sigma
     if settings.gains == "lqr":
         theta0 = lqr_gain(system, settings.gains_r)
     if settings.k_rule == "lqr":
@@ -140,7 +143,7 @@ def task_setup(name: str, tasks: Iterable[int], seed: int,
     else:
         ref = theta0
         k = choose_k(theta0, settings.k_scale)
-    return TaskSetup(system, theta0, np.array(sigma), k, ref)
+    return TaskSetup(system, theta0, sigma, k, ref)
 
 
 def task_rates(protocol: Protocol, system: str, setup: TaskSetup, tasks: Sequence[int]
@@ -161,7 +164,7 @@ def task_rates(protocol: Protocol, system: str, setup: TaskSetup, tasks: Sequenc
                                 episode=s.episode, state_limit=s.state_limit or None)
     est = enac(sample.psi, sample.returns)
     w = est.natural_gradient
-    quad = np.einsum("mi,mij,mj->m", w, est.fisher, w)
+    quad = row_quadratic_form(w, est.fisher)
     ok = np.isfinite(quad) & (quad > 0)
     return np.where(ok, np.sqrt(2.0 * s.step_size / np.where(ok, quad, 1.0)), s.step_size)
 

@@ -16,6 +16,7 @@ from proxreg_rl.experiment import Protocol, RunKey, resolve, run_batch
 from proxreg_rl.experiment.analysis import compare, verdict
 from proxreg_rl.experiment.references import discrete_model, lqr_gain, spectral_radius
 from proxreg_rl.experiment.runs import task_setup
+from proxreg_rl.learners import row_quadratic_form
 from proxreg_rl.rollout import batched_rollout, draw_noise
 from proxreg_rl.systems.integrate import rk4_step
 
@@ -58,6 +59,35 @@ def test_paper_preset_settings():
         assert s.episode == "terminate" and s.state_limit > 0
         assert (s.gains, s.k_rule, s.step, s.rate) == ("lqr", "lqr", "raw", "kl_first")
     assert p.settings("double_pendulum").start_scale == 0.1
+    assert p.settings("double_pendulum").sigma_scale == 100.0
+    assert all(p.settings(n).sigma_scale == 1.0 for n in systems.NAMES if n != "double_pendulum")
+
+
+@pytest.mark.parametrize("name", ["spring_mass", "bicycle"])
+def test_paper_runs_are_bitwise_batch_invariant(name):
+    """A run's every column (but its wall time) is the same alone and in a batch of others.
+
+    spring_mass (d = 2) caught the per-task rate's quadratic form, whose ``einsum`` summed in
+    a batch-size-dependent order.
+    """
+    p = resolve("paper", overrides={"iterations": 5, "trajectories": 8, "horizon": 20})
+    keys = [RunKey(name, m, t) for m in p.methods for t in range(2)]
+    full = {r.key: r.metrics for r in run_batch(p, keys)}
+    for k in keys:
+        alone = run_batch(p, [k])[0].metrics
+        for c, v in alone.items():
+            if c != "projection_time":
+                np.testing.assert_array_equal(v, full[k][c], err_msg=f"{k} {c}")
+
+
+def test_row_quadratic_form_matches_einsum_and_is_batch_invariant():
+    rng = np.random.default_rng(3)
+    for d in (2, 3, 8):
+        w, f = rng.standard_normal((5, d)), rng.standard_normal((5, d, d))
+        q = row_quadratic_form(w, f)
+        np.testing.assert_allclose(q, np.einsum("mi,mij,mj->m", w, f, w), rtol=1e-12)
+        for r in range(5):
+            assert row_quadratic_form(w[r:r + 1], f[r:r + 1])[0] == q[r]
 
 
 @pytest.mark.parametrize("name", systems.NAMES)
