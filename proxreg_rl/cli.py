@@ -158,20 +158,14 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default="proxreg-rl-results",
                    help="run store and output folder, created with its parents if missing "
                         "(default ./proxreg-rl-results)")
-    e.add_argument("--executor", choices=("auto", "serial", "loky", "threading", "dask"),
-                   default="auto",
-                   help="how units of work run: serial in this process, loky processes or "
-                        "threads through joblib, or a local dask.distributed cluster (or "
-                        "DASK_SCHEDULER_ADDRESS); auto: serial for --jobs 1, else loky "
-                        "(default auto)")
+    _execution_options(
+        e, executor="how units of work run: serial in this process, loky processes or threads "
+                    "through joblib, or a local dask.distributed cluster (or "
+                    "DASK_SCHEDULER_ADDRESS); auto: serial for --jobs 1, else loky",
+        jobs="units of work run at once",
+        runs_per_unit="runs of one system stepped together in one batched rollout (default: "
+                      "all runs of a system)")
     e.add_argument("--backend", action=_Renamed, new="--executor")
-    e.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
-                   help="units of work run at once (default: the number of cores, at most 6)")
-    e.add_argument("--runs-per-unit", type=positive_int, default=None,
-                   help="runs of one system stepped together in one batched rollout (default: "
-                        "all runs of a system)")
-    e.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    _scheduler_option(e)
     pl = sub.add_parser("plot", help="redraw the Figure 3 figure from a results CSV",
                         formatter_class=_Formatter,
                         description="Redraw Figure 3 (mean and ±1 standard error over tasks) "
@@ -195,7 +189,14 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _scheduler_option(group) -> None:
+def _execution_options(group, *, executor: str, jobs: str, runs_per_unit: str) -> None:
+    """Add --executor, --jobs, --runs-per-unit, --no-progress and --scheduler to ``group``."""
+    group.add_argument("--executor", choices=("auto", "serial", "loky", "threading", "dask"),
+                       default="auto", help=f"{executor} (default auto)")
+    group.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
+                       help=f"{jobs} (default: the number of cores, at most 6)")
+    group.add_argument("--runs-per-unit", type=positive_int, default=None, help=runs_per_unit)
+    group.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     group.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="run on a dask.distributed cluster: a scheduler address "
                             "(tcp://host:8786) or 'local' (a local cluster of --jobs worker "
@@ -222,19 +223,13 @@ def _sweep_parser(sub) -> None:
     s.add_argument("--merge", action="store_true",
                    help="add this sweep's settings to a store that holds another sweep; "
                         "results and summary then hold every setting of the store")
-    s.add_argument("--executor", choices=("auto", "serial", "loky", "threading", "dask"),
-                   default="auto",
-                   help="how units of work run: serial, loky processes, threads, or Dask "
-                        "(one run per future; a local cluster of --jobs workers unless "
-                        "--scheduler); auto: serial for --jobs 1, else loky (default auto)")
-    s.add_argument("--jobs", type=positive_int, default=min(os.cpu_count() or 1, 6),
-                   help="units of work run at once, or local Dask workers (default: the "
-                        "number of cores, at most 6)")
-    _scheduler_option(s)
-    s.add_argument("--runs-per-unit", type=positive_int, default=None,
-                   help="runs of one setting, seed and system per unit of work (default: "
-                        "all of them; 1 with Dask)")
-    s.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _execution_options(
+        s, executor="how units of work run: serial, loky processes, threads, or Dask (one run "
+                    "per future; a local cluster of --jobs workers unless --scheduler); auto: "
+                    "serial for --jobs 1, else loky",
+        jobs="units of work run at once, or local Dask workers",
+        runs_per_unit="runs of one setting, seed and system per unit of work (default: all "
+                      "of them; 1 with Dask)")
     s.add_argument("--print-plan", action="store_true",
                    help="print the settings and the number of runs, and exit")
 

@@ -10,7 +10,7 @@ import numpy as np
 from proxreg_rl import systems as systems_mod
 from proxreg_rl.learners import METHODS
 
-__all__ = ["LABELS", "figure3", "read_references"]
+__all__ = ["LABELS", "figure3", "read_references", "save_figure"]
 
 #: Display names of the methods.
 LABELS = {"mann": "Mann iteration", "two_step": "Two-step iteration", "pnac": "PNAC",
@@ -129,6 +129,17 @@ def figure3(data: dict[str, np.ndarray], path: str | os.PathLike, *, dpi: int = 
              "tasks; shaded: ±1 standard error over tasks", ha="center", fontsize=9)
     top = 0.95 if len(labels) <= 4 else 0.91
     fig.tight_layout(rect=(0, 0.03, 1, top))
+    return save_figure(fig, path, dpi=dpi)
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` atomically (format from the suffix, default PNG); close it.
+
+    Missing parent folders are created; the figure is written to a hidden temporary file
+    beside ``path`` and moved into place, so a reader never sees half a file.
+    """
+    import matplotlib.pyplot as plt
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix.lower().lstrip(".") or "png"

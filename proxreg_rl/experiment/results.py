@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,11 +14,20 @@ from proxreg_rl import systems as systems_mod
 from proxreg_rl.experiment.config import ProtocolError
 from proxreg_rl.learners import METHODS
 
-__all__ = ["read_results", "summary", "summary_table"]
+__all__ = ["read_columns", "read_results", "summary", "summary_table"]
 
 
-def read_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Read a ``results.csv`` into columns (strings for system/method, numbers otherwise)."""
+def read_columns(path: str | os.PathLike, required: Sequence[str], *, what: str,
+                 error: type[Exception] = ProtocolError, strings: Sequence[str] = (),
+                 numbers_only: bool = True, allow_empty: bool = False
+                 ) -> tuple[list[str], dict[str, np.ndarray]]:
+    """Read a CSV with a header into ``(header, {column: array})``.
+
+    Columns named in ``strings`` are string arrays; the others are float arrays, or (with
+    ``numbers_only=False``) string arrays when not numeric.  Errors (an unreadable file, a
+    missing ``required`` column, no rows unless ``allow_empty``, a non-numeric column) raise
+    ``error`` naming the file and ``what`` it should be.
+    """
     path = Path(path)
     try:
         with open(path, newline="") as fh:
@@ -25,23 +35,33 @@ def read_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
             header = next(reader)
             rows = list(reader)
     except (OSError, StopIteration, UnicodeDecodeError) as exc:
-        raise ProtocolError(f"cannot read results from {path}: {exc or 'empty file'}") from None
-    missing = [c for c in ("system", "method", "task", "iteration", "reward") if c not in header]
+        raise error(f"cannot read {what} from {path}: {exc or 'empty file'}") from None
+    missing = [c for c in required if c not in header]
     if missing:
-        raise ProtocolError(f"{path} is not a results CSV (missing columns {missing})")
-    if not rows:
-        raise ProtocolError(f"{path} has no rows")
-    cols = list(zip(*rows, strict=False))
+        raise error(f"{path} is not a {what} CSV (missing columns {missing})")
+    if not rows and not allow_empty:
+        raise error(f"{path} has no rows")
+    if any(len(r) != len(header) for r in rows):
+        raise error(f"{path}: every row must have the {len(header)} columns of the header")
+    cols = list(zip(*rows, strict=True)) if rows else [()] * len(header)
     data: dict[str, np.ndarray] = {}
-    for name, values in zip(header, cols, strict=False):
-        if name in ("system", "method"):
-            data[name] = np.array(values)
-        else:
-            try:
-                data[name] = np.array(values, dtype=float)
-            except ValueError:
-                raise ProtocolError(f"{path}: column {name!r} is not numeric") from None
-    return data
+    for name, values in zip(header, cols, strict=True):
+        if name in strings:
+            data[name] = np.array(values, dtype=str)
+            continue
+        try:
+            data[name] = np.array(values, dtype=float)
+        except ValueError:
+            if numbers_only:
+                raise error(f"{path}: column {name!r} is not numeric") from None
+            data[name] = np.array(values, dtype=str)
+    return header, data
+
+
+def read_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a ``results.csv`` into columns (strings for system/method, numbers otherwise)."""
+    return read_columns(path, ("system", "method", "task", "iteration", "reward"),
+                        what="results", strings=("system", "method"))[1]
 
 
 def summary(data: dict[str, np.ndarray]) -> list[dict[str, Any]]:

@@ -77,6 +77,7 @@ from proxreg_rl.experiment.config import (
     resolve,
 )
 from proxreg_rl.experiment.executors import COST, Executor, make_executor, plan_units
+from proxreg_rl.experiment.results import read_columns
 from proxreg_rl.experiment.runs import INT_METRICS, METRICS, RunResult, run_batch
 from proxreg_rl.experiment.store import RunStore
 from proxreg_rl.learners import METHODS
@@ -745,29 +746,9 @@ _STRINGS = ("setting", "system", "method")
 
 def read_sweep_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a sweep's ``results.csv`` into columns (numbers where a column is numeric)."""
-    path = Path(path)
-    try:
-        with open(path, newline="") as fh:
-            reader = csv.reader(fh)
-            header = next(reader)
-            rows = list(reader)
-    except (OSError, StopIteration, UnicodeDecodeError) as exc:
-        raise SweepError(f"cannot read sweep results from {path}: {exc or 'empty file'}") \
-            from None
     need = ("setting", "seed", "system", "method", "task", "iteration", "reward")
-    missing = [c for c in need if c not in header]
-    if missing:
-        raise SweepError(f"{path} is not a sweep results CSV (missing columns {missing})")
-    cols = list(zip(*rows, strict=True)) if rows else [()] * len(header)
-    data: dict[str, np.ndarray] = {}
-    for name, values in zip(header, cols, strict=True):
-        if name in _STRINGS:
-            data[name] = np.array(values, dtype=str)
-            continue
-        try:
-            data[name] = np.array(values, dtype=float)
-        except ValueError:
-            data[name] = np.array(values, dtype=str)
+    header, data = read_columns(path, need, what="sweep results", error=SweepError,
+                                strings=_STRINGS, numbers_only=False, allow_empty=True)
     data["_columns"] = np.array(header[1:header.index("seed")], dtype=str)
     return data
 
@@ -973,11 +954,6 @@ def sweep_figure(data: dict[str, np.ndarray], path: str | os.PathLike, *,
     fig.text(0.5, 0.005, f"bars: mean final reward over up to {n} (seed, task) replicates; "
              "error bars: ±1 standard error", ha="center", fontsize=9)
     fig.tight_layout(rect=(0, 0.03, 1, 0.94))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = path.suffix.lower().lstrip(".") or "png"
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, dpi=dpi, format=fmt)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    from proxreg_rl.plots import save_figure
+
+    return save_figure(fig, path, dpi=dpi)

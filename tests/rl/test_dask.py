@@ -9,23 +9,14 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
+from sweep_files import legacy_sweep  # noqa: E402
+
 from proxreg_rl.experiment import Protocol, ProtocolError, reproduce  # noqa: E402
 from proxreg_rl.experiment.dask_executor import DaskExecutor  # noqa: E402
 from proxreg_rl.experiment.executors import make_executor  # noqa: E402
 from proxreg_rl.experiment.sweep import load_sweep, run_sweep  # noqa: E402
 
-SWEEP = """
-seeds = [0, 1]
-[base]
-preset = "legacy-2026"
-systems = ["spring_mass", "cartpole"]
-tasks = 2
-iterations = 4
-trajectories = 5
-horizon = 12
-[grid]
-step_size = [0.05, 0.1]
-"""
+SWEEP = legacy_sweep(iterations=4)
 N_RUNS = 2 * 2 * 2 * 3 * 2  # settings x seeds x systems x methods x tasks
 
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from scipy import stats
+from sweep_files import legacy_sweep
 
 from proxreg_rl.cli import main
 from proxreg_rl.experiment import Protocol, RunKey, reproduce, run_one
@@ -19,19 +20,7 @@ from proxreg_rl.experiment.sweep import (
     summarise,
 )
 
-SMALL = """
-seeds = [0, 1]
-[base]
-preset = "legacy-2026"
-systems = ["spring_mass", "cartpole"]
-tasks = 2
-iterations = 3
-trajectories = 5
-horizon = 12
-[grid]
-step_size = [0.05, 0.1]
-cartpole.gamma = [0.9, 0.99]
-"""
+SMALL = legacy_sweep(iterations=3, grid="step_size = [0.05, 0.1]\ncartpole.gamma = [0.9, 0.99]\n")
 N_RUNS = 4 * 2 * 2 * 3 * 2  # settings x seeds x systems x methods x tasks
 
 
