@@ -267,7 +267,9 @@ class _Episode:
         if ended.any():
             self.t_end[ended] = t + 1
             self.alive &= ~over
-        return np.where(self.alive[..., None], x_next, x)
+        # ended episodes keep their last state (in place: x_next is the caller's new buffer)
+        np.copyto(x_next, x, where=~self.alive[..., None])
+        return x_next
 
     def finish(self) -> None:
         if not self.legacy:
