@@ -447,6 +447,22 @@ def test_random_trees_active_set_engine(K, x):
     assert problem is None, (problem, repr(K), x)
 
 
+@settings(FAST, max_examples=40)
+@given(trees2(), xs2, st.integers(1, 4))
+def test_random_trees_under_node_limits_are_honest(K, x, nodes):
+    """Stopped after a few nodes: the bound still below the exact distance, any point a member."""
+    from test_invariance import engine
+
+    x = np.asarray(x, dtype=float)
+    try:
+        with engine("active-set"):
+            r = pr.project(K, x, max_nodes=nodes)
+    except pr.ProxregError:
+        return
+    problem = check_tree_projection(K, x, r, np.random.default_rng(0))
+    assert problem is None, (problem, repr(K), x, nodes)
+
+
 @settings(FAST, max_examples=30)
 @given(trees2(), xs2)
 def test_random_trees_general_engine(K, x):
