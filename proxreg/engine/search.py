@@ -41,6 +41,7 @@ ASCENT = 3  # joint supergradient steps on the multipliers at every other node
 CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
+OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
 
 
 @dataclass(order=True)
@@ -294,17 +295,24 @@ class Search:
                     led.close(root_lb, unknown=res.status != "unknown")
                 continue
             floor_lb = 0.0
-            starts = []
+            cands = []
             for rc in piece.reverse:
                 if self._late():
                     break  # floors only raise the bound: skipping the rest is safe
                 fl, yb = self.bounds.floor(rc)
                 floor_lb = max(floor_lb, fl)
-                if yb is not None and not inc.offer(k, yb):
-                    starts.append((fl, len(starts), yb))
-            # the inner approximation from the nearest boundary points only (each start costs
-            # a few QPs over every constraint)
-            for _, _, yb in sorted(starts, key=lambda t: t[:2])[:CCP_STARTS]:
+                if yb is not None:
+                    cands.append((fl, len(cands), yb))
+            # each constraint's nearest boundary point is a candidate incumbent, nearest first
+            # (a membership test costs O(constraints): only the nearest few are tried), and the
+            # inner approximation starts from the nearest rejected ones
+            starts = []
+            for fl, _, yb in sorted(cands, key=lambda t: t[:2])[:OFFER_MAX]:
+                if fl >= inc.d or self._late():
+                    break
+                if not inc.offer(k, yb):
+                    starts.append(yb)
+            for yb in starts[:CCP_STARTS]:
                 self.inner.ccp(k, yb, rounds=CCP_ROOT, deadline=self._deadline)
             lb0 = max(root_lb, floor_lb)
             if math.isfinite(inc.d) and (lb0 >= inc.d or self._gap_ok(lb0)):
