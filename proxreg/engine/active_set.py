@@ -880,15 +880,20 @@ class _Search:
                 node.saved = (None, None, None, (child, fb, Ev, ebv, stv))
                 self._push(fb, 0, node)
                 return
-        if node.kind == SPHERE and self.n - node.N.shape[1] <= _BATCH_DIM:
-            self._subtree(node, fb)  # small spheres: the whole subtree in a few array passes
+        if node.kind == SPHERE and 3 <= self.n - node.N.shape[1] <= _BATCH_DIM:
+            # the subtree in level-wide array passes (a circle's children, points, are closed
+            # by one screening pass of the plain search, which is cheaper there)
+            self._subtree(node, fb)
             return
         if Ev is not None and Ev.size:
             ok = stv == 0
             base[Ev[ok]] = np.maximum(ebv[ok], self.dB[Ev[ok]])
             base[Ev[stv == 1]] = 0.0
         E = np.flatnonzero(child)
-        eb, status = self._ext(node, E)[:2]
+        # small candidate sets keep their full closed-form data for the screening (one pass)
+        ext = self._ext(node, E, full=E.size <= 256)
+        eb, status = ext[:2]
+        ext = ext if E.size <= 256 else None
         ok = status == 0
         base[E[ok]] = np.maximum(eb[ok], self.dB[E[ok]])
         base[E[status == 1]] = 0.0
@@ -899,14 +904,14 @@ class _Search:
         # children are screened in blocks, in the order of their bounds; among equal bounds the
         # child whose own manifold is farthest first (its bound is its own, not inherited)
         order = sel[np.lexsort((-eb[sel], cb[sel]))]
-        self._screen_block([node, E, eb, base, order, cb, 0])
+        self._screen_block([node, E, eb, base, order, cb, 0, ext])
 
     def _screen_block(self, raw):
-        node, E, eb, base, order, cb, pos = raw
+        node, E, eb, base, order, cb, pos, ext = raw
         sh = self.sh
         blk = order[pos:pos + _BLOCK]
         raw[6] = pos + _BLOCK
-        keep, kb, own, rows = self._screen_children(node, E, eb, base, blk, cb)
+        keep, kb, own, rows = self._screen_children(node, E, eb, base, blk, cb, ext)
         if keep.size:  # pushed first: it wins ties against the rest of the block
             o = np.lexsort((-own, kb))
             rows = tuple(None if r is None else r[o] for r in rows)
@@ -918,7 +923,7 @@ class _Search:
             else:
                 sh.pruned = min(sh.pruned, nb)
 
-    def _screen_children(self, node: _Node, E, eb, base, sel, cb):
+    def _screen_children(self, node: _Node, E, eb, base, sel, cb, ext=None):
         """Test the nearest points of a block of children at once; bound the rest by the formula.
 
         A child whose nearest point is feasible is closed (nothing in its subtree is nearer); a
@@ -929,7 +934,10 @@ class _Search:
         """
         pb, sh = self.pb, self.sh
         Es = E[sel]
-        _, _, kind, ahat, s, qn, rhon = self._ext(node, Es, full=True)
+        if ext is None:
+            _, _, kind, ahat, s, qn, rhon = self._ext(node, Es, full=True)
+        else:
+            kind, ahat, s, qn, rhon = (a[sel] for a in ext[2:])
         p = node.p
         m = sel.size
         mh = pb.mh
