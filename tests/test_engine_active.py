@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import zlib
 
 import numpy as np
 import pytest
@@ -106,7 +107,7 @@ def check(K, x, r, rng, samples=3000):
 @pytest.mark.parametrize("family", list(FAMILIES))
 @pytest.mark.parametrize("n", [2, 3])
 def test_families_against_sampling_and_general_engine(family, n, monkeypatch):
-    rng = np.random.default_rng(hash((family, n)) % 2**32)
+    rng = np.random.default_rng([zlib.crc32(family.encode()), n])  # stable across processes
     for _ in range(3):
         K = FAMILIES[family](rng, n)
         for x in (np.zeros(n), rng.uniform(-2.5, 2.5, n), rng.uniform(-1, 1, n) * 0.3):
@@ -123,7 +124,7 @@ def test_families_against_sampling_and_general_engine(family, n, monkeypatch):
 
 @pytest.mark.parametrize("family", list(FAMILIES))
 def test_families_against_scip(family):
-    rng = np.random.default_rng(abs(hash(family)) % 2**32 + 1)
+    rng = np.random.default_rng([zlib.crc32(family.encode()), 1])
     n = 3 if family != "outside polytope" else 5
     K = FAMILIES[family](rng, n)
     x = rng.uniform(-1, 1, n) * 0.5
