@@ -205,25 +205,25 @@ def _check(name, t, s, eng="active-set"):
     return True
 
 
-@pytest.mark.parametrize("eng", ENGINES)
-@pytest.mark.parametrize("name", sorted(SETS))
+# the active-set engine only for the kinds in its domain (balls and polyhedra)
+_CASES = [(name, eng) for name in sorted(SETS) for eng in ENGINES
+          if eng != "active-set" or in_active_domain(SETS[name][0])]
+
+
+@pytest.mark.parametrize(("name", "eng"), _CASES)
 def test_scale_and_translation_invariance(name, eng):
     """Every leaf and composite kind, through both engines: moved OPTIMAL answers equal the
     reference; (nearly) all certify."""
-    if eng == "active-set" and not in_active_domain(SETS[name][0]):
-        pytest.skip("outside the active-set engine's domain (curved leaves that are not balls)")
     outcomes = [_check(name, t, s, eng) for t in TRANSLATIONS for s in SCALES]
     cases = [o for o in outcomes if o is not None]
     # honesty alone would allow every moved call to say UNKNOWN; the frames make them certify
     assert sum(cases) >= len(cases) - 1, outcomes
 
 
-@pytest.mark.parametrize("name", sorted(SETS))
+@pytest.mark.parametrize("name", [n for n in sorted(SETS) if in_active_domain(SETS[n][0])])
 def test_both_engines_agree_at_the_reference(name):
     """The two engines give the same certified distance at ``t = 0, s = 1`` (where both apply)."""
     K, x = SETS[name]
-    if not in_active_domain(K):
-        pytest.skip("outside the active-set engine's domain")
     with engine("active-set"):
         a = pr.project(K, x)
     with engine("general"):
