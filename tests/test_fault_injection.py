@@ -65,6 +65,11 @@ def test_references_agree_with_scip(name, references):
 def _check_run(name, r, d_ref, feas_tol=1e-9):
     """Return a string describing the violation, or ``None`` when the run is honest."""
     K, x, W = CASES[name]
+    return _check(K, x, W, r, d_ref, feas_tol)
+
+
+def _check(K, x, W, r, d_ref, feas_tol=1e-9):
+    """The honesty of one answer ``r`` for ``x`` and ``K`` in the metric ``W`` (``None``: plain)."""
     slack = 1e-9 + 1e-8 * d_ref
     if r.lower_bound > d_ref + slack:
         return f"lower bound {r.lower_bound!r} above the true {d_ref!r}"
@@ -253,23 +258,7 @@ def test_active_references_agree_with_scip(seed, active_cases):
 
 
 def _check_active(K, x, r, d_ref, feas_tol=1e-9):
-    slack = 1e-9 + 1e-8 * d_ref
-    if r.lower_bound > d_ref + slack:
-        return f"lower bound {r.lower_bound!r} above the true {d_ref!r}"
-    if r.status is pr.Status.EMPTY:
-        return "EMPTY for a nonempty set"
-    if np.all(np.isfinite(r.x)):
-        v = member_violation(K, r.x[None])[0]
-        if v > 1.01 * feas_tol + 1e-15:
-            return f"infeasible point (violation {v:.3g})"
-        d = float(np.linalg.norm(r.x - x))
-        if abs(d - r.distance) > 1e-9 * (1 + d):
-            return f"distance {r.distance!r} is not that of the point ({d!r})"
-    elif r.status is pr.Status.OPTIMAL:
-        return "OPTIMAL without a point"
-    if r.status is pr.Status.OPTIMAL and abs(r.distance - d_ref) > max(1e-9, 1e-7 * d_ref) + slack:
-        return f"false certificate: {r.distance!r} against {d_ref!r}"
-    return None
+    return _check(K, x, None, r, d_ref, feas_tol)
 
 
 def run_active_campaign(runs: int, seed: int, cases, kinds=tuple(k for k in KINDS if k != "sleep")):
