@@ -54,7 +54,11 @@ def compare(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
            "se": float(d.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
            "wins": int((d > 0).sum()), "t_p": float("nan"), "w_p": float("nan")}
     if n > 1 and np.any(d != 0):
-        out["t_p"] = float(stats.ttest_rel([a[t] for t in tasks], [b[t] for t in tasks]).pvalue)
+        if np.ptp(d) <= 1e-12 * np.abs(d).max():
+            out["t_p"] = 0.0  # the same nonzero difference on every task: |t| is infinite
+        else:
+            out["t_p"] = float(stats.ttest_rel([a[t] for t in tasks],
+                                               [b[t] for t in tasks]).pvalue)
         try:
             out["w_p"] = float(stats.wilcoxon(d).pvalue)
         except ValueError:

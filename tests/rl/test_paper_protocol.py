@@ -262,3 +262,22 @@ def test_paper_store_has_references_and_both_figures(tmp_path):
     assert Protocol.from_toml((out / "config.toml").read_text()) == resolve(
         "paper", overrides={"systems": "spring_mass", "tasks": 2, "iterations": 3,
                             "trajectories": 6, "horizon": 20})
+
+
+def test_paired_comparison_of_a_constant_difference_is_exact():
+    """The same nonzero difference on every task: p = 0 (|t| infinite), no precision warning;
+    otherwise the paired t-test's own p-value."""
+    import warnings
+
+    from scipy import stats
+
+    a = {0: 1.0, 1: 2.0, 2: 3.0, 3: -0.7}
+    b = {t: v - 0.1 for t, v in a.items()}  # 0.1 up to rounding on every task
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = compare(a, b)
+    assert out["t_p"] == 0.0 and out["wins"] == 4 and out["diff"] == pytest.approx(0.1)
+    b[3] = -1.0
+    out = compare(a, b)
+    ref = stats.ttest_rel([a[t] for t in range(4)], [b[t] for t in range(4)]).pvalue
+    assert out["t_p"] == pytest.approx(ref, rel=1e-12) and 0 < out["t_p"] < 1
