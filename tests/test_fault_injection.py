@@ -154,9 +154,9 @@ class Alarm(Exception):
     """What a harness's SIGALRM handler raises (an ``Exception``, not a ``BaseException``)."""
 
 
-@pytest.mark.parametrize("exc", [Alarm, KeyboardInterrupt])
-def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
-    """A backend must not swallow what its solver did not raise as a failure."""
+def _daqp_raises_on_third_call(monkeypatch, exc):
+    """Make the third ``daqp.solve`` call raise ``exc`` (an exception daqp itself never raises);
+    return the call counter."""
     import daqp
 
     calls = {"n": 0}
@@ -169,6 +169,13 @@ def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
         return real(*a, **k)
 
     monkeypatch.setattr(daqp, "solve", solve)
+    return calls
+
+
+@pytest.mark.parametrize("exc", [Alarm, KeyboardInterrupt])
+def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
+    """A backend must not swallow what its solver did not raise as a failure."""
+    _daqp_raises_on_third_call(monkeypatch, exc)
     K, x, _ = CASES["box-minus-two-balls"]
     with pytest.raises(exc):  # the general engine (identity metric): its QPs call daqp
         pr.project(K, x, time_limit=None, metric=np.eye(K.dim))
@@ -328,18 +335,7 @@ def test_active_set_sleeping_backend_ends_at_the_time_limit(active_cases):
 @pytest.mark.parametrize("exc", [Alarm, KeyboardInterrupt])
 def test_foreign_exceptions_inside_the_active_set_engine_propagate(monkeypatch, exc,
                                                                    active_cases):
-    import daqp
-
-    calls = {"n": 0}
-    real = daqp.solve
-
-    def solve(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise exc("from outside")
-        return real(*a, **k)
-
-    monkeypatch.setattr(daqp, "solve", solve)
+    calls = _daqp_raises_on_third_call(monkeypatch, exc)
     K, x, _ = active_cases[1]
     with pytest.raises(exc):
         pr.project(K, x, time_limit=None)
