@@ -244,9 +244,9 @@ def root_timings(repeats=2000):
 
 
 def _pieces_small(K, limit=60):
-    from proxreg.project import _piece_count
+    from proxreg.normal_form import _count
 
-    return _piece_count(K) <= limit
+    return _count(K) <= limit
 
 
 def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: bool = False):

@@ -281,17 +281,21 @@ def _alternations(s: Set) -> int:
 
 
 def _count(s: Set) -> float:
-    """Count the pieces of the eager normal form of ``s`` (without building them)."""
-    if isinstance(s, ConvexSet):
-        return 1.0
-    if isinstance(s, Complement):
-        kind, parts = s.parts
-        return 1.0 if kind == "reverse" else float(len(parts))
-    if isinstance(s, Union):
-        return float(sum(_count(c) for c, _ in flat_members(s)))
-    if isinstance(s, Intersection):
-        return float(math.prod(_count(c) for c, _ in flat_members(s)))
-    raise NotRepresentableError(f"cannot normalise a {type(s).__name__}")
+    """Count the pieces of the eager normal form of ``s`` (without building them; any depth)."""
+    from .sets.walk import fold
+
+    def leaf(c) -> float:
+        if isinstance(c, ConvexSet):
+            return 1.0
+        if isinstance(c, Complement):
+            kind, parts = c.parts
+            return 1.0 if kind == "reverse" else float(len(parts))
+        raise NotRepresentableError(f"cannot normalise a {type(c).__name__}")
+
+    def node(c, vals) -> float:
+        return float(sum(vals)) if isinstance(c, Union) else float(math.prod(vals))
+
+    return fold(s, leaf, node)
 
 
 def _conjunctions(s: Set, path: str, lazy: bool = False):

@@ -210,29 +210,12 @@ def _union_of_closed_forms(K: Set) -> bool:
 _SMALL_NORMAL_FORM = 16
 
 
-def _piece_count(s) -> int:
-    """Count the pieces of the normal form without building it."""
-    from .sets.algebra import Complement, Union
-    from .sets.walk import fold
-
-    def leaf(c):
-        return len(c.parts[1]) if isinstance(c, Complement) and c.parts[0] == "union" else 1
-
-    def node(c, vals):
-        if isinstance(c, Union):
-            return min(sum(vals), 10**9 + 1)
-        out = 1
-        for v in vals:
-            out = min(out * v, 10**9 + 1)
-        return out
-
-    return fold(s, leaf, node)  # iterative: any depth
-
-
 def _small_normal_form(K) -> bool:
     cnt = K.__dict__.get("_piece_count")
     if cnt is None:
-        cnt = K.__dict__["_piece_count"] = _piece_count(K)
+        from .normal_form import _count
+
+        cnt = K.__dict__["_piece_count"] = _count(K)
     return cnt <= _SMALL_NORMAL_FORM
 
 
