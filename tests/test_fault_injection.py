@@ -357,21 +357,34 @@ def test_sigalrm_handler_exception_stops_an_active_set_search():
         c[rng.integers(n)] = rng.choice([-1, 1])
         K = K - pr.Ball(c, rng.uniform(1.2, 2.0))
 
+    raised = {"n": 0}
+
     def handler(signum, frame):
+        raised["n"] += 1
         raise Alarm("time is up")
 
+    def through_engine(exc) -> bool:
+        files = [f.filename for f in traceback.extract_tb(exc.__traceback__)]
+        return any(os.path.join("proxreg", "engine") in f for f in files)
+
+    # an alarm may also land in the few microseconds a call spends outside the engine: arm a
+    # one-shot alarm again until one lands inside it; every alarm raised must come out
     old = signal.signal(signal.SIGALRM, handler)
-    caught = None
+    caught = []
     try:
-        signal.setitimer(signal.ITIMER_REAL, 0.3, 0.1)
-        try:
-            for _ in range(200):
-                pr.project(K, np.zeros(n), time_limit=60.0, max_nodes=10**9)
-        except Alarm as exc:
-            caught = exc
+        for attempt in range(20):
+            signal.setitimer(signal.ITIMER_REAL, 0.3 if attempt == 0 else 0.02)
+            try:
+                for _ in range(2000):
+                    pr.project(K, np.zeros(n), time_limit=60.0, max_nodes=10**9)
+            except Alarm as exc:
+                caught.append(exc)
+            if caught and through_engine(caught[-1]):
+                break
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
-    assert caught is not None
-    files = [f.filename for f in traceback.extract_tb(caught.__traceback__)]
-    assert any(os.path.join("proxreg", "engine") in f for f in files), files
+    assert caught, "no alarm came out of 2000 projections"
+    assert len(caught) == raised["n"], (len(caught), raised["n"])
+    assert through_engine(caught[-1]), [f.filename for f in
+                                        traceback.extract_tb(caught[-1].__traceback__)]
