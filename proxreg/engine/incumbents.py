@@ -160,3 +160,145 @@ class InnerApproximation:
             self.incumbent.offer(k, c)
         for c in cands[:4]:
             self.ccp(k, c, rounds=2)
+
+
+def _active(piece, y: np.ndarray):
+    """Reverse constraints and core faces active at ``y``: ``(gradients, Qs, values)``."""
+    vals = piece.reverse_values(y)
+    act = np.flatnonzero(np.abs(vals / piece.reverse_scales2) <= 1e-6)
+    grads = [piece.reverse[j].gradient(y) for j in act]
+    Qs = [piece.reverse[j].Q for j in act]
+    gv = [float(vals[j]) for j in act]
+    rows = []
+    if piece.G.shape[0]:
+        slack = piece.h - piece.G @ y
+        for i in np.flatnonzero(np.abs(slack) <= 1e-9 * (1.0 + np.abs(piece.h))):
+            grads.append(-piece.G[i])  # the face h - aᵀy >= 0
+            Qs.append(None)
+            gv.append(float(slack[i]))
+            rows.append(int(i))
+    return act, rows, grads, Qs, gv
+
+
+def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 4):
+    """Newton steps on the KKT system of the constraints active at ``y`` (as equalities).
+
+    ``W(y - x) = Σ μ_j ∇g_j(y)``, ``g_j(y) = 0``: a local solution found by the inner
+    approximation is accurate to its stopping rule only; a few Newton steps make it a KKT
+    point to rounding. Returns the new point or ``None`` (the caller checks it like any
+    other candidate).
+    """
+    if not piece.reverse or piece.curved:
+        return None
+    W, x = metric.W, metric.x
+    n = y.size
+    act, rows, grads, Qs, gv = _active(piece, y)
+    p = len(grads)
+    if p == 0 or p > n:
+        return None
+    N = np.array(grads).T
+    mu = np.linalg.lstsq(N, W @ (y - x), rcond=None)[0]
+    for _ in range(steps):
+        vals = piece.reverse_values(y)
+        g = np.concatenate([vals[act], piece.h[rows] - piece.G[rows] @ y]) if rows else vals[act]
+        N = np.array([piece.reverse[j].gradient(y) for j in act] + [-piece.G[i] for i in rows]).T
+        H = W.copy()
+        for m_, Q in zip(mu, Qs, strict=True):
+            if Q is not None:
+                H = H - 2.0 * m_ * Q
+        F = np.concatenate([W @ (y - x) - N @ mu, g])
+        J = np.block([[H, -N], [N.T, np.zeros((p, p))]])
+        try:
+            step = np.linalg.solve(J, -F)
+        except np.linalg.LinAlgError:
+            return None
+        y = y + step[:n]
+        mu = mu + step[n:]
+        if not np.all(np.isfinite(y)):
+            return None
+        if float(np.abs(step[:n]).max()) <= 1e-15 * (1.0 + float(np.abs(y).max())):
+            break
+    return y
+
+
+def exclusion_ball(piece, metric: Metric, y: np.ndarray):
+    """Return a ball around ``y`` inside which no feasible point is closer to ``x``.
+
+    A second-order argument at a KKT point of ``min f(y) = ½(y-x)ᵀW(y-x)`` over the
+    constraints active at ``y`` (reverse constraints ``g_j >= 0`` and faces of the core;
+    dropping every other constraint is a relaxation). With ``δ = y' - y``, multipliers
+    ``μ_j > 0`` (least squares, residual ``r``), ``N`` the active gradients, ``τ_j =
+    g_j(y') >= 0`` on feasible points and ``H = W - 2Σμ_jQ_j``, the identity
+
+        ``f(y') - f(y) = Σ μ_j (τ_j - g_j(y)) + ½δᵀHδ + rᵀδ``
+
+    holds exactly (every g is quadratic). Split ``δ`` into ``b = |δ_N|`` along the range of
+    ``N`` and ``a = |δ_T|`` across it: ``|τ| >= σ_min(N)·b - κ|δ|² - |g(y)|`` with ``κ =
+    (Σ‖Q_j‖²)^½``, and ``½δᵀHδ >= ½h_T a² - η ab - ½ν b²`` (``h_T`` the smallest eigenvalue of
+    ``H`` across ``N``, ``η``, ``ν`` the norms of its other blocks). Where ``σb >= 2κρ²`` the
+    linear term wins for ``ρ <= μ_min σ / (2η + ν)``; elsewhere ``b < γρ²`` (``γ = 2κ/σ``) and
+    the curvature ``h_T > 0`` across ``N`` wins for ``ηγρ + ½(h_T + ν)γ²ρ² <= ½h_T``. Within
+    ``ρ0`` (the smaller of the two, halved for the rounding of the eigenvalues) every
+    feasible point has ``f >= f(y) - Σμ_j|g_j(y)| - μ_min|g(y)| - |r|ρ0``.
+
+    Returns ``(ρ0, bound on ½d²)`` or ``None`` (no strict KKT point, or no room).
+    """
+    if not piece.reverse or piece.curved:
+        return None
+    W, x = metric.W, metric.x
+    n = y.size
+    _, _, grads, Qs, gv = _active(piece, y)
+    if not grads or len(grads) > n:
+        return None
+    N = np.array(grads).T
+    gf = W @ (y - x)
+    mu = np.linalg.lstsq(N, gf, rcond=None)[0]
+    if not np.all(np.isfinite(mu)) or mu.min() <= 1e-9 * max(float(np.abs(mu).max()), 1e-300):
+        return None  # not strictly complementary: no linear growth to rely on
+    r = float(np.linalg.norm(gf - N @ mu))
+    if r > 1e-8 * max(float(np.linalg.norm(gf)), 1e-300):
+        return None  # not a KKT point of the active constraints
+    H = W.copy()
+    kap2 = 0.0
+    for m_, Q in zip(mu, Qs, strict=True):
+        if Q is not None:
+            H = H - 2.0 * m_ * Q
+            kap2 += float(np.linalg.norm(Q, 2)) ** 2
+    H = 0.5 * (H + H.T)
+    U, sv, _ = np.linalg.svd(N, full_matrices=True)
+    p = N.shape[1]
+    sigma = float(sv[-1])
+    if sigma <= 1e-9 * float(sv[0]):
+        return None
+    PN, PT = U[:, :p], U[:, p:]
+    HNN = PN.T @ H @ PN
+    nu = max(0.0, -float(np.linalg.eigvalsh(HNN)[0]))
+    kappa = math.sqrt(kap2)
+    mumin = float(mu.min())
+    if PT.shape[1]:
+        HTT = PT.T @ H @ PT
+        hT = float(np.linalg.eigvalsh(HTT)[0])
+        if hT <= 1e-9 * float(np.abs(np.diag(H)).max()):
+            return None  # not a strict local minimum across the active constraints
+        eta = float(np.linalg.norm(PT.T @ H @ PN, 2))
+    else:
+        hT, eta = math.inf, 0.0
+    rho1 = mumin * sigma / max(2.0 * eta + nu, 1e-300)
+    if kappa == 0.0:
+        rho2 = math.inf
+    else:
+        gam = 2.0 * kappa / sigma
+        if math.isinf(hT):
+            rho2 = 1.0 / gam
+        else:
+            A2 = 0.5 * (hT + nu) * gam * gam
+            B1 = eta * gam
+            rho2 = (-B1 + math.sqrt(B1 * B1 + 2.0 * A2 * hT)) / (2.0 * A2)
+    rho0 = 0.5 * min(rho1, rho2)
+    if not (rho0 > 0 and math.isfinite(rho0)):
+        return None
+    err = float(np.abs(mu) @ np.abs(gv)) + mumin * float(np.linalg.norm(gv)) + r * rho0
+    d = y - x
+    f0 = 0.5 * float(d @ W @ d)
+    q = f0 - err - 1e-12 * (f0 + float(np.abs(mu).sum()) * (1.0 + kappa) * rho0 ** 2)
+    return rho0, q

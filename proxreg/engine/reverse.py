@@ -139,13 +139,22 @@ class ReverseBounds:
         return to_dist(bound_q), y
 
     # -- Lagrangian bounds over a node ---------------------------------------------------------
-    def lagrangian(self, k: int, Gx, hx, mu: np.ndarray, limit: float):
-        """``min ½‖y-x‖²_W - Σ μ_j g_j(y)`` over the node's relaxation: a bound for any μ >= 0.
+    def lagrangian(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
+        """``min ½‖y-x‖²_W - Σ μ_j g_j(y) - Σ β_i s_i(y)`` over the node's relaxation.
 
         For a feasible ``y`` every ``g_j(y) >= 0``, so the objective is at most ``½‖y-x‖²_W``;
         the minimum over a superset of the node is therefore a lower bound on the node (weak
-        duality). Returns ``(bound on ½d², y, g values)`` or ``None`` when ``H(μ)`` is not
-        positive definite or the QP fails. ``limit``: the incumbent's distance.
+        duality), for any ``μ >= 0``.
+
+        ``frame = (R, lo, hi, axes)``: the node is a box ``lo <= Rᵀy <= hi`` (``R``
+        orthonormal) and ``axes`` marks the columns of ``R`` that may carry a slab product
+        ``s_i(y) = (r_iᵀy - lo_i)(hi_i - r_iᵀy) >= 0`` (a valid quadratic inequality on the node).
+        When ``H(μ) = W - 2Σμ_jQ_j`` is indefinite, multipliers ``β_i >= 0`` on those products
+        add ``2β_i r_i r_iᵀ`` to it (the Schur complement over the other axes decides how much):
+        the bound stays weak duality, and it loses at most ``Σ β_i (hi_i - lo_i)²/4``, which
+        halves the branching along those axes shrinks fourfold. Returns ``(bound on ½d², y, g
+        values)`` or ``None`` when no definite ``H`` is found or the QP fails. ``limit``: the
+        incumbent's distance.
         """
         piece = self.pieces[k]
         W = self.metric.W
@@ -154,15 +163,26 @@ class ReverseBounds:
         neg = -np.asarray(mu, dtype=float)[nz]
         n = W.shape[0]
         H = W + 2.0 * (neg @ Qs[nz].reshape(neg.size, n * n)).reshape(n, n) if neg.size else W
+        stack = (neg, Qs[nz], qs[nz], cs[nz])
         try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
             np.linalg.cholesky(H)
+            definite = True
         except np.linalg.LinAlgError:
-            return None
+            definite = False
+        if not definite:
+            if frame is None:
+                return None
+            out = self._slab_products(H, frame)
+            if out is None:
+                return None
+            H, (beta, Qb, qb, cb) = out
+            stack = (np.concatenate([neg, beta]), np.concatenate([Qs[nz], Qb]),
+                     np.concatenate([qs[nz], qb]), np.concatenate([cs[nz], cb]))
         w, V = np.linalg.eigh(0.5 * (H + H.T))
         if w[0] <= 1e-8 * w[-1]:
             return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
-        # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y), kept by its parts
-        obj = Objective(W, self.metric.x, stack=(neg, Qs[nz], qs[nz], cs[nz]), H=H,
+        # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) (- Σ β_i s_i(y)), kept by its parts
+        obj = Objective(W, self.metric.x, stack=stack, H=H,
                         Hinv=(V / w) @ V.T, cond=float(w[-1] / w[0]))
         res = self.convex.solve(k, Gx, hx, obj=obj, limit=limit)
         if res.status == "infeasible":
@@ -170,6 +190,49 @@ class ReverseBounds:
         if res.status != "ok" or res.y is None:
             return None
         return res.bound, res.y, piece.reverse_values(res.y)
+
+    @staticmethod
+    def _slab_products(H0, frame):
+        """Multipliers ``β`` on the slab products of ``frame`` that make ``H0`` definite.
+
+        With ``Hu = RᵀH0R`` split into the marked axes ``N`` and the others ``T``: if
+        ``Hu[T, T]`` is definite, ``H0 + 2Σ_{i∈N} β r_i r_iᵀ`` is definite exactly when the
+        Schur complement ``S = Hu[N,N] - Hu[N,T] Hu[T,T]⁻¹ Hu[T,N]`` plus ``2βI`` is; ``β`` lifts
+        ``S``'s smallest eigenvalue to a tenth of its size above zero. Returns ``(H, stacked
+        terms)`` (each term ``β (yᵀr rᵀy - (lo+hi) rᵀy + lo·hi) = -β s(y)``) or ``None``.
+        """
+        R, lo, hi, axes = frame
+        N = np.flatnonzero(axes)
+        if N.size == 0 or not (np.all(np.isfinite(lo[N])) and np.all(np.isfinite(hi[N]))):
+            return None
+        T = np.flatnonzero(~axes)
+        Hu = R.T @ H0 @ R
+        Hu = 0.5 * (Hu + Hu.T)
+        S = Hu[np.ix_(N, N)]
+        if T.size:
+            C = Hu[np.ix_(T, T)]
+            try:
+                Lc = np.linalg.cholesky(C)
+            except np.linalg.LinAlgError:
+                return None
+            B = np.linalg.solve(Lc, Hu[np.ix_(T, N)])
+            S = S - B.T @ B
+        lam = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
+        top = float(np.abs(np.diag(Hu)).max())
+        if lam >= 1e-6 * top:
+            return None  # definite along N already: H0 failed for another reason
+        b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
+        beta = np.full(N.size, b)
+        Rn = R[:, N]
+        H = H0 + 2.0 * b * (Rn @ Rn.T)
+        try:
+            np.linalg.cholesky(H)
+        except np.linalg.LinAlgError:
+            return None
+        Qb = np.einsum("ik,jk->kij", Rn, Rn)
+        qb = -(lo[N] + hi[N])[:, None] * Rn.T
+        cb = lo[N] * hi[N]
+        return H, (beta, Qb, qb, cb)
 
     def sdp_multipliers(self, k: int, Gx, hx):
         """Multipliers of the reverse constraints from the Shor SDP relaxation (Clarabel).
@@ -325,7 +388,8 @@ class ReverseBounds:
             guess = 0.5 * (lo + hi)
         return best
 
-    def ascent(self, k: int, Gx, hx, mu0: np.ndarray, live, iters: int, limit: float, done):
+    def ascent(self, k: int, Gx, hx, mu0: np.ndarray, live, iters: int, limit: float, done,
+               frame=None):
         """Joint supergradient ascent on the concave dual, Polyak steps toward ``½ limit²``.
 
         Every evaluated ``μ`` gives a valid bound (:meth:`lagrangian`); the best is kept. A
@@ -335,7 +399,7 @@ class ReverseBounds:
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
         target = 0.5 * limit * limit if math.isfinite(limit) else None
-        out = self.lagrangian(k, Gx, hx, mu, limit)
+        out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
             if out is None:
                 return best
@@ -352,7 +416,7 @@ class ReverseBounds:
             t = (target - bnd) / nrm2
             for _ in range(4):
                 trial = np.maximum(mu + t * sg, 0.0)
-                out = self.lagrangian(k, Gx, hx, trial, limit)
+                out = self.lagrangian(k, Gx, hx, trial, limit, frame)
                 if out is not None:
                     mu = trial
                     break

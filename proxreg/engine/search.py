@@ -13,6 +13,14 @@ node, one that is negative everywhere on it closes the node (no point of it is f
 live constraint enters the node's QP through two linear relaxations (the secant in its frame and
 a tangent overestimator over the box); the multipliers of the Lagrangian bound move jointly
 (supergradient steps). A piece with one reverse constraint branches in that constraint's frame.
+
+Where the answer sits on a crease (two or more holes cross), the Lagrangian's Hessian at the
+answer's multipliers is indefinite along a few directions: the piece's boxes are then boxes in
+the eigenbasis of that Hessian, and slab products along those few axes make the Lagrangian
+convex (their cost shrinks fourfold with each split of those axes only). Around each incumbent
+polished to a KKT point an exclusion ball (a second-order certificate,
+:func:`~proxreg.engine.incumbents.exclusion_ball`) closes the boxes inside it, and a box holding
+its centre is split into the cube inside the ball and the slabs around it.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ import numpy as np
 
 from ..result import ProjectionResult, Status
 from .cuts import ConvexSolver
-from .incumbents import Incumbent, InnerApproximation
+from .incumbents import Incumbent, InnerApproximation, exclusion_ball, polish_kkt
 from .messages import status_message
 from .options import Options
 from .oracle import Metric, QPOracle, to_dist
@@ -42,6 +50,7 @@ CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, e
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
+AXIS_FIRST = 0.25  # a rotated frame splits its slab axes while they are this wide relative
 
 
 @dataclass(order=True)
@@ -116,7 +125,11 @@ class Search:
         self.sdp = SdpBudget()
         self.ledger = Ledger()
         self.nodes = 0
+        self.excluded = 0  # nodes closed by an exclusion ball
         self._frame_cache: dict = {}
+        self._rot: dict = {}  # piece -> rotation of its spatial branching (or None)
+        self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
+        self._ball_of = None  # the incumbent point the last ball was computed for
         self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
     # -- small helpers ---------------------------------------------------------------------
@@ -166,8 +179,107 @@ class Search:
             }
         return fr
 
+    def _rotation(self, k: int):
+        """Return the frame of piece ``k``'s spatial branching, chosen once at its first node.
+
+        ``None`` (the axes of y) unless the incumbent lies in this piece and the Hessian of
+        the Lagrangian at its KKT multipliers, ``H* = W - 2Σ μ*_j Q_j``, is indefinite (the
+        answer sits where two or more holes cross, and no multiplier with a definite ``H``
+        bounds the node tightly). Then the frame is ``H*``'s eigenbasis ``R``: node boxes are
+        boxes of ``u = Rᵀy``, and the axes of ``H*``'s negative eigenvalues carry slab products
+        in the Lagrangian (:meth:`ReverseBounds.lagrangian`), so only those few axes need
+        splitting near the answer. Returns ``None`` or a dict of the frame's data.
+        """
+        if k in self._rot:
+            return self._rot[k]
+        rot = None
+        inc, piece = self.incumbent, self.pieces[k]
+        if inc.piece == k and inc.y is not None and len(piece.reverse) >= 2:
+            y = inc.y
+            vals = piece.reverse_values(y)
+            act = np.flatnonzero(np.abs(vals) <= 1e-6 * piece.reverse_scales2)
+            if act.size:
+                Qs, qs, _ = piece.reverse_quadratics
+                W = self.metric.W
+                cols = [2.0 * (Qs[act] @ y) + qs[act]]
+                if piece.G.shape[0]:  # active faces of the core take their share
+                    gap = piece.h - piece.G @ y
+                    on = np.abs(gap) <= 1e-9 * (1.0 + np.abs(piece.h))
+                    cols.append(-piece.G[on])
+                M = np.vstack(cols).T
+                coef = np.linalg.lstsq(M, W @ (y - self.x), rcond=None)[0]
+                mu = np.zeros(len(piece.reverse))
+                mu[act] = np.maximum(coef[:act.size], 0.0)
+                H = W - 2.0 * np.tensordot(mu, Qs, axes=1)
+                w, V = np.linalg.eigh(0.5 * (H + H.T))
+                if w[0] < -1e-9 * abs(w[-1]):
+                    rot = self._rotation_data(k, V, w < 0, mu)
+        self._rot[k] = rot
+        return rot
+
+    def _rotation_data(self, k: int, R, axes, mu):
+        fr = self._frames(k)
+        LR = np.einsum("kij,jl->kil", fr["L"], R)
+        return {
+            "R": R, "Rt": R.T.copy(), "axes": axes, "mu": mu,
+            "Rtp": np.maximum(R.T, 0.0), "Rtn": np.minimum(R.T, 0.0),
+            "LRp": np.maximum(LR, 0.0), "LRn": np.minimum(LR, 0.0),
+            "absQ": np.abs(np.einsum("kij,kil->kjl", LR, LR)),
+            "wdiag": np.sqrt(np.maximum(np.einsum("ji,jl,li->i", R, self.metric.Winv, R),
+                                        0.0)),
+            "xu": R.T @ self.x,
+        }
+
+    def _tighten_rotated(self, k: int, boxes, rd):
+        """:meth:`_tighten` for a piece whose node boxes are boxes of ``u = Rᵀy``."""
+        fr = self._frames(k)
+        Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
+        ylo, yhi = fr["bbox"]
+        best = self.incumbent.d
+        x = self.x
+        fin = math.isfinite(best)
+        if fin:
+            Rad = best * (1 + 1e-9) + 1e-12
+            ylo = np.maximum(ylo, x - Rad * fr["wdiag"])
+            yhi = np.minimum(yhi, x + Rad * fr["wdiag"])
+            zc = fr["L"] @ x + fr["l"]
+            Zlo = np.maximum(Zlo, zc - Rad * fr["rad"])
+            Zhi = np.minimum(Zhi, zc + Rad * fr["rad"])
+        full = fr["full"]
+        if (len(boxes) == 2 and full.any() and np.all(np.isfinite(Zlo[full]))
+                and np.all(np.isfinite(Zhi[full]))):
+            dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
+            Ylo = (np.einsum("kij,kj->ki", fr["Mp"], dlo)
+                   + np.einsum("kij,kj->ki", fr["Mn"], dhi))
+            Yhi = (np.einsum("kij,kj->ki", fr["Mp"], dhi)
+                   + np.einsum("kij,kj->ki", fr["Mn"], dlo))
+            pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
+            ylo = np.maximum(ylo, (Ylo - pad).max(axis=0))
+            yhi = np.minimum(yhi, (Yhi + pad).min(axis=0))
+        n = self.n
+        ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
+        if np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi)):
+            ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
+            uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
+            pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
+            ulo, uhi = ul - pad, uh + pad
+        if fin:
+            ulo = np.maximum(ulo, rd["xu"] - Rad * rd["wdiag"])
+            uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
+        if len(boxes) > 2:
+            ulo, uhi = np.maximum(ulo, boxes[2]), np.minimum(uhi, boxes[3])
+        if not (np.all(np.isfinite(ulo)) and np.all(np.isfinite(uhi))):
+            return Zlo, Zhi, None
+        zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
+        zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
+        pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
+        Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
+        Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
+        return Zlo, Zhi, (ulo, uhi)
+
     def _initial_boxes(self, k: int):
         fr = self._frames(k)
+        self._rotation(k)  # fixed before the first box of the piece is built
         Zlo = np.where(fr["valid"], -np.inf, 0.0)
         Zhi = np.where(fr["valid"], np.inf, 0.0)
         return self._tighten(k, (Zlo, Zhi))
@@ -180,6 +292,9 @@ class Search:
         and, for full-rank frames, the image ``y = L_j⁻¹(z_j - l_j)`` of each constraint's box.
         Interval arithmetic only: every point of the node keeps its z_j inside the new boxes.
         """
+        rd = self._rot.get(k)
+        if rd is not None:
+            return self._tighten_rotated(k, boxes, rd)
         fr = self._frames(k)
         Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
         ylo, yhi = fr["bbox"]
@@ -228,13 +343,18 @@ class Search:
         Each bound is padded outward for rounding.
         """
         fr = self._frames(k)
+        rd = self._rot.get(k)
         c = 0.5 * (ybox[0] + ybox[1])
         r = 0.5 * (ybox[1] - ybox[0])
+        absQ = fr["absQ"]
+        if rd is not None:  # a box of u = Rᵀy: centre R c, |(Rδ)ᵀQ(Rδ)| <= rᵀ|RᵀQR|r
+            c = rd["R"] @ c
+            absQ = rd["absQ"]
         Zc = fr["L"] @ c + fr["l"]
         gc = np.sum(Zc * Zc, axis=1) + fr["a"] @ c + fr["c0"]
         grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc) + fr["a"]
-        curv = fr["absQ"].reshape(len(gc), -1) @ np.outer(r, r).ravel()
-        slope = np.abs(grad) @ r
+        curv = absQ.reshape(len(gc), -1) @ np.outer(r, r).ravel()
+        slope = np.abs(grad if rd is None else grad @ rd["R"]) @ r
         pad = 1e-12 * (np.abs(gc) + np.abs(grad) @ np.abs(c) + curv + np.abs(fr["c0"]) + 1.0)
         return gc - slope - pad, gc + slope + curv + pad, (grad, gc - grad @ c + curv + pad)
 
@@ -415,6 +535,88 @@ class Search:
             self._expand(node, heap, seq)
         return None
 
+    def _excluded(self, k: int, node: Node, ybox) -> bool:
+        """Close a node whose box lies in an exclusion ball of an incumbent (settled).
+
+        :func:`~proxreg.engine.incumbents.exclusion_ball` proves that no feasible point of the
+        piece within ``ρ0`` of the incumbent is closer (up to rounding); a node inside that
+        ball carries that bound. Balls of former incumbents stay valid.
+        """
+        inc = self.incumbent
+        if inc.y is not None and inc.y is not self._ball_of:
+            if inc.piece >= 0 and self.pieces[inc.piece].reverse:
+                pc = self.pieces[inc.piece]
+                yp = polish_kkt(pc, self.metric, inc.y)
+                if yp is not None:
+                    inc.offer(inc.piece, yp)  # a KKT point to rounding: usually a bit closer
+                    out = exclusion_ball(pc, self.metric, yp)
+                    if out is not None:
+                        self._balls.append((inc.piece, yp, out[0], out[1]))
+            self._ball_of = inc.y
+        if not self._balls:
+            return False
+        rd = self._rot.get(k)
+        lo, hi = ybox
+        for kb, yc, rho, q in self._balls:
+            if kb != k:
+                continue
+            c = yc if rd is None else rd["Rt"] @ yc
+            far = np.maximum(np.abs(lo - c), np.abs(hi - c))
+            if float(far @ far) <= rho * rho:
+                lb = max(node.bound, to_dist(q))
+                if lb >= inc.d or self._gap_ok(lb):
+                    self.ledger.settle(min(lb, inc.d))
+                    self.excluded += 1
+                    return True
+        return False
+
+    def _split_around_ball(self, node: Node, Zlo, Zhi, ybox, lbd: float, mu, heap,
+                           seq) -> bool:
+        """Split a box holding an exclusion ball's centre: the cube in the ball, slabs around.
+
+        The slabs and the cube partition the box. The cube of half width ``ρ0/√n`` about the
+        centre lies in the ball: it is settled with the ball's bound. Each slab keeps the
+        node's bound and is at least ``ρ0/√n`` from the centre along one axis, where the
+        distance grows past the gap long before the relaxations would close a box holding the
+        centre.
+        """
+        k = node.piece
+        if not self._balls:
+            return False
+        rd = self._rot.get(k)
+        lo, hi = ybox
+        n = self.n
+        for kb, yc, rho, q in reversed(self._balls):
+            if kb != k:
+                continue
+            c = yc if rd is None else rd["Rt"] @ yc
+            if np.any(c < lo) or np.any(c > hi):
+                continue
+            lb_ball = to_dist(q)
+            if not (lb_ball >= self.incumbent.d or self._gap_ok(lb_ball)):
+                continue
+            s_ = rho / math.sqrt(n) * (1.0 - 1e-9)
+            ilo, ihi = np.maximum(lo, c - s_), np.minimum(hi, c + s_)
+            if np.all(ilo <= lo) and np.all(ihi >= hi):
+                continue  # the box is inside the cube (closed on expansion)
+            self.ledger.settle(min(max(lbd, lb_ball), self.incumbent.d))
+            self.excluded += 1
+            cur_lo, cur_hi = lo.copy(), hi.copy()
+            for i in range(n):
+                if cur_lo[i] < ilo[i]:
+                    a, b = cur_lo.copy(), cur_hi.copy()
+                    b[i] = ilo[i]
+                    heapq.heappush(heap, Node(lbd, next(seq), k, (Zlo, Zhi, a, b),
+                                              node.depth + 1, mu, node.faces))
+                if cur_hi[i] > ihi[i]:
+                    a, b = cur_lo.copy(), cur_hi.copy()
+                    a[i] = ihi[i]
+                    heapq.heappush(heap, Node(lbd, next(seq), k, (Zlo, Zhi, a, b),
+                                              node.depth + 1, mu, node.faces))
+                cur_lo[i], cur_hi[i] = ilo[i], ihi[i]
+            return True
+        return False
+
     def _expand(self, node: Node, heap, seq) -> None:
         k = node.piece
         piece = self.pieces[k]
@@ -428,6 +630,8 @@ class Search:
         if not (np.all(np.isfinite(Zlo)) and np.all(np.isfinite(Zhi))):
             # no finite box (no incumbent and an unbounded core): no relaxation to branch on
             led.close(node.bound, unknown=True)
+            return
+        if ybox is not None and self._excluded(k, node, ybox):
             return
         fr = self._frames(k)
         live, empty = self._status_of_constraints(k, Zlo, Zhi)
@@ -453,10 +657,14 @@ class Search:
         else:  # branched on a constraint's frame: its slabs bound the node
             Gs = [Gf, fr["rows"], Gsec[live]]
             hs = [hf, Zhi[valid] - fr["l"][valid], fr["l"][valid] - Zlo[valid], hsec[live]]
+        rd = self._rot.get(k)
+        frame = None
         if ybox is not None:
-            eye = np.eye(self.n)
+            eye = np.eye(self.n) if rd is None else rd["Rt"]
             Gs += [eye, -eye]
             hs += [ybox[1], -ybox[0]]
+            if rd is not None:
+                frame = (rd["R"], ybox[0], ybox[1], rd["axes"])
             if tangent is not None and live.any():
                 Gs.append(-tangent[0][live])
                 hs.append(tangent[1][live])
@@ -505,7 +713,8 @@ class Search:
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
             if node.depth > 0 and ybranch:
-                qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done)
+                qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
+                                                frame)
                 lbd = max(lbd, to_dist(qb))
                 passes = 0
             for _ in range(passes):
@@ -517,6 +726,12 @@ class Search:
                         break
                 if self._done(lbd) or len(viol) == 1:
                     break
+            if frame is not None and node.depth == 0 and not self._done(lbd):
+                # from the incumbent's KKT multipliers, with slab products on the frame
+                qb, mu2, yl2 = self.bounds.ascent(k, Gx, hx, rd["mu"], live, ASCENT, inc.d,
+                                                  self._done, frame)
+                if to_dist(qb) > lbd:
+                    lbd, mu, yl = to_dist(qb), mu2, yl2
             if (self.sdp.allows(node.depth) and len(piece.reverse) > 1
                     and not self._gap_ok(lbd) and lbd < inc.d):
                 # coordinate ascent can stall on the nonsmooth dual: ask the SDP (Shor)
@@ -538,9 +753,16 @@ class Search:
             led.settle(lbd)  # within the gap: nothing to gain
             return
         if ybranch:
+            if self._split_around_ball(node, Zlo, Zhi, ybox, lbd, mu, heap, seq):
+                return
             # spatial branching on y: every constraint's box shrinks through the tightening
             ylo, yhi = ybox
-            wy = (yhi - ylo) / fr["wdiag"]
+            wy = (yhi - ylo) / (fr["wdiag"] if rd is None else rd["wdiag"])
+            if rd is not None:
+                # the slab axes first: near the answer only they need splitting
+                ax = rd["axes"]
+                if wy[ax].max() >= AXIS_FIRST * wy[~ax].max(initial=0.0):
+                    wy = np.where(ax, wy, 0.0)
             i = int(np.argmax(wy))
             width = yhi[i] - ylo[i]
             if width <= self.opts.min_box * max(1.0, float(np.abs(ybox).max())):

@@ -1,0 +1,125 @@
+"""Local certificates of the general engine near a crease of ellipsoid holes.
+
+- :func:`~proxreg.engine.incumbents.polish_kkt` (Newton on the active KKT system) and
+  :func:`~proxreg.engine.incumbents.exclusion_ball` (no feasible point within ``ρ0`` of a KKT
+  point is closer): the ball's claim is checked by SCIP on ``K ∩ ball`` and by dense samples;
+- the slab products of a rotated node box in the Lagrangian
+  (:meth:`~proxreg.engine.reverse.ReverseBounds.lagrangian` with ``frame``): the bound, at
+  multipliers where ``W - 2Σμ_jQ_j`` is indefinite, never exceeds SCIP's minimum over the box;
+- whole projections where the rotated frame and the balls engage, against SCIP.
+"""
+
+import numpy as np
+import pytest
+from oracle import enclosing_ellipsoids, scip_project  # noqa: E402
+
+import proxreg as pr
+from proxreg.engine.incumbents import exclusion_ball, polish_kkt
+from proxreg.engine.options import validate_options
+from proxreg.engine.oracle import Metric
+from proxreg.engine.search import Search
+
+
+def _answer(seed, n, k, metric=None):
+    K, x = enclosing_ellipsoids(np.random.default_rng(seed), n, k)
+    r = pr.project(K, x, metric=metric)
+    assert r.status is pr.Status.OPTIMAL
+    return K, x, r
+
+
+@pytest.mark.parametrize("seed,n,k", [(3, 2, 7), (4, 3, 6), (12, 3, 5)])
+def test_polished_point_is_a_kkt_point_and_its_exclusion_ball_holds_against_scip(seed, n, k):
+    K, x, r = _answer(seed, n, k)
+    (piece,) = K.pieces
+    metric = Metric(x, None)
+    yp = polish_kkt(piece, metric, r.x)
+    assert yp is not None
+    assert K.contains(yp, tol=1e-9)
+    assert abs(np.linalg.norm(yp - x) - r.distance) <= 1e-7 * r.distance
+    out = exclusion_ball(piece, metric, yp)
+    assert out is not None
+    rho, q = out
+    assert 0 < rho < 1 and q <= 0.5 * float((yp - x) @ (yp - x))
+    # the claim uses only the constraints active at the point: check it on the set they make
+    # alone (other holes dropped, no box), where closer points exist outside the ball
+    vals = piece.reverse_values(yp) / piece.reverse_scales2
+    act = [rc for rc, v in zip(piece.reverse, vals, strict=True) if abs(v) <= 1e-6]
+    assert len(act) >= 2
+    KA = pr.Intersection(*[pr.Complement(pr.Quadratic(rc.Q, rc.q, rc.c)) for rc in act])
+    _, d_ball, st = scip_project(KA & pr.Ball(yp, rho), x, time_limit=60, gap=1e-9)
+    assert st in ("optimal", "gaplimit"), st
+    # SCIP's feasibility tolerance is 1e-10 here: compare in relative 1e-8
+    assert d_ball >= np.sqrt(2.0 * q) * (1 - 1e-8), (d_ball, np.sqrt(2 * q))
+    # and dense samples of the ball, crowded towards its centre
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((60_000, n))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    Y = yp + u * (rho * rng.uniform(size=(60_000, 1)) ** 3)
+    inside = KA.contains(Y, tol=0.0)
+    assert inside.sum() > 100
+    assert np.all(0.5 * np.sum((Y[inside] - x) ** 2, axis=1) >= q - 1e-14)
+
+
+def test_no_exclusion_ball_without_strict_complementarity():
+    """A point on one hole's surface that is not its local closest point gets no ball."""
+    n = 2
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) - pr.Ellipsoid(np.zeros(n), np.diag([1.0, 4.0]))
+    (piece,) = K.pieces
+    x = np.zeros(n)
+    y = np.array([np.cos(0.3), 0.5 * np.sin(0.3)])  # on the surface, gradient not along y - x
+    assert exclusion_ball(piece, Metric(x, None), y) is None
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_slab_product_lagrangian_never_exceeds_scip_over_a_rotated_box(seed):
+    rng = np.random.default_rng(100 + seed)
+    n = 2 + seed % 2
+    K, x = enclosing_ellipsoids(rng, n, 5)
+    (piece,) = K.pieces
+    S = Search((piece,), x, validate_options(n))
+    R, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    c = R.T @ (x + rng.normal(size=n) * 0.4)
+    w = rng.uniform(0.05, 0.4, n)
+    lo, hi = c - w, c + w
+    Gx = np.vstack([R.T, -R.T])
+    hx = np.concatenate([hi, -lo])
+    # multipliers large enough that W - 2Σμ_jQ_j is indefinite: only slab products help
+    Qs = piece.reverse_quadratics[0]
+    lam = np.array([np.linalg.eigvalsh(Q)[-1] for Q in Qs])
+    mu = rng.uniform(0.3, 1.0, len(Qs)) / lam
+    H = np.eye(n) - 2.0 * np.tensordot(mu, Qs, axes=1)
+    assert np.linalg.eigvalsh(H)[0] < 0
+    axes = np.ones(n, dtype=bool)
+    out = S.bounds.lagrangian(0, Gx, hx, mu, np.inf, (R, lo, hi, axes))
+    assert S.bounds.lagrangian(0, Gx, hx, mu, np.inf) is None  # no bound without the slabs
+    assert out is not None
+    bound = out[0]
+    box = pr.Polytope(Gx, hx)
+    _, d, st = scip_project(K & box, x, time_limit=60, gap=1e-9)
+    if st == "infeasible":
+        return  # any bound is valid for an empty box
+    assert st in ("optimal", "gaplimit"), st
+    assert bound <= 0.5 * d**2 * (1 + 1e-9) + 1e-12
+
+
+@pytest.mark.parametrize("seed,n,k", [(21, 3, 8), (5, 2, 9)])
+def test_projections_through_the_rotated_frame_agree_with_scip(seed, n, k):
+    K, x, r = _answer(seed, n, k)
+    _, d, st = scip_project(K, x, time_limit=120, gap=1e-8)
+    assert st in ("optimal", "gaplimit"), st
+    assert abs(r.distance - d) <= 1e-6 * d + 1e-8
+    assert r.lower_bound <= d * (1 + 1e-8)
+    assert K.contains(r.x, tol=1e-9)
+
+
+def test_rotated_frame_engages_on_a_crease():
+    """The answer where two holes cross: the engine picks the rotated frame (white box)."""
+    K, x = enclosing_ellipsoids(np.random.default_rng(788), 4, 6)
+    (piece,) = K.pieces
+    S = Search((piece,), x, validate_options(4))
+    r = S.run()
+    assert r.status is pr.Status.OPTIMAL
+    rot = S._rot.get(0)
+    assert rot is not None and rot["axes"].any()
+    R = rot["R"]
+    assert np.allclose(R.T @ R, np.eye(4), atol=1e-12)
