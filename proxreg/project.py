@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -26,12 +27,39 @@ def _validate_options(K, **options) -> Options:
     return validate_options(K.dim, **options)
 
 
+_F64 = np.dtype(np.float64)
+_max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+
+
+def _plain(a: np.ndarray) -> bool:
+    """Whether every entry is finite and at most :data:`MAX_ABS` in magnitude.
+
+    Two reductions (NaN fails both comparisons), no temporary and no floating-point warning.
+    """
+    return a.size > 0 and _max_reduce(a) <= MAX_ABS and _min_reduce(a) >= -MAX_ABS
+
+
 def _point(K: Set, x) -> np.ndarray:
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (K.dim,):
+    """``x`` as a float64 array of shape ``(K.dim,)``, checked (typed errors otherwise)."""
+    t = type(x)
+    if t is np.ndarray and x.dtype is _F64 and x.shape == (K.dim,):
+        if _plain(x):  # the common call
+            return x
         if np.isfinite(x).all() and float(np.abs(x).max(initial=0.0)) <= MAX_ABS:
             return x
         _too_large(x, "x", InvalidPointError)
         raise InvalidPointError("`x` must be finite, got NaN or infinite entries")
+    if t is list or t is tuple:  # plain numbers: converted at once; anything odd, the full path
+        try:
+            a = np.array(x)
+        except (TypeError, ValueError, OverflowError):
+            a = None
+        if a is not None and a.dtype.kind in "fiu" and a.shape == (K.dim,):
+            if a.dtype is not _F64:
+                a = a.astype(np.float64)
+            if _plain(a):
+                return a
     _real(x, "x", InvalidPointError)
     try:
         p = np.asarray(x, dtype=float)
@@ -112,12 +140,52 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
             and isinstance(K, Set)):
         opts = default_options()  # the common call: validated once at import
     else:
-        opts = _validate_options(K, backend=backend, metric=metric, abs_gap=abs_gap,
-                                 rel_gap=rel_gap, min_box=min_box, max_nodes=max_nodes,
-                                 time_limit=time_limit, feas_tol=feas_tol, callback=callback,
-                                 backend_options=backend_options)
+        opts = _options(K, backend=backend, metric=metric, abs_gap=abs_gap, rel_gap=rel_gap,
+                        min_box=min_box, max_nodes=max_nodes, time_limit=time_limit,
+                        feas_tol=feas_tol, callback=callback, backend_options=backend_options)
     p = _point(K, x)
     return _project_one(K, p, opts)
+
+
+_OPTIONS_CACHE: dict = {}
+_OPTIONS_CACHE_SIZE = 32
+
+
+def _options(K, **kw) -> Options:
+    """:func:`validate_options`, remembered for repeated non-default calls (e.g. one metric).
+
+    The key holds each option's type and value, and the metric's bytes (a real ndarray only;
+    any other spelling is validated every time), so a hit is exactly the options a validation
+    would return. ``backend_options`` (a mutable dict) is never cached. Errors are never cached.
+    """
+    if not isinstance(K, Set):
+        raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
+    metric = kw["metric"]
+    if kw["backend_options"] is not None:
+        return validate_options(K.dim, **kw)
+    if metric is None:
+        mkey = None
+    elif type(metric) is np.ndarray and metric.dtype.kind in "fiu":
+        mkey = (metric.dtype.str, metric.shape, metric.tobytes())
+    else:
+        return validate_options(K.dim, **kw)
+    cb = kw["callback"]
+    key = (K.dim, mkey, id(cb), *((type(kw[k]), kw[k]) for k in _SCALAR_OPTIONS))
+    try:
+        hit = _OPTIONS_CACHE.get(key)
+    except TypeError:  # an unhashable option value: validation names it
+        return validate_options(K.dim, **kw)
+    if hit is not None and hit.callback is cb:
+        return hit
+    opts = validate_options(K.dim, **kw)
+    if len(_OPTIONS_CACHE) >= _OPTIONS_CACHE_SIZE:
+        _OPTIONS_CACHE.pop(next(iter(_OPTIONS_CACHE)))
+    _OPTIONS_CACHE[key] = opts
+    return opts
+
+
+_SCALAR_OPTIONS = ("backend", "abs_gap", "rel_gap", "min_box", "max_nodes", "time_limit",
+                   "feas_tol")
 
 
 def _unknown_options(unknown) -> None:
@@ -130,7 +198,8 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     if fr is not None:
         return project_in_frame(fr, K, p, opts, _project_direct)
     r = _project_direct(K, p, opts)
-    if float(np.abs(p).max(initial=0.0)) > FAR_POINT * opts.feas_tol:
+    far = FAR_POINT * opts.feas_tol
+    if p.size and (_max_reduce(p) > far or _min_reduce(p) < -far):
         return checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
     return r
 
@@ -138,17 +207,16 @@ def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
 def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     t0 = time.perf_counter()
     P = p.reshape(1, -1)
-    stacked = getattr(K, "_stacked", None)
-    if opts.W is None and stacked is not None:
-        return _stacked_closed_form(K, stacked, p, t0)
+    if opts.W is None:
+        stacked = K.__dict__.get("_stacked")
+        if stacked is not None:
+            return _stacked_closed_form(K, stacked, p, t0)
+    # membership first, with the set's compiled violation: a point inside ends here
+    if K._violation1(P) <= opts.feas_tol:
+        return _inside_result(K, p, opts, t0)
     cp = _active(K, opts)
     if cp is not None:  # balls and polyhedra: the compiled formula, never the normal form
-        if _active_set.violation(cp, P)[0] <= opts.feas_tol:
-            return _inside_result(K, p, opts, t0)
         return _with_piece(K, _active_set.solve(cp, p, opts, t0), opts)
-    viol = K._violation(P)[0]
-    if viol <= opts.feas_tol:
-        return _inside_result(K, p, opts, t0)
     pieces = K.pieces
     if not pieces:  # e.g. Difference(K, whole space): the normal form has no piece
         return ProjectionResult(x=np.full_like(p, np.nan), distance=np.inf, lower_bound=np.inf,
@@ -162,22 +230,16 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
             dk = float(np.sqrt(np.dot(yk - p, yk - p)))
             if dk < best:
                 best, y, idx = dk, yk, k
-        return ProjectionResult(x=y, distance=best, lower_bound=best, gap=0.0,
-                                status=Status.OPTIMAL, piece=idx, piece_label=pieces[idx].label,
-                                backend="closed-form", solve_time=time.perf_counter() - t0,
-                                point=p, message=CLOSED_FORM)
+        return ProjectionResult._exact(y, best, idx, pieces[idx].label,
+                                       time.perf_counter() - t0, p, CLOSED_FORM)
     from .engine.search import Search  # the general engine: not imported on closed-form paths
 
     return Search(pieces, p, opts).run()
 
 
 def _inside_result(K, p, opts, t0) -> ProjectionResult:
-    k = _inside_piece(K, p, opts)
-    return ProjectionResult(x=p.copy(), distance=0.0, lower_bound=0.0, gap=0.0,
-                            status=Status.OPTIMAL, piece=k,
-                            piece_label=K.pieces[k].label if k >= 0 else "",
-                            backend="closed-form", solve_time=time.perf_counter() - t0,
-                            point=p, message=INSIDE)
+    k, label = _inside_piece(K, p, opts)
+    return ProjectionResult._exact(p.copy(), 0.0, k, label, time.perf_counter() - t0, p, INSIDE)
 
 
 def _active(K: Set, opts: Options):
@@ -242,20 +304,73 @@ def _with_piece(K: Set, res: ProjectionResult, opts: Options) -> ProjectionResul
 def _stacked_closed_form(K: Set, stacked, p: np.ndarray, t0: float) -> ProjectionResult:
     """Project onto every member of a union of boxes or of balls at once (inside: distance 0)."""
     kind, a, b = stacked
+    labels = _piece_labels(K)
     if kind == "box":
-        D = np.clip(p, a, b) - p
-    else:
-        D = a - p
-        nd = np.sqrt(np.sum(D * D, axis=1))
-        D = D * (np.maximum(nd - b, 0.0) / np.maximum(nd, 1e-300))[:, None]
-    d = np.sqrt(np.sum(D * D, axis=1))
-    idx = int(np.argmin(d))
+        # per box and coordinate max(lo - p, p - hi): <= 0 everywhere exactly when p is in the
+        # box (distance 0); else its positive part is |clip(p, lo, hi) - p|, the same numbers
+        aT, bT, tiny = _box_columns(K, a, b)
+        pc = p[:, None]
+        ins = aT <= pc
+        ins &= pc <= bT
+        ins = _and_reduce(ins, axis=0)  # the members holding p exactly (distance 0)
+        idx = int(ins.argmax())
+        # the first of them is argmin of the distances, unless an earlier member's distance
+        # underflows to 0 (a coordinate within 1e-162 of a face: tiny bounds or coordinates)
+        if ins[idx] and (idx == 0 or not (tiny or _tiny_entries(p))):
+            return ProjectionResult._exact(p.copy(), 0.0, idx, labels[idx],
+                                           time.perf_counter() - t0, p, INSIDE)
+        M = np.maximum(a - p, p - b)
+        E = np.maximum(M, 0.0)
+        d = np.sqrt(np.add.reduce(E * E, axis=1))
+        idx = int(d.argmin())
+        dist = float(d[idx])
+        y = p + (np.minimum(np.maximum(p, a[idx]), b[idx]) - p) if dist > 0 else p.copy()
+        return ProjectionResult._exact(y, dist, idx, labels[idx], time.perf_counter() - t0, p,
+                                       CLOSED_FORM if dist > 0 else INSIDE)
+    D = a - p
+    nd = np.sqrt(np.add.reduce(D * D, axis=1))
+    D = D * (np.maximum(nd - b, 0.0) / np.maximum(nd, 1e-300))[:, None]
+    d = np.sqrt(np.add.reduce(D * D, axis=1))
+    idx = int(d.argmin())
     dist = float(d[idx])
-    return ProjectionResult(x=p + D[idx] if dist > 0 else p.copy(), distance=dist,
-                            lower_bound=dist, gap=0.0, status=Status.OPTIMAL, piece=idx,
-                            piece_label=K.pieces[idx].label, backend="closed-form",
-                            solve_time=time.perf_counter() - t0, point=p,
-                            message=CLOSED_FORM if dist > 0 else INSIDE)
+    if dist > 0:
+        return ProjectionResult._exact(p + D[idx], dist, idx, labels[idx],
+                                       time.perf_counter() - t0, p, CLOSED_FORM)
+    return ProjectionResult._exact(p.copy(), 0.0, idx, labels[idx], time.perf_counter() - t0,
+                                   p, INSIDE)
+
+
+_and_reduce = np.logical_and.reduce
+
+
+def _box_columns(K, a, b):
+    """Return ``(loᵀ, hiᵀ, tiny)`` of a union of boxes (cached).
+
+    Coordinates by rows (a reduction over the members runs along contiguous memory), and
+    whether a finite bound is nonzero and below 1e-140 in magnitude.
+    """
+    cols = K.__dict__.get("_box_columns")
+    if cols is None:
+        fin = np.concatenate([a[np.isfinite(a)], b[np.isfinite(b)]])
+        tiny = bool(np.any((fin != 0) & (np.abs(fin) < 1e-140)))
+        cols = K.__dict__["_box_columns"] = (np.ascontiguousarray(a.T),
+                                             np.ascontiguousarray(b.T), tiny)
+    return cols
+
+
+def _tiny_entries(p: np.ndarray) -> bool:
+    """Whether a coordinate is nonzero and below 1e-140 in magnitude."""
+    pa = np.abs(p)
+    if _min_reduce(pa) >= 1e-140:
+        return False
+    return bool(np.any((pa > 0) & (pa < 1e-140)))
+
+
+def _piece_labels(K) -> tuple:
+    labels = K.__dict__.get("_piece_labels")
+    if labels is None:
+        labels = K.__dict__["_piece_labels"] = tuple(pc.label for pc in K.pieces)
+    return labels
 
 
 def _all_closed_form(K: Set) -> bool:
@@ -266,15 +381,92 @@ def _all_closed_form(K: Set) -> bool:
     return flag
 
 
-def _inside_piece(K, p, opts) -> int:
+def _inside_piece(K, p, opts) -> tuple[int, str]:
+    """``(k, label)`` of the first normal-form piece holding ``p`` (``(-1, "")`` when none)."""
+    d = K.__dict__
+    one = d.get("_one_piece_label")
+    if one is not None:  # a normal form of one piece: the answer whatever the point
+        return 0, one
     if not _small_normal_form(K) and _active(K, opts) is not None:
-        return -1  # the normal form is never built for large sets of balls and polyhedra
-    if len(K.pieces) == 1:
-        return 0
-    for k, pc in enumerate(K.pieces):
-        if pc.violation(p.reshape(1, -1))[0] <= opts.feas_tol:
-            return k
+        return -1, ""  # the normal form is never built for large sets of balls and polyhedra
+    pieces = K.pieces
+    if len(pieces) == 1:
+        d["_one_piece_label"] = pieces[0].label
+        return 0, pieces[0].label
+    k = _first_piece(K, pieces, p.reshape(1, -1), opts.feas_tol)
+    return (k, pieces[k].label) if k >= 0 else (-1, "")
+
+
+def _first_piece(K, pieces, P: np.ndarray, tol: float) -> int:
+    """Index of the first piece with ``pc.violation(P)[0] <= tol`` (``-1`` when none).
+
+    Runs of pieces that are one box, one ball or one half-space are evaluated together:
+    boxes and balls with the same elementwise arithmetic as each leaf (the same numbers),
+    half-spaces with one matrix product whose rounding can differ from a lone half-space's in
+    the last bits: a piece within that rounding of ``tol`` is re-checked on its own.
+    """
+    blocks = K.__dict__.get("_piece_blocks")
+    if blocks is None:
+        blocks = K.__dict__["_piece_blocks"] = _piece_blocks(pieces)
+    for kind, start, data in blocks:
+        if kind == "one":
+            if data(P) <= tol:
+                return start
+        elif kind == "half":
+            AT, b, nrm, bn, leaves, eps = data
+            r = ((P @ AT - b) / nrm)[0]
+            m = eps * (math.sqrt(float(P[0] @ P[0])) + bn) + 1e-300
+            for j in np.nonzero(r <= tol + m)[0].tolist():
+                if r[j] < tol - m[j] or leaves[j]._violation1(P) <= tol:
+                    return start + j
+        else:  # stacked boxes or balls: the leaves' own numbers
+            for j, v in enumerate(data.one(P)):
+                if v <= tol:
+                    return start + j
     return -1
+
+
+def _piece_blocks(pieces) -> tuple:
+    from .sets.ball import Ball
+    from .sets.base import ConvexSet
+    from .sets.box import Box
+    from .sets.halfspace import Halfspace
+    from .sets.membership import _Balls, _Boxes
+
+    def kind(pc):
+        leaf = pc.leaves[0] if len(pc.leaves) == 1 else None
+        if (leaf is None or pc.reverse or pc.disjunctions
+                or type(leaf).residual is not ConvexSet.residual):
+            return "one"
+        t = type(leaf)
+        return {Box: "box", Ball: "ball", Halfspace: "half"}.get(t, "leaf")
+
+    out, k = [], 0
+    while k < len(pieces):
+        kd = kind(pieces[k])
+        j = k + 1
+        while kd in ("box", "ball", "half") and j < len(pieces) and kind(pieces[j]) == kd:
+            j += 1
+        leaves = [pc.leaves[0] for pc in pieces[k:j]] if kd != "one" else []
+        if j - k >= 2:
+            if kd == "half":
+                nrm = np.array([h._norm for h in leaves])
+                b = np.array([h.b for h in leaves])
+                A = np.array([h.a for h in leaves])
+                # |a·p - b| carries at most (n + 2)ε(‖a‖‖p‖ + |b|) of rounding in either
+                # evaluation, after the division by ‖a‖ (itself within ε): twice that, padded
+                eps = 4.0 * (A.shape[1] + 4) * float(np.finfo(float).eps)
+                out.append(("half", k, (np.ascontiguousarray(A.T), b, nrm, np.abs(b) / nrm,
+                                        leaves, eps)))
+            else:
+                out.append((kd, k, (_Boxes if kd == "box" else _Balls)(leaves)))
+        elif kd == "one":
+            pc = pieces[k]
+            out.append(("one", k, lambda P, pc=pc: float(pc.violation(P)[0])))
+        else:  # a lone leaf piece: max(-inf, v) is v (NaN included)
+            out.append(("one", k, leaves[0]._violation1))
+        k = j
+    return tuple(out)
 
 
 @dataclass(frozen=True, repr=False)

@@ -98,6 +98,23 @@ class ProjectionResult:
     qp_time: float = 0.0
     stats: dict | None = None
 
+    @classmethod
+    def _exact(cls, x: np.ndarray, distance: float, piece: int, piece_label: str,
+               solve_time: float, point: np.ndarray, message: str) -> ProjectionResult:
+        """Build an exact answer without a search (inside, or a closed form).
+
+        ``lower_bound = distance``, ``gap = 0``, status ``OPTIMAL``, backend ``closed-form``.
+
+        The same object as the constructor builds (every field set), without its per-field
+        checks of a frozen dataclass: the fast paths build one per call.
+        """
+        r = object.__new__(cls)
+        r.__dict__.update(x=x, distance=distance, lower_bound=distance, gap=0.0,
+                          status=Status.OPTIMAL, nodes=0, qp_solves=0, piece=piece,
+                          piece_label=piece_label, backend="closed-form", solve_time=solve_time,
+                          point=point, message=message, unknown_nodes=0, qp_time=0.0, stats=None)
+        return r
+
     @property
     def success(self) -> bool:
         """``True`` when the result is certified optimal within the requested gap."""

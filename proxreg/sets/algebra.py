@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import DimensionError, InvalidSetError
 from .base import ConvexSet, Set
+from .membership import plan_of
 
 __all__ = ["Union", "Intersection", "Complement", "Difference", "complement"]
 
@@ -71,16 +72,11 @@ class Union(Set):
             self._stacked = ("ball", np.array([c.center for c in self.sets]),
                              np.array([c.radius for c in self.sets]))
 
-    def _stacked_violation(self, P):
-        kind, a, b = self._stacked
-        if kind == "box":  # (m, k, n) -> max over n, min over k
-            V = np.maximum(a[None] - P[:, None], P[:, None] - b[None]).max(axis=2)
-        else:
-            V = np.linalg.norm(P[:, None] - a[None], axis=2) - b[None]
-        return V.min(axis=1)
-
     def _violation(self, P):
-        return _tree_violation(self, P)
+        return plan_of(self).violation(P)
+
+    def _violation1(self, P):
+        return plan_of(self).one(P)
 
     def is_convex(self) -> bool:
         """Return whether the union has a single, convex member. See :meth:`Set.is_convex`."""
@@ -111,7 +107,10 @@ class Intersection(Set):
         self.dim = self.sets[0].dim
 
     def _violation(self, P):
-        return _tree_violation(self, P)
+        return plan_of(self).violation(P)
+
+    def _violation1(self, P):
+        return plan_of(self).one(P)
 
     def is_convex(self) -> bool:
         """Return whether every member is convex. See :meth:`Set.is_convex`."""
@@ -134,21 +133,6 @@ class Intersection(Set):
 
 
 # -- iterative walks (a set built in a loop is as deep as the loop is long) --------------------
-def _tree_violation(K, P):
-    from .walk import fold
-
-    def node(c, vals):
-        red = np.minimum if isinstance(c, Union) else np.maximum
-        v = vals[0]
-        for w in vals[1:]:
-            v = red(v, w)
-        return v
-
-    if getattr(K, "_stacked", None) is not None:  # a union of many boxes or balls: at once
-        return Union._stacked_violation(K, P)
-    return fold(K, lambda c: c._violation(P), node)
-
-
 def _tree_bounding_box(K):
     from .walk import fold
 
@@ -200,6 +184,9 @@ class Complement(Set):
 
     def _violation(self, P):
         return -self.set._violation(P)
+
+    def _violation1(self, P):
+        return -self.set._violation1(P)
 
     def to_dict(self) -> dict:
         """See :meth:`Set.to_dict`."""

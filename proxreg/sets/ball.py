@@ -41,7 +41,7 @@ class Ball(QuadraticLeaf):
 
     def _violation(self, P):
         D = P - self.center
-        return np.sqrt(np.sum(D * D, axis=-1)) - self.radius
+        return np.sqrt(np.add.reduce(D * D, axis=-1)) - self.radius
 
     def project_closed_form(self, P):
         """See :meth:`ConvexSet.project_closed_form`."""

@@ -56,6 +56,16 @@ class Set:
     def _violation(self, P: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _violation1(self, P: np.ndarray) -> float:
+        """Return the violation of the single row of ``P`` (shape ``(1, n)``) as a float.
+
+        Unchecked input.
+
+        Equal to ``_violation(P)[0]``; trees and curved leaves compute it without arrays of
+        results (the fast path of a projection that ends at the root).
+        """
+        return float(self._violation(P)[0])
+
     # -- structure --------------------------------------------------------------------------
     def is_convex(self) -> bool:
         """Whether the set is convex by construction (a rule, not a geometric test)."""

@@ -41,7 +41,7 @@ class Box(ConvexSet):
         self.dim = self.lo.size
 
     def _violation(self, P):
-        return np.max(np.maximum(self.lo - P, P - self.hi), axis=-1)
+        return np.maximum.reduce(np.maximum(self.lo - P, P - self.hi), axis=-1)
 
     def project_closed_form(self, P):
         """See :meth:`ConvexSet.project_closed_form`."""

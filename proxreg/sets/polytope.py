@@ -35,7 +35,7 @@ class Polytope(ConvexSet):
         self.dim = A.shape[1]
 
     def _violation(self, P):
-        return np.max((P @ self.A.T - self.b) / self._norms, axis=-1)
+        return np.maximum.reduce((P @ self.A.T - self.b) / self._norms, axis=-1)
 
     def linear_rows(self):
         """See :meth:`ConvexSet.linear_rows`: unit rows (tolerances are distances)."""

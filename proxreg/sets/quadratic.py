@@ -13,6 +13,8 @@ from .reverse import ReverseConstraint
 
 __all__ = ["Quadratic", "QuadraticLeaf"]
 
+_add_reduce = np.add.reduce
+
 
 class QuadraticLeaf(ConvexSet):
     """Base of leaves given by one convex quadratic inequality ``f(y) = yᵀQy + qᵀy + c <= 0``.
@@ -190,6 +192,36 @@ class QuadraticLeaf(ConvexSet):
             return -np.inf  # unbounded below along the null space of Q
         return float(self.f(y))
 
+    def _violation_form(self):
+        """Return ``(diag(Q) or None, q or None, c)``, cached.
+
+        A diagonal ``Q`` (cylinders) is an elementwise product, a zero ``q`` no term at all.
+        """
+        form = self.__dict__.get("_violation_form_cache")
+        if form is None:
+            Q = self._Q
+            d = np.diag(Q).copy() if np.count_nonzero(Q - np.diag(np.diag(Q))) == 0 else None
+            q = self._q if np.any(self._q) else None
+            form = self.__dict__["_violation_form_cache"] = (d, q, float(self._c))
+        return form
+
+    def _violation_parts(self, P: np.ndarray):
+        """``(Σ (PQ)∘P + P·q, Σ ∇f²)`` at each row of ``P`` (``∇f = 2PQ + q``).
+
+        With ``q = 0`` the gradient's square is ``4 Σ (PQ)²``: the factor, a power of two, is
+        applied by the caller (exact). One function for one row and for many: the same
+        arithmetic, so :meth:`_violation1` is ``_violation(P)[0]`` to the last bit.
+        """
+        d, q, _ = self._violation_form()
+        PQ = P * d if d is not None else P @ self._Q
+        s1 = _add_reduce(PQ * P, axis=-1)
+        if q is None:
+            return s1, _add_reduce(PQ * PQ, axis=-1)
+        grad = 2.0 * PQ + q
+        # P·q elementwise, not a product: a BLAS kernel picked by the number of rows would
+        # round one row and many differently
+        return s1 + _add_reduce(P * q, axis=-1), _add_reduce(grad * grad, axis=-1)
+
     def _violation(self, P: np.ndarray) -> np.ndarray:
         """``f(y)/‖∇f(y)‖``: the distance to ``{f <= 0}`` to first order, and a lower bound on it.
 
@@ -197,18 +229,42 @@ class QuadraticLeaf(ConvexSet):
         ``‖y‖² - 1`` give the same violation); ``-inf`` at a minimiser of ``f`` inside, ``+inf``
         where ``f > 0`` and ``∇f = 0`` (an empty leaf).
         """
-        d = self.__dict__.get("_diag_cache", False)
-        if d is False:  # cache diag(Q) when Q is diagonal (cylinders): an elementwise product
-            Q = self._Q
-            d = np.diag(Q).copy() if np.count_nonzero(Q - np.diag(np.diag(Q))) == 0 else None
-            self.__dict__["_diag_cache"] = d
-        PQ = P * d if d is not None else P @ self._Q
-        fy = np.sum(PQ * P, axis=-1) + P @ self._q + self._c
-        grad = 2.0 * PQ + self._q
-        nrm = np.sqrt(np.sum(grad * grad, axis=-1))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = np.where(nrm > 0, fy / np.where(nrm > 0, nrm, 1.0), np.sign(fy) * np.inf)
-        return np.where(fy == 0, 0.0, v)
+        if P.shape[0] == 1:
+            return np.array([self._quadratic_violation1(P)])
+        s1, g2 = self._violation_parts(P)
+        _, q, c = self._violation_form()
+        fy = s1 + c
+        nrm = np.sqrt(g2)
+        if q is None:
+            nrm = 2.0 * nrm
+        v = np.copysign(np.inf, fy)  # where ∇f = 0: ±inf, the sign of f
+        np.divide(fy, nrm, out=v, where=nrm > 0)  # no 0/0 evaluated: no warning to silence
+        v[fy != fy] = np.nan
+        v[fy == 0] = 0.0
+        return v
+
+    def _violation1(self, P: np.ndarray) -> float:
+        """:meth:`_violation` of the single row of ``P``, a float.
+
+        A subclass with its own :meth:`_violation` (a ball, an ellipsoid) is evaluated by it.
+        """
+        if type(self)._violation is not QuadraticLeaf._violation:
+            return float(self._violation(P)[0])
+        return self._quadratic_violation1(P)
+
+    def _quadratic_violation1(self, P: np.ndarray) -> float:
+        """``f/‖∇f‖`` at the single row of ``P``: the arithmetic of :meth:`_violation`."""
+        s1, g2 = self._violation_parts(P)
+        _, q, c = self._violation_form()
+        f = float(s1[0]) + c
+        g = math.sqrt(g2[0]) if g2[0] >= 0 else math.nan
+        if q is None:
+            g = 2.0 * g
+        if f == 0:
+            return 0.0
+        if g > 0:
+            return f / g
+        return math.copysign(math.inf, f) if f == f else math.nan
 
 
 class Quadratic(QuadraticLeaf):
