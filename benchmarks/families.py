@@ -26,6 +26,8 @@ import proxreg as pr  # noqa: E402
 
 __all__ = ["enclosed_case", "swiss_cheese", "obstacle_case", "ellipsoid_cluster",
            "enclosing_ellipsoids", "outside_polytope", "decoy_union", "tie_cases", "transform",
+           "halfspace_unions", "overlapping_obstacles", "ball_minus_boxes", "ellipsoid_ties",
+           "outside_ellipsoid_halfspace",
            "VARIANTS", "with_variants", "fisher", "random_spd", "rotated_spd", "thousand_leaves",
            "time_median", "TOUR", "tour_timings"]
 
@@ -122,6 +124,58 @@ def tie_cases():
         K = K - pr.Ball(0.6 * c, 0.75)
     out.append((K, np.zeros(3)))
     return out
+
+
+def halfspace_unions(rng, n, k):
+    """``[-2, 2]^n`` ∩ ``k`` unions of two half-spaces ``a·y <= -0.3`` (unit ``a``); the point
+    near the origin violates every union, and the optimum combines faces of several."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    for _ in range(k):
+        a1, a2 = rng.standard_normal(n), rng.standard_normal(n)
+        K = K & (pr.Halfspace(a1 / np.linalg.norm(a1), -0.3)
+                 | pr.Halfspace(a2 / np.linalg.norm(a2), -0.3))
+    return K, rng.normal(size=n) * 0.05
+
+
+def overlapping_obstacles(rng, n, m, inside=3):
+    """``[-2, 2]^n`` minus ``m`` boxes, ``inside`` of which overlap around the point."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    x = rng.uniform(-1, 1, n)
+    for j in range(m):
+        c = x + rng.uniform(-0.3, 0.3, n) if j < inside else rng.uniform(-2, 2, n)
+        K = K - pr.Box(c - rng.uniform(0.1, 0.6, n), c + rng.uniform(0.1, 0.6, n))
+    return K, x
+
+
+def ball_minus_boxes(rng, n, m):
+    """A ball of radius 2 minus ``m`` boxes; the point inside the first one."""
+    K = pr.Ball(np.zeros(n), 2.0)
+    first = None
+    for _ in range(m):
+        c = rng.uniform(-1.2, 1.2, n)
+        b = pr.Box(c - rng.uniform(0.1, 0.6, n), c + rng.uniform(0.1, 0.6, n))
+        first = b if first is None else first
+        K = K - b
+    return K, first.lo + rng.uniform(0.2, 0.8, n) * (first.hi - first.lo)
+
+
+def ellipsoid_ties(rng, n):
+    """A box minus two mirror-image ellipsoid holes, the point midway (two equal answers)."""
+    S = rotated_spd(rng, n, 0.4, 0.8)
+    e = np.zeros(n)
+    e[0] = 0.3
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n)) - pr.Ellipsoid(e, S) - pr.Ellipsoid(-e, S)
+    return K, np.zeros(n)
+
+
+def outside_ellipsoid_halfspace(rng, n):
+    """The outside of a rotated ellipsoid ∩ a half-space near its centre; the point inside."""
+    c = rng.uniform(-1, 1, n)
+    a = rng.standard_normal(n)
+    a /= np.linalg.norm(a)
+    K = pr.Complement(pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 2.0))) & pr.Halfspace(
+        a, float(a @ c) + 0.2)
+    return K, c + rng.normal(size=n) * 0.1
 
 
 def fisher(rng, n, cond):

@@ -13,8 +13,12 @@ with 15–50 round holes, 2–3-D), obstacle fields (a box minus 10–30 boxes, 
 unions of 70–140 mostly far decoys plus a few near pieces (3–20-D), ties and tangencies, a ball
 hole through the faces of a 6–30-D box (the point near the corner it contains), and the
 families of the first benchmark; then every case again scaled by 1e-3 and by 1e3 and shifted by
-1e3. Also: a set of 1 000 leaves in 50-D, set-up time and memory against the number of leaves,
-the README tour set cold (a fresh process, imports included) and warm, and root-ending calls.
+1e3. The kinds ``benchmarks/unseen.py`` found slow or unfinished are families too: intersections of
+unions of half-spaces, obstacle fields with the point in several overlapping obstacles, a ball
+minus boxes, two mirror-image ellipsoid holes with the point midway, and the outside of an
+ellipsoid cut by a half-space. Also: a set of 1 000 leaves in 50-D, set-up time and memory against
+the number of leaves, the README tour set cold (a fresh process, imports included) and warm, and
+root-ending calls.
 
 Every figure is measured in the same run: proxreg's time is the median of ``--repeats`` calls,
 SCIP and Gurobi (if its size-limited licence accepts the model) solve the MIQCQP written from the
@@ -40,12 +44,17 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from families import (  # noqa: E402
+    ball_minus_boxes,
     decoy_union,
     ellipsoid_cluster,
+    ellipsoid_ties,
     enclosed_case,
     enclosing_ellipsoids,
+    halfspace_unions,
     obstacle_case,
+    outside_ellipsoid_halfspace,
     outside_polytope,
+    overlapping_obstacles,
     swiss_cheese,
     thousand_leaves,
     tie_cases,
@@ -149,6 +158,18 @@ def new_families(rng, add, quick):
     hr = np.random.default_rng(20261216)  # its own stream: the other families keep their cases
     for n in ((8, 16) if quick else (6, 8, 12, 16, 20, 30)):
         add("hole through box faces", *corner_hole(hr, n, 3))
+    # kinds benchmarks/unseen.py found slow, unfinished or slower than SCIP (own stream)
+    ur = np.random.default_rng(20261217)
+    for n in ((3, 6, 12) if quick else (2, 3, 4, 6, 10, 20)):
+        add("half-space unions", *halfspace_unions(ur, n, int(ur.integers(3, 8))))
+    for n in ((4, 8) if quick else (3, 4, 6, 8)):
+        for _ in range(k):
+            add("overlapping obstacles", *overlapping_obstacles(ur, n, int(ur.integers(10, 31))))
+    for n in ((4, 8) if quick else (3, 4, 6, 8, 10)):
+        add("ball minus boxes (in one)", *ball_minus_boxes(ur, n, int(ur.integers(3, 10))))
+    for n in (2, 3):
+        add("ellipsoid ties", *ellipsoid_ties(ur, n))
+        add("outside ellipsoid ∩ half-space", *outside_ellipsoid_halfspace(ur, n))
 
 
 def corner_hole(rng, n, holes):

@@ -78,6 +78,11 @@ _BATCH_DIM = 64  # sphere nodes in affine hulls of at most this dimension: batch
 _SOCP_DIM = 4    # sphere nodes of larger affine hulls get the convex relaxation first
 _CHUNK = 4096    # (rows × boundaries) per array pass of the batched subtree search
 _MIN_ROWS = 48   # rows of a batched level processed together at least
+_DISJ_MIN = 2    # polyhedral formulas with this many ORs violated at x: disjunctive branching
+_DISJ_NODES = 400  # ... and at most this many internal nodes (each node walks the formula)
+_BALL_ROUNDS = 30  # QP rounds per node of the disjunctive search with mandatory balls
+_POOL = 200      # tangent half-spaces of mandatory balls kept (the most recent)
+_PLAIN_BUDGET = 16  # nodes of the active-set search on a polyhedral formula before switching
 
 
 class Stats:
@@ -177,6 +182,7 @@ class _Search:
         self.G = pb.G
         self.hc = pb.h - pb.G @ x if pb.G.shape[0] else np.zeros(0)
         self.heap: list = []
+        self.budget = None  # a node count after which a polyhedral search switches over
 
     # -- evaluation -----------------------------------------------------------------------------
     def _viol(self, Y):
@@ -229,6 +235,9 @@ class _Search:
         st.nodes += 1
         o = sh.opts
         stop = None
+        if self.budget is not None and st.nodes > self.budget:
+            st.nodes -= 1
+            raise _Budget
         if st.nodes > o.max_nodes:
             stop = Status.NODE_LIMIT
         elif sh.deadline is not None and time.perf_counter() > sh.deadline:
@@ -1177,6 +1186,372 @@ class _Search:
         return _Node(S, last, N2, p2, SPHERE, bound, q=q, rho=rho, pure=node.pure)
 
 
+class _Disjunctive(_Search):
+    r"""Best-first branching on the disjunctions of a polyhedral formula (no sphere atom).
+
+    A node commits one member of some OR nodes of the formula; its *mandatory* atoms are those
+    reached from the root through AND nodes and committed members, and its relaxation is the QP
+    ``min ‖y‖ s.t. every mandatory half-space`` (centred at ``x``). Its lower bound is the dual
+    function evaluated by proxreg at the backend's multipliers (weak duality). The relaxation's
+    minimiser either satisfies the formula (an incumbent; the node is closed with its bound) or
+    violates an uncommitted OR node, whose members become the children: every point of the node
+    satisfies some member, so the children cover it. A child adding atoms violated by ``v`` at
+    the parent's minimiser ``y*`` is bounded by ``sqrt(lb² + (v - δ)²)`` (strong convexity:
+    ``½‖y‖² >= ½‖y*‖² + ½‖y - y*‖²`` on the parent's polyhedron; ``δ`` bounds ``‖y - y*‖`` for
+    the backend's point). An empty relaxation is pruned only through a Farkas-type certificate
+    evaluated by proxreg; a node it cannot resolve (a failing backend, a bound below the
+    incumbent without a minimiser) hands the whole member to the active-set search, which is
+    complete without any QP.
+
+    Used for sets of half-spaces whose point violates several disjunctions at once (unions of
+    half-spaces, overlapping obstacles), where the active sets of the optimum combine boundaries
+    of different disjunctions and enumerating them costs far more than a few QPs.
+    """
+
+    def run(self, root_bound: float):
+        pb = self.pb
+        self.nl = pb.n_atoms
+        Gs = pb.lsgn[:, None] * pb.A
+        self.Gall, self.hall = Gs, pb.lsgn * self.bc  # atom h: Gall[h]·y <= hall[h] (centred)
+        self._opt_cache: dict = {}
+        self._emin = None
+        lo, hi = pb.hull  # (padded) every point of the member lies in it
+        far = np.maximum(np.abs(lo - self.x), np.abs(hi - self.x))
+        self.rmax = float(np.sqrt(far @ far)) * (1.0 + 1e-9) if np.all(np.isfinite(far)) \
+            else math.inf
+        # mandatory balls (the only sphere atoms this search admits): outer approximation by
+        # tangent half-spaces, valid for the whole member, kept in one pool
+        self.balls = np.asarray(pb.mand_sph, dtype=np.intp)
+        self.pool_G = np.zeros((0, self.n))
+        self.pool_h = np.zeros(0)
+        heap, sh = self.heap, self.sh
+        self._node({}, root_bound)
+        while heap:
+            top = heap[0][0]
+            if top >= sh.cut():
+                sh.pruned = min(sh.pruned, top)
+                return
+            bound, _, _, choices = heapq.heappop(heap)
+            self._node(choices, bound)
+
+    def _walk(self, choices):
+        pb, nl = self.pb, self.nl
+        ops, kids = pb.ops, pb.kids
+        mand, opn = [], []
+        stack = [pb.root]
+        while stack:
+            v = stack.pop()
+            if v < nl:
+                mand.append(v)
+                continue
+            j = v - nl
+            if ops[j] == 0:  # AND
+                stack.extend(kids[j])
+            else:
+                c = choices.get(v)
+                if c is None:
+                    opn.append(v)
+                else:
+                    stack.append(c)
+        return mand, opn
+
+    def _atoms_of(self, v, choices):
+        """Return the atoms a member ``v`` makes mandatory (through ANDs and commitments)."""
+        if v < self.nl:
+            return [v]
+        pb, nl = self.pb, self.nl
+        out, stack = [], [v]
+        while stack:
+            u = stack.pop()
+            if u < nl:
+                out.append(u)
+                continue
+            j = u - nl
+            if pb.ops[j] == 0:
+                stack.extend(pb.kids[j])
+            elif u in choices:
+                stack.append(choices[u])
+        return out
+
+    def _node(self, choices, bound):
+        sh = self.sh
+        self._limits(bound)
+        mand, opn = self._walk(choices)
+        cut = self._cuts(opn)
+        if cut is None:  # an open disjunction has no member within the incumbent's reach
+            sh.pruned = min(sh.pruned, max(sh.U, bound))
+            return
+        forced, Gc, hcut = cut
+        M = np.asarray(sorted(set(mand) | set(forced)), dtype=np.intp)
+        M = M[M < self.pb.mh]  # mandatory balls enter through their tangent pool
+        for _ in range(_BALL_ROUNDS):
+            out = self._poly_qp(M, np.vstack([Gc, self.pool_G]),
+                                np.concatenate([hcut, self.pool_h]))
+            if out is None:  # backend failure: the active-set search takes the member over
+                raise _Budget
+            y, lb, delta = out
+            if y is None:  # a certificate bounds the node, no minimiser: nothing to search
+                v = max(lb, bound)
+                if v > self.rmax:  # farther than every point of the mandatory box: empty
+                    v = math.inf
+                if v < sh.cut():  # a bound below the incumbent's cut: unresolved here
+                    raise _Budget
+                sh.pruned = min(sh.pruned, v)
+                return
+            lb = max(lb, bound)
+            if lb >= sh.cut():
+                sh.pruned = min(sh.pruned, lb)
+                return
+            if not self._ball_cuts(y):
+                break
+            # y outside a mandatory ball: its radial projection onto the balls is a candidate;
+            # when it is within the gap of the node's bound the node is closed
+            z = self._pull(y)
+            if self._offer(z.reshape(1, -1)) and sh.U - lb <= sh.gap(sh.U):
+                sh.pruned = min(sh.pruned, lb)
+                return
+        V = self._viol(y.reshape(1, -1))
+        if self._offer(y.reshape(1, -1), V):
+            sh.pruned = min(sh.pruned, lb)  # nothing in this node is nearer than lb
+            return
+        vals = self.pb.evaluate(V[:, 0] - self.tol, all_nodes=True)
+        cands = [v for v in opn if vals[v] > 0.0]
+        if not cands:  # the point misses a mandatory row by more than its tolerance
+            raise _Budget
+        v = max(cands, key=lambda u: vals[u])
+        Vy = V[:, 0]
+        E = self._emin
+        for k in self.pb.kids[v - self.nl]:
+            at = self._atoms_of(k, choices)
+            if at and E is not None and float(E[at].max()) > 0.0:
+                continue  # this member misses the incumbent's reach: nothing better there
+            viol = max((float(Vy[a]) for a in at), default=0.0) - delta
+            cb = math.sqrt(lb * lb + viol * viol) if viol > 0 else lb
+            if cb >= sh.cut():
+                sh.pruned = min(sh.pruned, cb)
+                continue
+            ch = dict(choices)
+            ch[v] = k
+            self._push(cb, 0, ch)
+
+    def _ball_cuts(self, y) -> bool:
+        """Add tangent half-spaces of the mandatory balls that ``y`` violates (True if any).
+
+        At the projection ``c + R u`` of ``y`` onto the ball (``u`` the unit direction from the
+        centre ``c``): every point ``z`` of the ball has ``u·(z - c) <= ‖z - c‖ <= R``.
+        """
+        if not self.balls.size:
+            return False
+        mh = self.pb.mh
+        C = self.Cc[self.balls]
+        D = y[None, :] - C
+        nd = np.sqrt(np.sum(D * D, axis=1))
+        R = self.pb.R[self.balls]
+        bad = nd - R > self.tol[mh + self.balls]
+        if not bad.any():
+            return False
+        u = D[bad] / nd[bad, None]
+        off = np.sum(u * C[bad], axis=1) + R[bad] * (1.0 + 1e-15) + self.tol[mh + self.balls][bad]
+        self.pool_G = np.vstack([self.pool_G, u])[-_POOL:]
+        self.pool_h = np.concatenate([self.pool_h, off])[-_POOL:]
+        return True
+
+    def _pull(self, y):
+        """Return ``y`` moved radially onto each mandatory ball it lies outside of, in turn."""
+        z = y.copy()
+        for b in self.balls:
+            c = self.Cc[b]
+            d = z - c
+            nd = float(np.sqrt(d @ d))
+            R = float(self.pb.R[b])
+            if nd > R:
+                z = c + d * (R / nd)
+        return z
+
+    def _options(self, v):
+        """Per member of the OR node ``v``: its atom children (``None``: a member without)."""
+        c = self._opt_cache.get(v)
+        if c is None:
+            pb, nl = self.pb, self.nl
+            c = []
+            for k in pb.kids[v - nl]:
+                if k < nl:
+                    c.append(np.array([k], dtype=np.intp))
+                elif pb.ops[k - nl] == 0:
+                    at = [a for a in pb.kids[k - nl] if a < nl]
+                    c.append(np.asarray(at, dtype=np.intp) if at else None)
+                else:
+                    c.append(None)
+            self._opt_cache[v] = c
+        return c
+
+    def _cuts(self, opn):
+        r"""Return valid rows from the open disjunctions, over the box ``B`` of better points.
+
+        ``B`` is the mandatory box hull intersected with ``[-U, U]^n`` (centred; ``U`` the
+        incumbent). A member ``f`` of an OR node is represented by one of its atoms
+        ``g·y <= h`` (loosened by its tolerance), the one with the largest ``E = min_B g·y - h``;
+        ``E > 0``: the member has no point in ``B`` and is dropped. Members left: none -- nothing
+        in the node improves (``None`` is returned); one -- its atom is mandatory; several, each
+        with ``D = max_B g·y - h > 0`` -- the disjunctive (big-M) row
+        ``Σ_f (h_f - g_f·y) / D_f >= 1 - k`` holds at every point of ``B`` satisfying a member
+        (its term is ``>= 1``, every other term ``>= 0`` on ``B``). Returns
+        ``(forced atoms, rows, offsets)``.
+        """
+        n = self.n
+        self._emin = None
+        forced: list = []
+        if not opn:
+            return forced, np.zeros((0, n)), np.zeros(0)
+        lo, hi = self.pb.hull
+        lo, hi = lo - self.x, hi - self.x
+        U = self.sh.U
+        if math.isfinite(U):
+            r = U * (1.0 + 1e-9) + 1e-300
+            lo, hi = np.maximum(lo, -r), np.minimum(hi, r)
+        G, h = self.Gall, self.hall + self.tol[:self.pb.mh]
+        with np.errstate(invalid="ignore"):
+            gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
+            gmax = np.where(G > 0, G * hi, np.where(G < 0, G * lo, 0.0)).sum(axis=1)
+        E, D = gmin - h, gmax - h
+        self._emin = E
+        rows, offs = [], []
+        for v in opn:
+            reps = []
+            usable = True
+            for at in self._options(v):
+                if at is None:
+                    usable = False
+                    break
+                j = at[int(np.argmax(E[at]))]
+                if E[j] <= 0.0:
+                    reps.append(j)
+            if not usable:
+                continue
+            if not reps:
+                return None
+            R = np.asarray(reps, dtype=np.intp)
+            if len(reps) == 1:
+                forced.append(reps[0])
+                continue
+            Dr = D[R]
+            if not np.all(np.isfinite(Dr)) or np.any(Dr <= 0.0):
+                continue  # a member holds on all of B (or B is unbounded along it): no row
+            c = (G[R] / Dr[:, None]).sum(axis=0)
+            d = float((h[R] / Dr).sum()) + (len(reps) - 1)
+            nc = float(np.sqrt(c @ c))
+            if nc <= 1e-12 * float(np.abs(G[R] / Dr[:, None]).sum()):
+                continue
+            rows.append(c / nc)
+            offs.append(d / nc * (1.0 + 1e-12) + 1e-15)
+        if not rows:
+            return forced, np.zeros((0, n)), np.zeros(0)
+        return forced, np.array(rows), np.array(offs)
+
+    def _poly_qp(self, M, Gc=None, hcut=None):
+        """Solve ``min ‖y‖`` over the atoms ``M``.
+
+        Returns ``(y, lb, delta)``; ``(None, lb, 0)`` when a certificate bounds the node at or
+        above the incumbent's cut (``lb = inf``: empty); ``None`` when nothing is usable.
+        """
+        from ..backends import QPStatus, get_backend
+
+        sh = self.sh
+        n = self.n
+        G, hc, tolr = self.Gall[M], self.hall[M], self.tol[M]
+        if Gc is not None and Gc.shape[0]:
+            G, hc = np.vstack([G, Gc]), np.concatenate([hc, hcut])
+            tolr = np.concatenate([tolr, 1e-9 * (1.0 + np.abs(hcut))])
+        U = sh.U
+        keep = hc < U  # a row farther than the incumbent cannot bind at an improving point
+        G, hc, tolr = G[keep], hc[keep], tolr[keep]
+        if G.shape[0] == 0 or np.all(hc >= 0.0):
+            y = np.zeros(n)  # x itself satisfies every kept row
+            return y, 0.0, 0.0
+        backend = get_backend(self.backend)
+        t0 = time.perf_counter()
+        sol = backend.solve(np.eye(n), np.zeros(n), G, hc, np.zeros((0, n)), np.zeros(0),
+                            **sh.opts.backend_options)
+        sh.stats.qp_time += time.perf_counter() - t0
+        sh.stats.qp_solves += 1
+        ok = (sol is not None and sol.status is QPStatus.OPTIMAL and sol.y is not None
+              and sol.lam is not None and np.all(np.isfinite(sol.y)))
+        if ok:
+            lam = np.maximum(np.nan_to_num(sol.lam, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+            g = G.T @ lam
+            t1 = float(lam @ hc)
+            gg = 0.5 * float(g @ g)
+            val = -gg - t1
+            val -= 1e-13 * (gg + abs(t1))
+            lb = math.sqrt(2.0 * val) if val > 0 else 0.0
+            y = np.asarray(sol.y, dtype=float)
+            if np.any(G @ y - hc > tolr):  # the bound holds, the point is unusable
+                return (None, lb, 0.0) if lb >= sh.cut() else None
+            delta = math.sqrt(max(float(y @ y) - 2.0 * val, 0.0))
+            return y, lb, delta
+        # no minimiser: a Farkas-type ray proves the relaxation empty or far, or nothing
+        lam = self._farkas(G, hc, backend)
+        if lam is None:
+            return None
+        g = G.T @ lam
+        t1 = float(lam @ hc)
+        # dual at s·lam, maximised over s >= 0: (λ·h)² / (2‖Gᵀλ‖²), so ‖y‖ >= -λ·h / ‖Gᵀλ‖;
+        # ‖Gᵀλ‖ rounded up by its own rounding (never zero: the bound stays finite)
+        ng = float(np.sqrt(g @ g)) + 4e-16 * float(np.linalg.norm(np.abs(G).T @ lam))
+        slack = 1e-12 * (float(np.abs(lam) @ np.abs(hc)) + 1e-300)
+        if -t1 <= slack or ng == 0.0:
+            return None
+        # every point of the node is at least lb away; below the incumbent's cut that bound
+        # stays in the ledger (the caller decides)
+        return None, (-t1 - slack) / ng * (1.0 - 1e-12), 0.0
+
+
+class _Budget(Exception):
+    """A search of a polyhedral member hands it over (see :func:`_run_member`)."""
+
+
+def _violated_ors(pb, x) -> int:
+    """Count the OR nodes of a polyhedral formula violated at ``x`` (-1: not polyhedral)."""
+    if (pb.mh == 0 or pb.n_nodes == 0 or pb.n_nodes > _DISJ_NODES
+            or pb.mand_sph.size != pb.ms or np.any(pb.ssgn[pb.mand_sph] < 0)):
+        return -1  # only half-spaces, and balls every point of the member lies in
+    V = pb.violations(x.reshape(1, -1))[:, 0]
+    vals = pb.evaluate(V, all_nodes=True)
+    nl = pb.n_atoms
+    return sum(1 for j, op in enumerate(pb.ops) if op == 1 and vals[nl + j] > 0.0)
+
+
+def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> None:
+    """Search one member: active sets, or branching on disjunctions for polyhedral formulas.
+
+    A polyhedral formula whose point violates ``_DISJ_MIN`` or more OR nodes is searched by
+    :class:`_Disjunctive` at once. With fewer, the active-set search usually ends in one or two
+    nodes; it gets ``_PLAIN_BUDGET`` of them, and when they do not suffice the member is searched
+    again from scratch by :class:`_Disjunctive` (the incumbent kept, the abandoned search's
+    ledger entries dropped: the second search covers the whole member). When the disjunctive
+    search meets a node it cannot resolve, the active-set search covers the member in the same
+    way, without a budget.
+    """
+    k = _violated_ors(pb, x)
+    if k < 0:
+        _Search(pb, x, sh, member, backend).run(root_bound)
+        return
+    floor, pruned = sh.floor, sh.pruned
+    if k < _DISJ_MIN:
+        s = _Search(pb, x, sh, member, backend)
+        s.budget = sh.stats.nodes + _PLAIN_BUDGET
+        try:
+            s.run(root_bound)
+            return
+        except _Budget:
+            sh.floor, sh.pruned = floor, pruned
+    try:
+        _Disjunctive(pb, x, sh, member, backend).run(root_bound)
+    except _Budget:  # a node it cannot resolve (a failing backend): the active-set search
+        sh.floor, sh.pruned = floor, pruned  # covers the whole member, QP failures included
+        _Search(pb, x, sh, member, backend).run(root_bound)
+
+
 def _perp_norms(rows, N):
     """``‖(I - NNᵀ) a‖`` for unit rows ``a`` (and ``rows @ N``), exact where it is small."""
     if N.shape[1] == 0:
@@ -1484,10 +1859,10 @@ def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
                     break
                 rest = float(lbs[order[pos + 1]]) if pos + 1 < order.size else math.inf
                 sh.stats.members += 1
-                sub = cp.problem(pb.member_refs[i])
-                _Search(sub, x, sh, int(i), backend).run(float(lbs[i]))
+                _run_member(cp.problem(pb.member_refs[i]), x, sh, int(i), backend,
+                            float(lbs[i]))
         else:
-            _Search(pb, x, sh, -1, backend).run(0.0)
+            _run_member(pb, x, sh, -1, backend, 0.0)
     except _Stop as stop:
         status = stop.status
     U = sh.U

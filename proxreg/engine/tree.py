@@ -323,6 +323,7 @@ class Problem:
         ops = cp.op[i0:i1]
         kids = [[local(v) for v in cp.kids[i]] for i in range(i0, i1)]
         self.root = local(ref)
+        self.ops, self.kids = ops, kids  # per internal node (local index minus n_atoms)
         # formula levels: every node after all of its children
         height = np.zeros(nl + self.n_nodes, dtype=int)
         for j, ks in enumerate(kids):

@@ -1,0 +1,758 @@
+"""Kinds of sets the projection benchmark does not contain, tried as a new user would.
+
+Usage::
+
+    python benchmarks/unseen.py --quick                 # every kind, a few minutes
+    python benchmarks/unseen.py --quick --seed 7        # the same kinds, other instances
+    python benchmarks/unseen.py --kinds shell,corridors # some kinds only
+    python benchmarks/unseen.py --json out.json         # also write the raw numbers
+
+``benchmarks/projection.py`` measures the families issue 7 named, with fixed seeds. This script
+draws *other kinds* of sets (spherical shells, boxes minus ellipsoids, the outside of an
+ellipsoid, balls minus boxes, polytopes minus balls, gaps between boxes, unions of polytopes and of
+boxes minus balls, polytope obstacles, corridors, cylinders minus balls, paraboloids, unions of
+half-spaces, nested complements, ``CvxpySet`` pieces with holes, weighted metrics, ties of new
+kinds, ...), each in several dimensions, with the point placed inside the set, just outside, far
+away, on a boundary, in a hole and at a tie, and again scaled by 1e3 and shifted by 1e3. The seed
+is a command-line argument: every run can draw fresh instances of every kind.
+
+On every case, in the same run: proxreg with default options (first call and the median of warm
+calls), SCIP on the MIQCQP that ``tests/oracle.py`` writes from the set tree (``--scip-time``
+limit, 1 thread), optionally Gurobi (``--gurobi``). Per kind it prints the median and worst times,
+the ratio of SCIP's median to proxreg's, how many answers are certified (``OPTIMAL``, or ``EMPTY``
+where SCIP proves the set infeasible), how many
+match SCIP's (or Gurobi's) certified optimum, and it flags every case that is
+
+* ``WRONG``: certified while SCIP's certified optimum is lower, a lower bound above it, or a point
+  that the independent membership test of ``tests/oracle.py`` rejects;
+* ``UNCERT``: any status but ``OPTIMAL``;
+* ``REFUSED``: ``project`` raised;
+* ``SLOW``: less than 10× faster than SCIP (on a case SCIP certified).
+
+A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
+(a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+import warnings
+import zlib
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path.insert(0, HERE)
+
+import oracle  # noqa: E402
+from families import fisher, random_spd, rotated_spd, transform  # noqa: E402
+
+import proxreg as pr  # noqa: E402
+
+REL, ABS = 1e-6, 1e-7
+
+
+# -- oracle twin of a second-order cone ----------------------------------------------------------
+class IndefiniteQuadratic:
+    """``yᵀQy + qᵀy + c <= 0`` with an indefinite ``Q``: a leaf only the SCIP oracle reads.
+
+    Used (at the top level of an intersection, never complemented) to write a second-order cone
+    for SCIP. Not a proxreg set.
+    """
+
+    def __init__(self, Q, q, c):
+        self.Q, self.q, self.c = np.asarray(Q, float), np.asarray(q, float), float(c)
+        self.dim = self.Q.shape[0]
+
+
+_orig_leaf_f, _orig_leaf_box, _orig_bp = oracle._leaf_f, oracle._leaf_box, oracle._boundary_points
+_orig_builder_leaf = oracle._Builder.leaf
+
+
+def _leaf_f(leaf, P):
+    if isinstance(leaf, IndefiniteQuadratic):
+        f = np.einsum("mi,ij,mj->m", P, leaf.Q, P) + P @ leaf.q + leaf.c
+        g = np.linalg.norm(2 * P @ leaf.Q + leaf.q, axis=-1)
+        return f / np.maximum(g, 1.0)
+    return _orig_leaf_f(leaf, P)
+
+
+def _leaf_box(leaf):
+    if isinstance(leaf, IndefiniteQuadratic):
+        return np.full(leaf.dim, -np.inf), np.full(leaf.dim, np.inf)
+    return _orig_leaf_box(leaf)
+
+
+def _boundary_points(leaf, x, rng, m):
+    if isinstance(leaf, IndefiniteQuadratic):
+        return np.zeros((0, leaf.dim))
+    return _orig_bp(leaf, x, rng, m)
+
+
+def _builder_leaf(self, s, z, comp):
+    if isinstance(s, IndefiniteQuadratic):
+        if z is not None or comp:
+            raise TypeError("an indefinite quadratic only at the top level, not complemented")
+        lo, hi = self.ylo, self.yhi
+        mag = np.maximum(np.abs(lo), np.abs(hi))
+        lin_lo = float(np.sum(np.minimum(s.q * lo, s.q * hi)))
+        lin_hi = float(np.sum(np.maximum(s.q * lo, s.q * hi)))
+        quad = float(mag @ np.abs(s.Q) @ mag)
+        self.api.quad(s.Q, s.q, s.c, self.y, 1, None, s.c + lin_lo - quad, s.c + lin_hi + quad)
+        return
+    _orig_builder_leaf(self, s, z, comp)
+
+
+oracle._leaf_f, oracle._leaf_box, oracle._boundary_points = _leaf_f, _leaf_box, _boundary_points
+oracle._Builder.leaf = _builder_leaf
+
+
+# -- building blocks -------------------------------------------------------------------------------
+def _unit(rng, n):
+    u = rng.standard_normal(n)
+    return u / np.linalg.norm(u)
+
+
+def _rotation(rng, n):
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return V
+
+
+def rotated_box(rng, c, half):
+    """A randomly rotated box (a polytope with 2n facets) centred at ``c``."""
+    n = c.size
+    V = _rotation(rng, n)
+    A = np.vstack([V.T, -V.T])
+    return pr.Polytope(A, np.r_[half, half] + A @ c)
+
+
+def random_polytope(rng, c, r_lo, r_hi, rows):
+    """A polytope around ``c`` with unit facet normals at distances in ``[r_lo, r_hi]``."""
+    n = c.size
+    A = rng.standard_normal((rows, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return pr.Polytope(A, rng.uniform(r_lo, r_hi, rows) + A @ c)
+
+
+def simplex(rng, c, r):
+    """A random simplex (n + 1 facets) containing the ball of radius ``r`` around ``c``."""
+    n = c.size
+    A = rng.standard_normal((n + 1, n))
+    A -= A.mean(axis=0)  # normals that positively span: bounded
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return pr.Polytope(A, r + A @ c)
+
+
+def l1_ball(c, r):
+    """The 1-norm ball as a CvxpySet, with its 2^n-facet twin for the oracle."""
+    import cvxpy as cp
+
+    n = c.size
+    y = cp.Variable(n)
+    K = pr.CvxpySet(y, [cp.norm(y - c, 1) <= r])
+    S = np.array(np.meshgrid(*[[-1.0, 1.0]] * n)).reshape(n, -1).T
+    return K, pr.Polytope(S, r + S @ c)
+
+
+def soc(n, apex, scale=1.0):
+    """``{‖y' - apex'‖ <= scale (y_n - apex_n)}`` as a CvxpySet, and its oracle twin."""
+    import cvxpy as cp
+
+    y = cp.Variable(n)
+    K = pr.CvxpySet(y, [cp.norm(y[:-1] - apex[:-1]) <= scale * (y[-1] - apex[-1])])
+    Q = np.eye(n)
+    Q[-1, -1] = -scale**2
+    q = -2 * Q @ apex
+    c = float(apex @ Q @ apex)
+    e = np.zeros(n)
+    e[-1] = -1.0
+    twin = pr.Intersection(pr.Halfspace(e, -apex[-1]), pr.Box(np.full(n, -1e3), np.full(n, 1e3)))
+    return K, (twin, IndefiniteQuadratic(Q, q, c))
+
+
+def _member_near(K, x0, rng, spread, tries=200):
+    for _ in range(tries):
+        y = x0 + rng.normal(size=x0.size) * spread
+        if K.contains(y):
+            return y
+    return x0
+
+
+# -- kinds -----------------------------------------------------------------------------------------
+# Each kind is a function (rng, n) -> list of (placement, K, x, twin or None); dims per kind below.
+def k_shell(rng, n):
+    c = rng.uniform(-1, 1, n)
+    R = rng.uniform(1.5, 3.0)
+    r = R * rng.uniform(0.3, 0.8)
+    off = _unit(rng, n) * rng.uniform(0.0, 0.5) * (R - r)
+    K = pr.Ball(c, R) - pr.Ball(c + off, r)
+    u = _unit(rng, n)
+    return [("in the hole", K, c + off + rng.normal(size=n) * 0.1 * r, None),
+            ("outside, near", K, c + u * R * 1.05, None),
+            ("far away", K, c + u * R * 40, None),
+            ("on the inner sphere", K, c + off + u * r, None),
+            ("in the shell", K, c + off + u * 0.5 * (r + R - np.linalg.norm(off)), None)]
+
+
+def k_shell_tie(rng, n):
+    c = rng.uniform(-1, 1, n)
+    K = pr.Ball(c, 2.0) - pr.Ball(c, 1.0)
+    return [("concentric, at the centre", K, c.copy(), None)]
+
+
+def k_box_minus_ellipsoids(rng, n):
+    K = pr.Box(-np.ones(n), np.ones(n))
+    holes = []
+    for _ in range(int(rng.integers(2, 6))):
+        E = pr.Ellipsoid(rng.uniform(-0.7, 0.7, n), rotated_spd(rng, n, 0.15, 0.5))
+        holes.append(E)
+        K = K - E
+    h = holes[0]
+    return [("in a hole", K, h.center + rng.normal(size=n) * 0.03, None),
+            ("outside the box", K, rng.uniform(-1, 1, n) + 1.5 * _unit(rng, n), None)]
+
+
+def k_outside_ellipsoid(rng, n):
+    c = rng.uniform(-1, 1, n)
+    E = pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 2.0))
+    K = pr.Complement(E)
+    return [("inside, near the centre", K, c + rng.normal(size=n) * 0.05, None),
+            ("at the centre", K, c.copy(), None)]
+
+
+def k_outside_ellipsoid_halfspace(rng, n):
+    c = rng.uniform(-1, 1, n)
+    E = pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 2.0))
+    a = _unit(rng, n)
+    K = pr.Complement(E) & pr.Halfspace(a, float(a @ c) + 0.2)
+    return [("inside the ellipsoid", K, c + rng.normal(size=n) * 0.1, None)]
+
+
+def k_ball_minus_boxes(rng, n):
+    K = pr.Ball(np.zeros(n), 2.0)
+    obs = []
+    for _ in range(int(rng.integers(3, 9))):
+        cc = rng.uniform(-1.2, 1.2, n)
+        b = pr.Box(cc - rng.uniform(0.1, 0.6, n), cc + rng.uniform(0.1, 0.6, n))
+        obs.append(b)
+        K = K - b
+    o = obs[0]
+    return [("in an obstacle", K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo), None),
+            ("outside the ball", K, _unit(rng, n) * 2.5, None)]
+
+
+def k_polytope_minus_balls(rng, n):
+    P = random_polytope(rng, np.zeros(n), 1.0, 2.0, 2 * n + 4)
+    K = P
+    holes = []
+    for _ in range(int(rng.integers(2, 7))):
+        h = pr.Ball(rng.uniform(-0.8, 0.8, n), rng.uniform(0.2, 0.6))
+        holes.append(h)
+        K = K - h
+    return [("in a hole", K, holes[0].center + rng.normal(size=n) * 0.05, None),
+            ("outside the polytope", K, _unit(rng, n) * 3.0, None)]
+
+
+def k_box_gap(rng, n):
+    """A grid of boxes with gaps; the point in a gap (equidistant between two, jittered)."""
+    boxes = []
+    g = 0.2
+    for i in range(3):
+        lo = np.full(n, -1.0)
+        hi = np.full(n, 1.0)
+        lo[0], hi[0] = -3 + 2 * i + g / 2, -1 + 2 * i - g / 2
+        boxes.append(pr.Box(lo, hi))
+    x = np.zeros(n)
+    x[0] = -1 + 1e-3 * rng.uniform(-1, 1)
+    x[1:] = rng.uniform(-0.5, 0.5, n - 1)
+    return [("in a gap", pr.Union(*boxes), x, None),
+            ("at the gap's middle (tie)", pr.Union(*boxes), np.r_[-1.0, x[1:]], None)]
+
+
+def k_union_polytopes(rng, n):
+    mem = [simplex(rng, rng.uniform(-2, 2, n), rng.uniform(0.3, 0.8))
+           for _ in range(int(rng.integers(3, 9)))]
+    K = pr.Union(*mem)
+    return [("between them", K, rng.uniform(-1, 1, n), None),
+            ("far away", K, _unit(rng, n) * 30, None)]
+
+
+def k_union_box_minus_ball(rng, n):
+    mem, hs = [], []
+    for _ in range(int(rng.integers(2, 5))):
+        c = rng.uniform(-2, 2, n)
+        h = pr.Ball(c + rng.normal(size=n) * 0.1, rng.uniform(0.3, 0.7))
+        hs.append(h)
+        mem.append(pr.Box(c - 0.8, c + 0.8) - h)
+    K = pr.Union(*mem)
+    return [("in a hole", K, hs[0].center + rng.normal(size=n) * 0.02, None),
+            ("between rooms", K, rng.uniform(-2, 2, n), None)]
+
+
+def k_polytope_obstacles(rng, n):
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    obs = []
+    for j in range(int(rng.integers(3, 10))):
+        c = rng.uniform(-1.5, 1.5, n)
+        o = (rotated_box(rng, c, rng.uniform(0.2, 0.6, n)) if j % 2 else
+             simplex(rng, c, rng.uniform(0.2, 0.5)))
+        obs.append((o, c))
+        K = K - o
+    o, c = obs[0]
+    return [("in an obstacle", K, c + rng.normal(size=n) * 0.02, None),
+            ("outside the box", K, np.full(n, 2.5), None)]
+
+
+def k_corridors(rng, n):
+    """A union of thin rotated slabs (corridors through the origin's neighbourhood)."""
+    mem = []
+    for _ in range(int(rng.integers(2, 6))):
+        c = rng.uniform(-1, 1, n)
+        half = np.full(n, 2.0)
+        half[int(rng.integers(n))] = 0.05
+        mem.append(rotated_box(rng, c, half))
+    K = pr.Union(*mem)
+    return [("off the corridors", K, rng.uniform(-1, 1, n), None)]
+
+
+def k_cylinder_minus_balls(rng, n):
+    P = np.diag([1.0] * (n - 1) + [0.0]) / 1.5**2
+    cyl = pr.Ellipsoid(np.zeros(n), P)
+    K = cyl & pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    hs = []
+    for _ in range(int(rng.integers(2, 5))):
+        h = pr.Ball(rng.uniform(-1, 1, n) * np.r_[np.ones(n - 1), 2.0], rng.uniform(0.3, 0.7))
+        hs.append(h)
+        K = K - h
+    twin_cyl = pr.Quadratic(P, -2 * P @ np.zeros(n), -1.0)
+    twin = twin_cyl & pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for h in hs:
+        twin = twin - h
+    return [("in a hole", K, hs[0].center + rng.normal(size=n) * 0.05, twin),
+            ("outside the cylinder", K, np.r_[np.full(n - 1, 2.0), 0.5], twin)]
+
+
+def k_paraboloid(rng, n):
+    """``y_n >= ‖y'‖²`` minus a ball; and its outside."""
+    Q = np.diag([1.0] * (n - 1) + [0.0])
+    q = np.zeros(n)
+    q[-1] = -1.0
+    par = pr.Quadratic(Q, q, 0.0)
+    hole = pr.Ball(np.r_[np.zeros(n - 1), 1.0] + rng.normal(size=n) * 0.1, 0.5)
+    return [("in the hole", par - hole, hole.center + rng.normal(size=n) * 0.02, None),
+            ("outside the paraboloid, inside it", pr.Complement(par),
+             np.r_[rng.normal(size=n - 1) * 0.2, 1.5], None)]
+
+
+def k_halfspace_unions(rng, n):
+    """An intersection of k unions of two half-spaces (2^k pieces), inside a box."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    for _ in range(int(rng.integers(3, 7))):
+        a1, a2 = _unit(rng, n), _unit(rng, n)
+        K = K & (pr.Halfspace(a1, -0.3) | pr.Halfspace(a2, -0.3))
+    return [("at the origin", K, rng.normal(size=n) * 0.05, None)]
+
+
+def k_nested_complement(rng, n):
+    """``B1 - (B2 - ball)``, and one level deeper ``B1 - (B2 - (B3 - ball))``."""
+    B1 = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    B2 = pr.Box(-np.ones(n), np.ones(n))
+    ball = pr.Ball(rng.uniform(-0.3, 0.3, n), rng.uniform(0.4, 0.8))
+    K1 = B1 - (B2 - ball)
+    B3 = pr.Box(-0.6 * np.ones(n), 0.6 * np.ones(n))
+    K2 = B1 - (B2 - (B3 - ball))
+    x = rng.uniform(0.6, 0.95, n) * np.sign(rng.uniform(-1, 1, n))
+    inner = np.clip(ball.center + 1.2 * ball.radius * _unit(rng, n), -0.55, 0.55)
+    return [("in the removed shell", K1, x, None),
+            ("deeper, in the inner box", K2, inner, None)]
+
+
+def k_l1_minus_ball(rng, n):
+    c = rng.uniform(-0.2, 0.2, n)
+    K1, twin1 = l1_ball(c, 1.5)
+    h = pr.Ball(c + rng.normal(size=n) * 0.1, 0.5)
+    return [("in the hole", K1 - h, h.center + rng.normal(size=n) * 0.02, twin1 - h),
+            ("outside", K1 - h, c + 2.0 * _unit(rng, n), twin1 - h)]
+
+
+def k_cone_minus_ball(rng, n):
+    apex = np.zeros(n)
+    K, (tw, iq) = soc(n, apex)
+    h = pr.Ball(np.r_[np.zeros(n - 1), 1.5] + rng.normal(size=n) * 0.05, 0.4)
+    Kh = (K & pr.Box(-3 * np.ones(n), 3 * np.ones(n))) - h
+    twin = pr.Intersection(tw, pr.Box(-3 * np.ones(n), 3 * np.ones(n)), pr.Complement(h))
+    twin._iq = iq
+    return [("in the hole", Kh, h.center + rng.normal(size=n) * 0.02, twin),
+            ("outside the cone", Kh, np.r_[np.full(n - 1, 1.0), 0.3], twin)]
+
+
+def k_metric_box_minus_balls(rng, n):
+    K = pr.Box(-1.5 * np.ones(n), 1.5 * np.ones(n))
+    hs = []
+    for _ in range(int(rng.integers(1, 4))):
+        h = pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.3, 0.9))
+        hs.append(h)
+        K = K - h
+    W = fisher(rng, n, 10.0)
+    return [("in a hole, metric", K, hs[0].center + rng.normal(size=n) * 0.05, None, W)]
+
+
+def k_metric_shell(rng, n):
+    K = pr.Ball(np.zeros(n), 2.0) - pr.Ball(rng.normal(size=n) * 0.1, 1.0)
+    W = random_spd(rng, n, 0.5, 2.0)
+    return [("in the hole, metric", K, rng.normal(size=n) * 0.05, None, W)]
+
+
+def k_metric_obstacles(rng, n):
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    obs = []
+    for _ in range(int(rng.integers(3, 9))):
+        c = rng.uniform(-1.5, 1.5, n)
+        b = pr.Box(c - rng.uniform(0.2, 0.6, n), c + rng.uniform(0.2, 0.6, n))
+        obs.append(b)
+        K = K - b
+    o = obs[0]
+    W = fisher(rng, n, 30.0)
+    return [("in an obstacle, metric", K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo),
+             None, W)]
+
+
+def k_metric_union_balls(rng, n):
+    K = pr.Union(*[pr.Ball(rng.uniform(-2, 2, n), rng.uniform(0.3, 1.0)) for _ in range(4)])
+    W = random_spd(rng, n, 0.3, 3.0)
+    return [("outside, metric", K, rng.uniform(-3, 3, n), None, W)]
+
+
+def k_ties(rng, n):
+    out = []
+    # a box minus a centred ball wider than the box's half-width along some axes
+    K = pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(np.zeros(n), 1.2)
+    out.append(("box corner region, centre", K, np.zeros(n), None))
+    # two mirror-image polytope obstacles, the point on the mirror plane
+    A = rng.standard_normal((n + 3, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    b = rng.uniform(0.4, 0.8, n + 3)
+    c1 = np.zeros(n)
+    c1[0] = 0.5
+    Am = A * np.r_[-1.0, np.ones(n - 1)]
+    P1, P2 = pr.Polytope(A, b + A @ c1), pr.Polytope(Am, b + Am @ (-c1))
+    out.append(("mirror polytopes, on the mirror", pr.Union(P1, P2), np.r_[0.0, rng.normal(
+        size=n - 1) * 0.05], None))
+    # two equal ellipsoid holes, the point midway
+    S = rotated_spd(rng, n, 0.4, 0.8)
+    e = np.zeros(n)
+    e[0] = 0.3
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n)) - pr.Ellipsoid(e, S) - pr.Ellipsoid(-e, S)
+    out.append(("two equal ellipsoid holes, midway", K, np.zeros(n), None))
+    # a point exactly on a hole's sphere and on an obstacle face
+    h = pr.Ball(np.zeros(n), 0.5)
+    K = pr.Box(-np.ones(n), np.ones(n)) - h - pr.Box(np.full(n, 0.5), np.full(n, 0.9))
+    out.append(("on a hole's sphere", K, np.r_[0.5, np.zeros(n - 1)], None))
+    # tangent spherical shells: two shells touching, point at the touching point's inside
+    K = (pr.Ball(np.zeros(n), 1.0) - pr.Ball(np.zeros(n), 0.5)) | (
+        pr.Ball(np.r_[2.0, np.zeros(n - 1)], 1.0) - pr.Ball(np.r_[2.0, np.zeros(n - 1)], 0.5))
+    out.append(("tangent shells, at the tangency", K, np.r_[1.0, np.zeros(n - 1)], None))
+    return out
+
+
+def k_big_holes_highdim(rng, n):
+    """A box minus a few big balls in many dimensions (an RL action space with no-go zones)."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    hs = []
+    for _ in range(int(rng.integers(2, 6))):
+        h = pr.Ball(rng.uniform(-0.5, 0.5, n), rng.uniform(0.8, 1.6))
+        hs.append(h)
+        K = K - h
+    return [("in the holes", K, hs[0].center * 0.5 + rng.normal(size=n) * 0.02, None),
+            ("outside the box", K, rng.uniform(-1, 1, n) * 1.5, None)]
+
+
+def k_ball_minus_polytope(rng, n):
+    P = random_polytope(rng, rng.uniform(-0.3, 0.3, n), 0.4, 0.9, n + 4)
+    K = pr.Ball(np.zeros(n), 2.0) - P
+    return [("in the obstacle", K, rng.normal(size=n) * 0.05, None)]
+
+
+def k_complement_intersection(rng, n):
+    """The outside of (ball ∩ box), i.e. a union of two outsides; the point inside both."""
+    c = rng.uniform(-0.3, 0.3, n)
+    K = ~(pr.Ball(c, 1.0) & pr.Box(c - 0.7, c + 0.8))
+    return [("inside the intersection", K, c + rng.normal(size=n) * 0.05, None)]
+
+
+KINDS = {
+    "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
+    "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
+    "box minus ellipsoids": (k_box_minus_ellipsoids, (2, 3, 5), (2, 3, 4, 5, 8)),
+    "outside ellipsoid": (k_outside_ellipsoid, (2, 5, 20), (2, 3, 5, 10, 20)),
+    "outside ellipsoid ∩ half-space": (k_outside_ellipsoid_halfspace, (2, 5), (2, 3, 5, 10)),
+    "ball minus boxes": (k_ball_minus_boxes, (2, 4, 8), (2, 3, 4, 6, 8)),
+    "polytope minus balls": (k_polytope_minus_balls, (2, 4, 8), (2, 3, 4, 6, 8)),
+    "boxes with a gap": (k_box_gap, (2, 10), (2, 5, 10, 20)),
+    "union of polytopes": (k_union_polytopes, (2, 5, 10), (2, 3, 5, 10, 20)),
+    "union of (box − ball)": (k_union_box_minus_ball, (2, 3, 6), (2, 3, 4, 6, 10)),
+    "polytope obstacles": (k_polytope_obstacles, (2, 3, 6), (2, 3, 4, 6, 8)),
+    "corridors": (k_corridors, (2, 3, 8), (2, 3, 5, 8, 12)),
+    "cylinder minus balls": (k_cylinder_minus_balls, (3, 5), (3, 4, 5, 8, 10)),
+    "paraboloid": (k_paraboloid, (2, 4), (2, 3, 4, 6)),
+    "half-space unions": (k_halfspace_unions, (2, 4, 10), (2, 3, 4, 6, 10, 20)),
+    "nested complements": (k_nested_complement, (2, 4), (2, 3, 4, 6)),
+    "1-norm ball minus ball": (k_l1_minus_ball, (2, 4), (2, 3, 4, 6)),
+    "cone minus ball": (k_cone_minus_ball, (3, 4), (3, 4, 6)),
+    "metric: box minus balls": (k_metric_box_minus_balls, (2, 4, 10), (2, 3, 4, 6, 10, 20)),
+    "metric: shell": (k_metric_shell, (2, 4), (2, 3, 5, 10)),
+    "metric: obstacle boxes": (k_metric_obstacles, (2, 4), (2, 3, 4, 6)),
+    "metric: union of balls": (k_metric_union_balls, (2, 5), (2, 3, 5, 10)),
+    "ties of new kinds": (k_ties, (2, 3), (2, 3, 4, 6)),
+    "big holes, many dims": (k_big_holes_highdim, (10, 30), (10, 20, 30, 50)),
+    "ball minus polytope": (k_ball_minus_polytope, (2, 5, 10), (2, 3, 5, 10, 20)),
+    "outside of (ball ∩ box)": (k_complement_intersection, (2, 5), (2, 3, 5, 10)),
+}
+
+# the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
+_VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
+                        "cylinder minus balls", "half-space unions", "metric: obstacle boxes",
+                        "union of (box − ball)", "ties of new kinds", "outside ellipsoid"}
+
+
+def make_cases(seed: int, quick: bool, only=None):
+    cases = []
+    for kind, (gen, qdims, fdims) in KINDS.items():
+        if only and kind not in only:
+            continue
+        # a stream per kind: a kind's instances do not depend on which other kinds run
+        rng = np.random.default_rng([seed, zlib.crc32(kind.encode())])
+        for n in (qdims if quick else fdims):
+            for item in gen(rng, n):
+                place, K, x, twin = item[:4]
+                W = item[4] if len(item) > 4 else None
+                cases.append(dict(kind=kind, place=place, K=K, x=np.asarray(x, float),
+                                  twin=twin, W=W, scale=1.0))
+                if kind in _VARIANT_KINDS_QUICK or not quick:
+                    if twin is not None and not isinstance(twin, pr.Set):
+                        continue
+                    for tag, s, t in (("×1e3", 1e3, 0.0), ("+1e3", 1.0, 1e3)):
+                        try:
+                            Kt = transform(K, s, t)
+                            tw = None if twin is None else transform(twin, s, t)
+                        except TypeError:  # a CvxpySet: no transform
+                            continue
+                        if W is not None and t == 0.0:
+                            continue  # a metric is scale-free: the shift is the variant
+                        cases.append(dict(kind=f"{kind} {tag}", place=place, K=Kt,
+                                          x=np.asarray(x, float) * s + t, twin=tw, W=W,
+                                          scale=s))
+    return cases
+
+
+# -- running ---------------------------------------------------------------------------------------
+def _oracle_set(case):
+    tw = case["twin"]
+    if tw is None:
+        return case["K"]
+    iq = getattr(tw, "_iq", None)
+    if iq is None:
+        return tw
+    node = object.__new__(pr.Intersection)  # for the oracle only: it reads .sets and .dim
+    node.__dict__.update(sets=(*tw.sets, iq), dim=tw.dim)
+    return node
+
+
+def run_case(case, scip_time, use_gurobi, repeats, time_limit):
+    K, x, W = case["K"], case["x"], case["W"]
+    kw = {} if W is None else {"metric": W}
+    if time_limit is not None:
+        kw["time_limit"] = time_limit
+    row = {"kind": case["kind"], "place": case["place"], "dim": K.dim, "scale": case["scale"]}
+    try:
+        t0 = time.perf_counter()
+        r = pr.project(K, x, **kw)
+        row["first_s"] = time.perf_counter() - t0
+        ts = []
+        for _ in range(repeats if row["first_s"] < 0.3 else 0):
+            t0 = time.perf_counter()
+            r = pr.project(K, x, **kw)
+            ts.append(time.perf_counter() - t0)
+        row["proxreg_s"] = statistics.median(ts) if ts else row["first_s"]
+        row.update(status=r.status.value, dist=r.distance, lb=r.lower_bound, nodes=r.nodes,
+                   engine=(r.stats or {}).get("engine", r.backend), refused="")
+        y = r.x
+    except Exception as exc:  # noqa: BLE001 - a refusal is a finding, counted
+        row.update(first_s=math.nan, proxreg_s=math.nan, status="raised", dist=math.nan,
+                   lb=math.nan, nodes=0, engine="", refused=f"{type(exc).__name__}: {exc}"[:120])
+        y = None
+    Ko = _oracle_set(case)
+    # SCIP's search box: through a sampled member (as benchmarks/projection.py), else through
+    # proxreg's answer when the independent membership test accepts it
+    ub, _ = oracle.brute_force_point(Ko, x, np.random.default_rng(0), 1000, W)
+    if ub is None and y is not None and np.all(np.isfinite(y)) and oracle.is_member(
+            Ko, y[None], 1e-9 * case["scale"])[0]:
+        ub = y
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, ds, sst = oracle.scip_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
+                                             ub_point=ub)
+    except Exception as exc:  # noqa: BLE001 - SCIP failures are counted, not fatal
+        ds, sst = math.nan, f"error: {exc}"[:50]
+    row.update(scip_s=time.perf_counter() - t0, scip_status=sst, scip_dist=ds)
+    row.update(gurobi_s=math.nan, gurobi_status="skipped", gurobi_dist=math.nan)
+    if use_gurobi:
+        t0 = time.perf_counter()
+        try:
+            _, dg, sg = oracle.gurobi_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
+                                              ub_point=ub)
+        except Exception as exc:  # noqa: BLE001
+            dg, sg = math.nan, "n/a" if "size" in str(exc).lower() else f"error: {exc}"[:40]
+        row.update(gurobi_s=time.perf_counter() - t0, gurobi_status=sg, gurobi_dist=dg)
+    # verdicts
+    scip_ok = sst in ("optimal", "gaplimit")
+    gur_ok = row["gurobi_status"] == "optimal"
+    ref = ds if scip_ok else (row["gurobi_dist"] if gur_ok else math.nan)
+    ref = ref if math.isfinite(ref) else math.nan
+    row["ref"] = ref
+    tol = REL * (ref if math.isfinite(ref) else 0.0) + ABS * case["scale"]
+    cert = row["status"] == "optimal"
+    empty_ok = row["status"] == "empty" and sst == "infeasible"  # both prove K empty
+    flags = []
+    if row["refused"]:
+        flags.append("REFUSED")
+    elif not cert and not empty_ok:
+        flags.append("UNCERT")
+    if cert:
+        member = y is not None and bool(oracle.is_member(Ko, y[None], 1e-6 * case["scale"])[0])
+        if not member:
+            flags.append("WRONG(point)")
+        if math.isfinite(ref) and row["dist"] > ref + tol:
+            flags.append("WRONG(dist)")
+        if math.isfinite(ref) and row["lb"] > ref + tol:
+            flags.append("WRONG(bound)")
+    if row["status"] == "empty" and math.isfinite(ref):
+        flags.append("WRONG(empty)")
+    row["match"] = bool((cert and math.isfinite(ref) and abs(row["dist"] - ref) <= tol)
+                        or empty_ok)
+    row["certified"] = bool(cert or empty_ok)
+    row["ref_beaten"] = bool(cert and math.isfinite(ref) and row["dist"] < ref - tol
+                             and "WRONG(point)" not in flags)
+    # SCIP answers a member of K without a solve (tests/oracle.py): no ratio for those
+    row["solved"] = bool(scip_ok and ds > 0)
+    if row["solved"] and math.isfinite(row["proxreg_s"]) and row["scip_s"] < 10 * row["proxreg_s"]:
+        flags.append("SLOW")
+    row["flags"] = flags
+    return row
+
+
+def _med(v):
+    v = [t for t in v if isinstance(t, float | int) and math.isfinite(t)]
+    return statistics.median(v) if v else math.nan
+
+
+def fmt(t):
+    if not math.isfinite(t):
+        return "n/a"
+    if t < 1e-3:
+        return f"{t * 1e6:.0f} µs"
+    return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+
+def table(rows):
+    kinds = list(dict.fromkeys(r["kind"] for r in rows))
+    out = ["| kind | cases | dims | engine | proxreg median | proxreg worst | first call worst "
+           "| SCIP median | SCIP worst | SCIP/proxreg | certified | matching | flags |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def line(name, R):
+        tp = [r["proxreg_s"] for r in R]
+        tf = [r["first_s"] for r in R]
+        ts = [r["scip_s"] for r in R]
+        dims = sorted({r["dim"] for r in R})
+        eng = ",".join(sorted({r["engine"] for r in R if r["engine"]})) or "-"
+        mp, ms = _med(tp), _med(ts)
+        fl: dict[str, int] = {}
+        for r in R:
+            for f in r["flags"]:
+                fl[f] = fl.get(f, 0) + 1
+        flags = " ".join(f"{k}×{v}" for k, v in sorted(fl.items())) or "-"
+        wp = max((t for t in tp if math.isfinite(t)), default=math.nan)
+        wf = max((t for t in tf if math.isfinite(t)), default=math.nan)
+        ratio = f"{ms / mp:.0f}×" if math.isfinite(mp) and mp > 0 else "n/a"
+        return (f"| {name} | {len(R)} | {dims[0]}–{dims[-1]} | {eng} | {fmt(mp)} | {fmt(wp)} | "
+                f"{fmt(wf)} | {fmt(ms)} | {fmt(max(ts))} | {ratio} | "
+                f"{sum(r['certified'] for r in R)}/{len(R)} | "
+                f"{sum(r['match'] for r in R)}/"
+                f"{sum(math.isfinite(r['ref']) or r['scip_status'] == 'infeasible' for r in R)} | "
+                f"{flags} |")
+
+    for k in kinds:
+        out.append(line(k, [r for r in rows if r["kind"] == k]))
+    out.append(line("**all**", rows))
+    tp, ts = [r["proxreg_s"] for r in rows], [r["scip_s"] for r in rows]
+    pairs = [(a, b) for a, b in zip(tp, ts, strict=True) if math.isfinite(a)]
+    out += ["", f"Overall {len(rows)} cases: proxreg median {fmt(_med(tp))}, SCIP median "
+            f"{fmt(_med(ts))} (ratio of medians {_med(ts) / _med(tp):.0f}×, median per-case "
+            f"ratio {_med([b / a for a, b in pairs]):.0f}×); kinds with a median ratio below 10×: "
+            + (", ".join(k for k in kinds if _kind_ratio(rows, k) < 10) or "none") + "."]
+    return "\n".join(out)
+
+
+def _kind_ratio(rows, k):
+    R = [r for r in rows if r["kind"] == k]
+    return _med([r["scip_s"] for r in R]) / _med([r["proxreg_s"] for r in R])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
+    ap.add_argument("--seed", type=int, default=20261216, help="instance seed (fresh sets)")
+    ap.add_argument("--kinds", default="", help="comma-separated kinds (default: all)")
+    ap.add_argument("--scip-time", type=float, default=5.0, help="SCIP/Gurobi limit per case (s)")
+    ap.add_argument("--gurobi", action="store_true", help="also run Gurobi (size-limited licence)")
+    ap.add_argument("--repeats", type=int, default=3, help="warm proxreg calls timed per case")
+    ap.add_argument("--time-limit", type=float, default=None,
+                    help="proxreg time limit (default: proxreg's default)")
+    ap.add_argument("--json", metavar="FILE", help="write the raw rows as JSON")
+    ap.add_argument("--list", action="store_true", help="list the kinds and exit")
+    a = ap.parse_args(argv)
+    if a.list:
+        for k, (_, q, f) in KINDS.items():
+            print(f"{k}: quick dims {q}, full dims {f}")
+        return []
+    only = {s.strip() for s in a.kinds.split(",") if s.strip()} or None
+    if only and not only <= set(KINDS):
+        ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
+    cases = make_cases(a.seed, a.quick, only)
+    rows = []
+    for i, c in enumerate(cases):
+        row = run_case(c, a.scip_time, a.gurobi, a.repeats, a.time_limit)
+        rows.append(row)
+        print(f"[{i + 1}/{len(cases)}] {row['kind']:34s} {row['place'][:28]:28s} n={row['dim']:2d} "
+              f"proxreg {fmt(row['proxreg_s']):>9s} {row['status']:9s} {row['engine']:10s} "
+              f"nodes {row['nodes']:5d} scip {fmt(row['scip_s']):>9s} {row['scip_status'][:10]:10s}"
+              f" d={row['dist']:.9g} ref={row['ref']:.9g} {' '.join(row['flags'])}"
+              f"{(' ' + row['refused']) if row['refused'] else ''}", file=sys.stderr, flush=True)
+    print(f"seed {a.seed}, quick {a.quick}, SCIP limit {a.scip_time} s")
+    print(table(rows))
+    bad = [r for r in rows if set(r["flags"]) - {"SLOW"}]
+    if bad:
+        print("\nFlagged cases (other than SLOW):")
+        for r in bad:
+            print(f"- {r['kind']} / {r['place']} n={r['dim']}: {' '.join(r['flags'])} proxreg "
+                  f"{r['status']} {r['dist']:.10g} (lb {r['lb']:.10g}), SCIP {r['scip_status']} "
+                  f"{r['scip_dist']:.10g} {r['refused']}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"seed": a.seed, "quick": a.quick, "rows": rows}, fh, indent=1,
+                      default=float)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
