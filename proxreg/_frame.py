@@ -26,10 +26,11 @@ SCALE_RANGE = (1e-3, 1e3)
 class Frame:
     """``y = o + s·u`` and the set ``(K - o)/s``."""
 
-    __slots__ = ("o", "s", "K")
+    __slots__ = ("o", "s", "K", "_last")
 
     def __init__(self, o: np.ndarray, s: float, K):
         self.o, self.s, self.K = o, s, K
+        self._last = None  # (options, the frame's options) of the last call without callback
 
     def to_local(self, P: np.ndarray) -> np.ndarray:
         """Map points (rows) of the user's coordinates into the frame."""
@@ -188,7 +189,7 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     import dataclasses
 
     from .engine.messages import status_message
-    from .result import Status
+    from .result import ProjectionResult, Status
 
     s, o = fr.s, fr.o
     r_, e_ = _two_diff(p, o)
@@ -197,13 +198,12 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         # the point is so far from a tiny set that its frame coordinates overflow: the frame
         # has nothing to offer there (the distance dwarfs the set), project directly
         return project_one(K, p, opts)
-    cb = opts.callback
-    if cb is not None:
-        def cb_local(nodes, lb, d, y, _cb=cb):
-            return _cb(nodes, s * lb, s * d, None if y is None else fr.to_user(y))
-    lopts = dataclasses.replace(opts, feas_tol=opts.feas_tol / s, abs_gap=opts.abs_gap / s,
-                                callback=cb_local if cb is not None else None)
-    r = project_one(fr.K, u, lopts)
+    r = project_one(fr.K, u, local_options(fr, opts))
+    if (r.distance == 0 and r.lower_bound == 0 and r.status is Status.OPTIMAL and r.nodes == 0
+            and r.stats is None and r.backend == "closed-form"):
+        # inside (found at the root): the answer is p itself, every other field as computed
+        return ProjectionResult._exact(p.copy(), 0.0, r.piece, r.piece_label, r.solve_time, p,
+                                       r.message)
     W = opts.W
     # ‖(p - o)/s - u‖ in the metric, from the exact error of the subtraction
     e = (e_ + (r_ - s * u)) / s
@@ -235,6 +235,31 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     msg = r.message if status is r.status else status_message(status, math.isfinite(d))
     return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
                                point=p, message=msg)
+
+
+def local_options(fr: Frame, opts):
+    """Return the options of the frame's problem: ``feas_tol/s``, ``abs_gap/s``, callback mapped.
+
+    Remembered on the frame for the last options seen without a callback (the common call
+    repeats them).
+    """
+    import dataclasses
+
+    s = fr.s
+    cb = opts.callback
+    if cb is None:
+        last = fr._last
+        if last is not None and last[0] is opts:
+            return last[1]
+        lopts = dataclasses.replace(opts, feas_tol=opts.feas_tol / s, abs_gap=opts.abs_gap / s)
+        fr._last = (opts, lopts)
+        return lopts
+
+    def cb_local(nodes, lb, d, y, _cb=cb):
+        return _cb(nodes, s * lb, s * d, None if y is None else fr.to_user(y))
+
+    return dataclasses.replace(opts, feas_tol=opts.feas_tol / s, abs_gap=opts.abs_gap / s,
+                               callback=cb_local)
 
 
 def _polish(K, y: np.ndarray, opts, project_one) -> np.ndarray:

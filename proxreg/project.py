@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._frame import FAR_POINT, checked_far_point, frame_of, project_in_frame
+from ._frame import FAR_POINT, checked_far_point, frame_of, local_options, project_in_frame
 from ._validate import MAX_ABS, _real, _too_large, as_points
 from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
@@ -143,8 +143,11 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
         opts = _options(K, backend=backend, metric=metric, abs_gap=abs_gap, rel_gap=rel_gap,
                         min_box=min_box, max_nodes=max_nodes, time_limit=time_limit,
                         feas_tol=feas_tol, callback=callback, backend_options=backend_options)
-    p = _point(K, x)
-    return _project_one(K, p, opts)
+    if type(x) is np.ndarray and x.dtype is _F64 and x.shape == (K.dim,):
+        hi, lo = _max_reduce(x), _min_reduce(x)  # the common call: two reductions check x
+        if hi <= MAX_ABS and lo >= -MAX_ABS:
+            return _project_one(K, x, opts, max(hi, -lo))
+    return _project_one(K, _point(K, x), opts)
 
 
 _OPTIONS_CACHE: dict = {}
@@ -193,13 +196,20 @@ def _unknown_options(unknown) -> None:
     raise OptionError(f"unknown option(s) {sorted(map(str, unknown))}; valid: {sorted(NAMES)}")
 
 
-def _project_one(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
-    fr = frame_of(K)  # far from the origin or at an odd scale: centre and scale it first
-    if fr is not None:
+_NO_FRAME = object()
+
+
+def _project_one(K: Set, p: np.ndarray, opts: Options, big=None) -> ProjectionResult:
+    """Project the checked point ``p`` (``big``: ``max|p|`` when known)."""
+    fr = K.__dict__.get("_frame_cache", _NO_FRAME)
+    if fr is _NO_FRAME:
+        fr = frame_of(K)
+    if fr is not None:  # far from the origin or at an odd scale: centre and scale it first
         return project_in_frame(fr, K, p, opts, _project_direct)
     r = _project_direct(K, p, opts)
-    far = FAR_POINT * opts.feas_tol
-    if p.size and (_max_reduce(p) > far or _min_reduce(p) < -far):
+    if big is None:
+        big = max(_max_reduce(p), -_min_reduce(p))
+    if big > FAR_POINT * opts.feas_tol:
         return checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
     return r
 
@@ -227,7 +237,8 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
         best, y, idx = np.inf, None, -1
         for k, pc in enumerate(pieces):
             yk = pc.project_closed_form(P)[0]
-            dk = float(np.sqrt(np.dot(yk - p, yk - p)))
+            dv = yk - p
+            dk = float(np.sqrt(np.add.reduce(dv * dv)))  # project_batch's arithmetic
             if dk < best:
                 best, y, idx = dk, yk, k
         return ProjectionResult._exact(y, best, idx, pieces[idx].label,
@@ -459,7 +470,7 @@ def _piece_blocks(pieces) -> tuple:
                 out.append(("half", k, (np.ascontiguousarray(A.T), b, nrm, np.abs(b) / nrm,
                                         leaves, eps)))
             else:
-                out.append((kd, k, (_Boxes if kd == "box" else _Balls)(leaves)))
+                out.append((kd, k, (_Boxes if kd == "box" else _Balls)(leaves, False)))
         elif kd == "one":
             pc = pieces[k]
             out.append(("one", k, lambda P, pc=pc: float(pc.violation(P)[0])))
@@ -554,35 +565,67 @@ def project_batch(K: Set, X, **options) -> BatchResult:
         _unknown_options(unknown)
     kw = {**DEFAULTS, "backend": None, "metric": None, "callback": None, "backend_options": None}
     kw.update(options)
-    opts = _validate_options(K, **kw)
+    opts = _options(K, **kw)
     P, _ = as_points(X, K.dim, "X")
     t0 = time.perf_counter()
-    cp = None if getattr(K, "_stacked", None) is not None else _active(K, opts)
+    cp = None if K.__dict__.get("_stacked") is not None else _active(K, opts)
     if cp is None:
         pieces = K.pieces
         if opts.W is None and pieces and all(pc.has_closed_form for pc in pieces):
             return _batch_closed_form(pieces, P, t0)
-        results = [_project_one(K, p, opts) for p in P]
-    else:  # balls and polyhedra: membership of every row at once, then row by row
-        ins = _active_set.violation(cp, P) <= opts.feas_tol
-        results = [_inside_result(K, p, opts, t0) if i else _project_one(K, p, opts)
-                   for p, i in zip(P, ins, strict=True)]
-    m = len(results)
-    backends = {r.backend for r in results}
+    m, n = P.shape
+    # membership of every row at once (the set's compiled violation, in its frame when it has
+    # one, as project() decides it), then the other rows one by one
+    fr = frame_of(K)
+    Kc, U, oc = K, P, opts
+    if fr is not None:
+        Kc, U, oc = fr.K, (P - fr.o) / fr.s, local_options(fr, opts)
+    inside = np.zeros(m, dtype=bool)
+    if m:
+        ok = np.abs(U).max(axis=1) <= 1e100  # (a frame's coordinates may overflow)
+        v = np.full(m, np.inf)
+        v[ok] = Kc._violation(U[ok])
+        # a row within the rounding of a matrix product of feas_tol: decided on its own
+        near = np.abs(v - oc.feas_tol) <= 1e-12 * (1.0 + np.abs(v) + np.abs(U).max(axis=1))
+        for i in np.nonzero(near & ok)[0].tolist():
+            v[i] = Kc._violation1(U[i:i + 1])
+        inside = v <= oc.feas_tol
+    results = [None if i else _project_one(K, p, opts) for p, i in zip(P, inside, strict=True)]
+    pieces_in = [_inside_piece(Kc, u, oc) if i else None for u, i in zip(U, inside, strict=True)]
+    out = [r for r in results if r is not None]
+    backends = {r.backend for r in out} | ({"closed-form"} if inside.any() else set())
+    x = P.copy()
+    for i, r in enumerate(results):
+        if r is not None:
+            x[i] = r.x
+    zero = np.zeros(m)
+
+    def col(name, fill, dtype=float):
+        if not out:
+            return np.full(m, fill, dtype=dtype)
+        return np.array([fill if r is None else getattr(r, name) for r in results], dtype=dtype)
+
     return BatchResult(
-        x=np.array([r.x for r in results]).reshape(m, K.dim),
-        distance=np.array([r.distance for r in results]),
-        lower_bound=np.array([r.lower_bound for r in results]),
-        gap=np.array([r.gap for r in results]),
-        status=[r.status for r in results],
-        success=np.array([r.success for r in results], dtype=bool),
-        piece=np.array([r.piece for r in results], dtype=int),
-        nodes=np.array([r.nodes for r in results], dtype=int),
-        qp_solves=np.array([r.qp_solves for r in results], dtype=int),
+        x=x, distance=col("distance", 0.0), lower_bound=col("lower_bound", 0.0),
+        gap=col("gap", 0.0),
+        status=[Status.OPTIMAL if r is None else r.status for r in results],
+        success=np.array([True if r is None else r.success for r in results], dtype=bool),
+        piece=np.array([pk[0] if r is None else r.piece for r, pk in zip(results, pieces_in,
+                                                                         strict=True)],
+                       dtype=int).reshape(m),
+        nodes=col("nodes", 0, int), qp_solves=col("qp_solves", 0, int),
         solve_time=time.perf_counter() - t0,
         backend=backends.pop() if len(backends) == 1 else "mixed",
-        piece_label=[r.piece_label for r in results],
-    )
+        piece_label=[pk[1] if r is None else r.piece_label for r, pk in zip(results, pieces_in,
+                                                                             strict=True)],
+    ) if m else _empty_batch(n, t0, zero)
+
+
+def _empty_batch(n: int, t0: float, zero) -> BatchResult:
+    return BatchResult(x=np.zeros((0, n)), distance=zero, lower_bound=zero, gap=zero, status=[],
+                       success=np.zeros(0, dtype=bool), piece=np.zeros(0, dtype=int),
+                       nodes=np.zeros(0, dtype=int), qp_solves=np.zeros(0, dtype=int),
+                       solve_time=time.perf_counter() - t0, backend="mixed", piece_label=[])
 
 
 def _batch_closed_form(pieces, P: np.ndarray, t0: float) -> BatchResult:

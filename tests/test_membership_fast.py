@@ -361,3 +361,67 @@ def test_validated_metrics_are_remembered_by_content_not_by_object():
     assert pr.project(K, x, max_nodes=1).distance == 0.0
     with pytest.raises(OptionError, match="max_nodes"):  # True == 1, but not a node count
         pr.project(K, x, max_nodes=True)
+
+
+# -- project_batch: every row as project() answers it ---------------------------------------
+def transform(K, s, t):
+    """The image of ``K`` under ``y -> s y + t`` (``t`` added to every coordinate)."""
+    if isinstance(K, Union | Intersection):
+        return type(K)(*[transform(c, s, t) for c in K.sets])
+    if isinstance(K, Complement):
+        return pr.Complement(transform(K.set, s, t))
+    if isinstance(K, pr.Ball):
+        return pr.Ball(K.center * s + t, K.radius * s)
+    if isinstance(K, pr.Box):
+        return pr.Box(K.lo * s + t, K.hi * s + t)
+    if isinstance(K, pr.Polytope):  # A(y - t)/s <= b
+        return pr.Polytope(K.A, K.b * s + K.A @ np.full(K.dim, float(t)))
+    raise TypeError(type(K).__name__)
+
+
+def _frame_variants(K, x):
+    yield K, x
+    yield transform(K, 1.0, 1e4), x + 1e4  # far from the origin: a frame
+    yield transform(K, 1e-4, 0.0), x * 1e-4  # tiny: a frame
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_batch_rows_are_single_projections(seed):
+    rng = np.random.default_rng(seed)
+    n = 3
+    base = [pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(np.zeros(n), 0.5),  # active-set engine
+            pr.Complement(pr.Polytope(rng.standard_normal((6, n)), np.ones(6))),
+            pr.Union(pr.Ball(np.zeros(n), 1.0), pr.Box(np.ones(n), 2 * np.ones(n)))]
+    for K0 in base:
+        for K, shift in _frame_variants(K0, np.zeros(n)):
+            s = float(np.abs(K.bounding_box()[1] - K.bounding_box()[0]).max()) if np.isfinite(
+                K.bounding_box()[0]).all() else 1.0
+            X = shift + rng.uniform(-1.5, 1.5, (12, n)) * (s / 2 if s < 1 else 1.0)
+            for kw in ({}, {"metric": np.diag(rng.uniform(0.5, 2.0, n))}):
+                B = pr.project_batch(K, X, **kw)
+                for i, x in enumerate(X):
+                    r = pr.project(K, x, **kw)
+                    assert (B.status[i], B.piece[i], B.piece_label[i], B.nodes[i]) == (
+                        r.status, r.piece, r.piece_label, r.nodes)
+                    if r.distance == 0:  # inside: the very point, to the bit
+                        assert B.distance[i] == 0 and np.array_equal(B.x[i], r.x)
+                    else:  # a closed-form union of a far set: batch skips the frame
+                        assert B.distance[i] == pytest.approx(r.distance, rel=1e-12, abs=1e-300)
+                        assert np.allclose(B.x[i], r.x, rtol=1e-12, atol=0)
+                    assert B.row_backend(i) == r.backend or B.backend == "mixed"
+
+
+def test_first_piece_of_ball_and_box_runs():
+    rng = np.random.default_rng(11)
+    n = 3
+    K = pr.Union(*[pr.Ball(c, 0.6) for c in rng.uniform(-1, 1, (4, n))],
+                 pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(np.zeros(n), 0.3),
+                 *[pr.Box(c - 0.5, c + 0.5) for c in rng.uniform(-1, 1, (4, n))])
+    kinds = [pc.kind for pc in K.pieces]
+    assert kinds[:4] == ["leaf"] * 4 and kinds[5:] == ["leaf"] * 4
+    for y in rng.uniform(-1.5, 1.5, (200, n)):
+        P = y.reshape(1, -1)
+        ks = [k for k, pc in enumerate(K.pieces) if pc.violation(P)[0] <= TOL]
+        r = pr.project(K, y)
+        if K._violation(P)[0] <= TOL:
+            assert r.distance == 0.0 and r.piece == (ks[0] if ks else -1)

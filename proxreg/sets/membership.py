@@ -32,6 +32,7 @@ _CHUNK = 1 << 20
 """Elements of the largest ``(rows, leaves, n)`` temporary of a batch evaluation."""
 
 _max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
 _add_reduce = np.add.reduce
 
 
@@ -41,16 +42,21 @@ def _chunks(m: int, per_row: int):
 
 
 class _Boxes:
-    """Stacked boxes: ``max_i max(lo_i - y_i, y_i - hi_i)`` per box (:meth:`Box._violation`)."""
+    """Stacked boxes: ``max_i max(lo_i - y_i, y_i - hi_i)`` per box (:meth:`Box._violation`).
 
-    __slots__ = ("lo", "hi", "k")
+    Complemented (``neg``): ``min_i min(y_i - lo_i, hi_i - y_i)``, the same numbers negated.
+    """
 
-    def __init__(self, leaves):
+    __slots__ = ("lo", "hi", "k", "neg")
+
+    def __init__(self, leaves, neg):
         self.lo = np.array([b.lo for b in leaves])
         self.hi = np.array([b.hi for b in leaves])
-        self.k = len(leaves)
+        self.k, self.neg = len(leaves), neg
 
     def one(self, P):
+        if self.neg:
+            return _min_reduce(np.minimum(P - self.lo, self.hi - P), axis=1).tolist()
         return _max_reduce(np.maximum(self.lo - P, P - self.hi), axis=1).tolist()
 
     def batch(self, P):
@@ -59,16 +65,22 @@ class _Boxes:
         rng, step = _chunks(m, self.k * n)
         for s in rng:
             Q = P[s:s + step, None, :]
-            out[s:s + step] = _max_reduce(np.maximum(self.lo - Q, Q - self.hi), axis=2)
+            if self.neg:
+                out[s:s + step] = _min_reduce(np.minimum(Q - self.lo, self.hi - Q), axis=2)
+            else:
+                out[s:s + step] = _max_reduce(np.maximum(self.lo - Q, Q - self.hi), axis=2)
         return out
 
 
 class _Linear:
-    """Half-spaces and polytopes: ``max over rows (a·y - b)/‖a‖`` per leaf, one product."""
+    """Half-spaces and polytopes: ``max over rows (a·y - b)/‖a‖`` per leaf, one product.
 
-    __slots__ = ("AT", "b", "nrm", "starts", "k")
+    Complemented: ``min over rows (b - a·y)/‖a‖``.
+    """
 
-    def __init__(self, leaves):
+    __slots__ = ("AT", "b", "nrm", "starts", "k", "neg", "a1")
+
+    def __init__(self, leaves, neg):
         from .halfspace import Halfspace
 
         A, b, nrm, starts = [], [], [], []
@@ -88,35 +100,33 @@ class _Linear:
         self.AT = np.ascontiguousarray(np.vstack(A).T)
         self.b = np.concatenate(b)
         self.nrm = np.concatenate(nrm)
-        self.k = len(leaves)
+        self.k, self.neg = len(leaves), neg
         self.starts = None if r == self.k else np.array(starts, dtype=np.intp)
 
     def batch(self, P):
-        R = (P @ self.AT - self.b) / self.nrm
+        R = ((self.b - P @ self.AT) if self.neg else (P @ self.AT - self.b)) / self.nrm
         if self.starts is not None:
-            R = np.maximum.reduceat(R, self.starts, axis=1)
+            R = (np.minimum if self.neg else np.maximum).reduceat(R, self.starts, axis=1)
         return R
 
     def one(self, P):
-        R = (P @ self.AT - self.b) / self.nrm
-        if self.starts is not None:
-            R = np.maximum.reduceat(R, self.starts, axis=1)
-        return R[0].tolist()
+        return self.batch(P)[0].tolist()
 
 
 class _Balls:
-    """Stacked balls: ``‖y - c‖ - r`` (:meth:`Ball._violation`)."""
+    """Stacked balls: ``‖y - c‖ - r`` (:meth:`Ball._violation`); complemented ``r - ‖y - c‖``."""
 
-    __slots__ = ("C", "r", "k")
+    __slots__ = ("C", "r", "k", "neg")
 
-    def __init__(self, leaves):
+    def __init__(self, leaves, neg):
         self.C = np.array([b.center for b in leaves])
         self.r = np.array([b.radius for b in leaves])
-        self.k = len(leaves)
+        self.k, self.neg = len(leaves), neg
 
     def one(self, P):
         D = P - self.C
-        return (np.sqrt(_add_reduce(D * D, axis=1)) - self.r).tolist()
+        d = np.sqrt(_add_reduce(D * D, axis=1))
+        return (self.r - d if self.neg else d - self.r).tolist()
 
     def batch(self, P):
         m, n = P.shape
@@ -124,28 +134,38 @@ class _Balls:
         rng, step = _chunks(m, self.k * n)
         for s in rng:
             D = P[s:s + step, None, :] - self.C
-            out[s:s + step] = np.sqrt(_add_reduce(D * D, axis=2)) - self.r
+            d = np.sqrt(_add_reduce(D * D, axis=2))
+            out[s:s + step] = self.r - d if self.neg else d - self.r
         return out
 
 
 class _Each:
-    """Leaves that evaluate themselves, one column each (``leaf._violation``)."""
+    """Leaves that evaluate themselves, one column each (``leaf._violation``).
 
-    __slots__ = ("leaves", "ones", "k")
+    Complemented: negated.
+    """
 
-    def __init__(self, leaves):
+    __slots__ = ("leaves", "ones", "k", "neg")
+
+    def __init__(self, leaves, neg):
+        from .quadratic import QuadraticLeaf
+
         self.leaves = tuple(leaves)
-        self.ones = tuple(leaf._violation1 for leaf in leaves)
-        self.k = len(leaves)
+        self.ones = tuple(leaf._quadratic_violation1 if isinstance(leaf, QuadraticLeaf)
+                          and type(leaf)._violation is QuadraticLeaf._violation
+                          else leaf._violation1 for leaf in leaves)
+        self.k, self.neg = len(leaves), neg
 
     def one(self, P):
+        if self.neg:
+            return [-f(P) for f in self.ones]
         return [f(P) for f in self.ones]
 
     def batch(self, P):
         out = np.empty((P.shape[0], self.k))
         for j, leaf in enumerate(self.leaves):
             out[:, j] = leaf._violation(P)
-        return out
+        return -out if self.neg else out
 
 
 def _kind(leaf) -> str:
@@ -176,7 +196,7 @@ class MembershipPlan:
         Leaves of the tree (a complement counts as its leaf).
     """
 
-    __slots__ = ("groups", "sign", "neg", "ones", "prog", "root_op", "n_leaves", "root")
+    __slots__ = ("groups", "ones", "prog", "root_op", "n_leaves", "root")
 
     def __init__(self, K):
         from .algebra import Complement, Intersection, Union, flat_members
@@ -218,29 +238,21 @@ class MembershipPlan:
                 else:
                     refs.append(leaf_ref(c))
         # stack the leaves kind by kind; slot = position in the concatenated group outputs
-        by_kind: dict[str, list[int]] = {}
-        for i, (leaf, _) in enumerate(leaves):
-            by_kind.setdefault(_kind(leaf), []).append(i)
+        by_kind: dict[tuple, list[int]] = {}
+        for i, (leaf, sg) in enumerate(leaves):  # a group: one kind, all or none complemented
+            by_kind.setdefault((_kind(leaf), sg < 0), []).append(i)
         slot = [0] * len(leaves)
-        groups, sign = [], []
+        groups = []
         pos = 0
-        for kind, idx in by_kind.items():
-            groups.append(_GROUPS[kind]([leaves[i][0] for i in idx]))
+        for (kind, neg), idx in by_kind.items():
+            groups.append(_GROUPS[kind]([leaves[i][0] for i in idx], neg))
             for i in idx:
                 slot[i] = pos
-                sign.append(leaves[i][1])
                 pos += 1
         L = len(leaves)
         self.n_leaves = L
         self.groups = tuple(groups)
-        self.sign = np.array(sign)
-        self.neg = bool(np.any(self.sign < 0))
-        ones, pos = [], 0
-        for g in groups:  # per group: no sign (None), all complemented (True) or each its own
-            sg = sign[pos:pos + g.k]
-            pos += g.k
-            ones.append((g.one, None if min(sg) > 0 else True if max(sg) < 0 else tuple(sg)))
-        self.ones = tuple(ones)
+        self.ones = tuple(g.one for g in groups)
 
         def resolve(ref):
             return slot[ref[1]] if ref[0] == "L" else L + ref[1]
@@ -257,15 +269,10 @@ class MembershipPlan:
     # -- evaluation -------------------------------------------------------------------------
     def one(self, P: np.ndarray) -> float:
         """Return the violation of the single row of ``P`` (shape ``(1, n)``), a float."""
-        vals: list = []
-        for g, sg in self.ones:
-            v = g(P)
-            if sg is None:
-                vals += v
-            elif sg is True:  # every leaf of the group is complemented: negate
-                vals += [-a for a in v]
-            else:
-                vals += [a * b for a, b in zip(v, sg, strict=True)]
+        ones = self.ones
+        vals = ones[0](P)
+        for f in ones[1:]:
+            vals += f(P)
         s = sum(vals)
         if s != s and any(a != a for a in vals):  # NaN propagates, as numpy's max/min do
             return math.nan
@@ -280,10 +287,8 @@ class MembershipPlan:
     def leaf_values(self, P: np.ndarray) -> np.ndarray:
         """Signed leaf violations of every row of ``P``, shape ``(m, n_leaves)`` (slot order)."""
         gs = self.groups
-        V = gs[0].batch(P) if len(gs) == 1 else np.concatenate([g.batch(P) for g in gs], axis=1)
-        if self.neg:
-            V = V * self.sign
-        return V
+        return gs[0].batch(P) if len(gs) == 1 else np.concatenate([g.batch(P) for g in gs],
+                                                                  axis=1)
 
     def violation(self, P: np.ndarray) -> np.ndarray:
         """Return the violation of each row of ``P`` (shape ``(m, n)``), an ``(m,)`` array."""
