@@ -8,7 +8,8 @@ Usage::
     python benchmarks/unseen.py --json out.json         # also write the raw numbers
 
 ``benchmarks/projection.py`` measures the families issue 7 named, with fixed seeds. This script
-draws *other kinds* of sets (spherical shells, boxes minus ellipsoids, the outside of an
+draws *other kinds* of sets (spherical shells, points enclosed by mixed ball and box holes, by the
+holes of a ball or of a polytope, boxes minus ellipsoids, the outside of an
 ellipsoid, balls minus boxes, polytopes minus balls, gaps between boxes, unions of polytopes and of
 boxes minus balls, polytope obstacles, corridors, cylinders minus balls, paraboloids, unions of
 half-spaces, nested complements, ``CvxpySet`` pieces with holes, weighted metrics, ties of new
@@ -487,6 +488,34 @@ def k_complement_intersection(rng, n):
     return [("inside the intersection", K, c + rng.normal(size=n) * 0.05, None)]
 
 
+def k_mixed_holes(rng, n):
+    """A box minus alternating balls and boxes overlapping around the point (it must exit)."""
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for j in range(int(rng.integers(2 * n + 4, 2 * n + 10))):
+        c = rng.normal(size=n) * 0.4
+        K = K - (pr.Ball(c, rng.uniform(0.5, 1.0)) if j % 2 else
+                 pr.Box(c - rng.uniform(0.3, 0.8, n), c + rng.uniform(0.3, 0.8, n)))
+    return [("enclosed by balls and boxes", K, rng.normal(size=n) * 0.05, None)]
+
+
+def k_ball_minus_balls(rng, n):
+    """A ball minus overlapping balls around the point."""
+    K = pr.Ball(np.zeros(n), 2.0)
+    for _ in range(int(rng.integers(2 * n + 4, 3 * n + 8))):
+        K = K - pr.Ball(rng.normal(size=n) * 0.4, rng.uniform(0.5, 1.0))
+    return [("enclosed", K, rng.normal(size=n) * 0.05, None)]
+
+
+def k_polytope_enclosed(rng, n):
+    """A polytope minus overlapping balls around the point."""
+    A = rng.standard_normal((2 * n + 4, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    K = pr.Polytope(A, rng.uniform(1.0, 1.6, 2 * n + 4))
+    for _ in range(int(rng.integers(2 * n + 4, 3 * n + 6))):
+        K = K - pr.Ball(rng.normal(size=n) * 0.4, rng.uniform(0.4, 0.9))
+    return [("enclosed", K, rng.normal(size=n) * 0.05, None)]
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -514,6 +543,9 @@ KINDS = {
     "big holes, many dims": (k_big_holes_highdim, (10, 30), (10, 20, 30, 50)),
     "ball minus polytope": (k_ball_minus_polytope, (2, 5, 10), (2, 3, 5, 10, 20)),
     "outside of (ball ∩ box)": (k_complement_intersection, (2, 5), (2, 3, 5, 10)),
+    "enclosed by balls and boxes": (k_mixed_holes, (3, 5), (2, 3, 4, 5, 8)),
+    "ball minus balls, enclosed": (k_ball_minus_balls, (3, 5, 8), (3, 4, 5, 8, 12)),
+    "polytope minus balls, enclosed": (k_polytope_enclosed, (3, 5), (3, 4, 5, 8, 12)),
 }
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)

@@ -207,3 +207,19 @@ def test_backend_faults_never_certify_a_wrong_answer(seed, monkeypatch):
             assert is_member(K, r.x[None], 1e-7)[0]
             assert close(r.distance, ref.distance)
     assert fb.injected > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_disjunctive_rows_in_the_active_set_search_change_no_answer(seed, monkeypatch):
+    """The active-set search with and without the root disjunctions' rows in its relaxations."""
+    rng = np.random.default_rng(200 + seed)
+    cases = [families.obstacle_case(rng, n, int(rng.integers(8, 16))) for n in (2, 3, 4)]
+    cases += [unseen.k_mixed_holes(rng, 3)[0][1:3]]
+    for K, x in cases:
+        r = project_mode(K, x, "plain", monkeypatch)
+        with monkeypatch.context() as m:
+            m.setattr(AS._Search, "_drows", lambda self: None)
+            p = project_mode(K, x, "plain", monkeypatch)
+        certified(K, x, r)
+        certified(K, x, p)
+        assert close(r.distance, p.distance)

@@ -183,6 +183,11 @@ class _Search:
         self.hc = pb.h - pb.G @ x if pb.G.shape[0] else np.zeros(0)
         self.heap: list = []
         self.budget = None  # a node count after which a polyhedral search switches over
+        self.Gall, self.hall = pb.lsgn[:, None] * A, pb.lsgn * self.bc  # Gall·y <= hall (centred)
+        self._opt_cache: dict = {}
+        self._emin = None
+        self._dcache = None
+        self.nl = pb.n_atoms
 
     # -- evaluation -----------------------------------------------------------------------------
     def _viol(self, Y):
@@ -202,6 +207,113 @@ class _Search:
         if d[i] < sh.U:
             sh.U, sh.y, sh.ymember = float(d[i]), Y[i].copy(), self.member
         return True
+
+    def _options(self, v):
+        """Per member of the OR node ``v``: its half-space atoms (``None``: a member without)."""
+        c = self._opt_cache.get(v)
+        if c is None:
+            pb, nl = self.pb, self.nl
+            c = []
+            for k in pb.kids[v - nl]:
+                if k < pb.mh:
+                    c.append(np.array([k], dtype=np.intp))
+                elif k >= nl and pb.ops[k - nl] == 0:  # an AND: its half-space atoms
+                    at = [a for a in pb.kids[k - nl] if a < pb.mh]
+                    c.append(np.asarray(at, dtype=np.intp) if at else None)
+                else:  # a sphere atom or a nested OR: no half-space represents it
+                    c.append(None)
+            self._opt_cache[v] = c
+        return c
+
+    def _cuts(self, opn):
+        r"""Return valid rows from the open disjunctions, over the box ``B`` of better points.
+
+        ``B`` is the mandatory box hull intersected with ``[-U, U]^n`` (centred; ``U`` the
+        incumbent). A member ``f`` of an OR node is represented by one of its atoms
+        ``g·y <= h`` (loosened by its tolerance), the one with the largest ``E = min_B g·y - h``;
+        ``E > 0``: the member has no point in ``B`` and is dropped. Members left: none -- nothing
+        in the node improves (``None`` is returned); one -- its atom is mandatory; several, each
+        with ``D = max_B g·y - h > 0`` -- the disjunctive (big-M) row
+        ``Σ_f (h_f - g_f·y) / D_f >= 1 - k`` holds at every point of ``B`` satisfying a member
+        (its term is ``>= 1``, every other term ``>= 0`` on ``B``). Returns
+        ``(forced atoms, rows, offsets)``.
+        """
+        n = self.n
+        self._emin = None
+        forced: list = []
+        if not opn:
+            return forced, np.zeros((0, n)), np.zeros(0)
+        lo, hi = self.pb.hull
+        lo, hi = lo - self.x, hi - self.x
+        U = self.sh.U
+        if math.isfinite(U):
+            r = U * (1.0 + 1e-9) + 1e-300
+            lo, hi = np.maximum(lo, -r), np.minimum(hi, r)
+        G, h = self.Gall, self.hall + self.tol[:self.pb.mh]
+        with np.errstate(invalid="ignore"):
+            gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
+            gmax = np.where(G > 0, G * hi, np.where(G < 0, G * lo, 0.0)).sum(axis=1)
+        E, D = gmin - h, gmax - h
+        self._emin = E
+        rows, offs = [], []
+        for v in opn:
+            reps = []
+            usable = True
+            for at in self._options(v):
+                if at is None:
+                    usable = False
+                    break
+                j = at[int(np.argmax(E[at]))]
+                if E[j] <= 0.0:
+                    reps.append(j)
+            if not usable:
+                continue
+            if not reps:
+                return None
+            R = np.asarray(reps, dtype=np.intp)
+            if len(reps) == 1:
+                forced.append(reps[0])
+                continue
+            Dr = D[R]
+            if not np.all(np.isfinite(Dr)) or np.any(Dr <= 0.0):
+                continue  # a member holds on all of B (or B is unbounded along it): no row
+            c = (G[R] / Dr[:, None]).sum(axis=0)
+            d = float((h[R] / Dr).sum()) + (len(reps) - 1)
+            nc = float(np.sqrt(c @ c))
+            if nc <= 1e-12 * float(np.abs(G[R] / Dr[:, None]).sum()):
+                continue
+            rows.append(c / nc)
+            offs.append(d / nc * (1.0 + 1e-12) + 1e-15)
+        if not rows:
+            return forced, np.zeros((0, n)), np.zeros(0)
+        return forced, np.array(rows), np.array(offs)
+
+    def _drows(self):
+        """Disjunctive rows of the root's OR children (see :meth:`_cuts`), cached per incumbent.
+
+        Every point of the member that is nearer than the incumbent satisfies them, so they may
+        join any relaxation of a node (affine or sphere): ``(rows, offsets)`` or ``None``.
+        """
+        U = self.sh.U
+        c = self._dcache
+        if c is not None and c[0] == U:
+            return c[1]
+        pb = self.pb
+        out = None
+        if pb.n_nodes and pb.mh and pb.ops[-1] == 0:
+            ors = [k for k in pb.kids[-1] if k >= pb.n_atoms and pb.ops[k - pb.n_atoms] == 1]
+            if ors:
+                cut = self._cuts(ors)
+                if cut is not None:
+                    forced, Gc, hcut = cut
+                    if forced:
+                        F = np.asarray(forced, dtype=np.intp)
+                        Gc = np.vstack([Gc, self.Gall[F]])
+                        hcut = np.concatenate([hcut, self.hall[F] + self.tol[F]])
+                    if Gc.shape[0]:
+                        out = (Gc, hcut)
+        self._dcache = (U, out)
+        return out
 
     # -- the search -----------------------------------------------------------------------------
     def run(self, root_bound: float):
@@ -294,6 +406,25 @@ class _Search:
         self._expand(node, V, y, eps, None)
 
     def _relax(self, node: _Node):
+        """Min ‖y‖ over L ∩ P, then with the disjunctive rows when its minimiser violates one."""
+        self._relax_p(node)
+        if node.pure or node.y is None:
+            return
+        dr = self._drows()
+        if dr is None:
+            return
+        Gd, hd = dr
+        if np.all(Gd @ node.y - hd <= 1e-9 * (1.0 + np.abs(hd))):
+            return
+        out = self._qp(node, dr)
+        if out is None:  # the relaxation without the rows stays (valid, weaker)
+            return
+        y, lb, delta = out
+        node.y = y
+        node.eps = max(_EPS_QP, delta / (1.0 + float(np.sqrt(y @ y))))
+        node.bound = max(node.bound, lb)
+
+    def _relax_p(self, node: _Node):
         """Min ‖y‖ over L ∩ P: closed form when at most one row of P binds, else a QP."""
         G, hc = self.G, self.hc
         p = node.p
@@ -350,13 +481,17 @@ class _Search:
             c = self._boxb = (lo, hi)
         return c
 
-    def _qp(self, node: _Node):
+    def _qp(self, node: _Node, extra=None):
         from ..backends import QPStatus, get_backend
 
         sh = self.sh
         G, hc = self.G, self.hc
+        tolr = self.tol[self.pb.mand_lin]
+        if extra is not None:  # disjunctive rows (valid for every point nearer than U)
+            G, hc = np.vstack([G, extra[0]]), np.concatenate([hc, extra[1]])
+            tolr = np.concatenate([tolr, 1e-9 * (1.0 + np.abs(extra[1]))])
         keep = hc < sh.U  # rows farther than the incumbent from x cannot bind
-        G, hc = G[keep], hc[keep]
+        G, hc, tolr = G[keep], hc[keep], tolr[keep]
         S = [j for j in node.S]
         Aeq = self.pb.A[S] if S else np.zeros((0, self.n))
         beq = self.bc[S] if S else np.zeros(0)
@@ -383,7 +518,6 @@ class _Search:
         # feasible y, ½‖y - y*‖² <= ½‖y‖² - ½‖y*‖² <= ½‖y‖² - val (strong convexity, weak
         # duality), so y is within delta of the exact minimiser y*.
         y = np.asarray(sol.y, dtype=float)
-        tolr = self.tol[self.pb.mand_lin][keep]
         if (G.shape[0] and np.any(G @ y - hc > tolr)) or (
                 len(S) and np.any(np.abs(Aeq @ y - beq) > self.tol[S])):
             return None
@@ -424,6 +558,11 @@ class _Search:
             Us.append(-sg[:, None] * D)
             ts.append(-sg * val)
             tt.append(-sg * 0.5 * (rho * rho + DD - pb.R[msp] ** 2))
+        dr = self._drows()
+        if dr is not None:  # disjunctive rows: linear already (and loosened)
+            Us.append(dr[0])
+            ts.append(dr[1] - dr[0] @ q)
+            tt.append(ts[-1])
         if not Us:
             return None
         return np.concatenate(Us, axis=0), np.concatenate(ts), np.concatenate(tt)
@@ -1211,10 +1350,6 @@ class _Disjunctive(_Search):
     def run(self, root_bound: float):
         pb = self.pb
         self.nl = pb.n_atoms
-        Gs = pb.lsgn[:, None] * pb.A
-        self.Gall, self.hall = Gs, pb.lsgn * self.bc  # atom h: Gall[h]·y <= hall[h] (centred)
-        self._opt_cache: dict = {}
-        self._emin = None
         lo, hi = pb.hull  # (padded) every point of the member lies in it
         far = np.maximum(np.abs(lo - self.x), np.abs(hi - self.x))
         self.rmax = float(np.sqrt(far @ far)) * (1.0 + 1e-9) if np.all(np.isfinite(far)) \
@@ -1367,86 +1502,6 @@ class _Disjunctive(_Search):
             if nd > R:
                 z = c + d * (R / nd)
         return z
-
-    def _options(self, v):
-        """Per member of the OR node ``v``: its atom children (``None``: a member without)."""
-        c = self._opt_cache.get(v)
-        if c is None:
-            pb, nl = self.pb, self.nl
-            c = []
-            for k in pb.kids[v - nl]:
-                if k < nl:
-                    c.append(np.array([k], dtype=np.intp))
-                elif pb.ops[k - nl] == 0:
-                    at = [a for a in pb.kids[k - nl] if a < nl]
-                    c.append(np.asarray(at, dtype=np.intp) if at else None)
-                else:
-                    c.append(None)
-            self._opt_cache[v] = c
-        return c
-
-    def _cuts(self, opn):
-        r"""Return valid rows from the open disjunctions, over the box ``B`` of better points.
-
-        ``B`` is the mandatory box hull intersected with ``[-U, U]^n`` (centred; ``U`` the
-        incumbent). A member ``f`` of an OR node is represented by one of its atoms
-        ``g·y <= h`` (loosened by its tolerance), the one with the largest ``E = min_B g·y - h``;
-        ``E > 0``: the member has no point in ``B`` and is dropped. Members left: none -- nothing
-        in the node improves (``None`` is returned); one -- its atom is mandatory; several, each
-        with ``D = max_B g·y - h > 0`` -- the disjunctive (big-M) row
-        ``Σ_f (h_f - g_f·y) / D_f >= 1 - k`` holds at every point of ``B`` satisfying a member
-        (its term is ``>= 1``, every other term ``>= 0`` on ``B``). Returns
-        ``(forced atoms, rows, offsets)``.
-        """
-        n = self.n
-        self._emin = None
-        forced: list = []
-        if not opn:
-            return forced, np.zeros((0, n)), np.zeros(0)
-        lo, hi = self.pb.hull
-        lo, hi = lo - self.x, hi - self.x
-        U = self.sh.U
-        if math.isfinite(U):
-            r = U * (1.0 + 1e-9) + 1e-300
-            lo, hi = np.maximum(lo, -r), np.minimum(hi, r)
-        G, h = self.Gall, self.hall + self.tol[:self.pb.mh]
-        with np.errstate(invalid="ignore"):
-            gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
-            gmax = np.where(G > 0, G * hi, np.where(G < 0, G * lo, 0.0)).sum(axis=1)
-        E, D = gmin - h, gmax - h
-        self._emin = E
-        rows, offs = [], []
-        for v in opn:
-            reps = []
-            usable = True
-            for at in self._options(v):
-                if at is None:
-                    usable = False
-                    break
-                j = at[int(np.argmax(E[at]))]
-                if E[j] <= 0.0:
-                    reps.append(j)
-            if not usable:
-                continue
-            if not reps:
-                return None
-            R = np.asarray(reps, dtype=np.intp)
-            if len(reps) == 1:
-                forced.append(reps[0])
-                continue
-            Dr = D[R]
-            if not np.all(np.isfinite(Dr)) or np.any(Dr <= 0.0):
-                continue  # a member holds on all of B (or B is unbounded along it): no row
-            c = (G[R] / Dr[:, None]).sum(axis=0)
-            d = float((h[R] / Dr).sum()) + (len(reps) - 1)
-            nc = float(np.sqrt(c @ c))
-            if nc <= 1e-12 * float(np.abs(G[R] / Dr[:, None]).sum()):
-                continue
-            rows.append(c / nc)
-            offs.append(d / nc * (1.0 + 1e-12) + 1e-15)
-        if not rows:
-            return forced, np.zeros((0, n)), np.zeros(0)
-        return forced, np.array(rows), np.array(offs)
 
     def _poly_qp(self, M, Gc=None, hcut=None):
         """Solve ``min ‖y‖`` over the atoms ``M``.
