@@ -162,10 +162,10 @@ class InnerApproximation:
             self.ccp(k, c, rounds=2)
 
 
-def _active(piece, y: np.ndarray):
-    """Reverse constraints and core faces active at ``y``: ``(gradients, Qs, values)``."""
+def _active(piece, y: np.ndarray, tol: float = 1e-6):
+    """Reverse constraints and core faces active at ``y`` (relative ``tol``)."""
     vals = piece.reverse_values(y)
-    act = np.flatnonzero(np.abs(vals / piece.reverse_scales2) <= 1e-6)
+    act = np.flatnonzero(np.abs(vals / piece.reverse_scales2) <= tol)
     grads = [piece.reverse[j].gradient(y) for j in act]
     Qs = [piece.reverse[j].Q for j in act]
     gv = [float(vals[j]) for j in act]
@@ -180,7 +180,24 @@ def _active(piece, y: np.ndarray):
     return act, rows, grads, Qs, gv
 
 
-def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 4):
+def kkt_multipliers(piece, metric: Metric, y: np.ndarray):
+    """Return multipliers ``μ >= 0`` of the reverse constraints at ``y`` (or ``None``).
+
+    Least squares on the KKT stationarity of the active constraints and core faces; ``None``
+    if none is active. Only a guess for the Lagrangian bound, evaluated there like anywhere.
+    """
+    if not piece.reverse:
+        return None
+    act, _, grads, _, _ = _active(piece, y)
+    if act.size == 0 or len(grads) > y.size:
+        return None
+    coef = np.linalg.lstsq(np.array(grads).T, metric.W @ (y - metric.x), rcond=None)[0]
+    mu = np.zeros(len(piece.reverse))
+    mu[act] = np.maximum(coef[:act.size], 0.0)
+    return mu if np.all(np.isfinite(mu)) else None
+
+
+def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 8):
     """Newton steps on the KKT system of the constraints active at ``y`` (as equalities).
 
     ``W(y - x) = Σ μ_j ∇g_j(y)``, ``g_j(y) = 0``: a local solution found by the inner
@@ -192,7 +209,8 @@ def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 4):
         return None
     W, x = metric.W, metric.x
     n = y.size
-    act, rows, grads, Qs, gv = _active(piece, y)
+    # near-active too: an inner approximation can stop short of the boundary
+    act, rows, grads, Qs, gv = _active(piece, y, 1e-3)
     p = len(grads)
     if p == 0 or p > n:
         return None

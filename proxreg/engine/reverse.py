@@ -58,6 +58,8 @@ class ReverseBounds:
         self.convex = convex
         self.n = metric.x.size
         self._mu_max: dict = {}
+        self.last_beta = 0.0  # β of the slab products in the last Lagrangian (0: none)
+        self.best_beta = 0.0  # ... in the best Lagrangian of the last ascent
 
     # -- one reverse constraint alone (S-lemma: exact) ----------------------------------------
     def floor(self, rc):
@@ -164,6 +166,7 @@ class ReverseBounds:
         n = W.shape[0]
         H = W + 2.0 * (neg @ Qs[nz].reshape(neg.size, n * n)).reshape(n, n) if neg.size else W
         stack = (neg, Qs[nz], qs[nz], cs[nz])
+        self.last_beta = 0.0
         try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
             np.linalg.cholesky(H)
             definite = True
@@ -176,6 +179,7 @@ class ReverseBounds:
             if out is None:
                 return None
             H, (beta, Qb, qb, cb) = out
+            self.last_beta = float(beta.max())
             stack = (np.concatenate([neg, beta]), np.concatenate([Qs[nz], Qb]),
                      np.concatenate([qs[nz], qb]), np.concatenate([cs[nz], cb]))
         w, V = np.linalg.eigh(0.5 * (H + H.T))
@@ -398,6 +402,7 @@ class ReverseBounds:
         """
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
+        self.best_beta = 0.0
         target = 0.5 * limit * limit if math.isfinite(limit) else None
         out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
@@ -406,6 +411,7 @@ class ReverseBounds:
             bnd, y, vals = out
             if bnd > best[0]:
                 best = (bnd, mu.copy(), y)
+                self.best_beta = self.last_beta
             if bnd == math.inf or done(to_dist(best[0])) or target is None:
                 return best
             sg = np.where(live, -vals, 0.0)
@@ -425,5 +431,6 @@ class ReverseBounds:
                 return best
         if out is not None and out[0] > best[0]:
             best = (out[0], mu.copy(), out[1])
+            self.best_beta = self.last_beta
         return best
 

@@ -35,7 +35,13 @@ import numpy as np
 
 from ..result import ProjectionResult, Status
 from .cuts import ConvexSolver
-from .incumbents import Incumbent, InnerApproximation, exclusion_ball, polish_kkt
+from .incumbents import (
+    Incumbent,
+    InnerApproximation,
+    exclusion_ball,
+    kkt_multipliers,
+    polish_kkt,
+)
 from .messages import status_message
 from .options import Options
 from .oracle import Metric, QPOracle, to_dist
@@ -50,6 +56,8 @@ CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, e
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
+BALL_SPLIT_MAX_DIM = 8  # a box is split around an exclusion ball (2n slabs) up to this dimension
+SLAB_SHARE = 0.25  # ... or while their loss is at least this share of the node's gap
 AXIS_FIRST = 0.25  # a rotated frame splits its slab axes while they are this wide relative
 
 
@@ -170,12 +178,11 @@ class Search:
                 "Lp": np.maximum(Ls, 0.0), "Ln": np.minimum(Ls, 0.0),
                 "Mp": np.maximum(Linv, 0.0)[full], "Mn": np.minimum(Linv, 0.0)[full],
                 "pure": ~np.any(a != 0, axis=1), "Lrows": Lrows,
-                "absQ": np.abs(np.einsum("kij,kil->kjl", Ls, Ls)),
+                "absQ": np.abs(np.transpose(Ls, (0, 2, 1)) @ Ls),
                 "rows": np.vstack([Lrows, -Lrows]) if m else np.zeros((0, n)),
                 "bbox": piece.bounding_box(),
                 "wdiag": np.sqrt(np.maximum(np.diag(self.metric.Winv), 0.0)),
-                "rad": np.sqrt(np.maximum(np.einsum("kij,jl,kil->ki", Ls, self.metric.Winv,
-                                                    Ls), 0.0)),
+                "rad": np.sqrt(np.maximum(np.sum((Ls @ self.metric.Winv) * Ls, axis=2), 0.0)),
             }
         return fr
 
@@ -193,24 +200,13 @@ class Search:
         if k in self._rot:
             return self._rot[k]
         rot = None
+        self._refresh_incumbent()
         inc, piece = self.incumbent, self.pieces[k]
         if inc.piece == k and inc.y is not None and len(piece.reverse) >= 2:
-            y = inc.y
-            vals = piece.reverse_values(y)
-            act = np.flatnonzero(np.abs(vals) <= 1e-6 * piece.reverse_scales2)
-            if act.size:
-                Qs, qs, _ = piece.reverse_quadratics
-                W = self.metric.W
-                cols = [2.0 * (Qs[act] @ y) + qs[act]]
-                if piece.G.shape[0]:  # active faces of the core take their share
-                    gap = piece.h - piece.G @ y
-                    on = np.abs(gap) <= 1e-9 * (1.0 + np.abs(piece.h))
-                    cols.append(-piece.G[on])
-                M = np.vstack(cols).T
-                coef = np.linalg.lstsq(M, W @ (y - self.x), rcond=None)[0]
-                mu = np.zeros(len(piece.reverse))
-                mu[act] = np.maximum(coef[:act.size], 0.0)
-                H = W - 2.0 * np.tensordot(mu, Qs, axes=1)
+            mu = kkt_multipliers(piece, self.metric, inc.y)
+            if mu is not None:
+                Qs = piece.reverse_quadratics[0]
+                H = self.metric.W - 2.0 * np.tensordot(mu, Qs, axes=1)
                 w, V = np.linalg.eigh(0.5 * (H + H.T))
                 if w[0] < -1e-9 * abs(w[-1]):
                     rot = self._rotation_data(k, V, w < 0, mu)
@@ -219,14 +215,13 @@ class Search:
 
     def _rotation_data(self, k: int, R, axes, mu):
         fr = self._frames(k)
-        LR = np.einsum("kij,jl->kil", fr["L"], R)
+        LR = fr["L"] @ R
         return {
             "R": R, "Rt": R.T.copy(), "axes": axes, "mu": mu,
             "Rtp": np.maximum(R.T, 0.0), "Rtn": np.minimum(R.T, 0.0),
             "LRp": np.maximum(LR, 0.0), "LRn": np.minimum(LR, 0.0),
-            "absQ": np.abs(np.einsum("kij,kil->kjl", LR, LR)),
-            "wdiag": np.sqrt(np.maximum(np.einsum("ji,jl,li->i", R, self.metric.Winv, R),
-                                        0.0)),
+            "absQ": np.abs(np.transpose(LR, (0, 2, 1)) @ LR),
+            "wdiag": np.sqrt(np.maximum(np.sum(R * (self.metric.Winv @ R), axis=0), 0.0)),
             "xu": R.T @ self.x,
         }
 
@@ -535,6 +530,23 @@ class Search:
             self._expand(node, heap, seq)
         return None
 
+    def _refresh_incumbent(self) -> None:
+        """Polish a new incumbent to a KKT point and record its exclusion ball."""
+        inc = self.incumbent
+        if inc.y is None or inc.y is self._ball_of:
+            return
+        if inc.piece >= 0 and self.pieces[inc.piece].reverse:
+            pc = self.pieces[inc.piece]
+            for _ in range(3):  # from a point short of the boundary, the active set may settle
+                yp = polish_kkt(pc, self.metric, inc.y)
+                # a KKT point to rounding: usually a bit closer
+                if yp is None or not inc.offer(inc.piece, yp):
+                    break
+            out = exclusion_ball(pc, self.metric, inc.y)
+            if out is not None:
+                self._balls.append((inc.piece, inc.y.copy(), out[0], out[1]))
+        self._ball_of = inc.y
+
     def _excluded(self, k: int, node: Node, ybox) -> bool:
         """Close a node whose box lies in an exclusion ball of an incumbent (settled).
 
@@ -543,16 +555,7 @@ class Search:
         ball carries that bound. Balls of former incumbents stay valid.
         """
         inc = self.incumbent
-        if inc.y is not None and inc.y is not self._ball_of:
-            if inc.piece >= 0 and self.pieces[inc.piece].reverse:
-                pc = self.pieces[inc.piece]
-                yp = polish_kkt(pc, self.metric, inc.y)
-                if yp is not None:
-                    inc.offer(inc.piece, yp)  # a KKT point to rounding: usually a bit closer
-                    out = exclusion_ball(pc, self.metric, yp)
-                    if out is not None:
-                        self._balls.append((inc.piece, yp, out[0], out[1]))
-            self._ball_of = inc.y
+        self._refresh_incumbent()
         if not self._balls:
             return False
         rd = self._rot.get(k)
@@ -581,11 +584,11 @@ class Search:
         centre.
         """
         k = node.piece
-        if not self._balls:
-            return False
+        n = self.n
+        if not self._balls or n > BALL_SPLIT_MAX_DIM:
+            return False  # 2n slabs: only in low dimension
         rd = self._rot.get(k)
         lo, hi = ybox
-        n = self.n
         for kb, yc, rho, q in reversed(self._balls):
             if kb != k:
                 continue
@@ -712,10 +715,24 @@ class Search:
             viol = [int(i) for i in np.argsort(vals) if vals[i] < 0 and live[i]] or [j]
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
+            beta_used = 0.0
+            if node.depth == 0 and inc.piece == k:
+                # the incumbent's KKT multipliers: exact when the Lagrangian is convex there
+                self._refresh_incumbent()
+                mu_k = kkt_multipliers(piece, self.metric, inc.y)
+                if mu_k is not None:
+                    qb, mu2, yl2 = self.bounds.ascent(k, Gx, hx, np.where(live, mu_k, 0.0),
+                                                      live, ASCENT, inc.d, self._done, frame)
+                    if to_dist(qb) > lbd:
+                        lbd, mu, yl = to_dist(qb), mu2, yl2
+                        beta_used = self.bounds.best_beta
+                    if self._done(lbd):
+                        passes = 0
             if node.depth > 0 and ybranch:
                 qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
                                                 frame)
-                lbd = max(lbd, to_dist(qb))
+                if to_dist(qb) > lbd:
+                    lbd, beta_used = to_dist(qb), self.bounds.best_beta
                 passes = 0
             for _ in range(passes):
                 for jj in viol:
@@ -732,6 +749,7 @@ class Search:
                                                   self._done, frame)
                 if to_dist(qb) > lbd:
                     lbd, mu, yl = to_dist(qb), mu2, yl2
+                    beta_used = self.bounds.best_beta
             if (self.sdp.allows(node.depth) and len(piece.reverse) > 1
                     and not self._gap_ok(lbd) and lbd < inc.d):
                 # coordinate ascent can stall on the nonsmooth dual: ask the SDP (Shor)
@@ -760,8 +778,11 @@ class Search:
             wy = (yhi - ylo) / (fr["wdiag"] if rd is None else rd["wdiag"])
             if rd is not None:
                 # the slab axes first: near the answer only they need splitting
+                # (or while the slab products' loss, at most β·Σ w_i²/4, is much of the gap)
                 ax = rd["axes"]
-                if wy[ax].max() >= AXIS_FIRST * wy[~ax].max(initial=0.0):
+                loss = beta_used * float(np.sum((yhi - ylo)[ax] ** 2)) / 4.0
+                if (wy[ax].max() >= AXIS_FIRST * wy[~ax].max(initial=0.0)
+                        or loss >= SLAB_SHARE * 0.5 * (inc.d ** 2 - lbd ** 2)):
                     wy = np.where(ax, wy, 0.0)
             i = int(np.argmax(wy))
             width = yhi[i] - ylo[i]
