@@ -183,11 +183,15 @@ def test_foreign_exceptions_inside_a_backend_propagate(monkeypatch, exc):
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
 def test_sigalrm_handler_exception_stops_a_long_search():
-    """A 50-D box minus 3 balls runs for minutes (no SDP above 40-D); the alarm must stop it."""
+    """A 50-D box minus 3 balls in a dense metric runs to its time limit (the Lagrangian's
+    Hessian at the answer is indefinite, no SDP above 40-D); the alarm must stop it."""
     n = 50
     K = pr.Box(-np.ones(n), np.ones(n))
     for i in range(3):
         K = K - pr.Ball(0.3 * np.eye(n)[i], 0.9)
+    rng = np.random.default_rng(1)
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    W = (V * rng.uniform(0.5, 2.0, n)) @ V.T
 
     def handler(signum, frame):
         raise Alarm("time is up")
@@ -198,8 +202,8 @@ def test_sigalrm_handler_exception_stops_a_long_search():
         # Python prints and ignores exceptions) is followed by another
         signal.setitimer(signal.ITIMER_REAL, 0.5, 0.2)
         with pytest.raises(Alarm):
-            # the identity metric keeps the general engine, whose search here runs for minutes
-            pr.project(K, np.zeros(n), time_limit=30.0, metric=np.eye(n))
+            # a metric keeps the general engine, whose search here runs to the time limit
+            pr.project(K, np.zeros(n), time_limit=30.0, metric=W)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
