@@ -17,6 +17,9 @@ import numpy as np
 
 __all__ = ["Frame", "frame_of"]
 
+_max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+
 FAR = 1e3
 """A frame is used when the set's centre is farther than ``FAR`` sizes from the origin ..."""
 SCALE_RANGE = (1e-3, 1e3)
@@ -192,9 +195,9 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     from .result import ProjectionResult, Status
 
     s, o = fr.s, fr.o
-    r_, e_ = _two_diff(p, o)
+    r_ = p - o
     u = r_ / s  # s is a power of two: exact unless it underflows
-    if not np.all(np.abs(u) <= 1e100):
+    if not (_max_reduce(u) <= 1e100 and _min_reduce(u) >= -1e100):
         # the point is so far from a tiny set that its frame coordinates overflow: the frame
         # has nothing to offer there (the distance dwarfs the set), project directly
         return project_one(K, p, opts)
@@ -204,6 +207,7 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         # inside (found at the root): the answer is p itself, every other field as computed
         return ProjectionResult._exact(p.copy(), 0.0, r.piece, r.piece_label, r.solve_time, p,
                                        r.message)
+    _, e_ = _two_diff(p, o)  # r_ and the exact rounding error of p - o
     W = opts.W
     # ‖(p - o)/s - u‖ in the metric, from the exact error of the subtraction
     e = (e_ + (r_ - s * u)) / s

@@ -20,13 +20,6 @@ from .sets.base import ConvexSet, Set
 
 __all__ = ["project", "project_batch", "BatchResult", "DEFAULTS"]
 
-def _validate_options(K, **options) -> Options:
-    """Check ``K``, then validate the options (in :mod:`proxreg.engine.options`, the one place)."""
-    if not isinstance(K, Set):
-        raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
-    return validate_options(K.dim, **options)
-
-
 _F64 = np.dtype(np.float64)
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
@@ -140,9 +133,8 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
             and isinstance(K, Set)):
         opts = default_options()  # the common call: validated once at import
     else:
-        opts = _options(K, backend=backend, metric=metric, abs_gap=abs_gap, rel_gap=rel_gap,
-                        min_box=min_box, max_nodes=max_nodes, time_limit=time_limit,
-                        feas_tol=feas_tol, callback=callback, backend_options=backend_options)
+        opts = _options(K, backend, metric, abs_gap, rel_gap, min_box, max_nodes, time_limit,
+                        feas_tol, callback, backend_options)
     if type(x) is np.ndarray and x.dtype is _F64 and x.shape == (K.dim,):
         hi, lo = _max_reduce(x), _min_reduce(x)  # the common call: two reductions check x
         if hi <= MAX_ABS and lo >= -MAX_ABS:
@@ -154,7 +146,10 @@ _OPTIONS_CACHE: dict = {}
 _OPTIONS_CACHE_SIZE = 32
 
 
-def _options(K, **kw) -> Options:
+def _options(K, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
+             rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
+             max_nodes=DEFAULTS["max_nodes"], time_limit=DEFAULTS["time_limit"],
+             feas_tol=DEFAULTS["feas_tol"], callback=None, backend_options=None) -> Options:
     """:func:`validate_options`, remembered for repeated non-default calls (e.g. one metric).
 
     The key holds each option's type and value, and the metric's bytes (a real ndarray only;
@@ -163,32 +158,33 @@ def _options(K, **kw) -> Options:
     """
     if not isinstance(K, Set):
         raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
-    metric = kw["metric"]
-    if kw["backend_options"] is not None:
-        return validate_options(K.dim, **kw)
     if metric is None:
         mkey = None
     elif type(metric) is np.ndarray and metric.dtype.kind in "fiu":
         mkey = (metric.dtype.str, metric.shape, metric.tobytes())
     else:
-        return validate_options(K.dim, **kw)
-    cb = kw["callback"]
-    key = (K.dim, mkey, id(cb), *((type(kw[k]), kw[k]) for k in _SCALAR_OPTIONS))
-    try:
-        hit = _OPTIONS_CACHE.get(key)
-    except TypeError:  # an unhashable option value: validation names it
-        return validate_options(K.dim, **kw)
-    if hit is not None and hit.callback is cb:
-        return hit
-    opts = validate_options(K.dim, **kw)
-    if len(_OPTIONS_CACHE) >= _OPTIONS_CACHE_SIZE:
-        _OPTIONS_CACHE.pop(next(iter(_OPTIONS_CACHE)))
-    _OPTIONS_CACHE[key] = opts
+        mkey = False
+    if mkey is not False and backend_options is None:
+        key = (K.dim, mkey, id(callback), backend, type(abs_gap), abs_gap, type(rel_gap),
+               rel_gap, type(min_box), min_box, type(max_nodes), max_nodes, type(time_limit),
+               time_limit, type(feas_tol), feas_tol)
+        try:
+            hit = _OPTIONS_CACHE.get(key)
+        except TypeError:  # an unhashable option value: validation names it
+            key = hit = None
+        if hit is not None and hit.callback is callback:
+            return hit
+    else:
+        key = None
+    opts = validate_options(K.dim, backend=backend, metric=metric, abs_gap=abs_gap,
+                            rel_gap=rel_gap, min_box=min_box, max_nodes=max_nodes,
+                            time_limit=time_limit, feas_tol=feas_tol, callback=callback,
+                            backend_options=backend_options)
+    if key is not None:
+        if len(_OPTIONS_CACHE) >= _OPTIONS_CACHE_SIZE:
+            _OPTIONS_CACHE.pop(next(iter(_OPTIONS_CACHE)))
+        _OPTIONS_CACHE[key] = opts
     return opts
-
-
-_SCALAR_OPTIONS = ("backend", "abs_gap", "rel_gap", "min_box", "max_nodes", "time_limit",
-                   "feas_tol")
 
 
 def _unknown_options(unknown) -> None:
@@ -426,9 +422,18 @@ def _first_piece(K, pieces, P: np.ndarray, tol: float) -> int:
         elif kind == "half":
             AT, b, nrm, bn, leaves, eps = data
             r = ((P @ AT - b) / nrm)[0]
-            m = eps * (math.sqrt(float(P[0] @ P[0])) + bn) + 1e-300
-            for j in np.nonzero(r <= tol + m)[0].tolist():
-                if r[j] < tol - m[j] or leaves[j]._violation1(P) <= tol:
+            pn = eps * math.sqrt(float(P[0] @ P[0])) + 1e-300
+            if len(leaves) > 32:  # many: the candidates first, with arrays
+                m = eps * bn + pn
+                js = np.nonzero(r <= tol + m)[0].tolist()
+                r, m = r.tolist(), m.tolist()
+            else:
+                r = r.tolist()
+                js = range(len(r))
+                m = [eps * c + pn for c in bn.tolist()]
+            for j in js:
+                v, mj = r[j], m[j]
+                if v <= tol + mj and (v < tol - mj or leaves[j]._violation1(P) <= tol):
                     return start + j
         else:  # stacked boxes or balls: the leaves' own numbers
             for j, v in enumerate(data.one(P)):
