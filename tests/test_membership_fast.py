@@ -425,3 +425,18 @@ def test_first_piece_of_ball_and_box_runs():
         r = pr.project(K, y)
         if K._violation(P)[0] <= TOL:
             assert r.distance == 0.0 and r.piece == (ks[0] if ks else -1)
+
+
+def test_sets_refuse_rebinding_their_data_so_cached_plans_cannot_go_stale():
+    b = pr.Ball([0.0, 0.0], 1.0)
+    K = b - pr.Box([0.5, 0.5], [1.0, 1.0])
+    assert K.contains([0.0, 0.9])  # compiles and caches the violation
+    for obj, name, value in ((b, "radius", 2.0), (b, "center", np.ones(2)), (K, "sets", ()),
+                             (K.sets[1], "set", b)):
+        with pytest.raises(AttributeError, match="immutable"):
+            setattr(obj, name, value)
+    with pytest.raises(AttributeError, match="immutable"):
+        del b.radius
+    with pytest.raises(ValueError):  # the data arrays are read-only
+        b.center[0] = 5.0
+    assert K.contains([0.0, 0.9]) and not K.contains([0.0, 1.1])

@@ -28,6 +28,19 @@ class Set:
 
     dim: int
 
+    # -- immutability: what is computed from a set once (its compiled violation, frame, normal
+    # form) is kept on it, so its data are never rebound (the arrays are read-only) ----------
+    def __setattr__(self, name: str, value) -> None:
+        if name in self.__dict__ and not name.startswith("_"):
+            raise AttributeError(f"proxreg sets are immutable: `{name}` cannot be reassigned "
+                                 "(build a new set)")
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        if not name.startswith("_"):
+            raise AttributeError(f"proxreg sets are immutable: `{name}` cannot be deleted")
+        object.__delattr__(self, name)
+
     # -- membership -------------------------------------------------------------------------
     def contains(self, points, tol: float = DEFAULT_TOL):
         """Whether ``points`` lie in the set, up to a violation of ``tol``.

@@ -310,8 +310,7 @@ class Quadratic(QuadraticLeaf):
             )
         self.dim = n
         self.Q = frozen(Q)
-        self.q = np.zeros(n) if q is None else np.array(as_vector(q, "q", n))
-        self.q = frozen(self.q)
+        self.q = frozen(np.zeros(n) if q is None else np.array(as_vector(q, "q", n)))
         self.c = as_scalar(c, "c")
         self._Q, self._q, self._c = self.Q, self.q, self.c
         y = -0.5 * np.linalg.lstsq(Q, self.q, rcond=None)[0]
