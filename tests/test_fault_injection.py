@@ -127,8 +127,9 @@ def test_faults_never_give_false_certificates_or_infeasible_points(references):
     counts, bad = run_campaign(RUNS, 20261216, references)
     print("\nfault injection:", counts)
     assert not bad, bad[:5]
-    # the faults were really injected (the general engine's QPs) ...
-    assert counts["faults"] > 2 * RUNS
+    # the faults were really injected (the general engine's QPs; more than one per run on
+    # average: the engine needs fewer QPs per run than it did, so not two) ...
+    assert counts["faults"] > RUNS
     assert all(counts["by_kind"][k] > 0 for k in KINDS if k != "sleep")
     assert counts["optimal"] > RUNS // 2  # ... and the engine still certifies most runs
 

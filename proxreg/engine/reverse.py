@@ -22,7 +22,7 @@ __all__ = ["ReverseBounds", "SdpBudget"]
 
 SDP_MAX_DIM = 40  # the Shor SDP has (n+1)²/2 variables and a KKT system of about n⁴ entries:
 # never built past this dimension (a 200-D instance needed more than 20 GB)
-SDP_DEPTH, SDP_MAX, SDP_MISSES = 4, 16, 3  # nodes this shallow ask the Shor SDP for
+SDP_DEPTH, SDP_MAX, SDP_MISSES = 0, 16, 3  # nodes this shallow ask the Shor SDP for
 # multipliers, at most SDP_MAX times per projection (a few ms each through cvxpy), and below
 # the root only until SDP_MISSES calls in a row failed to close 5 % of the gap
 
@@ -167,22 +167,24 @@ class ReverseBounds:
         H = W + 2.0 * (neg @ Qs[nz].reshape(neg.size, n * n)).reshape(n, n) if neg.size else W
         stack = (neg, Qs[nz], qs[nz], cs[nz])
         self.last_beta = 0.0
-        try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
-            np.linalg.cholesky(H)
-            definite = True
-        except np.linalg.LinAlgError:
-            definite = False
-        if not definite:
-            if frame is None:
+        eig = None
+        if frame is None:
+            try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
+                np.linalg.cholesky(H)
+            except np.linalg.LinAlgError:
                 return None
-            out = self._slab_products(H, frame)
-            if out is None:
-                return None
-            H, (beta, Qb, qb, cb) = out
-            self.last_beta = float(beta.max())
-            stack = (np.concatenate([neg, beta]), np.concatenate([Qs[nz], Qb]),
-                     np.concatenate([qs[nz], qb]), np.concatenate([cs[nz], cb]))
-        w, V = np.linalg.eigh(0.5 * (H + H.T))
+        else:  # with slab products at hand H is often indefinite: its eigenvalues decide
+            eig = np.linalg.eigh(0.5 * (H + H.T))
+            if eig[0][0] <= 1e-8 * eig[0][-1]:
+                out = self._slab_products(H, frame)
+                if out is None:
+                    return None
+                H, (beta, Qb, qb, cb) = out
+                self.last_beta = float(beta.max())
+                stack = (np.concatenate([neg, beta]), np.concatenate([Qs[nz], Qb]),
+                         np.concatenate([qs[nz], qb]), np.concatenate([cs[nz], cb]))
+                eig = None
+        w, V = np.linalg.eigh(0.5 * (H + H.T)) if eig is None else eig
         if w[0] <= 1e-8 * w[-1]:
             return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) (- Σ β_i s_i(y)), kept by its parts
@@ -212,14 +214,13 @@ class ReverseBounds:
         T = np.flatnonzero(~axes)
         Hu = R.T @ H0 @ R
         Hu = 0.5 * (Hu + Hu.T)
-        S = Hu[np.ix_(N, N)]
+        S = Hu[N][:, N]
         if T.size:
-            C = Hu[np.ix_(T, T)]
             try:
-                Lc = np.linalg.cholesky(C)
+                Lc = np.linalg.cholesky(Hu[T][:, T])
             except np.linalg.LinAlgError:
                 return None
-            B = np.linalg.solve(Lc, Hu[np.ix_(T, N)])
+            B = np.linalg.solve(Lc, Hu[T][:, N])
             S = S - B.T @ B
         lam = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
         top = float(np.abs(np.diag(Hu)).max())
@@ -228,11 +229,7 @@ class ReverseBounds:
         b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
         beta = np.full(N.size, b)
         Rn = R[:, N]
-        H = H0 + 2.0 * b * (Rn @ Rn.T)
-        try:
-            np.linalg.cholesky(H)
-        except np.linalg.LinAlgError:
-            return None
+        H = H0 + 2.0 * b * (Rn @ Rn.T)  # definite by the Schur argument (checked by the caller)
         Qb = np.einsum("ik,jk->kij", Rn, Rn)
         qb = -(lo[N] + hi[N])[:, None] * Rn.T
         cb = lo[N] * hi[N]

@@ -49,7 +49,7 @@ from .reverse import ReverseBounds, SdpBudget
 
 __all__ = ["Search", "Ledger"]
 
-ROOT_MU = (2, 20)  # (coordinate passes, bisection steps) of the multiplier search at the root
+ROOT_MU = (1, 6)  # (coordinate passes, bisection steps) of the multiplier search at the root
 NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-started from the parent
 ASCENT = 3  # joint supergradient steps on the multipliers at every other node
 CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
