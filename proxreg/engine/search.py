@@ -57,6 +57,7 @@ CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when con
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
 BALL_SPLIT_MAX_DIM = 8  # a box is split around an exclusion ball (2n slabs) up to this dimension
+YBRANCH_MIN = 1  # live reverse constraints from which a node branches on its box of y
 SLAB_SHARE = 0.25  # ... or while their loss is at least this share of the node's gap
 AXIS_FIRST = 0.25  # a rotated frame splits its slab axes while they are this wide relative
 
@@ -202,7 +203,7 @@ class Search:
         rot = None
         self._refresh_incumbent()
         inc, piece = self.incumbent, self.pieces[k]
-        if inc.piece == k and inc.y is not None and len(piece.reverse) >= 2:
+        if inc.piece == k and inc.y is not None and len(piece.reverse) >= YBRANCH_MIN:
             mu = kkt_multipliers(piece, self.metric, inc.y)
             if mu is not None:
                 Qs = piece.reverse_quadratics[0]
@@ -654,7 +655,7 @@ class Search:
         # the secant of each z_ji² over [lo, hi]: g_j >= 0 implies a linear row
         Gsec = -(np.einsum("ki,kij->kj", s_, fr["L"]) + fr["a"])
         hsec = np.einsum("ki,ki->k", s_, fr["l"]) - np.sum(Zlo * Zhi, axis=1) + fr["c0"]
-        ybranch = ybox is not None and int(live.sum()) >= 2
+        ybranch = ybox is not None and int(live.sum()) >= YBRANCH_MIN
         if ybranch:  # the box of y bounds the node
             Gs, hs = [Gf, Gsec[live]], [hf, hsec[live]]
         else:  # branched on a constraint's frame: its slabs bound the node
