@@ -27,7 +27,7 @@ import proxreg as pr  # noqa: E402
 __all__ = ["enclosed_case", "swiss_cheese", "obstacle_case", "ellipsoid_cluster",
            "enclosing_ellipsoids", "outside_polytope", "decoy_union", "tie_cases", "transform",
            "halfspace_unions", "overlapping_obstacles", "ball_minus_boxes", "ellipsoid_ties",
-           "outside_ellipsoid_halfspace",
+           "outside_ellipsoid_halfspace", "mixed_holes",
            "VARIANTS", "with_variants", "fisher", "random_spd", "rotated_spd", "thousand_leaves",
            "time_median", "TOUR", "tour_timings"]
 
@@ -176,6 +176,16 @@ def outside_ellipsoid_halfspace(rng, n):
     K = pr.Complement(pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 2.0))) & pr.Halfspace(
         a, float(a @ c) + 0.2)
     return K, c + rng.normal(size=n) * 0.1
+
+
+def mixed_holes(rng, n, m):
+    """``[-3, 3]^n`` minus ``m`` alternating balls and boxes overlapping around the point."""
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for j in range(m):
+        c = rng.normal(size=n) * 0.4
+        K = K - (pr.Ball(c, rng.uniform(0.5, 1.0)) if j % 2 else
+                 pr.Box(c - rng.uniform(0.3, 0.8, n), c + rng.uniform(0.3, 0.8, n)))
+    return K, rng.normal(size=n) * 0.05
 
 
 def fisher(rng, n, cond):

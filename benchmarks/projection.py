@@ -15,10 +15,10 @@ hole through the faces of a 6–30-D box (the point near the corner it contains)
 families of the first benchmark; then every case again scaled by 1e-3 and by 1e3 and shifted by
 1e3. The kinds ``benchmarks/unseen.py`` found slow or unfinished are families too: intersections of
 unions of half-spaces, obstacle fields with the point in several overlapping obstacles, a ball
-minus boxes, two mirror-image ellipsoid holes with the point midway, and the outside of an
-ellipsoid cut by a half-space. Also: a set of 1 000 leaves in 50-D, set-up time and memory against
-the number of leaves, the README tour set cold (a fresh process, imports included) and warm, and
-root-ending calls.
+minus boxes, two mirror-image ellipsoid holes with the point midway, the outside of an ellipsoid
+cut by a half-space, and the point enclosed by overlapping ball and box holes. Also: a set of
+1 000 leaves in 50-D, set-up time and memory against the number of leaves, the README tour set
+cold (a fresh process, imports included) and warm, and root-ending calls.
 
 Every figure is measured in the same run: proxreg's time is the median of ``--repeats`` calls,
 SCIP and Gurobi (if its size-limited licence accepts the model) solve the MIQCQP written from the
@@ -51,6 +51,7 @@ from families import (  # noqa: E402
     enclosed_case,
     enclosing_ellipsoids,
     halfspace_unions,
+    mixed_holes,
     obstacle_case,
     outside_ellipsoid_halfspace,
     outside_polytope,
@@ -170,6 +171,8 @@ def new_families(rng, add, quick):
     for n in (2, 3):
         add("ellipsoid ties", *ellipsoid_ties(ur, n))
         add("outside ellipsoid ∩ half-space", *outside_ellipsoid_halfspace(ur, n))
+    for n in ((3, 5) if quick else (3, 4, 5, 6)):  # the point inside ball and box holes
+        add("enclosed by balls and boxes", *mixed_holes(ur, n, 2 * n + 2))
 
 
 def corner_hole(rng, n, holes):

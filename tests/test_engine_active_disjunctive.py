@@ -223,3 +223,16 @@ def test_disjunctive_rows_in_the_active_set_search_change_no_answer(seed, monkey
         certified(K, x, r)
         certified(K, x, p)
         assert close(r.distance, p.distance)
+
+
+@pytest.mark.parametrize("seed,n", [(0, 3), (1, 3), (2, 4)])
+def test_enclosed_by_ball_and_box_holes_against_scip(seed, n):
+    """The kind the searches still find hard in 6-8-D; small instances certified and exact."""
+    K, x = families.mixed_holes(np.random.default_rng(300 + seed), n, 2 * n + 2)
+    r = pr.project(K, x)
+    certified(K, x, r)
+    _, d, st = scip_project(K, x, time_limit=20, gap=1e-8)
+    if st in ("optimal", "gaplimit"):
+        assert close(r.distance, d)
+    else:
+        assert r.distance <= d * (1 + 1e-7) + 1e-12
