@@ -111,8 +111,19 @@ def as_scalar(value, name: str, *, minimum: float | None = None, strict: bool = 
     return v
 
 
+_F64 = np.dtype(np.float64)
+
+
 def as_points(points, dim: int, name: str = "points") -> tuple[np.ndarray, bool]:
     """Return ``points`` as an ``(m, dim)`` float array and whether the input was a single point."""
+    if type(points) is np.ndarray and points.dtype is _F64 and points.size:
+        # the common call: a float64 array of the right shape, checked by two reductions (NaN
+        # fails both comparisons); anything else takes the full path and its messages
+        sh = points.shape
+        if ((len(sh) == 1 and sh[0] == dim) or (len(sh) == 2 and sh[1] == dim)) and (
+                np.maximum.reduce(points, axis=None) <= MAX_ABS
+                and np.minimum.reduce(points, axis=None) >= -MAX_ABS):
+            return (points.reshape(1, dim), True) if len(sh) == 1 else (points, False)
     _real(points, name, InvalidPointError)
     try:
         p = np.asarray(points, dtype=float)
