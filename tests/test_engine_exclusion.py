@@ -123,3 +123,28 @@ def test_rotated_frame_engages_on_a_crease():
     assert rot is not None and rot["axes"].any()
     R = rot["R"]
     assert np.allclose(R.T @ R, np.eye(4), atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_a_tie_of_mirror_holes_gets_a_ball_at_each_answer_and_agrees_with_scip(n):
+    """Two mirror-image holes, the point midway: two equal answers (±y*)."""
+    from oracle import rotated_spd  # noqa: E402
+
+    rng = np.random.default_rng(40 + n)
+    S_ = rotated_spd(rng, n, 0.4, 0.8)
+    e = np.zeros(n)
+    e[0] = 0.3
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n)) - pr.Ellipsoid(e, S_) - pr.Ellipsoid(-e, S_)
+    x = np.zeros(n)
+    (piece,) = K.pieces
+    S = Search((piece,), x, validate_options(n))
+    r = S.run()
+    assert r.status is pr.Status.OPTIMAL
+    centres = [b[1] for b in S._balls]
+    # a ball at the answer and one at its mirror image
+    assert any(np.allclose(c, r.x, atol=1e-7) for c in centres)
+    assert any(np.allclose(c, -r.x, atol=1e-7) for c in centres)
+    _, d, st = scip_project(K, x, time_limit=60, gap=1e-9)
+    assert st in ("optimal", "gaplimit"), st
+    assert abs(r.distance - d) <= 1e-7 * d
+    assert r.lower_bound <= d * (1 + 1e-8)

@@ -17,6 +17,8 @@ from .oracle import Metric
 
 __all__ = ["Incumbent", "InnerApproximation"]
 
+MAX_TIES = 16
+
 
 class Incumbent:
     """The best feasible point found so far: ``y``, its distance ``d`` and its piece."""
@@ -28,14 +30,27 @@ class Incumbent:
         self.y: np.ndarray | None = None
         self.d = math.inf
         self.piece = -1
+        self.ties: list = []  # (piece, point): feasible points as close as the incumbent
 
     def offer(self, k: int, y: np.ndarray) -> bool:
-        """Accept ``y`` if it is feasible for piece ``k`` and better; return whether it was."""
+        """Accept ``y`` if it is feasible for piece ``k`` and better; return whether it was.
+
+        A feasible point within 1e-6 (relative) of the incumbent's distance but not better is
+        kept among ``ties`` (at most 16, distinct): a second answer of a tie.
+        """
         if y is None or not np.all(np.isfinite(y)):
             return False
         if self.pieces[k].violation(y.reshape(1, -1))[0] > self.feas_tol:
             return False
-        return self.accept(k, y, self.metric.dist(y))
+        d = self.metric.dist(y)
+        if self.accept(k, y, d):
+            return True
+        if d <= self.d * (1.0 + 1e-6) and len(self.ties) < MAX_TIES:
+            scale = 1e-6 * (1.0 + float(np.abs(y).max()))
+            if (np.abs(y - self.y).max() > scale
+                    and all(np.abs(y - t).max() > scale for _, t in self.ties)):
+                self.ties.append((k, y.copy()))
+        return False
 
     def accept(self, k: int, y: np.ndarray, d: float) -> bool:
         """Take ``y`` (known feasible, at distance ``d``) if it is better."""

@@ -52,7 +52,7 @@ __all__ = ["Search", "Ledger"]
 ROOT_MU = (1, 6)  # (coordinate passes, bisection steps) of the multiplier search at the root
 NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-started from the parent
 ASCENT = 3  # joint supergradient steps on the multipliers at every other node
-CCP_DEPTH, CCP_EVERY = 3, 8  # inner approximation at every node this shallow, else 1 in 8
+CCP_DEPTH, CCP_EVERY = 0, 16  # inner approximation at every node this shallow, else 1 in 8
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
@@ -139,6 +139,7 @@ class Search:
         self._rot: dict = {}  # piece -> rotation of its spatial branching (or None)
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
+        self._ties_seen = 0  # the incumbent's ties given a ball so far
         self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
     # -- small helpers ---------------------------------------------------------------------
@@ -534,6 +535,15 @@ class Search:
     def _refresh_incumbent(self) -> None:
         """Polish a new incumbent to a KKT point and record its exclusion ball."""
         inc = self.incumbent
+        while self._ties_seen < len(inc.ties):  # a second answer of a tie: its own ball
+            kt, yt = inc.ties[self._ties_seen]
+            self._ties_seen += 1
+            if self.pieces[kt].reverse:
+                yp = polish_kkt(self.pieces[kt], self.metric, yt)
+                yp = yt if yp is None else yp
+                out = exclusion_ball(self.pieces[kt], self.metric, yp)
+                if out is not None:
+                    self._balls.append((kt, yp, out[0], out[1]))
         if inc.y is None or inc.y is self._ball_of:
             return
         if inc.piece >= 0 and self.pieces[inc.piece].reverse:
