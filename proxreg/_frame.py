@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from .result import ProjectionResult, Status
+
 __all__ = ["Frame", "frame_of"]
 
 _max_reduce = np.maximum.reduce
@@ -189,11 +191,6 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     OPTIMAL answer is ``max(abs_gap, rel_gap·d)`` or, when that is below what the coordinates
     can resolve, 8 times the rounding floor.
     """
-    import dataclasses
-
-    from .engine.messages import status_message
-    from .result import ProjectionResult, Status
-
     s, o = fr.s, fr.o
     r_ = p - o
     u = r_ / s  # s is a power of two: exact unless it underflows
@@ -207,6 +204,10 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         # inside (found at the root): the answer is p itself, every other field as computed
         return ProjectionResult._exact(p.copy(), 0.0, r.piece, r.piece_label, r.solve_time, p,
                                        r.message)
+    import dataclasses
+
+    from .engine.messages import status_message
+
     _, e_ = _two_diff(p, o)  # r_ and the exact rounding error of p - o
     W = opts.W
     # ‖(p - o)/s - u‖ in the metric, from the exact error of the subtraction
