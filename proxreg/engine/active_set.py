@@ -282,8 +282,10 @@ class _Search:
             nc = float(np.sqrt(c @ c))
             if nc <= 1e-12 * float(np.abs(G[R] / Dr[:, None]).sum()):
                 continue
+            # loosened by the rounding of the sums (relative to their terms' magnitudes)
+            mag = float((np.abs(h[R]) / Dr).sum()) + len(reps)
             rows.append(c / nc)
-            offs.append(d / nc * (1.0 + 1e-12) + 1e-15)
+            offs.append((d + 1e-12 * mag) / nc + 1e-15)
         if not rows:
             return forced, np.zeros((0, n)), np.zeros(0)
         return forced, np.array(rows), np.array(offs)
