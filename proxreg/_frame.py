@@ -22,8 +22,12 @@ __all__ = ["Frame", "frame_of"]
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
 
-FAR = 1e3
-"""A frame is used when the set's centre is farther than ``FAR`` sizes from the origin ..."""
+FAR = 10.0
+"""A frame is used when the set's centre is farther than ``FAR`` sizes from the origin ...
+
+A cylinder minus balls in 5-D closes in 6 nodes 100 sizes away but runs into the time limit 300
+sizes away (the general engine's cuts of quadratics that lost ``(d/size)²·ε`` to cancellation);
+in a frame it closes in 2 nodes at any offset."""
 SCALE_RANGE = (1e-3, 1e3)
 """... or when its size is outside this range."""
 

@@ -440,3 +440,33 @@ def test_sets_refuse_rebinding_their_data_so_cached_plans_cannot_go_stale():
     with pytest.raises(ValueError):  # the data arrays are read-only
         b.center[0] = 5.0
     assert K.contains([0.0, 0.9]) and not K.contains([0.0, 1.1])
+
+
+def test_a_set_tens_of_sizes_from_the_origin_is_projected_in_its_frame():
+    """A 5-D cylinder ∩ box minus 3 balls moved by 300 (100 sizes): certified, as at the origin."""
+    from proxreg._frame import frame_of
+
+    rng = np.random.default_rng(20261216)
+    n = 5
+    cyl = pr.Ellipsoid(np.zeros(n), np.diag([1.0] * (n - 1) + [0.0]) / 1.5**2)
+    K0 = cyl & pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    holes = [pr.Ball(rng.uniform(-1, 1, n), float(rng.uniform(0.4, 0.6))) for _ in range(3)]
+    for h in holes:
+        K0 = K0 - h
+    x0 = holes[0].center + 0.05 * rng.standard_normal(n)
+
+    def moved(K, t):
+        if isinstance(K, Union | Intersection):
+            return type(K)(*[moved(c, t) for c in K.sets])
+        if isinstance(K, Complement):
+            return pr.Complement(moved(K.set, t))
+        if isinstance(K, pr.Ellipsoid):
+            return pr.Ellipsoid(K.center + t, K.shape)
+        return transform(K, 1.0, t)
+
+    r0 = pr.project(K0, x0)
+    K = moved(K0, 300.0)
+    assert frame_of(K) is not None
+    r = pr.project(K, x0 + 300.0)
+    assert r0.success and r.success
+    assert r.distance == pytest.approx(r0.distance, rel=2e-7)
