@@ -58,8 +58,7 @@ CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary 
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
 BALL_SPLIT_MAX_DIM = 8  # a box is split around an exclusion ball (2n slabs) up to this dimension
 YBRANCH_MIN = 1  # live reverse constraints from which a node branches on its box of y
-SLAB_SHARE = 0.25  # ... or while their loss is at least this share of the node's gap
-AXIS_FIRST = 0.25  # a rotated frame splits its slab axes while they are this wide relative
+AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
 
 @dataclass(order=True)
@@ -726,7 +725,6 @@ class Search:
             viol = [int(i) for i in np.argsort(vals) if vals[i] < 0 and live[i]] or [j]
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
-            beta_used = 0.0
             if node.depth == 0 and inc.piece == k:
                 # the incumbent's KKT multipliers: exact when the Lagrangian is convex there
                 self._refresh_incumbent()
@@ -736,14 +734,12 @@ class Search:
                                                       live, ASCENT, inc.d, self._done, frame)
                     if to_dist(qb) > lbd:
                         lbd, mu, yl = to_dist(qb), mu2, yl2
-                        beta_used = self.bounds.best_beta
                     if self._done(lbd):
                         passes = 0
             if node.depth > 0 and ybranch:
                 qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
                                                 frame)
-                if to_dist(qb) > lbd:
-                    lbd, beta_used = to_dist(qb), self.bounds.best_beta
+                lbd = max(lbd, to_dist(qb))
                 passes = 0
             for _ in range(passes):
                 for jj in viol:
@@ -760,7 +756,6 @@ class Search:
                                                   self._done, frame)
                 if to_dist(qb) > lbd:
                     lbd, mu, yl = to_dist(qb), mu2, yl2
-                    beta_used = self.bounds.best_beta
             if (self.sdp.allows(node.depth) and len(piece.reverse) > 1
                     and not self._gap_ok(lbd) and lbd < inc.d):
                 # coordinate ascent can stall on the nonsmooth dual: ask the SDP (Shor)
@@ -789,11 +784,8 @@ class Search:
             wy = (yhi - ylo) / (fr["wdiag"] if rd is None else rd["wdiag"])
             if rd is not None:
                 # the slab axes first: near the answer only they need splitting
-                # (or while the slab products' loss, at most β·Σ w_i²/4, is much of the gap)
                 ax = rd["axes"]
-                loss = beta_used * float(np.sum((yhi - ylo)[ax] ** 2)) / 4.0
-                if (wy[ax].max() >= AXIS_FIRST * wy[~ax].max(initial=0.0)
-                        or loss >= SLAB_SHARE * 0.5 * (inc.d ** 2 - lbd ** 2)):
+                if wy[ax].max() >= AXIS_FIRST * wy[~ax].max(initial=0.0):
                     wy = np.where(ax, wy, 0.0)
             i = int(np.argmax(wy))
             width = yhi[i] - ylo[i]
