@@ -29,7 +29,7 @@ __all__ = ["enclosed_case", "swiss_cheese", "obstacle_case", "ellipsoid_cluster"
            "halfspace_unions", "overlapping_obstacles", "ball_minus_boxes", "ellipsoid_ties",
            "outside_ellipsoid_halfspace", "mixed_holes",
            "VARIANTS", "with_variants", "fisher", "random_spd", "rotated_spd", "thousand_leaves",
-           "time_median", "TOUR", "tour_timings"]
+           "time_median", "fmt", "TOUR", "tour_timings"]
 
 
 # -- families -----------------------------------------------------------------------------------
@@ -247,6 +247,15 @@ def thousand_leaves(rng, n=50, holes=600, boxes=399):
 
 
 # -- timing -------------------------------------------------------------------------------------
+def fmt(t):
+    """A time in seconds as µs, ms or s (``n/a`` when not finite), for the benchmark tables."""
+    if not math.isfinite(t):
+        return "n/a"
+    if t < 1e-3:
+        return f"{t * 1e6:.0f} µs"
+    return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+
 def time_median(fn, repeats):
     """Median wall time of ``repeats`` calls of ``fn`` and its last result."""
     ts, out = [], None

@@ -50,6 +50,7 @@ from families import (  # noqa: E402
     ellipsoid_ties,
     enclosed_case,
     enclosing_ellipsoids,
+    fmt,
     halfspace_unions,
     mixed_holes,
     obstacle_case,
@@ -382,14 +383,6 @@ def table(rows, root):
         out.append(f"| {c['case']} | {c['us']:.1f} | {c['batch_us']:.2f} | {c['nodes']} | "
                    f"{c['backend']} / {c['batch_backend']} |")
     return "\n".join(out)
-
-
-def fmt(t):
-    if not math.isfinite(t):
-        return "n/a"
-    if t < 1e-3:
-        return f"{t * 1e6:.0f} µs"
-    return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
 
 def large_sets(quick):

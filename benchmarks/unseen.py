@@ -53,7 +53,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 sys.path.insert(0, HERE)
 
 import oracle  # noqa: E402
-from families import fisher, random_spd, rotated_spd, transform  # noqa: E402
+from families import fisher, fmt, random_spd, rotated_spd, transform  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
@@ -685,14 +685,6 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
 def _med(v):
     v = [t for t in v if isinstance(t, float | int) and math.isfinite(t)]
     return statistics.median(v) if v else math.nan
-
-
-def fmt(t):
-    if not math.isfinite(t):
-        return "n/a"
-    if t < 1e-3:
-        return f"{t * 1e6:.0f} µs"
-    return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
 
 def table(rows):

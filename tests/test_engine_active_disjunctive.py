@@ -12,7 +12,6 @@ backend faults never be certified wrong.
 from __future__ import annotations
 
 import importlib
-import math
 import sys
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 import pytest
 from fault_backend import install
 from oracle import is_member, scip_project
+from test_engine_active_searches import certified
 
 import proxreg as pr
 from proxreg.engine import active_set as AS
@@ -75,14 +75,6 @@ def project_general(K, x, monkeypatch, **kw):
     with monkeypatch.context() as m:
         m.setattr(PROJECT, "_active", lambda K, opts: None)
         return pr.project(K, x, **kw)
-
-
-def certified(K, x, r):
-    assert r.status is pr.Status.OPTIMAL, r
-    assert r.stats["engine"] == "active-set"
-    assert is_member(K, r.x[None], 1e-7)[0]
-    assert r.lower_bound <= r.distance <= r.lower_bound + max(1e-9, 1e-7 * r.distance) + 1e-15
-    assert math.isclose(r.distance, float(np.linalg.norm(r.x - x)), rel_tol=1e-9)
 
 
 def close(a, b):

@@ -241,17 +241,8 @@ class Search:
             zc = fr["L"] @ x + fr["l"]
             Zlo = np.maximum(Zlo, zc - Rad * fr["rad"])
             Zhi = np.minimum(Zhi, zc + Rad * fr["rad"])
-        full = fr["full"]
-        if (len(boxes) == 2 and full.any() and np.all(np.isfinite(Zlo[full]))
-                and np.all(np.isfinite(Zhi[full]))):
-            dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
-            Ylo = (np.einsum("kij,kj->ki", fr["Mp"], dlo)
-                   + np.einsum("kij,kj->ki", fr["Mn"], dhi))
-            Yhi = (np.einsum("kij,kj->ki", fr["Mp"], dhi)
-                   + np.einsum("kij,kj->ki", fr["Mn"], dlo))
-            pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
-            ylo = np.maximum(ylo, (Ylo - pad).max(axis=0))
-            yhi = np.minimum(yhi, (Yhi + pad).min(axis=0))
+        if len(boxes) == 2:
+            ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
         n = self.n
         ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
         if np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi)):
@@ -305,21 +296,11 @@ class Search:
             zc = fr["L"] @ x + fr["l"]
             Zlo = np.maximum(Zlo, zc - R * fr["rad"])
             Zhi = np.minimum(Zhi, zc + R * fr["rad"])
-        full = fr["full"]
         # a node with its own box of y needs only the z ranges over it; a node branched on a
         # constraint's frame first carries the frames' boxes back to y
         for _ in range(1 if len(boxes) > 2 else 2):
-            if (len(boxes) == 2 and full.any() and np.all(np.isfinite(Zlo[full]))
-                    and np.all(np.isfinite(Zhi[full]))):
-                dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
-                Ylo = (np.einsum("kij,kj->ki", fr["Mp"], dlo)
-                       + np.einsum("kij,kj->ki", fr["Mn"], dhi))
-                Yhi = (np.einsum("kij,kj->ki", fr["Mp"], dhi)
-                       + np.einsum("kij,kj->ki", fr["Mn"], dlo))
-                # outward rounding: interval products are computed in floating point
-                pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
-                ylo = np.maximum(ylo, (Ylo - pad).max(axis=0))
-                yhi = np.minimum(yhi, (Yhi + pad).min(axis=0))
+            if len(boxes) == 2:
+                ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
             if not (np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi))):
                 break
             zl = fr["Lp"] @ ylo + fr["Ln"] @ yhi + fr["l"]
@@ -842,3 +823,20 @@ class Search:
             message=status_message(status, y is not None), unknown_nodes=self.ledger.unknown,
             qp_time=self.oracle.qp_time,
         )
+
+
+def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
+    """Tighten a box of y by the boxes of the full-rank constraint frames ``z = Ly + l``.
+
+    Each such frame maps back by interval arithmetic (``Mp``, ``Mn``: the positive and negative
+    parts of ``L⁻¹``), rounded outward since the interval products are computed in floating
+    point. Frames with an infinite side are skipped.
+    """
+    full = fr["full"]
+    if not (full.any() and np.all(np.isfinite(Zlo[full])) and np.all(np.isfinite(Zhi[full]))):
+        return ylo, yhi
+    dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
+    Ylo = np.einsum("kij,kj->ki", fr["Mp"], dlo) + np.einsum("kij,kj->ki", fr["Mn"], dhi)
+    Yhi = np.einsum("kij,kj->ki", fr["Mp"], dhi) + np.einsum("kij,kj->ki", fr["Mn"], dlo)
+    pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
+    return np.maximum(ylo, (Ylo - pad).max(axis=0)), np.minimum(yhi, (Yhi + pad).min(axis=0))
