@@ -124,3 +124,43 @@ def test_near_singular_lagrangian_cannot_certify_a_wrong_distance():
     assert res.lower_bound <= ref.distance * (1 + 1e-9)
     if res.status is pr.Status.OPTIMAL:
         assert res.distance == pytest.approx(ref.distance, rel=1e-6)
+
+
+def _soc_projection(v):
+    """Closed-form projection onto {‖u‖ <= t} (the second-order cone), v = (u, t)."""
+    u, t = v[:-1], v[-1]
+    nu = float(np.linalg.norm(u))
+    if nu <= t:
+        return v.copy()
+    if nu <= -t:
+        return np.zeros_like(v)
+    a = 0.5 * (nu + t)
+    return np.r_[a * u / nu, a]
+
+
+@pytest.mark.parametrize("n, bounded", [(3, False), (4, False), (6, True)])
+def test_cone_with_a_box_and_a_hole_is_certified_at_the_cone_projection(n, bounded):
+    """Cone ∩ box minus a ball far from the answer: the cone's closed-form projection of x.
+
+    The cut loop alone stalls a few 1e-7 above the bound (its point pulled onto the cone is
+    not the cone's projection of x); the answer must be certified and equal the closed form.
+    In 6-D the cone carries its own bounding box (its support problem then ends "inaccurate"
+    at Clarabel's 1e-11 and is solved again at 1e-9); unbounded, one point of this draw stays
+    UNKNOWN with a zero bound (the support in the cut direction is reported unbounded).
+    """
+    rng = np.random.default_rng(20261216 + n)
+    y = cp.Variable(n)
+    cons = [cp.norm(y[:-1]) <= y[-1]] + ([y <= 3, y >= -3] if bounded else [])
+    cone = pr.CvxpySet(y, cons)
+    hole = pr.Ball(np.r_[np.zeros(n - 1), 1.5] + rng.normal(size=n) * 0.05, 0.4)
+    K = (cone & pr.Box(-3 * np.ones(n), 3 * np.ones(n))) - hole
+    for _ in range(3):
+        x = np.r_[rng.uniform(0.5, 1.2, n - 1), rng.uniform(-0.2, 0.4)]
+        p = _soc_projection(x)
+        assert np.all(np.abs(p) < 3) and np.linalg.norm(p - hole.center) > hole.radius + 0.1
+        r = pr.project(K, x)
+        exact = float(np.linalg.norm(p - x))
+        assert r.status is pr.Status.OPTIMAL, (r, exact)
+        assert r.lower_bound <= exact * (1 + 1e-9) + 1e-12
+        assert abs(r.distance - exact) <= 1e-7 * exact + 1e-9
+        assert K.contains(r.x, tol=1e-7)

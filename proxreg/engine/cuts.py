@@ -246,12 +246,19 @@ class ConvexSolver:
             z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
         Z = z.reshape(1, -1)
         core_v = max([lf.residual(Z)[0] for lf in piece.leaves], default=-1.0)
-        if len(piece.leaves) == 1 and piece.curved and piece.curved_forms[0] is None:
-            # a lone leaf without a quadratic form: its own projection of x is the candidate
-            leaf = piece.leaves[0]
+        for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):
+            if form is not None:
+                continue
+            # a leaf without a quadratic form (e.g. a CvxpySet): its own projection of x, if
+            # the rest of the core holds there, is the core's exact answer (the core lies in
+            # the leaf); the point pulled from y above is only near it
             q = leaf.projection(self.metric.x, W)
-            if q is not None and leaf.residual(q.reshape(1, -1))[0] <= self.feas_tol and (
-                    core_v > self.feas_tol or self.metric.dist(q) < self.metric.dist(z)):
-                z, core_v = q, -1.0
+            if q is None:
+                continue
+            Q1 = q.reshape(1, -1)
+            qv = max([lf.residual(Q1)[0] for lf in piece.leaves], default=-1.0)
+            if qv <= self.feas_tol and (core_v > self.feas_tol
+                                        or self.metric.dist(q) < self.metric.dist(z)):
+                z, core_v = q, qv
         return Convex("ok", z if core_v <= self.feas_tol else y, bound,
                       exact=bool(core_v <= self.feas_tol))

@@ -130,16 +130,35 @@ class CvxpySet(ConvexSet):
 
     def support(self, a) -> float | None:
         """``max {a·z : z in the set}`` by cvxpy (``None`` when the solver fails)."""
+        out = self._support_value(a)
+        return None if out is None else out[0]
+
+    def _support_value(self, a):
+        """Return the support value and the padding that makes it an upper bound (or ``None``).
+
+        At the default Clarabel tolerances (1e-11) the value is padded by ``1e-9·(1 + |h|)``.
+        Where the solver ends "inaccurate" at those tolerances (an unbounded set such as a cone,
+        in a direction at the edge of its polar cone), the problem is solved again at 1e-9 and
+        padded by ``1e-7·(1 + |h|)``, a hundred times its gap tolerance.
+        """
         self._direction.value = np.asarray(a, dtype=float)
-        try:
-            with warnings.catch_warnings():  # an inaccurate status gives no cut (checked below)
-                warnings.simplefilter("ignore", UserWarning)
-                self._support.solve(solver=self.solver, **self.solver_options)
-        except _solver_errors():  # reported as "no cut"
-            return None
-        if self._support.status != "optimal":
-            return None
-        return float(self._support.value)
+        tries = [(self.solver_options, 1e-9)]
+        if self.solver == "CLARABEL" and self.solver_options.get("tol_gap_abs") == 1e-11:
+            tries.append((dict(self.solver_options, tol_feas=1e-9, tol_gap_abs=1e-9,
+                               tol_gap_rel=1e-9), 1e-7))
+        for options, pad in tries:
+            try:
+                with warnings.catch_warnings():  # an inaccurate status gives no cut
+                    warnings.simplefilter("ignore", UserWarning)
+                    self._support.solve(solver=self.solver, **options)
+            except _solver_errors():  # reported as "no cut"
+                return None
+            if self._support.status == "optimal":
+                h = float(self._support.value)
+                return h, pad * (1.0 + abs(h))
+            if self._support.status != "optimal_inaccurate":
+                return None  # unbounded or infeasible in this direction: no cut
+        return None
 
     def cut(self, y, tol: float = 0.0, metric=None):
         """Return a supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
@@ -159,10 +178,10 @@ class CvxpySet(ConvexSet):
         if nrm == 0:
             return None
         a = a / nrm
-        h = self.support(a)
-        if h is None:
+        out = self._support_value(a)
+        if out is None:
             return None
-        rhs = h + 1e-9 * (1.0 + abs(h))
+        rhs = out[0] + out[1]
         if float(a @ y) <= rhs:
             return None
         return a, rhs
