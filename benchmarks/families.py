@@ -24,7 +24,7 @@ from oracle import enclosing_ellipsoids, random_spd, rotated_spd  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
-__all__ = ["enclosed_case", "swiss_cheese", "obstacle_case", "ellipsoid_cluster",
+__all__ = ["remove_boxes", "enclosed_case", "swiss_cheese", "obstacle_case", "ellipsoid_cluster",
            "enclosing_ellipsoids", "outside_polytope", "decoy_union", "tie_cases", "transform",
            "halfspace_unions", "overlapping_obstacles", "ball_minus_boxes", "ellipsoid_ties",
            "outside_ellipsoid_halfspace", "mixed_holes",
@@ -54,15 +54,24 @@ def swiss_cheese(rng, n, m):
     return K
 
 
-def obstacle_case(rng, n, m):
-    """``[-2, 2]^n`` minus ``m`` boxes; the point inside one obstacle."""
-    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+def remove_boxes(K, rng, m, spread, half):
+    """``K`` minus ``m`` boxes centred in ``[-spread, spread]^n``, half widths in ``half``.
+
+    Returns the set and the obstacles (in the order drawn).
+    """
+    n = K.dim
     obs = []
     for _ in range(m):
-        c = rng.uniform(-2, 2, n)
-        b = pr.Box(c - rng.uniform(0.1, 0.6, n), c + rng.uniform(0.1, 0.6, n))
+        c = rng.uniform(-spread, spread, n)
+        b = pr.Box(c - rng.uniform(*half, n), c + rng.uniform(*half, n))
         obs.append(b)
         K = K - b
+    return K, obs
+
+
+def obstacle_case(rng, n, m):
+    """``[-2, 2]^n`` minus ``m`` boxes; the point inside one obstacle."""
+    K, obs = remove_boxes(pr.Box(-2 * np.ones(n), 2 * np.ones(n)), rng, m, 2, (0.1, 0.6))
     o = obs[int(rng.integers(m))]
     return K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo)
 

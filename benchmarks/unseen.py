@@ -53,7 +53,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 sys.path.insert(0, HERE)
 
 import oracle  # noqa: E402
-from families import fisher, fmt, random_spd, rotated_spd, transform  # noqa: E402
+from families import fisher, fmt, random_spd, remove_boxes, rotated_spd, transform  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
@@ -237,13 +237,8 @@ def k_outside_ellipsoid_halfspace(rng, n):
 
 
 def k_ball_minus_boxes(rng, n):
-    K = pr.Ball(np.zeros(n), 2.0)
-    obs = []
-    for _ in range(int(rng.integers(3, 9))):
-        cc = rng.uniform(-1.2, 1.2, n)
-        b = pr.Box(cc - rng.uniform(0.1, 0.6, n), cc + rng.uniform(0.1, 0.6, n))
-        obs.append(b)
-        K = K - b
+    K, obs = remove_boxes(pr.Ball(np.zeros(n), 2.0), rng, int(rng.integers(3, 9)), 1.2,
+                          (0.1, 0.6))
     o = obs[0]
     return [("in an obstacle", K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo), None),
             ("outside the ball", K, _unit(rng, n) * 2.5, None)]
@@ -412,13 +407,8 @@ def k_metric_shell(rng, n):
 
 
 def k_metric_obstacles(rng, n):
-    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
-    obs = []
-    for _ in range(int(rng.integers(3, 9))):
-        c = rng.uniform(-1.5, 1.5, n)
-        b = pr.Box(c - rng.uniform(0.2, 0.6, n), c + rng.uniform(0.2, 0.6, n))
-        obs.append(b)
-        K = K - b
+    K, obs = remove_boxes(pr.Box(-2 * np.ones(n), 2 * np.ones(n)), rng,
+                          int(rng.integers(3, 9)), 1.5, (0.2, 0.6))
     o = obs[0]
     W = fisher(rng, n, 30.0)
     return [("in an obstacle, metric", K, o.lo + rng.uniform(0.2, 0.8, n) * (o.hi - o.lo),

@@ -235,12 +235,8 @@ class Search:
         x = self.x
         fin = math.isfinite(best)
         if fin:
-            Rad = best * (1 + 1e-9) + 1e-12
-            ylo = np.maximum(ylo, x - Rad * fr["wdiag"])
-            yhi = np.minimum(yhi, x + Rad * fr["wdiag"])
-            zc = fr["L"] @ x + fr["l"]
-            Zlo = np.maximum(Zlo, zc - Rad * fr["rad"])
-            Zhi = np.minimum(Zhi, zc + Rad * fr["rad"])
+            Rad = _reach(best)
+            ylo, yhi, Zlo, Zhi = _within_incumbent(fr, x, Rad, ylo, yhi, Zlo, Zhi)
         if len(boxes) == 2:
             ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
         n = self.n
@@ -290,12 +286,7 @@ class Search:
         best = self.incumbent.d
         x = self.x
         if math.isfinite(best):
-            R = best * (1 + 1e-9) + 1e-12
-            ylo = np.maximum(ylo, x - R * fr["wdiag"])
-            yhi = np.minimum(yhi, x + R * fr["wdiag"])
-            zc = fr["L"] @ x + fr["l"]
-            Zlo = np.maximum(Zlo, zc - R * fr["rad"])
-            Zhi = np.minimum(Zhi, zc + R * fr["rad"])
+            ylo, yhi, Zlo, Zhi = _within_incumbent(fr, x, _reach(best), ylo, yhi, Zlo, Zhi)
         # a node with its own box of y needs only the z ranges over it; a node branched on a
         # constraint's frame first carries the frames' boxes back to y
         for _ in range(1 if len(boxes) > 2 else 2):
@@ -840,3 +831,20 @@ def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
     Yhi = np.einsum("kij,kj->ki", fr["Mp"], dhi) + np.einsum("kij,kj->ki", fr["Mn"], dlo)
     pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
     return np.maximum(ylo, (Ylo - pad).max(axis=0)), np.minimum(yhi, (Yhi + pad).min(axis=0))
+
+
+def _reach(best: float) -> float:
+    """Pad the incumbent's distance for rounding: no point farther from x can matter."""
+    return best * (1 + 1e-9) + 1e-12
+
+
+def _within_incumbent(fr, x, R, ylo, yhi, Zlo, Zhi):
+    """Tighten the boxes of y and of each frame's z to the points within ``R`` of ``x``.
+
+    Only points nearer than the incumbent (``R`` from :func:`_reach`, in the metric) can
+    matter: their coordinates lie within ``R·wdiag`` of ``x`` and each frame's within
+    ``R·rad`` of its image of ``x``.
+    """
+    zc = fr["L"] @ x + fr["l"]
+    return (np.maximum(ylo, x - R * fr["wdiag"]), np.minimum(yhi, x + R * fr["wdiag"]),
+            np.maximum(Zlo, zc - R * fr["rad"]), np.minimum(Zhi, zc + R * fr["rad"]))
