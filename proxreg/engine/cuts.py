@@ -46,6 +46,7 @@ class ConvexSolver:
         # outer approximations that also let an LP prove emptiness)
         self.pools = [list(pc.box_cuts) for pc in pieces]
         self._rows = (None, None, -1, None, None)  # the last node rows stacked with a core's
+        self._leaf_px: dict = {}  # id(leaf) -> the leaf's own projection of x (x is fixed)
 
     def solve(self, k: int, Gx=None, hx=None, obj: Objective | None = None,
               certify: bool = True, limit: float = math.inf) -> Convex:
@@ -252,7 +253,10 @@ class ConvexSolver:
             # a leaf without a quadratic form (e.g. a CvxpySet): its own projection of x, if
             # the rest of the core holds there, is the core's exact answer (the core lies in
             # the leaf); the point pulled from y above is only near it
-            q = leaf.projection(self.metric.x, W)
+            key = id(leaf)
+            if key not in self._leaf_px:  # one conic solve per leaf and search, not per node
+                self._leaf_px[key] = leaf.projection(self.metric.x, W)
+            q = self._leaf_px[key]
             if q is None:
                 continue
             Q1 = q.reshape(1, -1)
