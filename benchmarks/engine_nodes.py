@@ -4,6 +4,13 @@ Usage::
 
     python benchmarks/engine_nodes.py            # about two minutes
     python benchmarks/engine_nodes.py --quick    # fewer cases
+    python benchmarks/engine_nodes.py --quick --no-scip --baseline /tmp/main
+        # and every case with the proxreg of another checkout (e.g. ``git worktree add
+        # /tmp/main main``), case by case in the same run
+
+With ``--baseline DIR`` a second interpreter imports ``proxreg`` from ``DIR`` and times each case
+right after this one does (same cases, same repeats, alternating), and the table gains the
+baseline's median time, its µs per node (QP + rest) and the node counts of both.
 
 For each family (generated with fixed seeds) it prints proxreg's median and worst time (median of
 ``--repeats`` warm calls per case), SCIP's on the same cases in the same run (``tests/oracle.py``,
@@ -17,8 +24,10 @@ proxreg, and warm. The families come from ``benchmarks/families.py`` and ``tests
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -89,13 +98,58 @@ def cases(quick: bool):
     return out
 
 
+def _run_case(case, repeats):
+    """Warm up, then the median of ``repeats`` timed projections: ``(seconds, result)``."""
+    _, K, x, W = case
+    pr.project(K, x, metric=W, rel_gap=REL)  # warm (normal form cached)
+    return time_median(lambda: pr.project(K, x, metric=W, rel_gap=REL), repeats)
+
+
+def _worker(quick: bool, repeats: int) -> None:
+    """Baseline mode: time the case whose index arrives on stdin, answer one JSON line."""
+    cs = cases(quick)
+    print(json.dumps({"proxreg": pr.__file__}), flush=True)
+    for line in sys.stdin:
+        t, r = _run_case(cs[int(line)], repeats)
+        print(json.dumps({"t": t, "nodes": r.nodes, "qp": r.qp_time, "solve": r.solve_time,
+                          "d": r.distance, "status": r.status.value}), flush=True)
+
+
+class _Baseline:
+    """A second interpreter importing proxreg from another checkout, one case at a time."""
+
+    def __init__(self, path: str, quick: bool, repeats: int):
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(path))
+        argv = [sys.executable, os.path.abspath(__file__), "--worker", "--repeats", str(repeats)]
+        self.p = subprocess.Popen(argv + (["--quick"] if quick else []), env=env, text=True,
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.where = json.loads(self.p.stdout.readline())["proxreg"]
+
+    def run(self, i: int) -> dict:
+        self.p.stdin.write(f"{i}\n")
+        self.p.stdin.flush()
+        return json.loads(self.p.stdout.readline())
+
+    def close(self) -> None:
+        self.p.stdin.close()
+        self.p.wait()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scip-time", type=float, default=30.0)
+    ap.add_argument("--no-scip", action="store_true", help="skip SCIP (and the tour set)")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="also time every case with the proxreg package in DIR")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        return _worker(args.quick, args.repeats)
     print(f"load: {os.getloadavg()[0]:.2f} (1 min)")
+    if args.no_scip:
+        return _compare(args)
     tour = tour_timings(3, 500)
     c = tour["cached"]
     print(f"tour set: cold {1e3 * c['total_s']:.1f} ms (import numpy {1e3 * c['numpy_s']:.1f} ms, "
@@ -139,6 +193,50 @@ def main(argv=None):
     print(f"{'overall':36s} {len(allp):5d} {1e3 * statistics.median(allp):8.2f} ms"
           f"{'':10s} {1e3 * statistics.median(alls):7.1f} ms{'':9s}"
           f"{statistics.median(alls) / statistics.median(allp):11.1f}×")
+
+
+def _compare(args) -> None:
+    """Per family: this proxreg against the baseline's (if any), node counts and µs per node."""
+    base = _Baseline(args.baseline, args.quick, args.repeats) if args.baseline else None
+    print(f"proxreg: {pr.__file__}" + (f"; baseline: {base.where}" if base else ""))
+    rows: dict = {}
+    for i, case in enumerate(cases(args.quick)):
+        t, r = _run_case(case, args.repeats)
+        b = base.run(i) if base else None
+        rows.setdefault(case[0], []).append((t, r, b))
+    if base:
+        base.close()
+    hdr = (f"{'family':36s} {'cases':>5s} {'median/worst ms':>16s} {'nodes':>6s} "
+           f"{'µs/node QP+rest':>16s}")
+    if base:
+        hdr += f" | {'base med/worst':>15s} {'nodes':>6s} {'µs/node QP+rest':>16s} {'speed-up':>8s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for fam, rs in rows.items():
+        tp = [a[0] for a in rs]
+        nn = sum(max(a[1].nodes, 1) for a in rs)
+        qp = sum(a[1].qp_time for a in rs)
+        rest = sum(a[1].solve_time for a in rs) - qp
+        line = (f"{fam:36s} {len(rs):5d} {1e3 * statistics.median(tp):7.2f}/{1e3 * max(tp):8.1f} "
+                f"{sum(a[1].nodes for a in rs):6d} {1e6 * qp / nn:7.0f}+{1e6 * rest / nn:<8.0f}")
+        if base:
+            tb = [a[2]["t"] for a in rs]
+            nb = sum(max(a[2]["nodes"], 1) for a in rs)
+            qb = sum(a[2]["qp"] for a in rs)
+            rb = sum(a[2]["solve"] for a in rs) - qb
+            line += (f" | {1e3 * statistics.median(tb):6.2f}/{1e3 * max(tb):8.1f} "
+                     f"{sum(a[2]['nodes'] for a in rs):6d} "
+                     f"{1e6 * qb / nb:7.0f}+{1e6 * rb / nb:<8.0f}"
+                     f" {sum(tb) / sum(tp):7.2f}×")
+        print(line)
+        for t, r, b in rs:
+            if b and (b["status"] != r.status.value
+                      or abs(b["d"] - r.distance) > 1e-6 * max(1.0, r.distance)):
+                print(f"    differs: {r.status.value} {r.distance:.9g} vs baseline "
+                      f"{b['status']} {b['d']:.9g}")
+            if not r.success:
+                print(f"    not certified: {r.status.value} ({t * 1e3:.0f} ms)")
+    print(f"load: {os.getloadavg()[0]:.2f} (1 min)")
 
 
 if __name__ == "__main__":

@@ -148,3 +148,60 @@ def test_a_tie_of_mirror_holes_gets_a_ball_at_each_answer_and_agrees_with_scip(n
     assert st in ("optimal", "gaplimit"), st
     assert abs(r.distance - d) <= 1e-7 * d
     assert r.lower_bound <= d * (1 + 1e-8)
+
+
+def _halfspace_case(seed, n, s):
+    """``outside_ellipsoid_halfspace`` scaled by ``s``, its certified answer and its piece."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from families import outside_ellipsoid_halfspace, transform
+
+    K, x = outside_ellipsoid_halfspace(np.random.default_rng(seed), n)
+    K, x = transform(K, s, 0.0), x * s
+    r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL
+    (piece,) = K.pieces
+    return K, x, r, piece
+
+
+@pytest.mark.parametrize("seed,n", [(6, 2), (1, 3), (7, 3), (8, 3), (0, 4)])
+def test_exclusion_ball_next_to_a_face_scales_with_the_set_and_holds_against_scip(seed, n):
+    """A hole's constraint (units of length²) and a face (unit gradient) active together.
+
+    The radius must scale with the set (it mixed the two constraints' units: at ×1e3 and
+    ×1e-3 it was several hundred times smaller, relative, than at ×1); the claim is checked
+    by SCIP on the active constraints alone intersected with the ball, and by dense samples.
+    """
+    rhos = []
+    for s in (1e-3, 1.0, 1e3):
+        K, x, r, piece = _halfspace_case(seed, n, s)
+        metric = Metric(x, None)
+        yp = polish_kkt(piece, metric, r.x)
+        yp = r.x if yp is None else yp
+        a, b = piece.G[0], piece.h[0]
+        assert abs(a @ yp - b) <= 1e-9 * (s + abs(b))  # the answer is on the face
+        out = exclusion_ball(piece, metric, yp)
+        if out is None:
+            rhos.append(None)
+            continue
+        rhos.append(out[0] / s)
+        if s != 1.0:
+            continue
+        rho, q = out
+        rc = piece.reverse[0]
+        assert abs(rc.value(yp.reshape(1, -1))[0]) <= 1e-9 * rc.scale**2
+        KA = pr.Complement(pr.Quadratic(rc.Q, rc.q, rc.c)) & pr.Halfspace(a, b)
+        _, d_ball, st = scip_project(KA & pr.Ball(yp, rho), x, time_limit=60, gap=1e-9)
+        assert st in ("optimal", "gaplimit"), st
+        assert d_ball >= np.sqrt(2.0 * q) * (1 - 1e-8), (d_ball, np.sqrt(2 * q))
+        rng = np.random.default_rng(seed)
+        u = rng.standard_normal((40_000, n))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        Y = yp + u * (rho * rng.uniform(size=(40_000, 1)) ** 3)
+        inside = KA.contains(Y, tol=0.0)
+        assert np.all(0.5 * np.sum((Y[inside] - x) ** 2, axis=1) >= q - 1e-14)
+    assert rhos[1] is not None
+    assert rhos[0] is not None and rhos[2] is not None
+    assert abs(rhos[0] - rhos[1]) <= 1e-6 * rhos[1] and abs(rhos[2] - rhos[1]) <= 1e-6 * rhos[1]

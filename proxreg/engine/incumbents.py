@@ -283,6 +283,16 @@ def exclusion_ball(piece, metric: Metric, y: np.ndarray):
     _, _, grads, Qs, gv = _active(piece, y)
     if not grads or len(grads) > n:
         return None
+    # each active constraint divided by its gradient's length (the same feasible set): the
+    # radius below mixes the constraints' gradients, multipliers and curvatures, and a face
+    # (unit gradient) next to a hole whose g has units of length² would otherwise make the
+    # radius depend on the set's scale
+    gn = [float(np.linalg.norm(gr)) for gr in grads]
+    if min(gn) == 0.0:
+        return None
+    grads = [gr / s_ for gr, s_ in zip(grads, gn, strict=True)]
+    Qs = [None if Q is None else Q / s_ for Q, s_ in zip(Qs, gn, strict=True)]
+    gv = [v / s_ for v, s_ in zip(gv, gn, strict=True)]
     N = np.array(grads).T
     gf = W @ (y - x)
     mu = np.linalg.lstsq(N, gf, rcond=None)[0]
@@ -333,5 +343,5 @@ def exclusion_ball(piece, metric: Metric, y: np.ndarray):
     err = float(np.abs(mu) @ np.abs(gv)) + mumin * float(np.linalg.norm(gv)) + r * rho0
     d = y - x
     f0 = 0.5 * float(d @ W @ d)
-    q = f0 - err - 1e-12 * (f0 + float(np.abs(mu).sum()) * (1.0 + kappa) * rho0 ** 2)
+    q = f0 - err - 1e-12 * (f0 + float(np.abs(mu).sum()) * (rho0 + kappa * rho0 ** 2))
     return rho0, q

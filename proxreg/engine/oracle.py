@@ -81,6 +81,25 @@ class Objective:
             cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
         self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
 
+    @classmethod
+    def lagrangian(cls, W, x, Wx, stack, H, Hinv, cond: float) -> Objective:
+        """Build a Lagrangian from parts already at hand: nothing is recomputed.
+
+        ``Wx = W @ x``; ``H``, ``H⁻¹`` and ``cond(H)`` come from the caller's
+        eigendecomposition.
+        """
+        self = cls.__new__(cls)
+        self.W, self.x = W, x
+        self.H, self.Hinv = H, Hinv
+        if stack[0].size == 0:
+            self.mus = self.Qs = self.qs = self.cs = None
+            self.f = -Wx
+        else:
+            self.mus, self.Qs, self.qs, self.cs = stack
+            self.f = self.mus @ self.qs - Wx
+        self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
+        return self
+
     def value_scale(self, y):
         """Return the objective at ``y`` and the sum of the magnitudes of its terms.
 
@@ -89,15 +108,22 @@ class Objective:
         away from the origin: ``‖c‖²`` against ``r²``), and the rounding error is that of the
         terms.
         """
+        return self.value_scale_grad(y)[:2]
+
+    def value_scale_grad(self, y):
+        """Return :meth:`value_scale` and the gradient at ``y``, sharing the products."""
         d = y - self.x
-        v0 = 0.5 * float(d @ self.W @ d)
+        Wd = self.W @ d
+        v0 = 0.5 * float(d @ Wd)
         if self.mus is None:
-            return v0, abs(v0)
-        quad = np.einsum("i,kij,j->k", y, self.Qs, y)
+            return v0, abs(v0), Wd
+        Qy = self.Qs @ y
+        quad = Qy @ y
         lin = self.qs @ y
         t = self.mus * (quad + lin + self.cs)
         mag = np.abs(self.mus) * (np.abs(quad) + np.abs(lin) + np.abs(self.cs))
-        return v0 + float(t.sum()), abs(v0) + float(mag.sum())
+        return (v0 + float(t.sum()), abs(v0) + float(mag.sum()),
+                Wd + self.mus @ (2.0 * Qy + self.qs))
 
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
@@ -130,6 +156,7 @@ class Metric:
         # a writable copy: some backends (daqp) refuse read-only buffers
         self.W = np.eye(n) if W is None else np.array(W)
         self.Winv = np.eye(n) if W is None else np.linalg.inv(W)
+        self.Wx = self.W @ x
         self.objective = Objective(self.W, x, Winv=self.Winv, cond=1.0 if W is None else None)
 
     @property
@@ -155,10 +182,10 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     lam = np.maximum(lam, 0.0)
     if y0 is None or not np.all(np.isfinite(y0)):
         y0 = obj.x
-    v0, scale = obj.value_scale(y0)
+    v0, scale, g0 = obj.value_scale_grad(y0)
     t1 = float(lam @ (G @ y0 - h))
-    t2 = float(nu @ (A @ y0 - b))
-    r = obj.grad(y0) + G.T @ lam + A.T @ nu
+    t2 = float(nu @ (A @ y0 - b)) if nu.size else 0.0
+    r = g0 + G.T @ lam + (A.T @ nu if nu.size else 0.0)
     corr = 0.5 * float(r @ obj.Hinv @ r)
     q = v0 + t1 + t2 - corr
     # rounding margin: relative to the magnitudes that cancel, and cond(H)-scaled for H⁻¹

@@ -27,6 +27,10 @@ SDP_DEPTH, SDP_MAX, SDP_MISSES = 0, 16, 3  # nodes this shallow ask the Shor SDP
 # the root only until SDP_MISSES calls in a row failed to close 5 % of the gap
 
 
+STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
+# made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
+
+
 class SdpBudget:
     """When the (costly) Shor SDP is asked for multipliers: its only state is its own record."""
 
@@ -58,6 +62,8 @@ class ReverseBounds:
         self.convex = convex
         self.n = metric.x.size
         self._mu_max: dict = {}
+        self._pdata: dict = {}  # piece -> its Lagrangians' fixed data (_piece_data)
+        self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
         self.last_beta = 0.0  # β of the slab products in the last Lagrangian (0: none)
         self.best_beta = 0.0  # ... in the best Lagrangian of the last ascent
 
@@ -141,6 +147,43 @@ class ReverseBounds:
         return to_dist(bound_q), y
 
     # -- Lagrangian bounds over a node ---------------------------------------------------------
+    def _piece_data(self, k: int):
+        """Return piece ``k``'s fixed Lagrangian data, computed once.
+
+        The stacked quadratics flattened (``H(μ)`` in one product) and the centred frames (the
+        values ``g_j`` at a point).
+        """
+        pd = self._pdata.get(k)
+        if pd is None:
+            piece = self.pieces[k]
+            Qs, qs, cs = piece.reverse_quadratics
+            Ls, _, a, c0 = piece.reverse_frames
+            C, lc = piece.reverse_centres
+            pd = self._pdata[k] = (Qs.reshape(Qs.shape[0], -1), Qs, qs, cs, Ls, C, lc, a, c0)
+        return pd
+
+    def values(self, k: int, y: np.ndarray) -> np.ndarray:
+        """Return ``g_j(y)`` of piece ``k``'s reverse constraints at ``y``.
+
+        In their centred frames, as :meth:`~proxreg.normal_form.Piece.reverse_values`.
+        """
+        _, _, _, _, Ls, C, lc, a, c0 = self._piece_data(k)
+        Z = np.einsum("kij,kj->ki", Ls, y - C) + lc
+        return np.einsum("ki,ki->k", Z, Z) + a @ y + c0
+
+    def _frame_data(self, R, axes):
+        """Return the parts of a rotated frame's slab products that no node changes."""
+        key = (id(R), axes.tobytes())
+        fd = self._fdata.get(key)
+        if fd is None or fd[0] is not R:
+            N = np.flatnonzero(axes)
+            T = np.flatnonzero(~axes)
+            Rn = R[:, N]
+            fd = self._fdata[key] = (R, R.T.copy(), N, T, Rn, Rn @ Rn.T,
+                                     np.einsum("ik,jk->kij", Rn, Rn), np.ix_(T, T),
+                                     np.ix_(T, N), np.ix_(N, N), (N, N))
+        return fd
+
     def lagrangian(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
         """``min ½‖y-x‖²_W - Σ μ_j g_j(y) - Σ β_i s_i(y)`` over the node's relaxation.
 
@@ -157,83 +200,87 @@ class ReverseBounds:
         halves the branching along those axes shrinks fourfold. Returns ``(bound on ½d², y, g
         values)`` or ``None`` when no definite ``H`` is found or the QP fails. ``limit``: the
         incumbent's distance.
+
+        One symmetric eigendecomposition decides definiteness and gives ``H⁻¹`` and its
+        condition number (a second one only after slab products changed ``H``); the frame's
+        fixed parts come from :meth:`_frame_data`.
         """
-        piece = self.pieces[k]
+        Qf, Qs, qs, cs, *_ = self._piece_data(k)
         W = self.metric.W
-        Qs, qs, cs = piece.reverse_quadratics
+        mu = np.asarray(mu, dtype=float)
         nz = mu != 0
-        neg = -np.asarray(mu, dtype=float)[nz]
+        neg = -mu[nz]
         n = W.shape[0]
-        H = W + 2.0 * (neg @ Qs[nz].reshape(neg.size, n * n)).reshape(n, n) if neg.size else W
+        H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
         stack = (neg, Qs[nz], qs[nz], cs[nz])
         self.last_beta = 0.0
-        eig = None
         if frame is None:
-            try:  # definiteness first: a Cholesky factor is far cheaper than the eigenvalues
-                np.linalg.cholesky(H)
-            except np.linalg.LinAlgError:
+            w, V = np.linalg.eigh(0.5 * (H + H.T))
+            if w[0] <= 1e-8 * w[-1]:
+                return None  # (nearly) singular or indefinite: no useful bound
+            Hinv = (V / w) @ V.T
+        else:
+            R, lo, hi, axes = frame
+            _, Rt, N, T, Rn, P, Qb, iTT, iTN, iNN, dNN = self._frame_data(R, axes)
+            Hu = Rt @ H @ R
+            Hu = 0.5 * (Hu + Hu.T)
+            # with slab products at hand H is mostly indefinite along N: the Schur complement
+            # over the other axes decides (no eigendecomposition of the indefinite H)
+            b = self._slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN)
+            if b is None:
                 return None
-        else:  # with slab products at hand H is often indefinite: its eigenvalues decide
-            eig = np.linalg.eigh(0.5 * (H + H.T))
-            if eig[0][0] <= 1e-8 * eig[0][-1]:
-                out = self._slab_products(H, frame)
-                if out is None:
-                    return None
-                H, (beta, Qb, qb, cb) = out
-                self.last_beta = float(beta.max())
-                stack = (np.concatenate([neg, beta]), np.concatenate([Qs[nz], Qb]),
-                         np.concatenate([qs[nz], qb]), np.concatenate([cs[nz], cb]))
-                eig = None
-        w, V = np.linalg.eigh(0.5 * (H + H.T)) if eig is None else eig
-        if w[0] <= 1e-8 * w[-1]:
-            return None  # (nearly) singular: no useful bound, and QPs that fail on every backend
+            if b > 0:
+                H = H + (2.0 * b) * P  # definite by the Schur argument (checked below)
+                Hu[dNN] += 2.0 * b
+                self.last_beta = b
+                stack = (np.concatenate([neg, np.full(N.size, b)]),
+                         np.concatenate([Qs[nz], Qb]),
+                         np.concatenate([qs[nz], -(lo[N] + hi[N])[:, None] * Rn.T]),
+                         np.concatenate([cs[nz], lo[N] * hi[N]]))
+            w, V = np.linalg.eigh(Hu)  # the eigenvalues of H, in the frame
+            if w[0] <= 1e-8 * w[-1]:
+                return None  # (nearly) singular: no useful bound
+            RV = R @ V
+            Hinv = (RV / w) @ RV.T
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) (- Σ β_i s_i(y)), kept by its parts
-        obj = Objective(W, self.metric.x, stack=stack, H=H,
-                        Hinv=(V / w) @ V.T, cond=float(w[-1] / w[0]))
+        obj = Objective.lagrangian(W, self.metric.x, self.metric.Wx, stack, H, Hinv,
+                                   float(w[-1] / w[0]))
         res = self.convex.solve(k, Gx, hx, obj=obj, limit=limit)
         if res.status == "infeasible":
             return math.inf, None, None
         if res.status != "ok" or res.y is None:
             return None
-        return res.bound, res.y, piece.reverse_values(res.y)
+        return res.bound, res.y, self.values(k, res.y)
 
     @staticmethod
-    def _slab_products(H0, frame):
-        """Multipliers ``β`` on the slab products of ``frame`` that make ``H0`` definite.
+    def _slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN):
+        """Return the multiplier ``β >= 0`` on the slab products of axes ``N`` for ``Hu``.
 
-        With ``Hu = RᵀH0R`` split into the marked axes ``N`` and the others ``T``: if
-        ``Hu[T, T]`` is definite, ``H0 + 2Σ_{i∈N} β r_i r_iᵀ`` is definite exactly when the
-        Schur complement ``S = Hu[N,N] - Hu[N,T] Hu[T,T]⁻¹ Hu[T,N]`` plus ``2βI`` is; ``β`` lifts
-        ``S``'s smallest eigenvalue to a tenth of its size above zero. Returns ``(H, stacked
-        terms)`` (each term ``β (yᵀr rᵀy - (lo+hi) rᵀy + lo·hi) = -β s(y)``) or ``None``.
+        ``Hu = RᵀH₀R`` (the Hessian in the frame) split into the marked axes ``N`` and the
+        others ``T``: if ``Hu[T, T]`` is definite, ``H₀ + 2β Σ_{i∈N} r_i r_iᵀ`` is definite
+        exactly when the Schur complement ``S = Hu[N,N] - Hu[N,T] Hu[T,T]⁻¹ Hu[T,N]`` plus
+        ``2βI`` is. ``β = 0`` when ``S`` is definite already (by ``1e-6`` of ``Hu``'s scale),
+        else ``β`` lifts ``S``'s smallest eigenvalue to a tenth of its size above zero. Each
+        slab term is ``β (yᵀr rᵀy - (lo+hi) rᵀy + lo·hi) = -β s(y)``. Returns ``None`` when
+        ``Hu[T, T]`` is not definite, or a slab is needed and one of ``N``'s is infinite.
         """
-        R, lo, hi, axes = frame
-        N = np.flatnonzero(axes)
-        if N.size == 0 or not (np.all(np.isfinite(lo[N])) and np.all(np.isfinite(hi[N]))):
-            return None
-        T = np.flatnonzero(~axes)
-        Hu = R.T @ H0 @ R
-        Hu = 0.5 * (Hu + Hu.T)
-        S = Hu[N][:, N]
+        if N.size == 0:
+            return 0.0
+        S = Hu[iNN]
         if T.size:
             try:
-                Lc = np.linalg.cholesky(Hu[T][:, T])
+                Lc = np.linalg.cholesky(Hu[iTT])
             except np.linalg.LinAlgError:
                 return None
-            B = np.linalg.solve(Lc, Hu[T][:, N])
+            B = np.linalg.solve(Lc, Hu[iTN])
             S = S - B.T @ B
-        lam = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
+        lam = float(S[0, 0]) if N.size == 1 else float(np.linalg.eigvalsh(S)[0])
         top = float(np.abs(np.diag(Hu)).max())
         if lam >= 1e-6 * top:
-            return None  # definite along N already: H0 failed for another reason
-        b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
-        beta = np.full(N.size, b)
-        Rn = R[:, N]
-        H = H0 + 2.0 * b * (Rn @ Rn.T)  # definite by the Schur argument (checked by the caller)
-        Qb = np.einsum("ik,jk->kij", Rn, Rn)
-        qb = -(lo[N] + hi[N])[:, None] * Rn.T
-        cb = lo[N] * hi[N]
-        return H, (beta, Qb, qb, cb)
+            return 0.0  # definite along N already
+        if not (np.all(np.isfinite(lo[N])) and np.all(np.isfinite(hi[N]))):
+            return None
+        return 0.5 * (1.1 * (-lam) + 1e-6 * top)
 
     def sdp_multipliers(self, k: int, Gx, hx):
         """Multipliers of the reverse constraints from the Shor SDP relaxation (Clarabel).
@@ -394,8 +441,8 @@ class ReverseBounds:
         """Joint supergradient ascent on the concave dual, Polyak steps toward ``½ limit²``.
 
         Every evaluated ``μ`` gives a valid bound (:meth:`lagrangian`); the best is kept. A
-        step that leaves the region where ``H(μ)`` is definite is halved. Returns ``(best bound
-        on ½d², best μ, y at the best μ)``.
+        step that leaves the region where ``H(μ)`` can be made definite is shrunk. Returns
+        ``(best bound on ½d², best μ, y at the best μ)``.
         """
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
@@ -417,13 +464,13 @@ class ReverseBounds:
             if nrm2 <= 0:
                 return best
             t = (target - bnd) / nrm2
-            for _ in range(4):
+            for _ in range(STEP_TRIES):
                 trial = np.maximum(mu + t * sg, 0.0)
                 out = self.lagrangian(k, Gx, hx, trial, limit, frame)
                 if out is not None:
                     mu = trial
                     break
-                t *= 0.25
+                t *= STEP_SHRINK
             else:
                 return best
         if out is not None and out[0] > best[0]:
