@@ -6,7 +6,12 @@ equal to the reference at that scale (=), honest but not certified (u), not a te
 representable in floating point after the move, or outside the engine's domain), or WRONG (a
 certified answer that differs, a lower bound above the truth, or an infeasible point).
 
-Run: ``PYTHONPATH=. python benchmarks/invariance_table.py`` (uses tests/test_invariance.py).
+The moved call passes ``feas_tol = abs_gap = 1e-9·s`` (the reference ``1e-9``); with
+``--defaults`` neither call passes a tolerance: the defaults are ``1e-9`` times each set's own
+scale (``proxreg.scale_of``), so the moved problem is the reference problem unasked.
+
+Run: ``PYTHONPATH=. python benchmarks/invariance_table.py [--defaults]`` (uses
+tests/test_invariance.py).
 """
 
 import os
@@ -17,7 +22,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 import test_invariance as ti  # noqa: E402
 
 
-def main():
+def main(argv=None):
+    defaults = "--defaults" in (sys.argv[1:] if argv is None else argv)
+    print("tolerances: " + ("defaults (1e-9·scale_of(K))" if defaults else "1e-9·s passed"))
     cols = [(t, s) for t in ti.TRANSLATIONS for s in ti.SCALES]
     print("t:                             " + " ".join(f"{t:>5.0e}" for t, _ in cols))
     print("s:                             " + " ".join(f"{s:>5.0e}" for _, s in cols))
@@ -28,7 +35,7 @@ def main():
             tot = totals.setdefault(eng, {"cases": 0, "=": 0, "u": 0, "WRONG": 0, "-": 0})
             for t, s in cols:
                 try:
-                    ok = ti._check(name, t, s, eng)
+                    ok = ti._check(name, t, s, eng, defaults=defaults)
                     c = "-" if ok is None else "=" if ok else "u"
                 except AssertionError:
                     c = "WRONG"

@@ -22,6 +22,7 @@ _LAZY = {
     "Polytope": "sets", "Ellipsoid": "sets", "Quadratic": "sets", "CvxpySet": "sets",
     "Union": "sets", "Intersection": "sets", "Complement": "sets", "Difference": "sets",
     "project": "project", "project_batch": "project", "BatchResult": "project",
+    "scale_of": "project",
     "ProjectionResult": "result", "Status": "result",
     "from_dict": "io", "from_json": "io",
     "project_file": "stream", "iter_project": "stream",
@@ -38,7 +39,7 @@ _SUBMODULES = ("nvi", "sets", "io", "project", "result", "errors", "backends", "
 __all__ = [
     "Set", "ConvexSet", "Ball", "Box", "Halfspace", "Polytope", "Ellipsoid", "Quadratic",
     "CvxpySet", "Union", "Intersection", "Complement", "Difference",
-    "project", "project_batch", "ProjectionResult", "BatchResult", "Status",
+    "project", "project_batch", "ProjectionResult", "BatchResult", "Status", "scale_of",
     "project_file", "iter_project",
     "from_dict", "from_json", "available_backends", "nvi",
     "ProxregError", "InvalidSetError", "DimensionError", "InvalidPointError", "OptionError",

@@ -1,12 +1,17 @@
-"""A frame centred and scaled for a set: ``y = o + s·u``.
+"""A frame centred and scaled for a set: ``y = o + s·u``, and the set's size ``s``.
 
 Far from the origin (``‖o‖ ≫`` the set's size) or at scales far from 1, the engine's quantities
 in absolute coordinates cancel: ``‖c‖² - r² - ‖c‖²`` loses ``r²`` at ``‖c‖ = 1e8``, and absolute
 constants (cut padding, box widths) dominate a set of size ``1e-8``. A projection is invariant
 under ``y ↦ o + s·u`` (``s > 0``): ``dist(x, K) = s · dist((x - o)/s, (K - o)/s)``, in any metric.
 :func:`frame_of` finds ``(o, s)`` for a set once (cached on it): ``o`` a centre of its leaves and
-``s`` a power of two near its size (so that the scaling itself is exact), and the set rewritten
-in the frame, leaf by leaf. Sets already near the origin at unit scale keep the identity frame.
+``s`` = :func:`scale_of`, the power of two nearest its size (so that the scaling itself is
+exact), and the set rewritten in the frame, leaf by leaf. A set whose size rounds to ``s = 1``
+and that lies near the origin keeps the identity frame; every other set is projected in its
+frame, so the engine always sees a set of size about 1 near the origin, whatever its scale.
+
+The default tolerances of :func:`proxreg.project` (``feas_tol``, ``abs_gap``) are ``1e-9·s``:
+1e-9 in the frame, whatever the set's scale (see :func:`default_tolerances`).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import numpy as np
 
 from .result import ProjectionResult, Status
 
-__all__ = ["Frame", "frame_of"]
+__all__ = ["Frame", "frame_of", "scale_of", "default_tolerances"]
 
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
@@ -28,18 +33,27 @@ FAR = 10.0
 A cylinder minus balls in 5-D closes in 6 nodes 100 sizes away but runs into the time limit 300
 sizes away (the general engine's cuts of quadratics that lost ``(d/size)²·ε`` to cancellation);
 in a frame it closes in 2 nodes at any offset."""
-SCALE_RANGE = (1e-3, 1e3)
-"""... or when its size is outside this range."""
+SCALE_RANGE = (2.0 ** -0.5, 2.0 ** 0.5)
+"""... or when its size is outside this range: when its scale (the power of two nearest its size,
+:func:`scale_of`) is not 1. (It was ``(1e-3, 1e3)``: a set of size 500 was projected in the
+user's coordinates, where the general engine's absolute constants made an outside-ellipsoid ∩
+half-space scaled by 1e3 take 70 nodes against 12 in its frame.)"""
 
 
 class Frame:
     """``y = o + s·u`` and the set ``(K - o)/s``."""
 
-    __slots__ = ("o", "s", "K", "_last")
+    __slots__ = ("o", "s", "K", "centred", "_last")
 
     def __init__(self, o: np.ndarray, s: float, K):
         self.o, self.s, self.K = o, s, K
+        self.centred = bool(np.any(o != 0))  # False: a scaling only (exact, a power of two)
         self._last = None  # (options, the frame's options) of the last call without callback
+
+    def __reduce__(self):
+        # pickled and copied with its set (sets carry their frame): without the remembered
+        # options, which hold a mapping proxy (and a callback) that cannot be pickled
+        return (Frame, (self.o, self.s, self.K))
 
     def to_local(self, P: np.ndarray) -> np.ndarray:
         """Map points (rows) of the user's coordinates into the frame."""
@@ -69,8 +83,31 @@ def _leaf_extent(leaf):
             return 0.5 * (leaf.lo + leaf.hi), float(w.max()) / 2 if w.max() > 0 else None
         return None, None
     if isinstance(leaf, Quadratic):
-        return None, None
+        return _quadratic_extent(leaf)
     return None, None
+
+
+def _quadratic_extent(leaf):
+    """Return ``(centre, size)`` of ``yᵀQy + qᵀy + c <= 0`` (``(None, None)`` without one).
+
+    When ``q`` lies in the range of ``Q`` the set is an ellipsoid or elliptic cylinder
+    ``(y - y0)ᵀQ(y - y0) <= ρ`` with ``y0 = -Q⁺q/2``, ``ρ = y0ᵀQy0 - c``; its size is the
+    smallest semi-axis ``sqrt(ρ/λ_max)`` (as for an :class:`~proxreg.Ellipsoid`). A
+    paraboloid (``q`` outside the range) or an empty or degenerate set has none.
+    """
+    w, V = np.linalg.eigh(leaf.Q)
+    if not w[-1] > 0:
+        return None, None
+    keep = w > 1e-12 * w[-1]
+    qv = V.T @ leaf.q
+    if np.any(np.abs(qv[~keep]) > 1e-12 * (np.abs(qv).max() + 1e-300)):
+        return None, None  # a linear term along the null space: a paraboloid
+    z = np.where(keep, -0.5 * qv / np.where(keep, w, 1.0), 0.0)
+    y0 = V @ z
+    rho = float(z[keep] @ (w[keep] * z[keep])) - float(leaf.c)
+    if not (rho > 0 and math.isfinite(rho)):
+        return None, None
+    return y0, float(math.sqrt(rho / w[-1]))
 
 
 def _leaves(K, out):
@@ -138,6 +175,71 @@ def _map(K, o, s):
     return fold(K, leaf, node)  # iterative: any depth
 
 
+def _extent(K):
+    """Return ``(o, size)`` of ``K`` from its leaves (cached on it).
+
+    ``o`` is the mean of the leaves' centres (``None`` when no leaf has one), ``size`` the
+    largest leaf's size (``None`` when no leaf is bounded: half-spaces, quadratics, unbounded
+    boxes only).
+    """
+    cache = K.__dict__
+    if "_extent_cache" in cache:
+        return cache["_extent_cache"]
+    out = (None, None)
+    try:
+        centres, sizes = [], []
+        for leaf in _leaves(K, []):
+            c, r = _leaf_extent(leaf)
+            if c is not None:
+                centres.append(c)
+            if r is not None and math.isfinite(r) and r > 0:
+                sizes.append(r)
+        o = np.mean(centres, axis=0) if centres else None
+        out = (o if o is None or np.all(np.isfinite(o)) else None,
+               max(sizes) if sizes else None)
+    except (ArithmeticError, ValueError):  # a set whose leaves cannot be measured: no frame
+        out = (None, None)
+    cache["_extent_cache"] = out
+    return out
+
+
+def scale_of(K) -> float:
+    """Return the scale of ``K``: the power of two nearest its size, 1 when it has none.
+
+    The size is the largest size of a bounded leaf (a ball's radius, an ellipsoid's smallest
+    semi-axis, half the largest width of a finite box); sets of half-spaces, quadratics and
+    unbounded boxes only have none. A power of two, so that scaling by it is exact; cached on
+    the set. The frame of :func:`frame_of` uses it, and the default tolerances are ``1e-9``
+    times it (:func:`default_tolerances`).
+    """
+    cache = K.__dict__
+    s = cache.get("_scale_cache")
+    if s is None:
+        size = _extent(K)[1]
+        s = 1.0
+        if size is not None:
+            e = round(math.log2(size))
+            s = 2.0 ** max(-1000, min(1000, e))  # sizes within 1e±300: a normal power of two
+        cache["_scale_cache"] = s
+    return s
+
+
+def default_tolerances(K) -> tuple[float, float]:
+    """``(feas_tol, abs_gap)`` of a call that passes neither: ``1e-9·s``, ``s = scale_of(K)``.
+
+    1e-9 of the set's size: the same relative accuracy at every scale (a set scaled by 1e3 is
+    the same problem, certified to the same relative digits), the way SCIP makes its
+    feasibility tolerance relative to the magnitude of a constraint's sides; unlike SCIP's
+    ``max(1, |side|)`` there is no floor at 1, because the size of a set (unlike a constraint's
+    side) is never zero and does not grow with the set's distance from the origin. A set with
+    no bounded leaf has ``s = 1``: 1e-9 absolute, as before.
+    """
+    from .engine.options import DEFAULTS
+
+    s = scale_of(K)
+    return DEFAULTS["feas_tol"] * s, DEFAULTS["abs_gap"] * s
+
+
 def frame_of(K) -> Frame | None:
     """Return the frame of ``K`` (cached on it), or ``None`` when the identity frame is right."""
     cache = K.__dict__
@@ -145,20 +247,12 @@ def frame_of(K) -> Frame | None:
         return cache["_frame_cache"]
     fr = None
     try:
-        centres, sizes = [], []
-        for leaf in _leaves(K, []):
-            c, r = _leaf_extent(leaf)
-            if c is not None:
-                centres.append(c)
-            if r is not None:
-                sizes.append(r)
-        if centres or sizes:
-            o = np.mean(centres, axis=0) if centres else np.zeros(K.dim)
-            size = max(sizes) if sizes else 1.0
-            far = float(np.abs(o).max()) > FAR * size
-            odd = not (SCALE_RANGE[0] <= size <= SCALE_RANGE[1])
-            if far or odd:
-                s = 2.0 ** round(math.log2(size)) if odd else 1.0  # exact scaling
+        o, size = _extent(K)
+        if o is not None or size is not None:
+            o = np.zeros(K.dim) if o is None else o
+            s = scale_of(K)
+            far = float(np.abs(o).max()) > FAR * (size if size is not None else 1.0)
+            if far or s != 1.0:
                 if not far:
                     o = np.zeros(K.dim)
                 Kf = _map(K, o, s)
@@ -234,7 +328,7 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         y, d = np.full_like(p, np.nan), math.inf
     if not math.isfinite(d):
         y, d = np.full_like(p, np.nan), math.inf
-        if status is not Status.EMPTY:
+        if status is Status.OPTIMAL:  # its point was lost: no certificate (a limit stays one)
             status = Status.UNKNOWN
     lb = min(lb, d)
     if status is Status.OPTIMAL and not opts.gap_ok(lb, d) and not (
@@ -323,7 +417,7 @@ def checked_far_point(K, p: np.ndarray, opts, r, project_one):
         d = float(math.sqrt(max(float(dv @ (dv if W is None else W @ dv)), 0.0)))
     else:
         d = math.inf
-        if status is not Status.EMPTY:
+        if status is Status.OPTIMAL:  # its point was lost: no certificate (a limit stays one)
             status = Status.UNKNOWN
     lb = min(r.lower_bound, d)
     if status is Status.OPTIMAL and not opts.gap_ok(lb, d) and not (

@@ -100,8 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
                          f"default: {DEFAULT_BACKEND})")
     pp.add_argument("--rel-gap", type=nonneg_float, default=DEFAULTS["rel_gap"], metavar="R",
                     help="relative optimality gap (default: %(default)g)")
-    pp.add_argument("--abs-gap", type=nonneg_float, default=DEFAULTS["abs_gap"], metavar="A",
-                    help="absolute optimality gap (default: %(default)g)")
+    pp.add_argument("--abs-gap", type=nonneg_float, default=None, metavar="A",
+                    help=f"absolute optimality gap (default: {DEFAULTS['abs_gap']:g} times the "
+                         "set's scale, the power of two nearest its size)")
     pp.add_argument("--max-nodes", type=positive_int, default=DEFAULTS["max_nodes"], metavar="N",
                     help="branch-and-bound node limit (default: %(default)d)")
     pp.add_argument("--time-limit", type=positive_float, default=None, metavar="SECONDS",
@@ -303,7 +304,9 @@ class _Empty(Exception):
 
 
 def _options(args) -> dict:
-    opts = {"rel_gap": args.rel_gap, "abs_gap": args.abs_gap, "max_nodes": args.max_nodes}
+    opts = {"rel_gap": args.rel_gap, "max_nodes": args.max_nodes}
+    if args.abs_gap is not None:  # else the set's default (1e-9 times its scale)
+        opts["abs_gap"] = args.abs_gap
     if args.time_limit is not None:
         opts["time_limit"] = args.time_limit
     if args.backend is not None:

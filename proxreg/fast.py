@@ -17,7 +17,9 @@ balls, half-spaces, outsides of balls, and unions of these) are compiled; for an
 :func:`has_closed_form` returns False (use :func:`proxreg.project`). The answer is the same
 as :func:`proxreg.project`'s: the nearest point of the nearest piece, ties going to the
 piece of lowest index, exact (no search, so no gap), a point of ``K`` passed through
-unchanged with distance 0.
+unchanged with distance 0. :meth:`ClosedFormProjector.project`'s result reports the tolerances
+:func:`proxreg.project` uses by default for ``K`` (``1e-9`` times its scale), which its exact
+answers meet.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import time
 
 import numpy as np
 
+from ._frame import default_tolerances
 from .errors import DimensionError, InvalidPointError, NotRepresentableError
 from .result import ProjectionResult, Status
 from .sets.ball import Ball
@@ -149,6 +152,8 @@ class ClosedFormProjector:
             )
         self.K = K
         self.dim = K.dim
+        # what proxreg.project reports with default options (the answers here are exact)
+        self._feas_tol, self._abs_gap = default_tolerances(K)
         pieces = K.pieces
         self._m = len(pieces)
         self.labels = tuple(pc.label for pc in pieces)
@@ -272,7 +277,8 @@ class ClosedFormProjector:
             x=y, distance=distance, lower_bound=distance, gap=0.0, status=Status.OPTIMAL,
             piece=piece, piece_label=self.labels[piece], backend="closed-form",
             solve_time=solve_time, point=x,
-            message="the point is already in the set" if inside else "closed form: exact")
+            message="the point is already in the set" if inside else "closed form: exact",
+            feas_tol=self._feas_tol, abs_gap=self._abs_gap)
 
     def project(self, x) -> ProjectionResult:
         """Validate ``x`` (shape ``(dim,)``, finite) and return the certified result."""

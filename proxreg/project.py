@@ -8,7 +8,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._frame import FAR_POINT, checked_far_point, frame_of, local_options, project_in_frame
+from ._frame import (
+    FAR_POINT,
+    checked_far_point,
+    default_tolerances,
+    frame_of,
+    local_options,
+    project_in_frame,
+    scale_of,
+)
 from ._validate import MAX_ABS, _real, _too_large, as_points
 from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
@@ -18,7 +26,7 @@ from .errors import DimensionError, InvalidPointError, OptionError
 from .result import ProjectionResult, Status
 from .sets.base import ConvexSet, Set
 
-__all__ = ["project", "project_batch", "BatchResult", "DEFAULTS"]
+__all__ = ["project", "project_batch", "BatchResult", "DEFAULTS", "scale_of"]
 
 _F64 = np.dtype(np.float64)
 _max_reduce = np.maximum.reduce
@@ -67,10 +75,10 @@ def _point(K: Set, x) -> np.ndarray:
 
 
 def project(K: Set, x, *, backend: str | None = None, metric=None,
-            abs_gap: float = DEFAULTS["abs_gap"], rel_gap: float = DEFAULTS["rel_gap"],
+            abs_gap: float | None = None, rel_gap: float = DEFAULTS["rel_gap"],
             min_box: float = DEFAULTS["min_box"], max_nodes: int = DEFAULTS["max_nodes"],
             time_limit: float | None = DEFAULTS["time_limit"],
-            feas_tol: float = DEFAULTS["feas_tol"],
+            feas_tol: float | None = None,
             callback=None, backend_options: dict | None = None, **unknown) -> ProjectionResult:
     """Project ``x`` onto ``K`` exactly, with a certificate.
 
@@ -90,6 +98,10 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
         Symmetric positive definite ``G`` of the weighted norm (e.g. a Fisher matrix).
     abs_gap, rel_gap : float
         Stop when ``distance - lower_bound <= max(abs_gap, rel_gap * distance)`` (the seed's δ).
+        ``rel_gap`` defaults to 1e-7. ``abs_gap`` not given (or ``None``): ``1e-9·s``, where
+        ``s`` is the set's scale (the power of two nearest its size,
+        :func:`proxreg.scale_of`), so that a set scaled by 1e3 is certified to the same
+        relative digits as the original; a value passed is absolute (your coordinates).
     min_box : float
         Boxes narrower than this (relative to the constraint's scale) are not split further; their
         bound stays in the certificate (the seed's ε).
@@ -102,7 +114,10 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
         ``f(y)/‖∇f(y)‖`` (the distance to first order, whatever the scale of ``f``), for the
         outside of a curved leaf ``-g(y)/‖∇g(y)‖`` (at least the distance to it). Membership of
         ``x``, the returned point and the certificate all use it. Far from the origin it is
-        floored at 4 ulp of the coordinates (their own rounding).
+        floored at 4 ulp of the coordinates (their own rounding). Not given (or ``None``):
+        ``1e-9·s`` with the set's scale ``s`` as for ``abs_gap`` (1e-9 for a set of size
+        about 1, or with no bounded leaf); a value passed is absolute. The result reports
+        the values used (``feas_tol``, ``abs_gap``).
     callback : callable, optional
         ``callback(nodes, lower_bound, distance, x) -> bool``; returning True stops the search
         with status ``CALLBACK_STOP``.
@@ -112,7 +127,8 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     Returns
     -------
     ProjectionResult
-        ``x``, ``distance``, ``lower_bound``, ``gap``, ``status`` and search statistics. Only
+        ``x``, ``distance``, ``lower_bound``, ``gap``, ``status``, the tolerances used and
+        search statistics. Only
         ``status == Status.OPTIMAL`` certifies the answer; a limit returns the best point found
         and the proven bound; an empty set returns ``Status.EMPTY`` with NaN ``x``.
 
@@ -126,12 +142,15 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     """
     if unknown:
         _unknown_options(unknown)
-    if (backend is None and metric is None and abs_gap == DEFAULTS["abs_gap"]
+    if (backend is None and metric is None and abs_gap is None
             and rel_gap == DEFAULTS["rel_gap"] and min_box == DEFAULTS["min_box"]
             and max_nodes == DEFAULTS["max_nodes"] and time_limit == DEFAULTS["time_limit"]
-            and feas_tol == DEFAULTS["feas_tol"] and callback is None and not backend_options
+            and feas_tol is None and callback is None and not backend_options
             and isinstance(K, Set)):
-        opts = default_options()  # the common call: validated once at import
+        sc = K.__dict__.get("_scale_cache")  # the common call: validated once per scale
+        opts = _DEFAULT_BY_SCALE.get(sc)
+        if opts is None:
+            opts = _default_options_of(K)
     else:
         opts = _options(K, backend, metric, abs_gap, rel_gap, min_box, max_nodes, time_limit,
                         feas_tol, callback, backend_options)
@@ -142,15 +161,37 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
     return _project_one(K, _point(K, x), opts)
 
 
+_DEFAULT_BY_SCALE: dict = {}
+"""The default options by set scale (:func:`scale_of`): a power of two, so few of them. Kept
+here, not on the set: sets are pickled and copied, options hold a mapping proxy."""
+
+
+def _default_options_of(K: Set) -> Options:
+    """Return the default options of ``K``: tolerances ``1e-9·scale_of(K)``."""
+    sc = scale_of(K)
+    opts = _DEFAULT_BY_SCALE.get(sc)
+    if opts is None:
+        ft, ag = default_tolerances(K)
+        opts = default_options()
+        if ft != opts.feas_tol or ag != opts.abs_gap:
+            opts = replace(opts, feas_tol=ft, abs_gap=ag)
+        if len(_DEFAULT_BY_SCALE) < 4096:
+            _DEFAULT_BY_SCALE[sc] = opts
+    return opts
+
+
 _OPTIONS_CACHE: dict = {}
 _OPTIONS_CACHE_SIZE = 32
 
 
-def _options(K, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
+def _options(K, backend=None, metric=None, abs_gap=None,
              rel_gap=DEFAULTS["rel_gap"], min_box=DEFAULTS["min_box"],
              max_nodes=DEFAULTS["max_nodes"], time_limit=DEFAULTS["time_limit"],
-             feas_tol=DEFAULTS["feas_tol"], callback=None, backend_options=None) -> Options:
+             feas_tol=None, callback=None, backend_options=None) -> Options:
     """:func:`validate_options`, remembered for repeated non-default calls (e.g. one metric).
+
+    ``feas_tol`` / ``abs_gap`` of ``None`` are the set's defaults (:func:`default_tolerances`),
+    resolved here: the options hold absolute tolerances only.
 
     The key holds each option's type and value, and the metric's bytes (a real ndarray only;
     any other spelling is validated every time), so a hit is exactly the options a validation
@@ -158,6 +199,10 @@ def _options(K, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
     """
     if not isinstance(K, Set):
         raise OptionError(f"`K` must be a proxreg set, got {type(K).__name__}")
+    if feas_tol is None or abs_gap is None:
+        ft, ag = default_tolerances(K)
+        feas_tol = ft if feas_tol is None else feas_tol
+        abs_gap = ag if abs_gap is None else abs_gap
     if metric is None:
         mkey = None
     elif type(metric) is np.ndarray and metric.dtype.kind in "fiu":
@@ -196,18 +241,49 @@ _NO_FRAME = object()
 
 
 def _project_one(K: Set, p: np.ndarray, opts: Options, big=None) -> ProjectionResult:
-    """Project the checked point ``p`` (``big``: ``max|p|`` when known)."""
-    fr = K.__dict__.get("_frame_cache", _NO_FRAME)
+    """Project the checked point ``p`` (``big``: ``max|p|`` when known).
+
+    The result reports the tolerances of ``opts`` (absolute, in the user's coordinates).
+    """
+    d = K.__dict__
+    fr = d.get("_frame_cache", _NO_FRAME)
     if fr is _NO_FRAME:
         fr = frame_of(K)
-    if fr is not None:  # far from the origin or at an odd scale: centre and scale it first
-        return project_in_frame(fr, K, p, opts, _project_direct)
-    r = _project_direct(K, p, opts)
-    if big is None:
-        big = max(_max_reduce(p), -_min_reduce(p))
-    if big > FAR_POINT * opts.feas_tol:
-        return checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
+    if fr is not None and (fr.centred or not _closed_form_set(K, opts)):
+        # far from the origin or not of unit size: centre and scale it first (a set every
+        # point of which has an exact closed form needs no scaling: the same numbers)
+        if not fr.centred and K._violation1(p.reshape(1, -1)) <= opts.feas_tol:
+            # a scaling by a power of two scales every violation exactly: a member is one
+            # in the user's coordinates too, answered there without mapping the point
+            r = _inside_result(K, p, opts, time.perf_counter())
+        else:
+            r = project_in_frame(fr, K, p, opts, _project_direct)
+    else:
+        r = _project_direct(K, p, opts)
+        if big is None:
+            big = max(_max_reduce(p), -_min_reduce(p))
+        if big > FAR_POINT * opts.feas_tol:
+            r = checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
+    rd = r.__dict__  # a result built for this call: the tolerances it was certified with
+    rd["feas_tol"] = opts.feas_tol
+    rd["abs_gap"] = opts.abs_gap
     return r
+
+
+def _closed_form_set(K: Set, opts: Options) -> bool:
+    """Whether ``_project_direct`` answers ``K`` by a closed form only (Euclidean).
+
+    A stacked union of boxes or balls, a closed-form leaf, a union of them: no engine and no
+    tolerance beyond membership.
+    """
+    if opts.W is not None:
+        return False
+    flag = K.__dict__.get("_closed_form_set")
+    if flag is None:
+        flag = K.__dict__["_closed_form_set"] = bool(
+            K.__dict__.get("_stacked") is not None
+            or (isinstance(K, ConvexSet) and K.has_closed_form) or _union_of_closed_forms(K))
+    return flag
 
 
 def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
@@ -512,6 +588,8 @@ class BatchResult:
         The label of each row's piece.
     backends : tuple of str, optional
         The backend of each row, when known (``None``: every row used :attr:`backend`).
+    feas_tol, abs_gap : float
+        The tolerances of every row, absolute (as :class:`ProjectionResult` reports them).
     """
 
     x: np.ndarray
@@ -527,6 +605,8 @@ class BatchResult:
     backend: str
     piece_label: list = None  # type: ignore[assignment]
     backends: tuple | None = None
+    feas_tol: float = math.nan
+    abs_gap: float = math.nan
 
     def __len__(self) -> int:
         return self.x.shape[0]
@@ -541,7 +621,8 @@ class BatchResult:
                                 status=self.status[i], nodes=int(self.nodes[i]),
                                 qp_solves=int(self.qp_solves[i]), piece=int(self.piece[i]),
                                 piece_label=(self.piece_label or [""] * len(self))[i],
-                                backend=self.row_backend(i))
+                                backend=self.row_backend(i), feas_tol=self.feas_tol,
+                                abs_gap=self.abs_gap)
 
     def __repr__(self) -> str:
         m = len(self)
@@ -568,7 +649,8 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     unknown = set(options) - NAMES
     if unknown:
         _unknown_options(unknown)
-    kw = {**DEFAULTS, "backend": None, "metric": None, "callback": None, "backend_options": None}
+    kw = {**DEFAULTS, "backend": None, "metric": None, "callback": None, "backend_options": None,
+          "feas_tol": None, "abs_gap": None}  # None: the set's defaults (1e-9·its scale)
     kw.update(options)
     opts = _options(K, **kw)
     P, _ = as_points(X, K.dim, "X")
@@ -577,7 +659,8 @@ def project_batch(K: Set, X, **options) -> BatchResult:
     if cp is None:
         pieces = K.pieces
         if opts.W is None and pieces and all(pc.has_closed_form for pc in pieces):
-            return _batch_closed_form(pieces, P, t0)
+            return replace(_batch_closed_form(pieces, P, t0), feas_tol=opts.feas_tol,
+                           abs_gap=opts.abs_gap)
     m, n = P.shape
     # membership of every row at once (the set's compiled violation, in its frame when it has
     # one, as project() decides it), then the other rows one by one
@@ -623,7 +706,8 @@ def project_batch(K: Set, X, **options) -> BatchResult:
         backend=backends.pop() if len(backends) == 1 else "mixed",
         piece_label=[pk[1] if r is None else r.piece_label for r, pk in zip(results, pieces_in,
                                                                              strict=True)],
-    ) if m else _empty_batch(n, t0, zero)
+        feas_tol=opts.feas_tol, abs_gap=opts.abs_gap,
+    ) if m else replace(_empty_batch(n, t0, zero), feas_tol=opts.feas_tol, abs_gap=opts.abs_gap)
 
 
 def _empty_batch(n: int, t0: float, zero) -> BatchResult:

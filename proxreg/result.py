@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,6 +80,12 @@ class ProjectionResult:
     stats : dict or None
         Search counters of the engine that answered (for the active-set engine: nodes, QP
         solves, QP time and the rest, microseconds per node), or ``None`` for fast paths.
+    feas_tol, abs_gap : float
+        The tolerances this answer was certified with, absolute (your coordinates): the ones
+        passed, or the defaults ``1e-9·s`` for the set's scale ``s``
+        (:func:`proxreg.scale_of`). ``x`` is a member up to ``feas_tol`` (``K.contains(x,
+        tol=feas_tol)``) and an ``OPTIMAL`` gap is at most ``max(abs_gap, rel_gap·distance)``.
+        NaN on a result not made by :func:`proxreg.project`.
     """
 
     x: np.ndarray
@@ -97,6 +104,8 @@ class ProjectionResult:
     unknown_nodes: int = 0
     qp_time: float = 0.0
     stats: dict | None = None
+    feas_tol: float = math.nan
+    abs_gap: float = math.nan
 
     @classmethod
     def _exact(cls, x: np.ndarray, distance: float, piece: int, piece_label: str,
@@ -112,7 +121,8 @@ class ProjectionResult:
         r.__dict__.update(x=x, distance=distance, lower_bound=distance, gap=0.0,
                           status=Status.OPTIMAL, nodes=0, qp_solves=0, piece=piece,
                           piece_label=piece_label, backend="closed-form", solve_time=solve_time,
-                          point=point, message=message, unknown_nodes=0, qp_time=0.0, stats=None)
+                          point=point, message=message, unknown_nodes=0, qp_time=0.0, stats=None,
+                          feas_tol=math.nan, abs_gap=math.nan)
         return r
 
     @property

@@ -309,6 +309,7 @@ def project_chunk(K: Set, P: np.ndarray, options: dict) -> BatchResult:
         backend=names.pop() if len(names) == 1 else "mixed",
         piece_label=[r.piece_label for r in rows],
         backends=backends,
+        feas_tol=rows[0].feas_tol, abs_gap=rows[0].abs_gap,  # the same options for every row
     )
 
 

@@ -322,8 +322,7 @@ def _polish_rows(K: Set, X: np.ndarray, res: BatchResult, options: dict) -> Batc
     W = options.get("metric")
     W = None if W is None else np.array(W, dtype=float)
     rel_gap = options.get("rel_gap", DEFAULTS["rel_gap"])
-    abs_gap = options.get("abs_gap", DEFAULTS["abs_gap"])
-    feas_tol = options.get("feas_tol", DEFAULTS["feas_tol"])
+    abs_gap, feas_tol = res.abs_gap, res.feas_tol  # the tolerances the rows were certified with
     pieces = K.pieces
     Y, dist = res.x.copy(), res.distance.copy()
     changed = False

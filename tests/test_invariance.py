@@ -174,33 +174,45 @@ def representable(K, t, s) -> bool:
     return True
 
 
-def _check(name, t, s, eng="active-set"):
-    """Return True (certified and equal), False (honest, not certified), None (not a test)."""
+def _check(name, t, s, eng="active-set", defaults=False):
+    """Return True (certified and equal), False (honest, not certified), None (not a test).
+
+    ``defaults=False``: the reference with ``feas_tol = abs_gap = 1e-9`` passed (absolute),
+    the moved call with ``1e-9·s`` passed. ``defaults=True``: both with default tolerances
+    (``1e-9`` times each set's own scale, ``proxreg.scale_of``): the same problem unasked.
+    """
     K, x = SETS[name]
     if not representable(K, t, s):
         return None
     if eng == "active-set" and not in_active_domain(K):
         return None
     x = np.asarray(x, dtype=float)
-    ref = pr.project(K, x)  # the default dispatch at the reference frame
+    tols = {} if defaults else {"feas_tol": 1e-9, "abs_gap": 1e-9}
+    ref = pr.project(K, x, **tols)  # the default dispatch at the reference frame
     assert ref.status is pr.Status.OPTIMAL, (name, ref)
     tv = np.full(K.dim, t)
     Km = moved(K, tv, s)
     xm = tv + s * x
     with engine(eng):
-        r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)
+        if defaults:
+            r = pr.project(Km, xm)
+            assert r.feas_tol == r.abs_gap == 1e-9 * pr.scale_of(Km)
+        else:
+            r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)
     assert r.lower_bound <= r.distance + 1e-300
     if r.status is not pr.Status.OPTIMAL:
         return False
     # the reference at the moved point's actual (rounded) offset
     dx = (xm - tv) / s
-    ref2 = pr.project(K, dx) if not np.array_equal(dx, x) else ref
+    ref2 = pr.project(K, dx, **tols) if not np.array_equal(dx, x) else ref
     tol = tolerance(t, s, ref2.distance, float(np.abs(x).max()))
+    if defaults:  # tolerance() allows 10 gaps of 1e-9·s; the defaults are 1e-9·scale_of(K)
+        tol += 10 * s * max(ref.abs_gap, ref.feas_tol)
     assert abs(r.distance - s * ref2.distance) <= tol, (name, t, s, r, ref2.distance * s)
     assert r.lower_bound <= s * ref2.distance + tol, (name, t, s, r.lower_bound, s * ref2.distance)
     # the point is in the moved set, judged by the independent oracle, at the rounding floor
     floor = 4 * float(np.spacing(np.abs(r.x).max()))
-    assert member_violation(Km, r.x[None])[0] <= max(1e-9 * s, floor) * 1.01 + 1e-300, (
+    assert member_violation(Km, r.x[None])[0] <= max(r.feas_tol, floor) * 1.01 + 1e-300, (
         name, t, s, member_violation(Km, r.x[None]))
     return True
 
@@ -217,6 +229,15 @@ def test_scale_and_translation_invariance(name, eng):
     outcomes = [_check(name, t, s, eng) for t in TRANSLATIONS for s in SCALES]
     cases = [o for o in outcomes if o is not None]
     # honesty alone would allow every moved call to say UNKNOWN; the frames make them certify
+    assert sum(cases) >= len(cases) - 1, outcomes
+
+
+@pytest.mark.parametrize(("name", "eng"), _CASES)
+def test_scale_and_translation_invariance_with_default_tolerances(name, eng):
+    """The same with no tolerance passed: the defaults (1e-9 of each set's scale) make the
+    moved problem the reference problem; every representable move certifies and agrees."""
+    outcomes = [_check(name, t, s, eng, defaults=True) for t in TRANSLATIONS for s in SCALES]
+    cases = [o for o in outcomes if o is not None]
     assert sum(cases) >= len(cases) - 1, outcomes
 
 

@@ -181,11 +181,13 @@ def test_compiled_violation_matches_the_definition(case):
 @given(tree_and_points())
 def test_inside_points_end_at_the_root_with_the_reference_fields(case):
     K, X = case
+    tol = TOL * pr.scale_of(K)  # the default feas_tol: 1e-9 of the set's scale
     for y in X:
         ref = ref_leaf(K, y)
-        if ref > TOL - _band(y, ref):
+        if ref > tol - _band(y, ref):
             continue  # outside (or in the rounding band): a search, tested elsewhere
         r = pr.project(K, y)
+        assert r.feas_tol == tol
         assert r.status is pr.Status.OPTIMAL and r.distance == 0.0 and r.lower_bound == 0.0
         assert r.gap == 0.0 and r.nodes == 0 and r.qp_solves == 0
         assert r.backend == "closed-form" and r.message == INSIDE
@@ -193,7 +195,7 @@ def test_inside_points_end_at_the_root_with_the_reference_fields(case):
         # the piece: the first normal-form piece holding y (when the normal form is built)
         if r.piece >= 0:
             P = y.reshape(1, -1)
-            first = next(k for k, pc in enumerate(K.pieces) if pc.violation(P)[0] <= TOL)
+            first = next(k for k, pc in enumerate(K.pieces) if pc.violation(P)[0] <= tol)
             assert r.piece == first and r.piece_label == K.pieces[first].label
 
 
