@@ -220,6 +220,8 @@ def _record(K, p, r) -> dict:
         "qp_solves": int(r.qp_solves),
         "backend": r.backend,
         "message": r.message,
+        "feas_tol": float(r.feas_tol),  # the tolerances of the certificate (absolute)
+        "abs_gap": float(r.abs_gap),
     }
 
 
@@ -237,6 +239,7 @@ def _format_one(rec: dict, total: float, fmt: str, dim: int) -> str:
             f"piece        {rec['piece']}: {rec['piece_label']}",
             f"nodes        {rec['nodes']} ({rec['qp_solves']} QP solves)",
             f"backend      {rec['backend']}",
+            f"tolerances   feas_tol {rec['feas_tol']:.3g}, abs_gap {rec['abs_gap']:.3g}",
             f"time         {total * 1e3:.3f} ms",
         ]
         if rec["message"]:

@@ -51,6 +51,18 @@ def test_project_one_point_json(set_file, capsys):
     assert doc["piece_label"] == K_BALLS.pieces[ref.piece].label
     assert doc["point"] == [-0.8, 0.3]
     assert K_BALLS.contains(np.array(doc["x"]))
+    # the tolerances of the certificate: the library's defaults for this set (1e-9 of its scale)
+    assert (doc["feas_tol"], doc["abs_gap"]) == (ref.feas_tol, ref.abs_gap)
+    assert doc["abs_gap"] == 1e-9 * proxreg.scale_of(K_BALLS)
+
+
+def test_project_one_point_explicit_abs_gap_is_passed(set_file, capsys):
+    code, out, err = run(["project", "--set", set_file, "--point", "-0.8,0.3",
+                          "--format", "json", "--abs-gap", "1e-12"], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["abs_gap"] == 1e-12
+    assert doc["feas_tol"] == 1e-9 * proxreg.scale_of(K_BALLS)
 
 
 def test_project_one_point_table(set_file, capsys):
@@ -62,7 +74,7 @@ def test_project_one_point_table(set_file, capsys):
     assert fields["status"].startswith("optimal")
     assert float(fields["distance"]) == pytest.approx(ref.distance, rel=1e-9)
     for key in ("status", "distance", "lower bound", "gap", "projection", "piece", "nodes",
-                "backend", "time"):
+                "backend", "tolerances", "time"):
         assert any(line.startswith(key) for line in out.splitlines()), key
 
 
