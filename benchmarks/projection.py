@@ -85,7 +85,10 @@ GAP = 1e-7
 
 
 # -- cases ------------------------------------------------------------------------------------
-def make_cases(quick: bool, seed: int = 20240601, tiny: bool = False):
+SEED = 20240601
+
+
+def make_cases(quick: bool, seed: int = SEED, tiny: bool = False):
     rng = np.random.default_rng(seed)
     cases = []
 
@@ -97,7 +100,7 @@ def make_cases(quick: bool, seed: int = 20240601, tiny: bool = False):
             add("swiss cheese", swiss_cheese(rng, n, 15), np.full(n, 1.2))
             add("obstacle field", *obstacle_case(rng, n, 10))
         return cases
-    new_families(rng, add, quick)
+    new_families(rng, add, quick, seed)
 
     g1 = [(a, b) for a in np.linspace(-3, 3, 4 if quick else 7)
           for b in np.linspace(-3, 5, 3 if quick else 6)]
@@ -130,7 +133,7 @@ def make_cases(quick: bool, seed: int = 20240601, tiny: bool = False):
     return cases
 
 
-def new_families(rng, add, quick):
+def new_families(rng, add, quick, seed=SEED):
     k = 1 if quick else 3
     for n in ((3, 5, 8) if quick else (3, 4, 5, 6, 8)):
         for _ in range(k):
@@ -157,11 +160,12 @@ def new_families(rng, add, quick):
             add("decoy union", *decoy_union(rng, n, int(rng.integers(70, 141))))
     for K, x in tie_cases():
         add("ties and tangencies", K, x)
-    hr = np.random.default_rng(20261216)  # its own stream: the other families keep their cases
+    # own streams: the other families keep their cases; another --seed draws these afresh too
+    hr = np.random.default_rng(20261216 if seed == SEED else [seed, 1])
     for n in ((8, 16) if quick else (6, 8, 12, 16, 20, 30)):
         add("hole through box faces", *corner_hole(hr, n, 3))
     # kinds benchmarks/unseen.py found slow, unfinished or slower than SCIP (own stream)
-    ur = np.random.default_rng(20261217)
+    ur = np.random.default_rng(20261217 if seed == SEED else [seed, 2])
     for n in ((3, 6, 12) if quick else (2, 3, 4, 6, 10, 20)):
         add("half-space unions", *halfspace_unions(ur, n, int(ur.integers(3, 8))))
     for n in ((4, 8) if quick else (3, 4, 6, 8)):
@@ -274,8 +278,11 @@ def _pieces_small(K, limit=60):
     return _count(K) <= limit
 
 
-def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: bool = False):
-    cases = with_variants(make_cases(quick, tiny=tiny), quick or tiny)
+def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: bool = False,
+        seed: int = SEED, families=None, all_variants: bool = False, slsqp: bool = True):
+    cases = [c for c in make_cases(quick, seed, tiny=tiny)
+             if families is None or c[0] in families]
+    cases = with_variants(cases, (quick or tiny) and not all_variants)
     rng = np.random.default_rng(7)
     rows = []
     gurobi_ok = use_gurobi
@@ -302,7 +309,7 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: boo
                     exc).lower() else f"error: {exc}"[:60]
             tg = time.perf_counter() - t0
         dl, tl = math.nan, math.nan
-        if not tiny and _pieces_small(K):
+        if slsqp and not tiny and _pieces_small(K):
             t0 = time.perf_counter()
             _, dl = slsqp_multistart(K, x, rng)
             tl = time.perf_counter() - t0
@@ -426,13 +433,27 @@ def main(argv=None):
     ap.add_argument("--no-gurobi", action="store_true", help="skip Gurobi")
     ap.add_argument("--scip-time", type=float, default=10.0, help="SCIP/Gurobi limit per case (s)")
     ap.add_argument("--json", metavar="FILE", help="write the raw numbers as JSON")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help=f"instance seed (default {SEED}: the published cases; another seed draws "
+                    "every family afresh)")
+    ap.add_argument("--families", default="",
+                    help="comma-separated families (default: all; variants follow their family)")
+    ap.add_argument("--all-variants", action="store_true",
+                    help="with --quick, every scale/shift variant (×1e-3, ×1e3, +1e3), not two")
+    ap.add_argument("--no-slsqp", action="store_true", help="skip the SLSQP multistart baseline")
+    ap.add_argument("--cases-only", action="store_true",
+                    help="only the family cases (no root, tour and 1 000-leaf timings)")
     a = ap.parse_args(argv)
     repeats = a.repeats or (3 if (a.quick or a.tiny) else 5)
-    rows = run(a.quick, repeats, not a.no_gurobi, a.scip_time, tiny=a.tiny)
-    root = root_timings(50 if a.tiny else (500 if a.quick else 3000))
+    fams = {f.strip() for f in a.families.split(",") if f.strip()} or None
+    rows = run(a.quick, repeats, not a.no_gurobi, a.scip_time, tiny=a.tiny, seed=a.seed,
+               families=fams, all_variants=a.all_variants, slsqp=not a.no_slsqp)
+    if a.seed != SEED:
+        print(f"seed {a.seed} (not the published cases)")
+    root = [] if a.cases_only else root_timings(50 if a.tiny else (500 if a.quick else 3000))
     print(table(rows, root))
     extra = {}
-    if not a.tiny:
+    if not a.tiny and not a.cases_only:
         tour = tour_timings(3 if a.quick else 7)
         big = large_sets(a.quick)
         extra = {"tour": tour, "large": big}

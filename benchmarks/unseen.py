@@ -506,6 +506,240 @@ def k_polytope_enclosed(rng, n):
     return [("enclosed", K, rng.normal(size=n) * 0.05, None)]
 
 
+# -- kinds added in the second sweep (what a user would write next) --------------------------------
+def k_union_ellipsoids(rng, n):
+    """A union of rotated ellipsoids (reachable regions, sensor footprints)."""
+    mem = [pr.Ellipsoid(rng.uniform(-1.5, 1.5, n), rotated_spd(rng, n, 0.2, 0.9))
+           for _ in range(int(rng.integers(3, 8)))]
+    K = pr.Union(*mem)
+    mid = 0.5 * (mem[0].center + mem[1].center)
+    return [("between them", K, rng.uniform(-1.5, 1.5, n), None),
+            ("midway between two centres", K, mid, None),
+            ("far away", K, _unit(rng, n) * 20, None)]
+
+
+def _polytope_obstacles(rng, n, m, spread):
+    obs = []
+    for j in range(m):
+        c = rng.uniform(-spread, spread, n)
+        obs.append((rotated_box(rng, c, rng.uniform(0.3, 0.7, n)) if j % 2 == 0 else
+                    simplex(rng, c, rng.uniform(0.3, 0.6)), c))
+    return obs
+
+
+def k_outside_polytopes(rng, n):
+    """Outside several polytope obstacles with no bounding box (unbounded), and inside a ball."""
+    obs = _polytope_obstacles(rng, n, int(rng.integers(3, 8)), 1.2)
+    free = pr.Intersection(*[pr.Complement(o) for o, _ in obs])
+    ball = pr.Ball(np.zeros(n), 3.0)
+    inb = pr.Intersection(ball, *[pr.Complement(o) for o, _ in obs])
+    return [("in an obstacle, unbounded", free, obs[0][1] + rng.normal(size=n) * 0.02, None),
+            ("between obstacles, unbounded", free, 0.5 * (obs[0][1] + obs[1][1]), None),
+            ("in an obstacle, in a ball", inb, obs[1][1] + rng.normal(size=n) * 0.02, None),
+            ("outside the ball", inb, _unit(rng, n) * 3.5, None)]
+
+
+def k_shell_minus_boxes(rng, n):
+    """A spherical shell (annulus in 2-D) minus box obstacles."""
+    K = pr.Ball(np.zeros(n), 2.0) - pr.Ball(rng.normal(size=n) * 0.05, 1.0)
+    obs = []
+    for _ in range(int(rng.integers(2, 7))):
+        c = _unit(rng, n) * rng.uniform(1.1, 1.9)
+        b = pr.Box(c - rng.uniform(0.1, 0.4, n), c + rng.uniform(0.1, 0.4, n))
+        obs.append(b)
+        K = K - b
+    o = obs[0]
+    return [("in an obstacle", K, 0.5 * (o.lo + o.hi) + rng.normal(size=n) * 0.01, None),
+            ("in the inner hole", K, rng.normal(size=n) * 0.1, None),
+            ("outside the shell", K, _unit(rng, n) * 2.4, None)]
+
+
+def _box_near(rng, c):
+    """A box around a point near ``c`` (offset and half widths drawn once)."""
+    m = c + rng.normal(size=c.size) * 0.3
+    half = rng.uniform(0.3, 0.8, c.size)
+    return pr.Box(m - half, m + half)
+
+
+def k_union_cap_union(rng, n):
+    """(union of balls) ∩ (union of boxes): the intersection of two unions."""
+    cs = [rng.uniform(-1.5, 1.5, n) for _ in range(int(rng.integers(2, 5)))]
+    U1 = pr.Union(*[pr.Ball(c, rng.uniform(0.5, 1.0)) for c in cs])
+    U2 = pr.Union(*[_box_near(rng, c) for c in cs])
+    K = U1 & U2
+    return [("anywhere", K, rng.uniform(-2, 2, n), None),
+            ("near a ball centre", K, cs[0] + rng.normal(size=n) * 0.3, None)]
+
+
+def k_union_polytope_minus_ellipsoid(rng, n):
+    """A union of (polytope − ellipsoid) rooms."""
+    mem, hs = [], []
+    for _ in range(int(rng.integers(2, 5))):
+        c = rng.uniform(-2, 2, n)
+        E = pr.Ellipsoid(c + rng.normal(size=n) * 0.1, rotated_spd(rng, n, 0.2, 0.5))
+        hs.append(E)
+        mem.append(random_polytope(rng, c, 0.6, 1.0, 2 * n + 2) - E)
+    K = pr.Union(*mem)
+    return [("in a hole", K, hs[0].center + rng.normal(size=n) * 0.02, None),
+            ("between rooms", K, rng.uniform(-2, 2, n), None)]
+
+
+def k_walls_with_doors(rng, n):
+    """A room ``[-2, 2]^n`` with walls (thin slabs across it), each with a door cut through."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    walls = []
+    for j in range(int(rng.integers(2, 5))):
+        i = j % n
+        pos = rng.uniform(-1.5, 1.5)
+        lo, hi = np.full(n, -2.0), np.full(n, 2.0)
+        lo[i], hi[i] = pos - 0.05, pos + 0.05
+        wall = pr.Box(lo, hi)
+        dc = rng.uniform(-1.4, 1.4, n)
+        dc[i] = pos
+        dh = np.full(n, 0.3)
+        dh[i] = 0.2
+        door = pr.Box(dc - dh, dc + dh)
+        walls.append((wall, dc, i))
+        K = K - (wall - door)
+    wall, dc, i = walls[0]
+    x_far = rng.uniform(-1.9, 1.9, n)
+    x_far[i] = dc[i] + rng.uniform(-0.02, 0.02)
+    x_near = dc.copy()
+    x_near[(i + 1) % n] += 0.32  # just past the door's edge, in the wall
+    x_near[i] += 0.01
+    return [("in a wall", K, x_far, None), ("in a wall, by the door", K, x_near, None)]
+
+
+def k_pillars(rng, n):
+    """A box minus pillars: cylinders (a singular ``Ellipsoid``) cut by two half-spaces."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    twin = K
+    pil = []
+    e = np.zeros(n)
+    e[-1] = 1.0
+    for _ in range(int(rng.integers(2, 5))):
+        c = np.r_[rng.uniform(-1.5, 1.5, n - 1), 0.0]
+        P = np.diag([1.0] * (n - 1) + [0.0]) / rng.uniform(0.2, 0.5) ** 2
+        top = rng.uniform(0.0, 1.5)
+        cap = pr.Halfspace(e, top) & pr.Halfspace(-e, 2.0)
+        K = K - (pr.Ellipsoid(c, P) & cap)
+        twin = twin - (pr.Quadratic(P, -2 * P @ c, float(c @ P @ c) - 1.0) & cap)
+        pil.append((c, top))
+    c, top = pil[0]
+    return [("in a pillar", K, np.r_[c[:-1] + rng.normal(size=n - 1) * 0.02, top - 0.3], twin),
+            ("above a pillar", K, np.r_[c[:-1], top + 0.1], twin)]
+
+
+def k_dense_cheese(rng, n):
+    """A box minus hundreds of tiny round holes (2-D: a dense Swiss cheese)."""
+    m = int(rng.integers(100, 501)) if n == 2 else int(rng.integers(100, 201))
+    K = pr.Box(-np.ones(n), np.ones(n))
+    hs = [pr.Ball(rng.uniform(-1, 1, n), rng.uniform(0.01, 0.05)) for _ in range(m)]
+    K = pr.Intersection(K, *[pr.Complement(h) for h in hs])
+    h = hs[0]
+    return [("in a hole", K, h.center + rng.uniform(-0.3, 0.3, n) * h.radius, None),
+            ("outside the box", K, rng.uniform(-1, 1, n) * 1.2 + 0.1, None)]
+
+
+def k_holes_highdim(rng, n):
+    """A 30–100-D action box minus overlapping balls around the point (or boxes)."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    for _ in range(int(rng.integers(4, 12))):
+        K = K - pr.Ball(rng.normal(size=n) * 0.05, rng.uniform(0.3, 0.9))
+    Kb, _ = remove_boxes(pr.Box(-np.ones(n), np.ones(n)), rng, int(rng.integers(4, 12)), 0.1,
+                         (0.2, 0.6))
+    return [("enclosed by balls", K, rng.normal(size=n) * 0.01, None),
+            ("enclosed by boxes", Kb, rng.normal(size=n) * 0.01, None)]
+
+
+def k_boundary_points(rng, n):
+    """Points exactly on a boundary, at a corner, 1e6 away, and at a tie of three pieces."""
+    c = rng.uniform(-0.3, 0.3, n)
+    K = pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(c, 0.4)
+    u = _unit(rng, n)
+    face = rng.uniform(-0.9, 0.9, n)
+    face[0] = 1.0
+    out = [("on the box's corner", K, np.ones(n), None),
+           ("on a face", K, face, None),
+           ("on the hole's sphere", K, c + 0.4 * u, None),
+           ("1e6 away", K, u * 1e6, None)]
+    # three equal balls around x at the same distance (three minimisers); in 2-D symmetric
+    x = rng.uniform(-1, 1, n)
+    V = _rotation(rng, n)
+    ang = 2 * np.pi * np.arange(3) / 3
+    dirs = [np.cos(a) * V[:, 0] + np.sin(a) * V[:, 1] for a in ang]
+    U3 = pr.Union(*[pr.Ball(x + 1.5 * d, 0.5) for d in dirs])
+    out.append(("tie of three balls", U3, x, None))
+    B3 = pr.Union(*[pr.Box(x + 1.5 * d - 0.5, x + 1.5 * d + 0.5) for d in (V[:, 0], -V[:, 0])]
+                  + [pr.Box(x + np.r_[0.0, 1.5, np.zeros(n - 2)] - 0.5,
+                            x + np.r_[0.0, 1.5, np.zeros(n - 2)] + 0.5)])
+    out.append(("near-tie of three boxes", B3, x, None))
+    return out
+
+
+def k_seed_other(rng, n):
+    """The seed paper's set (outside a ball, in a cylinder, above a plane) in other dims."""
+    k = float(rng.uniform(0.3, 3.0))
+    r = math.sqrt(k)
+    K = oracle.seed_experiment_set(n, k)
+    cyl = np.r_[_unit(rng, n - 1) * r * 1.5, rng.uniform(-r, r)]
+    return [("in the removed ball", K, rng.normal(size=n) * 0.2 * r, None),
+            ("outside the cylinder", K, cyl, None),
+            ("below the plane", K, np.r_[rng.normal(size=n - 1) * 0.3 * r, -2 * r], None),
+            ("at the origin", K, np.zeros(n), None)]
+
+
+def k_touching_holes(rng, n):
+    """Degenerate holes: tangent to each other, nested, tangent to a face, sharing a face."""
+    B = pr.Box(-np.ones(n), np.ones(n))
+    u = _unit(rng, n)
+    c1 = -0.35 * u
+    c2 = 0.35 * u
+    out = [("tangent balls, near the contact", B - pr.Ball(c1, 0.35) - pr.Ball(c2, 0.35),
+            rng.normal(size=n) * 0.01, None)]
+    cb = rng.uniform(-0.2, 0.2, n)
+    out.append(("nested holes", B - pr.Ball(cb, 0.7) - pr.Ball(cb + 0.1 * u, 0.3),
+                cb + 0.1 * u + rng.normal(size=n) * 0.02, None))
+    ct = np.r_[1.0 - 0.4, rng.uniform(-0.5, 0.5, n - 1)]
+    out.append(("hole tangent to a face", B - pr.Ball(ct, 0.4),
+                ct + rng.normal(size=n) * 0.05, None))
+    lo = -np.ones(n) * 0.5
+    lo[0] = 0.6
+    hi = np.ones(n) * 0.5
+    hi[0] = 1.0
+    out.append(("hole sharing a face", B - pr.Box(lo, hi),
+                0.5 * (lo + hi) + rng.normal(size=n) * 0.01, None))
+    lo2, hi2 = -np.ones(n), np.ones(n)
+    lo2[0] = 0.8
+    out.append(("hole equal to an end of the box", B - pr.Box(lo2, hi2),
+                np.r_[0.9, rng.uniform(-0.9, 0.9, n - 1)], None))
+    return out
+
+
+def k_json_room(rng, n):
+    """A room read from JSON as a user writes it: a box minus a union of furniture."""
+    from proxreg.io import from_json
+
+    def box(c, h):
+        return {"type": "box", "lo": list(c - h), "hi": list(c + h)}
+
+    furn = [box(rng.uniform(-1.5, 1.5, n), rng.uniform(0.2, 0.5, n)) for _ in range(3)]
+    furn.append({"type": "ball", "center": list(rng.uniform(-1.5, 1.5, n)),
+                 "radius": float(rng.uniform(0.3, 0.6))})
+    S = rotated_spd(rng, n, 0.2, 0.5)
+    furn.append({"type": "ellipsoid", "center": list(rng.uniform(-1.5, 1.5, n)),
+                 "shape": S.tolist()})
+    doc = {"type": "difference",
+           "sets": [box(np.zeros(n), np.full(n, 2.0)), {"type": "union", "sets": furn}]}
+    K = from_json(json.dumps(doc))
+    f0 = furn[0]
+    c0 = 0.5 * (np.array(f0["lo"]) + np.array(f0["hi"]))
+    cb = np.array(furn[3]["center"])
+    return [("in a piece of furniture", K, c0 + rng.normal(size=n) * 0.02, None),
+            ("in the round table", K, cb + rng.normal(size=n) * 0.02, None),
+            ("outside the room", K, np.full(n, 2.3), None)]
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -536,12 +770,29 @@ KINDS = {
     "enclosed by balls and boxes": (k_mixed_holes, (3, 5), (2, 3, 4, 5, 8)),
     "ball minus balls, enclosed": (k_ball_minus_balls, (3, 5, 8), (3, 4, 5, 8, 12)),
     "polytope minus balls, enclosed": (k_polytope_enclosed, (3, 5), (3, 4, 5, 8, 12)),
+    "union of ellipsoids": (k_union_ellipsoids, (2, 3, 6), (2, 3, 4, 6, 10)),
+    "outside polytopes": (k_outside_polytopes, (2, 4, 6), (2, 3, 4, 6, 8)),
+    "shell minus boxes": (k_shell_minus_boxes, (2, 3, 5), (2, 3, 4, 5, 8)),
+    "union ∩ union": (k_union_cap_union, (2, 4, 8), (2, 3, 4, 6, 8)),
+    "union of (polytope − ellipsoid)": (k_union_polytope_minus_ellipsoid, (2, 4), (2, 3, 4, 6)),
+    "walls with doors": (k_walls_with_doors, (2, 3, 5), (2, 3, 4, 5, 8)),
+    "pillars (capped cylinders)": (k_pillars, (3, 4), (3, 4, 5, 6)),
+    "dense Swiss cheese": (k_dense_cheese, (2,), (2, 2, 3)),
+    "holes in 30–100-D": (k_holes_highdim, (30, 100), (30, 50, 100)),
+    "boundary/corner/far points; 3-way tie": (k_boundary_points, (2, 4), (2, 3, 4, 6, 10)),
+    "seed set in other dims": (k_seed_other, (3, 25), (3, 6, 25, 40)),
+    "touching and nested holes": (k_touching_holes, (2, 4), (2, 3, 4, 6)),
+    "JSON room": (k_json_room, (2, 3), (2, 3, 5, 8)),
 }
+_NEW_KINDS = tuple(list(KINDS)[-13:])
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
                         "cylinder minus balls", "half-space unions", "metric: obstacle boxes",
-                        "union of (box − ball)", "ties of new kinds", "outside ellipsoid"}
+                        "union of (box − ball)", "ties of new kinds", "outside ellipsoid",
+                        "outside polytopes", "walls with doors", "pillars (capped cylinders)",
+                        "boundary/corner/far points; 3-way tie", "touching and nested holes",
+                        "union ∩ union"}
 
 
 def make_cases(seed: int, quick: bool, only=None):
@@ -727,6 +978,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
     ap.add_argument("--seed", type=int, default=20261216, help="instance seed (fresh sets)")
     ap.add_argument("--kinds", default="", help="comma-separated kinds (default: all)")
+    ap.add_argument("--new", action="store_true", help="only the kinds added in the second sweep")
     ap.add_argument("--scip-time", type=float, default=5.0, help="SCIP/Gurobi limit per case (s)")
     ap.add_argument("--gurobi", action="store_true", help="also run Gurobi (size-limited licence)")
     ap.add_argument("--repeats", type=int, default=3, help="warm proxreg calls timed per case")
@@ -734,12 +986,21 @@ def main(argv=None):
                     help="proxreg time limit (default: proxreg's default)")
     ap.add_argument("--json", metavar="FILE", help="write the raw rows as JSON")
     ap.add_argument("--list", action="store_true", help="list the kinds and exit")
+    ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
     a = ap.parse_args(argv)
+    if a.table:
+        with open(a.table) as fh:
+            d = json.load(fh)
+        print(f"seed {d['seed']}, quick {d['quick']}, {len(d['rows'])} cases (from {a.table})")
+        print(table(d["rows"]))
+        return d["rows"]
     if a.list:
         for k, (_, q, f) in KINDS.items():
             print(f"{k}: quick dims {q}, full dims {f}")
         return []
     only = {s.strip() for s in a.kinds.split(",") if s.strip()} or None
+    if a.new:
+        only = (only or set()) | set(_NEW_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     cases = make_cases(a.seed, a.quick, only)
@@ -752,6 +1013,8 @@ def main(argv=None):
               f"nodes {row['nodes']:5d} scip {fmt(row['scip_s']):>9s} {row['scip_status'][:10]:10s}"
               f" d={row['dist']:.9g} ref={row['ref']:.9g} {' '.join(row['flags'])}"
               f"{(' ' + row['refused']) if row['refused'] else ''}", file=sys.stderr, flush=True)
+        if a.json:  # after every case: a run cut short keeps its rows (--table FILE rebuilds)
+            _dump(a, rows)
     print(f"seed {a.seed}, quick {a.quick}, SCIP limit {a.scip_time} s")
     print(table(rows))
     bad = [r for r in rows if set(r["flags"]) - {"SLOW"}]
@@ -761,11 +1024,13 @@ def main(argv=None):
             print(f"- {r['kind']} / {r['place']} n={r['dim']}: {' '.join(r['flags'])} proxreg "
                   f"{r['status']} {r['dist']:.10g} (lb {r['lb']:.10g}), SCIP {r['scip_status']} "
                   f"{r['scip_dist']:.10g} {r['refused']}")
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump({"seed": a.seed, "quick": a.quick, "rows": rows}, fh, indent=1,
-                      default=float)
     return rows
+
+
+def _dump(a, rows):
+    with open(a.json + ".tmp", "w") as fh:
+        json.dump({"seed": a.seed, "quick": a.quick, "rows": rows}, fh, default=float)
+    os.replace(a.json + ".tmp", a.json)
 
 
 if __name__ == "__main__":

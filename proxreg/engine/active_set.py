@@ -225,6 +225,32 @@ class _Search:
             self._opt_cache[v] = c
         return c
 
+    def _gsplit(self):
+        """Return the positive and negative parts of the half-space rows (for box extrema)."""
+        c = getattr(self, "_gpn", None)
+        if c is None:
+            G = self.Gall
+            c = self._gpn = (np.maximum(G, 0.0), np.minimum(G, 0.0))
+        return c
+
+    def _options_flat(self, v):
+        """:meth:`_options` of ``v`` as one array: ``(atoms, member starts, all single)``.
+
+        ``None`` when a member has no half-space atom (the OR gives no row).
+        """
+        key = ("flat", v)
+        c = self._opt_cache.get(key, False)
+        if c is False:
+            opts = self._options(v)
+            if any(at is None for at in opts):
+                c = None
+            else:
+                flat = np.concatenate(opts).astype(np.intp)
+                starts = np.cumsum([0] + [at.size for at in opts[:-1]]).astype(np.intp)
+                c = (flat, starts, all(at.size == 1 for at in opts))
+            self._opt_cache[key] = c
+        return c
+
     def _cuts(self, opn):
         r"""Return valid rows from the open disjunctions, over the box ``B`` of better points.
 
@@ -250,30 +276,35 @@ class _Search:
             r = U * (1.0 + 1e-9) + 1e-300
             lo, hi = np.maximum(lo, -r), np.minimum(hi, r)
         G, h = self.Gall, self.hall + self.tol[:self.pb.mh]
-        with np.errstate(invalid="ignore"):
-            gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
-            gmax = np.where(G > 0, G * hi, np.where(G < 0, G * lo, 0.0)).sum(axis=1)
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            Gp, Gn = self._gsplit()
+            gmin, gmax = Gp @ lo + Gn @ hi, Gp @ hi + Gn @ lo
+        else:
+            with np.errstate(invalid="ignore"):
+                gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
+                gmax = np.where(G > 0, G * hi, np.where(G < 0, G * lo, 0.0)).sum(axis=1)
         E, D = gmin - h, gmax - h
         self._emin = E
         rows, offs = [], []
         for v in opn:
-            reps = []
-            usable = True
-            for at in self._options(v):
-                if at is None:
-                    usable = False
-                    break
-                j = at[int(np.argmax(E[at]))]
-                if E[j] <= 0.0:
-                    reps.append(j)
-            if not usable:
+            fl = self._options_flat(v)
+            if fl is None:  # a member without a half-space atom: no row
                 continue
-            if not reps:
+            flat, starts, single = fl
+            Ev = E[flat]
+            if single:
+                R = flat[Ev <= 0.0]
+            else:  # per member its atom with the largest E, kept when that E <= 0
+                keep = np.flatnonzero(np.maximum.reduceat(Ev, starts) <= 0.0)
+                ends = np.r_[starts[1:], flat.size]
+                R = np.array([flat[starts[i] + int(np.argmax(Ev[starts[i]:ends[i]]))]
+                              for i in keep], dtype=np.intp)
+            if R.size == 0:
                 return None
-            R = np.asarray(reps, dtype=np.intp)
-            if len(reps) == 1:
-                forced.append(reps[0])
+            if R.size == 1:
+                forced.append(int(R[0]))
                 continue
+            reps = R
             Dr = D[R]
             if not np.all(np.isfinite(Dr)) or np.any(Dr <= 0.0):
                 continue  # a member holds on all of B (or B is unbounded along it): no row
@@ -1458,7 +1489,23 @@ class _Disjunctive(_Search):
         v = max(cands, key=lambda u: vals[u])
         Vy = V[:, 0]
         E = self._emin
-        for k in self.pb.kids[v - self.nl]:
+        kids = self.pb.kids[v - self.nl]
+        if all(k < self.nl for k in kids):  # members are atoms: their bounds in one pass
+            ka = np.asarray(kids, dtype=np.intp)
+            if E is not None:
+                ka = ka[E[ka] <= 0.0]  # members missing the incumbent's reach: nothing there
+            viol = Vy[ka] - delta
+            cbs = np.where(viol > 0.0, np.sqrt(lb * lb + np.maximum(viol, 0.0) ** 2), lb)
+            cutv = sh.cut()
+            far = cbs >= cutv
+            if far.any():
+                sh.pruned = min(sh.pruned, float(cbs[far].min()))
+            for k, cb in zip(ka[~far].tolist(), cbs[~far].tolist(), strict=True):
+                ch = dict(choices)
+                ch[v] = k
+                self._push(cb, 0, ch)
+            return
+        for k in kids:
             at = self._atoms_of(k, choices)
             if at and E is not None and float(E[at].max()) > 0.0:
                 continue  # this member misses the incumbent's reach: nothing better there
@@ -1957,7 +2004,8 @@ def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
            Status.UNKNOWN: "unresolved subtrees (backend failures) keep the gap open"}.get(
         status, f"stopped: {status.value}")
     return ProjectionResult(x=y, distance=U, lower_bound=lb, gap=gap, status=status,
-                            nodes=st.nodes, qp_solves=st.qp_solves, piece=sh.ymember,
+                            nodes=st.nodes, qp_solves=st.qp_solves,
+                            piece=-1 if getattr(cp, "distributed", False) else sh.ymember,
                             piece_label=label,
                             backend=backend if st.qp_solves else "closed-form",
                             solve_time=total, point=x, message=msg,

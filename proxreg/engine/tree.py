@@ -192,6 +192,50 @@ def _simplify(e):
     return out[0]
 
 
+_DIST_MAX = 32  # a root AND of ORs with spheres is distributed when it makes at most this many
+
+
+def _distribute_root(e):
+    """Distribute a root AND over its OR children when they hold spheres and few members result.
+
+    ``A ∩ (B1 ∪ B2) ∩ (C1 ∪ C2)`` becomes ``∪ (A ∩ Bi ∩ Cj)``: the search then visits members in
+    the order of their lower bounds and skips those the incumbent beats (an intersection of
+    unions of balls and boxes: a few members instead of a search through every active set).
+    Only when some OR child has a sphere atom in a member (disjunctions of half-spaces alone are
+    branched on lazily) and the product of the OR sizes is at most ``_DIST_MAX``.
+    """
+    import itertools
+
+    if e[0] != "and":
+        return e
+    ors = [k for k in e[1] if k[0] == "or"]
+    if not ors:
+        return e
+
+    def has_sphere(m):
+        return (m[1] in (IN, OUT)) if m[0] == "atom" else any(
+            k[0] == "atom" and k[1] in (IN, OUT) for k in m[1])
+
+    if not any(has_sphere(m) for o in ors for m in o[1]):
+        return e
+    prod = 1
+    for o in ors:
+        prod *= len(o[1])
+        if prod > _DIST_MAX:
+            return e
+    if any(m[0] not in ("atom", "and") or (m[0] == "and" and any(k[0] != "atom" for k in m[1]))
+           for o in ors for m in o[1]):
+        return e  # members with nested ORs: kept as they are
+    rest = [k for k in e[1] if k[0] != "or"]
+    members = []
+    for combo in itertools.product(*[o[1] for o in ors]):
+        kids = list(rest)
+        for m in combo:
+            kids.extend(m[1] if m[0] == "and" else [m])
+        members.append(("and", kids))
+    return ("or", members)
+
+
 class Compiled:
     """The arrays of one set tree (see the module docstring).
 
@@ -206,10 +250,14 @@ class Compiled:
     ranges : per internal node ``(h0, h1, s0, s1, i0)``: its subtree's hyperplanes, spheres and
         first internal node (the node itself is the last one of its subtree).
     root : the value index of the root, or ``"true"`` / ``"false"`` for a constant set.
+    distributed : whether a root intersection was distributed over its unions
+        (:func:`_distribute_root`); the root's members are then products of members.
     """
 
     def __init__(self, K):
-        e = _simplify(_expr(K, "K"))
+        e0 = _simplify(_expr(K, "K"))
+        e = _distribute_root(e0)
+        self.distributed = e is not e0  # the root's members are not the set's own members
         self.dim = n = K.dim
         lin, sph = [], []
         self.op: list[int] = []
