@@ -68,6 +68,7 @@ from families import (  # noqa: E402
 from oracle import (  # noqa: E402
     box_minus_balls,
     gurobi_project,
+    is_member,
     outside_ellipsoid_and_box,
     polytope_minus_ellipsoids,
     scip_project,
@@ -293,7 +294,9 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: boo
         tp, r = time_median(lambda K=K, x=x: pr.project(K, x), 1 if t_first > 0.3 else repeats)
         t0 = time.perf_counter()
         try:
-            _, ds, sst = scip_project(K, x, time_limit=scip_time, gap=GAP)
+            ys, ds, sst = scip_project(K, x, time_limit=scip_time, gap=GAP)
+            if sst in ("optimal", "gaplimit") and not is_member(K, ys[None], 1e-6 * scale)[0]:
+                sst = "bad point"  # SCIP's answer misses the set (its tolerance on squares)
         except Exception as exc:  # noqa: BLE001 - SCIP failures are counted, not fatal
             ds, sst = math.nan, f"error: {exc}"[:60]
         ts = time.perf_counter() - t0
