@@ -226,11 +226,11 @@ class _Search:
         return c
 
     def _gsplit(self):
-        """Return the positive and negative parts of the half-space rows (for box extrema)."""
+        """Return ``[G⁺ G⁻]`` (positive and negative parts, for box extrema) and ``|G|``."""
         c = getattr(self, "_gpn", None)
         if c is None:
             G = self.Gall
-            c = self._gpn = (np.maximum(G, 0.0), np.minimum(G, 0.0))
+            c = self._gpn = (np.hstack([np.maximum(G, 0.0), np.minimum(G, 0.0)]), np.abs(G))
         return c
 
     def _options_flat(self, v):
@@ -277,8 +277,9 @@ class _Search:
             lo, hi = np.maximum(lo, -r), np.minimum(hi, r)
         G, h = self.Gall, self.hall + self.tol[:self.pb.mh]
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-            Gp, Gn = self._gsplit()
-            gmin, gmax = Gp @ lo + Gn @ hi, Gp @ hi + Gn @ lo
+            GG = self._gsplit()[0]  # [G⁺ G⁻] @ [[lo, hi], [hi, lo]]: both extrema at once
+            ext = GG @ np.stack([np.concatenate([lo, hi]), np.concatenate([hi, lo])], axis=1)
+            gmin, gmax = ext[:, 0], ext[:, 1]
         else:
             with np.errstate(invalid="ignore"):
                 gmin = np.where(G > 0, G * lo, np.where(G < 0, G * hi, 0.0)).sum(axis=1)
@@ -308,13 +309,14 @@ class _Search:
             Dr = D[R]
             if not np.all(np.isfinite(Dr)) or np.any(Dr <= 0.0):
                 continue  # a member holds on all of B (or B is unbounded along it): no row
-            c = (G[R] / Dr[:, None]).sum(axis=0)
-            d = float((h[R] / Dr).sum()) + (len(reps) - 1)
+            iD = 1.0 / Dr
+            c = iD @ G[R]
+            d = float(h[R] @ iD) + (len(reps) - 1)
             nc = float(np.sqrt(c @ c))
-            if nc <= 1e-12 * float(np.abs(G[R] / Dr[:, None]).sum()):
+            if nc <= 1e-12 * float((iD @ self._gsplit()[1][R]).sum()):
                 continue
             # loosened by the rounding of the sums (relative to their terms' magnitudes)
-            mag = float((np.abs(h[R]) / Dr).sum()) + len(reps)
+            mag = float(np.abs(h[R]) @ iD) + len(reps)
             rows.append(c / nc)
             offs.append((d + 1e-12 * mag) / nc + 1e-15)
         if not rows:
