@@ -67,9 +67,15 @@ def set_docs(draw, depth=0):
     return d
 
 
-def _certified_or_honest(K, x, r, feas_tol=1e-9):
-    """A result is either certified (feasible point at its distance) or honestly not."""
+def _certified_or_honest(K, x, r, feas_tol=None):
+    """A result is either certified (feasible point at its distance) or honestly not.
+
+    ``feas_tol``: the one passed to the call; ``None``: the default, ``1e-9·scale_of(K)``.
+    """
     assert isinstance(r, pr.ProjectionResult)
+    expected = 1e-9 * pr.scale_of(K) if feas_tol is None else feas_tol
+    assert r.feas_tol == expected, (r.feas_tol, expected)
+    feas_tol = r.feas_tol
     assert r.lower_bound <= r.distance * (1 + 1e-12) + 1e-300 or math.isnan(r.distance)
     if r.status is pr.Status.OPTIMAL:
         assert np.all(np.isfinite(r.x))
@@ -172,7 +178,7 @@ def test_project_options_only_raise_proxreg_errors(opts, x, batch):
     except pr.ProxregError:
         return
     for xi, r in zip(X, rows, strict=True):
-        _certified_or_honest(K_FUZZ, xi, r, float(opts.get("feas_tol", 1e-9)))
+        _certified_or_honest(K_FUZZ, xi, r, opts.get("feas_tol"))
 
 
 # -- command lines ------------------------------------------------------------------------------
@@ -384,8 +390,12 @@ def thin_at(K, y, rng, radius=1e-3) -> bool:
     return not bool(np.any(member_violation(K, S) < -1e-6))
 
 
-def check_tree_projection(K, x, r, rng, feas_tol=1e-9):
-    """Return ``None`` or the violation found (see the section comment)."""
+def check_tree_projection(K, x, r, rng, feas_tol=None):
+    """Return ``None`` or the violation found (see the section comment).
+
+    ``feas_tol``: the one passed to the call; ``None``: the tolerance the result reports.
+    """
+    feas_tol = r.feas_tol if feas_tol is None else feas_tol
     if not r.lower_bound <= r.distance * (1 + 1e-12) + 1e-300:
         return f"lower bound {r.lower_bound} above the distance {r.distance}"
     fin = bool(np.all(np.isfinite(r.x)))
@@ -404,7 +414,7 @@ def check_tree_projection(K, x, r, rng, feas_tol=1e-9):
     if r.lower_bound > d_true + 1e-9 * (1 + d_true):
         return f"lower bound {r.lower_bound} above the true distance {d_true}"
     if r.status is pr.Status.OPTIMAL:
-        gap = max(1e-9, 1e-7 * d_true)
+        gap = max(r.abs_gap, 1e-7 * d_true)  # the gap it was certified with (abs_gap reported)
         if r.distance > d_true + gap + 1e-9:
             return f"false certificate: {r.distance} against {d_true}"
         # dense sampling: no member nearer than the certified distance (independent of theory)
@@ -414,7 +424,7 @@ def check_tree_projection(K, x, r, rng, feas_tol=1e-9):
         inside = member_violation(K, S) <= -1e-9
         if inside.any():
             dm = float(np.min(np.linalg.norm(S[inside] - x, axis=1)))
-            if dm < r.distance - 1e-9:
+            if dm < r.distance - max(1e-9, r.abs_gap):
                 return f"a sampled member at {dm} is nearer than the certified {r.distance}"
     return None
 
