@@ -184,7 +184,8 @@ class _Search:
         self.heap: list = []
         self.budget = None  # a node count after which a polyhedral search switches over
         self.Gall, self.hall = pb.lsgn[:, None] * A, pb.lsgn * self.bc  # Gall·y <= hall (centred)
-        self._opt_cache: dict = {}
+        # per-problem data that does not depend on x (kept on the cached Problem)
+        self._opt_cache: dict = pb.__dict__.setdefault("_search_cache", {})
         self._emin = None
         self._dcache = None
         self.nl = pb.n_atoms
@@ -227,10 +228,11 @@ class _Search:
 
     def _gsplit(self):
         """Return ``[G⁺ G⁻]`` (positive and negative parts, for box extrema) and ``|G|``."""
-        c = getattr(self, "_gpn", None)
+        c = self._opt_cache.get("gsplit")
         if c is None:
-            G = self.Gall
-            c = self._gpn = (np.hstack([np.maximum(G, 0.0), np.minimum(G, 0.0)]), np.abs(G))
+            G = self.pb.lsgn[:, None] * self.pb.A  # = self.Gall: independent of x
+            c = self._opt_cache["gsplit"] = (
+                np.hstack([np.maximum(G, 0.0), np.minimum(G, 0.0)]), np.abs(G))
         return c
 
     def _options_flat(self, v):
