@@ -158,3 +158,23 @@ def test_new_unseen_kinds_build_and_are_reproducible():
     assert len(unseen._NEW_KINDS) >= 8
     for p, q in zip(a, b, strict=True):
         assert np.array_equal(p["x"], q["x"]) and p["K"].dim == q["K"].dim
+
+
+def test_cached_search_data_does_not_depend_on_the_point():
+    """The disjunctive rows' data kept on the compiled set: a second point on the same set gets
+    the answer a fresh set gives it (and the first point's answer is SCIP's)."""
+    rng = np.random.default_rng(8)
+    n = 4
+    K, obs = families.remove_boxes(pr.Box(-2 * np.ones(n), 2 * np.ones(n)), rng, 12, 1.0,
+                                   (0.3, 0.7))
+    pts = [0.5 * (o.lo + o.hi) + rng.normal(size=n) * 0.05 for o in obs[:4]]
+    shared = [pr.project(K, x) for x in pts]
+    for x, r in zip(pts, shared, strict=True):
+        K2, _ = families.remove_boxes(pr.Box(-2 * np.ones(n), 2 * np.ones(n)),
+                                      np.random.default_rng(8), 12, 1.0, (0.3, 0.7))
+        f = pr.project(K2, x)
+        certified(K, x, r)
+        assert close(r.distance, f.distance)
+    _, d, st = scip_project(K, pts[0], time_limit=20, gap=1e-8)
+    assert st in ("optimal", "gaplimit")
+    assert close(shared[0].distance, d) or shared[0].distance < d
