@@ -92,8 +92,9 @@ def _quadratic_extent(leaf):
 
     When ``q`` lies in the range of ``Q`` the set is an ellipsoid or elliptic cylinder
     ``(y - y0)ᵀQ(y - y0) <= ρ`` with ``y0 = -Q⁺q/2``, ``ρ = y0ᵀQy0 - c``; its size is the
-    smallest semi-axis ``sqrt(ρ/λ_max)`` (as for an :class:`~proxreg.Ellipsoid`). A
-    paraboloid (``q`` outside the range) or an empty or degenerate set has none.
+    smallest semi-axis ``sqrt(ρ/λ_max)`` (as for an :class:`~proxreg.Ellipsoid`), its centre
+    ``y0`` when ``Q`` is definite (a cylinder has none: ``y0`` is arbitrary along its axis). A
+    paraboloid (``q`` outside the range) or an empty or degenerate set has neither.
     """
     w, V = np.linalg.eigh(leaf.Q)
     if not w[-1] > 0:
@@ -103,11 +104,11 @@ def _quadratic_extent(leaf):
     if np.any(np.abs(qv[~keep]) > 1e-12 * (np.abs(qv).max() + 1e-300)):
         return None, None  # a linear term along the null space: a paraboloid
     z = np.where(keep, -0.5 * qv / np.where(keep, w, 1.0), 0.0)
-    y0 = V @ z
     rho = float(z[keep] @ (w[keep] * z[keep])) - float(leaf.c)
     if not (rho > 0 and math.isfinite(rho)):
         return None, None
-    return y0, float(math.sqrt(rho / w[-1]))
+    # a cylinder's y0 is arbitrary along its axis (the least-norm point): no centre, a size
+    return (V @ z if keep.all() else None), float(math.sqrt(rho / w[-1]))
 
 
 def _leaves(K, out):
@@ -278,6 +279,36 @@ def rounding_floor(Y: np.ndarray) -> float:
     return 4.0 * float(np.spacing(m)) if math.isfinite(m) else math.inf
 
 
+_EPS = float(np.finfo(float).eps)
+
+
+def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
+    """Return the tolerance of the membership check of ``y`` in ``K``, in the user's coordinates.
+
+    ``feas_tol``, floored at :func:`rounding_floor` (the coordinates' own rounding) and at the
+    evaluation error of each :class:`~proxreg.Quadratic` leaf at ``y``:
+    ``4ε·(|y|ᵀ|Q||y| + |q|ᵀ|y| + |c|)/‖∇f(y)‖``. A quadratic carries a translation in its
+    data, which cancel (``f = yᵀQy + qᵀy + c`` with terms of 2.4e7 for a cylinder moved by 1e3
+    in 25-D): its violation at ``y`` is known no better than that, whatever ``feas_tol`` asks.
+    """
+    tol = max(feas_tol, rounding_floor(y))
+    quads = K.__dict__.get("_quadratic_leaves")
+    if quads is None:
+        from .sets.quadratic import Quadratic
+
+        quads = K.__dict__["_quadratic_leaves"] = tuple(
+            leaf for leaf in _leaves(K, []) if isinstance(leaf, Quadratic))
+    if quads:
+        ay = np.abs(y)
+        for leaf in quads:
+            Q, q = leaf.Q, leaf.q
+            mag = float(ay @ (np.abs(Q) @ ay)) + float(np.abs(q) @ ay) + abs(float(leaf.c))
+            g = float(np.linalg.norm(2.0 * (Q @ y) + q))
+            if g > 0 and math.isfinite(mag):
+                tol = max(tol, 4.0 * _EPS * mag / g)
+    return tol
+
+
 def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     """Project ``p`` onto ``K`` through the frame ``fr``; the answer in the user's coordinates.
 
@@ -315,13 +346,15 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     lb = max(s * (r.lower_bound - shift), 0.0) if math.isfinite(r.lower_bound) else r.lower_bound
     x = r.x
     status = r.status
+    tol = opts.feas_tol
     if r.distance == 0 and np.all(np.isfinite(x)):
         y, d = p.copy(), 0.0  # inside
     elif np.all(np.isfinite(x)):
         y = fr.to_user(x)
-        tol = max(opts.feas_tol, rounding_floor(y))
+        tol = membership_tol(K, y, opts.feas_tol)
         if K._violation(y.reshape(1, -1))[0] > tol:
             y = _polish(K, y, opts, project_one)
+            tol = membership_tol(K, y, opts.feas_tol) if np.all(np.isfinite(y)) else tol
         d_vec = y - p
         d = float(math.sqrt(max(float(d_vec @ (d_vec if W is None else W @ d_vec)), 0.0)))
     else:
@@ -336,8 +369,11 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
         status = Status.UNKNOWN  # the rounding of the frame ate the gap: no certificate
     gap = d - lb if math.isfinite(d) else math.inf
     msg = r.message if status is r.status else status_message(status, math.isfinite(d))
-    return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
-                               point=p, message=msg)
+    out = dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
+                              point=p, message=msg)
+    if math.isfinite(d) and tol > opts.feas_tol:
+        out.__dict__["feas_tol"] = tol  # the point is a member up to this (reported as used)
+    return out
 
 
 def local_options(fr: Frame, opts):
@@ -379,11 +415,17 @@ def _polish(K, y: np.ndarray, opts, project_one) -> np.ndarray:
     from .result import Status
 
     nan = np.full_like(y, np.nan)
-    r = project_one(K, y, dataclasses.replace(opts, callback=None))
+    # a repair, not a second search: a few seconds at most of the caller's time limit
+    limit = POLISH_TIME if opts.time_limit is None else min(opts.time_limit, POLISH_TIME)
+    r = project_one(K, y, dataclasses.replace(opts, callback=None, time_limit=limit))
     if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
         return nan
-    tol = max(opts.feas_tol, rounding_floor(r.x))
+    tol = membership_tol(K, r.x, opts.feas_tol)
     return r.x if K._violation(r.x.reshape(1, -1))[0] <= tol else nan
+
+
+POLISH_TIME = 2.0
+"""Seconds a :func:`_polish` search may take (it starts within rounding of the set)."""
 
 
 FAR_POINT = 1e13
@@ -407,7 +449,10 @@ def checked_far_point(K, p: np.ndarray, opts, r, project_one):
     y = r.x
     if r.distance == 0 or not np.all(np.isfinite(y)):
         return r
-    if K._violation(y.reshape(1, -1))[0] <= max(opts.feas_tol, rounding_floor(y)):
+    tol = membership_tol(K, y, opts.feas_tol)
+    if K._violation(y.reshape(1, -1))[0] <= tol:
+        if tol > opts.feas_tol:
+            r.__dict__["feas_tol"] = tol  # a member up to this (reported as used)
         return r
     y = _polish(K, y, opts, project_one)
     W = opts.W

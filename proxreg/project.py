@@ -265,7 +265,8 @@ def _project_one(K: Set, p: np.ndarray, opts: Options, big=None) -> ProjectionRe
         if big > FAR_POINT * opts.feas_tol:
             r = checked_far_point(K, p, opts, r, _project_direct)  # its rounding vs feas_tol
     rd = r.__dict__  # a result built for this call: the tolerances it was certified with
-    rd["feas_tol"] = opts.feas_tol
+    if not rd.get("feas_tol", math.nan) > opts.feas_tol:  # (or the floor its check needed)
+        rd["feas_tol"] = opts.feas_tol
     rd["abs_gap"] = opts.abs_gap
     return r
 

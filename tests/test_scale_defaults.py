@@ -233,3 +233,29 @@ def test_bad_tolerances_still_raise_typed_errors(kw, word):
         pr.project(K, [2e3, 0.0], **kw)
     with pytest.raises(OptionError, match=word):
         pr.project_batch(K, [[2e3, 0.0]], **kw)
+
+
+@pytest.mark.parametrize("n", [5, 25])
+def test_seed_set_moved_by_1e3_is_certified_at_its_unmoved_answer(n):
+    """The seed set (outside a ball ∩ a cylinder ∩ a half-space) moved by 1e3 in every
+    coordinate: its quadratic's data carry the move (terms of ~1e3²·n that cancel), so its
+    violation at the answer is known only to about 4ε·(their magnitude)/‖∇f‖, more than
+    1e-9; the membership check in the user's coordinates allows that and reports it (it was
+    ``UNKNOWN`` after the whole time limit in 25-D with the point at the ball's centre)."""
+    from oracle import seed_experiment_set
+    from test_invariance import moved as moved_t
+
+    K = seed_experiment_set(n, 1.120770216919901 ** 2)  # unseen4's reproducer (25-D failed)
+    t = np.full(n, 1e3)
+    Km = moved_t(K, t, 1.0)
+    rng = np.random.default_rng(n)
+    for x in (np.zeros(n), rng.uniform(-0.5, 0.5, n), np.r_[np.full(n - 1, 0.3), 1.5]):
+        ref = pr.project(K, x)
+        r = pr.project(Km, x + t, time_limit=20)
+        assert ref.status is r.status is pr.Status.OPTIMAL, (x, r)
+        assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-7)
+        assert r.lower_bound <= r.distance
+        # a member of the moved set up to the tolerance it reports (at least the default)
+        assert r.feas_tol >= 1e-9 * pr.scale_of(Km)
+        assert Km.violation(r.x)[0] <= r.feas_tol
+        assert member_violation(Km, r.x[None])[0] <= max(r.feas_tol, 1e-9) * 1.01
