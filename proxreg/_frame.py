@@ -149,9 +149,14 @@ def _map_leaf(leaf, o, s):
     if t is Ellipsoid:
         return Ellipsoid((leaf.center - o) / s, leaf.shape * (s * s))
     if t is Quadratic:
-        # f(o + s u) / s² = uᵀQu + ((2Qo + q)/s)ᵀu + f(o)/s²
+        # f(o + s u) / (s²·m) = uᵀ(Q/m)u + ((2Qo + q)/(s·m))ᵀu + f(o)/(s²·m), with m the power
+        # of two nearest Q's largest eigenvalue: the same set, in a canonical form whatever the
+        # scale of the user's f (a set scaled by 1024 written as Q/1024² is then the base data
+        # exactly; the engine's cut loop is not indifferent to the magnitude of f)
+        w = float(np.linalg.eigvalsh(leaf.Q)[-1])
+        m = 2.0 ** round(math.log2(w)) if w > 0 and math.isfinite(w) else 1.0
         fo = float(o @ leaf.Q @ o + leaf.q @ o + leaf.c)
-        return Quadratic(leaf.Q, (2.0 * leaf.Q @ o + leaf.q) / s, fo / (s * s))
+        return Quadratic(leaf.Q / m, (2.0 * leaf.Q @ o + leaf.q) / (s * m), fo / (s * s * m))
     return None
 
 

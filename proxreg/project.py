@@ -590,7 +590,8 @@ class BatchResult:
     backends : tuple of str, optional
         The backend of each row, when known (``None``: every row used :attr:`backend`).
     feas_tol, abs_gap : float
-        The tolerances of every row, absolute (as :class:`ProjectionResult` reports them).
+        The tolerances asked of every row, absolute (a row's membership check may have needed
+        a floor above ``feas_tol``: :attr:`ProjectionResult.feas_tol`).
     """
 
     x: np.ndarray

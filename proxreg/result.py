@@ -83,9 +83,12 @@ class ProjectionResult:
     feas_tol, abs_gap : float
         The tolerances this answer was certified with, absolute (your coordinates): the ones
         passed, or the defaults ``1e-9·s`` for the set's scale ``s``
-        (:func:`proxreg.scale_of`). ``x`` is a member up to ``feas_tol`` (``K.contains(x,
-        tol=feas_tol)``) and an ``OPTIMAL`` gap is at most ``max(abs_gap, rel_gap·distance)``.
-        NaN on a result not made by :func:`proxreg.project`.
+        (:func:`proxreg.scale_of`). ``feas_tol`` is more where the membership check of ``x``
+        needed a floor above it: a few ulp of coordinates far from the origin, or a
+        ``Quadratic`` leaf's own evaluation error at ``x`` (its data moved far from the origin
+        cancel). ``x`` is a member up to ``feas_tol`` (``K.contains(x, tol=feas_tol)``) and an
+        ``OPTIMAL`` gap is at most ``max(abs_gap, rel_gap·distance)``. NaN on a result not made
+        by :func:`proxreg.project`.
     """
 
     x: np.ndarray

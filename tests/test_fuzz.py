@@ -74,7 +74,8 @@ def _certified_or_honest(K, x, r, feas_tol=None):
     """
     assert isinstance(r, pr.ProjectionResult)
     expected = 1e-9 * pr.scale_of(K) if feas_tol is None else feas_tol
-    assert r.feas_tol == expected, (r.feas_tol, expected)
+    # the tolerance used: the one asked for, or the rounding floor its check needed
+    assert r.feas_tol >= expected or math.isnan(r.distance), (r.feas_tol, expected)
     feas_tol = r.feas_tol
     assert r.lower_bound <= r.distance * (1 + 1e-12) + 1e-300 or math.isnan(r.distance)
     if r.status is pr.Status.OPTIMAL:

@@ -196,7 +196,8 @@ def _check(name, t, s, eng="active-set", defaults=False):
     with engine(eng):
         if defaults:
             r = pr.project(Km, xm)
-            assert r.feas_tol == r.abs_gap == 1e-9 * pr.scale_of(Km)
+            assert r.abs_gap == 1e-9 * pr.scale_of(Km)
+            assert r.feas_tol >= r.abs_gap  # more where the check needed its rounding floor
         else:
             r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)
     assert r.lower_bound <= r.distance + 1e-300

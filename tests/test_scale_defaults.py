@@ -259,3 +259,32 @@ def test_seed_set_moved_by_1e3_is_certified_at_its_unmoved_answer(n):
         assert r.feas_tol >= 1e-9 * pr.scale_of(Km)
         assert Km.violation(r.x)[0] <= r.feas_tol
         assert member_violation(Km, r.x[None])[0] <= max(r.feas_tol, 1e-9) * 1.01
+
+
+@pytest.mark.parametrize("n, j", [(4, 4), (20, 1), (20, 5)])
+def test_a_quadratic_scaled_by_a_power_of_two_is_the_same_search(n, j):
+    """A ``Quadratic`` written for the scaled set as ``f(y/s) <= 0`` (``Q/s²``, ``c``) is put
+    in a canonical form in the frame (``Q`` divided by the power of two nearest its largest
+    eigenvalue): the scaled seed set takes the base search's nodes and QPs and the same
+    distance (it took 18–22 QPs against 2, the cut loop following the magnitude of ``f``, and
+    differed by up to 7e-11). SCIP agrees with the base distance in 4-D."""
+    from oracle import seed_experiment_set
+
+    K = seed_experiment_set(n, 1.7)
+    rng = np.random.default_rng(3)
+    for _ in range(j + 1):
+        x = rng.uniform(-1.5, 1.5, n) * rng.uniform(0.2, 1.2)
+    base = pr.project(K, x)
+    assert base.status is pr.Status.OPTIMAL and base.qp_solves == 2
+    if n <= 4:
+        _, d, st = scip_project(K, x, time_limit=30, gap=1e-7)
+        assert st in ("optimal", "gaplimit")
+        assert base.distance == pytest.approx(d, rel=1e-6)
+    for s in (1024.0, 2.0 ** -10):
+        r = pr.project(moved(K, s), x * s)
+        assert r.status is pr.Status.OPTIMAL
+        assert (r.nodes, r.qp_solves) == (base.nodes, base.qp_solves), s
+        assert r.distance == s * base.distance
+    r = pr.project(moved(K, 1e3), x * 1e3)
+    assert r.status is pr.Status.OPTIMAL and r.nodes == base.nodes
+    assert r.distance == pytest.approx(1e3 * base.distance, rel=1e-9)
