@@ -32,8 +32,8 @@ def solve(H, f, G, h, A, b, **options) -> QPSolution:
     try:
         y, _, flag, info = daqp.solve(
             np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(M),
-            np.ascontiguousarray(bu), np.ascontiguousarray(bl), sense,
-            **{**_DEFAULTS, **options}
+            np.ascontiguousarray(bu), bl, sense, **({**_DEFAULTS, **options} if options
+                                                   else _DEFAULTS)
         )
     except (ValueError, TypeError, ArithmeticError):  # a failure, never "infeasible"
         return QPSolution(QPStatus.FAILED, None, None, None, NAME)

@@ -306,7 +306,8 @@ def exclusion_ball(piece, metric: Metric, y: np.ndarray):
     for m_, Q in zip(mu, Qs, strict=True):
         if Q is not None:
             H = H - 2.0 * m_ * Q
-            kap2 += float(np.linalg.norm(Q, 2)) ** 2
+            # ‖Q‖₂ of the symmetric part (the only part δᵀQδ sees)
+            kap2 += float(np.abs(np.linalg.eigvalsh(0.5 * (Q + Q.T))).max()) ** 2
     H = 0.5 * (H + H.T)
     U, sv, _ = np.linalg.svd(N, full_matrices=True)
     p = N.shape[1]

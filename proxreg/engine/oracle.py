@@ -176,11 +176,12 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     For a quadratic Lagrangian ``L`` and any point ``y0``, ``min L = L(y0) - ½rᵀH⁻¹r`` with
     ``r = ∇L(y0)``. Taken at the QP's answer, ``r`` is the (small) KKT residual.
     """
-    if not (np.isfinite(lam).all() and np.isfinite(nu).all()):
+    # one sum each: any NaN or infinity (or an overflowing sum) takes the careful path
+    if not math.isfinite(float(lam.sum()) + float(nu.sum())):
         lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
         nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
     lam = np.maximum(lam, 0.0)
-    if y0 is None or not np.all(np.isfinite(y0)):
+    if y0 is None or not math.isfinite(float(y0.sum())):
         y0 = obj.x
     v0, scale, g0 = obj.value_scale_grad(y0)
     t1 = float(lam @ (G @ y0 - h))

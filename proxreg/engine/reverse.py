@@ -159,7 +159,8 @@ class ReverseBounds:
             Qs, qs, cs = piece.reverse_quadratics
             Ls, _, a, c0 = piece.reverse_frames
             C, lc = piece.reverse_centres
-            pd = self._pdata[k] = (Qs.reshape(Qs.shape[0], -1), Qs, qs, cs, Ls, C, lc, a, c0)
+            n = self.n
+            pd = self._pdata[k] = (Qs.reshape(Qs.shape[0], n * n), Qs, qs, cs, Ls, C, lc, a, c0)
         return pd
 
     def values(self, k: int, y: np.ndarray) -> np.ndarray:

@@ -53,6 +53,8 @@ ROOT_MU = (1, 6)  # (coordinate passes, bisection steps) of the multiplier searc
 NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-started from the parent
 ASCENT = 3  # joint supergradient steps on the multipliers at every other node
 CCP_DEPTH, CCP_EVERY = 0, 16  # inner approximation at every node this shallow, else 1 in 8
+CCP_FRESH = 16  # the Lagrangian's minimiser starts an inner approximation at every node
+# while the incumbent improved within this many nodes, else 1 in CCP_EVERY
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
 CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary points
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
@@ -139,6 +141,7 @@ class Search:
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
         self._ties_seen = 0  # the incumbent's ties given a ball so far
+        self._gain = (math.inf, 0)  # (incumbent distance, node count) at its last improvement
         self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
     # -- small helpers ---------------------------------------------------------------------
@@ -503,6 +506,17 @@ class Search:
             self._expand(node, heap, seq)
         return None
 
+    def _ccp_due(self) -> bool:
+        """Whether a node's Lagrangian minimiser should start an inner approximation.
+
+        At every node while the incumbent keeps improving (within ``CCP_FRESH`` nodes), else
+        one node in ``CCP_EVERY``: once the incumbent is (near) the answer, they only cost.
+        """
+        d = self.incumbent.d
+        if d < self._gain[0]:
+            self._gain = (d, self.nodes)
+        return self.nodes - self._gain[1] <= CCP_FRESH or self.nodes % CCP_EVERY == 0
+
     def _refresh_incumbent(self) -> None:
         """Polish a new incumbent to a KKT point and record its exclusion ball."""
         inc = self.incumbent
@@ -667,7 +681,7 @@ class Search:
             led.close(lbd)
             return
         y = res.y
-        vals = piece.reverse_values(y)
+        vals = self.bounds.values(k, y)
         if res.exact:
             if piece.violation(y.reshape(1, -1))[0] <= self.opts.feas_tol:
                 inc.offer(k, y)
@@ -741,7 +755,7 @@ class Search:
                         lbd, mu = to_dist(out[0]), mu_sdp
                         yl = out[1]
                 self.sdp.record(node.depth, gained)
-            if yl is not None and lbd < inc.d:
+            if yl is not None and lbd < inc.d and self._ccp_due():
                 self.inner.ccp(k, yl, rounds=1, rows=(Gf, hf))
             if lbd >= inc.d:
                 return
