@@ -295,7 +295,7 @@ def run(quick: bool, repeats: int, use_gurobi: bool, scip_time: float, tiny: boo
         t0 = time.perf_counter()
         try:
             ys, ds, sst = scip_project(K, x, time_limit=scip_time, gap=GAP)
-            if sst in ("optimal", "gaplimit") and not is_member(K, ys[None], 1e-6 * scale)[0]:
+            if sst in ("optimal", "gaplimit") and not is_member(K, ys[None], 1e-8 * scale)[0]:
                 sst = "bad point"  # SCIP's answer misses the set (its tolerance on squares)
         except Exception as exc:  # noqa: BLE001 - SCIP failures are counted, not fatal
             ds, sst = math.nan, f"error: {exc}"[:60]

@@ -875,7 +875,7 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
             ys, ds, sst = oracle.scip_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
                                               ub_point=ub)
         if sst in ("optimal", "gaplimit") and not oracle.is_member(
-                Ko, np.asarray(ys, float)[None], 1e-6 * case["scale"])[0]:
+                Ko, np.asarray(ys, float)[None], 1e-8 * case["scale"])[0]:
             sst = "bad point"  # SCIP's answer misses the set (its tolerance on squares)
     except Exception as exc:  # noqa: BLE001 - SCIP failures are counted, not fatal
         ds, sst = math.nan, f"error: {exc}"[:50]
