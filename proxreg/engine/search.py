@@ -517,6 +517,23 @@ class Search:
             self._gain = (d, self.nodes)
         return self.nodes - self._gain[1] <= CCP_FRESH or self.nodes % CCP_EVERY == 0
 
+    def _tie_probe(self, k: int, y) -> None:
+        """Polish a Lagrangian minimiser that may lie near a second answer, and offer it.
+
+        Only a point as far from x as the incumbent (to 1e-3) and away from every exclusion
+        ball: its KKT point, if feasible and as close, is a tie, and gets its own ball
+        (:meth:`_refresh_incumbent`). The incumbent checks it like any other candidate.
+        """
+        inc = self.incumbent
+        if abs(self.metric.dist(y) - inc.d) > 1e-3 * inc.d:
+            return
+        for kb, yc, rho, _ in self._balls:
+            if kb == k and float(np.linalg.norm(y - yc)) <= 2.0 * rho:
+                return
+        yp = polish_kkt(self.pieces[k], self.metric, y)
+        if yp is not None:
+            inc.offer(k, yp)
+
     def _refresh_incumbent(self) -> None:
         """Polish a new incumbent to a KKT point and record its exclusion ball."""
         inc = self.incumbent
@@ -755,8 +772,11 @@ class Search:
                         lbd, mu = to_dist(out[0]), mu_sdp
                         yl = out[1]
                 self.sdp.record(node.depth, gained)
-            if yl is not None and lbd < inc.d and self._ccp_due():
-                self.inner.ccp(k, yl, rounds=1, rows=(Gf, hf))
+            if yl is not None and lbd < inc.d:
+                if self._ccp_due():
+                    self.inner.ccp(k, yl, rounds=1, rows=(Gf, hf))
+                else:
+                    self._tie_probe(k, yl)
             if lbd >= inc.d:
                 return
         if self._gap_ok(lbd):
