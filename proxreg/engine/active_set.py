@@ -143,6 +143,7 @@ class _Shared:
         self.seq = 0
         self.n = n
         self.open_lb = math.inf  # open nodes when a limit stopped the search
+        self.yabs = None         # (incumbent, its exact uncentred point) of the box DP
 
     def gap(self, U):
         return max(self.opts.abs_gap, self.opts.rel_gap * U) if math.isfinite(U) else 0.0
@@ -1462,6 +1463,7 @@ class _Disjunctive(_Search):
             if out is None:  # backend failure: the active-set search takes the member over
                 raise _Budget
             y, lb, delta = out
+            lbq = lb  # the QP's own bound: the children's strong-convexity step starts from it
             if y is None:  # a certificate bounds the node, no minimiser: nothing to search
                 v = max(lb, bound)
                 if v > self.rmax:  # farther than every point of the mandatory box: empty
@@ -1499,7 +1501,10 @@ class _Disjunctive(_Search):
             if E is not None:
                 ka = ka[E[ka] <= 0.0]  # members missing the incumbent's reach: nothing there
             viol = Vy[ka] - delta
-            cbs = np.where(viol > 0.0, np.sqrt(lb * lb + np.maximum(viol, 0.0) ** 2), lb)
+            # (the node's own bound ``lb`` may exceed the relaxation's minimum -- a union
+            # member's formula bound does -- so it joins by max, never inside the square root)
+            cbs = np.where(viol > 0.0, np.sqrt(lbq * lbq + np.maximum(viol, 0.0) ** 2), lbq)
+            cbs = np.maximum(cbs, lb)
             cutv = sh.cut()
             far = cbs >= cutv
             if far.any():
@@ -1514,7 +1519,7 @@ class _Disjunctive(_Search):
             if at and E is not None and float(E[at].max()) > 0.0:
                 continue  # this member misses the incumbent's reach: nothing better there
             viol = max((float(Vy[a]) for a in at), default=0.0) - delta
-            cb = math.sqrt(lb * lb + viol * viol) if viol > 0 else lb
+            cb = max(lb, math.sqrt(lbq * lbq + viol * viol) if viol > 0 else lbq)
             if cb >= sh.cut():
                 sh.pruned = min(sh.pruned, cb)
                 continue
@@ -1640,6 +1645,12 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     search meets a node it cannot resolve, the active-set search covers the member in the same
     way, without a budget.
     """
+    form = _boxdp_form(pb) if _BOXDP_MAX > 0 else None
+    if form is not None:
+        lb = _run_boxdp(pb, form, x, sh, member)
+        if lb is None:
+            return
+        root_bound = max(root_bound, lb)  # too many holes: the search, from the DP's bound
     k = _violated_ors(pb, x)
     if k < 0:
         _Search(pb, x, sh, member, backend).run(root_bound)
@@ -1658,6 +1669,168 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     except _Budget:  # a node it cannot resolve (a failing backend): the active-set search
         sh.floor, sh.pruned = floor, pruned  # covers the whole member, QP failures included
         _Search(pb, x, sh, member, backend).run(root_bound)
+
+
+# -- boxes minus axis-aligned boxes: an exact dynamic programme over coordinates ----------------
+
+_BOXDP_MAX = 14  # holes in the dynamic programme at most (2^k masks per coordinate)
+
+
+def _boxdp_form(pb: Problem):
+    """Return the per-coordinate data of an axis-aligned "box minus holes" formula, or ``None``.
+
+    The kind: the root is an AND of axis-aligned half-spaces (the box ``B0``, any coordinate
+    possibly unbounded) and of ORs of axis-aligned half-spaces (the closures of the complements
+    of boxes, half-space unions ...), or one such OR alone. Returns ``(lo, hi, col, up, t,
+    holes)``: ``B0 = [lo, hi]``; atom ``r`` of a hole is ``y[col[r]] <= t[r]`` when ``up[r]``,
+    else ``y[col[r]] >= t[r]``; ``holes`` lists each OR's atoms. Cached on the problem.
+    """
+    c = pb.__dict__.get("_boxdp")
+    if c is not None:
+        return c or None
+    form = False
+    nl = pb.n_atoms
+    if pb.ms == 0 and pb.mh and pb.n_nodes and pb.root >= nl:
+        A = pb.A
+        nz = np.count_nonzero(A, axis=1)
+        col = np.argmax(np.abs(A), axis=1)
+        a = A[np.arange(A.shape[0]), col]
+        if np.all(nz == 1) and np.all(np.abs(a) == 1.0):
+            up = pb.lsgn * a > 0          # lsgn·a·y_j <= lsgn·b  <=>  y_j <= t or y_j >= t
+            t = a * pb.b                  # a = ±1: exact
+            if pb.ops[-1] == 1:
+                box, ors = [], [pb.root]
+            else:
+                kids = pb.kids[-1]
+                box = [k for k in kids if k < nl]
+                ors = [k for k in kids if k >= nl]
+            holes = []
+            ok = len(ors) == pb.n_nodes - (0 if pb.ops[-1] == 1 else 1)
+            for v in ors:
+                ks = pb.kids[v - nl]
+                if pb.ops[v - nl] != 1 or any(k >= nl for k in ks):
+                    ok = False
+                    break
+                holes.append(np.asarray(ks, dtype=np.intp))
+            if ok and holes:
+                n = pb.dim
+                lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+                for r in box:
+                    if up[r]:
+                        hi[col[r]] = min(hi[col[r]], t[r])
+                    else:
+                        lo[col[r]] = max(lo[col[r]], t[r])
+                form = (lo, hi, col, up, t, holes)
+    pb.__dict__["_boxdp"] = form
+    return form or None
+
+
+def _boxdp_solve(form, x, act):
+    """Exact ``min ‖y - x‖²`` over ``B0`` minus the holes ``act`` (indices into the form's holes).
+
+    A point ``y`` of ``B0`` leaves a hole exactly when one of its atoms holds, and each atom
+    involves one coordinate, so the problem separates given which coordinate leaves which hole.
+    On coordinate ``j`` the holes left by ``y_j`` change only at the thresholds, so an optimal
+    ``y_j`` is ``x_j`` clipped to ``B0`` or a threshold inside ``B0``'s range (within the
+    interval of values leaving a given set of holes, the nearest one to ``x_j`` is an end of it
+    or ``x_j`` itself). ``G[m]``, the least cost of the coordinates so far for leaving at least
+    the holes of the mask ``m``, obeys ``G'[m] = min_c (w_c + G[m & ~S_c])`` over the candidates
+    ``c`` of the next coordinate (cost ``w_c = (v_c - x_j)²``, holes left ``S_c``): exhaustive
+    over the candidates, hence exact. Returns ``(y, dist²)`` (``y`` with its coordinates at the
+    thresholds exactly), or ``None`` when no point of ``B0`` leaves every hole.
+    """
+    lo, hi, col, up, t, holes = form
+    y = np.clip(x, lo, hi)
+    k = len(act)
+    if k == 0:
+        dv = y - x
+        return y, float(np.sum(dv * dv))
+    full = (1 << k) - 1
+    rows = [holes[i] for i in act]
+    allr = np.concatenate(rows)
+    bit = np.concatenate([np.full(r.size, 1 << b, dtype=np.int64) for b, r in enumerate(rows)])
+    rc, rup, rt = col[allr], up[allr], t[allr]
+    M = np.arange(1 << k, dtype=np.int64)
+    G = np.full(1 << k, np.inf)
+    G[0] = 0.0
+    steps = []
+    cols = np.unique(rc)
+    other = np.ones(x.size, dtype=bool)
+    other[cols] = False
+    dv = y[other] - x[other]
+    base = float(np.sum(dv * dv))
+    for j in cols:
+        sel = rc == j
+        tj, uj, bj = rt[sel], rup[sel], bit[sel]
+        cand = np.unique(np.concatenate(([y[j]], tj[(tj >= lo[j]) & (tj <= hi[j])])))
+        sat = np.where(uj[None, :], cand[:, None] <= tj[None, :], cand[:, None] >= tj[None, :])
+        S = np.bitwise_or.reduce(np.where(sat, bj[None, :], 0), axis=1)
+        if not S.any():  # nothing to gain on this coordinate: y_j stays clipped
+            base += float((y[j] - x[j]) ** 2)
+            continue
+        w = (cand - x[j]) ** 2
+        T = w[:, None] + G[M[None, :] & ~S[:, None]]
+        ch = np.argmin(T, axis=0)
+        G = T[ch, M]
+        steps.append((j, cand, S, ch))
+    if not math.isfinite(G[full]):
+        return None
+    m = full
+    for j, cand, S, ch in reversed(steps):
+        c = ch[m]
+        y[j] = cand[c]
+        m &= ~int(S[c])
+    if m:
+        return None  # unreachable: G[full] finite means every hole is left
+    return y, float(G[full]) + base
+
+
+def _run_boxdp(pb, form, x, sh: _Shared, member: int):
+    """Project ``x`` onto a "box minus axis-aligned holes" member by :func:`_boxdp_solve`.
+
+    Constraint generation: the programme runs over the holes violated at ``x`` and then at
+    each answer; its value is a lower bound (a relaxation: fewer holes), and an answer outside
+    every hole -- checked with the formula itself, exactly -- is the member's nearest point.
+    Returns ``None`` when the member is done (answer offered, its bound recorded, or it is
+    empty), else the best lower bound found (more than ``_BOXDP_MAX`` holes would be needed).
+    """
+    lo, hi = form[0], form[1]
+    if np.any(lo > hi):
+        return None  # B0 is empty: so is the member
+    nl = pb.n_atoms
+    n = x.size
+    vals = pb.evaluate(pb.violations(x.reshape(1, -1)), all_nodes=True)[:, 0]
+    orv = np.array([nl + j for j, op in enumerate(pb.ops) if op == 1], dtype=np.intp)
+    if pb.ops[-1] == 1:
+        orv = np.array([pb.root], dtype=np.intp)
+    act = sorted(int(i) for i in np.flatnonzero(vals[orv] > 0.0))
+    lb = 0.0
+    while len(act) <= _BOXDP_MAX:
+        sh.stats.nodes += 1
+        sh.stats.closed_forms += 1
+        res = _boxdp_solve(form, x, act)
+        if res is None:
+            return None  # no point of B0 leaves these holes: the member is empty
+        y, d2 = res
+        # the programme's value: a lower bound on the member, rounding of its sums taken off
+        lb = max(lb, math.sqrt(d2) * (1.0 - (n + 8) * 2.3e-16))
+        if lb >= sh.cut():
+            sh.pruned = min(sh.pruned, lb)
+            return None
+        vals = pb.evaluate(pb.violations(y.reshape(1, -1)), all_nodes=True)[:, 0]
+        new = [i for i in np.flatnonzero(vals[orv] > 0.0) if i not in act]
+        if vals[pb.root] <= 0.0 and not new:
+            dv = y - x
+            d = float(np.sqrt(np.sum(dv * dv)))
+            sh.pruned = min(sh.pruned, lb)
+            if d < sh.U:
+                sh.U, sh.y, sh.ymember = d, dv, member
+                sh.yabs = (sh.y, y)
+            return None
+        if not new:  # cannot happen: an answer violating no hole is in the member
+            break
+        act = sorted(act + [int(i) for i in new])
+    return lb
 
 
 def _perp_norms(rows, N):
@@ -1996,7 +2169,10 @@ def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
                                 unknown_nodes=st.unknown_nodes, qp_time=st.qp_time,
                             stats=st.as_dict(total))
     mp = cp.problem(pb.member_refs[sh.ymember]) if sh.ymember >= 0 else pb
-    y, U = _polish(mp, x, sh.y, U, opts.feas_tol)
+    if sh.yabs is not None and sh.yabs[0] is sh.y:
+        y = sh.yabs[1]  # the box DP's point: its coordinates are the thresholds themselves
+    else:
+        y, U = _polish(mp, x, sh.y, U, opts.feas_tol)
     va = mp.violations(y.reshape(1, -1))[:, 0]
     act = np.flatnonzero(np.abs(va) <= 1e-7 * (1.0 + U))
     label = " & ".join(dict.fromkeys(mp.paths[a] for a in act))
