@@ -204,3 +204,17 @@ def test_box_enclosures_against_scip(seed, n, k):
     _, d, st = scip_project(K, x, time_limit=30, gap=1e-8)
     assert st in ("optimal", "gaplimit")
     assert close(r.distance, d) or (st == "gaplimit" and r.distance <= d)
+
+
+def test_whole_space_box_minus_boxes():
+    """A box unbounded in every coordinate compiles to ``true`` (it raised IndexError)."""
+    n = 2
+    inf = np.full(n, np.inf)
+    hole = pr.Box(np.array([-0.5, -0.2]), np.array([0.5, 0.3]))
+    K = pr.Box(-inf, inf) - hole
+    x = np.array([0.1, 0.0])
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    assert close(r.distance, 0.2) and is_member(K, r.x[None], 0.0)[0]
+    r = pr.project(fresh(pr.Box(-inf, inf) - pr.Box(-inf, inf)), x)
+    assert r.status is pr.Status.EMPTY

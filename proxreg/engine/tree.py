@@ -166,9 +166,12 @@ def _simplify(e):
             stack.extend((k, False) for k in reversed(x[1]))
             continue
         nk = len(x[1])
+        absorbing, neutral = ("false", "true") if tag == "and" else ("true", "false")
+        if nk == 0:  # an operator without members (a box unbounded in every coordinate)
+            out.append((neutral,))
+            continue
         simple = out[len(out) - nk:]
         del out[len(out) - nk:]
-        absorbing, neutral = ("false", "true") if tag == "and" else ("true", "false")
         # a simplified member of the same kind has no constants left: its list is taken over
         # (it was built here, nothing else holds it), so a chain of any length is linear
         kids = simple[0][1] if simple[0][0] == tag else []
