@@ -205,3 +205,28 @@ def test_exclusion_ball_next_to_a_face_scales_with_the_set_and_holds_against_sci
     assert rhos[1] is not None
     assert rhos[0] is not None and rhos[2] is not None
     assert abs(rhos[0] - rhos[1]) <= 1e-6 * rhos[1] and abs(rhos[2] - rhos[1]) <= 1e-6 * rhos[1]
+
+
+def test_exclusion_ball_at_a_corner_of_linear_faces_is_finite_and_holds():
+    """Only faces active (no curvature, no cross terms): the radius bound is μσ/1e-300 and its
+    square overflowed (an OverflowError out of ``project``, found by a random-tree soak). The
+    ball is capped; its claim still holds by sampling, and the projection agrees with SCIP."""
+    n = 2
+    K = pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(np.full(n, 5.0), 1.0)
+    (piece,) = K.pieces
+    x = np.array([2.0, 3.0])
+    y = np.ones(n)  # the corner: both faces active, multipliers (1, 2)
+    out = exclusion_ball(piece, Metric(x, None), y)
+    assert out is not None
+    rho, q = out
+    assert np.isfinite(rho) and np.isfinite(q) and rho > 0
+    assert q <= 0.5 * float((y - x) @ (y - x))
+    rng = np.random.default_rng(0)
+    Y = y + rng.uniform(-1, 1, (20_000, n)) * np.array([[2.0, 2.0]])
+    inside = K.contains(Y, tol=0.0) & (np.linalg.norm(Y - y, axis=1) <= rho)
+    assert inside.sum() > 100
+    assert np.all(0.5 * np.sum((Y[inside] - x) ** 2, axis=1) >= q - 1e-14)
+    r = pr.project(K, x)
+    _, d, st = scip_project(K, x, time_limit=30)
+    assert r.status is pr.Status.OPTIMAL and st == "optimal"
+    assert abs(r.distance - d) <= 1e-7 * d

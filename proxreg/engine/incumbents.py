@@ -338,7 +338,11 @@ def exclusion_ball(piece, metric: Metric, y: np.ndarray):
             A2 = 0.5 * (hT + nu) * gam * gam
             B1 = eta * gam
             rho2 = (-B1 + math.sqrt(B1 * B1 + 2.0 * A2 * hT)) / (2.0 * A2)
-    rho0 = 0.5 * min(rho1, rho2)
+    # any smaller radius is as valid (both cases hold for every |δ| <= ρ0); a ball far larger
+    # than the point's own scale settles nothing more, and its square must not overflow
+    # (linear active constraints give ρ1 ≈ μσ/1e-300)
+    cap = 1e6 * (1.0 + float(np.abs(y).max()) + float(np.abs(x).max()))
+    rho0 = min(0.5 * min(rho1, rho2), cap)
     if not (rho0 > 0 and math.isfinite(rho0)):
         return None
     err = float(np.abs(mu) @ np.abs(gv)) + mumin * float(np.linalg.norm(gv)) + r * rho0
