@@ -15,33 +15,15 @@ import math
 import numpy as np
 import pytest
 from oracle import member_violation, scip_project
+from test_invariance import moved as _moved
 
 import proxreg as pr
 from proxreg.errors import OptionError
 
 
 def moved(K, s, t=0.0):
-    """``s·K + t`` from the public constructors (every coordinate shifted by ``t``)."""
-    n = K.dim
-    tv = np.full(n, float(t))
-    if isinstance(K, pr.Union):
-        return pr.Union(*[moved(c, s, t) for c in K.sets])
-    if isinstance(K, pr.Intersection):
-        return pr.Intersection(*[moved(c, s, t) for c in K.sets])
-    if isinstance(K, pr.Complement):
-        return pr.Complement(moved(K.set, s, t))
-    if isinstance(K, pr.Ball):
-        return pr.Ball(K.center * s + tv, K.radius * s)
-    if isinstance(K, pr.Box):
-        return pr.Box(K.lo * s + tv, K.hi * s + tv)
-    if isinstance(K, pr.Halfspace):
-        return pr.Halfspace(K.a, K.b * s + float(K.a @ tv))
-    if isinstance(K, pr.Ellipsoid):
-        return pr.Ellipsoid(K.center * s + tv, K.shape / s**2)
-    if isinstance(K, pr.Quadratic):  # f((y - t)/s) <= 0
-        Q, q = K.Q / s**2, K.q / s
-        return pr.Quadratic(Q, q - 2 * Q @ tv, float(tv @ Q @ tv - q @ tv + K.c))
-    raise TypeError(type(K).__name__)
+    """``s·K + t`` (every coordinate shifted by ``t``), from the public constructors."""
+    return _moved(K, np.full(K.dim, float(t)), s)
 
 
 def _cylinder_minus_balls(seed, n):
