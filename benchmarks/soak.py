@@ -1,0 +1,166 @@
+"""Random set trees against SCIP: a soak test of certificates, crashes and scale invariance.
+
+Usage::
+
+    python benchmarks/soak.py --seed 1 --cases 150              # 2–4-D trees against SCIP
+    python benchmarks/soak.py --seed 5 --cases 120 --metric     # in a random SPD metric
+    python benchmarks/soak.py --seed 1 --cases 150 --variants   # ×1e3, ×1e-3, +1e3, ×1e3+1e3
+
+Each case is ``[-3, 3]^n ∩ T`` for a random tree ``T`` of depth 3 (balls, boxes, rotated
+ellipsoids and half-spaces, some complemented, joined by unions, intersections and
+differences) and a random point. proxreg runs with default options (a 10 s limit). Flagged:
+
+* ``CRASH``: ``project`` raised anything but a :class:`proxreg.ProxregError`;
+* ``WRONG``: certified (or a lower bound) above SCIP's certified optimum, or EMPTY where SCIP
+  finds a point (SCIP's point counts only when it is in the set to 1e-8);
+* ``INFEASIBLE``: a certified point outside the set (the independent membership test of
+  ``tests/oracle.py``, 1e-7);
+* with ``--variants``: ``STATUS`` / ``DIST``: a moved copy (``families.transform``) whose status
+  differs from the original's, or whose certified distance is not ``s`` times it (1e-6);
+* ``SLOW``: over 1 s.
+
+It prints one line per flag and a summary; the exit status is 1 when anything but ``SLOW`` was
+flagged. Failing cases are printed as ``proxreg.io`` JSON with their point, ready to reproduce.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path[:0] = [str(Path(__file__).parent), str(Path(__file__).parent.parent / "tests")]
+
+from families import transform  # noqa: E402
+from oracle import member_violation, random_spd, scip_project  # noqa: E402
+
+import proxreg as pr  # noqa: E402
+
+
+def leaf(rng, n):
+    kind = rng.choice(["ball", "box", "box", "ellipsoid", "halfspace"])
+    c = rng.uniform(-1.5, 1.5, n)
+    if kind == "ball":
+        return pr.Ball(c, rng.uniform(0.3, 1.2))
+    if kind == "box":
+        h = rng.uniform(0.2, 1.0, n)
+        return pr.Box(c - h, c + h)
+    if kind == "ellipsoid":
+        A = rng.normal(size=(n, n))
+        return pr.Ellipsoid(c, A @ A.T / n + 0.5 * np.eye(n))
+    a = rng.normal(size=n)
+    return pr.Halfspace(a, float(a @ c))
+
+
+def tree(rng, n, depth):
+    if depth == 0 or rng.uniform() < 0.3:
+        lf = leaf(rng, n)
+        if rng.uniform() < 0.3 and not isinstance(lf, pr.Halfspace):
+            return pr.Complement(lf)
+        return lf
+    op = rng.choice(["union", "intersection", "difference", "difference"])
+    kids = [tree(rng, n, depth - 1) for _ in range(int(rng.integers(2, 4)))]
+    if op == "union":
+        return pr.Union(*kids)
+    if op == "intersection":
+        return pr.Intersection(*kids)
+    return kids[0] - (pr.Union(*kids[1:]) if len(kids) > 2 else kids[1])
+
+
+def dump(K, x) -> str:
+    return json.dumps({"set": K.to_dict(), "x": np.asarray(x).tolist()})
+
+
+def against_scip(i, K, x, G, r, flags):
+    y, d, st = scip_project(K, x, metric=G, time_limit=20, rng=np.random.default_rng(i))
+    if st not in ("optimal", "infeasible"):
+        return "scip-unsolved"
+    if y is not None and member_violation(K, y[None])[0] > 1e-8:
+        return "scip-bad-point"
+    rd = r.distance if r.status is pr.Status.OPTIMAL else math.inf
+    if (math.isinf(rd) and math.isinf(d)) or abs(rd - d) <= 1e-6 * (1 + d):
+        return "match"
+    if r.lower_bound > d + 1e-6 * (1 + d) or rd > d + 1e-6 * (1 + d):
+        flags.append(("WRONG", i, f"proxreg {rd} (bound {r.lower_bound}) SCIP {d}", dump(K, x)))
+        return "wrong"
+    return "scip-worse"
+
+
+def variants(i, K, x, r0, flags):
+    for s, t in ((1e3, 0.0), (1e-3, 0.0), (1.0, 1e3), (1e3, 1e3)):
+        Kv, xv = transform(K, s, t), s * x + t
+        t0 = time.perf_counter()
+        try:
+            r = pr.project(Kv, xv, time_limit=10)
+        except pr.ProxregError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - a crash is what this looks for
+            flags.append(("CRASH", i, f"×{s:g}+{t:g} {type(exc).__name__}: {exc}", dump(K, x)))
+            continue
+        if time.perf_counter() - t0 > 1:
+            flags.append(("SLOW", i, f"×{s:g}+{t:g} {time.perf_counter() - t0:.2f} s, "
+                          f"{r.nodes} nodes", ""))
+        if r.status is not r0.status:
+            flags.append(("STATUS", i, f"×{s:g}+{t:g} {r.status.value} against "
+                          f"{r0.status.value}", dump(K, x)))
+        elif r.status is pr.Status.OPTIMAL and abs(r.distance - s * r0.distance) > 1e-6 * s * (
+                1 + r0.distance):
+            flags.append(("DIST", i, f"×{s:g}+{t:g} {r.distance} against {s * r0.distance}",
+                          dump(K, x)))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cases", type=int, default=100)
+    ap.add_argument("--metric", action="store_true", help="a random SPD metric per case")
+    ap.add_argument("--variants", action="store_true",
+                    help="also the moved copies (against the original, no SCIP)")
+    a = ap.parse_args(argv)
+    rng = np.random.default_rng(a.seed)
+    flags, counts = [], {}
+    t_all = time.perf_counter()
+    for i in range(a.cases):
+        n = int(rng.integers(2, 5))
+        K = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) & tree(rng, n, 3)
+        x = rng.uniform(-2, 2, n)
+        G = random_spd(rng, n) if a.metric else None
+        first = len(flags)
+        t0 = time.perf_counter()
+        try:
+            r = pr.project(K, x, time_limit=10, metric=G)
+        except pr.ProxregError:
+            counts["refused"] = counts.get("refused", 0) + 1
+            continue
+        except Exception as exc:  # noqa: BLE001 - a crash is what this looks for
+            flags.append(("CRASH", i, f"{type(exc).__name__}: {exc}", dump(K, x)))
+            print(*flags[-1], flush=True)
+            continue
+        dt = time.perf_counter() - t0
+        counts[r.status.value] = counts.get(r.status.value, 0) + 1
+        if dt > 1:
+            flags.append(("SLOW", i, f"{dt:.2f} s, {r.nodes} nodes", ""))
+        if r.status is pr.Status.OPTIMAL and member_violation(K, r.x[None])[0] > 1e-7:
+            flags.append(("INFEASIBLE", i, "certified point outside the set", dump(K, x)))
+        if a.variants:
+            variants(i, K, x, r, flags)
+        else:
+            v = against_scip(i, K, x, G, r, flags)
+            counts[v] = counts.get(v, 0) + 1
+        for f in flags[first:]:
+            print(*f, flush=True)
+    print(f"{a.cases} cases, seed {a.seed}{', metric' if a.metric else ''}"
+          f"{', variants' if a.variants else ''}, {time.perf_counter() - t_all:.0f} s: "
+          + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    bad = [f for f in flags if f[0] != "SLOW"]
+    print(f"flags: {len(bad)} (+ {len(flags) - len(bad)} SLOW)")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
