@@ -4,11 +4,13 @@ Usage::
 
     python benchmarks/soak.py --seed 1 --cases 150              # 2–4-D trees against SCIP
     python benchmarks/soak.py --seed 5 --cases 120 --metric     # in a random SPD metric
+    python benchmarks/soak.py --seed 8 --cases 60 --dims 5,6    # in 5-6-D
     python benchmarks/soak.py --seed 1 --cases 150 --variants   # ×1e3, ×1e-3, +1e3, ×1e3+1e3
 
-Each case is ``[-3, 3]^n ∩ T`` for a random tree ``T`` of depth 3 (balls, boxes, rotated
-ellipsoids and half-spaces, some complemented, joined by unions, intersections and
-differences) and a random point. proxreg runs with default options (a 10 s limit). Flagged:
+Each case is ``[-3, 3]^n ∩ T`` (n in ``--dims``, 2–4 by default) for a random tree ``T`` of
+depth 3 (balls, boxes, rotated ellipsoids and half-spaces, some complemented, joined by unions,
+intersections and differences) and a random point. proxreg runs with default options (a 10 s
+limit). Flagged:
 
 * ``CRASH``: ``project`` raised anything but a :class:`proxreg.ProxregError`;
 * ``WRONG``: certified (or a lower bound) above SCIP's certified optimum, or EMPTY where SCIP
@@ -91,12 +93,12 @@ def against_scip(i, K, x, G, r, flags):
     return "scip-worse"
 
 
-def variants(i, K, x, r0, flags):
+def variants(i, K, x, G, r0, flags):
     for s, t in ((1e3, 0.0), (1e-3, 0.0), (1.0, 1e3), (1e3, 1e3)):
         Kv, xv = transform(K, s, t), s * x + t
         t0 = time.perf_counter()
         try:
-            r = pr.project(Kv, xv, time_limit=10)
+            r = pr.project(Kv, xv, time_limit=10, metric=G)
         except pr.ProxregError:
             continue
         except Exception as exc:  # noqa: BLE001 - a crash is what this looks for
@@ -118,15 +120,22 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--cases", type=int, default=100)
+    ap.add_argument("--dims", default="2,4", help="smallest and largest dimension (default 2,4)")
     ap.add_argument("--metric", action="store_true", help="a random SPD metric per case")
     ap.add_argument("--variants", action="store_true",
                     help="also the moved copies (against the original, no SCIP)")
     a = ap.parse_args(argv)
+    try:
+        lo, hi = (int(v) for v in a.dims.split(","))
+        if not 1 <= lo <= hi:
+            raise ValueError
+    except ValueError:
+        ap.error(f"--dims must be two integers 1 <= LO <= HI, got {a.dims!r}")
     rng = np.random.default_rng(a.seed)
     flags, counts = [], {}
     t_all = time.perf_counter()
     for i in range(a.cases):
-        n = int(rng.integers(2, 5))
+        n = int(rng.integers(lo, hi + 1))
         K = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) & tree(rng, n, 3)
         x = rng.uniform(-2, 2, n)
         G = random_spd(rng, n) if a.metric else None
@@ -148,13 +157,13 @@ def main(argv=None) -> int:
         if r.status is pr.Status.OPTIMAL and member_violation(K, r.x[None])[0] > 1e-7:
             flags.append(("INFEASIBLE", i, "certified point outside the set", dump(K, x)))
         if a.variants:
-            variants(i, K, x, r, flags)
+            variants(i, K, x, G, r, flags)
         else:
             v = against_scip(i, K, x, G, r, flags)
             counts[v] = counts.get(v, 0) + 1
         for f in flags[first:]:
             print(*f, flush=True)
-    print(f"{a.cases} cases, seed {a.seed}{', metric' if a.metric else ''}"
+    print(f"{a.cases} cases in {lo}–{hi}-D, seed {a.seed}{', metric' if a.metric else ''}"
           f"{', variants' if a.variants else ''}, {time.perf_counter() - t_all:.0f} s: "
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     bad = [f for f in flags if f[0] != "SLOW"]
