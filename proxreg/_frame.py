@@ -28,16 +28,14 @@ _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
 
 FAR = 10.0
-"""A frame is used when the set's centre is farther than ``FAR`` sizes from the origin ...
+"""A frame is used when the set's centre is farther than ``FAR`` sizes from the origin, or when
+its scale (:func:`scale_of`) is not 1 (a set of size 500 projected in the user's coordinates let
+the general engine's absolute constants make an outside-ellipsoid ∩ half-space scaled by 1e3 take
+70 nodes against 12 in its frame).
 
 A cylinder minus balls in 5-D closes in 6 nodes 100 sizes away but runs into the time limit 300
 sizes away (the general engine's cuts of quadratics that lost ``(d/size)²·ε`` to cancellation);
 in a frame it closes in 2 nodes at any offset."""
-SCALE_RANGE = (2.0 ** -0.5, 2.0 ** 0.5)
-"""... or when its size is outside this range: when its scale (the power of two nearest its size,
-:func:`scale_of`) is not 1. (It was ``(1e-3, 1e3)``: a set of size 500 was projected in the
-user's coordinates, where the general engine's absolute constants made an outside-ellipsoid ∩
-half-space scaled by 1e3 take 70 nodes against 12 in its frame.)"""
 
 
 class Frame:
