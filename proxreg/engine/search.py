@@ -52,7 +52,7 @@ __all__ = ["Search", "Ledger"]
 ROOT_MU = (1, 6)  # (coordinate passes, bisection steps) of the multiplier search at the root
 NODE_MU = (1, 4)  # ... at nodes branched on one constraint's frame, warm-started from the parent
 ASCENT = 3  # joint supergradient steps on the multipliers at every other node
-CCP_DEPTH, CCP_EVERY = 0, 16  # inner approximation at every node this shallow, else 1 in 8
+CCP_DEPTH, CCP_EVERY = 0, 16  # inner approximation at every node this shallow, else 1 in CCP_EVERY
 CCP_FRESH = 16  # the Lagrangian's minimiser starts an inner approximation at every node
 # while the incumbent improved within this many nodes, else 1 in CCP_EVERY
 CCP_ROOT = 30  # inner-approximation rounds from each root start (stops when converged)
