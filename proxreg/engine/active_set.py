@@ -83,6 +83,7 @@ _DISJ_NODES = 400  # ... and at most this many internal nodes (each node walks t
 _BALL_ROUNDS = 30  # QP rounds per node of the disjunctive search with mandatory balls
 _POOL = 200      # tangent half-spaces of mandatory balls kept (the most recent)
 _PLAIN_BUDGET = 16  # nodes of the active-set search on a polyhedral formula before switching
+_MIXED_ON = True  # boxes minus axis-aligned boxes and balls: branching on the boxes (_run_mixed)
 
 
 class Stats:
@@ -1623,10 +1624,14 @@ class _Budget(Exception):
     """A search of a polyhedral member hands it over (see :func:`_run_member`)."""
 
 
-def _violated_ors(pb, x) -> int:
-    """Count the OR nodes of a polyhedral formula violated at ``x`` (-1: not polyhedral)."""
+def _violated_ors(pb, x, any_sphere: bool = False) -> int:
+    """Count the OR nodes of a polyhedral formula violated at ``x`` (-1: not polyhedral).
+
+    With ``any_sphere``, removed balls are allowed too (the count of the mixed search).
+    """
     if (pb.mh == 0 or pb.n_nodes == 0 or pb.n_nodes > _DISJ_NODES
-            or pb.mand_sph.size != pb.ms or np.any(pb.ssgn[pb.mand_sph] < 0)):
+            or pb.mand_sph.size != pb.ms
+            or (not any_sphere and np.any(pb.ssgn[pb.mand_sph] < 0))):
         return -1  # only half-spaces, and balls every point of the member lies in
     V = pb.violations(x.reshape(1, -1))[:, 0]
     vals = pb.evaluate(V, all_nodes=True)
@@ -1645,6 +1650,19 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     search meets a node it cannot resolve, the active-set search covers the member in the same
     way, without a budget.
     """
+    mixed = _mixed_form(pb) if _MIXED_ON else None
+    if mixed is not None:
+        if _violated_ors(pb, x, any_sphere=True) == 0:  # in no box hole: often one node
+            floor, pruned = sh.floor, sh.pruned
+            s = _Search(pb, x, sh, member, backend)
+            s.budget = sh.stats.nodes + _PLAIN_BUDGET
+            try:
+                s.run(root_bound)
+                return
+            except _Budget:
+                sh.floor, sh.pruned = floor, pruned
+        _run_mixed(pb, mixed, x, sh, member, backend, root_bound)
+        return
     form = _boxdp_form(pb) if _BOXDP_MAX > 0 else None
     if form is not None:
         lb = _run_boxdp(pb, form, x, sh, member)
@@ -1831,6 +1849,236 @@ def _run_boxdp(pb, form, x, sh: _Shared, member: int):
             break
         act = sorted(act + [int(i) for i in new])
     return lb
+
+
+# -- boxes minus axis-aligned boxes and balls: branching on the boxes, the balls solved exactly ---
+
+_MIXED_DP_MAX = 10  # holes in a node's dynamic programme at most (its bound stays valid beyond)
+
+
+def _mixed_form(pb: Problem):
+    r"""Return the data of a "box minus axis-aligned boxes and balls" formula, or ``None``.
+
+    The kind: every hyperplane is axis-aligned; the root is an AND of hyperplane atoms (the box
+    ``B0``), of sphere atoms (balls removed, or balls every point lies in) and of ORs of
+    hyperplane atoms (the closures of the complements of boxes), with at least one sphere and
+    one OR, and the box hull ``Q0`` of ``B0`` and the inner balls bounded. Returns a dict: the
+    box programme's form (:func:`_boxdp_form`'s tuple with ``Q0``), the OR nodes' value
+    indices, and a template :class:`~.tree.Problem` of ``Q0`` and every sphere atom (no OR),
+    whose box rows :func:`_mixed_relaxation` moves to a node's box. Cached on the problem.
+    """
+    c = pb.__dict__.get("_mixed")
+    if c is not None:
+        return c or None
+    form = False
+    nl, mh = pb.n_atoms, pb.mh
+    if pb.ms and mh and pb.n_nodes >= 2 and pb.root >= nl and pb.ops[-1] == 0:
+        A = pb.A
+        nz = np.count_nonzero(A, axis=1)
+        col = np.argmax(np.abs(A), axis=1)
+        a = A[np.arange(mh), col]
+        kids = pb.kids[-1]
+        ors = [k for k in kids if k >= nl]
+        sph = [k - mh for k in kids if mh <= k < nl]
+        ok = (np.all(nz == 1) and np.all(np.abs(a) == 1.0) and ors
+              and len(ors) == pb.n_nodes - 1 and len(sph) == pb.ms)
+        holes = []
+        for v in ors if ok else ():
+            ks = pb.kids[v - nl]
+            if pb.ops[v - nl] != 1 or any(k >= mh for k in ks):
+                ok = False
+                break
+            holes.append(np.asarray(ks, dtype=np.intp))
+        if ok:
+            n = pb.dim
+            up = pb.lsgn * a > 0
+            t = a * pb.b
+            lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+            for r in (k for k in kids if k < mh):
+                if up[r]:
+                    hi[col[r]] = min(hi[col[r]], t[r])
+                else:
+                    lo[col[r]] = max(lo[col[r]], t[r])
+            for s in sph:
+                if pb.ssgn[s] > 0:  # a ball every point lies in: its box, rounded outwards
+                    lo = np.maximum(lo, np.nextafter(pb.C[s] - pb.R[s], -np.inf))
+                    hi = np.minimum(hi, np.nextafter(pb.C[s] + pb.R[s], np.inf))
+            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi):
+                tpl = _mixed_template(pb, lo, hi)
+                if tpl is not None:
+                    form = {"dp": (lo, hi, col, up, t, holes),
+                            "ors": np.asarray(ors, dtype=np.intp), "tpl": tpl}
+    pb.__dict__["_mixed"] = form
+    return form or None
+
+
+def _mixed_template(pb: Problem, lo, hi):
+    """Compile ``[lo, hi]`` with ``pb``'s sphere atoms; return it with its box rows."""
+    from ..sets.algebra import Complement, Intersection
+    from ..sets.ball import Ball
+    from ..sets.box import Box
+    from .tree import Compiled
+
+    parts = [Box(lo, hi)]
+    for s in range(pb.ms):
+        b = Ball(pb.C[s], float(pb.R[s]))
+        parts.append(b if pb.ssgn[s] > 0 else Complement(b))
+    cp = Compiled(Intersection(*parts))
+    if cp.constant is not None:
+        return None
+    q = cp.problem()
+    n = pb.dim
+    if q.mh != 2 * n or q.mand_lin.size != 2 * n or q.ms != pb.ms:
+        return None  # the template was simplified: not the layout the nodes rely on
+    col = np.argmax(np.abs(q.A), axis=1)
+    if np.any(np.count_nonzero(q.A, axis=1) != 1) or np.any(q.A[np.arange(2 * n), col] != 1.0):
+        return None
+    upr = q.lsgn > 0
+    iu, il = np.flatnonzero(upr), np.flatnonzero(~upr)
+    if sorted(col[iu]) != list(range(n)) or sorted(col[il]) != list(range(n)):
+        return None
+    return q, iu, col[iu], il, col[il]
+
+
+def _mixed_relaxation(form, qlo, qhi):
+    """Move the template to the box ``[qlo, qhi]``: that box minus (and within) the balls."""
+    import copy
+
+    q, iu, cu, il, cl = form["tpl"]
+    p = copy.copy(q)
+    b = q.b.copy()
+    b[iu] = qhi[cu]
+    b[il] = qlo[cl]
+    p.b = b
+    p.h = p.lsgn[p.mand_lin] * b[p.mand_lin]
+    p.__dict__.pop("_search_cache", None)
+    p._hull_and_usable()
+    return p
+
+
+def _mixed_dp(pb, form, x, qlo, qhi, act):
+    """Solve the box programme over ``[qlo, qhi]`` minus the holes, by constraint generation.
+
+    Returns ``(y, dist², vals, holes used)`` (``vals``: every formula value at ``y``; its bound is
+    valid however many holes it covered) or ``None`` when no point of the box leaves the
+    holes (the node is empty).
+    """
+    lo, hi, col, up, t, holes = form["dp"]
+    ors = form["ors"]
+    dform = (qlo, qhi, col, up, t, holes)
+    # holes the box lies outside of along one of their faces need no place in the programme
+    act = [i for i in act if not np.any(np.where(up[holes[i]], qhi[col[holes[i]]] <= t[holes[i]],
+                                                 qlo[col[holes[i]]] >= t[holes[i]]))]
+    while True:
+        res = _boxdp_solve(dform, x, act)
+        if res is None:
+            return None
+        y, d2 = res
+        vals = pb.evaluate(pb.violations(y.reshape(1, -1)), all_nodes=True)[:, 0]
+        new = [int(i) for i in np.flatnonzero(vals[ors] > 0.0) if i not in act]
+        if not new or len(act) + len(new) > _MIXED_DP_MAX:
+            return y, d2, vals, act
+        act = sorted(act + new)
+
+
+def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: float):
+    r"""Project ``x`` onto a "box minus axis-aligned boxes and balls" member (exact).
+
+    Best-first branch and bound over axis-aligned boxes ``Q`` (the root: ``Q0``). A node's
+    lower bounds are two relaxations of ``Q ∩ K``, each a superset of it: ``Q`` minus the box
+    holes, solved exactly by the box programme (:func:`_boxdp_solve`), and ``Q`` minus the
+    balls, solved by the active-set search on its own (:class:`_Search` on the template moved
+    to ``Q``, the incumbent as its cut-off); the node's bound is the larger. A relaxation's
+    answer that lies in ``K`` is ``Q ∩ K``'s nearest point, and the node is closed. Otherwise
+    the balls' answer lies in a box hole ``H`` (or the node is left unresolved), and ``Q`` is
+    split along ``H``'s faces into boxes outside ``H`` whose union is ``Q`` minus the open
+    ``H``: child ``k`` is ``Q`` ∩ (beyond face ``k``) ∩ (the closed other sides of the faces
+    before it), so the children are disjoint but for faces and every point of ``Q ∩ K`` is in
+    one of them. A hole is split at most once on a path, so the tree is finite; its leaves'
+    bounds go into the ledger exactly as the search's do.
+    """
+    lo, hi, col, up, t, holes = form["dp"]
+    ors = form["ors"]
+    n = x.size
+    top = _Search(pb, x, sh, member, backend)  # the member's formula and tolerances
+    tolv = top.tol
+    heap = [(root_bound, 0, lo.copy(), hi.copy(), [])]
+    seq = 0
+    shrink = 1.0 - (n + 8) * 2.3e-16  # the rounding of the programme's sums
+    while heap:
+        bnd, _, qlo, qhi, act = heapq.heappop(heap)
+        if bnd >= sh.cut():
+            sh.pruned = min(sh.pruned, bnd)
+            return
+        top._limits(bnd)
+        sh.stats.closed_forms += 1
+        res = _mixed_dp(pb, form, x, qlo, qhi, act)
+        if res is None:
+            continue  # no point of Q leaves the holes
+        y, d2, vals, act = res
+        lb = max(bnd, math.sqrt(d2) * shrink)
+        if lb >= sh.cut():
+            sh.pruned = min(sh.pruned, lb)
+            continue
+        if vals[pb.root] <= 0.0:  # the programme's answer is in K: Q ∩ K's nearest point
+            dv = y - x
+            d = float(np.sqrt(np.sum(dv * dv)))
+            sh.pruned = min(sh.pruned, lb)
+            if d < sh.U:
+                sh.U, sh.y, sh.ymember = d, dv, member
+                sh.yabs = (sh.y, y)
+            continue
+        # the balls over Q, exactly (within the gap), with the incumbent as cut-off
+        sub = _Shared(sh.opts, n)
+        sub.stats, sub.deadline, sub.U = sh.stats, sh.deadline, sh.U
+        try:
+            _Search(_mixed_relaxation(form, qlo, qhi), x, sub, member, backend).run(lb)
+        except _Stop:
+            sh.open_lb = min(bnd, heap[0][0] if heap else math.inf)
+            raise
+        sh.floor = min(sh.floor, sub.floor)
+        if sub.y is None:  # nothing in the relaxation beats the incumbent (minus the gap)
+            sh.pruned = min(sh.pruned, sub.pruned)
+            continue
+        lb = max(lb, min(sub.U, sub.floor, sub.pruned))
+        yc = sub.y
+        V = top._viol(yc.reshape(1, -1))
+        allv = pb.evaluate(V - tolv[:, None], all_nodes=True)[:, 0]
+        if allv[pb.root] <= 0.0:  # in K (the search's tolerances): the node's nearest point
+            top._offer(yc.reshape(1, -1), V)
+            sh.pruned = min(sh.pruned, lb)
+            continue
+        inside = np.flatnonzero(allv[ors] > 0.0)
+        if inside.size == 0:  # outside every hole yet not in K: leave it unresolved
+            sh.floor = min(sh.floor, lb)
+            sh.stats.unknown_nodes += 1
+            continue
+        i = int(inside[np.argmax(allv[ors[inside]])])
+        rows = holes[i]
+        yv = yc + x
+        gap = np.where(up[rows], yv[col[rows]] - t[rows], t[rows] - yv[col[rows]])
+        clo, chi = qlo.copy(), qhi.copy()
+        for r in rows[np.argsort(gap, kind="stable")]:
+            j, tr = int(col[r]), float(t[r])
+            nlo, nhi = clo.copy(), chi.copy()
+            if up[r]:
+                nhi[j] = min(nhi[j], tr)
+            else:
+                nlo[j] = max(nlo[j], tr)
+            if nlo[j] <= nhi[j]:
+                dv = np.clip(x, nlo, nhi) - x
+                cb = max(lb, float(np.sqrt(dv @ dv)) * shrink)
+                if cb < sh.cut():
+                    seq += 1
+                    heapq.heappush(heap, (cb, seq, nlo, nhi, act))
+                else:
+                    sh.pruned = min(sh.pruned, cb)
+            if up[r]:  # the later children lie on the closed other side of this face
+                clo[j] = max(clo[j], tr)
+            else:
+                chi[j] = min(chi[j], tr)
+            if clo[j] > chi[j]:
+                break
 
 
 def _perp_norms(rows, N):
