@@ -269,3 +269,67 @@ def test_form_is_not_taken_for_other_kinds():
     assert not is_mixed((B0 & rot) - box - ball)  # a hyperplane not axis-aligned
     inf = np.full(n, np.inf)
     assert not is_mixed(pr.Box(-inf, inf) - box - ball)  # no bounded box hull
+
+
+# -- a box minus more boxes than one programme takes: the same branching, boxes only ---------
+
+def many_boxes(rng, n, m, unbounded=False):
+    lo, hi = -np.ones(n), np.ones(n)
+    if unbounded:
+        lo[0], hi[-1] = -np.inf, np.inf
+    B0 = pr.Box(lo, hi)
+    K, holes = families.remove_boxes(B0, rng, m, 0.15, (0.2, 0.6))
+    return K, B0, holes
+
+
+def grid_distance(K, B0, holes, x):
+    """min over the product grid {x_j, every face on axis j} of the members (oracle)."""
+    n = x.size
+    axes = []
+    for j in range(n):
+        v = {float(x[j])}
+        for b in [B0, *holes]:
+            for t in (b.lo[j], b.hi[j]):
+                if np.isfinite(t):
+                    v.add(float(t))
+        axes.append(sorted(v))
+    P = np.array(list(itertools.product(*axes)))
+    P = P[is_member(K, P, 0.0)]
+    return float(np.min(np.linalg.norm(P - x, axis=1))) if P.size else np.inf
+
+
+@pytest.mark.parametrize("seed,n,m", [(0, 2, 18), (1, 2, 30), (2, 3, 16), (3, 3, 22)])
+@pytest.mark.parametrize("unbounded", [False, True])
+def test_more_boxes_than_one_programme_against_grid(seed, n, m, unbounded):
+    rng = np.random.default_rng([seed, 3])
+    K, B0, holes = many_boxes(rng, n, m, unbounded)
+    for x in (rng.normal(size=n) * 0.01, np.zeros(n), rng.uniform(-0.3, 0.3, n)):
+        inside = sum(bool(np.all(x > h.lo) and np.all(x < h.hi)) for h in holes)
+        r = pr.project(fresh(K), x)
+        check(K, x, r)
+        assert is_member(K, r.x[None], 0.0)[0]  # on the faces exactly
+        assert close(r.distance, grid_distance(K, B0, holes, x)), inside
+
+
+@pytest.mark.parametrize("seed,n,m", [(4, 5, 20), (5, 6, 24), (6, 8, 18)])
+def test_more_boxes_than_one_programme_against_the_search(seed, n, m, monkeypatch):
+    rng = np.random.default_rng([seed, 4])
+    K, _, holes = many_boxes(rng, n, m)
+    x = rng.normal(size=n) * 0.01
+    assert sum(bool(np.all(x > h.lo) and np.all(x < h.hi)) for h in holes) > AS._BOXDP_MAX
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    ref = without_mixed(K, x, monkeypatch)
+    check(K, x, ref)
+    assert close(r.distance, ref.distance)
+
+
+def test_more_boxes_than_one_programme_against_scip():
+    rng = np.random.default_rng(61)
+    K, _, holes = many_boxes(rng, 4, 20)
+    x = rng.normal(size=4) * 0.01
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    _, d, st = scip_project(K, x, time_limit=60, gap=1e-8)
+    assert st in ("optimal", "gaplimit")
+    assert close(r.distance, d) or (st == "gaplimit" and r.distance <= d)

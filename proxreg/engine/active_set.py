@@ -1661,14 +1661,21 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
                 return
             except _Budget:
                 sh.floor, sh.pruned = floor, pruned
-        _run_mixed(pb, mixed, x, sh, member, backend, root_bound)
-        return
+        floor, pruned = sh.floor, sh.pruned
+        try:
+            _run_mixed(pb, mixed, x, sh, member, backend, root_bound)
+            return
+        except _Budget:  # no template of the balls: the searches below cover the member
+            sh.floor, sh.pruned = floor, pruned
     form = _boxdp_form(pb) if _BOXDP_MAX > 0 else None
     if form is not None:
         lb = _run_boxdp(pb, form, x, sh, member)
         if lb is None:
             return
-        root_bound = max(root_bound, lb)  # too many holes: the search, from the DP's bound
+        root_bound = max(root_bound, lb)  # too many holes: branch on them, from the DP's bound
+        if _MIXED_ON:
+            _run_mixed(pb, _boxdp_branching(pb, form), x, sh, member, backend, root_bound)
+            return
     k = _violated_ors(pb, x)
     if k < 0:
         _Search(pb, x, sh, member, backend).run(root_bound)
@@ -1854,6 +1861,7 @@ def _run_boxdp(pb, form, x, sh: _Shared, member: int):
 # -- boxes minus axis-aligned boxes and balls: branching on the boxes, the balls solved exactly ---
 
 _MIXED_DP_MAX = 10  # holes in a node's dynamic programme at most (its bound stays valid beyond)
+_BOXDP_NODE_MAX = 10  # ... of a box minus more boxes than one programme takes (_BOXDP_MAX)
 
 
 def _mixed_form(pb: Problem):
@@ -1904,10 +1912,10 @@ def _mixed_form(pb: Problem):
                     lo = np.maximum(lo, np.nextafter(pb.C[s] - pb.R[s], -np.inf))
                     hi = np.minimum(hi, np.nextafter(pb.C[s] + pb.R[s], np.inf))
             if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi):
-                tpl = _mixed_template(pb, lo, hi)
-                if tpl is not None:
-                    form = {"dp": (lo, hi, col, up, t, holes),
-                            "ors": np.asarray(ors, dtype=np.intp), "tpl": tpl}
+                form = {"dp": (lo, hi, col, up, t, holes),
+                        "ors": np.asarray(ors, dtype=np.intp), "tpl": False}
+    if form:
+        form["pb"] = pb
     pb.__dict__["_mixed"] = form
     return form or None
 
@@ -1944,6 +1952,10 @@ def _mixed_relaxation(form, qlo, qhi):
     """Move the template to the box ``[qlo, qhi]``: that box minus (and within) the balls."""
     import copy
 
+    if form["tpl"] is False:  # compiled at the first node that needs it
+        form["tpl"] = _mixed_template(form["pb"], form["dp"][0], form["dp"][1])
+    if form["tpl"] is None:
+        raise _Budget  # not the layout the nodes rely on: the searches take the member
     q, iu, cu, il, cl = form["tpl"]
     p = copy.copy(q)
     b = q.b.copy()
@@ -1956,7 +1968,7 @@ def _mixed_relaxation(form, qlo, qhi):
     return p
 
 
-def _mixed_dp(pb, form, x, qlo, qhi, act):
+def _mixed_dp(pb, form, x, qlo, qhi, act, cap=_MIXED_DP_MAX):
     """Solve the box programme over ``[qlo, qhi]`` minus the holes, by constraint generation.
 
     Returns ``(y, dist², vals, holes used)`` (``vals``: every formula value at ``y``; its bound is
@@ -1976,9 +1988,19 @@ def _mixed_dp(pb, form, x, qlo, qhi, act):
         y, d2 = res
         vals = pb.evaluate(pb.violations(y.reshape(1, -1)), all_nodes=True)[:, 0]
         new = [int(i) for i in np.flatnonzero(vals[ors] > 0.0) if i not in act]
-        if not new or len(act) + len(new) > _MIXED_DP_MAX:
+        room = cap - len(act)
+        if not new or room <= 0:
             return y, d2, vals, act
+        if len(new) > room:  # the deepest of them, up to the cap
+            new = sorted(new, key=lambda i: -vals[ors[i]])[:room]
         act = sorted(act + new)
+
+
+def _boxdp_branching(pb: Problem, form):
+    """:func:`_run_mixed`'s data for a box minus boxes only (:func:`_boxdp_form`'s kind)."""
+    nl = pb.n_atoms
+    ors = [pb.root] if pb.ops[-1] == 1 else [k for k in pb.kids[-1] if k >= nl]
+    return {"dp": form, "ors": np.asarray(ors, dtype=np.intp), "tpl": None}
 
 
 def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: float):
@@ -1995,13 +2017,16 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
     ``H``: child ``k`` is ``Q`` ∩ (beyond face ``k``) ∩ (the closed other sides of the faces
     before it), so the children are disjoint but for faces and every point of ``Q ∩ K`` is in
     one of them. A hole is split at most once on a path, so the tree is finite; its leaves'
-    bounds go into the ledger exactly as the search's do.
+    bounds go into the ledger exactly as the search's do. Without balls (a box minus more
+    boxes than one programme takes) the programme's answer, which lies in a hole it had no
+    room for, picks the hole to split.
     """
     lo, hi, col, up, t, holes = form["dp"]
     ors = form["ors"]
     n = x.size
     top = _Search(pb, x, sh, member, backend)  # the member's formula and tolerances
     tolv = top.tol
+    cap = _MIXED_DP_MAX if form["tpl"] is not None else _BOXDP_NODE_MAX
     heap = [(root_bound, 0, lo.copy(), hi.copy(), [])]
     seq = 0
     shrink = 1.0 - (n + 8) * 2.3e-16  # the rounding of the programme's sums
@@ -2012,7 +2037,7 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             return
         top._limits(bnd)
         sh.stats.closed_forms += 1
-        res = _mixed_dp(pb, form, x, qlo, qhi, act)
+        res = _mixed_dp(pb, form, x, qlo, qhi, act, cap)
         if res is None:
             continue  # no point of Q leaves the holes
         y, d2, vals, act = res
@@ -2028,26 +2053,29 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
                 sh.U, sh.y, sh.ymember = d, dv, member
                 sh.yabs = (sh.y, y)
             continue
-        # the balls over Q, exactly (within the gap), with the incumbent as cut-off
-        sub = _Shared(sh.opts, n)
-        sub.stats, sub.deadline, sub.U = sh.stats, sh.deadline, sh.U
-        try:
-            _Search(_mixed_relaxation(form, qlo, qhi), x, sub, member, backend).run(lb)
-        except _Stop:
-            sh.open_lb = min(bnd, heap[0][0] if heap else math.inf)
-            raise
-        sh.floor = min(sh.floor, sub.floor)
-        if sub.y is None:  # nothing in the relaxation beats the incumbent (minus the gap)
-            sh.pruned = min(sh.pruned, sub.pruned)
-            continue
-        lb = max(lb, min(sub.U, sub.floor, sub.pruned))
-        yc = sub.y
-        V = top._viol(yc.reshape(1, -1))
-        allv = pb.evaluate(V - tolv[:, None], all_nodes=True)[:, 0]
-        if allv[pb.root] <= 0.0:  # in K (the search's tolerances): the node's nearest point
-            top._offer(yc.reshape(1, -1), V)
-            sh.pruned = min(sh.pruned, lb)
-            continue
+        if form["tpl"] is None:  # boxes only: the answer lies in a hole it had no room for
+            yv, allv = y, vals
+        else:  # the balls over Q, exactly (within the gap), with the incumbent as cut-off
+            sub = _Shared(sh.opts, n)
+            sub.stats, sub.deadline, sub.U = sh.stats, sh.deadline, sh.U
+            try:
+                _Search(_mixed_relaxation(form, qlo, qhi), x, sub, member, backend).run(lb)
+            except _Stop:
+                sh.open_lb = min(bnd, heap[0][0] if heap else math.inf)
+                raise
+            sh.floor = min(sh.floor, sub.floor)
+            if sub.y is None:  # nothing in the relaxation beats the incumbent (minus the gap)
+                sh.pruned = min(sh.pruned, sub.pruned)
+                continue
+            lb = max(lb, min(sub.U, sub.floor, sub.pruned))
+            yc = sub.y
+            V = top._viol(yc.reshape(1, -1))
+            allv = pb.evaluate(V - tolv[:, None], all_nodes=True)[:, 0]
+            if allv[pb.root] <= 0.0:  # in K (the search's tolerances): the node's nearest point
+                top._offer(yc.reshape(1, -1), V)
+                sh.pruned = min(sh.pruned, lb)
+                continue
+            yv = yc + x
         inside = np.flatnonzero(allv[ors] > 0.0)
         if inside.size == 0:  # outside every hole yet not in K: leave it unresolved
             sh.floor = min(sh.floor, lb)
@@ -2055,7 +2083,6 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             continue
         i = int(inside[np.argmax(allv[ors[inside]])])
         rows = holes[i]
-        yv = yc + x
         gap = np.where(up[rows], yv[col[rows]] - t[rows], t[rows] - yv[col[rows]])
         clo, chi = qlo.copy(), qhi.copy()
         for r in rows[np.argsort(gap, kind="stable")]:
