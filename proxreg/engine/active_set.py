@@ -50,6 +50,12 @@ Two more make sphere nodes cheap:
   passes, and the rows of a level wait in the same heap as every other node, behind their
   smallest bound, so the order stays best-first.
 
+Two kinds of member are not searched over active sets at all: a box minus axis-aligned boxes is
+solved by a dynamic programme over the coordinates (:func:`_boxdp_solve`), and a box minus
+axis-aligned boxes *and* balls (or minus more boxes than one programme takes) by a branch and
+bound over axis-aligned boxes (:func:`_run_mixed`) whose nodes are bounded by that programme and
+by the active-set search over the node's box minus the balls alone.
+
 Only boundaries that come within the incumbent's distance of ``x`` and meet the box hull of
 ``P`` are ever looked at; a union at the root is split into its members, visited in the order of
 a vectorised lower bound and skipped once that bound reaches the incumbent. A backend failure
