@@ -22,7 +22,8 @@ import numpy as np
 
 from .result import ProjectionResult, Status
 
-__all__ = ["Frame", "frame_of", "scale_of", "default_tolerances"]
+__all__ = ["Frame", "frame_of", "scale_of", "default_tolerances", "membership_tol",
+           "membership_tols"]
 
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
@@ -310,6 +311,46 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
     return tol
+
+
+def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarray:
+    """Return :func:`membership_tol` of every row of ``P`` (``(m,)``), vectorised.
+
+    ``feas_tol`` ``None``: the set's default, ``1e-9·scale_of(K)`` (:func:`default_tolerances`),
+    so that :meth:`proxreg.Set.contains` with its default tolerance accepts every point a
+    projection with default options certified. A row with a non-finite coordinate gets
+    ``feas_tol`` alone (its floors would be infinite or NaN and accept anything).
+    """
+    if feas_tol is None:
+        feas_tol = default_tolerances(K)[0]
+    A = np.abs(P)
+    big = _max_reduce(A, axis=1) if P.shape[1] else np.zeros(P.shape[0])
+    fin = np.isfinite(big)
+    big = np.where(fin, big, 0.0)
+    tol = np.maximum(feas_tol, 4.0 * np.spacing(big))
+    quads = K.__dict__.get("_quadratic_leaves")
+    if quads is None:
+        from .sets.quadratic import Quadratic
+
+        quads = K.__dict__["_quadratic_leaves"] = tuple(
+            leaf for leaf in _leaves(K, []) if isinstance(leaf, Quadratic))
+    if quads:
+        Af = np.where(fin[:, None], A, 0.0)
+        Pf = np.where(fin[:, None], P, 0.0)
+        with np.errstate(all="ignore"):
+            for leaf in quads:
+                Q, q = leaf.Q, leaf.q
+                mag = (np.einsum("ij,ij->i", Af @ np.abs(Q), Af) + Af @ np.abs(q)
+                       + abs(float(leaf.c)))
+                g = np.sqrt(_add_rows(np.square(2.0 * (Pf @ Q) + q)))
+                fl = np.where((g > 0) & np.isfinite(mag), 4.0 * _EPS * mag / np.where(
+                    g > 0, g, 1.0), 0.0)
+                tol = np.maximum(tol, np.where(fin, fl, 0.0))
+    return tol
+
+
+def _add_rows(A: np.ndarray) -> np.ndarray:
+    return np.add.reduce(A, axis=1)
 
 
 def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):

@@ -98,7 +98,8 @@ def _check_bounds(bounds: Any) -> tuple[tuple[float, float], tuple[float, float]
 
 def grid_membership(K: Set, *, bounds: Any = None, resolution: int = 400,
                     slice_at: Any = None, dims: Any = (0, 1),
-                    tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                    tol: float | None = None,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Evaluate ``K`` on a ``resolution × resolution`` grid of a 2-D slice.
 
     Parameters are those of :func:`plot_set`.
@@ -131,13 +132,14 @@ def grid_membership(K: Set, *, bounds: Any = None, resolution: int = 400,
     P = np.tile(base, (X.size, 1))
     P[:, i], P[:, j] = X.ravel(), Y.ravel()
     viol = K.violation(P).reshape(X.shape)
-    return xs, ys, viol <= tol, viol
+    inside = K.contains(P, tol=tol).reshape(X.shape)  # the same rule as K.contains
+    return xs, ys, inside, viol
 
 
 def plot_set(K: Set, ax: Any = None, *, bounds: Any = None, resolution: int = 400,
              slice_at: Any = None, dims: Any = (0, 1), color: Any = "C0", alpha: float = 0.35,
              edgecolor: Any = None, linewidth: float = 1.5, label: str | None = None,
-             tol: float = 1e-9) -> Any:
+             tol: float | None = None) -> Any:
     """Draw a 2-D set, or a 2-D slice of a higher-dimensional one.
 
     Parameters
@@ -165,8 +167,9 @@ def plot_set(K: Set, ax: Any = None, *, bounds: Any = None, resolution: int = 40
         Boundary width in points.
     label : str, optional
         Legend entry for the set (picked up by a later ``ax.legend()``).
-    tol : float
-        Membership tolerance passed to ``K.contains``.
+    tol : float, optional
+        Membership tolerance passed to ``K.contains`` (default: its default, ``1e-9`` times
+        the set's scale).
 
     Returns
     -------

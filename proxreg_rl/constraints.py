@@ -47,7 +47,9 @@ __all__ = [
 #: Valid names for the learners' ``projection`` option.
 PROJECTIONS = ("exact", "decomposition")
 
-#: Membership tolerance used throughout (proxreg's default).
+#: Membership tolerance coefficient (proxreg's default): a :class:`PaperConstraint`'s
+#: membership tests allow ``TOL * proxreg.scale_of(constraint.set)`` by default, the tolerance
+#: its projections are certified with (:attr:`PaperConstraint.tol`).
 TOL = 1e-9
 
 
@@ -216,8 +218,9 @@ class PaperConstraint:
     -----
     ``K = {||theta||^2 >= k} & {theta_1^2+..+theta_{n-1}^2 <= k} & {theta_n >= -sqrt k}``;
     ``convex_part`` is ``C`` (the last two), ``nonconvex`` the first.  Membership tests here
-    are closed-form and vectorised with the tolerance of :meth:`proxreg.Set.contains`
-    (``1e-9``, as a distance); they agree with ``self.set.contains``.
+    are closed-form and vectorised with the default tolerance of :meth:`proxreg.Set.contains`
+    (:attr:`tol`: ``1e-9`` times the set's scale, as a distance, the tolerance a default
+    :func:`proxreg.project` certifies with); they agree with ``self.set.contains``.
 
     """
 
@@ -240,18 +243,25 @@ class PaperConstraint:
         return _convex_part(self.dim, self.k)
 
     # -- membership ---------------------------------------------------------------------
-    def violates_nonconvex(self, theta: Any, tol: float = TOL) -> np.ndarray:
+    @functools.cached_property
+    def tol(self) -> float:
+        """The default membership tolerance: ``TOL * proxreg.scale_of(self.set)``."""
+        return TOL * proxreg.scale_of(self.set)
+
+    def violates_nonconvex(self, theta: Any, tol: float | None = None) -> np.ndarray:
         """Whether rows violate the non-convex constraint ``||theta|| >= sqrt(k)``."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        tol = self.tol if tol is None else tol
         return np.linalg.norm(theta, axis=1) < np.sqrt(self.k) - tol
 
-    def in_convex_part(self, theta: Any, tol: float = TOL) -> np.ndarray:
+    def in_convex_part(self, theta: Any, tol: float | None = None) -> np.ndarray:
         """Whether rows lie in the convex part ``C`` (up to ``tol`` as a distance)."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        tol = self.tol if tol is None else tol
         head = np.linalg.norm(theta[:, :-1], axis=1)
         return (head <= np.sqrt(self.k) + tol) & (theta[:, -1] >= -np.sqrt(self.k) - tol)
 
-    def contains(self, theta: Any, tol: float = TOL) -> np.ndarray:
+    def contains(self, theta: Any, tol: float | None = None) -> np.ndarray:
         """Whether rows lie in ``K``; ``(m,)`` bool for ``(m, n)`` input."""
         return self.in_convex_part(theta, tol) & ~self.violates_nonconvex(theta, tol)
 

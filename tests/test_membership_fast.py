@@ -175,7 +175,10 @@ def test_compiled_violation_matches_the_definition(case):
         band = _band(y, ref)
         assert abs(v - ref) <= band, (v, ref)
         if abs(ref - TOL) > band:  # away from the rounding: membership is exact
-            assert bool(K.contains(y)) == (ref <= TOL)
+            assert bool(K.contains(y, tol=TOL)) == (ref <= TOL)  # a tolerance passed: absolute
+        tol = TOL * pr.scale_of(K)  # the default: 1e-9 of the set's scale
+        if abs(ref - tol) > band:
+            assert bool(K.contains(y)) == (ref <= tol)
 
 
 @given(tree_and_points())

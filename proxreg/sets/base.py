@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from functools import cached_property
 from typing import TYPE_CHECKING
 
@@ -16,7 +17,21 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Set", "ConvexSet", "DEFAULT_TOL"]
 
 DEFAULT_TOL = 1e-9
-"""Default membership tolerance: a constraint may be violated by this much (in distance units)."""
+"""The default membership tolerance relative to the set's size: :meth:`Set.contains` without
+``tol`` allows a violation of ``DEFAULT_TOL·scale_of(K)`` (in distance units), as a projection
+with default options certifies (the same coefficient as ``DEFAULTS["feas_tol"]``)."""
+
+
+def _membership_tol_arg(tol) -> float:
+    """Return a tolerance passed to :meth:`Set.contains` as a float (a typed error otherwise)."""
+    from ..errors import OptionError
+
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real):
+        raise OptionError(f"`tol` must be a real number (a distance) or None, got {tol!r}")
+    t = float(tol)
+    if t != t:
+        raise OptionError("`tol` must not be NaN")
+    return t
 
 
 class Set:
@@ -42,23 +57,44 @@ class Set:
         object.__delattr__(self, name)
 
     # -- membership -------------------------------------------------------------------------
-    def contains(self, points, tol: float = DEFAULT_TOL):
+    def contains(self, points, tol: float | None = None):
         """Whether ``points`` lie in the set, up to a violation of ``tol``.
 
         Parameters
         ----------
         points : array_like, shape (n,) or (m, n)
             One point or a batch of points.
-        tol : float
-            Allowed constraint violation, measured approximately as a distance.
+        tol : float, optional
+            Allowed constraint violation, measured approximately as a distance (see
+            :meth:`violation`), absolute: in your coordinates. Not given (or ``None``): the
+            tolerance :func:`proxreg.project` certifies with by default, ``1e-9·s`` with the
+            set's scale ``s`` (:func:`proxreg.scale_of`, the power of two nearest its size; 1 for
+            a set of half-spaces or polytopes only), floored, as that certificate is, at
+            4 ulp of the point's largest coordinate and at a
+            :class:`~proxreg.Quadratic` leaf's evaluation error there. So every answer a
+            default projection certifies is ``contains`` with the default, at every scale.
 
         Returns
         -------
         bool or numpy.ndarray of bool
             A bool for one point, an ``(m,)`` array for a batch.
+
+        Examples
+        --------
+        >>> import proxreg
+        >>> K = proxreg.Ball([0.0, 0.0], 1000.0)      # scale 1024: tolerance 1.024e-6
+        >>> K.contains([1000.0 + 5e-7, 0.0]), K.contains([1000.0 + 5e-7, 0.0], tol=1e-9)
+        (True, False)
         """
         P, single = as_points(points, self.dim)
-        inside = self.violation(P) <= tol
+        v = self._violation(P)
+        if tol is None:
+            from .._frame import membership_tols
+
+            t = membership_tols(self, P)
+        else:
+            t = _membership_tol_arg(tol)
+        inside = v <= t
         return bool(inside[0]) if single else inside
 
     def violation(self, points) -> np.ndarray:
