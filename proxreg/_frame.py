@@ -263,6 +263,9 @@ def frame_of(K) -> Frame | None:
                 Kf = _map(K, o, s)
                 if Kf is not None:
                     fr = Frame(o, s, Kf)
+                    if "_active_compiled" in cache:  # compiled already: mapped, not again
+                        cp = cache["_active_compiled"]
+                        Kf.__dict__["_active_compiled"] = None if cp is None else cp.mapped(o, s)
     except (ArithmeticError, ValueError):  # a set that cannot be rewritten keeps its frame
         fr = None
     cache["_frame_cache"] = fr

@@ -288,8 +288,7 @@ def _count(s: Set) -> float:
         if isinstance(c, ConvexSet):
             return 1.0
         if isinstance(c, Complement):
-            kind, parts = c.parts
-            return 1.0 if kind == "reverse" else float(len(parts))
+            return float(c.part_count())  # without building a polyhedron's half-spaces
         raise NotRepresentableError(f"cannot normalise a {type(c).__name__}")
 
     def node(c, vals) -> float:

@@ -235,12 +235,19 @@ class _Search:
         return c
 
     def _gsplit(self):
-        """Return ``[G⁺ G⁻]`` (positive and negative parts, for box extrema) and ``|G|``."""
+        """Return ``([G⁺ G⁻],)``: positive and negative parts, for box extrema.
+
+        Written in place into one array (no temporaries of ``G``'s size: a set of 40 000 rows
+        in 50-D allocated 96 MB here, most of its first call's set-up).
+        """
         c = self._opt_cache.get("gsplit")
         if c is None:
-            G = self.pb.lsgn[:, None] * self.pb.A  # = self.Gall: independent of x
-            c = self._opt_cache["gsplit"] = (
-                np.hstack([np.maximum(G, 0.0), np.minimum(G, 0.0)]), np.abs(G))
+            G = self.Gall  # = lsgn·A: independent of x
+            n = G.shape[1]
+            GG = np.empty((G.shape[0], 2 * n))
+            np.maximum(G, 0.0, out=GG[:, :n])
+            np.minimum(G, 0.0, out=GG[:, n:])
+            c = self._opt_cache["gsplit"] = (GG,)
         return c
 
     def _options_flat(self, v):
@@ -323,7 +330,7 @@ class _Search:
             c = iD @ G[R]
             d = float(h[R] @ iD) + (len(reps) - 1)
             nc = float(np.sqrt(c @ c))
-            if nc <= 1e-12 * float((iD @ self._gsplit()[1][R]).sum()):
+            if nc <= 1e-12 * float((iD @ np.abs(G[R])).sum()):
                 continue
             # loosened by the rounding of the sums (relative to their terms' magnitudes)
             mag = float(np.abs(h[R]) @ iD) + len(reps)

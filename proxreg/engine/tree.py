@@ -127,10 +127,18 @@ def _leaf_expr(leaf, neg: bool, path: str):
     return ("atom", OUT, c, r, "~" + path) if neg else ("atom", IN, c, r, path)
 
 
+_EYE: dict = {}
+
+
 def _unit(n, i):
-    e = np.zeros(n)
-    e[i] = 1.0
-    return e
+    """Return the ``i``-th unit vector of R^n: a read-only row of a cached identity."""
+    eye = _EYE.get(n)
+    if eye is None:
+        eye = np.eye(n)
+        eye.setflags(write=False)
+        if len(_EYE) < 64:
+            _EYE[n] = eye
+    return eye[i]
 
 
 def _expr(s, path: str):
@@ -320,6 +328,29 @@ class Compiled:
             self.root = vidx(top)
         self._problems: dict = {}
 
+    _STRUCTURE = ("distributed", "dim", "op", "kids", "ranges", "root", "mh", "ms", "n_atoms",
+                  "A", "lsgn", "ssgn", "paths")
+    """What :meth:`mapped` shares: everything but the offsets and spheres (and no caches)."""
+
+    def mapped(self, o: np.ndarray, s: float) -> Compiled:
+        """Return the compiled tree of ``(K - o)/s`` (``s > 0``), from this one's arrays.
+
+        The same formula and atoms (a hyperplane keeps its unit normal): ``b' = (b - A·o)/s``,
+        ``C' = (C - o)/s``, ``R' = R/s``; the structure is shared (it is never modified), the
+        problems and their caches are not. Linear in the atoms, and no Python work per atom:
+        a frame reuses the tree compiled in the user's coordinates instead of compiling its
+        rewritten set again (and the other way round, with ``(-o/s, 1/s)``).
+        """
+        new = object.__new__(Compiled)
+        d = new.__dict__
+        for k in self._STRUCTURE:
+            d[k] = self.__dict__[k]
+        d["b"] = (self.b - self.A @ o) / s if np.any(o) else self.b / s
+        d["C"] = (self.C - o) / s
+        d["R"] = self.R / s
+        d["_problems"] = {}
+        return new
+
     @property
     def constant(self):
         """``"true"`` (the whole space), ``"false"`` (empty) or ``None``."""
@@ -451,12 +482,7 @@ class Problem:
         self.hull_empty = bool(np.any(lo > hi))
         usable = np.ones(self.n_atoms, dtype=bool)
         if np.isfinite(lo).any() or np.isfinite(hi).any():
-            A = self.A
-            # range of a·y over the box (inf * 0 terms are 0)
-            with np.errstate(invalid="ignore"):
-                tlo = np.where(A > 0, A * lo, np.where(A < 0, A * hi, 0.0))
-                thi = np.where(A > 0, A * hi, np.where(A < 0, A * lo, 0.0))
-            amin, amax = tlo.sum(axis=1), thi.sum(axis=1)
+            amin, amax = _row_ranges(self.A, lo, hi)
             tol = 1e-9 * (1.0 + np.abs(self.b))
             usable[:self.mh] = (amin <= self.b + tol) & (amax >= self.b - tol)
             C, R = self.C, self.R
@@ -512,14 +538,52 @@ class Problem:
         return self.evaluate(self.violations(Y))
 
 
+def _row_ranges(A: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Return ``(min, max)`` of ``A[r]·y`` over the box ``[lo, hi]`` for every row (``inf·0 = 0``).
+
+    ``A·mid ∓ |A|·half`` over the finite coordinates (two products, one temporary of ``A``'s
+    size: linear in the rows), plus the unbounded coordinates' infinite contributions from the
+    signs of their columns only.
+    """
+    fin = np.isfinite(lo) & np.isfinite(hi)
+    if fin.all():
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        c, w = A @ mid, np.abs(A) @ half
+        return c - w, c + w
+    F = np.flatnonzero(fin)
+    Af = A[:, F]
+    mid, half = 0.5 * (lo[F] + hi[F]), 0.5 * (hi[F] - lo[F])
+    c, w = Af @ mid, np.abs(Af) @ half
+    amin, amax = c - w, c + w
+    for j in np.flatnonzero(~fin):  # a coordinate with an infinite bound: its column's signs
+        a = A[:, j]
+        pos, neg = a > 0, a < 0
+        # a_j·y_j over [lo_j, hi_j]: [a·lo, a·hi] for a > 0, [a·hi, a·lo] for a < 0, 0 for a = 0
+        with np.errstate(invalid="ignore"):
+            tlo = np.where(pos, a * lo[j], np.where(neg, a * hi[j], 0.0))
+            thi = np.where(pos, a * hi[j], np.where(neg, a * lo[j], 0.0))
+        amin, amax = amin + tlo, amax + thi
+    return amin, amax
+
+
 def compile_set(K) -> Compiled | None:
-    """Compile ``K`` (cached on the set); ``None`` when a leaf is outside the domain."""
+    """Compile ``K`` (cached on the set); ``None`` when a leaf is outside the domain.
+
+    A set whose frame (``proxreg._frame.frame_of``) already holds a compiled tree gets that
+    tree mapped back to the user's coordinates (:meth:`Compiled.mapped`) instead of a second
+    compilation; ``frame_of`` does the converse.
+    """
     d = K.__dict__
     if "_active_compiled" in d:
         return d["_active_compiled"]
-    try:
-        cp = Compiled(K)
-    except NotInDomain:
-        cp = None
+    fr = d.get("_frame_cache")
+    if fr is not None and "_active_compiled" in fr.K.__dict__:
+        cpf = fr.K.__dict__["_active_compiled"]
+        cp = None if cpf is None else cpf.mapped(-fr.o / fr.s, 1.0 / fr.s)
+    else:
+        try:
+            cp = Compiled(K)
+        except NotInDomain:
+            cp = None
     d["_active_compiled"] = cp
     return cp

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ..errors import DimensionError, InvalidSetError
@@ -160,6 +162,21 @@ def _tree_repr(K):
                 + ", ".join(vals) + ")")
 
 
+_LAZY: tuple = ()
+
+
+def _lazy_parts() -> tuple:
+    """Leaf types whose complement is always a union of half-spaces (:attr:`Complement.parts`)."""
+    global _LAZY
+    if not _LAZY:
+        from .box import Box
+        from .halfspace import Halfspace
+        from .polytope import Polytope
+
+        _LAZY = (Box, Halfspace, Polytope)
+    return _LAZY
+
+
 class Complement(Set):
     r"""The closure of the complement of a convex leaf: ``cl(R^n \ C)``.
 
@@ -180,7 +197,40 @@ class Complement(Set):
             )
         self.set = set
         self.dim = set.dim
-        self.parts = set.complement_parts()
+        if type(set) not in _lazy_parts():
+            self.parts = set.complement_parts()  # NotRepresentableError here, at construction
+
+    @cached_property
+    def parts(self):
+        """``set.complement_parts()``, kept.
+
+        Computed on first use for boxes, half-spaces and polytopes (always a union of
+        half-spaces: a box minus 1 000 boxes in 50-D would build 100 000 half-space objects
+        that only the general engine's normal form reads).
+        """
+        return self.set.complement_parts()
+
+    def part_count(self) -> int:
+        """``len(self.parts[1])`` (1 for a reverse-convex part), without building the parts.
+
+        A box counts its finite bounds, a half-space 1, a polytope its rows (what
+        ``complement_parts`` returns); other leaves count the parts they were built with.
+        """
+        d = self.__dict__
+        if "parts" not in d:
+            from .box import Box
+            from .halfspace import Halfspace
+            from .polytope import Polytope
+
+            leaf, t = self.set, type(self.set)
+            if t is Box:
+                return int(np.isfinite(leaf.lo).sum() + np.isfinite(leaf.hi).sum())
+            if t is Halfspace:
+                return 1
+            if t is Polytope:
+                return int(leaf.A.shape[0])
+        kind, parts = self.parts
+        return 1 if kind == "reverse" else len(parts)
 
     def _violation(self, P):
         return -self.set._violation(P)
