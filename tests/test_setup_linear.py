@@ -86,6 +86,8 @@ def test_mapped_is_the_compiled_frame_set(o, s):
 
 
 def test_a_compiled_set_and_its_frame_share_one_compilation(monkeypatch):
+    """The user's set and its frame's rewritten set: one :class:`Compiled` between them (the
+    engine may compile sets of its own, e.g. parts of a tree; those are not counted)."""
     rng = np.random.default_rng(2)
     made = []
     init = tree.Compiled.__init__
@@ -94,30 +96,31 @@ def test_a_compiled_set_and_its_frame_share_one_compilation(monkeypatch):
         made.append(K)
         init(self, K)
 
+    def copies(*sets):
+        return sum(any(m is s for s in sets) for m in made)
+
     monkeypatch.setattr(tree.Compiled, "__init__", counting)
     for K0 in _trees(rng)[:2]:
         # scaled by 1e3 and moved far: a frame (scale 4096, centred), the point outside
         K = pr.from_dict(K0.to_dict())
-        Km = _moved(K, 1e3, 1e5)
         x = 1e5 + 1e3 * np.array([10.0, 0.0, 0.0])
         fresh = pr.project(_moved(K, 1e3, 1e5), x)
-        made.clear()
+        Km = _moved(K, 1e3, 1e5)
         cp = tree.compile_set(Km)  # the user's coordinates first
-        assert len(made) == 1
         fr = frame_of(Km)
         assert fr is not None and fr.centred and fr.K.__dict__["_active_compiled"] is not None
         r = pr.project(Km, x)
-        assert len(made) == 1, "the frame compiled its set again"
+        assert copies(Km, fr.K) == 1, "the frame compiled its set again"
         assert r.status is fresh.status is pr.Status.OPTIMAL
         assert r.distance == pytest.approx(fresh.distance, rel=1e-12, abs=1e-9)
         assert r.nodes == fresh.nodes
         # the other way round: the frame first, then the user's coordinates
         Kn = _moved(K, 1e3, 1e5)
-        made.clear()
         pr.project(Kn, x)
-        assert len(made) == 1
+        frn = frame_of(Kn)
+        assert copies(Kn, frn.K) == 1
         cpn = tree.compile_set(Kn)
-        assert len(made) == 1
+        assert copies(Kn, frn.K) == 1
         assert _struct(cpn) == _struct(cp) and np.array_equal(cpn.A, cp.A)
         assert np.allclose(cpn.b, cp.b, rtol=1e-13, atol=1e-9)
         assert np.allclose(cpn.C, cp.C, rtol=1e-13, atol=1e-9)
