@@ -17,7 +17,7 @@ import proxreg as pr
 from proxreg.engine.incumbents import exclusion_ball, polish_kkt
 from proxreg.engine.options import validate_options
 from proxreg.engine.oracle import Metric
-from proxreg.engine.search import Search
+from proxreg.engine.search import Node, Search
 
 
 def _answer(seed, n, k, metric=None):
@@ -230,3 +230,85 @@ def test_exclusion_ball_at_a_corner_of_linear_faces_is_finite_and_holds():
     _, d, st = scip_project(K, x, time_limit=30)
     assert r.status is pr.Status.OPTIMAL and st == "optimal"
     assert abs(r.distance - d) <= 1e-7 * d
+
+
+def _ties_piece(seed):
+    """``benchmarks/families.ellipsoid_ties`` drawn as ``benchmarks``' fresh-instance scripts
+    draw it (the dimension first), its piece and point."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from families import ellipsoid_ties
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    K, x = ellipsoid_ties(rng, n)
+    (piece,) = K.pieces
+    return K, x, piece
+
+
+@pytest.mark.parametrize("seed,rotated", [(5009, False), (5002, True), (5000, True),
+                                          (5004, False)])
+def test_ball_rows_keep_every_point_of_the_node_outside_the_ball(seed, rotated):
+    """The secant row that leaves an exclusion ball out of a node's relaxation.
+
+    Sampled points of the node's box (in the rotated frame's coordinates ``u = Rᵀy`` when
+    the piece has one) that lie outside the ball satisfy every row; some points inside the
+    ball do not (the row cuts); the ball's part of the node is settled in the ledger with
+    the ball's bound.
+    """
+    K, x, piece = _ties_piece(seed)
+    n = x.size
+    S = Search((piece,), x, validate_options(n))
+    rng = np.random.default_rng(seed)
+    if rotated:
+        R, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        S._rot[0] = S._rotation_data(0, R, np.arange(n) < 1, np.zeros(2))
+    else:
+        R = np.eye(n)
+        S._rot[0] = None
+    S.incumbent.d = 0.5
+    rho = 0.1
+    c = rng.uniform(-0.5, 0.5, n)
+    q = 0.5 * 0.5 ** 2  # the ball's bound: the incumbent's distance
+    S._balls = [(0, c, rho, q)]
+    cu = R.T @ c
+    checked = cut = 0
+    for _ in range(20):
+        # a box of u overlapping the ball, without its centre or with it
+        lo = cu + rng.uniform(-2.0, 0.5, n) * rho
+        hi = lo + rng.uniform(0.3, 3.0, n) * rho
+        gap = np.clip(cu, lo, hi) - cu
+        out = S._balls_in_node(0, Node(0.3, 0, 0, None, 1), (lo, hi))
+        if float(gap @ gap) >= rho * rho:
+            assert out is None  # the box misses the ball
+            continue
+        G, h = out
+        U = lo + rng.uniform(size=(4000, n)) * (hi - lo)
+        Y = U @ R.T
+        outside = np.linalg.norm(U - cu, axis=1) >= rho
+        assert np.all(Y[outside] @ G.T <= h + 1e-12)
+        checked += int(outside.sum())
+        cut += int(np.any(Y[~outside] @ G.T > h + 1e-12))
+    assert checked > 1000 and cut > 0
+    assert S.ledger.settled <= 0.5
+
+
+@pytest.mark.parametrize("seed", [5009, 5013])
+def test_a_tie_found_by_the_probe_gets_a_ball_at_each_answer_and_agrees_with_scip(seed):
+    """Mirror-image holes of ``ellipsoid_ties``: the second answer is found by a tie probe
+    (the inner approximation from a node's Lagrangian minimiser, then Newton on the KKT
+    system), both answers get a ball, and the certified distance is SCIP's."""
+    K, x, piece = _ties_piece(seed)
+    S = Search((piece,), x, validate_options(x.size))
+    r = S.run()
+    assert r.status is pr.Status.OPTIMAL
+    assert S.tie_probes >= 1
+    centres = [b[1] for b in S._balls]
+    assert any(np.allclose(c, r.x, atol=1e-7) for c in centres)
+    assert any(np.allclose(c, -r.x, atol=1e-7) for c in centres)
+    _, d, st = scip_project(K, x, time_limit=60, gap=1e-7)
+    assert st in ("optimal", "gaplimit"), st
+    assert abs(r.distance - d) <= 1e-6 * d
+    assert r.lower_bound <= d * (1 + 1e-8)

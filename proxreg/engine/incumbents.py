@@ -121,7 +121,7 @@ class InnerApproximation:
         self.incumbent = incumbent
 
     def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None,
-            deadline: float | None = None) -> None:
+            deadline: float | None = None):
         """Inner convex approximation: linearise each reverse constraint, solve, repeat.
 
         Each solve gives a feasible point (the linearised half-spaces lie inside the reverse
@@ -129,32 +129,36 @@ class InnerApproximation:
         solves or when a round gains less than 1e-10 relative, and when it is heading for a
         point no better than the incumbent. ``rows = (G, h)``: extra rows kept in every solve
         (a node's chosen faces). ``deadline``: a ``time.perf_counter()`` value after which no
-        further round starts (the projection's time limit).
+        further round starts (the projection's time limit). Returns the last point found (a
+        feasible point of the piece, or ``None``).
         """
         piece = self.pieces[k]
         y = y0
+        last = None
         d_prev = math.inf
         for it in range(rounds):
             if deadline is not None and time.perf_counter() > deadline:
-                return
+                return last
             Gl, hl = linearised_rows(piece, y)
             if Gl is None:
-                return
+                return last
             if rows is not None and rows[0].shape[0]:
                 Gl, hl = np.vstack([rows[0], Gl]), np.concatenate([rows[1], hl])
             if Gl.shape[0] == 0:
-                return
+                return last
             res = self.convex.solve(k, Gl, hl, certify=False)
             if res.status != "ok" or res.y is None:
-                return
+                return last
             self.incumbent.offer(k, res.y)
+            last = res.y
             d = self.metric.dist(res.y)
             if d >= d_prev * (1.0 - 1e-10):
-                return  # converged
+                return last  # converged
             if it >= 2 and d > self.incumbent.d * (1.0 + 1e-3):
-                return  # a worse local solution: not worth more rounds
+                return last  # a worse local solution: not worth more rounds
             d_prev = d
             y = res.y
+        return last
 
     def probe(self, k: int) -> None:
         """No incumbent yet: try boundary points of each reverse constraint along its axes."""

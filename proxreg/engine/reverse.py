@@ -27,6 +27,24 @@ SDP_DEPTH, SDP_MAX, SDP_MISSES = 0, 16, 3  # nodes this shallow ask the Shor SDP
 # the root only until SDP_MISSES calls in a row failed to close 5 % of the gap
 
 
+_LAPACK: tuple = ()
+
+
+def _lapack():
+    """LAPACK's ``dsyevd``, ``dpotrf``, ``dtrtri`` (SciPy's wrappers, imported on first use).
+
+    On the small matrices of a node (n <= 8) ``numpy.linalg``'s checks and error-state
+    context cost 3–10 times the factorisation itself. These return an ``info`` code instead
+    of raising: the callers treat ``info != 0`` as a failed decomposition (no bound).
+    """
+    global _LAPACK
+    if not _LAPACK:
+        from scipy.linalg import lapack
+
+        _LAPACK = (lapack.dsyevd, lapack.dpotrf, lapack.dtrtri)
+    return _LAPACK
+
+
 STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
 # made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
 
@@ -215,10 +233,11 @@ class ReverseBounds:
         H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
         stack = (neg, Qs[nz], qs[nz], cs[nz])
         self.last_beta = 0.0
+        syevd = _lapack()[0]
         if frame is None:
-            w, V = np.linalg.eigh(0.5 * (H + H.T))
-            if w[0] <= 1e-8 * w[-1]:
-                return None  # (nearly) singular or indefinite: no useful bound
+            w, V, info = syevd(0.5 * (H + H.T), lower=1)
+            if info != 0 or not w[0] > 1e-8 * w[-1]:
+                return None  # (nearly) singular or indefinite, or failed: no useful bound
             Hinv = (V / w) @ V.T
         else:
             R, lo, hi, axes = frame
@@ -238,9 +257,9 @@ class ReverseBounds:
                          np.concatenate([Qs[nz], Qb]),
                          np.concatenate([qs[nz], -(lo[N] + hi[N])[:, None] * Rn.T]),
                          np.concatenate([cs[nz], lo[N] * hi[N]]))
-            w, V = np.linalg.eigh(Hu)  # the eigenvalues of H, in the frame
-            if w[0] <= 1e-8 * w[-1]:
-                return None  # (nearly) singular: no useful bound
+            w, V, info = syevd(Hu, lower=1)  # the eigenvalues of H, in the frame
+            if info != 0 or not w[0] > 1e-8 * w[-1]:
+                return None  # (nearly) singular, or failed: no useful bound
             RV = R @ V
             Hinv = (RV / w) @ RV.T
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) (- Σ β_i s_i(y)), kept by its parts
@@ -267,19 +286,31 @@ class ReverseBounds:
         """
         if N.size == 0:
             return 0.0
+        syevd, potrf, trtri = _lapack()
         S = Hu[iNN]
         if T.size:
-            try:
-                Lc = np.linalg.cholesky(Hu[iTT])
-            except np.linalg.LinAlgError:
+            Lc, info = potrf(Hu[iTT], lower=1)
+            if info != 0:
+                return None  # Hu[T, T] not definite
+            # L⁻¹ (a triangular inverse, BLAS-2 inside) times the block: a triangular solve
+            # with several right-hand sides goes through BLAS-3 (dtrsm), which costs
+            # milliseconds on these tiny blocks when the cores are busy
+            Li, info = trtri(Lc, lower=1)
+            if info != 0:
                 return None
-            B = np.linalg.solve(Lc, Hu[iTN])
+            B = Li @ Hu[iTN]
             S = S - B.T @ B
-        lam = float(S[0, 0]) if N.size == 1 else float(np.linalg.eigvalsh(S)[0])
+        if N.size == 1:
+            lam = float(S[0, 0])
+        else:
+            ws, _, info = syevd(S, compute_v=0, lower=1)
+            if info != 0:
+                return None
+            lam = float(ws[0])
         top = float(np.abs(np.diag(Hu)).max())
         if lam >= 1e-6 * top:
             return 0.0  # definite along N already
-        if not (np.all(np.isfinite(lo[N])) and np.all(np.isfinite(hi[N]))):
+        if not (math.isfinite(lam) and math.isfinite(float(lo[N].sum() + hi[N].sum()))):
             return None
         return 0.5 * (1.1 * (-lam) + 1e-6 * top)
 

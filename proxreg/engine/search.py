@@ -60,6 +60,9 @@ CCP_STARTS = 16  # root starts of the inner approximation: the nearest boundary 
 OFFER_MAX = 64  # root boundary points tried as incumbents (nearest first)
 BALL_SPLIT_MAX_DIM = 8  # a box is split around an exclusion ball (2n slabs) up to this dimension
 YBRANCH_MIN = 1  # live reverse constraints from which a node branches on its box of y
+TIE_GAP, TIE_ROUNDS, TIE_MISSES = 1e-3, 6, 3  # a node this close to the incumbent searches
+# for a tie (TIE_ROUNDS of the inner approximation), until TIE_MISSES probes in a row found none
+NODE_BALLS = 2  # exclusion balls a node's relaxation may leave out (_balls_in_node)
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
 
@@ -136,6 +139,8 @@ class Search:
         self.ledger = Ledger()
         self.nodes = 0
         self.excluded = 0  # nodes closed by an exclusion ball
+        self.tie_probes = 0
+        self._tie_misses = 0
         self._frame_cache: dict = {}
         self._rot: dict = {}  # piece -> rotation of its spatial branching (or None)
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
@@ -244,7 +249,7 @@ class Search:
             ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
         n = self.n
         ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
-        if np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi)):
+        if _finite(ylo, yhi):
             ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
             uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
             pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
@@ -254,7 +259,7 @@ class Search:
             uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
         if len(boxes) > 2:
             ulo, uhi = np.maximum(ulo, boxes[2]), np.minimum(uhi, boxes[3])
-        if not (np.all(np.isfinite(ulo)) and np.all(np.isfinite(uhi))):
+        if not _finite(ulo, uhi):
             return Zlo, Zhi, None
         zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
         zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
@@ -295,14 +300,14 @@ class Search:
         for _ in range(1 if len(boxes) > 2 else 2):
             if len(boxes) == 2:
                 ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
-            if not (np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi))):
+            if not _finite(ylo, yhi):
                 break
             zl = fr["Lp"] @ ylo + fr["Ln"] @ yhi + fr["l"]
             zh = fr["Lp"] @ yhi + fr["Ln"] @ ylo + fr["l"]
             pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
             Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
             Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
-        ybox = (ylo, yhi) if np.all(np.isfinite(ylo)) and np.all(np.isfinite(yhi)) else None
+        ybox = (ylo, yhi) if _finite(ylo, yhi) else None
         return Zlo, Zhi, ybox
 
     def _g_bounds(self, k: int, ybox):
@@ -345,7 +350,7 @@ class Search:
         pure = fr["pure"]
         margin = 1e-12 * (np.abs(c0) + mx)
         inactive = pure & (mn + c0 >= margin)
-        empty = bool(np.any(pure & (mx + c0 < -margin)))
+        empty = bool((pure & (mx + c0 < -margin)).any())
         return ~inactive, empty
 
     # -- the search --------------------------------------------------------------------------
@@ -517,19 +522,37 @@ class Search:
             self._gain = (d, self.nodes)
         return self.nodes - self._gain[1] <= CCP_FRESH or self.nodes % CCP_EVERY == 0
 
-    def _tie_probe(self, k: int, y) -> None:
-        """Polish a Lagrangian minimiser that may lie near a second answer, and offer it.
+    def _tie_probe(self, k: int, y, lbd: float, rows) -> None:
+        """Look for a second answer near a Lagrangian minimiser, and offer it.
 
-        Only a point as far from x as the incumbent (to 1e-3) and away from every exclusion
-        ball: its KKT point, if feasible and as close, is a tie, and gets its own ball
-        (:meth:`_refresh_incumbent`). The incumbent checks it like any other candidate.
+        Only away from every exclusion ball (within twice its radius the ball's own answer is
+        found again). A point as far from x as the incumbent (to 1e-3) is polished to a KKT
+        point at once; at a node whose bound is within ``TIE_GAP`` of the incumbent (a second
+        local answer as close may lie in it), the inner approximation runs from the point
+        first (``TIE_ROUNDS`` rounds, the node's faces kept) and its end point is polished. A
+        polished point that is feasible and as close is a tie and gets its own ball
+        (:meth:`_refresh_incumbent`); the incumbent checks it like any other candidate.
         """
         inc = self.incumbent
-        if abs(self.metric.dist(y) - inc.d) > 1e-3 * inc.d:
+        close = abs(self.metric.dist(y) - inc.d) <= 1e-3 * inc.d
+        if not close and not lbd >= inc.d * (1.0 - TIE_GAP):
             return
         for kb, yc, rho, _ in self._balls:
             if kb == k and float(np.linalg.norm(y - yc)) <= 2.0 * rho:
                 return
+        if not close:
+            if self._tie_misses >= TIE_MISSES:
+                return
+            self.tie_probes += 1
+            before = (inc.d, len(inc.ties))
+            y = self.inner.ccp(k, y, rounds=TIE_ROUNDS, rows=rows)
+            if y is not None:
+                yp = polish_kkt(self.pieces[k], self.metric, y)
+                if yp is not None:
+                    inc.offer(k, yp)
+            # the budget: probes stop after TIE_MISSES in a row found nothing new
+            self._tie_misses = 0 if (inc.d, len(inc.ties)) != before else self._tie_misses + 1
+            return
         yp = polish_kkt(self.pieces[k], self.metric, y)
         if yp is not None:
             inc.offer(k, yp)
@@ -545,7 +568,7 @@ class Search:
                 yp = yt if yp is None else yp
                 out = exclusion_ball(self.pieces[kt], self.metric, yp)
                 if out is not None:
-                    self._balls.append((kt, yp, out[0], out[1]))
+                    self._add_ball(kt, yp, out[0], out[1])
         if inc.y is None or inc.y is self._ball_of:
             return
         if inc.piece >= 0 and self.pieces[inc.piece].reverse:
@@ -557,8 +580,23 @@ class Search:
                     break
             out = exclusion_ball(pc, self.metric, inc.y)
             if out is not None:
-                self._balls.append((inc.piece, inc.y.copy(), out[0], out[1]))
+                self._add_ball(inc.piece, inc.y.copy(), out[0], out[1])
         self._ball_of = inc.y
+
+    def _add_ball(self, k: int, c, rho: float, q: float) -> None:
+        """Record an exclusion ball, unless one of the piece's covers it already.
+
+        A new incumbent a hair better than the last one (the same point, polished) gives a
+        ball of about the same centre and radius; every node would test it again. It is left
+        out when a recorded ball contains it and claims at least as much (``q``): leaving a
+        ball out only drops a claim (so "contains" and "at least as much" are taken to a
+        relative 1e-6 and 1e-9: the same ball recomputed at a point moved by rounding).
+        """
+        for kb, yc, r, qb in self._balls:
+            if (kb == k and qb >= q - 1e-9 * abs(q)
+                    and float(np.linalg.norm(c - yc)) + rho <= r * (1.0 + 1e-6)):
+                return
+        self._balls.append((k, c, rho, q))
 
     def _excluded(self, k: int, node: Node, ybox) -> bool:
         """Close a node whose box lies in an exclusion ball of an incumbent (settled).
@@ -586,6 +624,52 @@ class Search:
                     return True
         return False
 
+    def _balls_in_node(self, k: int, node: Node, ybox):
+        """Rows that leave out of a node's relaxation the exclusion balls meeting its box.
+
+        A ball whose bound is within the gap (or past the incumbent) settles its own part of
+        the node (recorded here, with the node's bound: the part's bound is the larger of
+        the two), so the rest of the node has ``‖u - c‖ >= ρ``, and the secant of ``‖u -
+        c‖²`` over the box (``(u_i - c_i)² <= (a_i + b_i)(u_i - c_i) - a_i b_i`` on ``[c_i +
+        a_i, c_i + b_i]``) turns that into one linear row, padded outward for rounding (it
+        cuts off the box's corner inside the ball). At most ``NODE_BALLS`` balls, newest
+        first, skipping one whose centre lies within half the radius of a ball taken.
+        Returns ``(rows, rhs)`` in y or ``None``.
+        """
+        if not self._balls:
+            return None
+        inc = self.incumbent
+        rd = self._rot.get(k)
+        lo, hi = ybox
+        C, rho, G, h = [], [], [], []
+        for kb, yc, r, q in reversed(self._balls):
+            if kb != k:
+                continue
+            lb_ball = to_dist(q)
+            if not (lb_ball >= inc.d or self._gap_ok(lb_ball)):
+                continue
+            if any(float(np.linalg.norm(yc - c)) <= 0.5 * rr
+                   for c, rr in zip(C, rho, strict=True)):
+                continue
+            c = yc if rd is None else rd["Rt"] @ yc
+            a, b = lo - c, hi - c
+            gap = np.where(a > 0, a, np.where(b < 0, -b, 0.0))
+            if float(gap @ gap) >= r * r:
+                continue  # the box misses the ball
+            self.ledger.settle(min(max(node.bound, lb_ball), inc.d))
+            s_ = a + b
+            ab = float(a @ b)
+            sc = float(s_ @ c)
+            C.append(yc)
+            rho.append(r)
+            G.append(-s_ if rd is None else -(rd["R"] @ s_))
+            h.append(-r * r - ab - sc + 1e-12 * (r * r + abs(ab) + abs(sc) + 1.0))
+            if len(C) >= NODE_BALLS:
+                break
+        if not C:
+            return None
+        return np.array(G), np.array(h)
+
     def _split_around_ball(self, node: Node, Zlo, Zhi, ybox, lbd: float, mu, heap,
                            seq) -> bool:
         """Split a box holding an exclusion ball's centre: the cube in the ball, slabs around.
@@ -606,14 +690,14 @@ class Search:
             if kb != k:
                 continue
             c = yc if rd is None else rd["Rt"] @ yc
-            if np.any(c < lo) or np.any(c > hi):
+            if (c < lo).any() or (c > hi).any():
                 continue
             lb_ball = to_dist(q)
             if not (lb_ball >= self.incumbent.d or self._gap_ok(lb_ball)):
                 continue
             s_ = rho / math.sqrt(n) * (1.0 - 1e-9)
             ilo, ihi = np.maximum(lo, c - s_), np.minimum(hi, c + s_)
-            if np.all(ilo <= lo) and np.all(ihi >= hi):
+            if (ilo <= lo).all() and (ihi >= hi).all():
                 continue  # the box is inside the cube (closed on expansion)
             self.ledger.settle(min(max(lbd, lb_ball), self.incumbent.d))
             self.excluded += 1
@@ -641,9 +725,9 @@ class Search:
             Zlo, Zhi, ybox = self._initial_boxes(k)
         else:
             Zlo, Zhi, ybox = self._tighten(k, node.boxes)
-        if np.any(Zlo > Zhi) or (ybox is not None and np.any(ybox[0] > ybox[1])):
+        if (Zlo > Zhi).any() or (ybox is not None and (ybox[0] > ybox[1]).any()):
             return  # no point of this node is closer than the incumbent
-        if not (np.all(np.isfinite(Zlo)) and np.all(np.isfinite(Zhi))):
+        if not _finite(Zlo, Zhi):
             # no finite box (no incumbent and an unbounded core): no relaxation to branch on
             led.close(node.bound, unknown=True)
             return
@@ -654,7 +738,7 @@ class Search:
         tangent = None
         if ybox is not None and live.any():
             gmin, gmax, row = self._g_bounds(k, ybox)
-            if np.any(live & (gmax < 0)):
+            if (live & (gmax < 0)).any():
                 return  # a reverse constraint fails at every point of the box
             live &= gmin < 0  # else it holds on the whole box
             tangent = row
@@ -684,6 +768,11 @@ class Search:
             if tangent is not None and live.any():
                 Gs.append(-tangent[0][live])
                 hs.append(tangent[1][live])
+        if ybranch and node.depth > 0:
+            near = self._balls_in_node(k, node, ybox)
+            if near is not None:  # the node outside them: the secant row of each
+                Gs.append(near[0])
+                hs.append(near[1])
         Gx, hx = np.vstack(Gs), np.concatenate(hs)
         res = self.convex.solve(k, Gx, hx, limit=inc.d)
         self.nodes += 1
@@ -776,7 +865,7 @@ class Search:
                 if self._ccp_due():
                     self.inner.ccp(k, yl, rounds=1, rows=(Gf, hf))
                 else:
-                    self._tie_probe(k, yl)
+                    self._tie_probe(k, yl, lbd, (Gf, hf))
             if lbd >= inc.d:
                 return
         if self._gap_ok(lbd):
@@ -858,13 +947,22 @@ def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
     point. Frames with an infinite side are skipped.
     """
     full = fr["full"]
-    if not (full.any() and np.all(np.isfinite(Zlo[full])) and np.all(np.isfinite(Zhi[full]))):
+    if not (full.any() and _finite(Zlo[full], Zhi[full])):
         return ylo, yhi
     dlo, dhi = Zlo[full] - fr["l"][full], Zhi[full] - fr["l"][full]
     Ylo = np.einsum("kij,kj->ki", fr["Mp"], dlo) + np.einsum("kij,kj->ki", fr["Mn"], dhi)
     Yhi = np.einsum("kij,kj->ki", fr["Mp"], dhi) + np.einsum("kij,kj->ki", fr["Mn"], dlo)
     pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
     return np.maximum(ylo, (Ylo - pad).max(axis=0)), np.minimum(yhi, (Yhi + pad).min(axis=0))
+
+
+def _finite(a, b) -> bool:
+    """Whether every entry of ``a`` and ``b`` is finite.
+
+    One sum each: an infinity or NaN, or a sum that overflows, says no (every caller then
+    takes the weaker path).
+    """
+    return math.isfinite(float(a.sum()) + float(b.sum()))
 
 
 def _reach(best: float) -> float:
