@@ -333,3 +333,14 @@ def test_more_boxes_than_one_programme_against_scip():
     _, d, st = scip_project(K, x, time_limit=60, gap=1e-8)
     assert st in ("optimal", "gaplimit")
     assert close(r.distance, d) or (st == "gaplimit" and r.distance <= d)
+
+
+def test_without_a_template_the_searches_take_the_member(monkeypatch):
+    rng = np.random.default_rng(71)
+    K, x = families.mixed_holes(rng, 3, 10)
+    ref = pr.project(fresh(K), x)
+    check(K, x, ref)
+    monkeypatch.setattr(AS, "_mixed_template", lambda *a: None)
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    assert close(r.distance, ref.distance)
