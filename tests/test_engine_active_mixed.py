@@ -344,3 +344,51 @@ def test_without_a_template_the_searches_take_the_member(monkeypatch):
     r = pr.project(fresh(K), x)
     check(K, x, r)
     assert close(r.distance, ref.distance)
+
+
+# -- the plane: candidate points enumerated ----------------------------------------------------
+
+def without_plane(K, x, monkeypatch, **kw):
+    monkeypatch.setattr(AS, "_PLANE_ON", False)
+    r = pr.project(fresh(K), x, **kw)
+    monkeypatch.undo()
+    fresh(K)
+    return r
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_plane_against_the_searches(seed, monkeypatch):
+    rng = np.random.default_rng([seed, 2])
+    m, spread = int(rng.integers(6, 15)), float(rng.choice([0.2, 0.5]))
+    K, _ = mixed_instance(rng, 2, m, spread=spread)
+    for where in POINTS:
+        x = point(rng, 2, where)
+        r = pr.project(fresh(K), x)
+        check(K, x, r)
+        ref = without_plane(K, x, monkeypatch)
+        check(K, x, ref)
+        assert close(r.distance, ref.distance), (where, r.distance, ref.distance)
+
+
+def test_plane_tangent_hole_faces_and_centres(monkeypatch):
+    B0 = pr.Box(-3 * np.ones(2), 3 * np.ones(2))
+    # a box hole whose face is tangent to a ball hole: the touching point is in the set
+    K = B0 - pr.Ball(np.zeros(2), 1.0) - pr.Box(np.array([-2.0, 1.0]), np.array([2.0, 2.0]))
+    x = np.array([0.0, 0.5])
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    assert abs(r.distance - 0.5) <= 1e-12 and np.allclose(r.x, [0.0, 1.0], atol=1e-12)
+    # the point at a ball's centre (every point of its circle as near), inside a box too
+    K = B0 - pr.Ball(np.zeros(2), 1.0) - pr.Box(np.array([-0.5, -0.5]), np.array([0.5, 1.5]))
+    x = np.zeros(2)
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    assert close(r.distance, 1.0)
+    assert close(r.distance, without_plane(K, x, monkeypatch).distance)
+    # two tangent ball holes and a box: the answer at their tangency is a member
+    K = (B0 - pr.Ball(np.array([-1.0, 0.0]), 1.0) - pr.Ball(np.array([1.0, 0.0]), 1.0)
+         - pr.Box(np.array([-0.2, -3.0]), np.array([0.2, -0.1])))
+    x = np.array([0.0, -0.05])
+    r = pr.project(fresh(K), x)
+    check(K, x, r)
+    assert close(r.distance, without_plane(K, x, monkeypatch).distance)

@@ -90,6 +90,7 @@ _BALL_ROUNDS = 30  # QP rounds per node of the disjunctive search with mandatory
 _POOL = 200      # tangent half-spaces of mandatory balls kept (the most recent)
 _PLAIN_BUDGET = 16  # nodes of the active-set search on a polyhedral formula before switching
 _MIXED_ON = True  # boxes minus axis-aligned boxes and balls: branching on the boxes (_run_mixed)
+_PLANE_ON = True  # 2-D members of those: their candidate points enumerated (_run_plane)
 
 
 class Stats:
@@ -1665,6 +1666,9 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     """
     mixed = _mixed_form(pb) if _MIXED_ON else None
     if mixed is not None:
+        if _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX and _run_plane(
+                pb, x, sh, member):
+            return
         if _violated_ors(pb, x, any_sphere=True) == 0:  # in no box hole: often one node
             floor, pruned = sh.floor, sh.pruned
             s = _Search(pb, x, sh, member, backend)
@@ -1686,6 +1690,9 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
         if lb is None:
             return
         root_bound = max(root_bound, lb)  # too many holes: branch on them, from the DP's bound
+        if _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX and _run_plane(
+                pb, x, sh, member):
+            return
         if _MIXED_ON:
             _run_mixed(pb, _boxdp_branching(pb, form), x, sh, member, backend, root_bound)
             return
@@ -1707,6 +1714,106 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     except _Budget:  # a node it cannot resolve (a failing backend): the active-set search
         sh.floor, sh.pruned = floor, pruned  # covers the whole member, QP failures included
         _Search(pb, x, sh, member, backend).run(root_bound)
+
+
+# -- the plane: every active set of at most two boundaries, enumerated -------------------------
+
+_PLANE_MAX = 40  # 2-D members with at most this many atoms: enumerated (pairs of boundaries)
+
+
+def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:
+    r"""Project ``x`` onto a 2-D member by enumerating its candidate points; ``False``: not done.
+
+    In the plane the nearest point ``y*`` is the nearest point of ``M(A)`` for the boundaries
+    ``A`` through it (the module's argument): ``x`` itself (``A`` empty), the foot of ``x`` on one
+    line or circle (every boundary of ``A`` the same curve; at a circle's centre every point of it
+    is as near, and a few are taken, with the circle's crossings with every other boundary --
+    the ends of its arcs in the member), or a crossing of two different boundaries. Every such
+    point of the usable boundaries is computed (tangencies to the rounding kept) and checked
+    against the formula (the search's tolerances); the nearest member is the answer and its
+    distance, less the rounding of the construction, the bound. With no member among the
+    candidates nothing is concluded (``False``: the searches take the member).
+    """
+    use = np.flatnonzero(pb.usable)
+    mh = pb.mh
+    lh, ls = use[use < mh], use[use >= mh] - mh
+    A = pb.A[lh]
+    beta = pb.b[lh] - A @ x
+    Cc = pb.C[ls] - x
+    R = pb.R[ls]
+    pts = [np.zeros((1, 2)), beta[:, None] * A]
+    nc = np.sqrt(np.sum(Cc * Cc, axis=1))
+    cen = nc <= 1e-12 * (R + 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pts.append((Cc * (1.0 - R / np.where(cen, 1.0, nc))[:, None])[~cen])
+    E = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    for c, r in zip(Cc[cen], R[cen], strict=True):
+        pts.append(c + r * E)
+    # line-line
+    if lh.size > 1:
+        i, j = np.triu_indices(lh.size, 1)
+        det = A[i, 0] * A[j, 1] - A[i, 1] * A[j, 0]
+        ok = np.abs(det) > 1e-12
+        i, j, det = i[ok], j[ok], det[ok]
+        zx = (beta[i] * A[j, 1] - beta[j] * A[i, 1]) / det
+        zy = (A[i, 0] * beta[j] - A[j, 0] * beta[i]) / det
+        pts.append(np.c_[zx, zy])
+    # line-circle: z = beta a + s a_perp
+    if lh.size and ls.size:
+        i, j = np.repeat(np.arange(lh.size), ls.size), np.tile(np.arange(ls.size), lh.size)
+        a = A[i]
+        ap = np.c_[-a[:, 1], a[:, 0]]
+        p0 = beta[i, None] * a - Cc[j]
+        bb = np.sum(p0 * ap, axis=1)
+        cc = np.sum(p0 * p0, axis=1) - R[j] ** 2
+        disc = bb * bb - cc
+        tol = 1e-12 * (R[j] ** 2 + np.sum(p0 * p0, axis=1))
+        ok = disc >= -tol
+        sq = np.sqrt(np.maximum(disc[ok], 0.0))
+        base = beta[i[ok], None] * a[ok]
+        for sg in (-1.0, 1.0):
+            pts.append(base + (-bb[ok] + sg * sq)[:, None] * ap[ok])
+    # circle-circle
+    if ls.size > 1:
+        i, j = np.triu_indices(ls.size, 1)
+        d = Cc[j] - Cc[i]
+        D = np.sqrt(np.sum(d * d, axis=1))
+        ok = D > 1e-12 * (R[i] + R[j])
+        i, j, d, D = i[ok], j[ok], d[ok], D[ok]
+        a = (R[i] ** 2 - R[j] ** 2 + D * D) / (2.0 * D)
+        h2 = R[i] ** 2 - a * a
+        ok = h2 >= -1e-12 * (R[i] ** 2 + a * a)
+        i, d, D, a = i[ok], d[ok], D[ok], a[ok]
+        h = np.sqrt(np.maximum(h2[ok], 0.0))
+        u = d / D[:, None]
+        m = Cc[i] + a[:, None] * u
+        up = np.c_[-u[:, 1], u[:, 0]]
+        pts.append(m + h[:, None] * up)
+        pts.append(m - h[:, None] * up)
+    Z = np.vstack(pts)
+    Z = Z[np.all(np.isfinite(Z), axis=1)]
+    s = _Search(pb, x, sh, member, "closed-form")
+    s._limits(0.0)
+    sh.stats.closed_forms += 1
+    V = s._viol(Z)
+    ok = pb.evaluate(V - s.tol[:, None]) <= 0.0
+    if not ok.any():
+        return False
+    d = np.sqrt(np.sum(Z * Z, axis=1))
+    k = int(np.argmin(np.where(ok, d, np.inf)))
+    U = float(d[k])
+    scale = (1.0 + float(np.abs(x).max()) + float(np.abs(Z[k]).max())
+             + float(np.abs(pb.C).max(initial=0.0)) + float(np.abs(pb.b).max(initial=0.0)))
+    # a crossing near a tangency is computed to ~sqrt(eps) only: a candidate that misses the
+    # member by less than that could stand for a nearer answer, and then nothing is concluded
+    near = pb.evaluate(V) <= 1e-7 * scale
+    if float(np.min(np.where(near, d, np.inf))) < U - sh.gap(U):
+        return False
+    lb = max(U * (1.0 - 1e-12) - 1e-13 * scale, 0.0)
+    sh.pruned = min(sh.pruned, lb)
+    if U < sh.U:
+        sh.U, sh.y, sh.ymember = U, Z[k].copy(), member
+    return True
 
 
 # -- boxes minus axis-aligned boxes: an exact dynamic programme over coordinates ----------------
