@@ -392,3 +392,56 @@ def test_plane_tangent_hole_faces_and_centres(monkeypatch):
     r = pr.project(fresh(K), x)
     check(K, x, r)
     assert close(r.distance, without_plane(K, x, monkeypatch).distance)
+
+
+def random_tree_2d(rng, depth):
+    u = rng.random()
+    if depth == 0 or u < 0.3:
+        v = rng.random()
+        if v < 0.35:
+            return pr.Ball(rng.integers(-6, 7, 2) * 0.25, 0.25 * int(rng.integers(1, 6)))
+        if v < 0.7:
+            a = rng.integers(-6, 5, 2) * 0.25
+            return pr.Box(a, a + rng.integers(1, 6, 2) * 0.25)
+        if v < 0.85:
+            return pr.Halfspace(rng.normal(size=2), float(rng.normal()))
+        A = rng.normal(size=(int(rng.integers(3, 6)), 2))
+        return pr.Polytope(A, rng.uniform(0.3, 1.2, A.shape[0]))
+    kids = [random_tree_2d(rng, depth - 1) for _ in range(int(rng.integers(2, 4)))]
+    if u < 0.5:
+        return pr.Union(*kids)
+    if u < 0.75:
+        return pr.Intersection(*kids)
+    return kids[0] - kids[1] if u < 0.92 else ~kids[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_plane_random_trees_against_the_searches(seed, monkeypatch):
+    """Any 2-D formula the searches do not finish in a few nodes goes to the enumeration."""
+    for k in range(12):
+        rng = np.random.default_rng([seed, k, 9])
+        K = pr.Box(-3 * np.ones(2), 3 * np.ones(2)) & random_tree_2d(rng, 3)
+        x = rng.integers(-16, 17, 2) / 8.0
+        r = pr.project(fresh(K), x)
+        ref = without_plane(K, x, monkeypatch)
+        assert r.status is ref.status, (k, r, ref)
+        if r.status is pr.Status.OPTIMAL:
+            check(K, x, r)
+            assert close(r.distance, ref.distance), (k, r.distance, ref.distance)
+
+
+def test_plane_far_point_on_a_ball_minus_polytopes(monkeypatch):
+    rng = np.random.default_rng(81)
+    K = pr.Ball(np.zeros(2), 3.0)
+    for _ in range(6):
+        A = rng.normal(size=(int(rng.integers(2, 5)), 2))
+        c = rng.uniform(-2.5, 2.5, 2)
+        K = K - pr.Polytope(A, A @ c + rng.uniform(0.3, 0.8, A.shape[0]))
+    for x in (np.array([2.5, -51.9]), np.array([-40.0, 30.0]), np.array([0.1, 0.2])):
+        r = pr.project(fresh(K), x)
+        check(K, x, r)
+        ref = without_plane(K, x, monkeypatch)
+        assert close(r.distance, ref.distance)
+    _, d, st = scip_project(K, np.array([2.5, -51.9]), time_limit=30, gap=1e-9)
+    r = pr.project(fresh(K), np.array([2.5, -51.9]))
+    assert st in ("optimal", "gaplimit") and close(r.distance, d)

@@ -1696,19 +1696,23 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
         if _MIXED_ON:
             _run_mixed(pb, _boxdp_branching(pb, form), x, sh, member, backend, root_bound)
             return
+    plane = _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX
     k = _violated_ors(pb, x)
-    if k < 0:
-        _Search(pb, x, sh, member, backend).run(root_bound)
-        return
     floor, pruned = sh.floor, sh.pruned
-    if k < _DISJ_MIN:
+    if k < 0 or k < _DISJ_MIN:
         s = _Search(pb, x, sh, member, backend)
-        s.budget = sh.stats.nodes + _PLAIN_BUDGET
+        if k >= 0 or plane:  # a plane member: its first nodes, then the enumeration
+            s.budget = sh.stats.nodes + (_PLAIN_BUDGET if k >= 0 else _PLANE_BUDGET)
         try:
             s.run(root_bound)
             return
         except _Budget:
             sh.floor, sh.pruned = floor, pruned
+        if plane and _run_plane(pb, x, sh, member):
+            return
+        if k < 0:
+            _Search(pb, x, sh, member, backend).run(root_bound)
+            return
     try:
         _Disjunctive(pb, x, sh, member, backend).run(root_bound)
     except _Budget:  # a node it cannot resolve (a failing backend): the active-set search
@@ -1718,7 +1722,8 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
 
 # -- the plane: every active set of at most two boundaries, enumerated -------------------------
 
-_PLANE_MAX = 40  # 2-D members with at most this many atoms: enumerated (pairs of boundaries)
+_PLANE_MAX = 64  # 2-D members with at most this many atoms: enumerated (pairs of boundaries)
+_PLANE_BUDGET = 8  # ... after this many nodes of the active-set search (formulas with spheres)
 
 
 def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:
