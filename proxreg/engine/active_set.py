@@ -192,9 +192,12 @@ class _Search:
         self.hc = pb.h - pb.G @ x if pb.G.shape[0] else np.zeros(0)
         self.heap: list = []
         self.budget = None  # a node count after which a polyhedral search switches over
-        self.Gall, self.hall = pb.lsgn[:, None] * A, pb.lsgn * self.bc  # Gall·y <= hall (centred)
         # per-problem data that does not depend on x (kept on the cached Problem)
         self._opt_cache: dict = pb.__dict__.setdefault("_search_cache", {})
+        Gall = self._opt_cache.get("Gall")
+        if Gall is None:  # lsgn·A, read only (16 MB at 1 000 leaves in 50-D: once per set)
+            Gall = self._opt_cache["Gall"] = pb.lsgn[:, None] * A
+        self.Gall, self.hall = Gall, pb.lsgn * self.bc  # Gall·y <= hall (centred)
         self._emin = None
         self._dcache = None
         self.nl = pb.n_atoms
