@@ -30,6 +30,9 @@ import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+_NEUTRAL = tempfile.gettempdir()
+"""The children's working directory: ``python -c`` puts it first on ``sys.path``, so a checkout
+as working directory would shadow the interpreter's installed proxreg."""
 
 TOUR = """
 import time
@@ -46,9 +49,10 @@ r2 = proxreg.project(K, [0.1, 0.1])
 t5 = time.perf_counter()
 assert r.success and r2.success
 import sys
+where = proxreg.__file__
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in (
     "scipy", "cvxpy", "qpsolvers", "daqp", "clarabel", "osqp", "torch", "quadprog"))
-print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, ",".join(heavy) or "-")
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, ",".join(heavy) or "-", where)
 """
 
 
@@ -56,22 +60,23 @@ def _wall(cmd, env, runs):
     out = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=_NEUTRAL)
         out.append(time.perf_counter() - t0)
     return out
 
 
 def measure(python: str, env: dict, runs: int) -> dict:
     """Walls and in-process parts of ``runs`` fresh processes of ``python``."""
-    subprocess.run([python, "-c", TOUR], env=env, check=True, capture_output=True)  # warm caches
+    subprocess.run([python, "-c", TOUR], env=env, check=True, capture_output=True,
+                   cwd=_NEUTRAL)  # warm caches
     parts, walls = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
         p = subprocess.run([python, "-c", TOUR], env=env, check=True, capture_output=True,
-                           text=True)
+                           text=True, cwd=_NEUTRAL)
         walls.append(time.perf_counter() - t0)
         f = p.stdout.split()
-        parts.append([float(v) for v in f[:5]] + [f[5]])
+        parts.append([float(v) for v in f[:5]] + f[5:7])
     return {"wall": walls, "pass": _wall([python, "-c", "pass"], env, runs),
             "numpy": _wall([python, "-c", "import numpy"], env, runs),
             "parts": parts}
@@ -109,6 +114,7 @@ def main(argv=None):
             print(f"| {name} | {_ms(m['wall'])} | {_ms(m['pass'])} | {_ms(m['numpy'])} | "
                   f"{own} | " + " | ".join(_ms(c) for c in cols)
                   + f" | {m['parts'][0][5]} |", flush=True)
+            print(f"  (proxreg imported from {m['parts'][0][6]})")
     print(f"load: {os.getloadavg()}")
 
 

@@ -116,3 +116,22 @@ def test_paper_constraint_agrees_with_its_set():
     r = pr.project(c.set, np.array([0.5, 0.2, 0.1]))
     assert r.status is pr.Status.OPTIMAL
     assert c.contains(r.x[None])[0] and c.set.contains(r.x)
+
+
+def test_a_polyhedral_set_gets_a_size_from_a_containing_box():
+    """Half-spaces and polytopes alone have scale 1 (absolute 1e-9); a box containing the set
+    gives it a size and relative tolerances without changing it (README's advice)."""
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
+    P = pr.Polytope(A, 1e3 * np.array([1.0, 1.0, 0.5]))  # a triangle of size ~1e3
+    K = ~(pr.Polytope(A, 1e3 * np.array([0.3, 0.3, -0.1])))  # outside a smaller one
+    S = P & K
+    assert pr.scale_of(S) == 1.0
+    lo, hi = np.array([-1.5e3, -1.5e3]), np.array([1.5e3, 1.5e3])  # contains P
+    Sb = pr.Box(lo, hi) & S
+    assert pr.scale_of(Sb) == 2048.0  # half-width 1500
+    x = np.array([100.0, 120.0])
+    r, rb = pr.project(S, x), pr.project(Sb, x)
+    assert r.status is rb.status is pr.Status.OPTIMAL
+    assert (r.feas_tol, rb.feas_tol) == (1e-9, 1e-9 * 2048.0)
+    assert rb.distance == pytest.approx(r.distance, rel=1e-9)
+    assert S.contains(rb.x, tol=rb.feas_tol) and Sb.contains(rb.x)

@@ -162,3 +162,18 @@ def test_polyhedral_complements_build_their_half_spaces_on_first_use():
     K = pr.Box([-2.0, -2.0], [2.0, 2.0]) - pr.Box([-0.5, -0.5], [0.5, 0.6])
     r = pr.project(K, np.array([0.1, 0.0]), metric=np.array([[2.0, 0.3], [0.3, 1.0]]))
     assert r.status is pr.Status.OPTIMAL and len(K.pieces) == 4
+
+
+def test_evaluate_in_column_blocks_is_the_whole_evaluation(monkeypatch):
+    """The formula evaluated block by block (bounded temporaries) equals one evaluation."""
+    rng = np.random.default_rng(4)
+    for K in _trees(rng):
+        pb = tree.Compiled(K).problem()
+        Y = rng.normal(size=(37, K.dim)) * 2.0
+        vals = pb.violations(Y)
+        whole = pb.evaluate(vals, all_nodes=True)[pb.root]
+        monkeypatch.setattr(tree, "_EVAL_CHUNK", pb.n_atoms + pb.n_nodes + 3)  # 1-col blocks
+        got = pb.evaluate(vals)
+        monkeypatch.undo()
+        assert np.array_equal(got, whole)
+        assert np.array_equal(got, [pb.evaluate(vals[:, j]) for j in range(Y.shape[0])])

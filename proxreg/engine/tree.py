@@ -34,6 +34,8 @@ __all__ = ["NotInDomain", "Compiled", "Problem", "compile_set"]
 
 LE, GE, IN, OUT = 0, 1, 2, 3
 AND, OR = 0, 1
+_EVAL_CHUNK = 1 << 19
+"""Elements of the value array of one column block in :meth:`Problem.evaluate` (4 MB)."""
 
 
 class NotInDomain(Exception):
@@ -504,6 +506,14 @@ class Problem:
         nl = self.n_atoms
         if not self.levels:
             return vals if all_nodes else vals[self.root]
+        if vals.ndim == 2 and not all_nodes:
+            m = vals.shape[1]
+            step = max(1, _EVAL_CHUNK // (nl + self.n_nodes))
+            if m > step:  # column blocks: temporaries of a block, not of every column
+                out = np.empty(m)
+                for k in range(0, m, step):
+                    out[k:k + step] = self.evaluate(vals[:, k:k + step])
+                return out
         V = np.empty((nl + self.n_nodes,) + vals.shape[1:])
         V[:nl] = vals
         for op, tg, idx, starts in self.levels:
