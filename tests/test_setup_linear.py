@@ -177,3 +177,32 @@ def test_evaluate_in_column_blocks_is_the_whole_evaluation(monkeypatch):
         monkeypatch.undo()
         assert np.array_equal(got, whole)
         assert np.array_equal(got, [pb.evaluate(vals[:, j]) for j in range(Y.shape[0])])
+
+
+def test_the_tour_imports_no_solver_and_no_backend_package(tmp_path):
+    """Cold start: the README tour set's first call needs numpy and proxreg's own modules only
+    (no scipy, cvxpy, QP solver, not even proxreg's backend package)."""
+    import os
+    import subprocess
+    import sys
+
+    from proxreg.backends import DEFAULT_BACKEND
+    from proxreg.engine import options
+
+    assert options.DEFAULT_BACKEND == DEFAULT_BACKEND
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = (
+        "import sys, proxreg\n"
+        "K = proxreg.Box([-2, -2], [2, 2]) - (proxreg.Ball([-0.5, 0], 0.9) "
+        "| proxreg.Ball([0.6, 0.2], 0.8))\n"
+        "r = proxreg.project(K, [0.1, 0.1])\n"
+        "assert r.success, r\n"
+        "print(' '.join(sorted(sys.modules)))\n")
+    env = dict(os.environ, PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, check=True,
+                         capture_output=True, text=True).stdout.split()
+    assert "proxreg.project" in out
+    heavy = [m for m in out if m.split(".")[0] in (
+        "scipy", "cvxpy", "qpsolvers", "daqp", "clarabel", "osqp", "quadprog", "torch")
+        or m.startswith("proxreg.backends")]
+    assert heavy == []

@@ -9,7 +9,6 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..backends import DEFAULT_BACKEND, get_backend
 from ..errors import DimensionError, OptionError
 
 __all__ = ["Options", "DEFAULTS", "validate_options", "default_options"]
@@ -93,6 +92,19 @@ def _finite(v) -> bool:
         return math.isfinite(v)
     except OverflowError:
         return False
+
+
+DEFAULT_BACKEND = "daqp"
+"""``proxreg.backends.DEFAULT_BACKEND`` (a test pins them equal): the backends package is
+imported when a backend is named or validated, not with the options (the common call and a
+projection that ends at the root or in closed forms never needs it)."""
+
+
+def get_backend(name: str):
+    """:func:`proxreg.backends.get_backend`, imported on first use."""
+    from ..backends import get_backend as get
+
+    return get(name)
 
 
 def validate_options(dim: int, *, backend=None, metric=None, abs_gap=DEFAULTS["abs_gap"],
