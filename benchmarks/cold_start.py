@@ -36,22 +36,24 @@ as working directory would shadow the interpreter's installed proxreg."""
 
 TOUR = """
 import time
-t0 = time.perf_counter()
+_clock = time.{clock}
+t0 = _clock()
 import numpy
-t1 = time.perf_counter()
+t1 = _clock()
 import proxreg
-t2 = time.perf_counter()
+t2 = _clock()
 K = proxreg.Box([-2, -2], [2, 2]) - (proxreg.Ball([-0.5, 0], 0.9) | proxreg.Ball([0.6, 0.2], 0.8))
-t3 = time.perf_counter()
+t3 = _clock()
 r = proxreg.project(K, [0.1, 0.1])
-t4 = time.perf_counter()
+t4 = _clock()
 r2 = proxreg.project(K, [0.1, 0.1])
-t5 = time.perf_counter()
+t5 = _clock()
 assert r.success and r2.success
 import sys
 where = proxreg.__file__
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in (
     "scipy", "cvxpy", "qpsolvers", "daqp", "clarabel", "osqp", "torch", "quadprog"))
+
 print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, ",".join(heavy) or "-", where)
 """
 
@@ -65,14 +67,15 @@ def _wall(cmd, env, runs):
     return out
 
 
-def measure(python: str, env: dict, runs: int) -> dict:
+def measure(python: str, env: dict, runs: int, clock: str = "perf_counter") -> dict:
     """Walls and in-process parts of ``runs`` fresh processes of ``python``."""
-    subprocess.run([python, "-c", TOUR], env=env, check=True, capture_output=True,
+    tour = TOUR.replace("{clock}", clock)
+    subprocess.run([python, "-c", tour], env=env, check=True, capture_output=True,
                    cwd=_NEUTRAL)  # warm caches
     parts, walls = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
-        p = subprocess.run([python, "-c", TOUR], env=env, check=True, capture_output=True,
+        p = subprocess.run([python, "-c", tour], env=env, check=True, capture_output=True,
                            text=True, cwd=_NEUTRAL)
         walls.append(time.perf_counter() - t0)
         f = p.stdout.split()
@@ -91,6 +94,8 @@ def main(argv=None):
     ap.add_argument("--python", action="append", default=[],
                     help="another interpreter to measure (e.g. a venv with a wheel install)")
     ap.add_argument("--runs", type=int, default=15)
+    ap.add_argument("--cpu", action="store_true",
+                    help="in-process parts in CPU time (time.process_time; walls stay walls)")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as cache:
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
@@ -101,13 +106,14 @@ def main(argv=None):
         clean = {k: v for k, v in os.environ.items()
                  if k not in ("PYTHONPATH", "PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")}
         targets += [(exe, exe, clean) for exe in a.python]
-        print(f"load: {os.getloadavg()}; {a.runs} runs each; median (min) in ms")
+        print(f"load: {os.getloadavg()}; {a.runs} runs each; median (min) in ms; in-process "
+              f"parts in {'CPU' if a.cpu else 'wall'} time")
         print("| interpreter | wall: tour | wall: -c pass | wall: import numpy | tour − numpy "
               "| in-process: numpy | import proxreg | set | first call | second call | "
               "heavy modules |")
         print("|---|---|---|---|---|---|---|---|---|---|---|")
         for name, exe, e in targets:
-            m = measure(exe, e, a.runs)
+            m = measure(exe, e, a.runs, "process_time" if a.cpu else "perf_counter")
             cols = list(zip(*[p[:5] for p in m["parts"]], strict=True))
             own = (f"{(statistics.median(m['wall']) - statistics.median(m['numpy'])) * 1e3:.1f}"
                    f" ({(min(m['wall']) - min(m['numpy'])) * 1e3:.1f})")
