@@ -296,7 +296,8 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
     evaluation error of each :class:`~proxreg.Quadratic` leaf at ``y``:
     ``4ε·(|y|ᵀ|Q||y| + |q|ᵀ|y| + |c|)/‖∇f(y)‖``. A quadratic carries a translation in its
     data, which cancel (``f = yᵀQy + qᵀy + c`` with terms of 2.4e7 for a cylinder moved by 1e3
-    in 25-D): its violation at ``y`` is known no better than that, whatever ``feas_tol`` asks.
+    in 25-D): its violation at ``y`` is known no better than that, whatever ``feas_tol`` asks;
+    and at each :class:`~proxreg.Ellipsoid` leaf's resolution (:func:`_ellipsoids`).
     """
     tol = max(feas_tol, rounding_floor(y))
     quads = K.__dict__.get("_quadratic_leaves")
@@ -313,7 +314,37 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             g = float(np.linalg.norm(2.0 * (Q @ y) + q))
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
+    for c, absP, rmax, rmin in _ellipsoids(K):
+        d = y - c
+        e = float(np.linalg.norm(np.spacing(np.abs(y)) + np.spacing(np.abs(c))))
+        fl = 4.0 * (rmax * e + _EPS * float(np.abs(d) @ (absP @ np.abs(d)))) / rmin
+        if math.isfinite(fl):
+            tol = max(tol, fl)
     return tol
+
+
+def _ellipsoids(K) -> tuple:
+    """Return ``(centre, |P|, √λmax(P), √λmin⁺(P))`` of each :class:`~proxreg.Ellipsoid` leaf.
+
+    Cached on the set, for the floor of :func:`membership_tol`.
+
+    An ellipsoid's violation ``(‖d‖_P - 1)/√λmin⁺`` at a point whose coordinates are only known
+    to their ulp moves by up to ``√λmax·‖ulp(y) + ulp(c)‖/√λmin⁺`` (plus the rounding of
+    ``dᵀPd``): a flat ellipsoid (semi-axes 1e-4 and 0.5) moved by 1e6 has 3e-6 of it, whatever
+    ``feas_tol`` asks, and the nearest representable point of its boundary may be that far.
+    """
+    ells = K.__dict__.get("_ellipsoid_floors")
+    if ells is None:
+        from .sets.ellipsoid import Ellipsoid
+
+        out = []
+        for leaf in _leaves(K, []):
+            if isinstance(leaf, Ellipsoid):
+                w = np.linalg.eigvalsh(leaf.shape)
+                out.append((leaf.center, np.abs(leaf.shape),
+                            float(np.sqrt(max(w[-1], 0.0))), leaf._sqrt_w_min))
+        ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
+    return ells
 
 
 def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarray:
@@ -349,6 +380,15 @@ def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarr
                 fl = np.where((g > 0) & np.isfinite(mag), 4.0 * _EPS * mag / np.where(
                     g > 0, g, 1.0), 0.0)
                 tol = np.maximum(tol, np.where(fin, fl, 0.0))
+    ells = _ellipsoids(K)
+    if ells:
+        Pf = np.where(fin[:, None], P, 0.0)
+        with np.errstate(all="ignore"):
+            for c, absP, rmax, rmin in ells:
+                D = np.abs(Pf - c)
+                e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Pf)) + np.spacing(np.abs(c)))))
+                fl = 4.0 * (rmax * e + _EPS * np.einsum("ij,ij->i", D @ absP, D)) / rmin
+                tol = np.maximum(tol, np.where(fin & np.isfinite(fl), fl, 0.0))
     return tol
 
 

@@ -135,3 +135,20 @@ def test_a_polyhedral_set_gets_a_size_from_a_containing_box():
     assert (r.feas_tol, rb.feas_tol) == (1e-9, 1e-9 * 2048.0)
     assert rb.distance == pytest.approx(r.distance, rel=1e-9)
     assert S.contains(rb.x, tol=rb.feas_tol) and Sb.contains(rb.x)
+
+
+@pytest.mark.parametrize("t", [0.0, 1e4, 1e5, 1e6])
+def test_flat_ellipsoid_hole_moved_far_is_certified(t):
+    """A hole of semi-axes 1e-4 and 0.5 moved by ``t``: its violation at a point known to
+    ulp(1e6) moves by √(λmax/λmin)·ulp = 5 000 ulp; the membership check allows that (and
+    reports it), so the frame's right answer is kept (unseen5: UNKNOWN, no point, at 1e4–1e6)."""
+    c = np.array([0.1, 0.2]) + t
+    K = pr.Box(np.full(2, -1.0 + t), np.full(2, 1.0 + t)) - pr.Ellipsoid(c, np.diag([1e8, 4.0]))
+    r = pr.project(K, c + np.array([0.0, 0.1]))
+    assert r.status is pr.Status.OPTIMAL, r
+    d0 = 1e-4 * np.sqrt(1 - 0.2 ** 2)  # the distance at t = 0: the hole's boundary at y = 0.1
+    assert r.distance == pytest.approx(d0, rel=1e-5)
+    assert K.contains(r.x) and K.contains(r.x, tol=r.feas_tol)
+    assert r.feas_tol <= 1e-4 * max(1.0, t * 1e-6) * 0.1  # a floor, far below the hole's width
+    T = membership_tols(K, r.x[None])[0]
+    assert T == pytest.approx(membership_tol(K, r.x, 1e-9), rel=1e-9)

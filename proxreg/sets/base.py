@@ -70,8 +70,9 @@ class Set:
             tolerance :func:`proxreg.project` certifies with by default, ``1e-9·s`` with the
             set's scale ``s`` (:func:`proxreg.scale_of`, the power of two nearest its size; 1 for
             a set of half-spaces or polytopes only), floored, as that certificate is, at
-            4 ulp of the point's largest coordinate and at a
-            :class:`~proxreg.Quadratic` leaf's evaluation error there. So every answer a
+            4 ulp of the point's largest coordinate, at a
+            :class:`~proxreg.Quadratic` leaf's evaluation error and at an
+            :class:`~proxreg.Ellipsoid` leaf's resolution there. So every answer a
             default projection certifies is ``contains`` with the default, at every scale.
 
         Returns
