@@ -357,6 +357,11 @@ def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarr
     """
     if feas_tol is None:
         feas_tol = default_tolerances(K)[0]
+    d = K.__dict__
+    if (not d.get("_quadratic_leaves", True) and not d.get("_ellipsoid_floors", True)
+            and P.size and 4.0 * float(np.spacing(max(_max_reduce(P, axis=None),
+                                                      -_min_reduce(P, axis=None)))) <= feas_tol):
+        return np.full(P.shape[0], feas_tol)  # no floor above feas_tol anywhere: one reduction
     A = np.abs(P)
     big = _max_reduce(A, axis=1) if P.shape[1] else np.zeros(P.shape[0])
     fin = np.isfinite(big)
