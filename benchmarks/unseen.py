@@ -24,11 +24,22 @@ the ratio of SCIP's median to proxreg's, how many answers are certified (``OPTIM
 where SCIP proves the set infeasible), how many
 match SCIP's (or Gurobi's) certified optimum, and it flags every case that is
 
-* ``WRONG``: certified while SCIP's certified optimum is lower, a lower bound above it, or a point
-  that the independent membership test of ``tests/oracle.py`` rejects;
+* ``WRONG``: certified while SCIP's certified optimum is lower, a lower bound above it, a point
+  that the independent membership test of ``tests/oracle.py`` rejects, or (``WRONG(brute)``) a
+  distance above that of a sampled member of the set;
 * ``UNCERT``: any status but ``OPTIMAL``;
 * ``REFUSED``: ``project`` raised;
-* ``SLOW``: less than 10× faster than SCIP (on a case SCIP certified).
+* ``SLOW``: less than 10× faster than SCIP (on a case SCIP certified, with proxreg's answer);
+* ``SCALE``: a moved copy (×1e3, +1e3, and with ``--extreme`` ×1e-6, ×1e6, +1e6) whose status
+  differs from the original's, or whose certified distance is not the scale times it (1e-6,
+  plus twice the tolerance the copy reports it was certified with);
+* ``LOOSE``: certified with a feasibility tolerance (``r.feas_tol``) over 1e-6 of the set's size
+  (a shifted ``Quadratic`` whose own evaluation error is that large).
+  SCIP is no reference at ×1e-6 (its absolute tolerances are the set's size there): this is.
+
+``--batch M`` instead runs ``project_batch`` on ``M`` points per set against ``project`` point by
+point; ``--cli`` sends every set through ``proxreg.io`` JSON and the command line.
+``--metric-cond C`` adds every case again in a random metric of condition number ``C``.
 
 A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
 (a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
@@ -740,6 +751,244 @@ def k_json_room(rng, n):
             ("outside the room", K, np.full(n, 2.3), None)]
 
 
+# -- kinds added in the third sweep (unseen5: obstacles not axis-aligned, cylinders, thin holes,
+# centres, nested differences, CvxpySet pieces in unions, tiny and huge scales) ------------------
+def _cylinder(rng, n, c, r, k=1):
+    """An infinite elliptic cylinder around ``c``: a PSD ``Ellipsoid`` free along ``k`` random
+    directions, and its ``Quadratic`` twin for the oracle."""
+    V = _rotation(rng, n)
+    w = np.r_[1.0 / (r * rng.uniform(0.7, 1.3, n - k)) ** 2, np.zeros(k)]
+    P = (V * w) @ V.T
+    P = 0.5 * (P + P.T)
+    return pr.Ellipsoid(c, P), pr.Quadratic(P, -2 * P @ c, float(c @ P @ c) - 1.0), V[:, -k:]
+
+
+def k_enclosed_rotated_boxes(rng, n):
+    """A box minus overlapping rotated boxes around the point (not axis-aligned: not the DP)."""
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    obs = []
+    for _ in range(int(rng.integers(n + 2, 2 * n + 5))):
+        c = rng.normal(size=n) * 0.3
+        o = rotated_box(rng, c, rng.uniform(0.3, 0.8, n))
+        obs.append((o, c))
+        K = K - o
+    return [("enclosed by rotated boxes", K, rng.normal(size=n) * 0.05, None),
+            ("at an obstacle's centre", K, obs[0][1].copy(), None)]
+
+
+def k_polytope_holes_in_ball(rng, n):
+    """A ball minus overlapping general polytopes (n + 2 … 2n + 4 facets) around the point."""
+    K = pr.Ball(np.zeros(n), 3.0)
+    for _ in range(int(rng.integers(3, n + 5))):
+        K = K - random_polytope(rng, rng.normal(size=n) * 0.3, 0.3, 0.9,
+                                int(rng.integers(n + 2, 2 * n + 5)))
+    x = rng.normal(size=n) * 0.05
+    K = K - random_polytope(rng, x, 0.3, 0.9, 2 * n)  # one of them holds the point
+    return [("enclosed by polytopes", K, x, None),
+            ("outside the ball", K, _unit(rng, n) * 3.3, None)]
+
+
+def k_metric_box_minus_rot_ellipsoids(rng, n):
+    """A box minus rotated ellipsoids in an ill-conditioned metric (condition 1e3)."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    hs = []
+    for _ in range(int(rng.integers(2, 6))):
+        E = pr.Ellipsoid(rng.uniform(-0.6, 0.6, n), rotated_spd(rng, n, 0.15, 0.6))
+        hs.append(E)
+        K = K - E
+    W = fisher(rng, n, 1e3)
+    return [("in a hole, metric κ=1e3", K, hs[0].center + rng.normal(size=n) * 0.03, None, W),
+            ("at a hole's centre, metric κ=1e3", K, hs[1].center.copy(), None, W),
+            ("outside the box, metric κ=1e3", K, _unit(rng, n) * 1.6, None, W)]
+
+
+def k_union_cylinders(rng, n):
+    """A union of rotated infinite cylinders (PSD ``Ellipsoid``), cut by a box."""
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    mem, tw = [], []
+    for _ in range(int(rng.integers(2, 5))):
+        E, Q, _ = _cylinder(rng, n, rng.uniform(-1, 1, n), rng.uniform(0.2, 0.5),
+                            int(rng.integers(1, max(2, n - 1))))
+        mem.append(E)
+        tw.append(Q)
+    K = pr.Union(*mem) & B
+    twin = pr.Union(*tw) & B
+    return [("between cylinders", K, rng.uniform(-1.5, 1.5, n), twin),
+            ("outside the box", K, _unit(rng, n) * 2.6, twin)]
+
+
+def k_box_minus_tunnels(rng, n):
+    """A box minus rotated cylindrical tunnels; the point in a tunnel and exactly on its axis."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    twin = K
+    tun = []
+    for _ in range(int(rng.integers(1, 4))):
+        c = rng.uniform(-0.5, 0.5, n)
+        E, Q, D = _cylinder(rng, n, c, rng.uniform(0.15, 0.35))
+        tun.append((c, D))
+        K, twin = K - E, twin - Q
+    c, D = tun[0]
+    return [("in a tunnel", K, c + rng.normal(size=n) * 0.02, twin),
+            ("on a tunnel's axis", K, c + 0.3 * D[:, 0], twin)]
+
+
+def k_shells_many_dims(rng, n):
+    """Off-centre spherical shells in 10–50-D, and a union of two of them."""
+    c = rng.uniform(-0.5, 0.5, n)
+    off = _unit(rng, n) * rng.uniform(0.1, 0.4)
+    K = pr.Ball(c, 2.0) - pr.Ball(c + off, 1.0)
+    c2 = c + _unit(rng, n) * 3.5
+    K2 = K | (pr.Ball(c2, 1.5) - pr.Ball(c2 + 0.1 * _unit(rng, n), 0.8))
+    return [("at the hole's centre", K, c + off, None),
+            ("in the hole", K, c + off + rng.normal(size=n) * 0.05, None),
+            ("outside", K, c + _unit(rng, n) * 2.2, None),
+            ("between two shells", K2, 0.5 * (c + c2), None)]
+
+
+def k_outside_many_ellipsoids(rng, n):
+    """A ball with many rotated ellipsoids removed (an intersection of their complements)."""
+    es = [pr.Ellipsoid(rng.uniform(-1.5, 1.5, n), rotated_spd(rng, n, 0.2, 0.7))
+          for _ in range(int(rng.integers(6, 16)))]
+    K = pr.Intersection(pr.Ball(np.zeros(n), 3.0), *[pr.Complement(e) for e in es])
+    mid = 0.5 * (es[0].center + es[1].center)
+    return [("in an ellipsoid", K, es[0].center + rng.normal(size=n) * 0.05, None),
+            ("midway between two centres", K, mid, None),
+            ("anywhere", K, rng.uniform(-2, 2, n), None)]
+
+
+def k_outside_or_beyond(rng, n):
+    """An intersection of (outside an ellipsoid, or beyond a plane) conditions, in a box."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    for _ in range(int(rng.integers(3, 7))):
+        c = rng.normal(size=n) * 0.4
+        a = _unit(rng, n)
+        K = K & (pr.Complement(pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 0.8)))
+                 | pr.Halfspace(a, float(a @ c) - 0.1))
+    return [("near the origin", K, rng.normal(size=n) * 0.05, None)]
+
+
+def k_cvxpy_in_unions(rng, n):
+    """``CvxpySet`` pieces (1-norm balls, a cone) in unions and differences."""
+    c1, c2 = rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n)
+    L1, T1 = l1_ball(c1, 0.8)
+    L2, T2 = l1_ball(c2, 0.6)
+    h = pr.Ball(c1 + rng.normal(size=n) * 0.05, 0.3)
+    ball = pr.Ball(rng.uniform(-1.5, 1.5, n), 0.5)
+    K = pr.Union(L1 - h, L2, ball)
+    twin = pr.Union(T1 - h, T2, ball)
+    out = [("in the hole of a 1-norm ball", K, h.center + rng.normal(size=n) * 0.02, twin),
+           ("between the pieces", K, rng.uniform(-2, 2, n), twin)]
+    B = pr.Box(-np.ones(n), np.ones(n))
+    hs = [pr.Ball(rng.uniform(-0.6, 0.6, n), rng.uniform(0.2, 0.4)) for _ in range(3)]
+    L3, T3 = l1_ball(np.zeros(n), 1.2)
+    out.append(("(1-norm ball ∩ box) − balls", (L3 & B) - pr.Union(*hs),
+                hs[0].center + rng.normal(size=n) * 0.02, (T3 & B) - pr.Union(*hs)))
+    return out
+
+
+def k_nested_differences(rng, n):
+    """``box − (ball − box)``, ``ball − (box − (ball − box))`` and a union of two such holes."""
+    c = rng.uniform(-0.2, 0.2, n)
+    B1 = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    ball = pr.Ball(c, 1.2)
+    inner = pr.Box(c - 0.5, c + 0.5)
+    K1 = B1 - (ball - inner)
+    big = pr.Ball(np.zeros(n), 2.5)
+    K2 = big - (B1 - (ball - inner))
+    c2 = c + 2.6 * _unit(rng, n) / math.sqrt(n)
+    second = pr.Ball(c2, 1.0) - pr.Box(c2 - 0.3, c2 + 0.3)
+    K3 = pr.Box(-4 * np.ones(n), 4 * np.ones(n)) - ((ball - inner) | second)
+    u = _unit(rng, n)
+    return [("in the removed shell", K1, c + 0.85 * u, None),
+            ("in the kept core", K1, c + 0.2 * u, None),
+            ("deeper, between box and ball", K2, np.clip(c + 1.6 * u, -1.95, 1.95), None),
+            ("in one of two removed shells", K3, c2 + 0.65 * u, None)]
+
+
+def k_thin_holes(rng, n):
+    """Near-degenerate holes: rotated slabs 2e-4 thick, an ellipsoid with a 1e-4 semi-axis,
+    balls of radius 1e-5; the point inside (on the slab's mid-plane)."""
+    out = []
+    c = rng.uniform(-0.5, 0.5, n)
+    half = np.full(n, 0.6)
+    half[0] = 1e-4
+    V = _rotation(rng, n)
+    A = np.vstack([V.T, -V.T])
+    slab = pr.Polytope(A, np.r_[half, half] + A @ c)
+    K = pr.Box(-np.ones(n), np.ones(n)) - slab
+    out.append(("on a thin slab's mid-plane", K, c + 0.2 * V[:, 1], None))
+    S = (V * np.r_[1e-4, np.full(n - 1, 0.5)] ** -2) @ V.T
+    E = pr.Ellipsoid(c, 0.5 * (S + S.T))
+    out.append(("in a flat ellipsoid", pr.Box(-np.ones(n), np.ones(n)) - E, c + 0.1 * V[:, 1],
+                None))
+    tiny = [pr.Ball(c + rng.normal(size=n) * 1e-5, 1e-5) for _ in range(3)]
+    Kt = pr.Box(-np.ones(n), np.ones(n))
+    for h in tiny:
+        Kt = Kt - h
+    out.append(("in tiny balls (r 1e-5)", Kt, tiny[0].center.copy(), None))
+    return out
+
+
+def k_hole_centres(rng, n):
+    """The point exactly at a hole's centre: a sphere of minimisers, cut by other holes/faces."""
+    B = pr.Box(-np.ones(n), np.ones(n))
+    c = rng.uniform(-0.4, 0.4, n)
+    hs = [pr.Ball(c, 0.5)] + [pr.Ball(c + 0.5 * _unit(rng, n), rng.uniform(0.2, 0.4))
+                              for _ in range(int(rng.integers(1, 4)))]
+    K = B
+    for h in hs:
+        K = K - h
+    E = pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 0.6))
+    P = random_polytope(rng, np.zeros(n), 1.0, 1.5, 2 * n + 2)
+    return [("at the centre of overlapping balls", K, c.copy(), None),
+            ("at an ellipsoid hole's centre", B - E, c.copy(), None),
+            ("at a ball's centre, in a polytope", P - pr.Ball(np.zeros(n), 0.7), np.zeros(n),
+             None),
+            ("at the centre of a box hole", B - pr.Box(c - 0.3, c + 0.3), c.copy(), None)]
+
+
+def k_json_polytopes_cylinders(rng, n):
+    """A set read from JSON with polytope obstacles, a cylinder (PSD shape) and a quadratic."""
+    from proxreg.io import from_json
+
+    V = _rotation(rng, n)
+    A = np.vstack([V.T, -V.T])
+    c0 = rng.uniform(-1, 1, n)
+    poly = {"type": "polytope", "A": A.tolist(), "b": list(0.4 + A @ c0)}
+    E, Q, _ = _cylinder(rng, n, rng.uniform(-1, 1, n), 0.3)
+    cyl = {"type": "ellipsoid", "center": list(E.center), "shape": np.asarray(E.shape).tolist()}
+    Qb = np.eye(n)
+    quad = {"type": "quadratic", "Q": Qb.tolist(), "q": [0.0] * n, "c": -4.5}  # ball of r 2.12
+    doc = {"type": "difference",
+           "sets": [{"type": "intersection",
+                     "sets": [{"type": "box", "lo": [-2.0] * n, "hi": [2.0] * n}, quad]},
+                    {"type": "union", "sets": [poly, cyl]}]}
+    K = from_json(json.dumps(doc))
+    twin = (pr.Box(-2 * np.ones(n), 2 * np.ones(n)) & pr.Quadratic(Qb, np.zeros(n), -4.5)) - (
+        pr.Polytope(A, 0.4 + A @ c0) | Q)
+    return [("in a polytope obstacle", K, c0 + rng.normal(size=n) * 0.02, twin),
+            ("in the cylinder", K, E.center + rng.normal(size=n) * 0.02, twin),
+            ("in a corner", K, np.full(n, 1.95), twin)]
+
+
+_NEW5 = {
+    "enclosed by rotated boxes": (k_enclosed_rotated_boxes, (2, 3, 5), (2, 3, 4, 6, 8)),
+    "polytope holes in a ball": (k_polytope_holes_in_ball, (2, 3, 5), (2, 3, 4, 6, 10)),
+    "metric κ=1e3: box − rotated ellipsoids": (k_metric_box_minus_rot_ellipsoids, (2, 4),
+                                               (2, 3, 5, 8)),
+    "union of cylinders": (k_union_cylinders, (3, 4), (3, 4, 6, 10)),
+    "box minus tunnels": (k_box_minus_tunnels, (3, 5), (2, 3, 5, 8)),
+    "shells in 10–50-D": (k_shells_many_dims, (10, 30), (10, 20, 30, 50)),
+    "outside many ellipsoids": (k_outside_many_ellipsoids, (2, 3), (2, 3, 5, 8)),
+    "outside-or-beyond conditions": (k_outside_or_beyond, (2, 4), (2, 3, 4, 6)),
+    "CvxpySet pieces in unions": (k_cvxpy_in_unions, (2, 3), (2, 3, 4)),
+    "nested differences": (k_nested_differences, (2, 5), (2, 3, 5, 8)),
+    "thin holes": (k_thin_holes, (2, 3), (2, 3, 6, 10)),
+    "point at a hole's centre": (k_hole_centres, (2, 5), (2, 3, 5, 10)),
+    "JSON polytopes and cylinders": (k_json_polytopes_cylinders, (3,), (2, 3, 5)),
+}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -785,6 +1034,8 @@ KINDS = {
     "JSON room": (k_json_room, (2, 3), (2, 3, 5, 8)),
 }
 _NEW_KINDS = tuple(list(KINDS)[-13:])
+KINDS.update(_NEW5)
+_NEW5_KINDS = tuple(_NEW5)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -795,7 +1046,21 @@ _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "
                         "union ∩ union"}
 
 
-def make_cases(seed: int, quick: bool, only=None):
+# the third sweep's kinds get tiny and huge copies (×1e-6, ×1e6) in --quick; --extreme adds
+# ×1e-6, ×1e6 and +1e6 to every kind
+_VARIANT5_QUICK = {"enclosed by rotated boxes", "union of cylinders", "box minus tunnels",
+                   "outside many ellipsoids", "nested differences", "thin holes",
+                   "point at a hole's centre", "metric κ=1e3: box − rotated ellipsoids"}
+_MOVES = (("×1e3", 1e3, 0.0), ("+1e3", 1.0, 1e3))
+_EXTREME = (("×1e-6", 1e-6, 0.0), ("×1e6", 1e6, 0.0), ("+1e6", 1.0, 1e6))
+
+
+def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=None):
+    """The cases of the kinds in ``only`` (all by default), drawn from ``seed``.
+
+    ``extreme``: also every case ×1e-6, ×1e6 and +1e6. ``metric_cond``: also every case without
+    a metric in a random metric of that condition number (``families.fisher``).
+    """
     cases = []
     for kind, (gen, qdims, fdims) in KINDS.items():
         if only and kind not in only:
@@ -806,22 +1071,34 @@ def make_cases(seed: int, quick: bool, only=None):
             for item in gen(rng, n):
                 place, K, x, twin = item[:4]
                 W = item[4] if len(item) > 4 else None
+                base = len(cases)
                 cases.append(dict(kind=kind, place=place, K=K, x=np.asarray(x, float),
                                   twin=twin, W=W, scale=1.0))
+                if metric_cond is not None and W is None:
+                    Wc = fisher(np.random.default_rng([seed, n, len(cases)]), n, metric_cond)
+                    cases.append(dict(kind=f"{kind} metric κ={metric_cond:g}", place=place, K=K,
+                                      x=np.asarray(x, float), twin=twin, W=Wc, scale=1.0))
+                moves = ()
                 if kind in _VARIANT_KINDS_QUICK or not quick:
+                    moves += _MOVES
+                if kind in _VARIANT5_QUICK and quick:
+                    moves += _EXTREME[:2]
+                if extreme:
+                    moves = tuple(dict.fromkeys(moves + _EXTREME))
+                if moves:
                     if twin is not None and not isinstance(twin, pr.Set):
                         continue
-                    for tag, s, t in (("×1e3", 1e3, 0.0), ("+1e3", 1.0, 1e3)):
+                    for tag, s, t in moves:
                         try:
                             Kt = transform(K, s, t)
                             tw = None if twin is None else transform(twin, s, t)
                         except TypeError:  # a CvxpySet: no transform
                             continue
-                        if W is not None and t == 0.0:
+                        if W is not None and t == 0.0 and (tag, s, t) in _MOVES:
                             continue  # a metric is scale-free: the shift is the variant
                         cases.append(dict(kind=f"{kind} {tag}", place=place, K=Kt,
                                           x=np.asarray(x, float) * s + t, twin=tw, W=W,
-                                          scale=s))
+                                          scale=s, shift=t, base=base))
     return cases
 
 
@@ -838,7 +1115,7 @@ def _oracle_set(case):
     return node
 
 
-def run_case(case, scip_time, use_gurobi, repeats, time_limit):
+def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
     K, x, W = case["K"], case["x"], case["W"]
     kw = {} if W is None else {"metric": W}
     if time_limit is not None:
@@ -855,11 +1132,13 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
             ts.append(time.perf_counter() - t0)
         row["proxreg_s"] = statistics.median(ts) if ts else row["first_s"]
         row.update(status=r.status.value, dist=r.distance, lb=r.lower_bound, nodes=r.nodes,
-                   engine=(r.stats or {}).get("engine", r.backend), refused="")
+                   engine=(r.stats or {}).get("engine", r.backend), refused="",
+                   feas_tol=float(r.feas_tol), size=float(pr.scale_of(K)))
         y = r.x
     except Exception as exc:  # noqa: BLE001 - a refusal is a finding, counted
         row.update(first_s=math.nan, proxreg_s=math.nan, status="raised", dist=math.nan,
-                   lb=math.nan, nodes=0, engine="", refused=f"{type(exc).__name__}: {exc}"[:120])
+                   lb=math.nan, nodes=0, engine="", refused=f"{type(exc).__name__}: {exc}"[:120],
+                   feas_tol=math.nan, size=math.nan)
         y = None
     Ko = _oracle_set(case)
     # SCIP's search box: through a sampled member (as benchmarks/projection.py), else through
@@ -868,8 +1147,19 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
     if ub is None and y is not None and np.all(np.isfinite(y)) and oracle.is_member(
             Ko, y[None], 1e-9 * case["scale"])[0]:
         ub = y
+    # a sampled member's distance bounds the optimum from above (brute force, no solver)
+    row["brute_dist"] = math.nan
+    ok_ub = ub is not None and oracle.is_member(Ko, np.asarray(ub, float)[None], 0.0)[0]
+    if ok_ub and base is not None:  # (a moved quadratic twin cancels: the original decides)
+        ok_ub = oracle.is_member(_oracle_set(base), ((np.asarray(ub, float) - case["shift"])
+                                                    / case["scale"])[None], 1e-12)[0]
+    if ok_ub:
+        e = np.asarray(ub, float) - x
+        row["brute_dist"] = float(math.sqrt(e @ (e if W is None else W @ e)))
     t0 = time.perf_counter()
     try:
+        if scip_time <= 0:
+            raise RuntimeError("skipped")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ys, ds, sst = oracle.scip_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
@@ -904,13 +1194,27 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
     elif not cert and not empty_ok:
         flags.append("UNCERT")
     if cert:
-        member = y is not None and bool(oracle.is_member(Ko, y[None], 1e-6 * case["scale"])[0])
+        # (proxreg reports the tolerance it certified with: a point within twice that passes,
+        # and LOOSE says when that tolerance is over 1e-6 of the set's size)
+        ptol = max(1e-6 * case["scale"], 2 * row["feas_tol"])
+        if row["feas_tol"] > 1e-6 * row["size"]:
+            flags.append("LOOSE")
+        member = y is not None and bool(oracle.is_member(Ko, y[None], ptol)[0])
+        if not member and y is not None and base is not None:
+            # a moved copy's quadratic twin cancels (a ×1 +1e6 Quadratic's value is ~1e12):
+            # judge the point moved back, in the original's set
+            s, t = case["scale"], case["shift"]
+            member = bool(oracle.is_member(_oracle_set(base), ((y - t) / s)[None],
+                                           ptol / s)[0])
         if not member:
             flags.append("WRONG(point)")
         if math.isfinite(ref) and row["dist"] > ref + tol:
             flags.append("WRONG(dist)")
         if math.isfinite(ref) and row["lb"] > ref + tol:
             flags.append("WRONG(bound)")
+        bd = row["brute_dist"]
+        if math.isfinite(bd) and row["dist"] > bd + REL * bd + ABS * case["scale"]:
+            flags.append("WRONG(brute)")
     if row["status"] == "empty" and math.isfinite(ref):
         flags.append("WRONG(empty)")
     row["match"] = bool((cert and math.isfinite(ref) and abs(row["dist"] - ref) <= tol)
@@ -920,10 +1224,22 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit):
                              and "WRONG(point)" not in flags)
     # SCIP answers a member of K without a solve (tests/oracle.py): no ratio for those
     row["solved"] = bool(scip_ok and ds > 0)
-    if row["solved"] and math.isfinite(row["proxreg_s"]) and row["scip_s"] < 10 * row["proxreg_s"]:
+    # (a race only when SCIP's answer is the right one: at ×1e-6 it often is not)
+    if (row["solved"] and row["match"] and math.isfinite(row["proxreg_s"])
+            and row["scip_s"] < 10 * row["proxreg_s"]):
         flags.append("SLOW")
     row["flags"] = flags
     return row
+
+
+def scale_flags(row, r0, s):
+    """A moved copy's answer against its original's: the same status, ``s`` times the distance."""
+    if (r0["status"] == "optimal") != (row["status"] == "optimal"):
+        return ["SCALE(status)"]
+    if row["status"] == "optimal" and abs(row["dist"] - s * r0["dist"]) > (
+            1e-6 * s * (r0["dist"] + 1e-3) + 2 * row.get("feas_tol", 0.0)):
+        return ["SCALE(dist)"]
+    return []
 
 
 def _med(v):
@@ -976,19 +1292,145 @@ def _kind_ratio(rows, k):
     return _med([r["scip_s"] for r in R]) / _med([r["proxreg_s"] for r in R])
 
 
+# -- project_batch and the CLI against project, on the third sweep's sets ------------------------
+def _points_around(rng, K, x, m):
+    """``m`` points: around the case's point, around the set's bounding box, far away."""
+    n = K.dim
+    try:
+        lo, hi = oracle.tree_bounding_box(K)
+    except TypeError:  # a CvxpySet piece: around the point
+        lo, hi = x - 3.0, x + 3.0
+    lo = np.where(np.isfinite(lo), lo, x - 3.0)
+    hi = np.where(np.isfinite(hi), hi, x + 3.0)
+    w = np.maximum(hi - lo, 1e-9)
+    k = m // 3
+    near = x + rng.normal(size=(k, n)) * 0.05 * w
+    box = lo - 0.2 * w + rng.uniform(size=(k, n)) * 1.4 * w
+    far = 0.5 * (lo + hi) + rng.standard_normal((m - 2 * k, n)) * 10 * w
+    return np.vstack([near, box, far])
+
+
+def batch_check(seed, m, only=None, out=print):
+    """``project_batch`` on ``m`` points per set against ``project`` point by point.
+
+    Flags a row whose status differs, or whose certified distance differs by more than 1e-9 of
+    the set's size plus 1e-7 relative. Returns the rows of the table (one per set).
+    """
+    rng = np.random.default_rng([seed, 5])
+    rows = []
+    seen = set()
+    for c in make_cases(seed, True, only or set(_NEW5_KINDS)):
+        key = (c["kind"], id(c["K"]))
+        if key in seen or " ×" in c["kind"] or " +" in c["kind"]:
+            continue
+        seen.add(key)
+        K, W = c["K"], c["W"]
+        kw = {} if W is None else {"metric": W}
+        X = _points_around(rng, K, c["x"], m)
+        t0 = time.perf_counter()
+        try:
+            B = pr.project_batch(K, X, **kw)
+        except Exception as exc:  # noqa: BLE001 - a refusal is a finding
+            out(f"BATCH RAISED {c['kind']} / {c['place']} n={K.dim}: {type(exc).__name__}: {exc}")
+            rows.append(dict(kind=c["kind"], place=c["place"], dim=K.dim, m=m, batch_s=math.nan,
+                             single_s=math.nan, diff=-1, uncert=-1))
+            continue
+        tb = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        R = [pr.project(K, p, **kw) for p in X]
+        ts = time.perf_counter() - t0
+        tol = 1e-9 * pr.scale_of(K)
+        diff = 0
+        for i, r in enumerate(R):
+            same = r.status is B.status[i]
+            if same and r.status is pr.Status.OPTIMAL:
+                same = abs(r.distance - B.distance[i]) <= tol + 1e-7 * r.distance
+            if not same:
+                diff += 1
+                if diff <= 3:
+                    out(f"BATCH DIFFERS {c['kind']} / {c['place']} n={K.dim} row {i}: batch "
+                        f"{B.status[i].value} {B.distance[i]!r}, project {r.status.value} "
+                        f"{r.distance!r}; x={X[i].tolist()}")
+        unc = sum(r.status is not pr.Status.OPTIMAL for r in R)
+        rows.append(dict(kind=c["kind"], place=c["place"], dim=K.dim, m=m, batch_s=tb,
+                         single_s=ts, diff=diff, uncert=unc))
+        out(f"{c['kind'][:34]:34s} {c['place'][:30]:30s} n={K.dim:2d} batch {fmt(tb):>9s} "
+            f"per point {fmt(ts):>9s} ({ts / tb:.1f}×) differ {diff} not optimal {unc}")
+    return rows
+
+
+def cli_check(seed, only=None, out=print):
+    """Each base case's set through ``proxreg.io`` JSON and the command line, against project.
+
+    Returns ``(cases, mismatches)``; a ``CvxpySet`` (no JSON form) is skipped.
+    """
+    import subprocess
+    import tempfile
+
+    cases = [c for c in make_cases(seed, True, only or set(_NEW5_KINDS))
+             if " ×" not in c["kind"] and " +" not in c["kind"] and c["W"] is None]
+    bad = done = 0
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, PYTHONPATH=os.path.join(HERE, "..") + os.pathsep
+                   + os.environ.get("PYTHONPATH", ""))
+        for j, c in enumerate(cases):
+            try:
+                doc = c["K"].to_dict()
+            except Exception:  # noqa: BLE001 - a CvxpySet has no interchange form
+                continue
+            K2 = pr.from_json(json.dumps(doc))
+            f, xf = os.path.join(d, f"K{j}.json"), os.path.join(d, f"X{j}.csv")
+            with open(f, "w") as fh:
+                json.dump(doc, fh)
+            np.savetxt(xf, c["x"][None], delimiter=",", fmt="%.17g")
+            p = subprocess.run([sys.executable, "-m", "proxreg.cli", "project", "--set", f,
+                                "--points", xf, "--format", "json"], capture_output=True,
+                               text=True, env=env, timeout=120)
+            r = pr.project(c["K"], c["x"])
+            r2 = pr.project(K2, c["x"])
+            done += 1
+            try:
+                got = json.loads(p.stdout.strip().splitlines()[-1])
+            except (ValueError, IndexError):
+                got = {"status": f"rc {p.returncode}: {p.stderr.strip()[-200:]}",
+                       "distance": math.nan}
+            tol = 1e-9 * pr.scale_of(c["K"]) + 1e-7 * r.distance
+            ok = (got["status"] == r.status.value == r2.status.value
+                  and abs(got["distance"] - r.distance) <= tol
+                  and abs(r2.distance - r.distance) <= tol)
+            if not ok:
+                bad += 1
+                out(f"CLI DIFFERS {c['kind']} / {c['place']} n={c['K'].dim}: cli {got['status']} "
+                    f"{got['distance']!r}, from_json {r2.status.value} {r2.distance!r}, project "
+                    f"{r.status.value} {r.distance!r}")
+    out(f"CLI: {done} sets through JSON and the command line, {bad} differ from project")
+    return done, bad
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
     ap.add_argument("--seed", type=int, default=20261216, help="instance seed (fresh sets)")
     ap.add_argument("--kinds", default="", help="comma-separated kinds (default: all)")
     ap.add_argument("--new", action="store_true", help="only the kinds added in the second sweep")
-    ap.add_argument("--scip-time", type=float, default=5.0, help="SCIP/Gurobi limit per case (s)")
+    ap.add_argument("--new5", action="store_true", help="only the kinds added in the third sweep")
+    ap.add_argument("--extreme", action="store_true",
+                    help="also every case ×1e-6, ×1e6 and +1e6")
+    ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
+                    help="also every case in a random metric of condition number C")
+    ap.add_argument("--scip-time", type=float, default=5.0,
+                    help="SCIP/Gurobi limit per case (s); 0: no SCIP (brute force and the "
+                    "moved copies' SCALE check only)")
     ap.add_argument("--gurobi", action="store_true", help="also run Gurobi (size-limited licence)")
     ap.add_argument("--repeats", type=int, default=3, help="warm proxreg calls timed per case")
     ap.add_argument("--time-limit", type=float, default=None,
                     help="proxreg time limit (default: proxreg's default)")
     ap.add_argument("--json", metavar="FILE", help="write the raw rows as JSON")
     ap.add_argument("--list", action="store_true", help="list the kinds and exit")
+    ap.add_argument("--batch", type=int, default=0, metavar="M",
+                    help="instead: project_batch on M points per set against project, and exit")
+    ap.add_argument("--cli", action="store_true",
+                    help="instead: every set through JSON and the command line, and exit")
     ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
     a = ap.parse_args(argv)
     if a.table:
@@ -1004,12 +1446,24 @@ def main(argv=None):
     only = {s.strip() for s in a.kinds.split(",") if s.strip()} or None
     if a.new:
         only = (only or set()) | set(_NEW_KINDS)
+    if a.new5:
+        only = (only or set()) | set(_NEW5_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
-    cases = make_cases(a.seed, a.quick, only)
+    if a.metric_cond is not None and not a.metric_cond >= 1:
+        ap.error(f"--metric-cond must be a number >= 1, got {a.metric_cond}")
+    if a.batch:
+        return batch_check(a.seed, a.batch, only)
+    if a.cli:
+        return cli_check(a.seed, only)
+    cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
     rows = []
     for i, c in enumerate(cases):
-        row = run_case(c, a.scip_time, a.gurobi, a.repeats, a.time_limit)
+        b = c.get("base")
+        row = run_case(c, a.scip_time, a.gurobi, a.repeats, a.time_limit,
+                       None if b is None else cases[b])
+        if b is not None and b < len(rows):
+            row["flags"] += scale_flags(row, rows[b], c["scale"])
         rows.append(row)
         print(f"[{i + 1}/{len(cases)}] {row['kind']:34s} {row['place'][:28]:28s} n={row['dim']:2d} "
               f"proxreg {fmt(row['proxreg_s']):>9s} {row['status']:9s} {row['engine']:10s} "

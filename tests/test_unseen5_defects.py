@@ -1,0 +1,38 @@
+"""Defects the third sweep of ``benchmarks/unseen.py`` found, each against an independent answer.
+
+Marked ``xfail(strict=True)`` while open: the fix flips the test to a pass, which then fails the
+marker, and the marker goes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracle import is_member
+
+import proxreg as pr
+
+
+def flat_hole(t):
+    """A box minus a flat ellipsoid (semi-axes 1e-4 and 0.5), every coordinate moved by ``t``;
+    the point inside the hole, 0.1 from its centre along the long axis."""
+    c = np.array([0.1, 0.2]) + t
+    K = pr.Box(np.full(2, -1.0 + t), np.full(2, 1.0 + t)) - pr.Ellipsoid(c, np.diag([1e8, 4.0]))
+    return K, c + np.array([0.0, 0.1])
+
+
+@pytest.mark.xfail(strict=True, reason="frame5-requests.md (unseen5, 1): at +1e6 the user-frame "
+                   "membership check of a flat Ellipsoid hole rejects the frame's answer (its "
+                   "violation is in units of the largest semi-axis, 5 000x the rounding of y - c "
+                   "along the flat one): UNKNOWN, no point")
+def test_flat_ellipsoid_hole_moved_far_is_certified():
+    K0, x0 = flat_hole(0.0)
+    r0 = pr.project(K0, x0)
+    # the optimum leaves along the flat axis: distance 1e-4·sqrt(1 - (0.1/0.5)²)
+    assert r0.status is pr.Status.OPTIMAL
+    assert abs(r0.distance - 1e-4 * np.sqrt(1 - 0.2**2)) <= 1e-12
+    K, x = flat_hole(1e6)
+    r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL, r.message
+    assert abs(r.distance - r0.distance) <= 1e-9 + 2 * r.feas_tol
+    assert is_member(K0, (r.x - 1e6)[None], 2 * r.feas_tol)[0]
