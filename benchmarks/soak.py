@@ -19,6 +19,7 @@ limit). Flagged:
   ``tests/oracle.py``, 1e-7);
 * with ``--variants``: ``STATUS`` / ``DIST``: a moved copy (``families.transform``) whose status
   differs from the original's, or whose certified distance is not ``s`` times it (1e-6);
+* ``UNCERT``: a limit status (time or nodes) where SCIP certifies an optimum;
 * ``SLOW``: over 1 s.
 
 It prints one line per flag and a summary; the exit status is 1 when anything but ``SLOW`` was
@@ -87,6 +88,14 @@ def against_scip(i, K, x, G, r, flags):
     rd = r.distance if r.status is pr.Status.OPTIMAL else math.inf
     if (math.isinf(rd) and math.isinf(d)) or abs(rd - d) <= 1e-6 * (1 + d):
         return "match"
+    if r.status not in (pr.Status.OPTIMAL, pr.Status.EMPTY):  # a limit: not wrong, unanswered
+        if r.lower_bound > d + 1e-6 * (1 + d):
+            flags.append(("WRONG", i, f"{r.status.value}: bound {r.lower_bound} above SCIP's {d}",
+                          dump(K, x)))
+            return "wrong"
+        flags.append(("UNCERT", i, f"{r.status.value} after {r.nodes} nodes (point "
+                      f"{r.distance}, bound {r.lower_bound}); SCIP {d}", dump(K, x)))
+        return "uncertified"
     if r.lower_bound > d + 1e-6 * (1 + d) or rd > d + 1e-6 * (1 + d):
         flags.append(("WRONG", i, f"proxreg {rd} (bound {r.lower_bound}) SCIP {d}", dump(K, x)))
         return "wrong"

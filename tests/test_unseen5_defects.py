@@ -6,6 +6,9 @@ marker, and the marker goes.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from oracle import is_member
@@ -36,3 +39,19 @@ def test_flat_ellipsoid_hole_moved_far_is_certified():
     assert r.status is pr.Status.OPTIMAL, r.message
     assert abs(r.distance - r0.distance) <= 1e-9 + 2 * r.feas_tol
     assert is_member(K0, (r.x - 1e6)[None], 2 * r.feas_tol)[0]
+
+
+@pytest.mark.xfail(strict=True, reason="mixed5-requests.md (unseen5): an 8-D random tree (box ∩ "
+                   "a union of ball/box differences) runs into the limits in the active-set "
+                   "engine (5 871 nodes in 60 s, bound 1.513, point 2.1996); SCIP certifies "
+                   "1.54365 in 0.9 s")
+def test_random_8d_tree_of_balls_and_boxes_is_certified_within_the_node_limit():
+    from oracle import scip_project
+
+    d = json.loads((Path(__file__).parent / "data" / "unseen5_soak47_66.json").read_text())
+    K, x = pr.from_dict(d["set"]), np.array(d["x"])
+    y, ds, st = scip_project(K, x, time_limit=60)
+    assert st == "optimal" and is_member(K, y[None], 1e-8)[0]
+    r = pr.project(K, x, max_nodes=1500, time_limit=None)
+    assert r.status is pr.Status.OPTIMAL, (r.status, r.nodes, r.distance, r.lower_bound)
+    assert r.distance <= ds + 1e-6 * (1 + ds) and r.lower_bound <= ds + 1e-6 * (1 + ds)
