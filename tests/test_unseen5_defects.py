@@ -24,11 +24,8 @@ def flat_hole(t):
     return K, c + np.array([0.0, 0.1])
 
 
-@pytest.mark.xfail(strict=True, reason="frame5-requests.md (unseen5, 1): at +1e6 the user-frame "
-                   "membership check of a flat Ellipsoid hole rejects the frame's answer (its "
-                   "violation is in units of the largest semi-axis, 5 000x the rounding of y - c "
-                   "along the flat one): UNKNOWN, no point")
 def test_flat_ellipsoid_hole_moved_far_is_certified():
+    """Was UNKNOWN (no point) at +1e6: the user-frame check rejected the right point."""
     K0, x0 = flat_hole(0.0)
     r0 = pr.project(K0, x0)
     # the optimum leaves along the flat axis: distance 1e-4·sqrt(1 - (0.1/0.5)²)
