@@ -211,6 +211,12 @@ def test_bad_options_are_typed_errors():
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _default_sigint():
+    """In the child, SIGINT as at a terminal: a test runner started as a background job of a
+    non-interactive shell ignores SIGINT, the child would inherit that and Ctrl-C never arrive."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_ctrl_c_on_the_command_line(tmp_path, jobs):
     X = points(20_000, seed=7, scale=3.0)
@@ -220,7 +226,8 @@ def test_ctrl_c_on_the_command_line(tmp_path, jobs):
     proc = subprocess.Popen(
         [sys.executable, "-m", "proxreg", "project", "--set", str(set_file), "--points",
          str(tmp_path / "X.csv"), "--format", "csv", "--output", str(out), "--chunk-size", "32",
-         "--jobs", jobs], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+         "--jobs", jobs], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_default_sigint)
     part = tmp_path / "o.csv.part"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
