@@ -14,6 +14,7 @@ data (``Ball.center``/``radius``, ``Box.lo``/``hi``, ``Halfspace.a``/``b``, ``Po
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -745,3 +746,22 @@ def outside_ellipsoid_and_box(rng, n):
 def random_point(rng, n, scale=2.0):
     """A point in ``[-scale, scale]^n``."""
     return rng.uniform(-scale, scale, n)
+
+
+def grid_brute_force(K, B0, holes, x, metric=None):
+    """min over the product grid {x_j, faces of every box on axis j} of the members (oracle)."""
+    n = x.size
+    axes = []
+    for j in range(n):
+        v = {float(x[j])}
+        for b in [B0, *holes]:
+            for t in (b.lo[j], b.hi[j]):
+                if np.isfinite(t):
+                    v.add(float(t))
+        axes.append(sorted(v))
+    P = np.array(list(itertools.product(*axes)))
+    P = P[is_member(K, P, 0.0)]
+    D = P - x
+    G = np.eye(n) if metric is None else metric
+    d = np.sqrt(np.einsum("ij,jk,ik->i", D, G, D))
+    return float(d.min()) if d.size else np.inf

@@ -7,13 +7,12 @@ the active-set search without the programme (``_BOXDP_MAX = 0``); SCIP (10-15-D)
 
 from __future__ import annotations
 
-import itertools
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from oracle import is_member, scip_project
+from oracle import grid_brute_force, is_member, scip_project
 from test_engine_active_searches import certified
 
 import proxreg as pr
@@ -40,25 +39,6 @@ def fresh(K):
     for k in ("_active_compiled", "_frame_cache", "_active_metric"):
         K.__dict__.pop(k, None)
     return K
-
-
-def grid_brute_force(K, B0, holes, x, metric=None):
-    """min over the product grid {x_j, faces of every box on axis j} of the members (oracle)."""
-    n = x.size
-    axes = []
-    for j in range(n):
-        v = {float(x[j])}
-        for b in [B0, *holes]:
-            for t in (b.lo[j], b.hi[j]):
-                if np.isfinite(t):
-                    v.add(float(t))
-        axes.append(sorted(v))
-    P = np.array(list(itertools.product(*axes)))
-    P = P[is_member(K, P, 0.0)]
-    D = P - x
-    G = np.eye(n) if metric is None else metric
-    d = np.sqrt(np.einsum("ij,jk,ik->i", D, G, D))
-    return float(d.min()) if d.size else np.inf
 
 
 def without_dp(K, x, monkeypatch, **kw):

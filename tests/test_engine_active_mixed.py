@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from oracle import is_member, scip_project
+from oracle import grid_brute_force, is_member, scip_project
 from test_engine_active_searches import certified
 
 import proxreg as pr
@@ -282,22 +282,6 @@ def many_boxes(rng, n, m, unbounded=False):
     return K, B0, holes
 
 
-def grid_distance(K, B0, holes, x):
-    """min over the product grid {x_j, every face on axis j} of the members (oracle)."""
-    n = x.size
-    axes = []
-    for j in range(n):
-        v = {float(x[j])}
-        for b in [B0, *holes]:
-            for t in (b.lo[j], b.hi[j]):
-                if np.isfinite(t):
-                    v.add(float(t))
-        axes.append(sorted(v))
-    P = np.array(list(itertools.product(*axes)))
-    P = P[is_member(K, P, 0.0)]
-    return float(np.min(np.linalg.norm(P - x, axis=1))) if P.size else np.inf
-
-
 @pytest.mark.parametrize("seed,n,m", [(0, 2, 18), (1, 2, 30), (2, 3, 16), (3, 3, 22)])
 @pytest.mark.parametrize("unbounded", [False, True])
 def test_more_boxes_than_one_programme_against_grid(seed, n, m, unbounded):
@@ -308,7 +292,7 @@ def test_more_boxes_than_one_programme_against_grid(seed, n, m, unbounded):
         r = pr.project(fresh(K), x)
         check(K, x, r)
         assert is_member(K, r.x[None], 0.0)[0]  # on the faces exactly
-        assert close(r.distance, grid_distance(K, B0, holes, x)), inside
+        assert close(r.distance, grid_brute_force(K, B0, holes, x)), inside
 
 
 @pytest.mark.parametrize("seed,n,m", [(4, 5, 20), (5, 6, 24), (6, 8, 18)])

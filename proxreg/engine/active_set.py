@@ -153,6 +153,18 @@ class _Shared:
         self.open_lb = math.inf  # open nodes when a limit stopped the search
         self.yabs = None         # (incumbent, its exact uncentred point) of the box DP
 
+    def offer_exact(self, y, x, lb, member):
+        """Record a node's nearest point ``y`` in the member, found with bound ``lb``.
+
+        ``y`` is kept exactly as computed (the box programme's point lies on the faces).
+        """
+        dv = y - x
+        d = float(np.sqrt(np.sum(dv * dv)))
+        self.pruned = min(self.pruned, lb)
+        if d < self.U:
+            self.U, self.y, self.ymember = d, dv, member
+            self.yabs = (self.y, y)
+
     def gap(self, U):
         return max(self.opts.abs_gap, self.opts.rel_gap * U) if math.isfinite(U) else 0.0
 
@@ -1973,12 +1985,7 @@ def _run_boxdp(pb, form, x, sh: _Shared, member: int):
         vals = pb.evaluate(pb.violations(y.reshape(1, -1)), all_nodes=True)[:, 0]
         new = [i for i in np.flatnonzero(vals[orv] > 0.0) if i not in act]
         if vals[pb.root] <= 0.0 and not new:
-            dv = y - x
-            d = float(np.sqrt(np.sum(dv * dv)))
-            sh.pruned = min(sh.pruned, lb)
-            if d < sh.U:
-                sh.U, sh.y, sh.ymember = d, dv, member
-                sh.yabs = (sh.y, y)
+            sh.offer_exact(y, x, lb, member)
             return None
         if not new:  # cannot happen: an answer violating no hole is in the member
             break
@@ -2174,12 +2181,7 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             sh.pruned = min(sh.pruned, lb)
             continue
         if vals[pb.root] <= 0.0:  # the programme's answer is in K: Q ∩ K's nearest point
-            dv = y - x
-            d = float(np.sqrt(np.sum(dv * dv)))
-            sh.pruned = min(sh.pruned, lb)
-            if d < sh.U:
-                sh.U, sh.y, sh.ymember = d, dv, member
-                sh.yabs = (sh.y, y)
+            sh.offer_exact(y, x, lb, member)
             continue
         if form["tpl"] is None:  # boxes only: the answer lies in a hole it had no room for
             yv, allv = y, vals
