@@ -15,8 +15,9 @@ least of ``--repeats`` processes.
 - ``peak``: ``tracemalloc``'s peak during the first call on a fresh set (a separate process:
   tracing slows Python down, so the times are taken without it).
 
-``--baseline DIR`` runs the same measurements with the proxreg of another checkout (e.g.
-``/work/main``) in the same run and prints both, with the ratios. Report ``uptime`` with it.
+``--baseline DIR`` runs the same measurements with the proxreg of another checkout (e.g. a
+``git worktree`` of the previous release) in the same run and prints both, with the ratios.
+Report ``uptime`` with it.
 """
 
 from __future__ import annotations

@@ -131,9 +131,9 @@ def grid_membership(K: Set, *, bounds: Any = None, resolution: int = 400,
     X, Y = np.meshgrid(xs, ys)
     P = np.tile(base, (X.size, 1))
     P[:, i], P[:, j] = X.ravel(), Y.ravel()
-    viol = K.violation(P).reshape(X.shape)
-    inside = K.contains(P, tol=tol).reshape(X.shape)  # the same rule as K.contains
-    return xs, ys, inside, viol
+    v = K.violation(P)
+    inside = (v <= K._membership_tols(P, tol)).reshape(X.shape)  # K.contains' rule
+    return xs, ys, inside, v.reshape(X.shape)
 
 
 def plot_set(K: Set, ax: Any = None, *, bounds: Any = None, resolution: int = 400,

@@ -88,15 +88,16 @@ class Set:
         (True, False)
         """
         P, single = as_points(points, self.dim)
-        v = self._violation(P)
+        inside = self._violation(P) <= self._membership_tols(P, tol)
+        return bool(inside[0]) if single else inside
+
+    def _membership_tols(self, P, tol):
+        """Return the tolerance :meth:`contains` allows at each row of ``P`` (checked, (m, n))."""
         if tol is None:
             from .._frame import membership_tols
 
-            t = membership_tols(self, P)
-        else:
-            t = _membership_tol_arg(tol)
-        inside = v <= t
-        return bool(inside[0]) if single else inside
+            return membership_tols(self, P)
+        return _membership_tol_arg(tol)
 
     def violation(self, points) -> np.ndarray:
         """Signed constraint violation of each point (≤ 0 inside), approximately a distance."""
