@@ -989,6 +989,313 @@ _NEW5 = {
 }
 
 
+# -- kinds added in the fourth sweep (unseen6: annuli with holes, stars of thin boxes and of
+# cones, rotated-box corridors along a path, many tiny far obstacles, balls minus half-spaces,
+# unions of ellipsoids with a polytope, doubly complemented differences, intersections of
+# non-convex sets, exact ties at vertices and centres of symmetry, metrics of several
+# conditions, 1-D and 100-D, sets read with from_dict) -------------------------------------------
+def k_annulus_with_holes(rng, n):
+    """An annulus (ball minus a concentric ball) with small ball and box holes in its ring."""
+    c = rng.uniform(-0.5, 0.5, n)
+    R, r = 2.0, 1.0
+    K = pr.Ball(c, R) - pr.Ball(c, r)
+    holes = []
+    for j in range(int(rng.integers(3, 8))):
+        u = _unit(rng, n)
+        h = c + u * rng.uniform(1.2, 1.8)
+        if j % 2:
+            w = rng.uniform(0.1, 0.25)
+            K = K - pr.Box(h - w, h + w)
+        else:
+            K = K - pr.Ball(h, rng.uniform(0.1, 0.3))
+        holes.append(h)
+    u = _unit(rng, n)
+    return [("at the centre (sphere of ties)", K, c.copy(), None),
+            ("in a ring hole", K, holes[0] + rng.normal(size=n) * 0.02, None),
+            ("in the inner hole, off-centre", K, c + 0.4 * u, None),
+            ("just outside", K, c + 2.1 * u, None)]
+
+
+def k_star_of_thin_boxes(rng, n):
+    """A star: the union of 6–16 thin rotated boxes through one centre (non-convex, star-shaped)."""
+    c = rng.uniform(-0.3, 0.3, n)
+    arms = []
+    for _ in range(int(rng.integers(6, 17))):
+        half = np.full(n, rng.uniform(0.03, 0.08))
+        half[0] = rng.uniform(1.0, 2.0)
+        arms.append(rotated_box(rng, c, half))
+    K = pr.Union(*arms)
+    return [("between two arms", K, c + 0.8 * _unit(rng, n), None),
+            ("at the centre (inside)", K, c.copy(), None),
+            ("far away", K, c + 6.0 * _unit(rng, n), None)]
+
+
+def _cone(rng, apex, axis, tilt):
+    """A polyhedral cone with apex ``apex`` around ``axis``: n + 1 half-spaces (unbounded)."""
+    n = apex.size
+    rows = []
+    for _ in range(n + 1):
+        v = _unit(rng, n)
+        v -= (v @ axis) * axis
+        v /= np.linalg.norm(v)
+        # a facet normal tilted away from the axis: a·(y - apex) <= 0 keeps the axis inside
+        rows.append(v * tilt - axis * math.sqrt(1 - tilt**2))
+    A = np.array(rows)
+    return pr.Polytope(A, A @ apex)
+
+
+def k_star_of_cones(rng, n):
+    """A union of polyhedral cones with a common apex, cut by a ball (a star of wedges)."""
+    apex = rng.uniform(-0.3, 0.3, n)
+    cones = [_cone(rng, apex, _unit(rng, n), rng.uniform(0.3, 0.6))
+             for _ in range(int(rng.integers(3, 7)))]
+    K = pr.Union(*cones) & pr.Ball(apex, 3.0)
+    return [("between the cones", K, apex + 1.5 * _unit(rng, n), None),
+            ("near the apex", K, apex + 0.05 * _unit(rng, n), None),
+            ("outside the ball", K, apex + 3.5 * _unit(rng, n), None)]
+
+
+def k_rotated_corridor(rng, n):
+    """A corridor: the union of rotated boxes along a random polyline (each segment a box)."""
+    pts = [np.zeros(n)]
+    for _ in range(int(rng.integers(4, 9))):
+        pts.append(pts[-1] + _unit(rng, n) * rng.uniform(0.8, 1.5))
+    w = rng.uniform(0.08, 0.2)
+    segs = []
+    for p, q in zip(pts[:-1], pts[1:], strict=True):
+        d = q - p
+        L = np.linalg.norm(d)
+        V = _rotation(rng, n)
+        V[:, 0] = d / L
+        V, _ = np.linalg.qr(V)
+        A = np.vstack([V.T, -V.T])
+        half = np.full(n, w)
+        half[0] = 0.5 * L + w
+        segs.append(pr.Polytope(A, np.r_[half, half] + A @ (0.5 * (p + q))))
+    K = pr.Union(*segs)
+    mid = 0.5 * (pts[1] + pts[2])
+    return [("off a bend", K, pts[1] + 0.5 * _unit(rng, n), None),
+            ("on the path", K, mid, None),
+            ("far from the path", K, pts[-1] + 4 * _unit(rng, n), None)]
+
+
+def k_tiny_far_obstacles(rng, n):
+    """A box minus 150 tiny far obstacles (balls and boxes) and 3 near ones; the point in one."""
+    K = pr.Box(-10 * np.ones(n), 10 * np.ones(n))
+    for j in range(150):
+        c = rng.uniform(-9.5, 9.5, n)
+        while np.linalg.norm(c) < 3:
+            c = rng.uniform(-9.5, 9.5, n)
+        s = rng.uniform(0.01, 0.05)
+        K = K - (pr.Ball(c, s) if j % 2 else pr.Box(c - s, c + s))
+    near = []
+    for j in range(3):
+        c = rng.normal(size=n) * 0.3
+        s = rng.uniform(0.3, 0.6)
+        near.append(c)
+        K = K - (pr.Ball(c, s) if j % 2 else pr.Box(c - s, c + s))
+    return [("in a near obstacle", K, near[0] + rng.normal(size=n) * 0.05, None),
+            ("among the far ones", K, 0.9 * np.ones(n) * 9 / math.sqrt(n), None)]
+
+
+def k_ball_minus_halfspaces(rng, n):
+    """A ball minus a wedge (two half-spaces' intersection), minus a polyhedral cone, minus a
+    union of half-spaces (a convex cap)."""
+    c = rng.uniform(-0.5, 0.5, n)
+    B = pr.Ball(c, 2.0)
+    a1, a2 = _unit(rng, n), _unit(rng, n)
+    wedge = pr.Intersection(pr.Halfspace(a1, float(a1 @ c)), pr.Halfspace(a2, float(a2 @ c)))
+    K1 = B - wedge
+    axis = _unit(rng, n)
+    cone = _cone(rng, c, axis, 0.5)
+    K2 = B - cone
+    a3 = _unit(rng, n)
+    K3 = B - pr.Union(pr.Halfspace(-a1, float(-a1 @ c) - 1.0),
+                      pr.Halfspace(-a3, float(-a3 @ c) - 1.2))
+    inside_w = c - 0.7 * (a1 + a2) / max(np.linalg.norm(a1 + a2), 1e-9)
+    return [("in the removed wedge", K1, inside_w, None),
+            ("at the wedge's apex (centre)", K1, c.copy(), None),
+            ("at the cone's apex (centre)", K2, c.copy(), None),
+            ("in the removed cone", K2, c + 0.5 * axis, None),
+            ("in a removed cap", K3, c + 1.9 * a1, None)]
+
+
+
+def k_ellipsoids_with_polytope(rng, n):
+    """A union of 3–6 rotated ellipsoids and one random polytope."""
+    es = [pr.Ellipsoid(rng.uniform(-2, 2, n), rotated_spd(rng, n, 0.3, 1.0))
+          for _ in range(int(rng.integers(3, 7)))]
+    P = random_polytope(rng, rng.uniform(-1, 1, n), 0.5, 1.2, 2 * n + 2)
+    K = pr.Union(*es, P)
+    return [("between the pieces", K, rng.uniform(-2, 2, n), None),
+            ("far away", K, 8 * _unit(rng, n), None),
+            ("in the polytope", K, _member_near(P, rng.uniform(-1, 1, n), rng, 0.3), None)]
+
+
+def k_double_complements(rng, n):
+    """``~~(A − B)``, ``~(~A ∪ ~B) − C`` and ``~(~(A − B) ∩ ~C)`` (De Morgan at depth 3–4)."""
+    A = pr.Box(-np.ones(n), np.ones(n))
+    cb = rng.uniform(-0.3, 0.3, n)
+    Bh = pr.Ball(cb, 0.5)
+    C = pr.Ball(rng.uniform(-0.5, 0.5, n), 0.4)
+    E = pr.Ellipsoid(rng.uniform(-0.3, 0.3, n), rotated_spd(rng, n, 0.6, 1.4))
+    # (pr.Complement takes a convex leaf; ``~S`` complements a tree by De Morgan)
+    K1 = ~~(A - Bh)
+    K2 = ~(~A | ~E) - C
+    far = pr.Ball(2.5 * np.ones(n) / math.sqrt(n), 0.6)
+    K3 = ~(~(A - Bh) & ~far)
+    small = pr.Box(cb - 0.15, cb + 0.15)
+    K4 = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) & ~(A - (Bh - small))
+    return [("~~(box − ball), in the hole", K1, cb + rng.normal(size=n) * 0.05, None),
+            ("[-3,3]ⁿ ∩ ~(A − (B − b)), in A", K4, cb + 0.9 * _unit(rng, n) * 0.5, None),
+            ("[-3,3]ⁿ ∩ ~(A − (B − b)), in b", K4, cb + rng.normal(size=n) * 0.02, None),
+            ("~(~A ∪ ~E) − C, in C", K2, C.center + rng.normal(size=n) * 0.05, None),
+            ("~(~(A − B) ∩ ~C), between", K3, 1.6 * np.ones(n) / math.sqrt(n), None)]
+
+
+def k_intersect_nonconvex(rng, n):
+    """An intersection of 2–4 non-convex sets: boxes minus balls, a shell, a union of boxes."""
+    parts = []
+    for _ in range(int(rng.integers(2, 5))):
+        t = rng.integers(3)
+        if t == 0:
+            parts.append(pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+                         - pr.Ball(rng.normal(size=n) * 0.4, rng.uniform(0.4, 0.9)))
+        elif t == 1:
+            cc = rng.normal(size=n) * 0.3
+            parts.append(pr.Ball(cc, 2.5) - pr.Ball(cc, rng.uniform(0.5, 1.0)))
+        else:
+            parts.append(pr.Union(*[pr.Box(c - 1.0, c + 1.0) for c in rng.uniform(-1, 1, (3, n))]))
+    K = pr.Intersection(*parts)
+    return [("near the origin", K, rng.normal(size=n) * 0.1, None),
+            ("outside", K, 2.5 * _unit(rng, n), None)]
+
+
+def k_exact_ties(rng, n):
+    """Exact ties: the point at a box hole's centre (2n equal faces), at a regular simplex
+    hole's centre (n + 1 faces), at a vertex of a box hole, midway between two equal balls of
+    a union, on a hole's boundary, and at the centre of a shell of two concentric holes."""
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    c = rng.uniform(-0.5, 0.5, n)
+    out = [("at a cube hole's centre (2n faces)", B - pr.Box(c - 0.5, c + 0.5), c.copy(), None)]
+    # a regular simplex: n + 1 unit normals summing to 0 (the centred standard basis of R^{n+1})
+    E = np.eye(n + 1) - 1.0 / (n + 1)
+    U, _, _ = np.linalg.svd(E)
+    A = E @ U[:, :n]
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    out.append(("at a regular simplex hole's centre", B - pr.Polytope(A, 0.6 + A @ c), c.copy(),
+                None))
+    out.append(("at a vertex of a box hole", B - pr.Box(c - 0.5, c + 0.5), c + 0.5, None))
+    u = _unit(rng, n)
+    U2 = pr.Ball(c + u, 0.5) | pr.Ball(c - u, 0.5)
+    out.append(("midway between two equal balls", U2, c.copy(), None))
+    out.append(("on a hole's sphere", B - pr.Ball(c, 0.7), c + 0.7 * u, None))
+    out.append(("at a vertex of the outer box", B - pr.Ball(c, 0.7), 2 * np.ones(n), None))
+    out.append(("outside a vertex of the box", B - pr.Ball(c, 0.7), 2.5 * np.ones(n), None))
+    return out
+
+
+def k_metrics_several(rng, n):
+    """A box minus balls and a rotated box in metrics of condition 1, 10, 1e2, 1e4 and 1e6."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    cs = []
+    for _ in range(int(rng.integers(2, 5))):
+        c = rng.uniform(-0.6, 0.6, n)
+        cs.append(c)
+        K = K - pr.Ball(c, rng.uniform(0.2, 0.45))
+    K = K - rotated_box(rng, rng.uniform(-0.5, 0.5, n), rng.uniform(0.1, 0.3, n))
+    x = cs[0] + rng.normal(size=n) * 0.02
+    out = []
+    for cond in (1.0, 10.0, 1e2, 1e4, 1e6):
+        W = fisher(rng, n, cond) * rng.uniform(0.1, 10)
+        out.append((f"in a hole, κ={cond:g}", K, x, None, W))
+    out.append(("outside, κ=1e6", K, 1.5 * _unit(rng, n), None, fisher(rng, n, 1e6)))
+    return out
+
+
+def k_one_dim(rng, n):
+    """1-D: an interval minus intervals and balls, a union of intervals, the outside of one."""
+    del n
+    lo, hi = -5.0, 5.0
+    K = pr.Box([lo], [hi])
+    cuts = np.sort(rng.uniform(lo, hi, 8))
+    for a, b in zip(cuts[::2], cuts[1::2], strict=True):
+        K = K - pr.Box([a], [b])
+    U = pr.Union(*[pr.Box([a], [a + rng.uniform(0.1, 0.5)]) for a in rng.uniform(-4, 4, 6)])
+    mid = 0.5 * (cuts[0] + cuts[1])
+    return [("in a removed interval's middle (tie)", K, np.array([mid]), None),
+            ("in a removed interval", K, np.array([cuts[2] + 0.3 * (cuts[3] - cuts[2])]), None),
+            ("between union members", U, np.array([rng.uniform(-4, 4)]), None),
+            ("outside an interval, inside it", pr.Complement(pr.Box([-1.0], [2.0])),
+             np.array([0.2]), None),
+            ("ball minus ball (1-D annulus)", pr.Ball([0.0], 2.0) - pr.Ball([0.3], 0.5),
+             np.array([0.3]), None)]
+
+
+def k_hundred_dims(rng, n):
+    """100-D: a ball minus boxes around the point, a union of far balls, a box minus a shell."""
+    c = rng.normal(size=n) * 0.1
+    K = pr.Ball(np.zeros(n), 3.0)
+    for _ in range(5):
+        cc = c + rng.normal(size=n) * 0.05
+        K = K - pr.Box(cc - rng.uniform(0.2, 0.5, n), cc + rng.uniform(0.2, 0.5, n))
+    U = pr.Union(*[pr.Ball(rng.normal(size=n), rng.uniform(0.5, 1.5)) for _ in range(20)])
+    S = pr.Box(-np.ones(n), np.ones(n)) - (pr.Ball(c, 0.9) - pr.Ball(c, 0.5))
+    return [("in box holes of a ball", K, c.copy(), None),
+            ("between far balls", U, np.zeros(n), None),
+            ("in a removed shell", S, c + 0.7 * _unit(rng, n), None)]
+
+
+def k_from_dict_warehouse(rng, n):
+    """A warehouse read with ``from_dict``: a floor box minus shelves (boxes), a round pillar,
+    a rotated crate (polytope) and a no-go ellipsoid, with an allowed doorway (union)."""
+    shelves = []
+    for j in range(int(rng.integers(4, 9))):
+        c = rng.uniform(-3, 3, n)
+        h = rng.uniform(0.2, 0.9, n)
+        h[j % n] = rng.uniform(1.0, 2.0)
+        shelves.append({"type": "box", "lo": list(c - h), "hi": list(c + h)})
+    V = _rotation(rng, n)
+    A = np.vstack([V.T, -V.T])
+    cc = rng.uniform(-2, 2, n)
+    crate = {"type": "polytope", "A": A.tolist(), "b": list(0.5 + A @ cc)}
+    ce = rng.uniform(-2, 2, n)
+    nogo = {"type": "ellipsoid", "center": list(ce),
+            "shape": rotated_spd(rng, n, 0.4, 0.9).tolist()}
+    cp_ = rng.uniform(-2, 2, n)
+    pillar = {"type": "ball", "center": list(cp_), "radius": 0.4}
+    door = {"type": "box", "lo": [3.9] + [-0.5] * (n - 1), "hi": [5.0] + [0.5] * (n - 1)}
+    doc = {"type": "union", "sets": [
+        {"type": "difference", "sets": [
+            {"type": "box", "lo": [-4.0] * n, "hi": [4.0] * n},
+            {"type": "union", "sets": [*shelves, crate, nogo, pillar]}]},
+        door]}
+    K = pr.from_dict(json.loads(json.dumps(doc)))
+    s0 = shelves[0]
+    return [("in a shelf", K, 0.5 * (np.array(s0["lo"]) + np.array(s0["hi"])), None),
+            ("in the crate", K, cc + rng.normal(size=n) * 0.05, None),
+            ("at the no-go centre", K, ce.copy(), None),
+            ("outside, by the door", K, np.r_[5.5, rng.uniform(-1, 1, n - 1)], None)]
+
+
+_NEW6 = {
+    "annulus with holes": (k_annulus_with_holes, (2, 3), (2, 3, 5, 10)),
+    "star of thin boxes": (k_star_of_thin_boxes, (2, 3), (2, 3, 5, 8)),
+    "star of cones": (k_star_of_cones, (2, 3), (2, 3, 4, 6)),
+    "rotated-box corridor": (k_rotated_corridor, (2, 3), (2, 3, 5, 8)),
+    "tiny far obstacles": (k_tiny_far_obstacles, (2, 5), (2, 3, 5, 10, 20)),
+    "ball minus half-spaces": (k_ball_minus_halfspaces, (2, 4), (2, 3, 4, 8, 30)),
+    "ellipsoids ∪ polytope": (k_ellipsoids_with_polytope, (2, 3), (2, 3, 5, 10)),
+    "double complements": (k_double_complements, (2, 3), (2, 3, 5, 10)),
+    "intersection of non-convex sets": (k_intersect_nonconvex, (2, 3), (2, 3, 4, 6)),
+    "exact ties": (k_exact_ties, (2, 3), (2, 3, 5, 10, 30)),
+    "metrics of several conditions": (k_metrics_several, (2, 4), (2, 3, 4, 8)),
+    "1-D sets": (k_one_dim, (1,), (1,)),
+    "100-D": (k_hundred_dims, (100,), (30, 50, 100)),
+    "from_dict warehouse": (k_from_dict_warehouse, (2, 3), (2, 3, 5)),
+}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -1036,6 +1343,8 @@ KINDS = {
 _NEW_KINDS = tuple(list(KINDS)[-13:])
 KINDS.update(_NEW5)
 _NEW5_KINDS = tuple(_NEW5)
+KINDS.update(_NEW6)
+_NEW6_KINDS = tuple(_NEW6)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -1052,6 +1361,11 @@ _VARIANT5_QUICK = {"enclosed by rotated boxes", "union of cylinders", "box minus
                    "outside many ellipsoids", "nested differences", "thin holes",
                    "point at a hole's centre", "metric κ=1e3: box − rotated ellipsoids"}
 _MOVES = (("×1e3", 1e3, 0.0), ("+1e3", 1.0, 1e3))
+# the fourth sweep's kinds with moved copies in --quick (×1e-3, ×1e3, +1e3)
+_VARIANT6_QUICK = {"annulus with holes", "star of thin boxes", "rotated-box corridor",
+                   "ball minus half-spaces", "exact ties", "double complements",
+                   "from_dict warehouse", "intersection of non-convex sets", "star of cones"}
+_SMALL = (("×1e-3", 1e-3, 0.0),)
 _EXTREME = (("×1e-6", 1e-6, 0.0), ("×1e6", 1e6, 0.0), ("+1e6", 1.0, 1e6))
 
 
@@ -1083,6 +1397,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves += _MOVES
                 if kind in _VARIANT5_QUICK and quick:
                     moves += _EXTREME[:2]
+                if kind in _NEW6:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT6_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -1407,6 +1723,187 @@ def cli_check(seed, only=None, out=print):
     return done, bad
 
 
+# -- the fourth sweep's batch / streaming CLI and RL checks ----------------------------------------
+def stream_check(seed, m, only=None, scip_points=8, scip_time=5.0, out=print):
+    """One set per kind: ``m`` points through ``project_batch``, through the streaming command
+    line (``proxreg project --points X.csv --format csv``) and through ``project``, row by row;
+    and ``scip_points`` of them against SCIP. Returns the rows (one per set)."""
+    import csv
+    import io as _io
+    import subprocess
+    import tempfile
+
+    rng = np.random.default_rng([seed, 6])
+    rows, seen = [], set()
+    env = dict(os.environ, PYTHONPATH=os.path.join(HERE, "..") + os.pathsep
+               + os.environ.get("PYTHONPATH", ""))
+    for c in make_cases(seed, True, only or set(_NEW6_KINDS)):
+        if c["kind"] in seen or "base" in c or c["W"] is not None:
+            continue
+        seen.add(c["kind"])
+        K = c["K"]
+        X = _points_around(rng, K, c["x"], m)
+        row = dict(kind=c["kind"], place=c["place"], dim=K.dim, m=m)
+        t0 = time.perf_counter()
+        B = pr.project_batch(K, X)
+        row["batch_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        R = [pr.project(K, p) for p in X]
+        row["single_s"] = time.perf_counter() - t0
+        tol = 1e-9 * pr.scale_of(K)
+        diff = [i for i, r in enumerate(R) if not (
+            r.status is B.status[i] and (r.status is not pr.Status.OPTIMAL
+                                         or abs(r.distance - B.distance[i])
+                                         <= tol + 1e-7 * r.distance))]
+        row["batch_diff"] = len(diff)
+        row["uncert"] = int(sum(r.status is not pr.Status.OPTIMAL for r in R))
+        # the streaming command line on the same points
+        with tempfile.TemporaryDirectory() as d:
+            f, xf = os.path.join(d, "K.json"), os.path.join(d, "X.csv")
+            with open(f, "w") as fh:
+                json.dump(K.to_dict(), fh)
+            np.savetxt(xf, X, delimiter=",", fmt="%.17g")
+            t0 = time.perf_counter()
+            p = subprocess.run([sys.executable, "-m", "proxreg.cli", "project", "--set", f,
+                                "--points", xf, "--format", "csv"], capture_output=True,
+                               text=True, env=env, timeout=3600)
+            row["cli_s"] = time.perf_counter() - t0
+        try:
+            recs = list(csv.DictReader(_io.StringIO(p.stdout)))
+            cl = [(r["status"], float(r["distance"])) for r in recs]
+        except (KeyError, ValueError):
+            cl = []
+        cdiff = 0 if len(cl) == m else m
+        for i, (st, dd) in enumerate(cl):
+            r = R[i]
+            if st != r.status.value or (st == "optimal" and abs(dd - r.distance)
+                                         > tol + 1e-7 * r.distance):
+                cdiff += 1
+        row["cli_diff"], row["cli_rc"] = cdiff, p.returncode
+        if cdiff and not cl:
+            out(f"CLI OUTPUT UNREADABLE rc {p.returncode}: {p.stderr[-300:]} / {p.stdout[:300]}")
+        # a sample against SCIP
+        wrong = solved = 0
+        for i in rng.choice(m, size=min(scip_points, m), replace=False):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    ys, ds, sst = oracle.scip_project(K, X[i], time_limit=scip_time, gap=1e-7)
+            except Exception:  # noqa: BLE001 - SCIP's failures are not proxreg's
+                continue
+            if sst not in ("optimal", "gaplimit") or not oracle.is_member(
+                    K, np.asarray(ys, float)[None], 1e-8)[0]:
+                continue
+            solved += 1
+            r = R[i]
+            if r.status is pr.Status.OPTIMAL and (r.distance > ds + REL * ds + ABS
+                                                  or r.lower_bound > ds + REL * ds + ABS):
+                wrong += 1
+                out(f"WRONG vs SCIP {c['kind']} row {i}: proxreg {r.distance!r} (lb "
+                    f"{r.lower_bound!r}) SCIP {ds!r}; x={X[i].tolist()}")
+        row["scip_solved"], row["scip_wrong"] = solved, wrong
+        row["worst_point_s"] = max(r.solve_time for r in R)
+        rows.append(row)
+        out(f"{c['kind'][:32]:32s} n={K.dim:3d} m={m}: batch {fmt(row['batch_s']):>9s} "
+            f"({fmt(row['batch_s'] / m)}/pt), project loop {fmt(row['single_s']):>9s}, CLI "
+            f"{fmt(row['cli_s']):>9s} (rc {p.returncode}); worst point "
+            f"{fmt(row['worst_point_s'])}; not optimal {row['uncert']}; batch differs "
+            f"{len(diff)}, CLI differs {cdiff}; SCIP {solved} solved, {wrong} wrong")
+    return rows
+
+
+def rl_check(seed, out=print, scip_time=5.0):
+    """proxreg_rl's projectors on policy parameter vectors, against SCIP and the closed forms.
+
+    ``PaperConstraint.project`` (exact and the seed's decomposition) on 200 parameter vectors
+    of linear policies (n = 4 … 50), ``project_convex`` in a Fisher-like metric, and
+    ``project_params`` / ``ProjectedOptimizer`` keeping a torch policy's weights in a box
+    minus balls. Prints one line per check and returns a list of (check, ok, text)."""
+    from proxreg_rl.constraints import PaperConstraint
+
+    rng = np.random.default_rng([seed, 7])
+    res = []
+
+    def note(name, ok, text):
+        res.append((name, ok, text))
+        out(f"{'ok  ' if ok else 'BAD '} {name}: {text}")
+
+    for n in (4, 8, 30, 50):
+        k = float(rng.uniform(0.5, 3.0))
+        pc = PaperConstraint(n, k)
+        th = rng.normal(size=(200, n)) * math.sqrt(k) * rng.uniform(0.2, 1.5, (200, 1))
+        t0 = time.perf_counter()
+        ex = pc.project(th, "exact")
+        te = time.perf_counter() - t0
+        dc = pc.project(th, "decomposition")
+        inside = bool(pc.contains(ex.x).all())
+        worse = int(np.sum(ex.distance > dc.distance + 1e-9 * (1 + dc.distance)))
+        mv = int(ex.moved.sum())
+        cert = int(ex.certified.sum())
+        # a few rows against SCIP
+        wrong = solved = 0
+        for i in np.flatnonzero(ex.moved)[:4]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                _, ds, sst = oracle.scip_project(pc.set, th[i], time_limit=scip_time, gap=1e-7)
+            if sst in ("optimal", "gaplimit"):
+                solved += 1
+                wrong += ex.distance[i] > ds + REL * ds + ABS
+        note(f"PaperConstraint({n}, {k:.2f}).project exact", inside and cert == 200
+             and worse == 0 and wrong == 0,
+             f"200 rows, {mv} moved, {cert} certified, all in K: {inside}, {worse} farther than "
+             f"the decomposition, {fmt(te)} ({fmt(te / max(mv, 1))}/moved row), max "
+             f"{fmt(float(ex.time.max()))}; SCIP {solved} solved, {wrong} below proxreg")
+        G = np.stack([fisher(rng, n, 1e3) for _ in range(20)])
+        t0 = time.perf_counter()
+        cv = pc.project_convex(th[:20], G)
+        tc = time.perf_counter() - t0
+        ok = bool(cv.certified.all()) and bool(pc.in_convex_part(cv.x).all())
+        note(f"PaperConstraint({n}).project_convex κ=1e3", ok,
+             f"20 rows, {int(cv.moved.sum())} moved, {fmt(tc)}")
+    try:
+        import torch
+
+        from proxreg_rl.optim import ProjectedOptimizer
+        from proxreg_rl.wrappers import project_params
+    except ImportError as exc:
+        note("torch", False, f"not importable: {exc}")
+        return res
+    for n_in, n_out in ((4, 2), (10, 3), (25, 4)):
+        torch.manual_seed(seed)
+        pol = torch.nn.Linear(n_in, n_out, bias=False).double()
+        d = n_in * n_out
+        theta = pol.weight.detach().numpy().copy()
+        K = pr.Box(-np.ones(d), np.ones(d))
+        for _ in range(4):  # holes around the initial weights: the first projection moves them
+            K = K - pr.Ball(theta.ravel() + rng.normal(size=d) * 0.05, rng.uniform(0.2, 0.5))
+        t0 = time.perf_counter()
+        y, r = project_params(theta, K)
+        tp = time.perf_counter() - t0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, ds, sst = oracle.scip_project(K, theta.ravel(), time_limit=scip_time, gap=1e-7)
+        ok = r.status is pr.Status.OPTIMAL and bool(K.contains(y.ravel())) and (
+            sst not in ("optimal", "gaplimit") or r.distance <= ds + REL * ds + ABS)
+        note(f"project_params Linear({n_in},{n_out}) (d={d}) box − 4 balls", ok,
+             f"{r.status.value} {r.distance:.9g} ({r.nodes} nodes, {fmt(tp)}); SCIP {sst} "
+             f"{ds:.9g}")
+        opt = ProjectedOptimizer(torch.optim.SGD(pol.parameters(), lr=0.5), [pol.weight], K)
+        worst, bad = 0.0, 0
+        for _ in range(20):
+            opt.zero_grad()
+            loss = (pol(torch.randn(16, n_in, dtype=torch.float64)) ** 2).sum()
+            loss.backward()
+            t0 = time.perf_counter()
+            opt.step()
+            worst = max(worst, time.perf_counter() - t0)
+            w = pol.weight.detach().numpy().ravel()
+            bad += not K.contains(w) or opt.last_result.status is not pr.Status.OPTIMAL
+        note(f"ProjectedOptimizer Linear({n_in},{n_out}) 20 SGD steps", bad == 0,
+             f"{bad} steps left K or uncertified; worst step {fmt(worst)}")
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
@@ -1414,6 +1911,7 @@ def main(argv=None):
     ap.add_argument("--kinds", default="", help="comma-separated kinds (default: all)")
     ap.add_argument("--new", action="store_true", help="only the kinds added in the second sweep")
     ap.add_argument("--new5", action="store_true", help="only the kinds added in the third sweep")
+    ap.add_argument("--new6", action="store_true", help="only the kinds added in the fourth sweep")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -1431,6 +1929,11 @@ def main(argv=None):
                     help="instead: project_batch on M points per set against project, and exit")
     ap.add_argument("--cli", action="store_true",
                     help="instead: every set through JSON and the command line, and exit")
+    ap.add_argument("--stream", type=int, default=0, metavar="M",
+                    help="instead: one set per kind, M points through project_batch, the "
+                    "streaming command line and project, a sample against SCIP, and exit")
+    ap.add_argument("--rl", action="store_true",
+                    help="instead: proxreg_rl's projectors on policy parameters, and exit")
     ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
     a = ap.parse_args(argv)
     if a.table:
@@ -1448,6 +1951,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW_KINDS)
     if a.new5:
         only = (only or set()) | set(_NEW5_KINDS)
+    if a.new6:
+        only = (only or set()) | set(_NEW6_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
@@ -1456,6 +1961,10 @@ def main(argv=None):
         return batch_check(a.seed, a.batch, only)
     if a.cli:
         return cli_check(a.seed, only)
+    if a.stream:
+        return stream_check(a.seed, a.stream, only, scip_time=a.scip_time)
+    if a.rl:
+        return rl_check(a.seed, scip_time=a.scip_time)
     cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
     rows = []
     for i, c in enumerate(cases):

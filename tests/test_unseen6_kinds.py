@@ -1,0 +1,80 @@
+"""The fourth sweep's kinds of ``benchmarks/unseen.py`` (``--new6``), on a quick subset.
+
+Annuli with ball and box holes, stars of thin rotated boxes and of polyhedral cones, corridors of
+rotated boxes along a path, 150 tiny far obstacles, balls minus wedges / cones / caps, unions of
+ellipsoids with a polytope, doubly complemented trees (``~~(A − B)``, ``~(A − (B − b))``),
+intersections of non-convex sets, exact ties (a cube's and a regular simplex's centre, a vertex,
+midway between equal balls), metrics of condition 1 to 1e6, 1-D and 100-D sets and a set read with
+``from_dict``, and copies ×1e-3 / ×1e3 / +1e3. Each answer is certified, its point is in the set by
+the independent membership test of ``tests/oracle.py``, its distance is no larger than a sampled
+member's, SCIP agrees where it solves the case, and a moved copy's distance is the scale times the
+original's.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import unseen  # noqa: E402
+
+
+def _subset():
+    """Per kind, the cases of its smallest dimension (with their moved copies)."""
+    cases = unseen.make_cases(12, True, set(unseen._NEW6_KINDS))
+    out = []
+    for kind in unseen._NEW6_KINDS:
+        mine = [(i, c) for i, c in enumerate(cases) if c["kind"].startswith(kind)]
+        n0 = min(c["K"].dim for _, c in mine)
+        out += [(i, c) for i, c in mine if c["K"].dim == n0]
+    return cases, out
+
+
+def test_new6_kinds_build_and_are_reproducible():
+    a = unseen.make_cases(5, True, set(unseen._NEW6_KINDS))
+    b = unseen.make_cases(5, True, set(unseen._NEW6_KINDS))
+    base = {c["kind"] for c in a if "base" not in c}
+    assert base == set(unseen._NEW6_KINDS) and len(base) >= 14
+    assert {c["K"].dim for c in a} >= {1, 2, 3, 100}
+    assert any("×1e-3" in c["kind"] for c in a) and any("+1e3" in c["kind"] for c in a)
+    for p, q in zip(a, b, strict=True):
+        assert p["kind"] == q["kind"] and np.array_equal(p["x"], q["x"])
+        assert p["K"].to_dict() == q["K"].to_dict()
+
+
+def test_new6_quick_subset_is_certified_against_brute_force_and_its_copies():
+    cases, sub = _subset()
+    rows = {}
+    for i, c in sub:
+        b = c.get("base")
+        row = unseen.run_case(c, 0, False, 0, None, None if b is None else cases[b])
+        if b is not None:
+            row["flags"] += unseen.scale_flags(row, rows[b], c["scale"])
+        rows[i] = row
+        assert row["status"] == "optimal", (c["kind"], c["place"], row)
+        assert not set(row["flags"]) - {"SLOW"}, (c["kind"], c["place"], row["flags"])
+    assert len(rows) >= 100
+    assert sum(np.isfinite(r["brute_dist"]) for r in rows.values()) >= 50
+
+
+@pytest.mark.parametrize("kind,place,n", [
+    ("annulus with holes", "at the centre (sphere of ties)", 2),
+    ("star of thin boxes", "between two arms", 2),
+    ("ball minus half-spaces", "at the cone's apex (centre)", 2),
+    ("double complements", "[-3,3]ⁿ ∩ ~(A − (B − b)), in b", 2),
+    ("exact ties", "at a regular simplex hole's centre", 3),
+    ("metrics of several conditions", "in a hole, κ=10000", 2),
+    ("1-D sets", "in a removed interval's middle (tie)", 1),
+])
+def test_new6_cases_against_scip(kind, place, n):
+    c = next(c for c in unseen.make_cases(12, True, {kind})
+             if c["kind"] == kind and c["place"] == place and c["K"].dim == n)
+    row = unseen.run_case(c, 20, False, 0, None)
+    assert row["scip_status"] in ("optimal", "gaplimit"), row
+    assert row["certified"] and row["match"], row
+    assert not set(row["flags"]) - {"SLOW"}, row
