@@ -6,6 +6,8 @@ Usage::
     python benchmarks/soak.py --seed 5 --cases 120 --metric     # in a random SPD metric
     python benchmarks/soak.py --seed 8 --cases 60 --dims 5,6    # in 5-6-D
     python benchmarks/soak.py --seed 1 --cases 150 --variants   # ×1e3, ×1e-3, +1e3, ×1e3+1e3
+    python benchmarks/soak.py --seed 1 --cases 150 --variants --moves 1e6,+1e6,1e-6
+    python benchmarks/soak.py --seed 61 --cases 150 --case 12   # one case, with its JSON
 
 Each case is ``[-3, 3]^n ∩ T`` (n in ``--dims``, 2–4 by default) for a random tree ``T`` of
 depth 3 (balls, boxes, rotated ellipsoids and half-spaces, some complemented, joined by unions,
@@ -31,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -102,8 +105,30 @@ def against_scip(i, K, x, G, r, flags):
     return "scip-worse"
 
 
-def variants(i, K, x, G, r0, flags):
-    for s, t in ((1e3, 0.0), (1e-3, 0.0), (1.0, 1e3), (1e3, 1e3)):
+MOVES = ((1e3, 0.0), (1e-3, 0.0), (1.0, 1e3), (1e3, 1e3))
+
+
+def parse_moves(text):
+    """``"1e3,1e-3,+1e3,1e6+1e6"`` -> ``[(1e3, 0), (1e-3, 0), (1, 1e3), (1e6, 1e6)]``."""
+    out = []
+    for tok in text.split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        parts = re.split(r"(?<![eE])\+", tok)  # a "+" not in an exponent
+        if len(parts) > 2:
+            raise ValueError(tok)
+        s, t = (parts[0] or "1", parts[1]) if len(parts) == 2 else (tok, "0")
+        out.append((float(s), float(t)))
+        if not (out[-1][0] > 0 and all(map(math.isfinite, out[-1]))):
+            raise ValueError(tok)
+    if not out:
+        raise ValueError(text)
+    return tuple(out)
+
+
+def variants(i, K, x, G, r0, flags, moves=MOVES):
+    for s, t in moves:
         Kv, xv = transform(K, s, t), s * x + t
         t0 = time.perf_counter()
         try:
@@ -115,7 +140,7 @@ def variants(i, K, x, G, r0, flags):
             continue
         if time.perf_counter() - t0 > 1:
             flags.append(("SLOW", i, f"×{s:g}+{t:g} {time.perf_counter() - t0:.2f} s, "
-                          f"{r.nodes} nodes", ""))
+                          f"{r.nodes} nodes", dump(K, x)))
         if r.status is not r0.status:
             flags.append(("STATUS", i, f"×{s:g}+{t:g} {r.status.value} against "
                           f"{r0.status.value}", dump(K, x)))
@@ -133,6 +158,11 @@ def main(argv=None) -> int:
     ap.add_argument("--metric", action="store_true", help="a random SPD metric per case")
     ap.add_argument("--variants", action="store_true",
                     help="also the moved copies (against the original, no SCIP)")
+    ap.add_argument("--moves", default="1e3,1e-3,+1e3,1e3+1e3",
+                    help="the copies of --variants: comma-separated S (×S), +T (shift by T) or "
+                    "S+T (default 1e3,1e-3,+1e3,1e3+1e3; e.g. 1e6,+1e6,1e-6)")
+    ap.add_argument("--case", type=int, default=None, metavar="I",
+                    help="run only case I (the same draw as in the full run) and print its JSON")
     a = ap.parse_args(argv)
     try:
         lo, hi = (int(v) for v in a.dims.split(","))
@@ -140,6 +170,12 @@ def main(argv=None) -> int:
             raise ValueError
     except ValueError:
         ap.error(f"--dims must be two integers 1 <= LO <= HI, got {a.dims!r}")
+    try:
+        moves = parse_moves(a.moves)
+    except ValueError:
+        ap.error(f"--moves must be comma-separated S, +T or S+T with S > 0, got {a.moves!r}")
+    if a.case is not None and not 0 <= a.case < a.cases:
+        ap.error(f"--case must be in [0, --cases), got {a.case}")
     rng = np.random.default_rng(a.seed)
     flags, counts = [], {}
     t_all = time.perf_counter()
@@ -148,6 +184,11 @@ def main(argv=None) -> int:
         K = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) & tree(rng, n, 3)
         x = rng.uniform(-2, 2, n)
         G = random_spd(rng, n) if a.metric else None
+        if a.case is not None and i != a.case:
+            continue
+        if a.case is not None:
+            print(json.dumps({"set": K.to_dict(), "x": x.tolist(),
+                              "metric": None if G is None else G.tolist()}), flush=True)
         first = len(flags)
         t0 = time.perf_counter()
         try:
@@ -162,11 +203,12 @@ def main(argv=None) -> int:
         dt = time.perf_counter() - t0
         counts[r.status.value] = counts.get(r.status.value, 0) + 1
         if dt > 1:
-            flags.append(("SLOW", i, f"{dt:.2f} s, {r.nodes} nodes", ""))
+            flags.append(("SLOW", i, f"{dt:.2f} s, {r.nodes} nodes ({r.status.value})",
+                          dump(K, x)))
         if r.status is pr.Status.OPTIMAL and member_violation(K, r.x[None])[0] > 1e-7:
             flags.append(("INFEASIBLE", i, "certified point outside the set", dump(K, x)))
         if a.variants:
-            variants(i, K, x, G, r, flags)
+            variants(i, K, x, G, r, flags, moves)
         else:
             v = against_scip(i, K, x, G, r, flags)
             counts[v] = counts.get(v, 0) + 1
