@@ -63,7 +63,7 @@ def test_new6_quick_subset_is_certified_against_brute_force_and_its_copies():
 
 
 @pytest.mark.parametrize("kind,place,n", [
-    ("annulus with holes", "at the centre (sphere of ties)", 2),
+    ("annulus with holes", "in a ring hole", 2),
     ("star of thin boxes", "between two arms", 2),
     ("ball minus half-spaces", "at the cone's apex (centre)", 2),
     ("double complements", "[-3,3]ⁿ ∩ ~(A − (B − b)), in b", 2),
