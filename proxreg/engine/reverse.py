@@ -45,6 +45,9 @@ def _lapack():
     return _LAPACK
 
 
+NEAR_HARD = 1e-6  # 1 - 2μw_max below this at the floor's multiplier: the top coordinate of
+# its point has lost most of its digits (the hard case of the trust-region problem)
+
 STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
 # made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
 
@@ -89,7 +92,9 @@ class ReverseBounds:
     def floor(self, rc):
         """``min ½‖y-x‖²_W  s.t. g(y) >= 0`` by its (exact) Lagrangian dual.
 
-        Returns ``(distance lower bound, boundary point or None)``.
+        Returns ``(distance lower bound, boundary points)``: the nearest point of ``g = 0``
+        (two when the point lies on a mid-plane of the hole: both roots of the hard case),
+        nearest first, or none.
         """
         m = self.metric
         x = m.x
@@ -104,7 +109,7 @@ class ReverseBounds:
         qt = S.T @ rc.gradient(x)
         ct = float(rc.value(x.reshape(1, -1))[0])
         if ct >= 0:
-            return 0.0, x.copy()
+            return 0.0, [x.copy()]
         w, U = np.linalg.eigh(0.5 * (Qt + Qt.T))
         p = U.T @ qt
         wmax = float(w.max())
@@ -112,9 +117,9 @@ class ReverseBounds:
             # g linear in u: distance to a half-space
             nq = float(np.linalg.norm(qt))
             if nq == 0:
-                return math.inf, None
+                return math.inf, []
             u = qt * (-ct / nq**2)
-            return -ct / nq * (1 - 1e-12), x + S @ u
+            return -ct / nq * (1 - 1e-12), [x + S @ u]
         mu_max = 1.0 / (2.0 * wmax)
         if float(w.max() - w.min()) <= 1e-14 * wmax:
             # isotropic (outside a ball in its metric): g = w‖u - cu‖² - w R² with a closed-form
@@ -124,7 +129,7 @@ class ReverseBounds:
             ncu = float(np.linalg.norm(cu))
             dirn = -cu / ncu if ncu > 0 else np.eye(self.n)[0]
             uu = cu + R * (1 + 1e-15) * dirn
-            return max(R - ncu, 0.0) * (1 - 1e-12), x + S @ (U @ uu)
+            return max(R - ncu, 0.0) * (1 - 1e-12), [x + S @ (U @ uu)]
 
         def u_of(mu):
             return mu * p / (1.0 - 2.0 * mu * w)
@@ -147,22 +152,37 @@ class ReverseBounds:
                 lo = mid
             else:
                 hi = mid
-        mu = lo
-        bound_q = max(qval(lo), 0.0)
-        uu = u_of(hi if hi < mu_max else lo)
-        gv = float(np.sum(w * uu * uu) + p @ uu + ct)
-        if gv < 0:  # hard case: move along the top eigenvector to the boundary
-            uu = u_of(mu)
-            e = np.zeros(self.n)
-            e[int(np.argmax(w))] = 1.0
-            a2 = float(np.sum(w * e * e))
-            b1 = float(2 * np.sum(w * uu * e) + p @ e)
-            c0 = float(np.sum(w * uu * uu) + p @ uu + ct)
-            disc = b1 * b1 - 4 * a2 * c0
-            tau = (-b1 + math.sqrt(max(disc, 0.0))) / (2 * a2)
-            uu = uu + tau * e
-        y = x + S @ (U @ uu)
-        return to_dist(bound_q), y
+        with np.errstate(all="ignore"):
+            bound_q = qval(lo)
+            bound_q = bound_q if bound_q > 0 else 0.0  # (NaN: no bound)
+            pts = []
+            if hi < mu_max:
+                uh = u_of(hi)
+                if float(np.sum(w * uh * uh) + p @ uh + ct) >= 0:
+                    pts.append(uh)
+            # the (near-)hard case: μ* at, or within rounding of, 1/(2 w_max), where
+            # 1 - 2μw_max has no digits left and u_of's top coordinates are noise. The other
+            # coordinates at μ = lo are accurate; the top one is a root of g along its axis,
+            # and both roots are boundary points (a point on an ellipsoid's mid-plane has two
+            # answers): each is a candidate, the nearest first
+            i = int(np.argmax(w))
+            ul = u_of(lo) if not pts or 1.0 - 2.0 * hi * wmax < NEAR_HARD else None
+        if ul is not None:
+            with np.errstate(all="ignore"):
+                ul[w >= wmax * (1.0 - 1e-9)] = 0.0
+                rest = float(np.sum(w * ul * ul) + p @ ul + ct)
+                disc = p[i] * p[i] - 4.0 * w[i] * rest
+                if disc >= 0 and math.isfinite(disc):
+                    sq = math.sqrt(disc)
+                    # the roots without cancellation: t1·t2 = rest/w_i
+                    t1 = -(p[i] + math.copysign(sq, p[i])) / (2.0 * w[i])
+                    for t in (t1, (rest / w[i]) / t1 if t1 != 0 else -t1):
+                        uu = ul.copy()
+                        uu[i] = t
+                        pts.append(uu)
+        pts = [v for v in pts if math.isfinite(float(v @ v))]
+        pts.sort(key=lambda v: float(v @ v))
+        return to_dist(bound_q), [x + S @ (U @ v) for v in pts]
 
     # -- Lagrangian bounds over a node ---------------------------------------------------------
     def _piece_data(self, k: int):

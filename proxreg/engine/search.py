@@ -395,9 +395,9 @@ class Search:
             for rc in piece.reverse:
                 if self._late():
                     break  # floors only raise the bound: skipping the rest is safe
-                fl, yb = self.bounds.floor(rc)
+                fl, ybs = self.bounds.floor(rc)
                 floor_lb = max(floor_lb, fl)
-                if yb is not None:
+                for yb in ybs:
                     cands.append((fl, len(cands), yb))
             # each constraint's nearest boundary point is a candidate incumbent, nearest first
             # (a membership test costs O(constraints): only the nearest few are tried), and the

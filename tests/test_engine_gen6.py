@@ -1,0 +1,81 @@
+"""General engine: the same search at every scale, and the hard case of one hole.
+
+A box minus a flat ellipsoid with the point on the ellipsoid's mid-plane (the hard case of the
+trust-region problem: the single-hole floor's multiplier is exactly ``1/(2 w_max)`` and the
+point has two answers, ± along the thin axis). The floor is exact there, but its boundary
+point used to come from ``μ/(1 - 2μw_max)`` with no digits left: an incumbent 0.1 % too far,
+and the search then needed up to thousands of nodes to find the answer, differently at every
+scale (a 10-D case: 2 nodes at its own size, 273 scaled by 1e3, 4 662 scaled by 0.97).
+The answer has a closed form in the ellipsoid's eigenbasis (independent of the engine).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+import proxreg as pr
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+
+from families import transform  # noqa: E402
+
+VARIANTS = ((1.0, 0.0), (0.97, 0.0), (1e-3, 0.0), (1e3, 0.0), (1.0, 1e3))
+
+
+def thin_hole(seed):
+    """A box minus a flat ellipsoid, the point on its mid-plane; with the exact distance."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 11))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    semi = rng.uniform(0.3, 0.6) * rng.uniform(0.7, 1.0, size=n)
+    semi[-1] = 10.0 ** rng.uniform(-5, -2)  # the thin axis V[:, -1]
+    P = V @ np.diag(semi ** -2) @ V.T
+    c = rng.uniform(-0.3, 0.3, size=n)
+    a = rng.normal(size=n - 1)
+    a *= rng.uniform(0.05, 0.8) / np.linalg.norm(a / semi[:-1])  # inside the ellipsoid
+    x = c + V[:, :-1] @ a
+    K = pr.Box(-np.ones(n), np.ones(n)) - pr.Ellipsoid(c, P)
+    # min ‖u - a‖² s.t. Σ λ_i u_i² >= 1 in the eigenbasis (u_t = 0 at x): the multiplier is
+    # 1/λ_t (the largest), u_i = a_i/(1 - λ_i/λ_t) off the thin axis, u_t from the boundary
+    lam, lt = semi[:-1] ** -2, semi[-1] ** -2
+    u = a / (1.0 - lam / lt)
+    d = float(np.sqrt(np.sum((u - a) ** 2) + (1.0 - np.sum(lam * u * u)) / lt))
+    return K, x, d
+
+
+@pytest.mark.parametrize("seed", [101, 103, 104, 110, 115])
+def test_thin_hole_on_its_mid_plane_is_exact_and_the_same_search_at_every_scale(seed):
+    K0, x0, d0 = thin_hole(seed)
+    nodes = []
+    for s, t in VARIANTS:
+        K, x = transform(K0, s, t), x0 * s + t
+        r = pr.project(K, x, time_limit=30)
+        assert r.status is pr.Status.OPTIMAL, (s, t, r.status)
+        assert abs(r.distance / s - d0) <= 1e-7 * d0 + 1e-12, (s, t, r.distance / s, d0)
+        assert r.lower_bound / s <= d0 * (1 + 1e-9) + 1e-12
+        assert K.contains(r.x)
+        nodes.append(r.nodes)
+    # the floor closes the root at every scale (was 2 to 384 nodes, different per scale)
+    assert max(nodes) <= 2 and len(set(nodes)) == 1, nodes
+
+
+def test_floor_gives_both_answers_of_the_hard_case():
+    """The single-hole floor: both mid-plane answers, each on the hole's boundary."""
+    from proxreg.engine.options import validate_options
+    from proxreg.engine.search import Search
+
+    K, x, d = thin_hole(104)
+    (piece,) = K.pieces
+    (rc,) = piece.reverse
+    lb, pts = Search((piece,), x, validate_options(K.dim)).bounds.floor(rc)
+    assert d * (1 - 1e-9) <= lb <= d * (1 + 1e-9)  # exact (S-lemma), to rounding
+    assert len(pts) >= 2
+    near = [p for p in pts if abs(float(np.linalg.norm(p - x)) - d) <= 1e-9 * d]
+    assert len(near) == 2  # ± along the thin axis
+    assert np.linalg.norm(near[0] - near[1]) > d
+    for p in near:
+        assert abs(float(rc.value(p.reshape(1, -1))[0])) <= 1e-6
