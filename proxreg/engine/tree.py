@@ -28,6 +28,9 @@ in the number of atoms.
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 
 __all__ = ["NotInDomain", "Compiled", "Problem", "compile_set"]
@@ -205,47 +208,107 @@ def _simplify(e):
     return out[0]
 
 
-_DIST_MAX = 32  # a root AND of ORs with spheres is distributed when it makes at most this many
+_DIST_MAX = 32  # members a root split into through ORs with spheres may have at most
+_DIST_ATOMS = 4096  # ... and atoms (copies included) at most this many, or twice the tree's
+
+
+def _has_sphere(e) -> bool:
+    """Whether the expression ``e`` has a sphere atom anywhere (iteratively: any depth)."""
+    stack = [e]
+    while stack:
+        x = stack.pop()
+        if x[0] == "atom":
+            if x[1] in (IN, OUT):
+                return True
+        elif x[0] in ("and", "or"):
+            stack.extend(x[1])
+    return False
+
+
+def _own(e) -> bool:
+    """Whether a part of an OR becomes a member of its own when the OR is split.
+
+    A part with a sphere, or an intersection (a box, a polytope, a box minus balls: its
+    half-spaces then bound the member's relaxation); single half-spaces stay together.
+    """
+    return e[0] == "and" or _has_sphere(e)
+
+
+def _n_atoms(e) -> int:
+    n, stack = 0, [e]
+    while stack:
+        x = stack.pop()
+        if x[0] == "atom":
+            n += 1
+        elif x[0] in ("and", "or"):
+            stack.extend(x[1])
+    return n
 
 
 def _distribute_root(e):
-    """Distribute a root AND over its OR children when they hold spheres and few members result.
+    """Split the root into a small union through its ORs that hold spheres.
 
-    ``A ∩ (B1 ∪ B2) ∩ (C1 ∪ C2)`` becomes ``∪ (A ∩ Bi ∩ Cj)``: the search then visits members in
-    the order of their lower bounds and skips those the incumbent beats (an intersection of
-    unions of balls and boxes: a few members instead of a search through every active set).
-    Only when some OR child has a sphere atom in a member (disjunctions of half-spaces alone are
-    branched on lazily) and the product of the OR sizes is at most ``_DIST_MAX``.
+    ``A ∩ (B1 ∪ B2) ∩ (C1 ∪ C2)`` becomes ``∪ (A ∩ Bi ∩ Cj)``, and a member that is again an
+    intersection with such an OR among its parts is split the same way (a union at the root is
+    already a list of members): the search then visits members in the order of their lower
+    bounds and skips those the incumbent beats, and the half-spaces of each member's
+    intersection (the box of ``B1`` in ``[-3, 3]^n ∩ (B1 ∪ ...)``) bound its relaxation, instead
+    of a search through every active set of the whole tree. Only ORs with a sphere somewhere
+    below them are split, into one member per part with a sphere and one for all the others
+    together (disjunctions of half-spaces alone, the complement of a box, are branched on
+    lazily), and only while the union has at most ``_DIST_MAX`` members and
+    ``max(_DIST_ATOMS, 2 × the tree's)`` atoms; the rest of a member stays as it is.
     """
-    import itertools
-
-    if e[0] != "and":
+    if e[0] == "and":
+        members = [e]
+    elif e[0] == "or":
+        members = list(e[1])
+    else:
         return e
-    ors = [k for k in e[1] if k[0] == "or"]
-    if not ors:
-        return e
-
-    def has_sphere(m):
-        return (m[1] in (IN, OUT)) if m[0] == "atom" else any(
-            k[0] == "atom" and k[1] in (IN, OUT) for k in m[1])
-
-    if not any(has_sphere(m) for o in ors for m in o[1]):
-        return e
-    prod = 1
-    for o in ors:
-        prod *= len(o[1])
-        if prod > _DIST_MAX:
-            return e
-    if any(m[0] not in ("atom", "and") or (m[0] == "and" and any(k[0] != "atom" for k in m[1]))
-           for o in ors for m in o[1]):
-        return e  # members with nested ORs: kept as they are
-    rest = [k for k in e[1] if k[0] != "or"]
-    members = []
-    for combo in itertools.product(*[o[1] for o in ors]):
-        kids = list(rest)
-        for m in combo:
-            kids.extend(m[1] if m[0] == "and" else [m])
-        members.append(("and", kids))
+    budget = max(_DIST_ATOMS, 2 * _n_atoms(e))
+    sizes = [_n_atoms(m) for m in members]
+    total = sum(sizes)
+    tried: set = set()
+    changed = True
+    while changed:
+        changed = False
+        for pos, m in enumerate(members):
+            if m[0] != "and" or id(m) in tried:
+                continue
+            tried.add(id(m))
+            ks = [k for k in m[1] if k[0] == "or" and any(_own(b) for b in k[1])]
+            if not ks:
+                continue
+            rest = [c for c in m[1] if not any(c is k for k in ks)]
+            choices = []
+            for k in ks:
+                flat = [b for b in k[1] if not _own(b)]  # kept together: one member
+                parts = [b for b in k[1] if _own(b)]
+                if len(flat) == 1:
+                    parts.append(flat[0])
+                elif flat:
+                    parts.append(("or", flat))
+                choices.append(parts)
+            if len(members) - 1 + math.prod(len(c) for c in choices) > _DIST_MAX:
+                continue
+            new = []
+            for combo in itertools.product(*choices):
+                kids = list(rest)
+                for b in combo:
+                    kids.extend(b[1] if b[0] == "and" else [b])
+                new.append(("and", kids) if len(kids) > 1 else kids[0])
+            nsz = [_n_atoms(c) for c in new]
+            if total + sum(nsz) - sizes[pos] > budget:
+                continue
+            members[pos:pos + 1] = new
+            total += sum(nsz) - sizes[pos]
+            sizes[pos:pos + 1] = nsz
+            changed = True
+            break
+    if len(members) == 1:
+        return e  # nothing split (a root AND whose sphere ORs would make too many members)
+    if e[0] == "or" and len(members) == len(e[1]):
+        return e  # a root union none of whose members was split
     return ("or", members)
 
 
