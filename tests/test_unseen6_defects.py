@@ -1,0 +1,88 @@
+"""Defects the fourth sweep of ``benchmarks/unseen.py`` (``--new6``, ``--stream``) found.
+
+Each is tested against an independent answer (brute force over sampled members, the membership
+test of ``tests/oracle.py``); an open one is an ``xfail(strict=True)`` whose owner flips it.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from oracle import brute_force_distance, is_member, rotated_spd
+
+import proxreg as pr
+
+
+def obstacle_loop(m, n=2, seed=0):
+    """``K = K - obstacle`` in a loop, the way a user writes an obstacle field: a box minus
+    ``m`` small balls and boxes (the tree is ``m`` intersections deep)."""
+    rng = np.random.default_rng(seed)
+    K = pr.Box(-10 * np.ones(n), 10 * np.ones(n))
+    for j in range(m):
+        c = rng.uniform(-9.5, 9.5, n)
+        s = rng.uniform(0.01, 0.05)
+        K = K - (pr.Ball(c, s) if j % 2 else pr.Box(c - s, c + s))
+    K = K - pr.Ball(np.zeros(n), 0.5)
+    return K, np.array([0.1] + [0.0] * (n - 1))
+
+
+@pytest.mark.xfail(strict=True, raises=pr.FormatError,
+                   reason="open (coordinator, proxreg/io.py): a set built by "
+                   "`K = K - B` over 100+ obstacles is written by to_dict as 100+ nested "
+                   "intersections, and from_dict / from_json / the command line refuse it "
+                   "(proxreg.io.MAX_DEPTH = 100); nested intersections (and unions) are "
+                   "associative: the document need not be deeper than the tree's alternations")
+def test_obstacle_field_built_in_a_loop_round_trips_through_json():
+    K, x = obstacle_loop(150)
+    r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL and abs(r.distance - 0.4) <= 1e-9
+    K2 = pr.from_json(json.dumps(K.to_dict()))
+    r2 = pr.project(K2, x)
+    assert r2.status is pr.Status.OPTIMAL and abs(r2.distance - r.distance) <= 1e-12
+
+
+def test_obstacle_field_below_the_depth_limit_round_trips():
+    """The same kind with 60 obstacles (within the format's depth): the same answer back."""
+    K, x = obstacle_loop(60)
+    K2 = pr.from_json(json.dumps(K.to_dict()))
+    r, r2 = pr.project(K, x), pr.project(K2, x)
+    assert r.status is r2.status is pr.Status.OPTIMAL
+    assert abs(r.distance - 0.4) <= 1e-9 and abs(r2.distance - r.distance) <= 1e-12
+
+
+def carve_and_add(m, seed=0):
+    """A 2-D field where a user carves ``m`` no-go ellipses and puts a small landing pad (box)
+    back inside each, in a loop: ``K = (K - E_i) | pad_i`` (``2m`` alternations deep); the point
+    in the last ellipse, 0.12 from its pad's centre."""
+    rng = np.random.default_rng(seed)
+    K = pr.Box(-5 * np.ones(2), 5 * np.ones(2))
+    for _ in range(m):
+        c = rng.uniform(-4, 4, 2)
+        K = (K - pr.Ellipsoid(c, rotated_spd(rng, 2, 0.2, 0.4))) | pr.Box(c - 0.05, c + 0.05)
+    return K, c + np.array([0.12, 0.0])
+
+
+def _check_carve_and_add(m):
+    K, x = carve_and_add(m)
+    r = pr.project(K, x, time_limit=60)
+    assert r.status is pr.Status.OPTIMAL, r.status
+    assert is_member(K, r.x[None], 2 * r.feas_tol + 1e-9)[0]
+    bd = brute_force_distance(K, x, np.random.default_rng(1), 4000)
+    assert r.distance <= bd + 1e-9
+    # the pad is 0.07 away along the first axis; a nearer member would be a part of the field
+    assert r.distance <= 0.07 + 1e-12
+
+
+def test_carve_and_add_40_ellipses_is_answered():
+    _check_carve_and_add(40)
+
+
+@pytest.mark.xfail(strict=True, raises=pr.NotRepresentableError,
+                   reason="open (active6 normal_form.py / gen6): 80 carved ellipses with a pad "
+                   "put back in each, built in a loop, alternate unions and intersections 160 "
+                   "deep (> proxreg.normal_form.MAX_NESTING = 150): the general engine refuses "
+                   "it with NotRepresentableError (issue 7: only a CvxpySet's complement may)")
+def test_carve_and_add_80_ellipses_is_answered():
+    _check_carve_and_add(80)
