@@ -1694,7 +1694,14 @@ def cli_check(seed, only=None, out=print):
                 doc = c["K"].to_dict()
             except Exception:  # noqa: BLE001 - a CvxpySet has no interchange form
                 continue
-            K2 = pr.from_json(json.dumps(doc))
+            try:
+                K2 = pr.from_json(json.dumps(doc))
+            except pr.FormatError as exc:  # a set the format refuses (its depth): a finding
+                bad += 1
+                done += 1
+                out(f"CLI REFUSED {c['kind']} / {c['place']} n={c['K'].dim}: from_json: "
+                    f"{str(exc)[-120:]}")
+                continue
             f, xf = os.path.join(d, f"K{j}.json"), os.path.join(d, f"X{j}.csv")
             with open(f, "w") as fh:
                 json.dump(doc, fh)
