@@ -86,3 +86,36 @@ def test_carve_and_add_40_ellipses_is_answered():
                    "it with NotRepresentableError (issue 7: only a CvxpySet's complement may)")
 def test_carve_and_add_80_ellipses_is_answered():
     _check_carve_and_add(80)
+
+
+def interval_set(s):
+    """A 1-D soak tree (seed 64, case 81), reduced and scaled by ``s``: ``[-3, 3] ∩ {y >= 0.7274}
+    ∩ ~[0.4633, 1.9049] ∩ (~[-0.770, 1.161] ∪ [-0.637, 1.215])`` = ``[1.9049, 3]``; the point
+    0.4448 (its projection is the interval's left end, 1.4601 away)."""
+    B = pr.Box([-3.0 * s], [3.0 * s])
+    H = pr.Halfspace([-0.9731516244897848], -0.707877 * s)
+    C1 = pr.Complement(pr.Box([0.4633316871549711 * s], [1.904908181605361 * s]))
+    U = pr.Union(pr.Complement(pr.Box([-0.769907703116117 * s], [1.1612091406083398 * s])),
+                 pr.Box([-0.6368137548449071 * s], [1.2153373428139864 * s]))
+    return pr.Intersection(B, H, C1, U), np.array([0.4447942 * s])
+
+
+def test_interval_set_is_certified_unscaled():
+    K, x = interval_set(1.0)
+    r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL
+    assert abs(r.distance - (1.904908181605361 - 0.4447942)) <= 1e-12
+    assert is_member(K, r.x[None], 1e-12)[0]
+
+
+@pytest.mark.xfail(strict=True, reason="open (active6, active-set engine): the 1-D set scaled by "
+                   "1e2, 1e3, 1e5 or 1e6 ends UNKNOWN ('no feasible point was found') after 1 "
+                   "node with the right lower bound; ×1, ×10, ×1e4, ×1e7 are OPTIMAL, and the "
+                   "same set with a free second coordinate is OPTIMAL at every scale")
+@pytest.mark.parametrize("s", [1e2, 1e3, 1e6])
+def test_interval_set_is_certified_at_every_scale(s):
+    K, x = interval_set(s)
+    r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL, r.message
+    assert abs(r.distance - s * (1.904908181605361 - 0.4447942)) <= 1e-9 * s
+    assert is_member(K, r.x[None], 2 * r.feas_tol)[0]
