@@ -108,12 +108,11 @@ def test_interval_set_is_certified_unscaled():
     assert is_member(K, r.x[None], 1e-12)[0]
 
 
-@pytest.mark.xfail(strict=True, reason="open (active6, active-set engine): the 1-D set scaled by "
-                   "1e2, 1e3, 1e5 or 1e6 ends UNKNOWN ('no feasible point was found') after 1 "
-                   "node with the right lower bound; ×1, ×10, ×1e4, ×1e7 are OPTIMAL, and the "
-                   "same set with a free second coordinate is OPTIMAL at every scale")
-@pytest.mark.parametrize("s", [1e2, 1e3, 1e6])
+@pytest.mark.parametrize("s", [1e-3, 10.0, 1e2, 1e3, 1e5, 1e6, 1e8])
 def test_interval_set_is_certified_at_every_scale(s):
+    """Was UNKNOWN ('no feasible point was found', right bound, 1 node) at ×1e2, ×1e3, ×1e5 and
+    ×1e6 (OPTIMAL at ×1, ×10, ×1e4, ×1e7); certified since the active-set engine splits the
+    root through its ORs (a52631b)."""
     K, x = interval_set(s)
     r = pr.project(K, x)
     assert r.status is pr.Status.OPTIMAL, r.message
