@@ -467,6 +467,19 @@ def _strict(value):
     return value
 
 
+def _document_depth(d: dict) -> int:
+    """Return how deep :func:`from_dict` counts a written set (a leaf: 1, a complement: 2)."""
+    deepest, stack = 0, [(d, 1)]
+    while stack:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        if node.get("type") in ("union", "intersection", "difference"):
+            stack.extend((c, level + 1) for c in node["sets"])
+        elif node.get("type") == "complement":
+            stack.append((node["set"], level + 1))
+    return deepest
+
+
 def to_json(K: Set, *, strict: bool = False, **kwargs) -> str:
     """Write a set as a JSON document in the interchange format.
 
@@ -484,13 +497,11 @@ def to_json(K: Set, *, strict: bool = False, **kwargs) -> str:
     """
     if not isinstance(K, Set):
         raise FormatError(f"expected a proxreg set, got {type(K).__name__}")
-    from .sets.walk import depth
-
-    nest = depth(K)
+    d = K.to_dict()  # chains of one node type are written as one node (associativity)
+    nest = _document_depth(d)
     if nest > MAX_DEPTH:  # from_json would refuse the document (and json.dumps recurses)
         raise FormatError(f"the set is nested {nest} nodes deep; the interchange format holds "
                           f"at most {MAX_DEPTH} (proxreg.io.MAX_DEPTH)")
-    d = K.to_dict()
     if strict:
         return json.dumps(_strict(d), allow_nan=False, **kwargs)
     return json.dumps(d, **kwargs)

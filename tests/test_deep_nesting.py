@@ -132,26 +132,34 @@ def test_alternating_deep_set():
 
 
 def test_dict_equality_hash_repr_of_a_deep_chain(chain):
-    K, _, _ = chain
+    K, centres, _ = chain
+    # written as one intersection (associativity): the box, then the 5 000 complements in order
     d = K.to_dict()
-    n = 0
-    while d["type"] == "intersection":
-        d = d["sets"][0]
-        n += 1
-    assert n == DEPTH and d["type"] == "box"
+    assert d["type"] == "intersection" and len(d["sets"]) == DEPTH + 1
+    assert d["sets"][0]["type"] == "box"
+    assert [c["type"] for c in d["sets"][1:]] == ["complement"] * DEPTH
+    assert np.allclose([c["set"]["center"] for c in d["sets"][1:]], centres)
     K2, _, _ = _chain(DEPTH, np.random.default_rng(0))
     assert K2 == K and hash(K2) == hash(K)
+    flat = pr.Intersection(pr.Box([-10.0] * 2, [10.0] * 2), *(~pr.Ball(c, R) for c in centres))
+    assert flat == K and hash(flat) == hash(K)
     K3, _, _ = _chain(DEPTH, np.random.default_rng(9))
     assert K3 != K
     assert repr(K).startswith("Intersection(Intersection(")
 
 
-def test_interchange_format_refuses_deep_sets_with_a_typed_error(chain):
-    K, _, _ = chain
-    with pytest.raises(pr.FormatError, match=f"nested {DEPTH + 1} nodes deep"):
-        K.to_json()
+def test_interchange_format_takes_a_long_chain_and_refuses_deep_alternations(chain):
+    K, centres, _ = chain
+    K2 = pr.from_json(K.to_json())  # a loop of differences is one intersection: depth 3
+    assert K2 == K
+    P = np.vstack([centres[:50] + 0.5 * R, np.random.default_rng(3).uniform(-10, 10, (50, 2))])
+    assert np.array_equal(K2.contains(P), K.contains(P))
+    # unions and intersections alternating all the way down cannot be opened: a typed error
+    A, _, _ = _chain(200, np.random.default_rng(5), alternate=True)
+    with pytest.raises(pr.FormatError, match=r"nested \d+ nodes deep"):
+        A.to_json()
     with pytest.raises(pr.FormatError, match="nested deeper"):
-        pr.from_dict(K.to_dict())
+        pr.from_dict(A.to_dict())
 
 
 def test_cli_on_a_deep_document(tmp_path, monkeypatch, capsys):

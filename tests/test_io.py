@@ -92,12 +92,23 @@ def _normalise(d):
     return json.loads(json.dumps(d))
 
 
+def _associative(d):
+    """The dict with a union's unions (an intersection's intersections) opened, recursively."""
+    if d["type"] not in ("union", "intersection"):
+        return d
+    sets = []
+    for c in map(_associative, d["sets"]):
+        sets.extend(c["sets"] if c["type"] == d["type"] else [c])
+    return {"type": d["type"], "sets": sets}
+
+
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(tree_dicts())
 def test_random_tree_round_trip(d):
     K = from_dict(d)
     out = K.to_dict()
-    assert out == _normalise(d)
+    assert out == _normalise(_associative(d))  # written with chains of one type as one node
+    assert from_dict(d) == from_dict(_associative(d))  # and equal to the flat tree
     assert from_dict(out) == K
     assert from_json(json.dumps(out)) == K  # Infinity tokens for the box bounds
     assert from_json(to_json(K, strict=True)) == K

@@ -148,11 +148,44 @@ def _tree_bounding_box(K):
     return fold(K, lambda c: c.bounding_box(), node)
 
 
-def _tree_to_dict(K):
-    from .walk import fold
+def _flat_members(s) -> list:
+    """Return the members of a union (an intersection) with nested unions (intersections) opened.
 
-    return fold(K, lambda c: c.to_dict(), lambda c, vals: {
-        "type": "union" if isinstance(c, Union) else "intersection", "sets": vals})
+    Both are associative, so the flat list describes the same set: ``K = K - B`` in a loop is
+    one intersection of the box and the complements, however long the loop.
+    """
+    cls = type(s)
+    out, stack = [], list(reversed(s.sets))
+    while stack:
+        c = stack.pop()
+        if type(c) is cls:
+            stack.extend(reversed(c.sets))
+        else:
+            out.append(c)
+    return out
+
+
+def _tree_to_dict(K):
+    """Write ``K`` without recursion, chains of the same node type as one node (associativity).
+
+    The document is then only as deep as the tree's alternations of unions and intersections.
+    """
+    out: list = []
+    stack: list = [(K, None)]
+    while stack:
+        s, flat = stack.pop()
+        if not isinstance(s, Union | Intersection):
+            out.append(s.to_dict())
+        elif flat is not None:
+            k = len(flat)
+            vals = out[len(out) - k:]
+            del out[len(out) - k:]
+            out.append({"type": "union" if isinstance(s, Union) else "intersection", "sets": vals})
+        else:
+            flat = _flat_members(s)
+            stack.append((s, flat))
+            stack.extend((c, None) for c in reversed(flat))
+    return out[0]
 
 
 def _tree_repr(K):

@@ -191,21 +191,23 @@ class Set:
     def _tokens(self) -> tuple:
         """Return the tree in pre-order, one token per node (iterative: any depth), cached.
 
-        A union or an intersection is its type and member count, a leaf or a complement its
-        interchange dict as sorted JSON: equal tokens are equal interchange dicts.
+        A union or an intersection is its type and member count (nested unions of a union,
+        intersections of an intersection opened, as :meth:`to_dict` writes them), a leaf or a
+        complement its interchange dict as sorted JSON: equal tokens are equal interchange dicts.
         """
         toks = self.__dict__.get("_eq_tokens")
         if toks is None:
             import json
 
-            from .algebra import Intersection, Union
+            from .algebra import Intersection, Union, _flat_members
 
             out, stack = [], [self]
             while stack:
                 s = stack.pop()
                 if isinstance(s, Union | Intersection):
-                    out.append((type(s).__name__, len(s.sets)))
-                    stack.extend(reversed(s.sets))
+                    flat = _flat_members(s)
+                    out.append((type(s).__name__, len(flat)))
+                    stack.extend(reversed(flat))
                 else:
                     out.append(json.dumps(s.to_dict(), sort_keys=True))
             toks = self.__dict__["_eq_tokens"] = tuple(out)
