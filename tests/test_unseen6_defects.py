@@ -28,17 +28,12 @@ def obstacle_loop(m, n=2, seed=0):
     return K, np.array([0.1] + [0.0] * (n - 1))
 
 
-@pytest.mark.xfail(strict=True, raises=pr.FormatError,
-                   reason="open (coordinator, proxreg/io.py): a set built by "
-                   "`K = K - B` over 100+ obstacles is written by to_dict as 100+ nested "
-                   "intersections, and from_dict / from_json / the command line refuse it "
-                   "(proxreg.io.MAX_DEPTH = 100); nested intersections (and unions) are "
-                   "associative: the document need not be deeper than the tree's alternations")
 def test_obstacle_field_built_in_a_loop_round_trips_through_json():
     K, x = obstacle_loop(150)
     r = pr.project(K, x)
     assert r.status is pr.Status.OPTIMAL and abs(r.distance - 0.4) <= 1e-9
-    K2 = pr.from_json(json.dumps(K.to_dict()))
+    K2 = pr.from_json(json.dumps(K.to_dict()))  # one intersection of 152 members (associativity)
+    assert K2 == K
     r2 = pr.project(K2, x)
     assert r2.status is pr.Status.OPTIMAL and abs(r2.distance - r.distance) <= 1e-12
 
