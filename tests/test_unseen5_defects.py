@@ -37,11 +37,11 @@ def test_flat_ellipsoid_hole_moved_far_is_certified():
     assert is_member(K0, (r.x - 1e6)[None], 2 * r.feas_tol)[0]
 
 
-def test_random_8d_tree_of_balls_and_boxes_is_honest_at_the_node_limit():
+def test_random_8d_tree_of_balls_and_boxes_is_certified_within_1500_nodes():
     """An 8-D random tree (box ∩ a union of ball/box differences) that the active-set engine
-    does not certify in 1 500 nodes (README, "Hard cases"; SCIP certifies it in ~1 s): whatever
-    status it ends with, its bound is below SCIP's certified distance and its point is in K and
-    no nearer than that distance; if it does certify, it is SCIP's distance."""
+    did not certify in 1 500 nodes (5 871 nodes in 60 s, bound 1.513; SCIP certifies 1.54365 in
+    ~1 s); certified since the root is split through its ORs (a52631b): OPTIMAL at SCIP's
+    distance, its point in K."""
     from oracle import scip_project
 
     d = json.loads((Path(__file__).parent / "data" / "unseen5_soak47_66.json").read_text())
@@ -50,9 +50,7 @@ def test_random_8d_tree_of_balls_and_boxes_is_honest_at_the_node_limit():
     assert st == "optimal" and is_member(K, y[None], 1e-8)[0]
     r = pr.project(K, x, max_nodes=1500, time_limit=None)
     tol = 1e-6 * (1 + ds)
-    assert r.status in (pr.Status.OPTIMAL, pr.Status.NODE_LIMIT), (r.status, r.nodes)
+    assert r.status is pr.Status.OPTIMAL, (r.status, r.nodes)
     assert r.lower_bound <= ds + tol, (r.lower_bound, ds)
     assert K.contains(r.x) and is_member(K, r.x[None], 1e-8)[0]
-    assert r.distance >= ds - tol, (r.distance, ds)
-    if r.status is pr.Status.OPTIMAL:
-        assert r.distance <= ds + tol
+    assert abs(r.distance - ds) <= tol, (r.distance, ds)
