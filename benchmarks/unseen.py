@@ -1278,6 +1278,82 @@ def k_from_dict_warehouse(rng, n):
             ("outside, by the door", K, np.r_[5.5, rng.uniform(-1, 1, n - 1)], None)]
 
 
+def k_corridor_with_ellipsoids(rng, n):
+    """A corridor of rotated boxes along a path with rotated ellipsoid obstacles inside it."""
+    pts = [np.zeros(n)]
+    for _ in range(int(rng.integers(3, 6))):
+        pts.append(pts[-1] + _unit(rng, n) * rng.uniform(1.0, 1.5))
+    w = rng.uniform(0.25, 0.4)
+    segs = []
+    for p, q in zip(pts[:-1], pts[1:], strict=True):
+        d = q - p
+        L = np.linalg.norm(d)
+        V = _rotation(rng, n)
+        V[:, 0] = d / L
+        V, _ = np.linalg.qr(V)
+        A = np.vstack([V.T, -V.T])
+        half = np.full(n, w)
+        half[0] = 0.5 * L + w
+        segs.append(pr.Polytope(A, np.r_[half, half] + A @ (0.5 * (p + q))))
+    K = pr.Union(*segs)
+    obs = []
+    for p, q in zip(pts[:-1], pts[1:], strict=True):
+        c = p + rng.uniform(0.3, 0.7) * (q - p)
+        obs.append(c)
+        K = K - pr.Ellipsoid(c, rotated_spd(rng, n, 0.08, 0.2))
+    return [("at an obstacle's centre", K, obs[0].copy(), None),
+            ("next to an obstacle", K, obs[1] + 0.1 * _unit(rng, n), None),
+            ("off the path", K, pts[1] + 1.0 * _unit(rng, n), None)]
+
+
+def k_trust_region_fisher(rng, n):
+    """Safe RL: a trust region (ball around the current policy) minus unsafe ellipsoids (around
+    bad policies), in the policy's Fisher metric; the step's target inside an unsafe region."""
+    th0 = rng.normal(size=n) * 0.3
+    K = pr.Ball(th0, 1.0)
+    bad = []
+    for _ in range(int(rng.integers(2, 5))):
+        c = th0 + _unit(rng, n) * rng.uniform(0.3, 0.8)
+        bad.append(c)
+        K = K - pr.Ellipsoid(c, rotated_spd(rng, n, 0.15, 0.4))
+    F = fisher(rng, n, 1e2)
+    return [("target in an unsafe region, Fisher κ=1e2", K, bad[0] + rng.normal(size=n) * 0.02,
+             None, F),
+            ("target outside the trust region, Fisher κ=1e2", K, th0 + 1.4 * _unit(rng, n), None,
+             F),
+            ("target in an unsafe region, Euclidean", K, bad[0] + rng.normal(size=n) * 0.02, None)]
+
+
+def k_star_of_thin_ellipsoids(rng, n):
+    """A union of 5–10 thin rotated ellipsoids (needles) through one centre."""
+    c = rng.uniform(-0.3, 0.3, n)
+    arms = []
+    for _ in range(int(rng.integers(5, 11))):
+        V = _rotation(rng, n)
+        ax = np.full(n, rng.uniform(0.04, 0.1))
+        ax[0] = rng.uniform(1.0, 2.0)
+        S = (V * ax**-2) @ V.T
+        arms.append(pr.Ellipsoid(c, 0.5 * (S + S.T)))
+    K = pr.Union(*arms)
+    return [("between two needles", K, c + 0.7 * _unit(rng, n), None),
+            ("far away", K, c + 5.0 * _unit(rng, n), None)]
+
+
+def k_annulus_highdim(rng, n):
+    """A shell in 20–50-D with box and ball holes in its ring; the point in a ring hole, and at
+    the centre (a sphere of ties cut by the holes)."""
+    c = rng.uniform(-0.3, 0.3, n)
+    K = pr.Ball(c, 2.0) - pr.Ball(c, 1.0)
+    hs = []
+    for j in range(6):
+        h = c + _unit(rng, n) * rng.uniform(1.2, 1.8)
+        hs.append(h)
+        K = K - (pr.Box(h - 0.2, h + 0.2) if j % 2 else pr.Ball(h, 0.3))
+    return [("in a ring hole", K, hs[0] + rng.normal(size=n) * 0.01, None),
+            ("at the centre", K, c.copy(), None),
+            ("in a box hole of the ring", K, hs[1].copy(), None)]
+
+
 _NEW6 = {
     "annulus with holes": (k_annulus_with_holes, (2, 3), (2, 3, 5, 10)),
     "star of thin boxes": (k_star_of_thin_boxes, (2, 3), (2, 3, 5, 8)),
@@ -1293,6 +1369,10 @@ _NEW6 = {
     "1-D sets": (k_one_dim, (1,), (1,)),
     "100-D": (k_hundred_dims, (100,), (30, 50, 100)),
     "from_dict warehouse": (k_from_dict_warehouse, (2, 3), (2, 3, 5)),
+    "corridor with ellipsoid obstacles": (k_corridor_with_ellipsoids, (2, 3), (2, 3, 5)),
+    "trust region − unsafe ellipsoids": (k_trust_region_fisher, (4, 10), (4, 10, 30)),
+    "star of thin ellipsoids": (k_star_of_thin_ellipsoids, (2, 3), (2, 3, 5)),
+    "annulus with holes in 20–50-D": (k_annulus_highdim, (20,), (20, 50)),
 }
 
 

@@ -1,8 +1,10 @@
 """The fourth sweep's kinds of ``benchmarks/unseen.py`` (``--new6``), on a quick subset.
 
-Annuli with ball and box holes, stars of thin rotated boxes and of polyhedral cones, corridors of
-rotated boxes along a path, 150 tiny far obstacles, balls minus wedges / cones / caps, unions of
-ellipsoids with a polytope, doubly complemented trees (``~~(A − B)``, ``~(A − (B − b))``),
+Annuli with ball and box holes (also in 20–50-D), stars of thin rotated boxes, of polyhedral cones
+and of thin ellipsoids, corridors of rotated boxes (also with ellipsoid obstacles) along a path,
+a safe-RL trust region minus unsafe ellipsoids in a Fisher metric, 150 tiny far obstacles, balls
+minus wedges / cones / caps, unions of ellipsoids with a polytope, doubly complemented trees
+(``~~(A − B)``, ``~(A − (B − b))``),
 intersections of non-convex sets, exact ties (a cube's and a regular simplex's centre, a vertex,
 midway between equal balls), metrics of condition 1 to 1e6, 1-D and 100-D sets and a set read with
 ``from_dict``, and copies ×1e-3 / ×1e3 / +1e3. Each answer is certified, its point is in the set by
