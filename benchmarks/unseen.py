@@ -1831,6 +1831,7 @@ def stream_check(seed, m, only=None, scip_points=8, scip_time=5.0, out=print):
         K = c["K"]
         X = _points_around(rng, K, c["x"], m)
         row = dict(kind=c["kind"], place=c["place"], dim=K.dim, m=m)
+        pr.project(K, X[0])  # the set's first call (compilation) is timed by neither
         t0 = time.perf_counter()
         B = pr.project_batch(K, X)
         row["batch_s"] = time.perf_counter() - t0
