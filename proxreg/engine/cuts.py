@@ -21,11 +21,33 @@ __all__ = ["ConvexSolver"]
 MAX_CUT_ROUNDS = 60
 SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 MAX_POOL = 200
+PULL_GAP = 0.25
+"""A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
+objective is within ``PULL_GAP · rel_gap`` (relative) of the loop's bound (for a projection,
+an eighth of the gap in distance): the outer cuts of such a leaf are padded by 1e-9 to 1e-7
+(the conic solver's accuracy), so its own projection would land no closer."""
 
 
 def _qvalue(form, y: np.ndarray) -> float:
     Q, q, c = form
     return float(y @ Q @ y + q @ y + c)
+
+
+def _pull_quadratic(leaf, form, z):
+    """``z`` moved along the segment to the leaf's interior point onto ``q <= 0`` (or ``None``)."""
+    if _qvalue(form, z) <= 0:
+        return z
+    p = leaf.interior_point()
+    if p is None:
+        return None
+    Q, qv, _ = form
+    d = z - p
+    A2 = float(d @ Q @ d)
+    B1 = float(2 * p @ Q @ d + qv @ d)
+    C0 = _qvalue(form, p)
+    t = (-B1 + math.sqrt(max(B1 * B1 - 4 * A2 * C0, 0.0))) / (2 * A2) if A2 > 0 else (
+        -C0 / B1 if B1 > 0 else 1.0)
+    return p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
 
 
 class ConvexSolver:
@@ -36,7 +58,8 @@ class ConvexSolver:
     """
 
     def __init__(self, pieces, metric: Metric, oracle: QPOracle, feas_tol: float,
-                 inf_radius: float):
+                 inf_radius: float, rel_gap: float = 1e-7):
+        self.pull_gap = PULL_GAP * rel_gap
         self.pieces = pieces
         self.metric = metric
         self.oracle = oracle
@@ -74,6 +97,8 @@ class ConvexSolver:
         y = None
         fallback = None
         W = self.metric.user_metric
+        formless = [leaf for leaf, form in zip(piece.curved, piece.curved_forms, strict=True)
+                    if form is None]
         for rnd in range(MAX_CUT_ROUNDS):
             if rnd == SWITCH_ROUND and len(piece.curved) == 1 and piece.curved_forms[0] is not None:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
@@ -110,11 +135,35 @@ class ConvexSolver:
             bnd = dual_bound(obj, G, h, piece.A, piece.b, sol.lam, sol.nu, sol.y)
             best_bound = max(best_bound, bnd)
             new = False
-            for leaf in piece.curved:
-                c = leaf.cut(y, tol, W)
-                if c is not None:
-                    pool.append(c)
-                    new = True
+            if formless and self._core_ok(piece, y):
+                return Convex("ok", y, best_bound, exact=True)  # as close as the bound
+            if formless and max(lf.residual(y.reshape(1, -1))[0] for lf in formless) > tol:
+                # cheap first (no solve): a point pulled into the leaves, which ends the loop
+                # when it closes the gap (it is feasible, checked, and the bound stands); else
+                # a cut the leaf found before, if it is deep (it cuts off at least half of
+                # y's distance to the pulled point: a bound on y's distance to the leaf); only
+                # then the leaves' own cuts
+                z = self._cheap_pull(piece, y)
+                if z is not None:
+                    vz = obj.value(z)
+                    if vz - best_bound <= self.pull_gap * max(abs(vz), abs(best_bound)):
+                        return Convex("ok", z, best_bound, exact=True)
+                # the first round cuts at y's own projection (for a projection, the tangent at
+                # the leaf's nearest point to x: the cut that closes fastest)
+                for leaf in formless if rnd else ():
+                    zl = leaf.pull(y)
+                    if zl is None:
+                        continue
+                    c = leaf.known_cut(y, max(tol, 0.5 * float(np.linalg.norm(y - zl))))
+                    if c is not None:
+                        pool.append(c)
+                        new = True
+            if not new:
+                for leaf in piece.curved:
+                    c = leaf.cut(y, tol, W)
+                    if c is not None:
+                        pool.append(c)
+                        new = True
             if len(pool) > MAX_POOL:
                 del pool[: len(pool) - MAX_POOL]
             if not new:
@@ -122,12 +171,29 @@ class ConvexSolver:
                 if all(lf.residual(Y)[0] <= self.feas_tol for lf in piece.curved):
                     return Convex("ok", y, best_bound, exact=True)
                 break  # no cut separates y, yet it is not inside (a solver-accuracy gap)
-        out = self.pulled(piece, y, best_bound)
+        out = self.pulled(piece, y, best_bound, obj)
         if fallback is not None and (not out.exact or self.metric.dist(fallback.y)
                                      < self.metric.dist(out.y)):
             fallback.bound = max(fallback.bound, out.bound)
             return fallback
         return out
+
+    def _cheap_pull(self, piece, y):
+        """``y`` pulled into each curved leaf without a solve, if that lands in the core.
+
+        Quadratic leaves along the segment to their interior point (exact arithmetic on the
+        form), the others by their own :meth:`~proxreg.ConvexSet.pull`; ``None`` when a leaf
+        cannot, or the point misses the core (checked by every leaf's residual).
+        """
+        z = y
+        for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):
+            if form is None:
+                z = leaf.pull(z)
+            else:
+                z = _pull_quadratic(leaf, form, z)
+            if z is None:
+                return None
+        return z if self._core_ok(piece, z) else None
 
     def _core_ok(self, piece, y) -> bool:
         Y = y.reshape(1, -1)
@@ -219,32 +285,39 @@ class ConvexSolver:
             return Convex("ok", y_hi, best, exact=False)
         return Convex("ok", y_best, best, exact=True)
 
-    def pulled(self, piece, y, bound) -> Convex:
+    def pulled(self, piece, y, bound, obj: Objective | None = None) -> Convex:
         """Pull ``y`` into each curved leaf along the segment to its interior point.
 
-        Leaves without a quadratic form are pulled by their own projection. Used when the cut
-        loop stalls; the result is exact (feasible) if it satisfies the whole core.
+        Leaves without a quadratic form are pulled by their own projection (unless their
+        solve-free :meth:`~proxreg.ConvexSet.pull` already lands within ``pull_gap`` of
+        ``bound`` in ``obj``). Used when the cut loop stalls; the result is exact (feasible) if
+        it satisfies the whole core.
         """
+        cheap = None
+        if obj is not None and any(form is None for form in piece.curved_forms):
+            cheap = self._cheap_pull(piece, y)
+            if cheap is not None:
+                vz = obj.value(cheap)
+                if vz - bound <= self.pull_gap * max(abs(vz), abs(bound)):
+                    return Convex("ok", cheap, bound, exact=True)
+        out = self._pulled_by_projection(piece, y, bound)
+        if cheap is not None and (not out.exact or obj.value(cheap) < obj.value(out.y)):
+            return Convex("ok", cheap, bound, exact=True)  # the closer of the two
+        return out
+
+    def _pulled_by_projection(self, piece, y, bound) -> Convex:
         z = y.copy()
         W = self.metric.user_metric
         for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):
-            if form is None:  # e.g. a CvxpySet: its own (conic) projection
+            if form is None:  # e.g. a CvxpySet: pulled without a solve, else its projection
                 if leaf.residual(z.reshape(1, -1))[0] > self.feas_tol:
                     q = leaf.projection(z, W)
                     if q is not None:
                         z = q
                 continue
-            p = leaf.interior_point()
-            if p is None or _qvalue(form, z) <= 0:
-                continue
-            Q, qv, _ = form
-            d = z - p
-            A2 = float(d @ Q @ d)
-            B1 = float(2 * p @ Q @ d + qv @ d)
-            C0 = _qvalue(form, p)
-            t = (-B1 + math.sqrt(max(B1 * B1 - 4 * A2 * C0, 0.0))) / (2 * A2) if A2 > 0 else (
-                -C0 / B1 if B1 > 0 else 1.0)
-            z = p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
+            z2 = _pull_quadratic(leaf, form, z)
+            if z2 is not None:
+                z = z2
         Z = z.reshape(1, -1)
         core_v = max([lf.residual(Z)[0] for lf in piece.leaves], default=-1.0)
         for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):

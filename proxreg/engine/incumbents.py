@@ -18,6 +18,7 @@ from .oracle import Metric
 __all__ = ["Incumbent", "InnerApproximation"]
 
 MAX_TIES = 16
+MAX_RUNS = 4096  # inner-approximation runs remembered (then forgotten all at once)
 
 
 class Incumbent:
@@ -112,13 +113,19 @@ def linearised_rows(piece, y: np.ndarray):
 
 
 class InnerApproximation:
-    """Find feasible points of general pieces and offer them to the incumbent (no own state)."""
+    """Find feasible points of general pieces and offer them to the incumbent.
+
+    Its only state: the runs already made (start, piece, rows), so that a run asked again (the
+    root offers the point itself as the boundary point of every constraint it already
+    satisfies) is answered from memory: its points were offered the first time.
+    """
 
     def __init__(self, pieces, metric: Metric, convex: ConvexSolver, incumbent: Incumbent):
         self.pieces = pieces
         self.metric = metric
         self.convex = convex
         self.incumbent = incumbent
+        self._runs: dict = {}
 
     def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None,
             deadline: float | None = None):
@@ -132,6 +139,19 @@ class InnerApproximation:
         further round starts (the projection's time limit). Returns the last point found (a
         feasible point of the piece, or ``None``).
         """
+        key = (k, rounds, y0.tobytes(), None if rows is None else
+               (rows[0].shape, rows[0].tobytes(), rows[1].tobytes()))
+        if key in self._runs:
+            # the same run again: the same points (the incumbent only got better, which can
+            # only stop a run earlier), all offered already
+            return self._runs[key]
+        if len(self._runs) >= MAX_RUNS:
+            self._runs.clear()
+        out = self._ccp(k, y0, rounds, rows, deadline)
+        self._runs[key] = out
+        return out
+
+    def _ccp(self, k, y0, rounds, rows, deadline):
         piece = self.pieces[k]
         y = y0
         last = None

@@ -131,7 +131,7 @@ class Search:
         scale = 1.0 + float(np.abs(x).max(initial=0.0))
         self.oracle = QPOracle(opts.backend, opts.backend_options, scale)
         self.convex = ConvexSolver(pieces, self.metric, self.oracle, opts.feas_tol,
-                                   inf_radius=1e9 * scale)
+                                   inf_radius=1e9 * scale, rel_gap=opts.rel_gap)
         self.incumbent = Incumbent(pieces, self.metric, opts.feas_tol)
         self.inner = InnerApproximation(pieces, self.metric, self.convex, self.incumbent)
         self.bounds = ReverseBounds(pieces, self.metric, self.convex)

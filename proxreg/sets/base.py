@@ -274,6 +274,22 @@ class ConvexSet(Set):
         """
         raise NotImplementedError
 
+    def known_cut(self, y: np.ndarray, tol: float = 0.0):
+        """Return a cut found before that ``y`` violates by more than ``tol``, or ``None``.
+
+        Optional and cheap (no solve): a leaf whose :meth:`cut` is expensive (a conic solve)
+        keeps its cuts and answers from them here; the engine asks this first.
+        """
+        return None
+
+    def pull(self, y: np.ndarray) -> np.ndarray | None:
+        """Return a point of the leaf near ``y`` found without a solve, or ``None``.
+
+        Optional: the engine uses it to make a point of an outer approximation feasible before
+        asking for the (expensive) :meth:`projection`; the point is checked like any other.
+        """
+        return None
+
     def projection(self, y: np.ndarray, metric=None) -> np.ndarray | None:
         """Projection of one point onto the leaf in the norm ``‖·‖_W`` (``W = metric``, default I).
 

@@ -18,6 +18,9 @@ def _solver_errors() -> tuple:
 
 __all__ = ["CvxpySet"]
 
+MAX_STORED_CUTS = 4096
+"""Cuts a :class:`CvxpySet` keeps (the oldest half is dropped beyond)."""
+
 
 class CvxpySet(ConvexSet):
     """A convex set ``{y : constraints(y)}`` given by DCP-compliant cvxpy constraints.
@@ -83,12 +86,65 @@ class CvxpySet(ConvexSet):
         # the projection in a metric W = LᵀL: min ‖L variable - L y‖² (DPP: L and L y are
         # parameters), built on first use
         self._metric_problem = None
+        # constraints whose signed value (``<= 0`` inside, convex) cvxpy exposes: ``f <= g``,
+        # ``NonPos``, ``NonNeg``; any other kind is evaluated by its (clipped) violation
+        self._signed = all(isinstance(c, (cp.constraints.Inequality, cp.constraints.NonPos,
+                                          cp.constraints.NonNeg)) for c in constraints)
+        self._params = [p for c in constraints for p in c.parameters()]
+        self._reset()
+
+    # -- what the leaf remembers: valid while the constraints' parameters keep their values ----
+    def _reset(self) -> None:
+        self._state = self._param_state()
+        self._cut_rows: list = []  # valid supporting half-spaces (unit a, padded h), every cut
+        self._cut_arrays = None
+        self._interior = None  # (point, its signed value < 0), or False when none is known
+        self._memo: dict = {}  # point bytes -> violation (the last few points asked)
+
+    def _param_state(self):
+        return tuple(None if p.value is None else np.asarray(p.value).tobytes()
+                     for p in self._params)
+
+    def _sync(self) -> None:
+        """Forget the stored cuts and points when a parameter of the constraints changed."""
+        if self._params and self._param_state() != self._state:
+            self._reset()
+
+    def _value(self, p) -> float:
+        """Return the set's constraint function at ``p``: ``max_i f_i(p)``, ``<= 0`` inside.
+
+        Signed (negative strictly inside) when every constraint is ``f <= g``, ``NonPos`` or
+        ``NonNeg``; for other kinds the maximum of cvxpy's clipped violations (``>= 0``). A
+        maximum of convex functions: convex, which :meth:`pull` relies on.
+        """
+        import cvxpy as cp
+
+        self.variable.value = p
+        out = -np.inf
+        for c in self.constraints:
+            if isinstance(c, cp.constraints.NonNeg):
+                v = -np.asarray(c.expr.value, dtype=float)
+            elif isinstance(c, (cp.constraints.Inequality, cp.constraints.NonPos)):
+                v = np.asarray(c.expr.value, dtype=float)
+            else:
+                v = np.asarray(c.violation(), dtype=float)
+            out = max(out, float(np.max(v)) if v.size else -np.inf)
+        return out
 
     def _violation(self, P):
+        self._sync()
+        P = np.asarray(P, dtype=float)
         out = np.empty(P.shape[0])
+        memo = self._memo
         for k, p in enumerate(P):
-            self.variable.value = p
-            out[k] = max(float(np.max(np.atleast_1d(c.violation()))) for c in self.constraints)
+            key = p.tobytes()
+            v = memo.get(key)
+            if v is None:
+                v = self._value(p)
+                if len(memo) >= 64:
+                    memo.clear()
+                memo[key] = v
+            out[k] = v
         return out
 
     def _solve(self, y, metric=None):
@@ -163,28 +219,130 @@ class CvxpySet(ConvexSet):
     def cut(self, y, tol: float = 0.0, metric=None):
         """Return a supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
 
-        The direction comes from an (approximate) projection; the offset is the support function
-        ``h(a)`` solved separately, so an inaccurate projection point cannot make the cut cut
-        into the set: its validity rests only on the conic solver's optimal value (relative
-        accuracy about 1e-11 at the default tolerances, padded by ``1e-9·(1 + |h|)``).
+        The direction comes from an (approximate) projection; the offset is the support
+        function ``h(a)`` solved separately, so an inaccurate projection point cannot make the
+        cut cut into the set: its validity rests only on the conic solver's optimal value
+        (relative accuracy about 1e-11 at the default tolerances, padded by ``1e-9·(1 + |h|)``).
+        Every cut computed is kept for :meth:`known_cut`.
         """
-        if self._violation(np.asarray(y).reshape(1, -1))[0] <= tol:
+        y = np.asarray(y, dtype=float)
+        if self._violation(y.reshape(1, -1))[0] <= tol:
             return None
         q = self._solve(y, metric)
         if q is None:
             return None
         a = y - q if metric is None else np.asarray(metric) @ (y - q)  # the normal at q
         nrm = np.linalg.norm(a)
-        if nrm == 0:
+        if nrm == 0 or not np.isfinite(nrm):
             return None
         a = a / nrm
         out = self._support_value(a)
         if out is None:
             return None
         rhs = out[0] + out[1]
+        if not np.isfinite(rhs):
+            return None
+        self._store(a, rhs)
         if float(a @ y) <= rhs:
             return None
         return a, rhs
+
+    def _store(self, a, h) -> None:
+        rows = self._cut_rows
+        if len(rows) >= MAX_STORED_CUTS:
+            del rows[: MAX_STORED_CUTS // 2]  # the oldest half
+        rows.append((a.copy(), float(h)))
+        self._cut_arrays = None
+
+    def known_cut(self, y, tol: float = 0.0):
+        """Return the stored cut ``y`` violates most, if by more than ``tol`` (else ``None``).
+
+        Every cut :meth:`cut` computed is kept (each is valid for the whole set, so it stays valid
+        for later nodes, pieces and calls); this check costs one matrix-vector product and no
+        solve. The store is emptied when a parameter of the constraints changes value.
+        """
+        self._sync()
+        if not self._cut_rows:
+            return None
+        if self._cut_arrays is None:
+            self._cut_arrays = (np.array([c[0] for c in self._cut_rows]),
+                                np.array([c[1] for c in self._cut_rows]))
+        A, h = self._cut_arrays
+        v = A @ np.asarray(y, dtype=float) - h
+        i = int(np.argmax(v))
+        if not v[i] > tol:
+            return None
+        return A[i].copy(), float(h[i])
+
+    def interior_point(self):
+        """Return a point strictly inside (constraint function ``< 0``), or ``None``.
+
+        Found once by one conic solve, ``max t`` subject to ``f_i(y) + t <= 0`` and ``t <= 1``
+        (the constraints written ``f <= g``, ``NonPos`` or ``NonNeg`` only), and checked by
+        evaluating the constraints at the point.
+        """
+        out = self._interior_pair()
+        return None if out is None else out[0].copy()
+
+    def _interior_pair(self):
+        self._sync()
+        if self._interior is None:
+            self._interior = self._find_interior() or False
+        return self._interior or None
+
+    def _find_interior(self):
+        import cvxpy as cp
+
+        if not self._signed:
+            return None
+        t = cp.Variable()
+        cons = [t <= 1.0]
+        for c in self.constraints:
+            e = -c.expr if isinstance(c, cp.constraints.NonNeg) else c.expr
+            cons.append(e + t <= 0)
+        prob = cp.Problem(cp.Maximize(t), cons)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=self.solver, **self.solver_options)
+        except _solver_errors():
+            return None
+        if prob.status not in ("optimal", "optimal_inaccurate") or self.variable.value is None:
+            return None
+        p = np.asarray(self.variable.value, dtype=float).copy()
+        if not np.all(np.isfinite(p)):
+            return None
+        f0 = self._value(p)
+        if not f0 < 0:
+            return None
+        return p, f0
+
+    def pull(self, y):
+        """Return a point of the set between :meth:`interior_point` and ``y`` (or ``None``).
+
+        No solve: the constraint function ``f`` is convex, so with ``f(p) < 0 < f(y)`` the
+        point ``p + τ(y - p)``, ``τ = f(p)/(f(p) - f(y))``, has ``f <= 0`` (checked by evaluating
+        it; rounding is absorbed by up to three more such steps). ``y`` itself when it is inside.
+        ``None`` without an interior point (an equality constraint, a cone or PSD constraint).
+        """
+        y = np.asarray(y, dtype=float)
+        f1 = self._violation(y.reshape(1, -1))[0]
+        if f1 <= 0:
+            return y.copy()
+        pair = self._interior_pair()
+        if pair is None or not np.isfinite(f1):
+            return None
+        p, f0 = pair
+        z = y
+        for _ in range(4):
+            tau = f0 / (f0 - f1)
+            z = p + tau * (z - p)
+            f1 = self._violation(z.reshape(1, -1))[0]
+            if f1 <= 0:
+                return z
+            if not np.isfinite(f1):
+                return None
+        return None
 
     def is_empty(self) -> bool:
         """Whether the constraints are infeasible (as the conic solver reports it)."""
