@@ -50,6 +50,30 @@ def _pull_quadratic(leaf, form, z):
     return p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
 
 
+def _kkt_multiplier(piece, obj, y, sol, G0):
+    """Estimate the multiplier of a piece's single curved leaf at a cut loop's QP point ``y``.
+
+    Least squares on stationarity, ``∇obj(y) + G0ᵀλ + Aᵀν + μ∇q(y) = 0``, with the QP's own
+    multipliers of the core rows (the cuts stand in for ``μ∇q``). Only a starting guess for the
+    root search (``None`` when it has nothing to go on).
+    """
+    if sol is None or sol.lam is None or y is None:
+        return None
+    Q, q, _ = piece.curved_forms[0]
+    gq = 2.0 * (Q @ y) + q
+    nq = float(gq @ gq)
+    if not nq > 0:
+        return None
+    r = obj.grad(y)
+    m0 = G0.shape[0]
+    if m0:
+        r = r + G0.T @ sol.lam[:m0]
+    if piece.A.shape[0] and sol.nu is not None:
+        r = r + piece.A.T @ sol.nu
+    mu = -float(gq @ r) / nq
+    return mu if math.isfinite(mu) and mu > 0 else None
+
+
 class ConvexSolver:
     """Minimise a convex quadratic over one piece's core intersected with extra rows.
 
@@ -102,7 +126,8 @@ class ConvexSolver:
         for rnd in range(MAX_CUT_ROUNDS):
             if rnd == SWITCH_ROUND and len(piece.curved) == 1 and piece.curved_forms[0] is not None:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
-                out = self._single_curved(piece, 0, G0, h0, obj, best_bound)
+                out = self._single_curved(piece, 0, G0, h0, obj, best_bound,
+                                          _kkt_multiplier(piece, obj, y, sol, G0))
                 if out is not None:
                     val = obj.value(out.y)
                     if not out.exact or val - out.bound <= 1e-10 * max(abs(val),
@@ -199,7 +224,7 @@ class ConvexSolver:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
-    def _single_curved(self, piece, i: int, G, h, obj: Objective, best_bound):
+    def _single_curved(self, piece, i: int, G, h, obj: Objective, best_bound, mu0=None):
         """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.
 
         ``y(μ)`` minimises ``obj(y) + μ q(y)`` over the linear rows (a QP with Hessian
@@ -231,14 +256,24 @@ class ConvexSolver:
         best = max(best_bound, bnd)
         if phi_lo <= tol_f:
             return Convex("ok", y_lo, best, exact=True)
-        lo, hi = 0.0, 1.0
+        lo, hi, grow = 0.0, 1.0, 8.0
+        if mu0 is not None and 0.0 < mu0 < 1e11:
+            # the cut loop's multiplier estimate: bracket the root tightly around it
+            ev = evaluate(0.8 * mu0)
+            if ev is None:
+                return None
+            if ev[0] > 0:
+                lo, phi_lo, hi, grow = 0.8 * mu0, ev[0], 1.25 * mu0, 2.0
+                best = max(best, ev[2])
+            else:
+                hi = 0.8 * mu0
         ev = evaluate(hi)
         if ev is None:
             return None
         while ev[0] > 0:
             lo, phi_lo = hi, ev[0]
             best = max(best, ev[2])
-            hi *= 8.0
+            hi *= grow
             if hi > 1e12:
                 return None
             ev = evaluate(hi)

@@ -147,8 +147,9 @@ class InnerApproximation:
             return self._runs[key]
         if len(self._runs) >= MAX_RUNS:
             self._runs.clear()
-        out = self._ccp(k, y0, rounds, rows, deadline)
-        self._runs[key] = out
+        out, complete = self._ccp(k, y0, rounds, rows, deadline)
+        if complete:  # a run the deadline cut short is not remembered
+            self._runs[key] = out
         return out
 
     def _ccp(self, k, y0, rounds, rows, deadline):
@@ -158,27 +159,27 @@ class InnerApproximation:
         d_prev = math.inf
         for it in range(rounds):
             if deadline is not None and time.perf_counter() > deadline:
-                return last
+                return last, False
             Gl, hl = linearised_rows(piece, y)
             if Gl is None:
-                return last
+                return last, True
             if rows is not None and rows[0].shape[0]:
                 Gl, hl = np.vstack([rows[0], Gl]), np.concatenate([rows[1], hl])
             if Gl.shape[0] == 0:
-                return last
+                return last, True
             res = self.convex.solve(k, Gl, hl, certify=False)
             if res.status != "ok" or res.y is None:
-                return last
+                return last, True
             self.incumbent.offer(k, res.y)
             last = res.y
             d = self.metric.dist(res.y)
             if d >= d_prev * (1.0 - 1e-10):
-                return last  # converged
+                return last, True  # converged
             if it >= 2 and d > self.incumbent.d * (1.0 + 1e-3):
-                return last  # a worse local solution: not worth more rounds
+                return last, True  # a worse local solution: not worth more rounds
             d_prev = d
             y = res.y
-        return last
+        return last, True
 
     def probe(self, k: int) -> None:
         """No incumbent yet: try boundary points of each reverse constraint along its axes."""
