@@ -118,7 +118,7 @@ class ConvexSolver:
         pool = self.pools[k]
         tol = 0.1 * self.feas_tol
         best_bound = -math.inf
-        y = None
+        y = sol = None
         fallback = None
         W = self.metric.user_metric
         formless = [leaf for leaf, form in zip(piece.curved, piece.curved_forms, strict=True)
