@@ -8,6 +8,7 @@ Usage::
     python benchmarks/soak.py --seed 1 --cases 150 --variants   # ×1e3, ×1e-3, +1e3, ×1e3+1e3
     python benchmarks/soak.py --seed 1 --cases 150 --variants --moves 1e6,+1e6,1e-6
     python benchmarks/soak.py --seed 61 --cases 150 --case 12   # one case, with its JSON
+    python benchmarks/soak.py --seed 9 --cases 100 --limits     # also under tight limits/gaps
 
 Each case is ``[-3, 3]^n ∩ T`` (n in ``--dims``, 2–4 by default) for a random tree ``T`` of
 depth 3 (balls, boxes, rotated ellipsoids and half-spaces, some complemented, joined by unions,
@@ -22,6 +23,9 @@ limit). Flagged:
 * with ``--variants``: ``STATUS`` / ``DIST``: a moved copy (``families.transform``) whose status
   differs from the original's, or whose certified distance is not ``s`` times it (1e-6);
 * ``UNCERT``: a limit status (time or nodes) where SCIP certifies an optimum;
+* with ``--limits``: ``WRONG`` also when, under a node limit of 1, 3 or 12, a 3 ms time limit,
+  ``rel_gap=0.2`` or ``abs_gap=0.05``, a bound exceeds SCIP's optimum, a point is outside K or
+  nearer than it, an OPTIMAL answer is farther than the gap asked for, or EMPTY is claimed;
 * ``SLOW``: over 1 s.
 
 It prints one line per flag and a summary; the exit status is 1 when anything but ``SLOW`` was
@@ -82,12 +86,50 @@ def dump(K, x) -> str:
     return json.dumps({"set": K.to_dict(), "x": np.asarray(x).tolist()})
 
 
-def against_scip(i, K, x, G, r, flags):
+LIMITS = ({"max_nodes": 1}, {"max_nodes": 3}, {"max_nodes": 12}, {"time_limit": 0.003},
+          {"rel_gap": 0.2}, {"abs_gap": 0.05})
+
+
+def limited(i, K, x, G, d, flags):
+    """The same case under tight limits and loose gaps (``LIMITS``): every answer must stay
+    honest against SCIP's certified optimum ``d`` -- a lower bound at most ``d``, a point in K
+    no nearer than ``d``, a certificate only within the gap asked for, EMPTY only if SCIP
+    found the set empty."""
+    tol = 1e-6 * (1 + (d if math.isfinite(d) else 0.0))
+    for opts in LIMITS:
+        try:
+            r = pr.project(K, x, metric=G, **({"time_limit": 10} | opts))
+        except pr.ProxregError:
+            continue
+        except Exception as exc:  # noqa: BLE001 - a crash is what this looks for
+            flags.append(("CRASH", i, f"{opts} {type(exc).__name__}: {exc}", dump(K, x)))
+            continue
+        bad = []
+        if r.status is pr.Status.EMPTY and math.isfinite(d):
+            bad.append("EMPTY")
+        if r.lower_bound > d + tol:
+            bad.append(f"bound {r.lower_bound} above {d}")
+        if np.all(np.isfinite(r.x)):
+            if member_violation(K, r.x[None])[0] > max(1e-7, 2 * r.feas_tol):
+                bad.append("point outside K")
+            elif r.distance < d - tol:
+                bad.append(f"point at {r.distance} nearer than {d}")
+        if r.status is pr.Status.OPTIMAL and math.isfinite(d):
+            allowed = max(opts.get("abs_gap", 0.0), opts.get("rel_gap", 1e-7) * r.distance)
+            if r.distance > d + allowed + tol:
+                bad.append(f"OPTIMAL at {r.distance} beyond the gap asked ({d} + {allowed})")
+        if bad:
+            flags.append(("WRONG", i, f"{opts}: {r.status.value}: " + "; ".join(bad), dump(K, x)))
+
+
+def against_scip(i, K, x, G, r, flags, limits=False):
     y, d, st = scip_project(K, x, metric=G, time_limit=20, rng=np.random.default_rng(i))
     if st not in ("optimal", "infeasible"):
         return "scip-unsolved"
     if y is not None and member_violation(K, y[None])[0] > 1e-8:
         return "scip-bad-point"
+    if limits:
+        limited(i, K, x, G, d, flags)
     rd = r.distance if r.status is pr.Status.OPTIMAL else math.inf
     if (math.isinf(rd) and math.isinf(d)) or abs(rd - d) <= 1e-6 * (1 + d):
         return "match"
@@ -161,6 +203,9 @@ def main(argv=None) -> int:
     ap.add_argument("--moves", default="1e3,1e-3,+1e3,1e3+1e3",
                     help="the copies of --variants: comma-separated S (×S), +T (shift by T) or "
                     "S+T (default 1e3,1e-3,+1e3,1e3+1e3; e.g. 1e6,+1e6,1e-6)")
+    ap.add_argument("--limits", action="store_true",
+                    help="also every case under tight limits and loose gaps (max_nodes 1/3/12, "
+                    "time_limit 3 ms, rel_gap 0.2, abs_gap 0.05): bounds and points stay honest")
     ap.add_argument("--case", type=int, default=None, metavar="I",
                     help="run only case I (the same draw as in the full run) and print its JSON")
     a = ap.parse_args(argv)
@@ -210,7 +255,7 @@ def main(argv=None) -> int:
         if a.variants:
             variants(i, K, x, G, r, flags, moves)
         else:
-            v = against_scip(i, K, x, G, r, flags)
+            v = against_scip(i, K, x, G, r, flags, a.limits)
             counts[v] = counts.get(v, 0) + 1
         for f in flags[first:]:
             print(*f, flush=True)
