@@ -1717,7 +1717,7 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     if k < 0 or k < _DISJ_MIN:
         s = _Search(pb, x, sh, member, backend)
         if k >= 0 or plane:  # a plane member: its first nodes, then the enumeration
-            s.budget = sh.stats.nodes + (_PLAIN_BUDGET if k >= 0 else _PLANE_BUDGET)
+            s.budget = sh.stats.nodes + (_PLANE_BUDGET if plane else _PLAIN_BUDGET)
         try:
             s.run(root_bound)
             return
@@ -1738,7 +1738,7 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
 # -- the plane: every active set of at most two boundaries, enumerated -------------------------
 
 _PLANE_MAX = 64  # 2-D members with at most this many atoms: enumerated (pairs of boundaries)
-_PLANE_BUDGET = 8  # ... after this many nodes of the active-set search (formulas with spheres)
+_PLANE_BUDGET = 2  # ... after this many nodes of the active-set search
 
 
 def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:

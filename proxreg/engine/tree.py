@@ -209,6 +209,7 @@ def _simplify(e):
 
 
 _DIST_MAX = 32  # members a root split into through ORs with spheres may have at most
+_SPLIT_AND = True  # an OR's intersections (boxes, polytopes) become members of their own
 _DIST_ATOMS = 4096  # ... and atoms (copies included) at most this many, or twice the tree's
 
 
@@ -231,7 +232,7 @@ def _own(e) -> bool:
     A part with a sphere, or an intersection (a box, a polytope, a box minus balls: its
     half-spaces then bound the member's relaxation); single half-spaces stay together.
     """
-    return e[0] == "and" or _has_sphere(e)
+    return (_SPLIT_AND and e[0] == "and") or _has_sphere(e)
 
 
 def _n_atoms(e) -> int:
