@@ -165,6 +165,14 @@ class _Shared:
             self.U, self.y, self.ymember = d, dv, member
             self.yabs = (self.y, y)
 
+    def offer_point(self, y, x, member):
+        """Offer a member point ``y`` (uncentred, exact) as the incumbent; no node is closed."""
+        dv = y - x
+        d = float(np.sqrt(np.sum(dv * dv)))
+        if d < self.U:
+            self.U, self.y, self.ymember = d, dv, member
+            self.yabs = (self.y, y)
+
     def gap(self, U):
         return max(self.opts.abs_gap, self.opts.rel_gap * U) if math.isfinite(U) else 0.0
 
@@ -2135,7 +2143,130 @@ def _boxdp_branching(pb: Problem, form):
     """:func:`_run_mixed`'s data for a box minus boxes only (:func:`_boxdp_form`'s kind)."""
     nl = pb.n_atoms
     ors = [pb.root] if pb.ops[-1] == 1 else [k for k in pb.kids[-1] if k >= nl]
-    return {"dp": form, "ors": np.asarray(ors, dtype=np.intp), "tpl": None}
+    lag = _lag_holes(pb, form)
+    return {"dp": form, "ors": np.asarray(ors, dtype=np.intp), "tpl": None, "lag": lag,
+            "mu": None if lag is None else np.zeros(lag[0].shape[0])}
+
+
+_LAG_ITERS = 24  # subgradient steps of the Lagrangian bound per node (multipliers carried over)
+_LAG_SIZE = 3_000_000  # (candidates × holes × coordinates) at most in one node's bound
+
+
+def _lag_holes(pb: Problem, form):
+    """Each hole as an open box ``(L, H)`` (``±inf`` where it has no face), or ``None``.
+
+    Hole ``h`` is left along coordinate ``j`` exactly when ``y_j <= L[h, j]`` or
+    ``y_j >= H[h, j]``. ``None`` when some hole has two atoms of one side on a coordinate, or
+    both sides able to hold at once (``L >= H``): then one value of ``y_j`` could count twice
+    in the Lagrangian below, which assumes it cannot.
+    """
+    c = pb.__dict__.get("_lag_holes")
+    if c is not None:
+        return c or None
+    lo, hi, col, up, t, holes = form
+    n = pb.dim
+    L = np.full((len(holes), n), -np.inf)
+    H = np.full((len(holes), n), np.inf)
+    ok = True
+    for i, r in enumerate(holes):
+        for a in r:
+            j = int(col[a])
+            if up[a]:
+                ok = ok and L[i, j] == -np.inf
+                L[i, j] = t[a]
+            else:
+                ok = ok and H[i, j] == np.inf
+                H[i, j] = t[a]
+    ok = ok and bool(np.all(L < H))
+    pb.__dict__["_lag_holes"] = (L, H) if ok else False
+    return (L, H) if ok else None
+
+
+def _lag_repair(form, x, y, qlo, qhi):
+    """Move ``y`` (in ``Q``) out of the holes it is in, one face at a time: a member point or None.
+
+    For the incumbent only: the hole ``y`` is deepest in is left through its nearest face
+    inside ``Q``; at most one step per hole.
+    """
+    L, H = form["lag"]
+    y = y.copy()
+    for _ in range(L.shape[0]):
+        inside = np.flatnonzero(np.all((y > L) & (y < H), axis=1))
+        if inside.size == 0:
+            return y
+        h = int(inside[0])
+        dl = np.where(L[h] >= qlo, y - L[h], np.inf)
+        dh = np.where(H[h] <= qhi, H[h] - y, np.inf)
+        jl, jh = int(np.argmin(dl)), int(np.argmin(dh))
+        if not (math.isfinite(dl[jl]) or math.isfinite(dh[jh])):
+            return None
+        if dl[jl] <= dh[jh]:
+            y[jl] = L[h, jl]
+        else:
+            y[jh] = H[h, jh]
+    return None
+
+
+def _lag_bound(form, x, qlo, qhi, target):
+    r"""Bound ``min ‖y - x‖²`` over the box ``Q = [qlo, qhi]`` minus the holes (Lagrangian).
+
+    Every point ``y`` of ``Q`` that leaves every hole has, for each hole ``h`` meeting ``Q``,
+    ``Σ_j e_hj(y_j) >= 1`` (``e_hj = 1`` when ``y_j`` leaves ``h`` along coordinate ``j``), so
+    for any ``μ >= 0``
+    ``‖y - x‖² >= Σ_h μ_h + Σ_j min_{v ∈ [qlo_j, qhi_j]} ((v - x_j)² - Σ_h μ_h e_hj(v))``
+    (weak duality: each added term ``μ_h (1 - Σ_j e_hj)`` is at most 0). On a coordinate the
+    penalty is constant between thresholds and largest at them (the faces are closed), so the
+    inner minimum is attained at ``x_j`` clipped to ``Q`` or at a face inside ``Q``: evaluated
+    exactly over those candidates. ``μ`` (kept in ``form["mu"]`` from node to node: any
+    ``μ >= 0`` is valid) is improved by subgradient steps toward ``target`` (the incumbent's
+    squared distance, finite). Returns ``(bound, y)``: the best value less its rounding (sums of at
+    most ``k + n`` terms), and a candidate point that leaves every hole meeting ``Q`` (or
+    ``None``).
+    """
+    L, H = form["lag"]
+    mu_all = form["mu"]
+    R = np.flatnonzero(np.all((L < qhi) & (H > qlo), axis=1))  # holes meeting Q
+    n = x.size
+    k = R.size
+    if k == 0 or (2 * k + 1) * k * n > _LAG_SIZE:
+        return 0.0, None
+    Lr, Hr = L[R], H[R]
+    C = np.vstack([np.clip(x, qlo, qhi)[None, :], Lr, Hr])  # candidates (2k+1, n)
+    valid = (C >= qlo) & (C <= qhi) & np.isfinite(C)
+    Cs = np.where(valid, C, 0.0)
+    E = (Cs[:, None, :] <= Lr[None, :, :]) | (Cs[:, None, :] >= Hr[None, :, :])  # (c, h, j)
+    E &= valid[:, None, :]
+    w0 = np.where(valid, (Cs - x) ** 2, np.inf)
+    Ef = E.transpose(1, 0, 2).reshape(k, -1).astype(float)  # (h, c·j)
+    mu = mu_all[R].copy()
+    cols = np.arange(n)
+    best, best_y, yfeas = -np.inf, None, None
+    eps = 2.3e-16
+    for _ in range(_LAG_ITERS):
+        pen = (mu @ Ef).reshape(2 * k + 1, n)
+        W = w0 - pen
+        arg = np.argmin(W, axis=0)
+        val = W[arg, cols]
+        tot = float(mu.sum())
+        Lv = tot + float(val.sum())
+        # rounding: every term is a sum of at most k + 2 roundings of magnitudes below these
+        mag = tot + float(w0[arg, cols].sum()) + float(pen[arg, cols].sum())
+        Lv -= 8 * eps * (k + n + 4) * mag
+        cover = E[arg, :, cols].sum(axis=0)  # (h,): how many coordinates leave each hole
+        g = 1.0 - cover
+        if Lv > best:
+            best, best_y = Lv, Cs[arg, cols]
+            mu_all[R] = mu
+        if yfeas is None and np.all(g <= 0.0):
+            yfeas = Cs[arg, cols].copy()
+        if Lv >= target:
+            break
+        gg = float(g @ g)
+        if gg == 0.0 or not math.isfinite(target):
+            break
+        mu = np.maximum(0.0, mu + ((target - Lv) / gg) * g)  # Polyak's step toward target
+    del best_y
+    return max(best, 0.0), yfeas
 
 
 def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: float):
@@ -2172,6 +2303,15 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             return
         top._limits(bnd)
         sh.stats.closed_forms += 1
+        lag = form["tpl"] is None and form.get("lag") is not None
+        if lag and math.isfinite(sh.U):  # boxes only: every hole at once, through multipliers
+            lq, yq = _lag_bound(form, x, qlo, qhi, sh.U * sh.U)  # (before the programme)
+            if yq is not None and pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
+                sh.offer_point(yq, x, member)
+            bnd = max(bnd, math.sqrt(lq))
+            if bnd >= sh.cut():
+                sh.pruned = min(sh.pruned, bnd)
+                continue
         res = _mixed_dp(pb, form, x, qlo, qhi, act, cap)
         if res is None:
             continue  # no point of Q leaves the holes
@@ -2184,6 +2324,10 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             sh.offer_exact(y, x, lb, member)
             continue
         if form["tpl"] is None:  # boxes only: the answer lies in a hole it had no room for
+            if lag:  # the programme's answer moved out of its other holes: an incumbent
+                yq = _lag_repair(form, x, y, qlo, qhi)
+                if yq is not None and pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
+                    sh.offer_point(yq, x, member)
             yv, allv = y, vals
         else:  # the balls over Q, exactly (within the gap), with the incumbent as cut-off
             sub = _Shared(sh.opts, n)
