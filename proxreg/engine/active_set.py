@@ -1838,9 +1838,11 @@ def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:
     if float(np.min(np.where(near, d, np.inf))) < U - sh.gap(U):
         return False
     lb = max(U * (1.0 - 1e-12) - 1e-13 * scale, 0.0)
-    sh.pruned = min(sh.pruned, lb)
     if U < sh.U:
         sh.U, sh.y, sh.ymember = U, Z[k].copy(), member
+    if U - lb > sh.gap(U):  # a gap asked for below the construction's rounding: the searches
+        return False        # take the member (with this incumbent)
+    sh.pruned = min(sh.pruned, lb)
     return True
 
 
