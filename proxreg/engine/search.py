@@ -402,15 +402,19 @@ class Search:
             # each constraint's nearest boundary point is a candidate incumbent, nearest first
             # (a membership test costs O(constraints): only the nearest few are tried), and the
             # inner approximation starts from the nearest rejected ones
+            # (none once the root's bound is within the gap of the incumbent: it is solved,
+            # whatever they would find)
+            lb0 = max(root_lb, floor_lb)
             starts = []
             for fl, _, yb in sorted(cands, key=lambda t: t[:2])[:OFFER_MAX]:
-                if fl >= inc.d or self._late():
+                if fl >= inc.d or self._gap_ok(lb0) or self._late():
                     break
                 if not inc.offer(k, yb):
                     starts.append(yb)
             for yb in starts[:CCP_STARTS]:
+                if self._gap_ok(lb0):
+                    break
                 self.inner.ccp(k, yb, rounds=CCP_ROOT, deadline=self._deadline)
-            lb0 = max(root_lb, floor_lb)
             if math.isfinite(inc.d) and (lb0 >= inc.d or self._gap_ok(lb0)):
                 led.settle(lb0)  # solved at the root
                 continue
