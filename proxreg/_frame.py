@@ -5,13 +5,14 @@ in absolute coordinates cancel: ``‖c‖² - r² - ‖c‖²`` loses ``r²`` at
 constants (cut padding, box widths) dominate a set of size ``1e-8``. A projection is invariant
 under ``y ↦ o + s·u`` (``s > 0``): ``dist(x, K) = s · dist((x - o)/s, (K - o)/s)``, in any metric.
 :func:`frame_of` finds ``(o, s)`` for a set once (cached on it): ``o`` a centre of its leaves and
-``s`` = :func:`scale_of`, the power of two nearest its size (so that the scaling itself is
-exact), and the set rewritten in the frame, leaf by leaf. A set whose size rounds to ``s = 1``
-and that lies near the origin keeps the identity frame; every other set is projected in its
-frame, so the engine always sees a set of size about 1 near the origin, whatever its scale.
+``s`` its size itself (:func:`_frame_scale`), and the set rewritten in the frame, leaf by leaf.
+A set of size 1 near the origin keeps the identity frame; every other set is projected in its
+frame, so the engine always sees a set of size 1 near the origin, whatever its scale: a set
+scaled by any factor is the same search, to the rounding of its data (one ulp each).
 
-The default tolerances of :func:`proxreg.project` (``feas_tol``, ``abs_gap``) are ``1e-9·s``:
-1e-9 in the frame, whatever the set's scale (see :func:`default_tolerances`).
+The default tolerances of :func:`proxreg.project` (``feas_tol``, ``abs_gap``) are ``1e-9`` times
+:func:`scale_of`, the power of two nearest the set's size: between ``0.7e-9`` and ``1.4e-9`` in
+the frame, whatever the set's scale (see :func:`default_tolerances`).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class Frame:
 
     def __init__(self, o: np.ndarray, s: float, K):
         self.o, self.s, self.K = o, s, K
-        self.centred = bool(np.any(o != 0))  # False: a scaling only (exact, a power of two)
+        self.centred = bool(np.any(o != 0))  # False: a scaling only
         self._last = None  # (options, the frame's options) of the last call without callback
 
     def __reduce__(self):
@@ -202,6 +203,8 @@ def _extent(K):
         o = np.mean(centres, axis=0) if centres else None
         out = (o if o is None or np.all(np.isfinite(o)) else None,
                max(sizes) if sizes else None)
+        cache["_extent_small"] = min(sizes) if sizes else None
+        cache["_extent_flat"] = all(type(leaf).__name__ in _FLAT for leaf in _leaves(K, []))
     except (ArithmeticError, ValueError):  # a set whose leaves cannot be measured: no frame
         out = (None, None)
     cache["_extent_cache"] = out
@@ -213,9 +216,9 @@ def scale_of(K) -> float:
 
     The size is the largest size of a bounded leaf (a ball's radius, an ellipsoid's smallest
     semi-axis, half the largest width of a finite box); sets of half-spaces, quadratics and
-    unbounded boxes only have none. A power of two, so that scaling by it is exact; cached on
-    the set. The frame of :func:`frame_of` uses it, and the default tolerances are ``1e-9``
-    times it (:func:`default_tolerances`).
+    unbounded boxes only have none. A power of two (few distinct defaults); cached on the set.
+    The default tolerances are ``1e-9`` times it (:func:`default_tolerances`); the frame of
+    :func:`frame_of` scales by the size itself.
     """
     cache = K.__dict__
     s = cache.get("_scale_cache")
@@ -227,6 +230,35 @@ def scale_of(K) -> float:
             s = 2.0 ** max(-1000, min(1000, e))  # sizes within 1e±300: a normal power of two
         cache["_scale_cache"] = s
     return s
+
+
+_FLAT = frozenset({"Ball", "Box", "Halfspace", "Polytope"})
+"""Leaves whose sets the active-set engine answers exactly on their faces and spheres: a set of
+these only keeps the power-of-two frame (exact), so its answers stay exactly on the faces."""
+
+SPAN = 1e-6
+"""A set whose smallest bounded leaf is smaller than ``SPAN`` times its largest is scaled by the
+power of two nearest its size (exact) rather than by its size: the rounding of the data by any
+other factor (an ulp of the largest coordinates) would be a sizeable part of its smallest leaf
+(a hole of radius 1e-8 in a box of half-width 1e8, certified to 1e-17)."""
+
+
+def _frame_scale(size: float, small: float | None = None, exact: bool = False) -> float:
+    """Return the scale of a set's frame: its size itself (``(K - o)/s`` has size 1).
+
+    Not :func:`scale_of`'s power of two: the frame of a set scaled by 1e3 is then the set at
+    its own size to rounding (its data within an ulp), and the engine runs the same search
+    (with ``s = 1024`` it saw the set scaled by 1000/1024, a different search: 2 against 273
+    nodes on a 10-D flat hole, 433 against 610 on an 8-D box minus tunnels). Sizes beyond
+    ``2^±1000``, or whose smallest leaf is below :data:`SPAN` of it, keep the power of two,
+    and so does ``exact`` (a set of balls, boxes, half-spaces and polytopes only: the active-set
+    engine's answers lie exactly on their faces, which a rounding scaling would lose).
+    """
+    if (exact or not (2.0 ** -1000 <= size <= 2.0 ** 1000)
+            or (small is not None and small < SPAN * size)):
+        e = round(math.log2(size)) if size > 0 and math.isfinite(size) else 0
+        return 2.0 ** max(-1000, min(1000, e))
+    return float(size)
 
 
 def default_tolerances(K) -> tuple[float, float]:
@@ -255,7 +287,8 @@ def frame_of(K) -> Frame | None:
         o, size = _extent(K)
         if o is not None or size is not None:
             o = np.zeros(K.dim) if o is None else o
-            s = scale_of(K)
+            s = (_frame_scale(size, cache.get("_extent_small"), cache.get("_extent_flat", True))
+                 if size is not None else 1.0)
             far = float(np.abs(o).max()) > FAR * (size if size is not None else 1.0)
             if far or s != 1.0:
                 if not far:
@@ -278,6 +311,25 @@ def _two_diff(a: np.ndarray, b: np.ndarray):
     bb = r - a
     err = (a - (r - bb)) + (-b - bb)
     return r, err
+
+
+_SPLIT = 134217729.0  # 2^27 + 1 (Veltkamp's split of a double)
+
+
+def _two_prod(a: float, b: np.ndarray):
+    """Return ``a·b`` and its exact rounding error (Dekker's product, no FMA).
+
+    Exact unless ``a·b`` overflows or its parts underflow (``|a·b|`` within ``2^±990``).
+    """
+    p = a * b
+    t = _SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = _SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    err = ((ah * bh - p) + ah * bl + al * bh) + al * bl
+    return p, err
 
 
 def rounding_floor(Y: np.ndarray) -> float:
@@ -414,7 +466,7 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
     """
     s, o = fr.s, fr.o
     r_ = p - o
-    u = r_ / s  # s is a power of two: exact unless it underflows
+    u = r_ / s  # its rounding (none for a power of two) is accounted for below
     if not (_max_reduce(u) <= 1e100 and _min_reduce(u) >= -1e100):
         # the point is so far from a tiny set that its frame coordinates overflow: the frame
         # has nothing to offer there (the distance dwarfs the set), project directly
@@ -431,9 +483,13 @@ def project_in_frame(fr: Frame, K, p: np.ndarray, opts, project_one):
 
     _, e_ = _two_diff(p, o)  # r_ and the exact rounding error of p - o
     W = opts.W
-    # ‖(p - o)/s - u‖ in the metric, from the exact error of the subtraction
-    e = (e_ + (r_ - s * u)) / s
-    shift = float(math.sqrt(max(float(e @ (e if W is None else W @ e)), 0.0)))
+    # ‖(p - o)/s - u‖ in the metric, from the exact errors of the subtraction and of the
+    # division (its remainder r_ - s·u, with s·u split exactly: Dekker's product)
+    ph, pl = _two_prod(s, u)
+    e = (e_ + ((r_ - ph) - pl)) / s
+    # each component's own rounding in that sum, bounded: |e| + 4ε|e| + the tiniest normal
+    ea = np.abs(e) * (1.0 + 4.0 * _EPS) + 1e-300 * np.any(e != 0)
+    shift = float(math.sqrt(max(float(ea @ (ea if W is None else np.abs(W) @ ea)), 0.0)))
     shift = shift * (1 + 1e-12) + (0.0 if shift == 0 else 1e-300)
     lb = max(s * (r.lower_bound - shift), 0.0) if math.isfinite(r.lower_bound) else r.lower_bound
     x = r.x

@@ -20,6 +20,7 @@ import pytest
 import proxreg as pr
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+sys.path.insert(0, os.path.dirname(__file__))
 
 from families import transform  # noqa: E402
 
@@ -79,3 +80,51 @@ def test_floor_gives_both_answers_of_the_hard_case():
     assert np.linalg.norm(near[0] - near[1]) > d
     for p in near:
         assert abs(float(rc.value(p.reshape(1, -1))[0])) <= 1e-6
+
+
+def _scale_cases():
+    """Fixed general-engine cases: ties, an outside ellipsoid ∩ half-space, clusters."""
+    from families import ellipsoid_cluster, ellipsoid_ties, outside_ellipsoid_halfspace
+    from oracle import enclosing_ellipsoids
+
+    out = {}
+    for seed in (0, 3, 4):
+        rng = np.random.default_rng(seed)
+        out[f"ties-2d-{seed}"] = ellipsoid_ties(rng, 2)
+        ellipsoid_ties(rng, 3)  # (the stream of the benchmark-like draw)
+        out[f"halfspace-2d-{seed}"] = outside_ellipsoid_halfspace(rng, 2)
+        out[f"cluster-3d-{seed}"] = ellipsoid_cluster(rng, 3, 6)
+        out[f"enclosing-3d-{seed}"] = enclosing_ellipsoids(rng, 3, 6)
+    return out
+
+
+SCALE_CASES = ("ties-2d-0", "halfspace-2d-4", "cluster-3d-4", "enclosing-3d-3")
+
+
+@pytest.mark.parametrize("name", SCALE_CASES)
+def test_the_same_search_scaled_by_1e3_and_1e_3_and_shifted(name):
+    """The frame scales a set by its size itself: ×1e3 and ×1e-3 run the base search.
+
+    With the power of two nearest the size (1024 for ×1e3) the engine saw a set scaled by
+    1000/1024, a different search (``enclosing-3d-3`` took 33/29/33 nodes at ×1/×1e-3/×1e3).
+    Shifted by 1e3 the frame is centred and the search is the one of
+    the set moved by its own centre: nearly the same. The distance agrees with SCIP's.
+    """
+    from oracle import scip_project
+
+    K0, x0 = _scale_cases()[name]
+    r0 = pr.project(K0, x0)
+    assert r0.status is pr.Status.OPTIMAL
+    _, ds, st = scip_project(K0, x0, time_limit=60, gap=1e-9)
+    assert st in ("optimal", "gaplimit"), st
+    assert abs(r0.distance - ds) <= 1e-6 * ds + 1e-9
+    for s, t in ((1e-3, 0.0), (1e3, 0.0), (1.0, 1e3), (1e3, 1e3)):
+        K, x = transform(K0, s, t), x0 * s + t
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL, (s, t)
+        assert abs(r.distance / s - r0.distance) <= 1e-7 * r0.distance, (s, t)
+        assert r.lower_bound <= r.distance
+        if t == 0.0:
+            assert r.nodes == r0.nodes, (s, r.nodes, r0.nodes)
+        else:  # a centred frame: the set moved by its centre's rounding
+            assert abs(r.nodes - r0.nodes) <= max(2, 0.15 * r0.nodes), (s, t, r.nodes, r0.nodes)

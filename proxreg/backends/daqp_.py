@@ -18,14 +18,29 @@ OPTIONS = frozenset({
 """daqp's own default primal tolerance (1e-6) is too loose for certified bounds."""
 
 
+_FIXED: dict = {}  # (m, p) -> (lower bounds of the inequality rows, sense flags); daqp
+# needs writable buffers but does not write these (checked after each call in the tests)
+
+
+def _fixed(m: int, p: int):
+    out = _FIXED.get((m, p))
+    if out is None:
+        bl = np.full(m, -_INF)
+        sense = np.zeros(m + p, dtype=np.int32)
+        sense[m:] = 5
+        out = (bl, sense)
+        if len(_FIXED) < 4096:
+            _FIXED[(m, p)] = out
+    return out
+
+
 def solve(H, f, G, h, A, b, **options) -> QPSolution:
     """Solve the QP with ``daqp.solve``; equality rows use daqp's sense flag 5."""
     m, p = G.shape[0], A.shape[0]
     M = np.vstack([G, A]) if p else G
     bu = np.concatenate([h, b]) if p else h
-    bl = np.concatenate([np.full(m, -_INF), b]) if p else np.full(m, -_INF)
-    sense = np.zeros(m + p, dtype=np.int32)
-    sense[m:] = 5
+    bl0, sense = _fixed(m, p)
+    bl = np.concatenate([bl0, b]) if p else bl0
     if m + p == 0:
         y = np.linalg.solve(H, -f)
         return QPSolution(QPStatus.OPTIMAL, y, np.zeros(0), np.zeros(0), NAME)

@@ -19,6 +19,8 @@ from ..backends import FALLBACK_ORDER, QPStatus, available_backends, get_backend
 
 __all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
 
+_EPS64 = 64.0 * float(np.finfo(float).eps)  # (64 ulps: the factor of cond(H) in Objective.err)
+
 
 @dataclass
 class Convex:
@@ -54,7 +56,7 @@ class Objective:
     unconstrained minimiser (when ``H`` is nearly singular) enters them.
     """
 
-    __slots__ = ("W", "x", "mus", "Qs", "qs", "cs", "H", "Hinv", "f", "err")
+    __slots__ = ("W", "x", "mus", "Qs", "qs", "cs", "H", "Hinv", "f", "err", "_abs")
 
     def __init__(self, W, x, Winv=None, quads=(), cond=None, stack=None, H=None, Hinv=None):
         self.W, self.x = W, x
@@ -79,7 +81,8 @@ class Objective:
         if cond is None:
             w = np.linalg.eigvalsh(0.5 * (self.H + self.H.T))
             cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
-        self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
+        self.err = 1e-14 + _EPS64 * cond
+        self._abs = None
 
     @classmethod
     def lagrangian(cls, W, x, Wx, stack, H, Hinv, cond: float) -> Objective:
@@ -97,7 +100,8 @@ class Objective:
         else:
             self.mus, self.Qs, self.qs, self.cs = stack
             self.f = self.mus @ self.qs - Wx
-        self.err = 1e-14 + 64.0 * np.finfo(float).eps * cond
+        self.err = 1e-14 + _EPS64 * cond
+        self._abs = None
         return self
 
     def value_scale(self, y):
@@ -121,7 +125,10 @@ class Objective:
         quad = Qy @ y
         lin = self.qs @ y
         t = self.mus * (quad + lin + self.cs)
-        mag = np.abs(self.mus) * (np.abs(quad) + np.abs(lin) + np.abs(self.cs))
+        am = self._abs
+        if am is None:
+            am = self._abs = (np.abs(self.mus), np.abs(self.cs))
+        mag = am[0] * (np.abs(quad) + np.abs(lin) + am[1])
         return (v0 + float(t.sum()), abs(v0) + float(mag.sum()),
                 Wd + self.mus @ (2.0 * Qy + self.qs))
 
@@ -177,7 +184,7 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     ``r = ∇L(y0)``. Taken at the QP's answer, ``r`` is the (small) KKT residual.
     """
     # one sum each: any NaN or infinity (or an overflowing sum) takes the careful path
-    if not math.isfinite(float(lam.sum()) + float(nu.sum())):
+    if not math.isfinite(float(lam.sum()) + (float(nu.sum()) if nu.size else 0.0)):
         lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
         nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
     lam = np.maximum(lam, 0.0)
@@ -186,7 +193,9 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     v0, scale, g0 = obj.value_scale_grad(y0)
     t1 = float(lam @ (G @ y0 - h))
     t2 = float(nu @ (A @ y0 - b)) if nu.size else 0.0
-    r = g0 + G.T @ lam + (A.T @ nu if nu.size else 0.0)
+    r = g0 + G.T @ lam
+    if nu.size:
+        r = r + A.T @ nu
     corr = 0.5 * float(r @ obj.Hinv @ r)
     q = v0 + t1 + t2 - corr
     # rounding margin: relative to the magnitudes that cancel, and cond(H)-scaled for H⁻¹
@@ -270,7 +279,9 @@ class QPOracle:
         last = None
         for name in self.order:
             sol = self._call(name, H, f, G, h, A, b)
-            if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
+            # (one sum: a NaN, an infinity or an overflowing sum tries the next backend)
+            if (sol.status is QPStatus.OPTIMAL and sol.y is not None
+                    and math.isfinite(float(sol.y.sum()))):
                 return sol
             if sol.status is QPStatus.INFEASIBLE:
                 return sol  # the caller asks for a certificate

@@ -248,10 +248,15 @@ class ReverseBounds:
         W = self.metric.W
         mu = np.asarray(mu, dtype=float)
         nz = mu != 0
-        neg = -mu[nz]
         n = W.shape[0]
-        H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
-        stack = (neg, Qs[nz], qs[nz], cs[nz])
+        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
+            neg = -mu
+            H = W + 2.0 * (neg @ Qf).reshape(n, n)
+            stack = (neg, Qs, qs, cs)
+        else:
+            neg = -mu[nz]
+            H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
+            stack = (neg, Qs[nz], qs[nz], cs[nz])
         self.last_beta = 0.0
         syevd = _lapack()[0]
         if frame is None:

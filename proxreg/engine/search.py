@@ -327,7 +327,7 @@ class Search:
             c = rd["R"] @ c
             absQ = rd["absQ"]
         Zc = fr["L"] @ c + fr["l"]
-        gc = np.sum(Zc * Zc, axis=1) + fr["a"] @ c + fr["c0"]
+        gc = _add_rows(Zc * Zc) + fr["a"] @ c + fr["c0"]
         grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc) + fr["a"]
         curv = absQ.reshape(len(gc), -1) @ np.outer(r, r).ravel()
         slope = np.abs(grad if rd is None else grad @ rd["R"]) @ r
@@ -344,8 +344,8 @@ class Search:
         fr = self._frames(k)
         near = np.where(Zlo > 0, Zlo, np.where(Zhi < 0, -Zhi, 0.0))
         far = np.maximum(np.abs(Zlo), np.abs(Zhi))
-        mn = np.sum(near * near, axis=1)
-        mx = np.sum(far * far, axis=1)
+        mn = _add_rows(near * near)
+        mx = _add_rows(far * far)
         c0 = fr["c0"]
         pure = fr["pure"]
         margin = 1e-12 * (np.abs(c0) + mx)
@@ -392,11 +392,16 @@ class Search:
                 continue
             floor_lb = 0.0
             cands = []
+            x_seen = False
             for rc in piece.reverse:
                 if self._late():
                     break  # floors only raise the bound: skipping the rest is safe
                 fl, ybs = self.bounds.floor(rc)
                 floor_lb = max(floor_lb, fl)
+                at_x = len(ybs) == 1 and np.array_equal(ybs[0], self.x)
+                if at_x and x_seen:
+                    continue  # x itself again (a constraint x satisfies): offered once
+                x_seen = x_seen or at_x
                 for yb in ybs:
                     cands.append((fl, len(cands), yb))
             # each constraint's nearest boundary point is a candidate incumbent, nearest first
@@ -754,7 +759,7 @@ class Search:
         s_ = Zlo + Zhi
         # the secant of each z_ji² over [lo, hi]: g_j >= 0 implies a linear row
         Gsec = -(np.einsum("ki,kij->kj", s_, fr["L"]) + fr["a"])
-        hsec = np.einsum("ki,ki->k", s_, fr["l"]) - np.sum(Zlo * Zhi, axis=1) + fr["c0"]
+        hsec = np.einsum("ki,ki->k", s_, fr["l"]) - _add_rows(Zlo * Zhi) + fr["c0"]
         ybranch = ybox is not None and int(live.sum()) >= YBRANCH_MIN
         if ybranch:  # the box of y bounds the node
             Gs, hs = [Gf, Gsec[live]], [hf, hsec[live]]
@@ -958,6 +963,11 @@ def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
     Yhi = np.einsum("kij,kj->ki", fr["Mp"], dhi) + np.einsum("kij,kj->ki", fr["Mn"], dlo)
     pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
     return np.maximum(ylo, (Ylo - pad).max(axis=0)), np.minimum(yhi, (Yhi + pad).min(axis=0))
+
+
+def _add_rows(A):
+    """``np.sum(A, axis=1)`` without the wrapper (the same reduction, bit for bit)."""
+    return np.add.reduce(A, axis=1)
 
 
 def _finite(a, b) -> bool:
