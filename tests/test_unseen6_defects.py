@@ -113,3 +113,21 @@ def test_interval_set_is_certified_at_every_scale(s):
     assert r.status is pr.Status.OPTIMAL, r.message
     assert abs(r.distance - s * (1.904908181605361 - 0.4447942)) <= 1e-9 * s
     assert is_member(K, r.x[None], 2 * r.feas_tol)[0]
+
+
+@pytest.mark.xfail(strict=True, reason="open (coordinator: default tolerances): feas_tol = "
+                   "1e-9·scale_of(K) takes the largest leaf's size, so an obstacle of radius "
+                   "1e-3 in a [-1e6, 1e6]³ workspace (feas_tol 1.05e-3) is below the "
+                   "certificate's resolution: x, 6e-4 deep inside it, is 'already in K' (OPTIMAL, "
+                   "distance 0); at L = 1e5 the same obstacle gives the right 6e-4")
+def test_small_obstacle_in_a_large_workspace_is_not_ignored():
+    n = 3
+    x = np.full(n, 0.3)
+    c = x + 4e-4 * np.ones(n) / np.sqrt(n)
+    for L in (1e5, 1e6):
+        K = pr.Box(-L * np.ones(n), L * np.ones(n)) - pr.Ball(c, 1e-3)
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL
+        # the nearest point leaves the ball along c -> x: 1e-3 - 4e-4 away
+        assert abs(r.distance - 6e-4) <= 1e-9, (L, r.distance, r.feas_tol)
+        assert np.linalg.norm(r.x - c) >= 1e-3 - 1e-9
