@@ -1675,6 +1675,11 @@ def table(rows):
         out.append(line(k, [r for r in rows if r["kind"] == k]))
     out.append(line("**all**", rows))
     tp, ts = [r["proxreg_s"] for r in rows], [r["scip_s"] for r in rows]
+    if all(str(r["scip_status"]).startswith("error: skipped") for r in rows):
+        out += ["", f"Overall {len(rows)} cases: proxreg median {fmt(_med(tp))}, worst "
+                f"{fmt(max((t for t in tp if math.isfinite(t)), default=math.nan))}; SCIP not run "
+                "(--scip-time 0): no ratios."]
+        return "\n".join(out)
     pairs = [(a, b) for a, b in zip(tp, ts, strict=True) if math.isfinite(a)]
     out += ["", f"Overall {len(rows)} cases: proxreg median {fmt(_med(tp))}, SCIP median "
             f"{fmt(_med(ts))} (ratio of medians {_med(ts) / _med(tp):.0f}×, median per-case "
