@@ -165,3 +165,64 @@ def test_a_union_of_cvxpy_pieces_agrees_with_its_twin_over_many_points():
         assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-10)
         assert r.lower_bound <= ref.distance * (1 + 1e-9) + 1e-12
         assert T.contains(r.x, tol=1e-8)
+
+
+def _kinds(y):
+    """CvxpySet constraint lists of several cone kinds (2-D), each a convex set near the origin,
+    with the same set's membership written in numpy (the independent oracle)."""
+    return {
+        "log-sum-exp": ([cp.log_sum_exp(y) <= 1.0],
+                        lambda P: np.log(np.exp(P).sum(axis=1)) <= 1.0),
+        "inf-norm and a half-plane": (
+            [cp.norm(y, "inf") <= 0.8, y[0] + 0.5 * y[1] <= 0.5],
+            lambda P: (np.abs(P).max(axis=1) <= 0.8) & (P[:, 0] + 0.5 * P[:, 1] <= 0.5)),
+        "quad-over-lin (its domain y > -1 implied)": (
+            [cp.quad_over_lin(y[0], 1.0 + y[1]) <= 0.6, y[1] <= 0.7],
+            lambda P: (P[:, 1] > -1.0) & (P[:, 1] <= 0.7)
+            & (P[:, 0] ** 2 <= 0.6 * (1.0 + P[:, 1]))),
+        "geo-mean (a concave >=)": (
+            [cp.geo_mean(cp.hstack([y[0] + 1.0, y[1] + 1.0])) >= 0.9, cp.norm(y, 2) <= 1.0],
+            lambda P: (P.min(axis=1) >= -1.0)
+            & (np.sqrt(np.clip((P[:, 0] + 1) * (P[:, 1] + 1), 0, None)) >= 0.9)
+            & (np.linalg.norm(P, axis=1) <= 1.0)),
+        "SOC constraint object": ([cp.SOC(cp.Constant(1.0), y)],
+                                  lambda P: np.linalg.norm(P, axis=1) <= 1.0),
+    }
+
+
+@pytest.mark.parametrize("kind", list(_kinds(cp.Variable(2))))
+def test_cvxpy_sets_of_other_cones_match_cvxpy_alone_and_minus_a_ball(kind):
+    """The lone set against cvxpy's own projection; minus a ball against a grid in numpy."""
+    rng = np.random.default_rng(sum(map(ord, kind)))
+    y = cp.Variable(2)
+    cons, member = _kinds(y)[kind]
+    C = pr.CvxpySet(y, cons)
+    z, xp = cp.Variable(2), cp.Parameter(2)
+    direct = cp.Problem(cp.Minimize(cp.sum_squares(z - xp)), _kinds(z)[kind][0])
+    for _ in range(4):
+        x = rng.normal(size=2) * 1.5
+        r = pr.project(C, x)
+        xp.value = x
+        direct.solve(solver="CLARABEL")
+        d = float(np.sqrt(max(direct.value, 0.0)))  # (the square root of ~1e-15 inside)
+        assert r.status is pr.Status.OPTIMAL, (kind, r)
+        assert r.distance == pytest.approx(d, rel=1e-6, abs=1e-7)
+        assert r.lower_bound <= d + 1e-7
+        assert bool(C.contains(x)) == bool(member(x[None])[0])
+    hole = pr.Ball(np.array([0.1, -0.1]), 0.35)
+    K = C - hole
+    g = np.linspace(-2.0, 2.0, 1601)
+    step = float(g[1] - g[0])
+    P = np.array(np.meshgrid(g, g)).reshape(2, -1).T
+    with np.errstate(all="ignore"):
+        keep = member(P) & (np.linalg.norm(P - hole.center, axis=1) >= hole.radius)
+    for _ in range(3):
+        x = hole.center + rng.normal(size=2) * 0.1
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL, (kind, r)
+        dg = float(np.min(np.linalg.norm(P[keep] - x, axis=1)))  # a member: an upper bound
+        assert dg - 1.5 * step <= r.distance <= dg + 1e-9
+        assert r.lower_bound <= dg + 1e-9
+        with np.errstate(all="ignore"):
+            near = member(r.x[None] + rng.normal(size=(200, 2)) * 1e-7).any()
+        assert near  # the answer is (to 1e-7) a member by the numpy oracle too

@@ -86,10 +86,18 @@ class CvxpySet(ConvexSet):
         # the projection in a metric W = LᵀL: min ‖L variable - L y‖² (DPP: L and L y are
         # parameters), built on first use
         self._metric_problem = None
+        # what membership checks: the constraints and the domains of their expressions (cvxpy
+        # evaluates quad_over_lin(x, y) at y < 0 as a negative number, the solver imposes
+        # y >= 0: without its domain such a point would count as inside)
+        checks = list(constraints)
+        for c in constraints:
+            for arg in c.args:
+                checks.extend(arg.domain)
+        self._checks = checks
         # constraints whose signed value (``<= 0`` inside, convex) cvxpy exposes: ``f <= g``,
         # ``NonPos``, ``NonNeg``; any other kind is evaluated by its (clipped) violation
         self._signed = all(isinstance(c, (cp.constraints.Inequality, cp.constraints.NonPos,
-                                          cp.constraints.NonNeg)) for c in constraints)
+                                          cp.constraints.NonNeg)) for c in checks)
         self._params = [p for c in constraints for p in c.parameters()]
         self._reset()
 
@@ -121,14 +129,20 @@ class CvxpySet(ConvexSet):
 
         self.variable.value = p
         out = -np.inf
-        for c in self.constraints:
-            if isinstance(c, cp.constraints.NonNeg):
-                v = -np.asarray(c.expr.value, dtype=float)
-            elif isinstance(c, (cp.constraints.Inequality, cp.constraints.NonPos)):
-                v = np.asarray(c.expr.value, dtype=float)
-            else:
-                v = np.asarray(c.violation(), dtype=float)
-            out = max(out, float(np.max(v)) if v.size else -np.inf)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for c in self._checks:
+                if isinstance(c, cp.constraints.NonNeg):
+                    v = -np.asarray(c.expr.value, dtype=float)
+                elif isinstance(c, (cp.constraints.Inequality, cp.constraints.NonPos)):
+                    v = np.asarray(c.expr.value, dtype=float)
+                else:
+                    v = np.asarray(c.violation(), dtype=float)
+                if v.size:
+                    m = float(np.max(v))
+                    if m != m:  # NaN (outside an expression's domain): outside
+                        return np.inf
+                    out = max(out, m)
         return out
 
     def _violation(self, P):
@@ -278,8 +292,8 @@ class CvxpySet(ConvexSet):
         """Return a point strictly inside (constraint function ``< 0``), or ``None``.
 
         Found once by one conic solve, ``max t`` subject to ``f_i(y) + t <= 0`` and ``t <= 1``
-        (the constraints written ``f <= g``, ``NonPos`` or ``NonNeg`` only), and checked by
-        evaluating the constraints at the point.
+        (the constraints and their expressions' domains written ``f <= g``, ``NonPos`` or
+        ``NonNeg`` only), and checked by evaluating the constraints at the point.
         """
         out = self._interior_pair()
         return None if out is None else out[0].copy()
@@ -297,7 +311,7 @@ class CvxpySet(ConvexSet):
             return None
         t = cp.Variable()
         cons = [t <= 1.0]
-        for c in self.constraints:
+        for c in self._checks:
             e = -c.expr if isinstance(c, cp.constraints.NonNeg) else c.expr
             cons.append(e + t <= 0)
         prob = cp.Problem(cp.Maximize(t), cons)
