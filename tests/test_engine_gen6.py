@@ -128,3 +128,75 @@ def test_the_same_search_scaled_by_1e3_and_1e_3_and_shifted(name):
             assert r.nodes == r0.nodes, (s, r.nodes, r0.nodes)
         else:  # a centred frame: the set moved by its centre's rounding
             assert abs(r.nodes - r0.nodes) <= max(2, 0.15 * r0.nodes), (s, t, r.nodes, r0.nodes)
+
+
+JSON_CORNER = {  # unseen5's json-corner-2d: box ∩ disc − polytope − PSD cylinder, x at the corner
+    "set": {"type": "intersection", "sets": [
+        {"type": "intersection", "sets": [
+            {"type": "box", "lo": [-2.0, -2.0], "hi": [2.0, 2.0]},
+            {"type": "quadratic", "Q": [[1.0, 0.0], [0.0, 1.0]], "q": [0.0, 0.0], "c": -4.5}]},
+        {"type": "intersection", "sets": [
+            {"type": "complement", "set": {"type": "polytope", "A": [
+                [-0.4383524193044035, 0.8988031800622293], [0.8988031800622293, 0.4383524193044037],
+                [0.4383524193044035, -0.8988031800622293],
+                [-0.8988031800622293, -0.4383524193044037]],
+                "b": [-0.8155518134431426, 0.7801723378705654, 1.6155518134431426,
+                      0.019827662129434598]}},
+            {"type": "complement", "set": {"type": "ellipsoid",
+                                           "center": [-0.1665756116407482, 0.32367153723791664],
+                                           "shape": [[2.9404846825483544, -4.431129285211204],
+                                                     [-4.431129285211204, 6.677438878967355]]}}]}]},
+    "x": [1.95, 1.95]}
+
+ELLIPSE_MINUS_DISC = {  # unseen6's ellipsoid-minus-ball-2d: the answer where two curves cross
+    "set": {"type": "intersection", "sets": [
+        {"type": "ellipsoid", "center": [0.2888613525618326, -0.2680108135308639],
+         "shape": [[1.2257327574157348, 0.40251084084346184],
+                   [0.40251084084346184, 2.3366138736834112]]},
+        {"type": "complement", "set": {"type": "ball",
+                                       "center": [0.4550555840358059, -0.007972436782877845],
+                                       "radius": 0.4}}]},
+    "x": [0.5432850663884046, 0.1161867471752671]}
+
+
+@pytest.mark.parametrize("case,most", [(JSON_CORNER, 20), (ELLIPSE_MINUS_DISC, 10)])
+def test_an_answer_on_a_curved_leaf_gets_an_exclusion_ball(case, most):
+    """The answer on a convex quadric ∩ a hole's boundary: its ball closes the boxes around it.
+
+    Without a ball for pieces with a curved leaf (and for the overlapping pieces of a
+    polytope's complement that hold the same answer) the boxes around it were split down to
+    the gap: 72–76 and 19–27 nodes at ×1/×1e-3/×1e3/+1e3.
+    """
+    from oracle import scip_project
+
+    K0, x0 = pr.from_dict(case["set"]), np.array(case["x"])
+    _, ds, st = scip_project(K0, x0, time_limit=60, gap=1e-9)
+    assert st in ("optimal", "gaplimit"), st
+    for s, t in ((1.0, 0.0), (1e-3, 0.0), (1e3, 0.0), (1.0, 1e3)):
+        K, x = transform(K0, s, t), x0 * s + t
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL, (s, t)
+        assert abs(r.distance / s - ds) <= 1e-6 * ds, (s, t, r.distance / s, ds)
+        assert r.lower_bound <= r.distance
+        assert r.nodes <= most, (s, t, r.nodes)
+
+
+def test_exclusion_ball_with_a_curved_leaf_holds_on_samples():
+    """No point of the piece within ρ0 of the answer is closer than the ball's claim."""
+    from proxreg.engine.incumbents import exclusion_ball
+    from proxreg.engine.oracle import Metric
+
+    K, x = pr.from_dict(ELLIPSE_MINUS_DISC["set"]), np.array(ELLIPSE_MINUS_DISC["x"])
+    r = pr.project(K, x)
+    (piece,) = K.pieces
+    assert piece.curved and piece.reverse
+    out = exclusion_ball(piece, Metric(x, None), r.x)
+    assert out is not None
+    rho, q = out
+    assert 0 < rho and q <= 0.5 * r.distance ** 2 * (1 + 1e-9)
+    rng = np.random.default_rng(7)
+    Y = r.x + rho * rng.uniform(-1, 1, size=(20000, 2)) / np.sqrt(2)
+    inside = K._violation(Y) <= 0.0
+    assert inside.sum() > 100
+    d2 = 0.5 * np.sum((Y[inside] - x) ** 2, axis=1)
+    assert d2.min() >= q - 1e-12

@@ -203,7 +203,13 @@ class InnerApproximation:
 
 
 def _active(piece, y: np.ndarray, tol: float = 1e-6):
-    """Reverse constraints and core faces active at ``y`` (relative ``tol``)."""
+    """Reverse constraints, core faces and quadratic curved leaves active at ``y``.
+
+    Relative ``tol``. A curved leaf ``q(y) = yᵀQy + qᵀy + c <= 0`` enters as ``g = -q >= 0``
+    (gradient ``-(2Qy + q)``, quadratic part ``-Q``): the same kind of constraint for the
+    second-order arguments below, whose identities hold for any quadratic ``g``. Returns
+    ``(act, rows, grads, Qs, gv, curv)``: gradients etc. in the order reverse, faces, curved.
+    """
     vals = piece.reverse_values(y)
     act = np.flatnonzero(np.abs(vals / piece.reverse_scales2) <= tol)
     grads = [piece.reverse[j].gradient(y) for j in act]
@@ -217,7 +223,26 @@ def _active(piece, y: np.ndarray, tol: float = 1e-6):
             Qs.append(None)
             gv.append(float(slack[i]))
             rows.append(int(i))
-    return act, rows, grads, Qs, gv
+    curv = []
+    for i, form in enumerate(piece.curved_forms):
+        if form is None:
+            continue
+        Q, q, c = form
+        Qy = Q @ y
+        v = float(y @ Qy + q @ y + c)
+        gr = 2.0 * Qy + q
+        scale = float(np.linalg.norm(gr)) * (1.0 + float(np.abs(y).max()))
+        if abs(v) <= tol * max(scale, 1e-300):
+            grads.append(-gr)
+            Qs.append(-Q)
+            gv.append(-v)
+            curv.append(i)
+    return act, rows, grads, Qs, gv, curv
+
+
+def _quadratic_curved(piece) -> bool:
+    """Whether every curved leaf of the piece has a quadratic form (or there is none)."""
+    return all(form is not None for form in piece.curved_forms)
 
 
 def kkt_multipliers(piece, metric: Metric, y: np.ndarray):
@@ -228,7 +253,7 @@ def kkt_multipliers(piece, metric: Metric, y: np.ndarray):
     """
     if not piece.reverse:
         return None
-    act, _, grads, _, _ = _active(piece, y)
+    act, _, grads, _, _, _ = _active(piece, y)
     if act.size == 0 or len(grads) > y.size:
         return None
     coef = np.linalg.lstsq(np.array(grads).T, metric.W @ (y - metric.x), rcond=None)[0]
@@ -245,12 +270,13 @@ def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 8):
     point to rounding. Returns the new point or ``None`` (the caller checks it like any
     other candidate).
     """
-    if not piece.reverse or piece.curved:
+    if not piece.reverse or not _quadratic_curved(piece):
         return None
     W, x = metric.W, metric.x
     n = y.size
     # near-active too: an inner approximation can stop short of the boundary
-    act, rows, grads, Qs, gv = _active(piece, y, 1e-3)
+    act, rows, grads, Qs, gv, curv = _active(piece, y, 1e-3)
+    forms = [piece.curved_forms[i] for i in curv]
     p = len(grads)
     if p == 0 or p > n:
         return None
@@ -259,7 +285,10 @@ def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 8):
     for _ in range(steps):
         vals = piece.reverse_values(y)
         g = np.concatenate([vals[act], piece.h[rows] - piece.G[rows] @ y]) if rows else vals[act]
-        N = np.array([piece.reverse[j].gradient(y) for j in act] + [-piece.G[i] for i in rows]).T
+        if forms:
+            g = np.concatenate([g, [-float(y @ Q @ y + q @ y + c) for Q, q, c in forms]])
+        N = np.array([piece.reverse[j].gradient(y) for j in act] + [-piece.G[i] for i in rows]
+                     + [-(2.0 * (Q @ y) + q) for Q, q, _ in forms]).T
         H = W.copy()
         for m_, Q in zip(mu, Qs, strict=True):
             if Q is not None:
@@ -301,11 +330,11 @@ def exclusion_ball(piece, metric: Metric, y: np.ndarray):
 
     Returns ``(ρ0, bound on ½d²)`` or ``None`` (no strict KKT point, or no room).
     """
-    if not piece.reverse or piece.curved:
+    if not piece.reverse or not _quadratic_curved(piece):
         return None
     W, x = metric.W, metric.x
     n = y.size
-    _, _, grads, Qs, gv = _active(piece, y)
+    _, _, grads, Qs, gv, _ = _active(piece, y)
     if not grads or len(grads) > n:
         return None
     # each active constraint divided by its gradient's length (the same feasible set): the

@@ -146,6 +146,7 @@ class Search:
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
         self._ties_seen = 0  # the incumbent's ties given a ball so far
+        self._shared: dict = {}  # piece -> indices of other pieces' balls tried for it
         self._gain = (math.inf, 0)  # (incumbent distance, node count) at its last improvement
         self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
@@ -607,6 +608,32 @@ class Search:
                 return
         self._balls.append((k, c, rho, q))
 
+    def _share_balls(self, k: int) -> None:
+        """Give piece ``k`` its own ball at every ball centre of another piece that lies in it.
+
+        Pieces overlap (the faces of a polytope's complement, the members of a union): an
+        answer found in one piece may be a point of another, whose nodes around it would
+        otherwise be split down to the gap. The ball is that piece's own second-order
+        certificate (:func:`~proxreg.engine.incumbents.exclusion_ball` of its constraints at
+        the point), computed once per piece and centre.
+        """
+        piece = self.pieces[k]
+        if not piece.reverse:
+            return
+        tried = self._shared.setdefault(k, set())
+        for i in range(len(self._balls)):
+            kb, yc, _, _ = self._balls[i]
+            if kb == k or i in tried:
+                continue
+            tried.add(i)
+            if any(kk == k and np.array_equal(c, yc) for kk, c, _, _ in self._balls):
+                continue
+            if piece.violation(yc.reshape(1, -1))[0] > self.opts.feas_tol:
+                continue
+            out = exclusion_ball(piece, self.metric, yc)
+            if out is not None:
+                self._add_ball(k, yc, out[0], out[1])
+
     def _excluded(self, k: int, node: Node, ybox) -> bool:
         """Close a node whose box lies in an exclusion ball of an incumbent (settled).
 
@@ -618,6 +645,7 @@ class Search:
         self._refresh_incumbent()
         if not self._balls:
             return False
+        self._share_balls(k)
         rd = self._rot.get(k)
         lo, hi = ybox
         for kb, yc, rho, q in self._balls:
