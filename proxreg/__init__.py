@@ -30,6 +30,7 @@ _LAZY = {
     "ProxregError": "errors", "InvalidSetError": "errors", "DimensionError": "errors",
     "InvalidPointError": "errors", "OptionError": "errors", "BackendError": "errors",
     "NotRepresentableError": "errors", "FormatError": "errors", "SolverError": "errors",
+    "ToleranceWarning": "errors",
 }
 
 #: submodules reachable as attributes (``proxreg.nvi``) without an explicit import
@@ -43,7 +44,7 @@ __all__ = [
     "project_file", "iter_project",
     "from_dict", "from_json", "available_backends", "nvi",
     "ProxregError", "InvalidSetError", "DimensionError", "InvalidPointError", "OptionError",
-    "BackendError", "NotRepresentableError", "FormatError", "SolverError",
+    "BackendError", "NotRepresentableError", "FormatError", "SolverError", "ToleranceWarning",
 ]
 
 

@@ -274,7 +274,27 @@ def default_tolerances(K) -> tuple[float, float]:
     from .engine.options import DEFAULTS
 
     s = scale_of(K)
-    return DEFAULTS["feas_tol"] * s, DEFAULTS["abs_gap"] * s
+    ft = DEFAULTS["feas_tol"] * s
+    if "_coarse_checked" not in K.__dict__:
+        K.__dict__["_coarse_checked"] = True
+        small = K.__dict__.get("_extent_small")
+        if small is not None and small < COARSE * ft:
+            import warnings
+
+            from .errors import ToleranceWarning
+
+            warnings.warn(ToleranceWarning(
+                f"the default tolerances of this set (feas_tol = abs_gap = {ft:.3g}, 1e-9 of its "
+                f"largest leaf) are more than 1/{COARSE:g} of its smallest leaf ({small:.3g}): "
+                "memberships and distances are resolved only to that tolerance (a point that "
+                "deep inside an obstacle may count as outside it); pass feas_tol and abs_gap "
+                "(tol to contains) suited to the smallest leaf"), stacklevel=3)
+    return ft, DEFAULTS["abs_gap"] * s
+
+
+COARSE = 1e3
+""":func:`default_tolerances` warns (:class:`~proxreg.ToleranceWarning`, once per set) when a
+bounded leaf is smaller than ``COARSE`` times the default ``feas_tol``."""
 
 
 def frame_of(K) -> Frame | None:

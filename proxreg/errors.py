@@ -16,6 +16,7 @@ __all__ = [
     "NotRepresentableError",
     "FormatError",
     "SolverError",
+    "ToleranceWarning",
 ]
 
 
@@ -60,3 +61,12 @@ class FormatError(ProxregError):
 
 class SolverError(ProxregError, RuntimeError):
     """A backend crashed in a way that cannot be reported as a status (re-raised ``from`` it)."""
+
+
+class ToleranceWarning(UserWarning):
+    """The default tolerances of a set are a large part of one of its leaves.
+
+    The defaults are ``1e-9`` of the set's size (its largest leaf); a leaf smaller than a
+    thousand times that (a 1e-3 obstacle in a 1e6 workspace) is resolved only to a large part of
+    its own size. Pass ``feas_tol`` and ``abs_gap`` (``tol`` to ``contains``) for such sets.
+    """

@@ -147,7 +147,7 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
             and max_nodes == DEFAULTS["max_nodes"] and time_limit == DEFAULTS["time_limit"]
             and feas_tol is None and callback is None and not backend_options
             and isinstance(K, Set)):
-        sc = K.__dict__.get("_scale_cache")  # the common call: validated once per scale
+        sc = K.__dict__.get("_defaults_scale")  # the common call: validated once per scale
         opts = _DEFAULT_BY_SCALE.get(sc)
         if opts is None:
             opts = _default_options_of(K)
@@ -169,9 +169,10 @@ here, not on the set: sets are pickled and copied, options hold a mapping proxy.
 def _default_options_of(K: Set) -> Options:
     """Return the default options of ``K``: tolerances ``1e-9·scale_of(K)``."""
     sc = scale_of(K)
+    ft, ag = default_tolerances(K)  # once per set (it warns of coarse defaults)
+    K.__dict__["_defaults_scale"] = sc
     opts = _DEFAULT_BY_SCALE.get(sc)
     if opts is None:
-        ft, ag = default_tolerances(K)
         opts = default_options()
         if ft != opts.feas_tol or ag != opts.abs_gap:
             opts = replace(opts, feas_tol=ft, abs_gap=ag)
