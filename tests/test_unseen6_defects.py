@@ -119,7 +119,8 @@ def test_interval_set_is_certified_at_every_scale(s):
                    "1e-9·scale_of(K) takes the largest leaf's size, so an obstacle of radius "
                    "1e-3 in a [-1e6, 1e6]³ workspace (feas_tol 1.05e-3) is below the "
                    "certificate's resolution: x, 6e-4 deep inside it, is 'already in K' (OPTIMAL, "
-                   "distance 0); at L = 1e5 the same obstacle gives the right 6e-4")
+                   "distance 0); at L = 1e5 the same obstacle gives the right 6e-4. Since "
+                   "d1c62f8 a ToleranceWarning says so; an explicit feas_tol certifies 6e-4")
 def test_small_obstacle_in_a_large_workspace_is_not_ignored():
     n = 3
     x = np.full(n, 0.3)
