@@ -2525,7 +2525,11 @@ def _polish(pb: Problem, x: np.ndarray, yc: np.ndarray, U: float, ft: float):
     R = np.concatenate(R, axis=0)
     t = np.concatenate(t)
     with np.errstate(all="ignore"):
-        Mi = np.linalg.pinv(R @ R.T) if R.shape[0] else np.zeros((0, 0))
+        M = R @ R.T
+        if R.shape[0] and np.array_equal(M, np.eye(R.shape[0])):
+            Mi = M  # orthonormal rows (distinct box faces): no factorisation
+        else:
+            Mi = np.linalg.pinv(M) if R.shape[0] else np.zeros((0, 0))
         if S.size:
             c1 = c0 - R.T @ (Mi @ (R @ c0 - t)) if R.shape[0] else c0
             dc = c0 - c1
@@ -2727,6 +2731,7 @@ def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
     va = mp.violations(y.reshape(1, -1))[:, 0]
     act = np.flatnonzero(np.abs(va) <= 1e-7 * (1.0 + U))
     label = " & ".join(dict.fromkeys(mp.paths[a] for a in act))
+    total = time.perf_counter() - t0  # the polish and the label included
     lb = max(min(lb, U), 0.0)
     gap = U - lb
     if status is None:
