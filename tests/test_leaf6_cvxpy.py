@@ -226,3 +226,32 @@ def test_cvxpy_sets_of_other_cones_match_cvxpy_alone_and_minus_a_ball(kind):
         with np.errstate(all="ignore"):
             near = member(r.x[None] + rng.normal(size=(200, 2)) * 1e-7).any()
         assert near  # the answer is (to 1e-7) a member by the numpy oracle too
+
+
+def test_variable_attributes_are_constraints_of_the_set():
+    """``Variable(nonneg=True)`` / ``bounds``: the solver imposes them, so membership must too
+    (setting a negative value on such a variable raised ``ValueError`` inside the engine)."""
+    y = cp.Variable(2, nonneg=True)
+    C = pr.CvxpySet(y, [cp.norm(y, 2) <= 1])
+    Q = pr.Ball(np.zeros(2), 1.0) & pr.Box(np.zeros(2), np.full(2, np.inf))  # the same set
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        x = rng.normal(size=2)
+        assert bool(C.contains(x)) == bool(Q.contains(x))
+        r, ref = pr.project(C, x), pr.project(Q, x)
+        assert r.status is pr.Status.OPTIMAL
+        assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-8)
+    hole = pr.Ball(np.array([0.3, 0.3]), 0.2)
+    x = np.array([0.35, 0.25])
+    r, ref = pr.project(C - hole, x), pr.project(Q - hole, x)
+    assert r.status is pr.Status.OPTIMAL and ref.status is pr.Status.OPTIMAL
+    assert r.distance == pytest.approx(ref.distance, rel=1e-7, abs=1e-9)
+    yb = cp.Variable(2, bounds=[np.array([-1.0, -1.0]), np.array([0.3, 2.0])])
+    Cb = pr.CvxpySet(yb, [cp.norm(yb, 2) <= 1])
+    assert not Cb.contains([0.8, 0.1]) and Cb.contains([0.3, 0.1])
+    r = pr.project(Cb, np.array([0.8, 0.1]))
+    assert r.status is pr.Status.OPTIMAL and r.distance == pytest.approx(0.5, rel=1e-7)
+    for kw in ({"integer": True}, {"boolean": True}):
+        with pytest.raises(pr.InvalidSetError, match="convex"):
+            z = cp.Variable(2, **kw)
+            pr.CvxpySet(z, [cp.norm(z, 2) <= 1])

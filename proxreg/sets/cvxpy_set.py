@@ -89,7 +89,24 @@ class CvxpySet(ConvexSet):
         # what membership checks: the constraints and the domains of their expressions (cvxpy
         # evaluates quad_over_lin(x, y) at y < 0 as a negative number, the solver imposes
         # y >= 0: without its domain such a point would count as inside)
+        att = variable.attributes
+        for name in ("boolean", "integer", "complex", "imag"):
+            if att.get(name):
+                raise InvalidSetError(
+                    f"`variable` is declared {name}: the set would not be a convex set of R^n")
+        # the variable's sign and bound attributes are constraints of the set (the solver
+        # imposes them): membership checks them like the others
         checks = list(constraints)
+        if att.get("nonneg") or att.get("pos"):
+            checks.append(variable >= 0)
+        if att.get("nonpos") or att.get("neg"):
+            checks.append(variable <= 0)
+        if att.get("bounds") is not None:
+            lb, ub = att["bounds"]
+            if lb is not None:
+                checks.append(variable >= lb)
+            if ub is not None:
+                checks.append(variable <= ub)
         for c in constraints:
             for arg in c.args:
                 checks.extend(arg.domain)
@@ -127,7 +144,10 @@ class CvxpySet(ConvexSet):
         """
         import cvxpy as cp
 
-        self.variable.value = p
+        try:
+            self.variable.value = p
+        except ValueError:  # outside the variable's attributes (checked below, as constraints)
+            self.variable.save_value(np.asarray(p, dtype=float))
         out = -np.inf
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
