@@ -51,9 +51,12 @@ from oracle import member_violation, random_spd, scip_project  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
+KINDS = ("ball", "box", "box", "ellipsoid", "halfspace")
+"""The leaves a random tree draws from (a box twice as often); pass fewer to ``tree``."""
 
-def leaf(rng, n):
-    kind = rng.choice(["ball", "box", "box", "ellipsoid", "halfspace"])
+
+def leaf(rng, n, kinds=KINDS):
+    kind = rng.choice(list(kinds))
     c = rng.uniform(-1.5, 1.5, n)
     if kind == "ball":
         return pr.Ball(c, rng.uniform(0.3, 1.2))
@@ -67,14 +70,14 @@ def leaf(rng, n):
     return pr.Halfspace(a, float(a @ c))
 
 
-def tree(rng, n, depth):
+def tree(rng, n, depth, kinds=KINDS):
     if depth == 0 or rng.uniform() < 0.3:
-        lf = leaf(rng, n)
+        lf = leaf(rng, n, kinds)
         if rng.uniform() < 0.3 and not isinstance(lf, pr.Halfspace):
             return pr.Complement(lf)
         return lf
     op = rng.choice(["union", "intersection", "difference", "difference"])
-    kids = [tree(rng, n, depth - 1) for _ in range(int(rng.integers(2, 4)))]
+    kids = [tree(rng, n, depth - 1, kinds) for _ in range(int(rng.integers(2, 4)))]
     if op == "union":
         return pr.Union(*kids)
     if op == "intersection":

@@ -1055,12 +1055,8 @@ def k_star_of_cones(rng, n):
             ("outside the ball", K, apex + 3.5 * _unit(rng, n), None)]
 
 
-def k_rotated_corridor(rng, n):
-    """A corridor: the union of rotated boxes along a random polyline (each segment a box)."""
-    pts = [np.zeros(n)]
-    for _ in range(int(rng.integers(4, 9))):
-        pts.append(pts[-1] + _unit(rng, n) * rng.uniform(0.8, 1.5))
-    w = rng.uniform(0.08, 0.2)
+def _path_boxes(rng, n, pts, w):
+    """Rotated boxes (polytopes) of half-width ``w`` around each segment of the polyline ``pts``."""
     segs = []
     for p, q in zip(pts[:-1], pts[1:], strict=True):
         d = q - p
@@ -1072,7 +1068,16 @@ def k_rotated_corridor(rng, n):
         half = np.full(n, w)
         half[0] = 0.5 * L + w
         segs.append(pr.Polytope(A, np.r_[half, half] + A @ (0.5 * (p + q))))
-    K = pr.Union(*segs)
+    return segs
+
+
+def k_rotated_corridor(rng, n):
+    """A corridor: the union of rotated boxes along a random polyline (each segment a box)."""
+    pts = [np.zeros(n)]
+    for _ in range(int(rng.integers(4, 9))):
+        pts.append(pts[-1] + _unit(rng, n) * rng.uniform(0.8, 1.5))
+    w = rng.uniform(0.08, 0.2)
+    K = pr.Union(*_path_boxes(rng, n, pts, w))
     mid = 0.5 * (pts[1] + pts[2])
     return [("off a bend", K, pts[1] + 0.5 * _unit(rng, n), None),
             ("on the path", K, mid, None),
@@ -1284,18 +1289,7 @@ def k_corridor_with_ellipsoids(rng, n):
     for _ in range(int(rng.integers(3, 6))):
         pts.append(pts[-1] + _unit(rng, n) * rng.uniform(1.0, 1.5))
     w = rng.uniform(0.25, 0.4)
-    segs = []
-    for p, q in zip(pts[:-1], pts[1:], strict=True):
-        d = q - p
-        L = np.linalg.norm(d)
-        V = _rotation(rng, n)
-        V[:, 0] = d / L
-        V, _ = np.linalg.qr(V)
-        A = np.vstack([V.T, -V.T])
-        half = np.full(n, w)
-        half[0] = 0.5 * L + w
-        segs.append(pr.Polytope(A, np.r_[half, half] + A @ (0.5 * (p + q))))
-    K = pr.Union(*segs)
+    K = pr.Union(*_path_boxes(rng, n, pts, w))
     obs = []
     for p, q in zip(pts[:-1], pts[1:], strict=True):
         c = p + rng.uniform(0.3, 0.7) * (q - p)

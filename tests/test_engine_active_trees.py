@@ -10,6 +10,7 @@ members (an upper bound on the distance no certificate may exceed).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,9 @@ from oracle import brute_force_point, is_member, scip_project
 import proxreg as pr
 from proxreg.engine import tree as T
 from proxreg.engine.tree import compile_set
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import soak  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 
@@ -34,31 +38,9 @@ def load(name):
     return pr.from_dict(d["set"]), np.array(d["x"])
 
 
-def leaf(rng, n):
-    kind = rng.choice(["ball", "box", "box", "halfspace"])
-    c = rng.uniform(-1.5, 1.5, n)
-    if kind == "ball":
-        return pr.Ball(c, rng.uniform(0.3, 1.2))
-    if kind == "box":
-        h = rng.uniform(0.2, 1.0, n)
-        return pr.Box(c - h, c + h)
-    a = rng.normal(size=n)
-    return pr.Halfspace(a, float(a @ c))
-
-
 def tree(rng, n, depth):
-    if depth == 0 or rng.uniform() < 0.3:
-        lf = leaf(rng, n)
-        if rng.uniform() < 0.3 and not isinstance(lf, pr.Halfspace):
-            return pr.Complement(lf)
-        return lf
-    op = rng.choice(["union", "intersection", "difference", "difference"])
-    kids = [tree(rng, n, depth - 1) for _ in range(int(rng.integers(2, 4)))]
-    if op == "union":
-        return pr.Union(*kids)
-    if op == "intersection":
-        return pr.Intersection(*kids)
-    return kids[0] - (pr.Union(*kids[1:]) if len(kids) > 2 else kids[1])
+    """``benchmarks/soak.py``'s random tree of balls, boxes and half-spaces (no ellipsoids)."""
+    return soak.tree(rng, n, depth, kinds=("ball", "box", "box", "halfspace"))
 
 
 def random_case(rng, n):

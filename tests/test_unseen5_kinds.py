@@ -20,17 +20,11 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import unseen  # noqa: E402
+from unseen_checks import certify_subset, check_against_scip, smallest_dim_subset  # noqa: E402
 
 
 def _subset():
-    """Per kind, the cases of its smallest dimension (with their moved copies)."""
-    cases = unseen.make_cases(11, True, set(unseen._NEW5_KINDS))
-    out = []
-    for kind in unseen._NEW5_KINDS:
-        mine = [(i, c) for i, c in enumerate(cases) if c["kind"].startswith(kind)]
-        n0 = min(c["K"].dim for _, c in mine)
-        out += [(i, c) for i, c in mine if c["K"].dim == n0]
-    return cases, out
+    return smallest_dim_subset(11, unseen._NEW5_KINDS)
 
 
 def test_new5_kinds_build_and_are_reproducible():
@@ -46,15 +40,7 @@ def test_new5_kinds_build_and_are_reproducible():
 
 def test_new5_quick_subset_is_certified_against_brute_force_and_its_copies():
     cases, sub = _subset()
-    rows = {}
-    for i, c in sub:
-        b = c.get("base")
-        row = unseen.run_case(c, 0, False, 0, None, None if b is None else cases[b])
-        if b is not None:
-            row["flags"] += unseen.scale_flags(row, rows[b], c["scale"])
-        rows[i] = row
-        assert row["status"] == "optimal", (c["kind"], c["place"], row)
-        assert not set(row["flags"]) - {"SLOW"}, (c["kind"], c["place"], row["flags"])
+    rows = certify_subset(cases, sub)
     assert len(rows) >= 40
     assert sum(np.isfinite(r["brute_dist"]) for r in rows.values()) >= 20
 
@@ -67,9 +53,4 @@ def test_new5_quick_subset_is_certified_against_brute_force_and_its_copies():
     ("polytope holes in a ball", "outside the ball", 2),
 ])
 def test_new5_cases_against_scip(kind, place, n):
-    c = next(c for c in unseen.make_cases(11, True, {kind})
-             if c["kind"] == kind and c["place"] == place and c["K"].dim == n)
-    row = unseen.run_case(c, 20, False, 0, None)
-    assert row["scip_status"] in ("optimal", "gaplimit"), row
-    assert row["certified"] and row["match"], row
-    assert not set(row["flags"]) - {"SLOW"}, row
+    check_against_scip(11, kind, place, n)
