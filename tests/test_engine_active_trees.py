@@ -152,8 +152,10 @@ def test_random_trees_in_6_to_8d_against_scip(seed, n):
     assert done >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="7-D members with removed balls and complements of boxes: "
-                   "the active-set search finds SCIP's point but its bound stalls (open)")
+@pytest.mark.xfail(strict=True, reason="known limit: on 7-D members with removed balls and "
+                   "complements of boxes the active-set search finds SCIP's point early but "
+                   "its lower bound stalls below it within 5 000 nodes (the bound is checked "
+                   "honest first)")
 def test_tree_7d_with_removed_balls_is_certified():
     K, x = load("active6_tree7d_removed_balls.json")  # drawn by the test above, seed (1, 7)
     r = pr.project(K, x, max_nodes=5000)

@@ -75,10 +75,11 @@ def test_carve_and_add_40_ellipses_is_answered():
 
 
 @pytest.mark.xfail(strict=True, raises=pr.NotRepresentableError,
-                   reason="open (active6 normal_form.py / gen6): 80 carved ellipses with a pad "
-                   "put back in each, built in a loop, alternate unions and intersections 160 "
-                   "deep (> proxreg.normal_form.MAX_NESTING = 150): the general engine refuses "
-                   "it with NotRepresentableError (issue 7: only a CvxpySet's complement may)")
+                   reason="known limit: 80 carved ellipses with a pad put back in each, built "
+                   "in a loop, alternate unions and intersections 160 deep, beyond the normal "
+                   "form's proxreg.normal_form.MAX_NESTING (150), so the general engine refuses "
+                   "it with NotRepresentableError; issue 7 asks that only a CvxpySet's "
+                   "complement be refused (40 are answered, tested above)")
 def test_carve_and_add_80_ellipses_is_answered():
     _check_carve_and_add(80)
 
@@ -115,12 +116,13 @@ def test_interval_set_is_certified_at_every_scale(s):
     assert is_member(K, r.x[None], 2 * r.feas_tol)[0]
 
 
-@pytest.mark.xfail(strict=True, reason="open (coordinator: default tolerances): feas_tol = "
-                   "1e-9·scale_of(K) takes the largest leaf's size, so an obstacle of radius "
-                   "1e-3 in a [-1e6, 1e6]³ workspace (feas_tol 1.05e-3) is below the "
-                   "certificate's resolution: x, 6e-4 deep inside it, is 'already in K' (OPTIMAL, "
-                   "distance 0); at L = 1e5 the same obstacle gives the right 6e-4. Since "
-                   "d1c62f8 a ToleranceWarning says so; an explicit feas_tol certifies 6e-4")
+@pytest.mark.xfail(strict=True, reason="known limit of the default tolerances: feas_tol = "
+                   "1e-9·scale_of(K) follows the largest leaf, so an obstacle of radius 1e-3 in "
+                   "a [-1e6, 1e6]³ workspace (feas_tol 1.05e-3) is below the certificate's "
+                   "resolution and x, 6e-4 deep inside it, is answered as a member (distance 0, "
+                   "within the reported tolerance); at L = 1e5 the answer is the right 6e-4. "
+                   "proxreg.ToleranceWarning says so, and an explicit feas_tol / abs_gap "
+                   "certifies 6e-4 (tests/test_tolerance_warning.py)")
 def test_small_obstacle_in_a_large_workspace_is_not_ignored():
     n = 3
     x = np.full(n, 0.3)
