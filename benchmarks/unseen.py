@@ -1370,6 +1370,355 @@ _NEW6 = {
 }
 
 
+# -- the fifth sweep (--new7) ---------------------------------------------------------------------
+def _quad_twin(K):
+    """``K`` with every singular ``Ellipsoid`` (an elliptic cylinder) written as its
+    ``Quadratic`` (the oracle's bounding box and samples need an invertible shape)."""
+    if isinstance(K, pr.Union | pr.Intersection):
+        return type(K)(*[_quad_twin(s) for s in K.sets])
+    if isinstance(K, pr.Complement):
+        return pr.Complement(_quad_twin(K.set))
+    if isinstance(K, pr.Ellipsoid):
+        w = np.linalg.eigvalsh(K.shape)
+        if w.min() <= 1e-12 * w.max():
+            P, c = K.shape, K.center
+            return pr.Quadratic(P, -2 * P @ c, float(c @ P @ c) - 1.0)
+    return K
+
+
+def k_rl_cylinder_trust(rng, n):
+    """The seed's cylinder ``θ₁² + … + θₙ₋₁² <= k`` (a singular ``Ellipsoid``) ∩ a trust region
+    (ball) around the current policy, minus 3–6 unsafe ellipsoids, in a Fisher-like metric."""
+    k = float(rng.uniform(0.5, 2.0))
+    P = np.diag(np.r_[np.full(n - 1, 1.0 / k), 0.0])
+    cyl = pr.Ellipsoid(np.zeros(n), P)
+    th0 = np.r_[rng.normal(size=n - 1) * 0.25 * math.sqrt(k / n), rng.normal()]
+    K = cyl & pr.Ball(th0, 1.2)
+    bad = []
+    for _ in range(int(rng.integers(3, 7))):
+        c = th0 + _unit(rng, n) * rng.uniform(0.2, 0.7)
+        bad.append(c)
+        K = K - pr.Ellipsoid(c, rotated_spd(rng, n, 0.1, 0.3))
+    F = fisher(rng, n, 1e2) * rng.uniform(0.5, 5.0)
+    tw = _quad_twin(K)
+    axis = th0.copy()
+    axis[:-1] = 0.0  # on the cylinder's axis
+    return [("step into an unsafe region, Fisher κ=1e2", K, bad[0] + rng.normal(size=n) * 0.01,
+             tw, F),
+            ("step out of the cylinder, Fisher κ=1e2", K,
+             np.r_[2.0 * math.sqrt(k) * _unit(rng, n - 1), th0[-1]], tw, F),
+            ("on the cylinder's axis, Euclidean", K, axis, tw),
+            ("step out of the trust region, Euclidean", K, th0 + 1.6 * _unit(rng, n), tw)]
+
+
+def k_diff_cap_diff(rng, n):
+    """Two non-convex sets intersected: ``(A − B) ∩ (C − D)`` with overlapping convex A, C
+    (box, ball) and holes B, D (ball, rotated box) that overlap."""
+    A = pr.Box(-1.5 * np.ones(n), 1.5 * np.ones(n))
+    C = pr.Ball(rng.normal(size=n) * 0.2, 1.8)
+    cb = rng.uniform(-0.4, 0.4, n)
+    B = pr.Ball(cb, rng.uniform(0.4, 0.7))
+    cd = cb + _unit(rng, n) * 0.35
+    D = rotated_box(rng, cd, rng.uniform(0.25, 0.5, n))
+    K = (A - B) & (C - D)
+    return [("in both holes", K, 0.5 * (cb + cd), None),
+            ("in B only", K, cb - 0.3 * (cd - cb), None),
+            ("outside A and C", K, 2.3 * _unit(rng, n), None),
+            ("at B's centre", K, cb.copy(), None)]
+
+
+def k_nested_diff_union(rng, n):
+    """``((A − B) ∪ C) − D``: a box with a hole, a ball put back across the hole's rim, and a
+    second hole cut through both."""
+    A = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    cb = rng.uniform(-0.3, 0.3, n)
+    B = pr.Ball(cb, 1.0)
+    u = _unit(rng, n)
+    C = pr.Ball(cb + 0.9 * u, 0.45)
+    cd = cb + 0.9 * u + 0.3 * _unit(rng, n)
+    D = pr.Box(cd - 0.2, cd + 0.2)
+    K = ((A - B) | C) - D
+    return [("at the first hole's centre", K, cb.copy(), None),
+            ("in the second hole", K, cd + rng.normal(size=n) * 0.02, None),
+            ("in the ball put back", K, cb + 0.9 * u, None),
+            ("outside", K, cb + 3.0 * _unit(rng, n), None)]
+
+
+def k_quadratic_leaves(rng, n):
+    """``Quadratic`` leaves: a paraboloid bowl ∩ box minus balls; the outside of a paraboloid
+    (its complement) ∩ box; a union of two rotated paraboloids cut by a ball."""
+    a = rng.uniform(0.5, 2.0)
+    Q = np.diag(np.r_[np.full(n - 1, a), 0.0])
+    q = np.zeros(n)
+    q[-1] = -1.0
+    bowl = pr.Quadratic(Q, q, 0.0)  # y_n >= a‖y'‖²
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    h = np.r_[rng.normal(size=n - 1) * 0.1, 1.0]
+    K1 = (bowl & B) - pr.Ball(h, 0.4)
+    K2 = B & ~bowl
+    V = _rotation(rng, n)
+    Q2 = V @ Q @ V.T
+    q2 = V @ q
+    p2 = pr.Quadratic(0.5 * (Q2 + Q2.T), q2, -0.2)
+    K3 = (bowl | p2) & pr.Ball(np.zeros(n), 2.5)
+    return [("in the bowl's hole", K1, h + rng.normal(size=n) * 0.02, None),
+            ("below the bowl's vertex", K1, np.r_[np.zeros(n - 1), -0.5], None),
+            ("inside the bowl (outside of it wanted)", K2, np.r_[np.zeros(n - 1), 1.0], None),
+            ("between two paraboloids", K3, -0.8 * (V[:, -1] + np.eye(n)[-1]), None)]
+
+
+def k_redundant_rows(rng, n):
+    """Polytopes with many redundant rows (duplicates, scaled copies, looser offsets, 60–300
+    rows for a 2n-facet box), as the set and as a hole."""
+    m = int(rng.integers(60, 300))
+    E = np.vstack([np.eye(n), -np.eye(n)])
+    A = [E, 3.0 * E, E]  # exact duplicates and scaled copies of the facets
+    b = [np.ones(2 * n), 3.0 * np.ones(2 * n), np.ones(2 * n)]
+    R = rng.standard_normal((m, n))
+    R /= np.linalg.norm(R, axis=1, keepdims=True)
+    A.append(R)
+    b.append(np.abs(R).sum(axis=1) + rng.uniform(0.0, 0.5, m))  # >= the box's support: redundant
+    A, b = np.vstack(A), np.concatenate(b)
+    P = pr.Polytope(A, b)
+    c = rng.uniform(-0.3, 0.3, n)
+    K1 = P - pr.Ball(c, 0.5)
+    k = rng.uniform(0.5, 2.0, A.shape[0])
+    hole = pr.Polytope(A * k[:, None], 0.4 * b * k + (A * k[:, None]) @ c)
+    K2 = pr.Box(-2 * np.ones(n), 2 * np.ones(n)) - hole
+    return [("outside the polytope", K1, 1.6 * _unit(rng, n) + 0.3, None),
+            ("in the ball hole", K1, c + rng.normal(size=n) * 0.02, None),
+            ("at the redundant hole's centre", K2, c.copy(), None),
+            ("near the redundant hole's vertex", K2, c + 0.37 * np.sign(rng.normal(size=n)),
+             None)]
+
+
+def k_degenerate(rng, n):
+    """Degenerate inputs: a hole of radius 1e-4, flat boxes (lo == hi on some axes) in a union,
+    duplicate leaves, a hole identical to the set (what is left is its boundary)."""
+    c = rng.uniform(-0.5, 0.5, n)
+    B = pr.Box(-np.ones(n), np.ones(n))
+    K1 = B - pr.Ball(c, 1e-4)
+    lo, hi = rng.uniform(-1, 0, n), rng.uniform(0, 1, n)
+    lo[0] = hi[0] = rng.uniform(-0.5, 0.5)  # a flat plate
+    lo2, hi2 = rng.uniform(-1, 0, n), rng.uniform(0, 1, n)
+    lo2[1:] = hi2[1:] = rng.uniform(-0.5, 0.5)  # a segment along axis 0
+    K2 = pr.Box(lo, hi) | pr.Box(lo2, hi2)
+    hb = pr.Ball(c, 0.4)
+    K3 = B - hb - hb - pr.Ball(c.copy(), 0.4)  # the same hole three times
+    K4 = B - pr.Box(-np.ones(n), np.ones(n))  # the box's surface
+    K5 = pr.Ball(c, 0.8) - pr.Ball(c, 0.8)  # a sphere
+    x2 = 0.5 * (lo + hi) + rng.normal(size=n) * 0.3
+    return [("in a 1e-4 hole", K1, c + 3e-5 * _unit(rng, n), None),
+            ("near a plate and a segment", K2, x2, None),
+            ("in a hole written three times", K3, c + rng.normal(size=n) * 0.05, None),
+            ("box minus itself, inside", K4, rng.uniform(-0.6, 0.6, n), None),
+            ("box minus itself, at the centre", K4, np.zeros(n), None),
+            ("ball minus itself, off-centre", K5, c + 0.3 * _unit(rng, n), None),
+            ("ball minus itself, outside", K5, c + 1.5 * _unit(rng, n), None)]
+
+
+_JSON_TEXTS: dict[int, str] = {}
+_JSON_ODD = """
+{ "sets" : [
+    {"hi": [ 3, 3e0 %s ], "type": "box", "lo": [-3.0, -3 %s]},
+    {"type": "difference", "sets": [
+        {"type": "union", "sets": [{"type": "halfspace", "a": [1, 0 %s], "b": 1E1}]},
+        {"type": "ball", "radius": 1, "center": [%s, 0 %s]},
+        {"type": "box", "lo": ["-inf", -0.25 %s], "hi": [-1.5, 0.25 %s]},
+        {"type": "intersection", "sets": [
+            {"type": "ellipsoid", "center": [1.0, 1 %s], "shape": %s}]}
+    ]},
+    {"type": "complement", "set": {"type": "polytope", "A": %s, "b": [0.5, 0.5, 0.5 %s]}}
+  ],
+  "type" : "intersection"
+}
+"""
+
+
+def k_json_hand_written(rng, n):
+    """A set read from JSON text written by hand: integers, ``3e0`` / ``1E1``, ``"-inf"``,
+    keys in any order, a one-member union and intersection, a four-set ``difference``, the
+    complement of a polytope (a triangle's outside)."""
+    extra = lambda v: "".join(f", {v}" for _ in range(n - 2))  # noqa: E731
+    z = extra(0)
+    cx = round(float(rng.uniform(-1.2, -0.8)), 3)
+    S = np.eye(n)
+    S[0, 0], S[1, 1] = 4.0, 1.0
+    tri = np.zeros((3, n))
+    tri[:, :2] = [[1, 0], [-0.5, 0.866], [-0.5, -0.866]]
+    text = _JSON_ODD % (extra(3), extra(-3), z, cx, z, extra("-0.25"), extra("0.25"), z,
+                        json.dumps(S.astype(int).tolist()), json.dumps(tri.tolist()), "")
+    K = pr.from_json(text)
+    _JSON_TEXTS[id(K)] = text  # --cli sends the hand-written text itself
+    return [("in the ball hole", K, np.r_[cx + 0.1, 0.05, np.zeros(n - 2)], None),
+            ("at the triangle's centre", K, np.zeros(n), None),
+            ("in the ellipsoid hole", K, np.r_[1.0, 1.0, np.zeros(n - 2)], None),
+            ("in the half-open slot", K, np.r_[-2.5, 0.1, np.zeros(n - 2)], None),
+            ("beyond the half-space", K, np.r_[2.9, -2.9, np.full(n - 2, 2.9)], None)]
+
+
+def k_crossing_cylinders(rng, n):
+    """Elliptic cylinders (singular ``Ellipsoid`` shapes) along different axes ∩ a box, minus
+    a ball where they cross: a 3-way pipe junction."""
+    c = rng.uniform(-0.3, 0.3, n)
+    cyls = []
+    for _ in range(int(rng.integers(2, 4))):
+        V = _rotation(rng, n)
+        w = np.r_[1.0 / rng.uniform(0.2, 0.4, n - 1) ** 2, 0.0]
+        P = (V * w) @ V.T
+        cyls.append(pr.Ellipsoid(c, 0.5 * (P + P.T)))
+    K = pr.Union(*cyls) & pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    Kh = K - pr.Ball(c, 0.15)
+    tw, twh = _quad_twin(K), _quad_twin(Kh)
+    return [("at the junction's centre (a hole)", Kh, c.copy(), twh),
+            ("between the pipes", K, c + 1.2 * _unit(rng, n), tw),
+            ("outside the box, on no axis", K, 2.5 * np.ones(n), tw),
+            ("near the hole", Kh, c + 0.05 * _unit(rng, n), twh)]
+
+
+def k_olympic_rings(rng, n):
+    """A union of 3–5 overlapping shells (annuli); the point at a ring's centre (a sphere of
+    ties), midway between two centres, and far."""
+    cs = [np.zeros(n)]
+    for _ in range(int(rng.integers(2, 5))):
+        cs.append(cs[-1] + _unit(rng, n) * rng.uniform(1.2, 1.8))
+    rings = [pr.Ball(c, 1.0) - pr.Ball(c, 0.7) for c in cs]
+    K = pr.Union(*rings)
+    return [("at a ring's centre", K, cs[0].copy(), None),
+            ("midway between two centres", K, 0.5 * (cs[0] + cs[1]), None),
+            ("at the last ring's centre", K, cs[-1].copy(), None),
+            ("far", K, cs[-1] + 4.0 * _unit(rng, n), None)]
+
+
+def k_checkerboard(rng, n):
+    """The black cells of a grid (a union of 8–14 unit boxes in 2-D, 3×3×3 alternating in
+    3-D); the point at a grid vertex (touching cells: a tie), in a white cell's centre."""
+    m = 4 if n == 2 else 3
+    cells = []
+    for idx in np.ndindex(*([m] * min(n, 3))):
+        if sum(idx) % 2 == 0:
+            lo = np.zeros(n)
+            lo[:len(idx)] = idx
+            hi = lo + 1.0
+            if n > 3:
+                lo[3:], hi[3:] = -0.5, 0.5
+            cells.append(pr.Box(lo, hi))
+    K = pr.Union(*cells)
+    white = np.zeros(n)
+    white[:2] = [1.5, 0.5]
+    white[2:min(n, 3)] = 0.5
+    v = np.zeros(n)
+    v[:min(n, 3)] = 1.0
+    return [("in a white cell's centre", K, white, None),
+            ("at a grid vertex", K, v, None),
+            ("outside the board", K, np.r_[-0.7, rng.uniform(0, m, n - 1)], None)]
+
+
+def k_thin_slab(rng, n):
+    """An anisotropic set: a slab 2e-3 thick (a box flat in one axis) minus balls that go
+    through it; the point in a hole, above the slab, at a hole's centre."""
+    h = np.ones(n)
+    h[-1] = 1e-3
+    K = pr.Box(-h, h)
+    cs = []
+    for _ in range(int(rng.integers(2, 6))):
+        c = np.r_[rng.uniform(-0.7, 0.7, n - 1), 0.0]
+        cs.append(c)
+        K = K - pr.Ball(c, rng.uniform(0.1, 0.3))
+    return [("at a hole's centre", K, cs[0].copy(), None),
+            ("above a hole", K, cs[0] + np.r_[np.zeros(n - 1), 0.05], None),
+            ("above the slab", K, np.r_[rng.uniform(-0.5, 0.5, n - 1), 0.3], None)]
+
+
+def k_on_axis(rng, n):
+    """The point on a leaf's axis or at its centre: a box minus an ellipsoid with two equal
+    short semi-axes (a circle of ties), minus a cylinder (the point on its axis), a ball
+    minus a rotated box at its centre, a ball minus an ellipsoid of revolution at its centre."""
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    c = rng.uniform(-0.3, 0.3, n)
+    V = _rotation(rng, n)
+    ax = np.full(n, 1.0)
+    ax[0] = ax[1] = 0.4  # two equal short axes
+    E = pr.Ellipsoid(c, 0.5 * ((V * ax**-2) @ V.T + ((V * ax**-2) @ V.T).T))
+    cyl, cq, _ = _cylinder(rng, n, c, 0.5)
+    Bc = B - cyl
+    return [("at an ellipsoid hole's centre (circle of ties)", B - E, c.copy(), None),
+            ("on a cylinder hole's axis", Bc, c.copy(), _quad_twin(Bc)),
+            ("at a rotated box hole's centre", pr.Ball(c, 2.0) - rotated_box(
+                rng, c, np.full(n, 0.5)), c.copy(), None),
+            ("on an ellipsoid hole's long axis", B - E, c + 0.3 * V[:, -1], None)]
+
+
+def k_sausage(rng, n):
+    """A tube: the union of 10–20 overlapping balls along a random smooth curve, minus balls
+    on the curve; the point on the curve in a hole, between two bends, far."""
+    m = int(rng.integers(10, 21))
+    t = np.linspace(0, 1, m)
+    a, b = rng.normal(size=n), rng.normal(size=n)
+    P = np.outer(np.sin(3 * t), a) + np.outer(np.cos(2 * t), b)
+    r = 0.25
+    K = pr.Union(*[pr.Ball(p, r) for p in P])
+    j = int(rng.integers(2, m - 2))
+    K = K - pr.Ball(P[j], 0.15)
+    return [("on the curve in a hole", K, P[j].copy(), None),
+            ("beside the tube", K, P[m // 2] + 0.6 * _unit(rng, n), None),
+            ("far", K, P.mean(axis=0) + 5.0 * _unit(rng, n), None)]
+
+
+def k_weighted_diag_dense(rng, n):
+    """A box minus ellipsoids and boxes in a diagonal metric (weights over 1e-2 … 1e2) and in
+    a dense one (rotated, κ=1e3)."""
+    K = pr.Box(-np.ones(n), np.ones(n))
+    cs = []
+    for j in range(int(rng.integers(2, 5))):
+        c = rng.uniform(-0.6, 0.6, n)
+        cs.append(c)
+        K = K - (pr.Ellipsoid(c, rotated_spd(rng, n, 0.15, 0.35)) if j % 2 == 0
+                 else pr.Box(c - rng.uniform(0.1, 0.3, n), c + rng.uniform(0.1, 0.3, n)))
+    D = np.diag(np.logspace(-2, 2, n)[rng.permutation(n)])
+    G = fisher(rng, n, 1e3)
+    x = cs[0] + rng.normal(size=n) * 0.02
+    return [("in a hole, diagonal W", K, x, None, D),
+            ("in a hole, dense W", K, x, None, G),
+            ("outside, diagonal W", K, 1.5 * _unit(rng, n), None, D),
+            ("in a box hole, dense W", K, cs[1 % len(cs)].copy(), None, G)]
+
+
+def k_union_of_holey(rng, n):
+    """A union of 3–5 boxes each with a ball hole, overlapping so that one's hole is covered
+    by another; the point in a covered hole, in an uncovered one, far."""
+    pieces, hs = [], []
+    for _ in range(int(rng.integers(3, 6))):
+        c = rng.uniform(-1.0, 1.0, n)
+        h = c + rng.normal(size=n) * 0.1
+        hs.append(h)
+        pieces.append(pr.Box(c - 0.8, c + 0.8) - pr.Ball(h, rng.uniform(0.3, 0.5)))
+    K = pr.Union(*pieces)
+    return [("in the first hole", K, hs[0].copy(), None),
+            ("in the last hole", K, hs[-1] + rng.normal(size=n) * 0.03, None),
+            ("far", K, 3.0 * _unit(rng, n), None)]
+
+
+_NEW7 = {
+    "safe-RL cylinder ∩ trust region − unsafe": (k_rl_cylinder_trust, (10,), (10, 20, 50)),
+    "(A − B) ∩ (C − D)": (k_diff_cap_diff, (2, 3), (2, 3, 5, 8)),
+    "((A − B) ∪ C) − D": (k_nested_diff_union, (2, 3), (2, 3, 5, 8)),
+    "quadratic leaves": (k_quadratic_leaves, (2, 3), (2, 3, 5)),
+    "redundant polytope rows": (k_redundant_rows, (2, 4), (2, 4, 8, 15)),
+    "degenerate inputs": (k_degenerate, (2, 3), (2, 3, 5, 10)),
+    "hand-written JSON": (k_json_hand_written, (2, 3), (2, 3, 5)),
+    "crossing cylinders": (k_crossing_cylinders, (3,), (3, 4, 6)),
+    "olympic rings": (k_olympic_rings, (2, 3), (2, 3, 5)),
+    "checkerboard": (k_checkerboard, (2, 3), (2, 3, 5)),
+    "thin slab with holes": (k_thin_slab, (2, 3), (2, 3, 5)),
+    "point on a leaf's axis or centre": (k_on_axis, (2, 3), (2, 3, 5, 8)),
+    "sausage (tube of balls)": (k_sausage, (2, 3), (2, 3, 6)),
+    "weighted: diagonal and dense W": (k_weighted_diag_dense, (2, 3), (2, 3, 5, 8)),
+    "union of holey boxes": (k_union_of_holey, (2, 3), (2, 3, 5)),
+}
+_VARIANT7_QUICK = set(_NEW7)
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -1419,6 +1768,8 @@ KINDS.update(_NEW5)
 _NEW5_KINDS = tuple(_NEW5)
 KINDS.update(_NEW6)
 _NEW6_KINDS = tuple(_NEW6)
+KINDS.update(_NEW7)
+_NEW7_KINDS = tuple(_NEW7)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -1473,6 +1824,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves += _EXTREME[:2]
                 if kind in _NEW6:
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT6_QUICK or not quick) else ()
+                if kind in _NEW7:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT7_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -1783,7 +2136,10 @@ def cli_check(seed, only=None, out=print):
                 continue
             f, xf = os.path.join(d, f"K{j}.json"), os.path.join(d, f"X{j}.csv")
             with open(f, "w") as fh:
-                json.dump(doc, fh)
+                if id(c["K"]) in _JSON_TEXTS:
+                    fh.write(_JSON_TEXTS[id(c["K"])])
+                else:
+                    json.dump(doc, fh)
             np.savetxt(xf, c["x"][None], delimiter=",", fmt="%.17g")
             p = subprocess.run([sys.executable, "-m", "proxreg.cli", "project", "--set", f,
                                 "--points", xf, "--format", "json"], capture_output=True,
@@ -1991,6 +2347,298 @@ def rl_check(seed, out=print, scip_time=5.0):
     return res
 
 
+# -- the fifth sweep's RL, torch and conic checks ------------------------------------------------
+def _action_sets(rng):
+    """Safe-action sets of the 2-D Bicycle action box ``[-10, 10]²`` the earlier sweeps did not
+    use: a box minus a rotated ellipse and two boxes; a (box − ball) ∩ (box − rotated box); a
+    union of two rings with a dead zone."""
+    B = pr.Box([-10.0, -10.0], [10.0, 10.0])
+    K1 = B - pr.Ellipsoid(rng.uniform(-2, 2, 2), rotated_spd(rng, 2, 1.0, 3.0))
+    for _ in range(2):
+        c = rng.uniform(-7, 7, 2)
+        K1 = K1 - pr.Box(c - 1.0, c + 1.0)
+    K2 = (B - pr.Ball(rng.uniform(-2, 2, 2), 3.0)) & (B - rotated_box(rng, rng.uniform(-3, 3, 2),
+                                                                      np.array([2.0, 1.0])))
+    c = rng.uniform(-3, 3, 2)
+    K3 = ((pr.Ball(c, 6.0) - pr.Ball(c, 2.0)) | (pr.Ball(-c, 5.0) - pr.Ball(-c, 1.5))) & B
+    return [("box − ellipse − 2 boxes", K1), ("(box − ball) ∩ (box − rotated box)", K2),
+            ("two rings ∩ box", K3)]
+
+
+def rl7_check(seed, out=print, scip_time=5.0, steps=200):
+    """proxreg_rl's Gymnasium wrappers, Stable-Baselines3 and ``proxreg.torch`` on sets of
+    kinds the earlier RL checks did not use. Prints one line per check; returns the list of
+    ``(check, ok, text)``."""
+    import gymnasium
+    import torch
+
+    import proxreg.torch as prt
+    import proxreg_rl.envs  # noqa: F401 - registers the ids
+    from proxreg_rl.wrappers import ProjectAction, VectorProjectAction, project_params
+
+    rng = np.random.default_rng([seed, 71])
+    res = []
+
+    def note(name, ok, text):
+        res.append((name, ok, text))
+        out(f"{'ok  ' if ok else 'BAD '} {name}: {text}")
+
+    class Seen(gymnasium.ActionWrapper):
+        """Records the action the environment executes (under the projection)."""
+
+        def __init__(self, env):
+            super().__init__(env)
+            self.seen = []
+
+        def action(self, a):
+            self.seen.append(np.array(a, dtype=np.float64))
+            return a
+
+    for name, K in _action_sets(rng):
+        # ProjectAction on float32 actions: the executed action in K, info = project's answer
+        inner = Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
+        env = ProjectAction(inner, K, penalty=0.1)
+        env.reset(seed=seed)
+        A = np.vstack([rng.uniform(-12, 12, (steps // 2, 2)),
+                       rng.normal(size=(steps - steps // 2, 2)) * 2]).astype(np.float32)
+        bad_in = bad_d = bad_st = 0
+        worst = 0.0
+        for a in A:
+            t0 = time.perf_counter()
+            _, _, term, trunc, info = env.step(a)
+            worst = max(worst, time.perf_counter() - t0)
+            r = pr.project(K, np.asarray(a, np.float64))
+            bad_in += not bool(K.contains(inner.seen[-1]))
+            bad_st += info["projection_status"] != "optimal"
+            bad_d += abs(info["projection_distance"] - r.distance) > 1e-9 * (1 + r.distance)
+            if term or trunc:
+                env.reset()
+        wrong = solved = 0
+        for a in A[:4]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                _, ds, sst = oracle.scip_project(K, np.asarray(a, np.float64),
+                                                 time_limit=scip_time, gap=1e-7)
+            if sst in ("optimal", "gaplimit"):
+                solved += 1
+                wrong += pr.project(K, np.asarray(a, np.float64)).distance > ds + REL * ds + ABS
+        note(f"ProjectAction Bicycle, {name}", bad_in == bad_d == bad_st == wrong == 0,
+             f"{steps} float32 steps: {bad_in} executed outside K, {bad_st} uncertified, "
+             f"{bad_d} distances differ from project; worst step {fmt(worst)}; SCIP {solved} "
+             f"solved, {wrong} below proxreg")
+        # VectorProjectAction on gymnasium.make_vec
+        venv = VectorProjectAction(gymnasium.make_vec("proxreg_rl/Bicycle-v0", num_envs=8), K)
+        venv.reset(seed=seed)
+        bad = 0
+        for _ in range(10):
+            Av = rng.uniform(-12, 12, (8, 2)).astype(np.float32)
+            _, _, _, _, info = venv.step(Av)
+            Y = np.array([pr.project(K, a.astype(np.float64)).distance for a in Av])
+            bad += int(np.sum(np.abs(np.asarray(info["projection_distance"]) - Y)
+                              > 1e-9 * (1 + Y)))
+        note(f"VectorProjectAction make_vec(8), {name}", bad == 0,
+             f"80 actions, {bad} distances differ from project")
+        venv.close()
+    # Stable-Baselines3 PPO on a wrapped env: every executed action in K
+    try:
+        from stable_baselines3 import PPO
+    except ImportError as exc:
+        note("stable-baselines3", False, f"not importable: {exc}")
+    else:
+        name, K = _action_sets(np.random.default_rng([seed, 72]))[1]
+        inner = Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
+        env = ProjectAction(inner, K, penalty=0.1)
+        t0 = time.perf_counter()
+        PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=seed,
+            device="cpu").learn(256)
+        tt = time.perf_counter() - t0
+        out_k = sum(not bool(K.contains(a)) for a in inner.seen)
+        note(f"SB3 PPO 256 steps, {name}", out_k == 0 and len(inner.seen) >= 256,
+             f"{len(inner.seen)} executed actions, {out_k} outside K; {fmt(tt)}")
+    # proxreg.torch on fifth-sweep sets: certified rows, Jacobian against central differences
+    for kind, n in (("(A − B) ∩ (C − D)", 3), ("quadratic leaves", 2),
+                    ("weighted: diagonal and dense W", 3), ("crossing cylinders", 3)):
+        c = next(c for c in make_cases(seed, True, {kind}) if c["kind"] == kind
+                 and c["K"].dim == n)
+        K, W = c["K"], c["W"]
+        kw = {} if W is None else {"metric": W}
+        X = c["x"] + rng.normal(size=(16, n)) * 0.3
+        xt = torch.tensor(X, dtype=torch.float64, requires_grad=True)
+        try:
+            Y = prt.project(K, xt, **kw)
+        except Exception as exc:  # noqa: BLE001 - a refusal is a finding
+            note(f"proxreg.torch.project {kind} n={n}", False, f"{type(exc).__name__}: {exc}")
+            continue
+        v = rng.normal(size=n)
+        (Y @ torch.tensor(v)).sum().backward()
+        G = xt.grad.numpy()
+        worst = 0.0
+        used = 0
+        for i in range(X.shape[0]):
+            # central differences of the certified projection (skipped near a tie: the two
+            # sides land on different pieces)
+            h = 1e-6
+            J = np.zeros(n)
+            ok = True
+            for j in range(n):
+                e = np.zeros(n)
+                e[j] = h
+                rp, rm = pr.project(K, X[i] + e, **kw), pr.project(K, X[i] - e, **kw)
+                if rp.piece != rm.piece:
+                    ok = False
+                    break
+                J[j] = v @ (rp.x - rm.x) / (2 * h)
+            if ok:
+                used += 1
+                worst = max(worst, float(np.abs(J - G[i]).max() / (1 + np.abs(J).max())))
+        note(f"proxreg.torch.project {kind} n={n}", worst < 1e-4 and used >= 8,
+             f"16 rows certified; vᵀJ against central differences on {used} rows: worst "
+             f"relative error {worst:.1e}")
+    # project_params on the seed's cylinder ∩ trust region − unsafe ellipsoids, Fisher metric
+    c = next(c for c in make_cases(seed, True, {"safe-RL cylinder ∩ trust region − unsafe"})
+             if c["W"] is not None and "base" not in c)
+    K, W = c["K"], c["W"]
+    theta = c["x"].reshape(2, -1)
+    y, r = project_params(theta, K, metric=W)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, ds, sst = oracle.scip_project(_oracle_set(c), c["x"], metric=W,
+                                         time_limit=scip_time, gap=1e-7)
+    ok = r.status is pr.Status.OPTIMAL and bool(K.contains(y.ravel())) and y.shape == (2, K.dim
+                                                                                      // 2)
+    ok = ok and (sst not in ("optimal", "gaplimit") or r.distance <= ds + REL * ds + ABS)
+    note(f"project_params (2, {K.dim // 2}) weights, seed cylinder ∩ trust region, Fisher", ok,
+         f"{r.status.value} {r.distance:.9g} ({r.nodes} nodes); SCIP {sst} {ds:.9g}")
+    return res
+
+
+def _cone_pieces(rng, n):
+    """``CvxpySet`` pieces of cone types the earlier sweeps did not use, each with its cvxpy
+    variable and constraints (for the reference solves): a 3-norm ball (power cone), a
+    log-sum-exp sublevel set (exponential cone), a geometric-mean hypograph cut by a box, a
+    rotated second-order cone (``quad_over_lin``) cut by a box, and in 3-D a 2×2 PSD cone cut by
+    a trace bound."""
+    import cvxpy as cp
+
+    out = []
+    y = cp.Variable(n)
+    c = rng.uniform(-1, 1, n)
+    r = rng.uniform(0.6, 1.0)
+    out.append(("3-norm ball", y, [cp.pnorm(y - c, 3) <= r], dict(c=c, r=r)))
+    y = cp.Variable(n)
+    s = rng.uniform(-1, 1, n)
+    t = rng.uniform(0.5, 1.5)
+    out.append(("log-sum-exp ≤ t", y, [cp.log_sum_exp(y - s) <= t], dict(s=s, t=t)))
+    y = cp.Variable(n)
+    lo = rng.uniform(-1.5, -0.5, n)
+    out.append(("geometric mean ≥ 1 ∩ box", y, [cp.geo_mean(y - lo) >= 1.0, y <= lo + 3.0],
+                dict(lo=lo)))
+    y = cp.Variable(n)
+    a = rng.uniform(-0.5, 0.5, n)
+    out.append(("rotated SOC ∩ box", y, [cp.quad_over_lin(y[:-1] - a[:-1], y[-1] - a[-1]) <= 1.0,
+                                          y[-1] - a[-1] <= 2.0, cp.abs(y - a) <= 2.5],
+                dict(a=a)))
+    if n == 3:
+        y = cp.Variable(3)
+        M = cp.bmat([[y[0], y[1]], [y[1], y[2]]])
+        out.append(("2×2 PSD cone, trace ≤ 2", y, [M >> 0, y[0] + y[2] <= 2.0], {}))
+    return out
+
+
+def _cvx_project(y, cons, x):
+    """Independent reference: ``min ‖z − x‖ s.t. cons`` by one cvxpy solve (Clarabel)."""
+    import cvxpy as cp
+
+    # (the norm, not its square: a squared objective solved to 1e-8 gives distances to 1e-4)
+    p = cp.Problem(cp.Minimize(cp.norm(y - x, 2)), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p.solve(solver="CLARABEL")
+    return (None, math.inf) if y.value is None else (np.array(y.value),
+                                                     float(np.linalg.norm(y.value - x)))
+
+
+def _cvx_member(y, cons, z, tol):
+    y.value = np.asarray(z, float)
+    return all(float(np.max(np.atleast_1d(c.violation()))) <= tol for c in cons)
+
+
+def cones_check(seed, out=print):
+    """``CvxpySet`` pieces of other cone types (power, exponential, geometric mean, rotated
+    second-order, PSD) projected one by one, in unions, and with a ball hole, against one
+    cvxpy solve per convex piece (a union's projection is its nearest piece's) and, for a hole,
+    against the nearest sampled member on the hole's sphere. Returns the rows."""
+    rng = np.random.default_rng([seed, 73])
+    rows = []
+    for n in (2, 3, 5):
+        pieces = _cone_pieces(rng, n)
+        sets = [(name, pr.CvxpySet(y, cons), y, cons) for name, y, cons, _ in pieces]
+        par = {name: {k: np.asarray(v).tolist() for k, v in p.items()}
+               for name, _, _, p in pieces}
+        # each piece alone and a union of all, at points inside, near and far
+        for tag, K, parts in [*((nm, S, [(y, cs)]) for nm, S, y, cs in sets),
+                              ("union of all", pr.Union(*[S for _, S, _, _ in sets]),
+                               [(y, cs) for _, _, y, cs in sets])]:
+            for place, x in (("near", rng.normal(size=n) * 0.8), ("far", 6 * _unit(rng, n)),
+                             ("inside a piece", None)):
+                if x is None:
+                    x = _cvx_project(*parts[0], rng.normal(size=n))[0]
+                t0 = time.perf_counter()
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        r = pr.project(K, x)
+                    st, d, yx = r.status.value, r.distance, r.x
+                except Exception as exc:  # noqa: BLE001 - a refusal is a finding
+                    st, d, yx = f"raised {type(exc).__name__}: {exc}"[:80], math.nan, None
+                tp = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                ref = min(_cvx_project(yv, cs, x)[1] for yv, cs in parts)
+                tr = time.perf_counter() - t0
+                mem = yx is not None and any(_cvx_member(yv, cs, yx, 1e-6) for yv, cs in parts)
+                flag = "" if (st == "optimal" and mem and abs(d - ref) <= 1e-5 * (1 + ref)) \
+                    else ("WRONG" if st == "optimal" else "UNCERT")
+                rows.append(dict(set=tag, n=n, place=place, status=st, dist=d, ref=ref,
+                                 proxreg_s=tp, ref_s=tr, member=mem, flag=flag, x=x.tolist(),
+                                 params=par.get(tag)))
+                out(f"{tag[:28]:28s} n={n} {place:15s} {st[:40]:9s} d={d:.9g} cvxpy {ref:.9g} "
+                    f"proxreg {fmt(tp):>9s} cvxpy {fmt(tr):>9s} {flag}")
+        # a piece minus a ball hole around a point inside it
+        for nm, S, yv, cs in sets[:3]:
+            z, _ = _cvx_project(yv, cs, rng.normal(size=n) * 0.3)
+            hole = pr.Ball(z, 0.3)
+            K = S - hole
+            x = z + rng.normal(size=n) * 0.05
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = pr.project(K, x)
+            tp = time.perf_counter() - t0
+            U = rng.standard_normal((4000, n))
+            U = z + 0.3 * U / np.linalg.norm(U, axis=1, keepdims=True)
+            ok = [u for u in U if _cvx_member(yv, cs, u, 0.0)]
+            ub = min((float(np.linalg.norm(u - x)) for u in ok), default=math.inf)
+            mem = r.x is not None and _cvx_member(yv, cs, r.x, 1e-6) and float(
+                np.linalg.norm(r.x - z)) >= 0.3 - 1e-6
+            good = r.status is pr.Status.OPTIMAL and mem and r.distance <= ub + 1e-6 and \
+                r.distance >= 0.3 - float(np.linalg.norm(x - z)) - 1e-9
+            flag = "" if good else ("WRONG" if r.status is pr.Status.OPTIMAL else "UNCERT")
+            rows.append(dict(set=f"{nm} − ball", n=n, place="in the hole", status=r.status.value,
+                             dist=r.distance, ref=ub, proxreg_s=tp, ref_s=math.nan, member=mem,
+                             flag=flag, x=x.tolist(), params=dict(par[nm], hole=z.tolist()),
+                             nodes=r.nodes))
+            out(f"{(nm + ' − ball')[:28]:28s} n={n} in the hole     {r.status.value:9s} "
+                f"d={r.distance:.9g} sampled {ub:.9g} proxreg {fmt(tp):>9s} nodes {r.nodes} {flag}")
+    bad = [r for r in rows if r["flag"]]
+    for r in bad:
+        out(f"{r['flag']} {r['set']} n={r['n']} {r['place']}: {r['status']} {r['dist']!r}, cvxpy "
+            f"{r['ref']!r}; x={r['x']} params={r['params']}")
+    out(f"cones: {len(rows)} projections, {len(bad)} flagged; proxreg median "
+        f"{fmt(_med([r['proxreg_s'] for r in rows]))}, one cvxpy solve per piece median "
+        f"{fmt(_med([r['ref_s'] for r in rows]))}")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
@@ -1999,6 +2647,7 @@ def main(argv=None):
     ap.add_argument("--new", action="store_true", help="only the kinds added in the second sweep")
     ap.add_argument("--new5", action="store_true", help="only the kinds added in the third sweep")
     ap.add_argument("--new6", action="store_true", help="only the kinds added in the fourth sweep")
+    ap.add_argument("--new7", action="store_true", help="only the kinds added in the fifth sweep")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -2021,6 +2670,11 @@ def main(argv=None):
                     "streaming command line and project, a sample against SCIP, and exit")
     ap.add_argument("--rl", action="store_true",
                     help="instead: proxreg_rl's projectors on policy parameters, and exit")
+    ap.add_argument("--rl7", action="store_true",
+                    help="instead: proxreg_rl's Gymnasium wrappers, Stable-Baselines3 and "
+                    "proxreg.torch on the fifth sweep's sets, and exit")
+    ap.add_argument("--cones", action="store_true",
+                    help="instead: CvxpySet pieces of other cone types against cvxpy, and exit")
     ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
     a = ap.parse_args(argv)
     if a.table:
@@ -2040,6 +2694,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW5_KINDS)
     if a.new6:
         only = (only or set()) | set(_NEW6_KINDS)
+    if a.new7:
+        only = (only or set()) | set(_NEW7_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
@@ -2052,6 +2708,10 @@ def main(argv=None):
         return stream_check(a.seed, a.stream, only, scip_time=a.scip_time)
     if a.rl:
         return rl_check(a.seed, scip_time=a.scip_time)
+    if a.rl7:
+        return rl7_check(a.seed, scip_time=a.scip_time)
+    if a.cones:
+        return cones_check(a.seed)
     cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
     rows = []
     for i, c in enumerate(cases):
