@@ -16,12 +16,28 @@ overflow (1e160 squared is infinite), so larger entries are refused with a typed
 
 
 def _real(value, name: str, err):
-    """Refuse complex input (converting it to float would drop the imaginary part silently)."""
+    """Refuse input that float conversion would misread silently.
+
+    Complex entries (the imaginary part dropped), booleans (a mask passed for a point reads as
+    0/1 coordinates), masked entries of a numpy masked array (the mask ignored) and ``None``
+    (read as NaN of shape ``()``).
+    """
+    if value is None:
+        raise err(f"`{name}` must be an array of numbers, got None")
     if isinstance(value, complex | np.complexfloating) or (
             isinstance(value, np.ndarray) and np.iscomplexobj(value)):
         raise err(f"`{name}` must be real, got complex entries")
-    if isinstance(value, list | tuple) and any(isinstance(v, complex) for v in _flat(value)):
-        raise err(f"`{name}` must be real, got complex entries")
+    if isinstance(value, bool | np.bool_) or (
+            isinstance(value, np.ndarray) and value.dtype.kind == "b"):
+        raise err(f"`{name}` must be an array of numbers, got booleans")
+    if isinstance(value, np.ma.MaskedArray) and np.ma.getmaskarray(value).any():
+        raise err(f"`{name}` has masked entries; pass the values to use (e.g. `.filled(v)`)")
+    if isinstance(value, list | tuple):
+        for v in _flat(value):
+            if isinstance(v, complex):
+                raise err(f"`{name}` must be real, got complex entries")
+            if isinstance(v, bool | np.bool_):
+                raise err(f"`{name}` must be an array of numbers, got booleans")
 
 
 def _flat(value, depth: int = 0):

@@ -17,6 +17,7 @@ from ._frame import (
     project_in_frame,
     scale_of,
 )
+from ._relax import relaxation as _relaxation
 from ._validate import MAX_ABS, _real, _too_large, as_points
 from .engine import active_set as _active_set
 from .engine.messages import CLOSED_FORM, INSIDE, status_message
@@ -317,9 +318,62 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                 best, y, idx = dk, yk, k
         return ProjectionResult._exact(y, best, idx, pieces[idx].label,
                                        time.perf_counter() - t0, p, CLOSED_FORM)
+    t1 = time.perf_counter()
+    r = _relaxed_answer(K, p, opts, t1)
+    if r is not None:
+        return r
+    if opts.time_limit is not None and time.perf_counter() - t1 > 1e-3:
+        # the relaxation's failed attempt counts against the call's limit
+        left = opts.time_limit - (time.perf_counter() - t1)
+        opts = replace(opts, time_limit=max(left, 1e-3))
     from .engine.search import Search  # the general engine: not imported on closed-form paths
 
     return Search(pieces, p, opts).run()
+
+
+RELAX_SHARE = 0.25
+"""The share of ``time_limit`` (and of ``max_nodes``) a relaxation's attempt may take."""
+
+RELAX_TIME = 1.0
+"""A relaxation's attempt takes at most this many seconds (a relaxation that hard rarely
+settles ``K``; the general engine then gets the rest of the call's limit)."""
+
+
+def _relaxed_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
+    """Answer ``K`` through its relaxation (:mod:`proxreg._relax`) when that settles it.
+
+    The active-set engine projects ``p`` onto ``R ⊇ K`` (curved holes dropped, curved leaves
+    replaced by their bounding boxes). Its lower bound holds for ``K``; its answer is kept only
+    when it is certified ``OPTIMAL`` for ``R`` and is a member of ``K`` (``K``'s own violation
+    within ``feas_tol``): then it is the nearest point of ``K`` within the same gap. ``R``
+    certified empty makes ``K`` empty. Anything else returns ``None``: the general engine
+    answers ``K`` as before.
+    """
+    if opts.callback is not None:
+        return None  # a callback would see incumbents of R that are not in K
+    R = _relaxation(K)
+    if R is None:
+        return None
+    P = p.reshape(1, -1)
+    if R._violation1(P) <= opts.feas_tol:
+        return None  # p is in R (and not in K): R's answer would be p itself
+    cp = _active(R, opts)
+    if cp is None:
+        return None
+    ro = replace(opts, callback=None, max_nodes=max(1, int(opts.max_nodes * RELAX_SHARE)),
+                 time_limit=RELAX_TIME if opts.time_limit is None
+                 else min(RELAX_TIME, opts.time_limit * RELAX_SHARE))
+    r = _active_set.solve(cp, p, ro, t0)
+    empty = r.status is Status.EMPTY  # certified for R, so for K
+    if not empty:
+        if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
+            return None
+        if K._violation1(r.x.reshape(1, -1)) > opts.feas_tol:
+            return None
+    stats = dict(r.stats or {})
+    stats["relaxation"] = True
+    r = replace(r, stats=stats, solve_time=time.perf_counter() - t0)
+    return r if empty else _with_piece(K, r, opts)
 
 
 def _inside_result(K, p, opts, t0) -> ProjectionResult:

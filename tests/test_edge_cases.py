@@ -301,3 +301,19 @@ def test_batch_rows_carry_their_piece_label():
         one = pr.project(K, x)
         assert batch[i].piece_label == one.piece_label == K.pieces[one.piece].label
         assert batch[i].distance == pytest.approx(one.distance, abs=1e-12)
+
+
+@pytest.mark.parametrize("bad, says", [
+    (None, "got None"),
+    (np.array([True, False]), "got booleans"),
+    (np.ma.array([0.1, 0.2], mask=[False, True]), "masked entries"),
+])
+def test_points_that_float_conversion_would_misread_are_refused(bad, says):
+    K = pr.Box([-1.0, -1.0], [1.0, 1.0]) - pr.Ball([0.0, 0.0], 0.5)
+    with pytest.raises(pr.InvalidPointError, match=says):
+        pr.project(K, bad)
+    with pytest.raises(pr.InvalidPointError, match=says):
+        pr.project_batch(K, bad if bad is not None else None)
+    # an unmasked masked array and plain numbers are points
+    assert pr.project(K, np.ma.array([0.1, 0.2])).distance == pytest.approx(
+        0.5 - np.hypot(0.1, 0.2), abs=1e-12)
