@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from ..backends import QPStatus
+from ..sets.quadratic import QuadraticLeaf
 from .oracle import Convex, Metric, Objective, QPOracle, dual_bound
 
 __all__ = ["ConvexSolver"]
@@ -21,6 +22,7 @@ __all__ = ["ConvexSolver"]
 MAX_CUT_ROUNDS = 60
 SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 MAX_POOL = 200
+MAX_KKT_ROUNDS = 4  # active sets a single quadric leaf tries before its cut loop
 PULL_GAP = 0.25
 """A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
 objective is within ``PULL_GAP · rel_gap`` (relative) of the loop's bound (for a projection,
@@ -48,6 +50,130 @@ def _pull_quadratic(leaf, form, z):
     t = (-B1 + math.sqrt(max(B1 * B1 - 4 * A2 * C0, 0.0))) / (2 * A2) if A2 > 0 else (
         -C0 / B1 if B1 > 0 else 1.0)
     return p + min(max(t, 0.0), 1.0) * (1 - 1e-15) * d
+
+
+def _secular_root(lam, ux, p, c):
+    """Root ``μ >= 0`` of ``φ(μ) = Σ λᵢuᵢ² + pᵀu + c`` with ``u(μ) = (ux - μp)/(1 + 2μλ)``.
+
+    ``φ`` is convex and nonincreasing (``φ' = -Σ (2λᵢuᵢ + pᵢ)²/(1 + 2μλᵢ)``). Completing the
+    square, ``φ = S(μ) - r²`` with ``S = Σ λᵢaᵢ²/(1 + 2μλᵢ)²`` when ``p`` vanishes wherever
+    ``λ`` does (an ellipsoid's secular equation); then the steps are Newton's on
+    ``S^(-1/2) - 1/r``, nearly linear in ``μ`` (Hebden; Moré and Sorensen, "Computing a trust
+    region step", 1983), else Newton's on ``φ``. Both approach the root from the left without
+    crossing it; ``φ`` itself (not ``r²``, which carries cancellation) decides the side, and a
+    last nudge steps onto the feasible side. Returns ``(μ, u)`` there, ``(0, ux)`` when
+    ``φ(0) <= 0``, or ``None`` when no root is found (the subspace misses the leaf).
+    """
+    val = float(lam @ (ux * ux) + p @ ux + c)
+    if val <= 0:
+        return 0.0, ux
+    pos = lam > 0
+    r2 = 0.0
+    if np.all(pos | (p == 0)):
+        r2 = -(c - float(np.sum(p[pos] ** 2 / lam[pos])) / 4.0)
+    scale = 1e-14 * (1.0 + abs(c) + float(np.abs(p).sum()) + float(lam @ (ux * ux)))
+    lo, hi, u_hi = 0.0, math.inf, None
+    v_lo, v_hi = val, -math.inf
+    newton_lo = -1.0
+    mu = 0.0
+    lam2 = 2.0 * lam
+    for _ in range(200):
+        d = 1.0 + lam2 * mu
+        u = (ux - mu * p) / d
+        g = lam2 * u + p
+        val = float(lam @ (u * u) + p @ u + c)
+        if val > 0:
+            lo, v_lo = mu, val
+        else:
+            hi, u_hi, v_hi = mu, u, val
+            if val >= -scale:
+                break
+        dphi = -float(g @ (g / d))
+        if not dphi < 0:
+            step = math.inf
+        else:
+            step = mu - val / dphi
+            if val > 0:
+                newton_lo = step  # left of the root (φ convex): a safe step from lo
+            if r2 > 0 and val > 1e-3 * r2:  # far from the root (near it, r²'s rounding
+                # would move the root: plain Newton, quadratic there)
+                S = val + r2
+                step = mu + 2.0 * S * (1.0 - math.sqrt(S / r2)) / dphi
+        if val > 0 and step - mu <= 1e-13 * mu:
+            # converged from the left without crossing: step over the root to its feasible
+            # side by growing nudges
+            dm = 1e-15 * mu + 1e-300
+            for _ in range(64):
+                m2 = mu + dm
+                if not m2 < hi:
+                    break
+                u = (ux - m2 * p) / (1.0 + lam2 * m2)
+                if float(lam @ (u * u) + p @ u + c) <= 0:
+                    hi, u_hi = m2, u
+                    break
+                dm *= 4.0
+            break
+        if not (lo < step < hi) or step == mu:
+            if not math.isfinite(hi):
+                step = max(4.0 * lo, 1.0)
+            elif lo < newton_lo < hi and newton_lo != mu:
+                step = newton_lo
+            else:  # the secant of the bracket, kept off its ends
+                t = v_lo / (v_lo - v_hi)
+                step = lo + min(max(t, 0.01), 0.99) * (hi - lo)
+        if step > 1e15:
+            break
+        mu = step
+    if u_hi is None:
+        return None
+    return hi, u_hi
+
+
+def _secular(H, f, form, E, e, pencil=None):
+    """``min ½yᵀHy + fᵀy  s.t.  q(y) <= 0, E y = e`` (``H`` definite): ``(μ, y)`` or ``None``.
+
+    On the affine subspace ``y = y₀ + Nz`` the problem is one quadric and a definite quadratic:
+    in the frame of the pencil ``(NᵀQN, NᵀHN)`` its minimiser solves a secular equation in the
+    quadric's multiplier ``μ`` (:func:`_secular_root`). ``None`` when ``E y = e`` is
+    inconsistent or misses the leaf. Only a candidate: the caller checks it and bounds it.
+    ``pencil``: ``(λ, V, Vᵀq)`` of ``(Q, H)`` when known (no rows: the leaf's cached frame).
+    """
+    import scipy.linalg
+
+    Q, q, c = form
+    n = H.shape[0]
+    if E.shape[0]:
+        U, s, Vt = np.linalg.svd(E)
+        r = int(np.sum(s > 1e-11 * s[0])) if s.size and s[0] > 0 else 0
+        y0 = Vt[:r].T @ ((U[:, :r].T @ e) / s[:r])
+        if not np.all(np.abs(E @ y0 - e) <= 1e-9 * (1.0 + np.abs(e))):
+            return None
+        N = Vt[r:].T
+        Hr = N.T @ H @ N
+        fr = N.T @ (H @ y0 + f)
+        Qr = N.T @ Q @ N
+        qr = N.T @ (2.0 * (Q @ y0) + q)
+        cr = _qvalue(form, y0)
+    else:
+        y0, N = np.zeros(n), None
+        Hr, fr, Qr, qr, cr = H, f, Q, q, c
+    if Hr.shape[0] == 0:
+        return (0.0, y0) if cr <= 0 else None
+    if pencil is not None and N is None:
+        lam, V, p = pencil
+    else:
+        try:
+            lam, V = scipy.linalg.eigh(0.5 * (Qr + Qr.T), 0.5 * (Hr + Hr.T))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        lam = np.maximum(lam, 0.0)
+        p = V.T @ qr
+    root = _secular_root(lam, -(V.T @ fr), p, cr)
+    if root is None:
+        return None
+    mu, u = root
+    z = V @ u
+    return mu, (y0 + z if N is None else y0 + N @ z)
 
 
 def _kkt_multiplier(piece, obj, y, sol, G0):
@@ -123,11 +249,17 @@ class ConvexSolver:
         W = self.metric.user_metric
         formless = [leaf for leaf, form in zip(piece.curved, piece.curved_forms, strict=True)
                     if form is None]
+        mu_kkt = None
+        if len(piece.curved) == 1 and piece.curved_forms[0] is not None:
+            out, best_bound, mu_kkt = self._single_quadric(piece, G0, h0, obj)
+            if out is not None:
+                return out
         for rnd in range(MAX_CUT_ROUNDS):
             if rnd == SWITCH_ROUND and len(piece.curved) == 1 and piece.curved_forms[0] is not None:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
+                est = _kkt_multiplier(piece, obj, y, sol, G0)
                 out = self._single_curved(piece, 0, G0, h0, obj, best_bound,
-                                          _kkt_multiplier(piece, obj, y, sol, G0))
+                                          est if est is not None else mu_kkt)
                 if out is not None:
                     val = obj.value(out.y)
                     if not out.exact or val - out.bound <= 1e-10 * max(abs(val),
@@ -223,6 +355,69 @@ class ConvexSolver:
     def _core_ok(self, piece, y) -> bool:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
+
+    def _single_quadric(self, piece, G, h, obj: Objective):
+        """One quadric leaf ``q(y) <= 0`` and linear rows, by the structure of their KKT system.
+
+        With the active rows ``S`` known, the minimiser is that of one quadric on the affine
+        subspace ``G_S y = h_S, A y = b``: a secular equation in the quadric's multiplier ``μ``,
+        no QP (:func:`_secular`). ``S`` starts empty (the leaf alone), and is otherwise read
+        from one QP at the current ``μ`` (Hessian ``H + 2μQ``), whose active rows are those of
+        the answer when ``μ`` is right. A candidate is accepted when it satisfies every row and
+        leaf and the dual function, evaluated by proxreg at ``μ`` and the rows' multipliers
+        (from stationarity), closes the gap to its value: weak duality, whatever the candidate.
+        Returns ``(answer or None, best bound, last μ)``; ``None`` leaves the node to the cut
+        loop (a rank-deficient or empty subspace, a failed QP, an active set seen before).
+        """
+        form = piece.curved_forms[0]
+        Q, q, c = form
+        A, b = piece.A, piece.b
+        m = G.shape[0]
+        tol_r = 0.1 * self.feas_tol
+        act = np.zeros(m, dtype=bool)
+        best = -math.inf
+        mu = None
+        seen = set()
+        value = obj.value
+        pencil = None
+        leaf = piece.curved[0]
+        if obj is self.metric.objective and isinstance(leaf, QuadraticLeaf):
+            pen = leaf._pencil(self.metric.user_metric)  # cached by the leaf, per metric
+            pencil = None if pen is None else pen[:3]
+        for _ in range(MAX_KKT_ROUNDS):
+            E = np.vstack([G[act], A]) if A.shape[0] else G[act]
+            e = np.concatenate([h[act], b]) if A.shape[0] else h[act]
+            cand = _secular(obj.H, obj.f, form, E, e, pencil)
+            if cand is None:
+                break
+            mu, y = cand
+            om = obj.plus_quadratic(mu, Q, q, c) if mu > 0 else obj
+            if (m == 0 or float(np.max(G @ y - h)) <= tol_r) and self._core_ok(piece, y):
+                lam = np.zeros(m)
+                nu = np.zeros(A.shape[0])
+                if E.shape[0]:
+                    w = np.linalg.lstsq(E.T, -om.grad(y), rcond=None)[0]
+                    k = int(act.sum())
+                    lam[act], nu = w[:k], w[k:]
+                best = max(best, dual_bound(om, G, h, A, b, lam, nu, y))
+                val = value(y)
+                if val - best <= 1e-10 * max(abs(val), abs(best)):
+                    return Convex("ok", y, best, exact=True), best, mu
+            sol = self.oracle.solve(om.H, om.f, G, h, A, b)
+            if sol is None or sol.status is not QPStatus.OPTIMAL:
+                break
+            best = max(best, dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y))
+            if mu == 0.0 and _qvalue(form, sol.y) <= 0 and self._core_ok(piece, sol.y):
+                val = value(sol.y)  # the leaf is not active: the rows' own answer
+                if val - best <= 1e-10 * max(abs(val), abs(best)):
+                    return Convex("ok", sol.y, best, exact=True), best, mu
+            new = sol.lam > 0
+            key = new.tobytes()
+            if key in seen:
+                break
+            seen.add(key)
+            act = new
+        return None, best, mu
 
     def _single_curved(self, piece, i: int, G, h, obj: Objective, best_bound, mu0=None):
         """One curved leaf ``q(y) <= 0`` and linear rows: root of ``φ(μ) = q(y(μ))``.
