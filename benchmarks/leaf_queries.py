@@ -10,10 +10,13 @@ Usage::
 Families (fixed seeds): a 3-D ``(1-norm ball ∩ box) − 3 balls`` with the 1-norm ball as a
 ``CvxpySet``; a 2-D union ``(L1 − ball) ∪ L1 ∪ ball`` of such pieces, first and warm calls; a
 ball minus 6–15 rotated ellipsoids (2-D and 3-D, the point midway between two centres); a union
-of PSD cylinders ∩ box with the point below the box. Each case runs in a fresh ``project`` call
-(``--repeats`` times; the median time is reported). Printed per family and checkout: the cases
-certified ``OPTIMAL``, total nodes, QPs, conic solves (``CvxpySet`` projections and support
-values, counted by wrapping the leaf's methods) and the median of the per-case median times.
+of PSD cylinders ∩ box with the point below the box; one rotated ellipsoid (or elliptic
+cylinder) ∩ a polytope in 2–10-D, the point outside, near, at the centre or on the axis; a
+union of 7 thin ellipsoids (a star), the point outside them. Each case runs in a fresh
+``project`` call (``--repeats`` times; the median time is reported). Printed per family and
+checkout: the cases certified ``OPTIMAL``, total nodes, QPs, conic solves (``CvxpySet``
+projections and support values, counted by wrapping the leaf's methods) and the median of the
+per-case median times.
 Distances of the two checkouts are compared case by case (``DIFFER`` when they disagree by more
 than 1e-7 relative). Times are wall clock: report ``uptime`` with them.
 """
@@ -87,6 +90,37 @@ def cases(quick: bool):
         K = pr.Intersection(pr.Union(*cyl), pr.Box(-2 * np.ones(n), 2 * np.ones(n)))
         out.append(("union of PSD cylinders ∩ box, 3-D", f"seed {seed}", K,
                     np.r_[rng.uniform(-1, 1, 2), -2.3]))
+    for seed in seeds:
+        for n in (2, 3, 5, 10):
+            rng = np.random.default_rng([seed, n, 11])
+            c = rng.uniform(-1, 1, n)
+            V = np.linalg.qr(rng.normal(size=(n, n)))[0]
+            w = rng.uniform(0.05, 1.5, n) ** -2.0
+            if seed % 2:
+                w[0] = 0.0  # an elliptic cylinder along V[:, 0]
+            P = (V * w) @ V.T
+            A = rng.normal(size=(n, n))
+            A /= np.linalg.norm(A, axis=1, keepdims=True)
+            K = pr.Intersection(pr.Ellipsoid(c, 0.5 * (P + P.T)),
+                                pr.Polytope(A, A @ c + rng.uniform(0.0, 0.5, n)))
+            u = rng.normal(size=n)
+            for where, x in (("outside", c + 3.0 * u / np.linalg.norm(u)),
+                             ("near", c + 0.3 * u), ("on the axis" if seed % 2 else "at the centre",
+                                                     c + 2.0 * V[:, 0] * (seed % 2))):
+                out.append(("one rotated ellipsoid/cylinder ∩ polytope, 2–10-D",
+                            f"seed {seed} n={n} {where}", K, x))
+    for seed in seeds:
+        rng = np.random.default_rng([seed, 12])
+        n = 2 + seed % 2
+        needles = []
+        for _ in range(7):
+            V = np.linalg.qr(rng.normal(size=(n, n)))[0]
+            w = np.r_[1.0 / rng.uniform(0.5, 0.9) ** 2, rng.uniform(0.02, 0.06, n - 1) ** -2]
+            P = (V * w) @ V.T
+            needles.append(pr.Ellipsoid(rng.normal(size=n) * 0.2, 0.5 * (P + P.T)))
+        K = pr.Union(*needles)
+        out.append(("star of 7 thin ellipsoids, 2–3-D", f"seed {seed}", K,
+                    rng.normal(size=n) * 0.5 + 1.0))
     return out
 
 

@@ -28,7 +28,9 @@ CASES = {
     "box-minus-two-balls": (BOX2 - pr.Ball([-0.5, 0.0], 0.8) - pr.Ball([0.5, 0.0], 0.8),
                             [0.05, 0.1], None),
     "ball-minus-ball": (pr.Ball([0.0, 0.0], 1.0) - pr.Ball([0.5, 0.0], 0.3), [0.4, 0.05], None),
-    "ellipsoid": (pr.Ellipsoid([0.0, 0.0, 0.0], np.diag([1.0, 4.0, 9.0])), [1.0, 1.0, 1.0], None),
+    # with a half-space active at the answer: a lone ellipsoid needs no QP (a secular equation)
+    "ellipsoid": (pr.Ellipsoid([0.0, 0.0, 0.0], np.diag([1.0, 4.0, 9.0]))
+                  & pr.Halfspace([0.0, 0.0, 1.0], 0.1), [1.0, 1.0, 1.0], None),
     "polytope": (pr.Polytope([[1, 1, 0], [-1, 0, 1], [0, -1, -1]], [1.0, 0.5, 0.2]),
                  [2.0, -1.0, 1.0], None),
     "box3-minus-ellipsoid": (BOX3 - pr.Ellipsoid([0.1, 0.0, 0.0], np.diag([1.5, 2.0, 3.0])),
@@ -127,9 +129,11 @@ def test_faults_never_give_false_certificates_or_infeasible_points(references):
     counts, bad = run_campaign(RUNS, 20261216, references)
     print("\nfault injection:", counts)
     assert not bad, bad[:5]
-    # the faults were really injected (the general engine's QPs; more than one per run on
-    # average: the engine needs fewer QPs per run than it did, so not two) ...
-    assert counts["faults"] > RUNS
+    # the faults were really injected (the general engine's QPs: at the drawn rates about a
+    # third of its calls, and most runs see one; the engine needs fewer QPs per run than it
+    # did — a lone quadric leaf none — so not one per run on average) ...
+    assert counts["faults"] > 0.2 * counts["calls"]
+    assert counts["faults"] > RUNS // 2
     assert all(counts["by_kind"][k] > 0 for k in KINDS if k != "sleep")
     assert counts["optimal"] > RUNS // 2  # ... and the engine still certifies most runs
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..backends import QPStatus
 from ..sets.quadratic import QuadraticLeaf
-from .oracle import Convex, Metric, Objective, QPOracle, dual_bound
+from .oracle import _EPS64, Convex, Metric, Objective, QPOracle, dual_bound
 
 __all__ = ["ConvexSolver"]
 
@@ -161,6 +161,8 @@ def _secular(H, f, form, E, e, pencil=None):
         return (0.0, y0) if cr <= 0 else None
     if pencil is not None and N is None:
         lam, V, p = pencil
+        if p is None:
+            p = V.T @ q
     else:
         try:
             lam, V = scipy.linalg.eigh(0.5 * (Qr + Qr.T), 0.5 * (Hr + Hr.T))
@@ -174,6 +176,39 @@ def _secular(H, f, form, E, e, pencil=None):
     mu, u = root
     z = V @ u
     return mu, (y0 + z if N is None else y0 + N @ z)
+
+
+def _pencil(Q, H):
+    """Return the frame ``(λ, V, None)`` of the pencil ``(Q, H)``: ``VᵀHV = I``, ``VᵀQV = diag(λ)``.
+
+    ``None`` if the decomposition fails; the third entry (``Vᵀq``) is left to the caller.
+    """
+    import scipy.linalg
+
+    try:
+        lam, V = scipy.linalg.eigh(Q, H)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return np.maximum(lam, 0.0), V, None
+
+
+def _with_quadric(obj: Objective, mu: float, form, pencil) -> Objective:
+    """``obj + μ q`` built from the pencil's frame: ``(H + 2μQ)⁻¹ = V diag(1/(1 + 2μλ)) Vᵀ``.
+
+    Its condition number is bounded by ``cond(H)·max(1 + 2μλ)/min(1 + 2μλ)`` (an upper bound:
+    the rounding margins it scales only grow), so no eigenvalues are computed again.
+    """
+    Q, q, c = form
+    lam, V = pencil[0], pencil[1]
+    d = 1.0 + 2.0 * mu * lam
+    cond0 = max((obj.err - 1e-14) / _EPS64, 1.0)
+    if obj.mus is None:
+        stack = (np.array([float(mu)]), Q[None], q[None], np.array([float(c)]))
+    else:
+        stack = (np.append(obj.mus, mu), np.concatenate([obj.Qs, Q[None]]),
+                 np.vstack([obj.qs, q]), np.append(obj.cs, c))
+    return Objective.lagrangian(obj.W, obj.x, obj.W @ obj.x, stack, obj.H + 2.0 * mu * Q,
+                                (V / d) @ V.T, cond0 * float(d.max() / d.min()))
 
 
 def _kkt_multiplier(piece, obj, y, sol, G0):
@@ -384,6 +419,10 @@ class ConvexSolver:
         if obj is self.metric.objective and isinstance(leaf, QuadraticLeaf):
             pen = leaf._pencil(self.metric.user_metric)  # cached by the leaf, per metric
             pencil = None if pen is None else pen[:3]
+        else:
+            pencil = _pencil(Q, obj.H)
+        if pencil is None:
+            return None, best, mu
         for _ in range(MAX_KKT_ROUNDS):
             E = np.vstack([G[act], A]) if A.shape[0] else G[act]
             e = np.concatenate([h[act], b]) if A.shape[0] else h[act]
@@ -391,7 +430,7 @@ class ConvexSolver:
             if cand is None:
                 break
             mu, y = cand
-            om = obj.plus_quadratic(mu, Q, q, c) if mu > 0 else obj
+            om = _with_quadric(obj, mu, form, pencil) if mu > 0 else obj
             if (m == 0 or float(np.max(G @ y - h)) <= tol_r) and self._core_ok(piece, y):
                 lam = np.zeros(m)
                 nu = np.zeros(A.shape[0])
@@ -407,7 +446,8 @@ class ConvexSolver:
             if sol is None or sol.status is not QPStatus.OPTIMAL:
                 break
             best = max(best, dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y))
-            if mu == 0.0 and _qvalue(form, sol.y) <= 0 and self._core_ok(piece, sol.y):
+            if (mu == 0.0 and _qvalue(form, sol.y) <= 0 and self._core_ok(piece, sol.y)
+                    and (m == 0 or float(np.max(G @ sol.y - h)) <= tol_r)):
                 val = value(sol.y)  # the leaf is not active: the rows' own answer
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
                     return Convex("ok", sol.y, best, exact=True), best, mu

@@ -41,12 +41,33 @@ class Incumbent:
         """
         if y is None or not np.all(np.isfinite(y)):
             return False
+        d = self.metric.dist(y)
+        if not d <= self.d * (1.0 + 1e-6):
+            return False  # neither better nor a tie: no need to check it
         if self.pieces[k].violation(y.reshape(1, -1))[0] > self.feas_tol:
             return False
-        d = self.metric.dist(y)
+        return self._take(k, y, d)
+
+    def offer_many(self, k: int, Y: np.ndarray) -> None:
+        """:meth:`offer` each row of ``Y`` in turn, their feasibility checked all at once."""
+        Y = Y[np.all(np.isfinite(Y), axis=1)]
+        if not Y.shape[0]:
+            return
+        d = np.array([self.metric.dist(y) for y in Y])
+        keep = d <= self.d * (1.0 + 1e-6)
+        if not keep.any():
+            return
+        Y, d = Y[keep], d[keep]
+        ok = self.pieces[k].violation(Y) <= self.feas_tol
+        for y, dy in zip(Y[ok], d[ok], strict=True):
+            if dy <= self.d * (1.0 + 1e-6):
+                self._take(k, y, float(dy))
+
+    def _take(self, k: int, y: np.ndarray, d: float) -> bool:
+        """Take a feasible ``y`` within the tie band: the new incumbent if better, else a tie."""
         if self.accept(k, y, d):
             return True
-        if d <= self.d * (1.0 + 1e-6) and len(self.ties) < MAX_TIES:
+        if len(self.ties) < MAX_TIES:
             scale = 1e-6 * (1.0 + float(np.abs(y).max()))
             if (np.abs(y - self.y).max() > scale
                     and all(np.abs(y - t).max() > scale for _, t in self.ties)):
@@ -196,8 +217,8 @@ class InnerApproximation:
                     zb[i] = sgn * rc.scale * (1 + 1e-12)
                     cands.append(zc + np.linalg.lstsq(rc.L, zb, rcond=None)[0])
         cands.sort(key=lambda c: self.metric.dist(c))
-        for c in cands:
-            self.incumbent.offer(k, c)
+        if cands:
+            self.incumbent.offer_many(k, np.array(cands))
         for c in cands[:4]:
             self.ccp(k, c, rounds=2)
 
