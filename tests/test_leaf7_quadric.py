@@ -224,3 +224,23 @@ def test_an_ellipsoid_minus_balls_and_rows_agrees_with_scip(seed):
         assert r.distance == pytest.approx(d, rel=1e-6, abs=1e-8)
         assert r.lower_bound <= d * (1 + 1e-7) + 1e-8
         assert K.contains(r.x)
+
+
+def test_empty_intersections_are_certified_empty():
+    """Rows that miss the ellipsoid, and rows empty by themselves: EMPTY through a checked
+    certificate (the secular path hands both to the certificate of the rows' QP or the cuts)."""
+    rng = np.random.default_rng(7112)
+    for n in (2, 3, 6):
+        c = rng.uniform(-1, 1, n)
+        P = _spd(rng, n, 0.2, 1.0)[0]
+        a = rng.normal(size=n)
+        a /= np.linalg.norm(a)
+        far = pr.Halfspace(-a, -float(a @ c) - 5.0)  # a·y >= a·c + 5: beyond the ellipsoid
+        r = pr.project(pr.Intersection(pr.Ellipsoid(c, P), far), c + a)
+        assert r.status is pr.Status.EMPTY
+        assert _cvxpy_distance(c, P, -a[None], np.array([-float(a @ c) - 5.0]), c + a) == \
+            math.inf
+        none = pr.Polytope(np.vstack([a, -a]), np.array([float(a @ c) - 1.0,
+                                                          -float(a @ c) - 1.0]))
+        r = pr.project(pr.Intersection(pr.Ellipsoid(c, P), none), c + 2 * a)
+        assert r.status is pr.Status.EMPTY

@@ -257,7 +257,8 @@ def test_a_quadratic_scaled_by_a_power_of_two_is_the_same_search(n, j):
     for _ in range(j + 1):
         x = rng.uniform(-1.5, 1.5, n) * rng.uniform(0.2, 1.2)
     base = pr.project(K, x)
-    assert base.status is pr.Status.OPTIMAL and base.qp_solves == 2
+    # at most 2 QPs (the cut loop's; the single quadric's secular solve needs none)
+    assert base.status is pr.Status.OPTIMAL and base.qp_solves <= 2
     if n <= 4:
         _, d, st = scip_project(K, x, time_limit=30, gap=1e-7)
         assert st in ("optimal", "gaplimit")

@@ -286,7 +286,7 @@ class ConvexSolver:
                     if form is None]
         mu_kkt = None
         if len(piece.curved) == 1 and piece.curved_forms[0] is not None:
-            out, best_bound, mu_kkt = self._single_quadric(piece, G0, h0, obj)
+            out, best_bound, mu_kkt = self._single_quadric(piece, G0, h0, obj, certify, limit)
             if out is not None:
                 return out
         for rnd in range(MAX_CUT_ROUNDS):
@@ -391,7 +391,8 @@ class ConvexSolver:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
-    def _single_quadric(self, piece, G, h, obj: Objective):
+    def _single_quadric(self, piece, G, h, obj: Objective, certify: bool = True,
+                        limit: float = math.inf):
         """One quadric leaf ``q(y) <= 0`` and linear rows, by the structure of their KKT system.
 
         With the active rows ``S`` known, the minimiser is that of one quadric on the affine
@@ -443,6 +444,18 @@ class ConvexSolver:
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
                     return Convex("ok", y, best, exact=True), best, mu
             sol = self.oracle.solve(om.H, om.f, G, h, A, b)
+            if sol is not None and sol.status is QPStatus.INFEASIBLE:
+                # the rows alone (this QP has no leaf in it): as the cut loop would find it.
+                # A bound for obj + μq (μ >= 0) is one for obj over the node (q <= 0 there)
+                if not certify:
+                    return Convex("unknown", None, -math.inf, exact=False), best, mu
+                verdict = self.oracle.certify_infeasible(om, G, h, A, b, sol, limit)
+                if verdict is None:
+                    return Convex("infeasible", None, math.inf), best, mu
+                if isinstance(verdict, Convex):
+                    verdict.bound = max(verdict.bound, best)
+                    return verdict, best, mu
+                sol = verdict  # another backend solved it
             if sol is None or sol.status is not QPStatus.OPTIMAL:
                 break
             best = max(best, dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y))
