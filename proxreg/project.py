@@ -342,8 +342,8 @@ settles ``K``; the general engine then gets the rest of the call's limit)."""
 def _relaxed_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
     """Answer ``K`` through its relaxation (:mod:`proxreg._relax`) when that settles it.
 
-    The active-set engine projects ``p`` onto ``R ⊇ K`` (curved holes dropped, curved leaves
-    replaced by their bounding boxes). Its lower bound holds for ``K``; its answer is kept only
+    The active-set engine (or a closed form) projects ``p`` onto ``R ⊇ K`` (curved holes
+    dropped). Its lower bound holds for ``K``; its answer is kept only
     when it is certified ``OPTIMAL`` for ``R`` and is a member of ``K`` (``K``'s own violation
     within ``feas_tol``): then it is the nearest point of ``K`` within the same gap. ``R``
     certified empty makes ``K`` empty. Anything else returns ``None``: the general engine
@@ -357,13 +357,12 @@ def _relaxed_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
     P = p.reshape(1, -1)
     if R._violation1(P) <= opts.feas_tol:
         return None  # p is in R (and not in K): R's answer would be p itself
-    cp = _active(R, opts)
-    if cp is None:
-        return None
+    if _active(R, opts) is None and not _closed_form_set(R, opts):
+        return None  # R would need the general engine too
     ro = replace(opts, callback=None, max_nodes=max(1, int(opts.max_nodes * RELAX_SHARE)),
                  time_limit=RELAX_TIME if opts.time_limit is None
                  else min(RELAX_TIME, opts.time_limit * RELAX_SHARE))
-    r = _active_set.solve(cp, p, ro, t0)
+    r = _project_direct(R, p, ro)  # the active-set engine or closed forms (R has no curved hole)
     empty = r.status is Status.EMPTY  # certified for R, so for K
     if not empty:
         if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):

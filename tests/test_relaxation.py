@@ -166,3 +166,24 @@ def test_batch_rows_equal_project_and_metric_and_callback():
     r, g = pr.project(Kp, x, metric=W), _general(Kp, x, metric=W)
     assert r.status is pr.Status.OPTIMAL and _relaxed(r)
     assert abs(r.distance - g.distance) <= 1e-8 * (1 + g.distance)
+
+
+def test_closed_form_relaxations():
+    """A union of boxes, or one box, minus a far ellipsoid: the closed forms answer."""
+    rng = np.random.default_rng(9600)
+    E = pr.Ellipsoid(np.full(2, 40.0), np.diag([1.0, 3.0]))
+    U = pr.Box([0.0, 0.0], [1.0, 1.0]) | pr.Box([2.0, 0.0], [3.0, 1.0])
+    for K0 in (U, pr.Box([0.0, 0.0], [1.0, 1.0])):
+        K = K0 - E
+        for x in rng.uniform(-2.0, 5.0, size=(10, 2)):
+            r, g = pr.project(K, x), _general(K, x)
+            assert r.status is pr.Status.OPTIMAL
+            assert abs(r.distance - pr.project(K0, x).distance) <= 1e-12
+            assert abs(r.distance - g.distance) <= 1e-9 * (1 + g.distance)
+            assert _relaxed(r) or r.distance == 0.0
+    # an ellipse over the nearest face: the hole matters, the general engine answers
+    E2 = pr.Ellipsoid(np.array([1.0, 0.5]), np.diag([25.0, 4.0]))  # semi-axes 0.2, 0.5
+    x = np.array([1.3, 0.5])
+    r, g = pr.project(U - E2, x), _general(U - E2, x)
+    assert not _relaxed(r) and r.status is pr.Status.OPTIMAL
+    assert abs(r.distance - g.distance) <= 1e-9 and r.distance > 0.3 + 1e-3
