@@ -99,6 +99,14 @@ def _leaf_f(leaf, P):
 def _leaf_box(leaf):
     if isinstance(leaf, IndefiniteQuadratic):
         return np.full(leaf.dim, -np.inf), np.full(leaf.dim, np.inf)
+    if isinstance(leaf, pr.Ellipsoid):  # a singular shape (a cylinder): unbounded along its axes
+        w, V = np.linalg.eigh(leaf.shape)
+        null = w <= 1e-12 * w.max()
+        if null.any():
+            free = np.abs(V[:, null]).max(axis=1) > 1e-12
+            half = np.sqrt((V[:, ~null] ** 2 / w[~null]) @ np.ones(int((~null).sum())))
+            half = np.where(free, np.inf, half)
+            return leaf.center - half, leaf.center + half
     return _orig_leaf_box(leaf)
 
 
@@ -1699,6 +1707,69 @@ def k_union_of_holey(rng, n):
             ("far", K, 3.0 * _unit(rng, n), None)]
 
 
+def k_matryoshka(rng, n):
+    """Nested differences 6–10 deep: ``B1 − (B2 − (B3 − …))`` of concentric-ish balls and
+    boxes (alternating rings); the point at the common centre, in a ring, outside."""
+    depth = int(rng.integers(6, 11))
+    c = rng.uniform(-0.2, 0.2, n)
+    radii = np.sort(rng.uniform(0.2, 3.0, depth))[::-1]
+    radii = np.maximum(radii, np.linspace(3.0, 0.3, depth))  # distinct, decreasing
+    sets = []
+    for j, r in enumerate(radii):
+        cj = c + rng.normal(size=n) * 0.02
+        sets.append(pr.Ball(cj, r) if j % 3 else pr.Box(cj - r / math.sqrt(n), cj + r
+                                                        / math.sqrt(n)) | pr.Ball(cj, 0.9 * r))
+    K = sets[-1]
+    for s in sets[-2::-1]:
+        K = s - K
+    w = _unit(rng, n)
+    out_pts = [c + t * w for t in np.linspace(0.0, 3.0, 121) if not K.contains(c + t * w)]
+    return [("at the centre", K, c.copy(), None),
+            ("in the innermost removed ring", K, out_pts[0], None),
+            ("in a middle removed ring", K, out_pts[len(out_pts) // 2], None),
+            ("outside", K, c + 3.5 * _unit(rng, n), None)]
+
+
+def k_hull_obstacles(rng, n):
+    """Obstacles given as point clouds: a box minus the convex hulls (``scipy.spatial.
+    ConvexHull``: many small, nearly coplanar facets) of 3–6 random clouds of 12–40 points."""
+    from scipy.spatial import ConvexHull
+
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    cs = []
+    for _ in range(int(rng.integers(3, 7))):
+        c = rng.uniform(-1.2, 1.2, n)
+        cs.append(c)
+        P = c + rng.normal(size=(int(rng.integers(12, 41)), n)) * rng.uniform(0.1, 0.4, n)
+        H = ConvexHull(P)
+        A, b = H.equations[:, :-1], -H.equations[:, -1]
+        K = K - pr.Polytope(A, b)
+    return [("in the first hull", K, cs[0] + rng.normal(size=n) * 0.02, None),
+            ("between hulls", K, 0.5 * (cs[0] + cs[1]), None),
+            ("outside the box", K, 2.6 * _unit(rng, n), None)]
+
+
+def k_badly_scaled_rows(rng, n):
+    """The same polyhedral set written with rows scaled by 1e-6 … 1e6 (a half-space, a
+    polytope hole and a polytope member of a union, each row times a random power of ten)."""
+    def rows(A, b):
+        s = 10.0 ** rng.integers(-6, 7, A.shape[0])
+        return A * s[:, None], b * s
+
+    c = rng.uniform(-0.5, 0.5, n)
+    E = np.vstack([np.eye(n), -np.eye(n)])
+    hole = pr.Polytope(*rows(E, 0.4 + E @ c))
+    a = _unit(rng, n)
+    sa = 10.0 ** rng.integers(-6, 7)
+    H = pr.Halfspace(a * sa, 1.5 * sa)
+    R = random_polytope(rng, c + 1.5 * a, 0.3, 0.6, 2 * n + 2)
+    K = (pr.Box(-2 * np.ones(n), 2 * np.ones(n)) & H) - hole
+    K = K | pr.Polytope(*rows(R.A, R.b))
+    return [("in the scaled hole", K, c + rng.normal(size=n) * 0.02, None),
+            ("beyond the scaled half-space", K, c + 3.0 * a, None),
+            ("at the hole's centre", K, c.copy(), None)]
+
+
 _NEW7 = {
     "safe-RL cylinder ∩ trust region − unsafe": (k_rl_cylinder_trust, (10,), (10, 20, 50)),
     "(A − B) ∩ (C − D)": (k_diff_cap_diff, (2, 3), (2, 3, 5, 8)),
@@ -1715,6 +1786,9 @@ _NEW7 = {
     "sausage (tube of balls)": (k_sausage, (2, 3), (2, 3, 6)),
     "weighted: diagonal and dense W": (k_weighted_diag_dense, (2, 3), (2, 3, 5, 8)),
     "union of holey boxes": (k_union_of_holey, (2, 3), (2, 3, 5)),
+    "matryoshka (nested differences)": (k_matryoshka, (2, 3), (2, 3, 5, 8)),
+    "convex-hull obstacles": (k_hull_obstacles, (2, 3), (2, 3, 4)),
+    "badly scaled rows": (k_badly_scaled_rows, (2, 3), (2, 3, 5, 10)),
 }
 _VARIANT7_QUICK = set(_NEW7)
 

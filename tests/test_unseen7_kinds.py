@@ -7,7 +7,8 @@ outside, a union of two), polytopes with 60–300 redundant rows (as the set and
 degenerate inputs (a 1e-4 hole, flat boxes, a hole written three times, a box or ball minus
 itself), a set read from hand-written JSON text, crossing elliptic cylinders, a union of
 shells, a checkerboard of touching boxes, a slab 2e-3 thick with holes, points on a leaf's axis
-or centre, a tube of balls, diagonal and dense weighted metrics, unions of boxes with holes;
+or centre, a tube of balls, diagonal and dense weighted metrics, unions of boxes with holes,
+nested differences 6–10 deep, convex-hull obstacles of point clouds, rows scaled by 1e-6 … 1e6;
 and copies ×1e-3 / ×1e3 / +1e3. Each answer is certified, its point is in the set by the
 independent membership test of ``tests/oracle.py``, its distance is no larger than a sampled
 member's, a moved copy's distance is the scale times the original's, and SCIP agrees on the
@@ -34,7 +35,7 @@ def test_new7_kinds_build_and_are_reproducible():
     a = unseen.make_cases(5, True, set(unseen._NEW7_KINDS))
     b = unseen.make_cases(5, True, set(unseen._NEW7_KINDS))
     base = {c["kind"] for c in a if "base" not in c}
-    assert base == set(unseen._NEW7_KINDS) and len(base) >= 15
+    assert base == set(unseen._NEW7_KINDS) and len(base) >= 18
     assert any("×1e-3" in c["kind"] for c in a) and any("+1e3" in c["kind"] for c in a)
     for p, q in zip(a, b, strict=True):
         assert p["kind"] == q["kind"] and np.array_equal(p["x"], q["x"])
@@ -73,6 +74,9 @@ def test_degenerate_sets_have_their_closed_form_distances():
     ("olympic rings", "at a ring's centre", 2),
     ("point on a leaf's axis or centre", "at a rotated box hole's centre", 2),
     ("weighted: diagonal and dense W", "in a hole, dense W", 2),
+    ("matryoshka (nested differences)", "in a middle removed ring", 2),
+    ("convex-hull obstacles", "in the first hull", 2),
+    ("badly scaled rows", "in the scaled hole", 2),
 ])
 def test_new7_cases_against_scip(kind, place, n):
     check_against_scip(17, kind, place, n)
