@@ -1770,6 +1770,23 @@ def k_badly_scaled_rows(rng, n):
             ("at the hole's centre", K, c.copy(), None)]
 
 
+def k_self_and_whole(rng, n):
+    """A tree minus itself (``K − K``: its boundary), the whole space written as ``B ∪ ~B``
+    minus a hole, two boxes sharing a face minus a ball centred on it, and a far point."""
+    A = pr.Box(-np.ones(n), np.ones(n)) - pr.Ball(rng.uniform(-0.3, 0.3, n), 0.5)
+    B = pr.Ball(np.zeros(n), 1.0)
+    e = np.eye(n)[0]
+    lo2, hi2 = -np.ones(n), np.ones(n)
+    lo2[0], hi2[0] = 1.0, 3.0
+    U = pr.Box(-np.ones(n), np.ones(n)) | pr.Box(lo2, hi2)
+    return [("K − K, inside K", A - A, rng.uniform(-0.8, 0.8, n), None),
+            ("(K − K) ∪ small ball", (A - A) | pr.Ball(np.zeros(n), 0.05),
+             rng.uniform(-0.5, 0.5, n), None),
+            ("(B ∪ ~B) − hole, in the hole", (B | ~B) - pr.Ball(0.9 * e, 0.3), 0.95 * e, None),
+            ("shared face − ball on it", U - pr.Ball(e, 0.4), e + 0.01 * rng.normal(size=n), None),
+            ("far point (1e8)", A, 1e8 * _unit(rng, n), None)]
+
+
 _NEW7 = {
     "safe-RL cylinder ∩ trust region − unsafe": (k_rl_cylinder_trust, (10,), (10, 20, 50)),
     "(A − B) ∩ (C − D)": (k_diff_cap_diff, (2, 3), (2, 3, 5, 8)),
@@ -1789,6 +1806,7 @@ _NEW7 = {
     "matryoshka (nested differences)": (k_matryoshka, (2, 3), (2, 3, 5, 8)),
     "convex-hull obstacles": (k_hull_obstacles, (2, 3), (2, 3, 4)),
     "badly scaled rows": (k_badly_scaled_rows, (2, 3), (2, 3, 5, 10)),
+    "K − K; B ∪ ~B; shared faces": (k_self_and_whole, (2, 3), (2, 3, 5, 8)),
 }
 _VARIANT7_QUICK = set(_NEW7)
 

@@ -8,7 +8,8 @@ degenerate inputs (a 1e-4 hole, flat boxes, a hole written three times, a box or
 itself), a set read from hand-written JSON text, crossing elliptic cylinders, a union of
 shells, a checkerboard of touching boxes, a slab 2e-3 thick with holes, points on a leaf's axis
 or centre, a tube of balls, diagonal and dense weighted metrics, unions of boxes with holes,
-nested differences 6–10 deep, convex-hull obstacles of point clouds, rows scaled by 1e-6 … 1e6;
+nested differences 6–10 deep, convex-hull obstacles of point clouds, rows scaled by 1e-6 … 1e6,
+a tree minus itself, the whole space as ``B ∪ ~B`` minus a hole, boxes sharing a face;
 and copies ×1e-3 / ×1e3 / +1e3. Each answer is certified, its point is in the set by the
 independent membership test of ``tests/oracle.py``, its distance is no larger than a sampled
 member's, a moved copy's distance is the scale times the original's, and SCIP agrees on the
