@@ -15,8 +15,9 @@ import math
 
 import numpy as np
 
+from ..backends import QPStatus
 from .cuts import ConvexSolver
-from .oracle import Metric, Objective, to_dist
+from .oracle import _EPS64, Convex, Metric, Objective, dual_bound, to_dist
 
 __all__ = ["ReverseBounds", "SdpBudget"]
 
@@ -48,6 +49,10 @@ def _lapack():
 NEAR_HARD = 1e-6  # 1 - 2μw_max below this at the floor's multiplier: the top coordinate of
 # its point has lost most of its digits (the hard case of the trust-region problem)
 
+DIRECT = True  # pieces with a polyhedral core evaluate their Lagrangians and relaxations in
+# place (:meth:`ReverseBounds._lagrangian_direct`); False: through the cut loop, as any piece
+COND_MAX = 1e8  # a Lagrangian whose Hessian's condition number (bounded above) reaches this
+# gives no bound: H⁻¹ is noise there, and the multiplier sits at the edge of its range
 STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
 # made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
 
@@ -84,6 +89,13 @@ class ReverseBounds:
         self.n = metric.x.size
         self._mu_max: dict = {}
         self._pdata: dict = {}  # piece -> its Lagrangians' fixed data (_piece_data)
+        self.first = None  # (node rows, μ, lagrangian(μ), β): a node's first Lagrangian
+        self.direct = DIRECT  # polyhedral cores take _lagrangian_direct (False: the cut loop)
+        self._mfactor = None  # (L⁻¹ with W = LLᵀ, the metric's margin, empty stacks)
+        self._node_rows_u: tuple = (None, None, None)  # see _rows_in
+        self._kdata: dict = {}  # (piece, rotated frame) -> _kernel_data
+        self._knode: tuple = (None,)  # the last node's frame and its slab data
+        self._node_rows: tuple = (None, None, -1, None, None)  # see _rows
         self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
         self.last_beta = 0.0  # β of the slab products in the last Lagrangian (0: none)
         self.best_beta = 0.0  # ... in the best Lagrangian of the last ascent
@@ -198,7 +210,8 @@ class ReverseBounds:
             Ls, _, a, c0 = piece.reverse_frames
             C, lc = piece.reverse_centres
             n = self.n
-            pd = self._pdata[k] = (Qs.reshape(Qs.shape[0], n * n), Qs, qs, cs, Ls, C, lc, a, c0)
+            pd = self._pdata[k] = (Qs.reshape(Qs.shape[0], n * n), Qs, qs, cs, Ls, C, lc, a, c0,
+                                   not (lc.any() or a.any()))
         return pd
 
     def values(self, k: int, y: np.ndarray) -> np.ndarray:
@@ -206,7 +219,10 @@ class ReverseBounds:
 
         In their centred frames, as :meth:`~proxreg.normal_form.Piece.reverse_values`.
         """
-        _, _, _, _, Ls, C, lc, a, c0 = self._piece_data(k)
+        _, _, _, _, Ls, C, lc, a, c0, centred = self._piece_data(k)
+        if centred:  # (no offsets, no linear parts: the same numbers without adding zeros)
+            Z = np.einsum("kij,kj->ki", Ls, y - C)
+            return np.einsum("ki,ki->k", Z, Z) + c0
         Z = np.einsum("kij,kj->ki", Ls, y - C) + lc
         return np.einsum("ki,ki->k", Z, Z) + a @ y + c0
 
@@ -240,9 +256,20 @@ class ReverseBounds:
         values)`` or ``None`` when no definite ``H`` is found or the QP fails. ``limit``: the
         incumbent's distance.
 
+        Pieces without curved leaves take :meth:`_lagrangian_direct` (one QP and its dual
+        bound evaluated in place), the others :meth:`_lagrangian_generic` (the cut loop).
+        """
+        if self.direct and not self.pieces[k].curved:
+            return self._lagrangian_direct(k, Gx, hx, mu, limit, frame)
+        return self._lagrangian_generic(k, Gx, hx, mu, limit, frame)
+
+    def _lagrangian_generic(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
+        """:meth:`lagrangian` through the cut loop, for any piece (the reference path).
+
         One symmetric eigendecomposition decides definiteness and gives ``H⁻¹`` and its
-        condition number (a second one only after slab products changed ``H``); the frame's
-        fixed parts come from :meth:`_frame_data`.
+        condition number (a second one only after slab products changed ``H``); the
+        :class:`~proxreg.engine.oracle.Objective` is solved by
+        :meth:`~proxreg.engine.cuts.ConvexSolver.solve`.
         """
         Qf, Qs, qs, cs, *_ = self._piece_data(k)
         W = self.metric.W
@@ -296,6 +323,307 @@ class ReverseBounds:
         if res.status != "ok" or res.y is None:
             return None
         return res.bound, res.y, self.values(k, res.y)
+
+    def _lagrangian_direct(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
+        """:meth:`lagrangian` for a piece whose core is polyhedral: one QP, its dual bound.
+
+        The same problem and the same weak-duality bound as :meth:`_lagrangian_generic` (there
+        is no curved leaf, so no cut loop), with fewer array operations: definiteness comes
+        from a Cholesky factorisation ``Hu = LLᵀ`` (``Hu = RᵀHR`` in a rotated frame, else
+        ``H``), which also gives ``rᵀH⁻¹r = ‖L⁻¹Rᵀr‖²`` for the dual bound, and the condition
+        number in its rounding margin is bounded from above by ``‖Hu‖_∞ ‖L⁻¹‖_F²`` (``λ_max
+        <= ‖Hu‖_∞``, ``1/λ_min = ‖L⁻¹‖₂² <= ‖L⁻¹‖_F²``): a larger margin than the exact
+        condition number gives, never a smaller one.
+        """
+        if frame is not None:
+            return self._lagrangian_frame(k, Gx, hx, mu, limit, frame)
+        Qf, Qs, qs, cs, *_ = self._piece_data(k)
+        W = self.metric.W
+        mu = np.asarray(mu, dtype=float)
+        nz = mu != 0
+        n = W.shape[0]
+        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
+            neg = -mu
+            H = W + 2.0 * (neg @ Qf).reshape(n, n)
+        else:
+            neg = -mu[nz]
+            H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
+            Qs, qs, cs = Qs[nz], qs[nz], cs[nz]
+        self.last_beta = 0.0
+        _, potrf, trtri = _lapack()
+        slab = None
+        if frame is None:
+            Hu = 0.5 * (H + H.T)
+            Rt = None
+        else:
+            R, lo, hi, axes = frame
+            _, Rt, N, T, Rn, P, _, iTT, iTN, iNN, dNN = self._frame_data(R, axes)
+            Hu = Rt @ H @ R
+            Hu = 0.5 * (Hu + Hu.T)
+            b = self._slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN)
+            if b is None:
+                return None
+            if b > 0:
+                H = H + (2.0 * b) * P  # definite by the Schur argument (checked below)
+                Hu[dNN] += 2.0 * b
+                self.last_beta = b
+                slab = (b, Rn, lo[N] + hi[N], lo[N] * hi[N])
+        Lc, info = potrf(Hu, lower=1)
+        if info != 0:
+            return None  # not (numerically) definite: no bound
+        Li, info = trtri(Lc, lower=1)
+        if info != 0:
+            return None
+        cond = float(np.abs(Hu).sum(axis=1).max()) * float((Li * Li).sum())
+        if not cond < COND_MAX:
+            return None  # (nearly) singular: no useful bound
+        F = Li if Rt is None else Li @ Rt  # rᵀH⁻¹r = ‖F r‖²
+        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit)
+        return None if isinstance(out, Convex) else out
+
+    def _kernel_data(self, k: int, R, axes):
+        """Piece ``k``'s Lagrangian data in a rotated frame, computed once per frame.
+
+        The frame's columns reordered so that the slab axes come last (``Rp``; their blocks
+        of ``Hu`` are then plain slices), the quadratics ``Rpᵀ Q_j Rp`` and ``Rpᵀ W Rp``
+        (symmetrised), ``q_jᵀ Rp`` and ``Rpᵀ W x``.
+        """
+        key = (k, id(R))
+        kd = self._kdata.get(key)
+        if kd is None or kd[0] is not R or kd[1] is not axes:
+            _, Qs, qs, _, *_ = self._piece_data(k)
+            N = np.flatnonzero(axes)
+            T = np.flatnonzero(~axes)
+            Rp = R[:, np.concatenate([T, N])]
+            Rpt = Rp.T.copy()
+            QR = np.einsum("ai,kab,bj->kij", Rp, Qs, Rp)
+            QR = 0.5 * (QR + np.transpose(QR, (0, 2, 1)))
+            WR = Rpt @ self.metric.W @ Rp
+            WR = 0.5 * (WR + WR.T)
+            n = self.n
+            kd = self._kdata[key] = (
+                R, axes, N, T.size, Rp, Rpt, Rp[:, T.size:].copy(), QR.reshape(len(Qs), n * n),
+                WR, qs @ Rp, Rpt @ self.metric.Wx, [(T.size + i) * (n + 1) for i in range(N.size)])
+        return kd
+
+    def _lagrangian_frame(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame):
+        """:meth:`_lagrangian_direct` on a node that is a box of a rotated frame.
+
+        Everything is set up in the frame ``u = Rpᵀy`` (:meth:`_kernel_data`): ``Hu =
+        RpᵀH(μ)Rp`` in one product, its blocks for the slab multiplier (:meth:`_slab_beta`'s
+        rule) as slices, the QP solved in ``u``; its point is mapped back and the bound is
+        evaluated in ``y`` (:meth:`_polyhedral`), with ``rᵀH⁻¹r = ‖L⁻¹Rpᵀr‖²`` from the
+        Cholesky factor of ``Hu`` and the condition number bounded by ``tr(Hu) ‖L⁻¹‖_F²``.
+        """
+        R, lo, hi, axes = frame
+        (_, _, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx, diagN) = self._kernel_data(k, R, axes)
+        _, Qs, qs, cs, *_ = self._piece_data(k)
+        n = self.n
+        mu = np.asarray(mu, dtype=float)
+        nz = mu != 0
+        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
+            neg = -mu
+        else:
+            neg = -mu[nz]
+            QRf, qsR, Qs, qs, cs = QRf[nz], qsR[nz], Qs[nz], qs[nz], cs[nz]
+        Hu = WR + 2.0 * (neg @ QRf).reshape(n, n) if neg.size else WR.copy()
+        fu = neg @ qsR - WRx if neg.size else -WRx
+        self.last_beta = 0.0
+        syevd, potrf, trtri = _lapack()
+        slab = None
+        nN = n - t
+        if nN:
+            kn = self._knode
+            if kn[0] is not frame:  # the node's slab data, once per node
+                loN, hiN = lo[N], hi[N]
+                sN = loN + hiN
+                kn = self._knode = (frame, sN, loN * hiN, math.isfinite(float(sN.sum())))
+            if t:
+                Lc, info = potrf(Hu[:t, :t], lower=1)
+                if info != 0:
+                    return None  # Hu[T, T] not definite
+                Li, info = trtri(Lc, lower=1)
+                if info != 0:
+                    return None
+                B = Li @ Hu[:t, t:]
+                S = Hu[t:, t:] - B.T @ B
+            else:
+                S = Hu
+            if nN == 1:
+                lam = float(S[0, 0])
+            else:
+                ws, _, info = syevd(S, compute_v=0, lower=1)
+                if info != 0:
+                    return None
+                lam = float(ws[0])
+            top = max(map(abs, Hu.diagonal().tolist()))
+            if not lam >= 1e-6 * top:
+                if not (math.isfinite(lam) and kn[3]):
+                    return None
+                b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
+                flat = Hu.reshape(-1)
+                for i in diagN:
+                    flat[i] += 2.0 * b
+                fu[t:] -= b * kn[1]
+                self.last_beta = b
+                slab = (b, Rn, kn[1], kn[2])
+        Lc, info = potrf(Hu, lower=1)
+        if info != 0:
+            return None  # not (numerically) definite: no bound
+        Li, info = trtri(Lc, lower=1)
+        if info != 0:
+            return None
+        cond = float(Hu.trace()) * float(np.vdot(Li, Li))
+        if not cond < COND_MAX:
+            return None  # (nearly) singular: no useful bound
+        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, None, Li @ Rpt, cond, slab, limit,
+                               qp=(Hu, fu, Rp))
+        return None if isinstance(out, Convex) else out
+
+    def relaxation(self, k: int, Gx, hx, limit: float):
+        """``min ½‖y-x‖²_W`` over a node's relaxation of a piece with a polyhedral core.
+
+        What :meth:`~proxreg.engine.cuts.ConvexSolver.solve` returns for it (one QP, its dual
+        bound, infeasibility certified), evaluated as :meth:`_polyhedral` does, plus the
+        ``g_j`` values at its point: ``(Convex, values or None)``.
+        """
+        if self._mfactor is None:
+            W = self.metric.W
+            L = np.linalg.cholesky(0.5 * (W + W.T))
+            Qs, qs, cs = self.pieces[k].reverse_quadratics
+            self._mfactor = (np.linalg.inv(L), float(self.metric.objective.err),
+                             Qs[:0], qs[:0], cs[:0])
+        F, err, Q0, q0, c0 = self._mfactor
+        out = self._polyhedral(k, Gx, hx, q0[:, 0], Q0, q0, c0, self.metric.W, F, None, None,
+                               limit, err=err)
+        if out is None:
+            return Convex("unknown", None, -math.inf, exact=False), None
+        if isinstance(out, Convex):
+            return out, None
+        if out[1] is None:
+            return Convex("infeasible", None, math.inf), None
+        return Convex("ok", out[1], out[0], exact=True), out[2]
+
+    def _objective(self, neg, Qs, qs, cs, H, F, cond, slab) -> Objective:
+        """Build the Lagrangian as an :class:`~proxreg.engine.oracle.Objective` (stacked)."""
+        stack = (neg, Qs, qs, cs)
+        if slab is not None:
+            b, Rn, s_, p_ = slab
+            Qb = np.einsum("ik,jk->kij", Rn, Rn)
+            stack = (np.concatenate([neg, np.full(Rn.shape[1], b)]), np.concatenate([Qs, Qb]),
+                     np.concatenate([qs, -s_[:, None] * Rn.T]), np.concatenate([cs, p_]))
+        return Objective.lagrangian(self.metric.W, self.metric.x, self.metric.Wx, stack, H,
+                                    F.T @ F, cond)
+
+    def _rows(self, k: int, Gx, hx):
+        """Return the piece's core rows stacked with a node's.
+
+        The last node's are kept: a node asks for several Lagrangians over the same rows.
+        """
+        r = self._node_rows
+        if r[0] is Gx and r[1] is hx and r[2] == k:
+            return r[3], r[4]
+        piece = self.pieces[k]
+        G, h = np.vstack([piece.G, Gx]), np.concatenate([piece.h, hx])
+        self._node_rows = (Gx, hx, k, G, h)
+        return G, h
+
+    def _rows_in(self, Rp):
+        """Return the last node's rows (:meth:`_rows`) in the frame ``u = Rpᵀy``: ``G Rp``."""
+        r = self._node_rows_u
+        if r[0] is self._node_rows[3] and r[1] is Rp:
+            return r[2]
+        Gu = self._node_rows[3] @ Rp
+        self._node_rows_u = (self._node_rows[3], Rp, Gu)
+        return Gu
+
+    def _polyhedral(self, k: int, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit,
+                    err=None, qp=None):
+        """Solve one Lagrangian's QP over a polyhedral core and evaluate its dual bound.
+
+        The dual function at the QP's multipliers ``λ = max(lam, 0)``, ``ν`` and its point
+        ``y0``: with ``r = ∇L(y0) + Gᵀλ + Aᵀν``, ``min_y L + λᵀ(Gy - h) + νᵀ(Ay - b) = L(y0) +
+        λᵀ(Gy0 - h) + νᵀ(Ay0 - b) - ½rᵀH⁻¹r`` exactly (``L`` quadratic), and ``rᵀH⁻¹r =
+        ‖F r‖²``. The rounding margin is :func:`~proxreg.engine.oracle.dual_bound`'s: ``1e-13``
+        of the magnitudes of the terms (each ``|μ|(|yᵀQy| + |qᵀy| + |c|)`` counted, not their
+        sum) and ``(1e-14 + 64 ε cond)`` of the correction. A failed QP gives no bound
+        (``None``); a backend's "infeasible" is certified as in the cut loop
+        (:meth:`~proxreg.engine.oracle.QPOracle.certify_infeasible`). ``qp = (Hu, fu, R)``:
+        the QP is solved in the frame ``u = Rᵀy`` instead (its answer is only a point and
+        multipliers: the bound is evaluated in y as above). Returns ``(bound on ½d², y, g
+        values)``.
+        """
+        piece = self.pieces[k]
+        m = self.metric
+        G, h = self._rows(k, Gx, hx)
+        A, bA = piece.A, piece.b
+        oracle = self.convex.oracle
+        if slab is not None:
+            b, Rn, s_, p_ = slab
+        if qp is None:
+            f = neg @ qs - m.Wx if neg.size else -m.Wx
+            if slab is not None:
+                f = f - b * (Rn @ s_)
+            sol = oracle.solve(H, f, G, h, A, bA)
+        else:  # the same QP in the frame u = Rᵀy (its point mapped back: y = R u)
+            Hq, fq, Rp = qp
+            sol = oracle.solve(Hq, fq, self._rows_in(Rp), h, A if not A.shape[0] else A @ Rp,
+                               bA)
+            if sol is not None and sol.y is not None:
+                sol.y = Rp @ sol.y
+        if sol is None or sol.status is QPStatus.FAILED:
+            return None
+        if sol.status is QPStatus.INFEASIBLE:
+            if H is None:
+                H = Rp @ Hq @ Rp.T
+            obj = (self.metric.objective if cond is None
+                   else self._objective(neg, Qs, qs, cs, H, F, cond, slab))
+            verdict = oracle.certify_infeasible(obj, G, h, A, bA, sol,
+                                                min(limit, self.convex.inf_radius))
+            if verdict is None:
+                return math.inf, None, None
+            if isinstance(verdict, Convex):
+                return verdict  # unknown: its bound and point (the relaxation uses them)
+            y = verdict.y
+            return (dual_bound(obj, G, h, A, bA, verdict.lam, verdict.nu, y), y,
+                    self.values(k, y))
+        y, lam, nu = sol.y, sol.lam, sol.nu
+        # one sum each: any NaN or infinity (or an overflowing sum) takes the careful path
+        if not math.isfinite(float(lam.sum()) + (float(nu.sum()) if nu.size else 0.0)):
+            lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
+            nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
+        lam = np.maximum(lam, 0.0)
+        d = y - m.x
+        Wd = m.W @ d
+        v0 = 0.5 * float(d @ Wd)
+        val, mag = v0, abs(v0)
+        g0 = Wd
+        if neg.size:
+            Qy = Qs @ y
+            quad = Qy @ y
+            lin = qs @ y
+            val += float((neg * (quad + lin + cs)).sum())
+            mag += float((np.abs(neg) * (np.abs(quad) + np.abs(lin) + np.abs(cs))).sum())
+            g0 = g0 + neg @ (2.0 * Qy + qs)
+        if slab is not None:
+            u = Rn.T @ y
+            lin = s_ * u
+            val += b * float((u * u - lin + p_).sum())
+            mag += b * float((u * u + np.abs(lin) + np.abs(p_)).sum())
+            g0 = g0 + Rn @ (b * (2.0 * u - s_))
+        t1 = float(lam @ (G @ y - h))
+        r = g0 + G.T @ lam
+        t2 = 0.0
+        if nu.size:
+            t2 = float(nu @ (A @ y - bA))
+            r = r + A.T @ nu
+        z = F @ r
+        corr = 0.5 * float(z @ z)
+        q = val + t1 + t2 - corr
+        if err is None:
+            err = 1e-14 + _EPS64 * cond
+        return (q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr), y,
+                self.values(k, y))
 
     @staticmethod
     def _slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN):
@@ -505,7 +833,12 @@ class ReverseBounds:
         best = (-math.inf, mu.copy(), None)
         self.best_beta = 0.0
         target = 0.5 * limit * limit if math.isfinite(limit) else None
-        out = self.lagrangian(k, Gx, hx, mu, limit, frame)
+        first, self.first = self.first, None
+        if first is not None and first[0] is Gx and np.array_equal(first[1], mu):
+            out = first[2]  # evaluated already (the node's relaxation)
+            self.last_beta = first[3]
+        else:
+            out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
             if out is None:
                 return best

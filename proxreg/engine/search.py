@@ -44,7 +44,7 @@ from .incumbents import (
 )
 from .messages import status_message
 from .options import Options
-from .oracle import Metric, QPOracle, to_dist
+from .oracle import Convex, Metric, QPOracle, to_dist
 from .reverse import ReverseBounds, SdpBudget
 
 __all__ = ["Search", "Ledger"]
@@ -62,6 +62,7 @@ BALL_SPLIT_MAX_DIM = 8  # a box is split around an exclusion ball (2n slabs) up 
 YBRANCH_MIN = 1  # live reverse constraints from which a node branches on its box of y
 TIE_GAP, TIE_ROUNDS, TIE_MISSES = 1e-3, 6, 3  # a node this close to the incumbent searches
 # for a tie (TIE_ROUNDS of the inner approximation), until TIE_MISSES probes in a row found none
+WARM_CHILD = True  # a child of a node split in y with multipliers starts from them (no plain QP)
 NODE_BALLS = 2  # exclusion balls a node's relaxation may leave out (_balls_in_node)
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
@@ -334,6 +335,26 @@ class Search:
         slope = np.abs(grad if rd is None else grad @ rd["R"]) @ r
         pad = 1e-12 * (np.abs(gc) + np.abs(grad) @ np.abs(c) + curv + np.abs(fr["c0"]) + 1.0)
         return gc - slope - pad, gc + slope + curv + pad, (grad, gc - grad @ c + curv + pad)
+
+    def _violates(self, k: int, y, vals) -> bool:
+        """Whether ``y`` violates a reverse constraint by more than the feasibility tolerance.
+
+        A quick test before :meth:`~proxreg.normal_form.Piece.violation` (which checks every
+        leaf): the constraint of least ``g_j(y)``, its
+        violation ``-g_j / ‖∇g_j‖`` as the piece measures it. ``False`` says nothing (the full
+        check follows), so it only saves that check where it would fail.
+        """
+        if not vals.size:
+            return False
+        j = int(np.argmin(vals))
+        g = float(vals[j])
+        if not g < 0:
+            return False
+        _, _, _, _, Ls, C, lc, a, _, _ = self.bounds._piece_data(k)
+        z = Ls[j] @ (y - C[j]) + lc[j]
+        grad = 2.0 * (z @ Ls[j]) + a[j]
+        nrm = math.sqrt(float(grad @ grad))
+        return nrm > 0 and -g > self.opts.feas_tol * nrm * (1.0 + 1e-9)
 
     def _status_of_constraints(self, k: int, Zlo, Zhi):
         """Which reverse constraints can still fail in the node; whether one fails everywhere.
@@ -811,8 +832,27 @@ class Search:
                 Gs.append(near[0])
                 hs.append(near[1])
         Gx, hx = np.vstack(Gs), np.concatenate(hs)
-        res = self.convex.solve(k, Gx, hx, limit=inc.d)
-        self.nodes += 1
+        vals = None
+        first = None  # the Lagrangian at the parent's multipliers, in place of the plain QP
+        direct = self.bounds.direct and not piece.curved
+        if (WARM_CHILD and direct and ybranch and node.depth > 0 and node.mu is not None
+                and not piece.disjunctions):
+            mu0 = np.where(live, node.mu, 0.0)
+            if mu0.any():
+                first = self.bounds.lagrangian(k, Gx, hx, mu0, inc.d, frame)
+        if first is not None:
+            self.nodes += 1
+            if first[1] is None:
+                return  # the relaxation is infeasible
+            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta)
+            res = Convex("ok", first[1], first[0], exact=False)
+            vals = first[2]
+        elif direct:
+            res, vals = self.bounds.relaxation(k, Gx, hx, inc.d)
+            self.nodes += 1
+        else:
+            res = self.convex.solve(k, Gx, hx, limit=inc.d)
+            self.nodes += 1
         if res.status == "infeasible":
             return
         if res.status == "unknown":
@@ -824,8 +864,9 @@ class Search:
             led.close(lbd)
             return
         y = res.y
-        vals = self.bounds.values(k, y)
-        if res.exact:
+        if vals is None:
+            vals = self.bounds.values(k, y)
+        if res.exact and not self._violates(k, y, vals):
             if piece.violation(y.reshape(1, -1))[0] <= self.opts.feas_tol:
                 inc.offer(k, y)
                 led.solve(lbd)
