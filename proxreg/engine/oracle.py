@@ -263,6 +263,7 @@ class QPOracle:
         self.qp_solves = 0
         self.qp_time = 0.0  # seconds inside the backends' solve calls
         self.used_backends: set[str] = set()
+        self._first = None  # (solve, options) of the first backend, looked up once
 
     def _call(self, name, H, f, G, h, A, b, record=True, user_options=True):
         t0 = time.perf_counter()
@@ -276,8 +277,22 @@ class QPOracle:
 
     def solve(self, H, f, G, h, A, b):
         """Solve one QP, falling back through the other backends on failure."""
-        last = None
-        for name in self.order:
+        first = self._first
+        if first is None:
+            first = self._first = (get_backend(self.backend).solve, self.backend_options)
+        # the first backend called in place (:meth:`_call`'s bookkeeping, without its lookup)
+        t0 = time.perf_counter()
+        sol = first[0](H, f, G, h, A, b, **first[1])
+        self.qp_time += time.perf_counter() - t0
+        self.qp_solves += 1
+        self.used_backends.add(self.backend)
+        if (sol.status is QPStatus.OPTIMAL and sol.y is not None
+                and math.isfinite(float(sol.y.sum()))):
+            return sol
+        if sol.status is QPStatus.INFEASIBLE:
+            return sol  # the caller asks for a certificate
+        last = sol
+        for name in self.order[1:]:
             sol = self._call(name, H, f, G, h, A, b)
             # (one sum: a NaN, an infinity or an overflowing sum tries the next backend)
             if (sol.status is QPStatus.OPTIMAL and sol.y is not None

@@ -143,6 +143,10 @@ class Search:
         self.tie_probes = 0
         self._tie_misses = 0
         self._frame_cache: dict = {}
+        self._eye2 = [np.eye(self.n), -np.eye(self.n)]  # a node's box rows (unrotated)
+        self._no_faces = (np.zeros((0, self.n)), np.zeros(0))
+        self._inc_boxes: dict = {}  # (piece, rotated) -> (incumbent distance, boxes): see
+        # _incumbent_boxes
         self._rot: dict = {}  # piece -> rotation of its spatial branching (or None)
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
@@ -189,6 +193,7 @@ class Search:
                 "Lp": np.maximum(Ls, 0.0), "Ln": np.minimum(Ls, 0.0),
                 "Mp": np.maximum(Linv, 0.0)[full], "Mn": np.minimum(Linv, 0.0)[full],
                 "pure": ~np.any(a != 0, axis=1), "Lrows": Lrows,
+                "linear": bool(np.any(a != 0)),
                 "absQ": np.abs(np.transpose(Ls, (0, 2, 1)) @ Ls),
                 "rows": np.vstack([Lrows, -Lrows]) if m else np.zeros((0, n)),
                 "bbox": piece.bounding_box(),
@@ -236,9 +241,65 @@ class Search:
             "xu": R.T @ self.x,
         }
 
+    def _incumbent_boxes(self, k: int, rd):
+        """Return the parts of :meth:`_tighten` that only the incumbent's distance changes.
+
+        For a node with its own box (of y, or of ``u = Rᵀy`` with the rotation ``rd``): the
+        piece's box of y within reach of the incumbent, the frames' boxes of that ball and,
+        rotated, the box of u over them (the same interval arithmetic, kept per piece until the
+        incumbent improves). Returns ``(ylo, yhi, Zlo, Zhi, ulo, uhi)`` (``Z*`` ``None`` without
+        an incumbent; ``u*`` ``None`` unrotated).
+        """
+        best = self.incumbent.d
+        key = (k, rd is not None)
+        ib = self._inc_boxes.get(key)
+        if ib is not None and ib[0] == best:
+            return ib[1]
+        fr = self._frames(k)
+        ylo, yhi = fr["bbox"]
+        x = self.x
+        Zlo = Zhi = None
+        fin = math.isfinite(best)
+        if fin:
+            Rad = _reach(best)
+            zc = fr["L"] @ x + fr["l"]
+            ylo = np.maximum(ylo, x - Rad * fr["wdiag"])
+            yhi = np.minimum(yhi, x + Rad * fr["wdiag"])
+            Zlo, Zhi = zc - Rad * fr["rad"], zc + Rad * fr["rad"]
+        ulo = uhi = None
+        if rd is not None:
+            n = self.n
+            ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
+            if _finite(ylo, yhi):
+                ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
+                uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
+                pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
+                ulo, uhi = ul - pad, uh + pad
+            if fin:
+                ulo = np.maximum(ulo, rd["xu"] - Rad * rd["wdiag"])
+                uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
+        out = (ylo, yhi, Zlo, Zhi, ulo, uhi)
+        self._inc_boxes[key] = (best, out)
+        return out
+
     def _tighten_rotated(self, k: int, boxes, rd):
         """:meth:`_tighten` for a piece whose node boxes are boxes of ``u = Rᵀy``."""
         fr = self._frames(k)
+        if len(boxes) > 2:  # (the common case: the incumbent's parts computed once)
+            _, _, Zl0, Zh0, ulo, uhi = self._incumbent_boxes(k, rd)
+            if Zl0 is None:
+                Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
+            else:
+                Zlo, Zhi = np.maximum(boxes[0], Zl0), np.minimum(boxes[1], Zh0)
+            ulo, uhi = np.maximum(ulo, boxes[2]), np.minimum(uhi, boxes[3])
+            if not _finite(ulo, uhi):
+                return Zlo, Zhi, None
+            zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
+            zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
+            pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
+            Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
+            Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
+            return Zlo, Zhi, (ulo, uhi)
         Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
         ylo, yhi = fr["bbox"]
         best = self.incumbent.d
@@ -289,14 +350,20 @@ class Search:
         if rd is not None:
             return self._tighten_rotated(k, boxes, rd)
         fr = self._frames(k)
-        Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
-        ylo, yhi = fr["bbox"]
         if len(boxes) > 2:  # the node's own box of y (spatial branching)
-            ylo, yhi = np.maximum(ylo, boxes[2]), np.minimum(yhi, boxes[3])
-        best = self.incumbent.d
-        x = self.x
-        if math.isfinite(best):
-            ylo, yhi, Zlo, Zhi = _within_incumbent(fr, x, _reach(best), ylo, yhi, Zlo, Zhi)
+            yl0, yh0, Zl0, Zh0, _, _ = self._incumbent_boxes(k, None)
+            ylo, yhi = np.maximum(yl0, boxes[2]), np.minimum(yh0, boxes[3])
+            if Zl0 is None:
+                Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
+            else:
+                Zlo, Zhi = np.maximum(boxes[0], Zl0), np.minimum(boxes[1], Zh0)
+        else:
+            Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
+            ylo, yhi = fr["bbox"]
+            best = self.incumbent.d
+            if math.isfinite(best):
+                ylo, yhi, Zlo, Zhi = _within_incumbent(fr, self.x, _reach(best), ylo, yhi, Zlo,
+                                                       Zhi)
         # a node with its own box of y needs only the z ranges over it; a node branched on a
         # constraint's frame first carries the frames' boxes back to y
         for _ in range(1 if len(boxes) > 2 else 2):
@@ -329,9 +396,13 @@ class Search:
             c = rd["R"] @ c
             absQ = rd["absQ"]
         Zc = fr["L"] @ c + fr["l"]
-        gc = _add_rows(Zc * Zc) + fr["a"] @ c + fr["c0"]
-        grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc) + fr["a"]
-        curv = absQ.reshape(len(gc), -1) @ np.outer(r, r).ravel()
+        if fr["linear"]:
+            gc = _add_rows(Zc * Zc) + fr["a"] @ c + fr["c0"]
+            grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc) + fr["a"]
+        else:  # (no linear parts: the same numbers without adding zeros)
+            gc = _add_rows(Zc * Zc) + fr["c0"]
+            grad = 2.0 * np.einsum("kij,ki->kj", fr["L"], Zc)
+        curv = absQ.reshape(len(gc), -1) @ (r[:, None] * r).ravel()
         slope = np.abs(grad if rd is None else grad @ rd["R"]) @ r
         pad = 1e-12 * (np.abs(gc) + np.abs(grad) @ np.abs(c) + curv + np.abs(fr["c0"]) + 1.0)
         return gc - slope - pad, gc + slope + curv + pad, (grad, gc - grad @ c + curv + pad)
@@ -495,7 +566,7 @@ class Search:
     def _face_rows(self, k: int, faces):
         piece = self.pieces[k]
         if not faces:
-            return np.zeros((0, self.n)), np.zeros(0)
+            return self._no_faces
         G = np.array([piece.disjunctions[d][0][i] for d, i in faces])
         h = np.array([piece.disjunctions[d][1][i] for d, i in faces])
         return G, h
@@ -655,6 +726,13 @@ class Search:
             if out is not None:
                 self._add_ball(k, yc, out[0], out[1])
 
+    def _rotated_centre(self, rd, i: int):
+        """``Rᵀc`` of exclusion ball ``i`` in the rotated frame ``rd`` (balls are only added)."""
+        cs = rd.setdefault("centres", [])
+        while len(cs) <= i:
+            cs.append(rd["Rt"] @ self._balls[len(cs)][1])
+        return cs[i]
+
     def _excluded(self, k: int, node: Node, ybox) -> bool:
         """Close a node whose box lies in an exclusion ball of an incumbent (settled).
 
@@ -669,10 +747,10 @@ class Search:
         self._share_balls(k)
         rd = self._rot.get(k)
         lo, hi = ybox
-        for kb, yc, rho, q in self._balls:
+        for i, (kb, yc, rho, q) in enumerate(self._balls):
             if kb != k:
                 continue
-            c = yc if rd is None else rd["Rt"] @ yc
+            c = yc if rd is None else self._rotated_centre(rd, i)
             far = np.maximum(np.abs(lo - c), np.abs(hi - c))
             if float(far @ far) <= rho * rho:
                 lb = max(node.bound, to_dist(q))
@@ -700,7 +778,8 @@ class Search:
         rd = self._rot.get(k)
         lo, hi = ybox
         C, rho, G, h = [], [], [], []
-        for kb, yc, r, q in reversed(self._balls):
+        for i in range(len(self._balls) - 1, -1, -1):
+            kb, yc, r, q = self._balls[i]
             if kb != k:
                 continue
             lb_ball = to_dist(q)
@@ -709,7 +788,7 @@ class Search:
             if any(float(np.linalg.norm(yc - c)) <= 0.5 * rr
                    for c, rr in zip(C, rho, strict=True)):
                 continue
-            c = yc if rd is None else rd["Rt"] @ yc
+            c = yc if rd is None else self._rotated_centre(rd, i)
             a, b = lo - c, hi - c
             gap = np.where(a > 0, a, np.where(b < 0, -b, 0.0))
             if float(gap @ gap) >= r * r:
@@ -744,10 +823,11 @@ class Search:
             return False  # 2n slabs: only in low dimension
         rd = self._rot.get(k)
         lo, hi = ybox
-        for kb, yc, rho, q in reversed(self._balls):
+        for i in range(len(self._balls) - 1, -1, -1):
+            kb, yc, rho, q = self._balls[i]
             if kb != k:
                 continue
-            c = yc if rd is None else rd["Rt"] @ yc
+            c = yc if rd is None else self._rotated_centre(rd, i)
             if (c < lo).any() or (c > hi).any():
                 continue
             lb_ball = to_dist(q)
@@ -818,8 +898,10 @@ class Search:
         rd = self._rot.get(k)
         frame = None
         if ybox is not None:
-            eye = np.eye(self.n) if rd is None else rd["Rt"]
-            Gs += [eye, -eye]
+            if rd is None:
+                Gs += self._eye2
+            else:
+                Gs += rd.setdefault("Rt2", [rd["Rt"], -rd["Rt"]])
             hs += [ybox[1], -ybox[0]]
             if rd is not None:
                 frame = (rd["R"], ybox[0], ybox[1], rd["axes"])
