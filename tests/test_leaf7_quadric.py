@@ -244,3 +244,56 @@ def test_empty_intersections_are_certified_empty():
                                                           -float(a @ c) - 1.0]))
         r = pr.project(pr.Intersection(pr.Ellipsoid(c, P), none), c + 2 * a)
         assert r.status is pr.Status.EMPTY
+
+
+def _cvxpy_two(leaves, A, b, x):
+    """``min ‖y - x‖`` over quadric leaves ``(c, P)`` (``(y - c)ᵀP(y - c) <= 1``) and rows."""
+    import warnings
+
+    y = cp.Variable(x.size)
+    cons = []
+    for c, P in leaves:
+        w, V = np.linalg.eigh(P)
+        L = (V * np.sqrt(np.maximum(w, 0.0))).T
+        cons.append(cp.norm(L @ (y - c)) <= 1.0)
+    if A is not None:
+        cons.append(A @ y <= b)
+    prob = cp.Problem(cp.Minimize(cp.norm(y - x)), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10,
+                   max_iter=400)
+    if prob.status in ("infeasible", "infeasible_inaccurate"):
+        return math.inf
+    assert prob.status in ("optimal", "optimal_inaccurate"), prob.status
+    return max(float(prob.value), 0.0)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_two_quadric_leaves_and_rows_agree_with_cvxpy(seed):
+    """A cylinder ∩ a ball (the safe-RL trust region) and an ellipsoid ∩ an ellipsoid, with
+    rows: one leaf at a time is tried with the other dropped (a relaxation: its bound stays
+    valid), and kept only when its answer satisfies both; else the cuts decide."""
+    rng = np.random.default_rng(7120 + seed)
+    for n in (2, 3, 5, 8):
+        c = rng.uniform(-1, 1, n)
+        Pc, Vc, _ = _spd(rng, n, 0.3, 1.0, singular=1)
+        P2 = _spd(rng, n, 0.3, 1.2)[0]
+        c2 = c + rng.normal(size=n) * 0.3
+        a = rng.normal(size=n)
+        a /= np.linalg.norm(a)
+        A, b = a[None], np.array([float(a @ c) + 0.2])
+        for leaves in (((c, Pc), (c + 0.2 * Vc[:, 0], np.eye(n) / 1.5 ** 2)),
+                       ((c, P2), (c2, _spd(rng, n, 0.4, 1.5)[0]))):
+            K = pr.Intersection(*[pr.Ellipsoid(cc, PP) for cc, PP in leaves],
+                                pr.Polytope(A, b))
+            for x in (c + 3.0 * rng.normal(size=n), c + 0.5 * rng.normal(size=n)):
+                r = pr.project(K, x)
+                d = _cvxpy_two(leaves, A, b, x)
+                if d == math.inf:
+                    assert r.status is pr.Status.EMPTY
+                    continue
+                assert r.status is pr.Status.OPTIMAL, r.message
+                assert r.distance == pytest.approx(d, rel=1e-6, abs=1e-8)
+                assert r.lower_bound <= d * (1 + 1e-7) + 1e-10
+                assert K.contains(r.x)

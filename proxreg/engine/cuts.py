@@ -1,10 +1,14 @@
 """Convex node problems: a piece's polyhedral rows plus its curved leaves through cuts.
 
 Curved leaves (ellipsoids, quadratic sets, cvxpy sets) enter as supporting half-spaces, kept in
-a pool per piece: each cut is valid for the leaf everywhere, so later nodes reuse them. A single
-quadratic leaf switches, after a few rounds, to the root of its multiplier (exact, superlinear).
-Leaves are reached only through their public protocol (:class:`proxreg.ConvexSet`):
-``quadratic_form``, ``interior_point``, ``cut``, ``projection``, ``residual``.
+a pool per piece: each cut is valid for the leaf everywhere, so later nodes reuse them. Before
+any cut, a piece whose curved leaves all have quadratic forms is tried one quadric at a time
+through its KKT structure (a secular equation in the leaf's multiplier on the subspace of the
+active rows, accepted only when proxreg's dual bound closes the gap); a single quadratic leaf
+whose cut loop goes on switches, after a few rounds, to the root of its multiplier (exact,
+superlinear). Leaves are reached only through their public protocol
+(:class:`proxreg.ConvexSet`): ``quadratic_form``, ``interior_point``, ``cut``, ``projection``,
+``residual`` (quadric leaves of proxreg's own also share their cached pencil frame).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ MAX_CUT_ROUNDS = 60
 SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multiplier root
 MAX_POOL = 200
 MAX_KKT_ROUNDS = 4  # active sets a single quadric leaf tries before its cut loop
+MAX_KKT_LEAVES = 2  # quadric leaves of a piece tried one at a time before its cut loop
 PULL_GAP = 0.25
 """A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
 objective is within ``PULL_GAP · rel_gap`` (relative) of the loop's bound (for a projection,
@@ -285,10 +290,22 @@ class ConvexSolver:
         formless = [leaf for leaf, form in zip(piece.curved, piece.curved_forms, strict=True)
                     if form is None]
         mu_kkt = None
-        if len(piece.curved) == 1 and piece.curved_forms[0] is not None:
-            out, best_bound, mu_kkt = self._single_quadric(piece, G0, h0, obj, certify, limit)
-            if out is not None:
-                return out
+        if piece.curved and all(form is not None for form in piece.curved_forms):
+            # one quadric leaf at a time (the others dropped: a relaxation, so its bound is
+            # valid), accepted only when its answer satisfies them all: the most violated
+            # leaves at the objective's own minimiser first
+            order = [0]
+            if len(piece.curved) > 1:
+                y0 = -(obj.Hinv @ obj.f)
+                viol = [float(lf.residual(y0.reshape(1, -1))[0]) for lf in piece.curved]
+                order = sorted(range(len(viol)), key=lambda i: -viol[i])[:MAX_KKT_LEAVES]
+            for i in order:
+                out, bb, mu = self._single_quadric(piece, G0, h0, obj, certify, limit, i)
+                best_bound = max(best_bound, bb)
+                if len(piece.curved) == 1:
+                    mu_kkt = mu
+                if out is not None:
+                    return out
         for rnd in range(MAX_CUT_ROUNDS):
             if rnd == SWITCH_ROUND and len(piece.curved) == 1 and piece.curved_forms[0] is not None:
                 # without the cut pool: a stale cut can pin y(μ) just outside the leaf
@@ -392,7 +409,7 @@ class ConvexSolver:
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
     def _single_quadric(self, piece, G, h, obj: Objective, certify: bool = True,
-                        limit: float = math.inf):
+                        limit: float = math.inf, i: int = 0):
         """One quadric leaf ``q(y) <= 0`` and linear rows, by the structure of their KKT system.
 
         With the active rows ``S`` known, the minimiser is that of one quadric on the affine
@@ -404,8 +421,10 @@ class ConvexSolver:
         (from stationarity), closes the gap to its value: weak duality, whatever the candidate.
         Returns ``(answer or None, best bound, last μ)``; ``None`` leaves the node to the cut
         loop (a rank-deficient or empty subspace, a failed QP, an active set seen before).
+        ``i``: the piece's curved leaf taken; any others are dropped from the subproblem (a
+        relaxation: the bound stays valid) and must hold at an accepted answer.
         """
-        form = piece.curved_forms[0]
+        form = piece.curved_forms[i]
         Q, q, c = form
         A, b = piece.A, piece.b
         m = G.shape[0]
@@ -416,7 +435,7 @@ class ConvexSolver:
         seen = set()
         value = obj.value
         pencil = None
-        leaf = piece.curved[0]
+        leaf = piece.curved[i]
         if obj is self.metric.objective and isinstance(leaf, QuadraticLeaf):
             pen = leaf._pencil(self.metric.user_metric)  # cached by the leaf, per metric
             pencil = None if pen is None else pen[:3]
