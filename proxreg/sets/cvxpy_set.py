@@ -19,6 +19,9 @@ def _solver_errors() -> tuple:
 __all__ = ["CvxpySet"]
 
 MAX_STORED_CUTS = 4096
+TIGHT_TRIES = 4
+"""Support solves at 1e-13 (or 1e-12) a leaf fails (ends "inaccurate") before it asks for them
+only as long as they succeed at least as often as they fail."""
 """Cuts a :class:`CvxpySet` keeps (the oldest half is dropped beyond)."""
 
 
@@ -41,7 +44,8 @@ class CvxpySet(ConvexSet):
     Projection: the conic program ``min ‖y - x‖² s.t. constraints``, solved by cvxpy. Inside the
     branch and bound the set enters through separating half-spaces ``(x - P(x))ᵀ(y - P(x)) <= 0``
     whose direction comes from such a projection and whose offset is the support function
-    ``max a·z`` over the set, solved separately (and padded by 1e-9 relative): bounds involving
+    ``max a·z`` over the set, solved separately (and padded by a hundred times the gap
+    tolerance the solver reached, 1e-11 to 1e-7 relative): bounds involving
     this leaf are certified up to the accuracy of the conic solver's optimal values, not to
     machine precision as for the other leaves. The
     complement of such a set cannot be represented exactly and raises
@@ -125,6 +129,7 @@ class CvxpySet(ConvexSet):
         self._cut_arrays = None
         self._interior = None  # (point, its signed value < 0), or False when none is known
         self._memo: dict = {}  # point bytes -> violation (the last few points asked)
+        self._tight = [[0, 0], [0, 0]]  # support solves at 1e-13 / 1e-12: reached it, did not
 
     def _param_state(self):
         return tuple(None if p.value is None else np.asarray(p.value).tobytes()
@@ -226,26 +231,42 @@ class CvxpySet(ConvexSet):
     def _support_value(self, a):
         """Return the support value and the padding that makes it an upper bound (or ``None``).
 
-        At the default Clarabel tolerances (1e-11) the value is padded by ``1e-9·(1 + |h|)``.
-        Where the solver ends "inaccurate" at those tolerances (an unbounded set such as a cone,
-        in a direction at the edge of its polar cone), the problem is solved again at 1e-9 and
-        padded by ``1e-7·(1 + |h|)``, a hundred times its gap tolerance.
+        The padding is a hundred times the gap tolerance the solver reached, relative
+        (``pad·(1 + |h|)``). Clarabel is asked first at 1e-13 and 1e-12 (padded by 1e-11 and
+        1e-10: a point within the default ``abs_gap`` of the set can then be certified), each
+        while this leaf's solves keep reaching it; then at the default 1e-11 (padded by 1e-9);
+        where it ends "inaccurate" there too (an unbounded set such as a cone, in a direction at
+        the edge of its polar cone), at 1e-9, padded by 1e-7.
         """
         self._direction.value = np.asarray(a, dtype=float)
-        tries = [(self.solver_options, 1e-9)]
+        tries = [(self.solver_options, 1e-9, None)]
         if self.solver == "CLARABEL" and self.solver_options.get("tol_gap_abs") == 1e-11:
-            tries.append((dict(self.solver_options, tol_feas=1e-9, tol_gap_abs=1e-9,
-                               tol_gap_rel=1e-9), 1e-7))
-        for options, pad in tries:
+            tight = []
+            for j, tol in enumerate((1e-13, 1e-12)):
+                ok, failed = self._tight[j]
+                if failed < TIGHT_TRIES or ok >= failed:
+                    tight.append((dict(self.solver_options, tol_feas=tol, tol_gap_abs=tol,
+                                       tol_gap_rel=tol), 100.0 * tol, j))
+            tries = [*tight, *tries, (dict(self.solver_options, tol_feas=1e-9, tol_gap_abs=1e-9,
+                                           tol_gap_rel=1e-9), 1e-7, None)]
+        for options, pad, j in tries:
             try:
                 with warnings.catch_warnings():  # an inaccurate status gives no cut
                     warnings.simplefilter("ignore", UserWarning)
                     self._support.solve(solver=self.solver, **options)
-            except _solver_errors():  # reported as "no cut"
+            except _solver_errors():  # reported as "no cut" (after a tight try: the next)
+                if j is not None:
+                    self._tight[j][1] += 1
+                    continue
                 return None
             if self._support.status == "optimal":
+                if j is not None:
+                    self._tight[j][0] += 1
                 h = float(self._support.value)
                 return h, pad * (1.0 + abs(h))
+            if j is not None:
+                self._tight[j][1] += 1
+                continue
             if self._support.status != "optimal_inaccurate":
                 return None  # unbounded or infeasible in this direction: no cut
         return None
@@ -256,7 +277,7 @@ class CvxpySet(ConvexSet):
         The direction comes from an (approximate) projection; the offset is the support
         function ``h(a)`` solved separately, so an inaccurate projection point cannot make the
         cut cut into the set: its validity rests only on the conic solver's optimal value
-        (relative accuracy about 1e-11 at the default tolerances, padded by ``1e-9·(1 + |h|)``).
+        (padded by a hundred times the gap tolerance it reached, see :meth:`_support_value`).
         Every cut computed is kept for :meth:`known_cut`.
         """
         y = np.asarray(y, dtype=float)
