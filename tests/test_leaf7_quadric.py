@@ -297,3 +297,24 @@ def test_two_quadric_leaves_and_rows_agree_with_cvxpy(seed):
                 assert r.distance == pytest.approx(d, rel=1e-6, abs=1e-8)
                 assert r.lower_bound <= d * (1 + 1e-7) + 1e-10
                 assert K.contains(r.x)
+
+
+@pytest.mark.parametrize("n", [3, 6, 10])
+def test_the_seeds_cylinder_and_a_ball_far_away_agree_with_cvxpy(n):
+    """The seed's convex part, cylinder ``θ₁²+…+θₙ₋₁² <= k`` ∩ a ball, for points 3–50 away:
+    both leaves active at the answer, which the joint dual's Newton steps find (they ended
+    UNKNOWN after 60 cut rounds in 10-D); every answer against cvxpy."""
+    rng = np.random.default_rng(7140 + n)
+    P = np.diag(np.r_[np.ones(n - 1), 0.0])
+    cen = np.r_[np.zeros(n - 1), 0.3]
+    K = pr.Intersection(pr.Ellipsoid(np.zeros(n), P), pr.Ball(cen, 1.2))
+    for far in (3.0, 10.0, 50.0, 50.0):
+        u = rng.normal(size=n)
+        u /= np.linalg.norm(u)
+        x = cen + far * u
+        r = pr.project(K, x)
+        d = _cvxpy_two(((np.zeros(n), P), (cen, np.eye(n) / 1.44)), None, None, x)
+        assert r.status is pr.Status.OPTIMAL, r.message
+        assert r.distance == pytest.approx(d, rel=1e-7, abs=1e-8)
+        assert r.lower_bound <= d * (1 + 1e-7) + 1e-10
+        assert K.contains(r.x)

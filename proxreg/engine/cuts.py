@@ -28,6 +28,7 @@ SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multi
 MAX_POOL = 200
 MAX_KKT_ROUNDS = 4  # active sets a single quadric leaf tries before its cut loop
 MAX_KKT_LEAVES = 2  # quadric leaves of a piece tried one at a time before its cut loop
+MAX_DUAL_LEAVES = 4  # at most this many quadric leaves (and no rows): Newton on their dual
 PULL_GAP = 0.25
 """A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
 objective is within ``PULL_GAP · rel_gap`` (relative) of the loop's bound (for a projection,
@@ -299,11 +300,19 @@ class ConvexSolver:
                 y0 = -(obj.Hinv @ obj.f)
                 viol = [float(lf.residual(y0.reshape(1, -1))[0]) for lf in piece.curved]
                 order = sorted(range(len(viol)), key=lambda i: -viol[i])[:MAX_KKT_LEAVES]
+            mus = []
             for i in order:
                 out, bb, mu = self._single_quadric(piece, G0, h0, obj, certify, limit, i)
                 best_bound = max(best_bound, bb)
+                mus.append(mu)
                 if len(piece.curved) == 1:
                     mu_kkt = mu
+                if out is not None:
+                    return out
+            if (1 < len(piece.curved) <= MAX_DUAL_LEAVES and G0.shape[0] == 0
+                    and piece.A.shape[0] == 0):
+                # several leaves active at once, no rows: Newton on their joint dual
+                out = self._quadrics_dual(piece, obj, best_bound)
                 if out is not None:
                     return out
         for rnd in range(MAX_CUT_ROUNDS):
@@ -408,6 +417,75 @@ class ConvexSolver:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
+    def _quadrics_dual(self, piece, obj: Objective, best_bound: float):
+        """Several quadric leaves and no rows: maximise their joint dual function by Newton.
+
+        ``g(μ) = min_y obj(y) + Σ μᵢqᵢ(y)`` is concave with gradient ``qᵢ(y(μ))`` and Hessian
+        ``-J M⁻¹ Jᵀ`` (``M = H + 2ΣμᵢQᵢ``, ``J`` the leaves' gradients at ``y(μ)``); projected
+        Newton steps on ``μ >= 0`` with a backtracking line search on ``g``. ``y(μ)`` is accepted
+        when it satisfies every leaf and proxreg's dual bound at that ``μ`` closes the gap (weak
+        duality, whatever ``μ``); else ``None`` (the cut loop decides). No QP.
+        """
+        forms = piece.curved_forms
+        k = len(forms)
+        Qs = np.array([f[0] for f in forms])
+        qs = np.array([f[1] for f in forms])
+        cs = np.array([f[2] for f in forms])
+        H, f = obj.H, obj.f
+
+        def at(mu):
+            M = H + 2.0 * np.tensordot(mu, Qs, axes=1)
+            try:
+                y = np.linalg.solve(M, -(f + mu @ qs))
+            except np.linalg.LinAlgError:
+                return None
+            Qy = Qs @ y
+            val = np.einsum("ki,i->k", Qy, y) + qs @ y + cs
+            g = obj.value(y) + float(mu @ val)
+            return M, y, val, 2.0 * Qy + qs, g
+
+        mu = np.ones(k)
+        cur = at(mu)
+        if cur is None:
+            return None
+        for _ in range(60):
+            M, y, val, J, g = cur
+            if self._core_ok(piece, y):
+                om = obj
+                for j in range(k):
+                    if mu[j] > 0:
+                        om = om.plus_quadratic(float(mu[j]), *forms[j])
+                z = np.zeros(0)
+                Z = np.zeros((0, y.size))
+                bnd = max(best_bound, dual_bound(om, Z, z, Z, z, z, z, y))
+                v = obj.value(y)
+                if v - bnd <= 1e-10 * max(abs(v), abs(bnd)):
+                    return Convex("ok", y, bnd, exact=True)
+            free = (mu > 0) | (val > 0)
+            if not free.any():
+                return None
+            Jf = J[free]
+            Hn = Jf @ np.linalg.solve(M, Jf.T)  # = -Hessian of g on the free multipliers
+            try:
+                step = np.linalg.solve(Hn, val[free])
+            except np.linalg.LinAlgError:
+                return None
+            d = np.zeros(k)
+            d[free] = step
+            t = 1.0
+            for _ in range(30):
+                nxt = at(np.maximum(mu + t * d, 0.0))
+                if nxt is not None and nxt[4] >= g - 1e-15 * abs(g):
+                    break
+                t *= 0.5
+            else:
+                return None
+            new_mu = np.maximum(mu + t * d, 0.0)
+            if np.array_equal(new_mu, mu):
+                return None
+            mu, cur = new_mu, nxt
+        return None
+
     def _single_quadric(self, piece, G, h, obj: Objective, certify: bool = True,
                         limit: float = math.inf, i: int = 0):
         """One quadric leaf ``q(y) <= 0`` and linear rows, by the structure of their KKT system.
@@ -443,7 +521,8 @@ class ConvexSolver:
             pencil = _pencil(Q, obj.H)
         if pencil is None:
             return None, best, mu
-        for _ in range(MAX_KKT_ROUNDS):
+        zero_first = bool(piece.reverse or piece.disjunctions)
+        for rnd in range(MAX_KKT_ROUNDS):
             E = np.vstack([G[act], A]) if A.shape[0] else G[act]
             e = np.concatenate([h[act], b]) if A.shape[0] else h[act]
             cand = _secular(obj.H, obj.f, form, E, e, pencil)
@@ -462,13 +541,17 @@ class ConvexSolver:
                 val = value(y)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
                     return Convex("ok", y, best, exact=True), best, mu
-            sol = self.oracle.solve(om.H, om.f, G, h, A, b)
+            # in a search (a piece with reverse constraints or unions of half-spaces, whose node
+            # rows often keep the leaf inactive) the first QP is the rows' own, without the
+            # leaf; else, and later, at the current μ
+            qo = obj if rnd == 0 and zero_first else om
+            sol = self.oracle.solve(qo.H, qo.f, G, h, A, b)
             if sol is not None and sol.status is QPStatus.INFEASIBLE:
                 # the rows alone (this QP has no leaf in it): as the cut loop would find it.
                 # A bound for obj + μq (μ >= 0) is one for obj over the node (q <= 0 there)
                 if not certify:
                     return Convex("unknown", None, -math.inf, exact=False), best, mu
-                verdict = self.oracle.certify_infeasible(om, G, h, A, b, sol, limit)
+                verdict = self.oracle.certify_infeasible(qo, G, h, A, b, sol, limit)
                 if verdict is None:
                     return Convex("infeasible", None, math.inf), best, mu
                 if isinstance(verdict, Convex):
@@ -477,8 +560,9 @@ class ConvexSolver:
                 sol = verdict  # another backend solved it
             if sol is None or sol.status is not QPStatus.OPTIMAL:
                 break
-            best = max(best, dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y))
-            if (mu == 0.0 and _qvalue(form, sol.y) <= 0 and self._core_ok(piece, sol.y)
+            best = max(best, dual_bound(qo, G, h, A, b, sol.lam, sol.nu, sol.y))
+            if (qo is obj and _qvalue(form, sol.y) <= 0
+                    and self._core_ok(piece, sol.y)
                     and (m == 0 or float(np.max(G @ sol.y - h)) <= tol_r)):
                 val = value(sol.y)  # the leaf is not active: the rows' own answer
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
