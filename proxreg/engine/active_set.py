@@ -56,6 +56,10 @@ axis-aligned boxes *and* balls (or minus more boxes than one programme takes) by
 bound over axis-aligned boxes (:func:`_run_mixed`) whose nodes are bounded by that programme and
 by the active-set search over the node's box minus the balls alone.
 
+A member whose search runs long is presolved once (:class:`_Presolve`): its disjuncts that miss
+the polyhedron of the half-space atoms above them are dropped, and a member whose root
+polyhedron is empty is not searched, each only with a certificate evaluated by proxreg.
+
 Only boundaries that come within the incumbent's distance of ``x`` and meet the box hull of
 ``P`` are ever looked at; a union at the root is split into its members, visited in the order of
 a vectorised lower bound and skipped once that bound reaches the incumbent. A backend failure
@@ -152,6 +156,7 @@ class _Shared:
         self.n = n
         self.open_lb = math.inf  # open nodes when a limit stopped the search
         self.yabs = None         # (incumbent, its exact uncentred point) of the box DP
+        self.pre_budget = None   # a node count after which a member is presolved
 
     def offer_exact(self, y, x, lb, member):
         """Record a node's nearest point ``y`` in the member, found with bound ``lb``.
@@ -426,6 +431,9 @@ class _Search:
         if self.budget is not None and st.nodes > self.budget:
             st.nodes -= 1
             raise _Budget
+        if sh.pre_budget is not None and st.nodes > sh.pre_budget:
+            st.nodes -= 1
+            raise _PreBudget
         if st.nodes > o.max_nodes:
             stop = Status.NODE_LIMIT
         elif sh.deadline is not None and time.perf_counter() > sh.deadline:
@@ -1719,6 +1727,11 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
         if _MIXED_ON:
             _run_mixed(pb, _boxdp_branching(pb, form), x, sh, member, backend, root_bound)
             return
+    _run_general(pb, x, sh, member, backend, root_bound)
+
+
+def _run_searches(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> None:
+    """Run the general searches of a member (:func:`_run_member`'s last resort)."""
     plane = _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX
     k = _violated_ors(pb, x)
     floor, pruned = sh.floor, sh.pruned
@@ -1741,6 +1754,420 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     except _Budget:  # a node it cannot resolve (a failing backend): the active-set search
         sh.floor, sh.pruned = floor, pruned  # covers the whole member, QP failures included
         _Search(pb, x, sh, member, backend).run(root_bound)
+
+
+# -- the feasibility presolve: empty disjuncts dropped, empty members proved so -------------------
+
+_PRE_BUDGET = 16    # nodes of a member's general search before its presolve runs
+_PRE_QPS = 600      # QPs of one presolve at most (the rest of the formula is taken as alive)
+_PRE_ATOMS = 4096   # members with more atoms (or more than _DISJ_NODES nodes) are not presolved
+_PRE_DEPTH = 64     # ... nor formulas deeper than this
+
+
+class _PreBudget(Exception):
+    """A member's general search hands it to the presolve (see :func:`_run_general`)."""
+
+
+def _farkas_holds(G, h, lam) -> bool:
+    r"""Whether ``lam >= 0`` proves ``{y : G y <= h}`` empty, evaluated with its rounding.
+
+    ``B`` is the box of the axis-aligned rows of ``G`` (every point of the polyhedron is in it).
+    For a point ``y`` of the polyhedron ``lamᵀ(G y - h) <= 0``; so ``min_{y ∈ B} (Gᵀlam)·y -
+    lamᵀh > 0`` (computed exactly over the box, coordinate by coordinate) proves it empty. The
+    margin covers the rounding of the products and sums (``(m + n)`` terms of relative error
+    ``ε``, with ``ε`` doubled, times the sum of their magnitudes).
+    """
+    lam = np.maximum(np.nan_to_num(np.asarray(lam, dtype=float), nan=0.0, posinf=0.0,
+                                   neginf=0.0), 0.0)
+    top = float(lam.max(initial=0.0))
+    if not top > 0.0:
+        return False
+    lam = lam / top
+    m, n = G.shape
+    lo, hi = _axis_box(G, h)
+    r = lam @ G
+    need_lo, need_hi = r > 0, r < 0
+    if np.any(need_lo & ~np.isfinite(lo)) or np.any(need_hi & ~np.isfinite(hi)):
+        return False
+    with np.errstate(invalid="ignore"):
+        t = np.where(need_lo, r * lo, np.where(need_hi, r * hi, 0.0))
+    val = float(t.sum()) - float(lam @ h)
+    M = np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0.0)),
+                   np.abs(np.where(np.isfinite(hi), hi, 0.0)))
+    mag = float(lam @ (np.abs(h) + np.abs(G) @ M))
+    return val > 4.0 * (m + n + 8) * 2.3e-16 * mag
+
+
+def _axis_box(G, h):
+    """Return the box ``[lo, hi]`` of the axis-aligned rows of ``G y <= h``."""
+    n = G.shape[1]
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    nz = np.count_nonzero(G, axis=1)
+    for k in np.flatnonzero(nz == 1):
+        i = int(np.flatnonzero(G[k])[0])
+        v = h[k] / G[k, i]
+        if G[k, i] > 0:
+            hi[i] = min(hi[i], v)
+        else:
+            lo[i] = max(lo[i], v)
+    return lo, hi
+
+
+class _Presolve:
+    r"""Which disjuncts of a member's formula are empty, proved by certificates proxreg checks.
+
+    Every node ``v`` of the formula is looked at within the polyhedron ``P(v)`` of the
+    half-space atoms of the intersections on its path from the root (and the bounding boxes of
+    their balls): a point of the member that satisfies ``v`` only matters there (outside
+    ``P(v)`` an intersection above ``v`` is false whatever ``v`` is), so a disjunct ``d`` with
+    ``P(d) ∩ d`` empty can be dropped from its union without changing the member, and a member
+    whose root intersection is empty is empty. An intersection's polyhedron also takes the atoms
+    of each of its unions left with one live member (every point of the intersection satisfies
+    that member), which can empty further disjuncts. Emptiness is proved by a Farkas vector
+    (:func:`_farkas_holds`), a ball's by the Lagrangian lower bound of the distance from its
+    centre to the polyhedron, and a removed ball's by the polyhedron's box inside it; every
+    certificate is evaluated by proxreg with the rows loosened by the search's tolerance (so no
+    point the search would accept is lost). A backend that fails or answers without a checkable
+    certificate leaves the disjunct alive. Everything is independent of the projected point.
+    """
+
+    def __init__(self, pb: Problem, opts, backend: str, stats):
+        from ..backends import get_backend
+
+        self.pb, self.opts, self.stats = pb, opts, stats
+        self.be = get_backend(backend)
+        n = pb.dim
+        self.n = n
+        ft = opts.feas_tol
+        self.Gall = pb.lsgn[:, None] * pb.A
+        self.hall = pb.lsgn * pb.b + ft + 4e-16 * np.abs(pb.b)
+        lo, hi = pb.hull
+        c = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                     np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0)))
+        self.x0 = c
+        self.ft = ft
+        self.qps = 0
+        self.dead: dict = {}   # OR node (local value index) -> its dead members
+        self.empty = False
+
+    # -- one polyhedron ----------------------------------------------------------------------
+    def _solve(self, H, f, G, h):
+        from ..backends import QPStatus
+
+        if self.qps >= _PRE_QPS:
+            return None
+        self.qps += 1
+        st = self.stats
+        t0 = time.perf_counter()
+        z = np.zeros((0, H.shape[0]))
+        sol = self.be.solve(H, f, G, h, z, np.zeros(0), **self.opts.backend_options)
+        st.qp_time += time.perf_counter() - t0
+        st.qp_solves += 1
+        if sol is None:
+            return None
+        return sol, QPStatus
+
+    def feasible(self, G, h, wit):
+        """Decide whether ``G y <= h`` has a point.
+
+        ``(True, point)``: a point within the rows' tolerance; ``(False, None)``: proved empty;
+        ``(None, wit)``: undecided (taken as alive).
+        """
+        if wit is not None and np.all(G @ wit <= h):
+            return True, wit
+        lo, hi = _axis_box(G, h)
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:  # two faces of the box apart: their rows are the certificate
+            j = int(bad[0])
+            ax = np.count_nonzero(G, axis=1) == 1
+            rows = np.flatnonzero(ax & (G[:, j] != 0))
+            lam = np.zeros(G.shape[0])
+            up = rows[G[rows, j] > 0]
+            dn = rows[G[rows, j] < 0]
+            if up.size and dn.size:
+                iu = up[np.argmin(h[up] / G[up, j])]
+                idn = dn[np.argmin(h[dn] / -G[dn, j])]
+                lam[iu], lam[idn] = 1.0 / G[iu, j], -1.0 / G[idn, j]
+                if _farkas_holds(G, h, lam):
+                    return False, None
+        n = self.n
+        out = self._solve(np.eye(n), -self.x0, G, h)
+        if out is None:
+            return None, wit
+        sol, QPStatus = out
+        if sol.status is QPStatus.OPTIMAL and sol.y is not None and np.all(np.isfinite(sol.y)):
+            y = np.asarray(sol.y, dtype=float)
+            if np.all(G @ y <= h + 1e-9 * (1.0 + np.abs(h))):
+                return True, y
+            return None, wit
+        if sol.status is not QPStatus.INFEASIBLE:
+            return None, wit
+        # a Farkas vector candidate: the regularised dual of the projection of x0
+        m = G.shape[0]
+        th = h - G @ self.x0
+        Hd = G @ G.T
+        Hd[np.diag_indices(m)] += 1e-9 * (1.0 + float(np.trace(Hd)) / m)
+        out = self._solve(Hd, th, -np.eye(m), np.zeros(m))
+        if out is None:
+            return None, wit
+        sol, QPStatus = out
+        if (sol.status is QPStatus.OPTIMAL and sol.y is not None
+                and _farkas_holds(G, h, sol.y)):
+            return False, None
+        return None, wit
+
+    def ball_misses(self, G, h, wit, c, r) -> bool:
+        """Whether the ball ``(c, r)`` (loosened) is proved to miss the polyhedron."""
+        rr = r + self.ft
+        if wit is not None:
+            d = wit - c
+            if float(d @ d) <= rr * rr:
+                return False
+        out = self._solve(np.eye(self.n), -c, G, h)
+        if out is None:
+            return False
+        sol, QPStatus = out
+        if sol.status is not QPStatus.OPTIMAL or sol.lam is None:
+            return False
+        lam = np.maximum(np.nan_to_num(np.asarray(sol.lam, dtype=float), nan=0.0, posinf=0.0,
+                                       neginf=0.0), 0.0)
+        # weak duality: dist(c, P)² >= 2 (lamᵀ(G c - h) - ½‖Gᵀlam‖²)
+        g = G.T @ lam
+        t1 = float(lam @ (G @ c - h))
+        gg = 0.5 * float(g @ g)
+        m, n = G.shape
+        err = 4.0 * (m + n + 8) * 2.3e-16 * (gg + float(lam @ (np.abs(G) @ np.abs(c)
+                                                                + np.abs(h))))
+        val = t1 - gg - err
+        return val > 0.0 and 2.0 * val > rr * rr * (1.0 + 1e-12)
+
+    def box_in_ball(self, G, h, c, r) -> bool:
+        """Whether the polyhedron's box lies inside the removed ball ``(c, r)`` (shrunk)."""
+        lo, hi = _axis_box(G, h)
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            return False
+        far = np.maximum(np.abs(c - lo), np.abs(hi - c))
+        return float(np.sqrt(far @ far)) * (1.0 + 1e-12) < r - self.ft
+
+    # -- the formula ---------------------------------------------------------------------------
+    def _rows(self, atoms):
+        """Return the rows of the hyperplane atoms and the balls' bounding boxes in ``atoms``."""
+        pb = self.pb
+        Gs, hs = [], []
+        lin = [a for a in atoms if a < pb.mh]
+        if lin:
+            Gs.append(self.Gall[lin])
+            hs.append(self.hall[lin])
+        for a in atoms:
+            if pb.mh <= a < pb.n_atoms and pb.ssgn[a - pb.mh] > 0:
+                s = a - pb.mh
+                c, r = pb.C[s], pb.R[s] + self.ft
+                Gs.append(np.vstack([np.eye(self.n), -np.eye(self.n)]))
+                hs.append(np.concatenate([c + r, r - c]))
+        return Gs, hs
+
+    def atom_dead(self, a, G, h, wit):
+        """Whether atom ``a`` is proved empty within the polyhedron ``G y <= h``."""
+        pb = self.pb
+        if a < pb.mh:
+            ok, _ = self.feasible(np.vstack([G, self.Gall[a:a + 1]]),
+                                  np.concatenate([h, self.hall[a:a + 1]]), wit)
+            return ok is False
+        s = a - pb.mh
+        if pb.ssgn[s] > 0:
+            Gs, hs = self._rows([a])
+            G2, h2 = np.vstack([G] + Gs), np.concatenate([h] + hs)
+            ok, w = self.feasible(G2, h2, wit)
+            return ok is False or (ok is True and self.ball_misses(G, h, w, pb.C[s], pb.R[s]))
+        return self.box_in_ball(G, h, pb.C[s], pb.R[s])
+
+    def and_dead(self, v, G, h, wit, depth=0) -> bool:
+        """Whether the intersection ``v`` is proved empty within ``G y <= h``.
+
+        The dead members of its unions are recorded on the way.
+        """
+        pb = self.pb
+        nl = pb.n_atoms
+        kids = pb.kids[v - nl]
+        atoms = [k for k in kids if k < nl]
+        subs = [k for k in kids if k >= nl]
+        Gs, hs = self._rows(atoms)
+        G2, h2 = np.vstack([G] + Gs), np.concatenate([h] + hs)
+        ok, wit = self.feasible(G2, h2, wit)
+        if ok is False:
+            return True
+        for a in atoms:  # balls: the exact ball against the polyhedron
+            if a >= pb.mh:
+                s = a - pb.mh
+                if pb.ssgn[s] > 0:
+                    if ok is True and self.ball_misses(G2, h2, wit, pb.C[s], pb.R[s]):
+                        return True
+                elif self.box_in_ball(G2, h2, pb.C[s], pb.R[s]):
+                    return True
+        if depth > _PRE_DEPTH:
+            return False
+        promoted: set = set()
+        for _ in range(4):
+            grown = False
+            for k in subs:
+                if pb.ops[k - nl] == 0:
+                    if self.and_dead(k, G2, h2, wit, depth + 1):
+                        return True
+                    continue
+                live = self.or_live(k, G2, h2, wit, depth + 1)
+                if not live:
+                    return True
+                if len(live) == 1 and k not in promoted:
+                    c = live[0]
+                    catoms = ([c] if c < nl else
+                              [a for a in pb.kids[c - nl] if a < nl] if pb.ops[c - nl] == 0
+                              else [])
+                    Gs, hs = self._rows(catoms)
+                    if Gs:
+                        promoted.add(k)
+                        G2, h2 = np.vstack([G2] + Gs), np.concatenate([h2] + hs)
+                        grown = True
+            if not grown:
+                return False
+            ok, wit = self.feasible(G2, h2, wit)
+            if ok is False:
+                return True
+        return False
+
+    def or_live(self, v, G, h, wit, depth) -> list:
+        """Return the members of the union ``v`` not proved empty within ``G y <= h``."""
+        pb = self.pb
+        nl = pb.n_atoms
+        dead = self.dead.setdefault(v, set())
+        live = []
+        for k in pb.kids[v - nl]:
+            if k in dead:
+                continue
+            if k < nl:
+                gone = self.atom_dead(k, G, h, wit)
+            elif pb.ops[k - nl] == 0:
+                gone = self.and_dead(k, G, h, wit, depth)
+            else:
+                gone = not self.or_live(k, G, h, wit, depth + 1)
+            if gone:
+                dead.add(k)
+            else:
+                live.append(k)
+        return live
+
+    def run(self) -> bool:
+        """Presolve the member; ``True`` when something was proved empty."""
+        pb = self.pb
+        nl = pb.n_atoms
+        z = np.zeros((0, self.n)), np.zeros(0)
+        r = pb.root
+        if r < nl:
+            self.empty = self.atom_dead(r, z[0], z[1], None)
+        elif pb.ops[r - nl] == 0:
+            self.empty = self.and_dead(r, z[0], z[1], None)
+        else:
+            self.empty = not self.or_live(r, z[0], z[1], None, 0)
+        return self.empty or any(self.dead.values())
+
+    def reduced(self):
+        """Return the member without its dead disjuncts, as a set tree."""
+        from ..sets.algebra import Complement, Intersection, Union
+        from ..sets.ball import Ball
+        from ..sets.halfspace import Halfspace
+
+        pb = self.pb
+        nl = pb.n_atoms
+
+        def atom(a):
+            if a < pb.mh:
+                hs = Halfspace(pb.A[a], float(pb.b[a]))
+                return hs if pb.lsgn[a] > 0 else Complement(hs)
+            s = a - pb.mh
+            bl = Ball(pb.C[s], float(pb.R[s]))
+            return bl if pb.ssgn[s] > 0 else Complement(bl)
+
+        def build(v):
+            if v < nl:
+                return atom(v)
+            j = v - nl
+            dead = self.dead.get(v, ())
+            kids = [build(k) for k in pb.kids[j] if k not in dead]
+            if len(kids) == 1:
+                return kids[0]
+            return Intersection(*kids) if pb.ops[j] == 0 else Union(*kids)
+
+        return build(pb.root)
+
+
+def _presolvable(pb: Problem) -> bool:
+    nl = pb.n_atoms
+    return (pb.root >= nl and pb.ops[pb.root - nl] == 0 and nl <= _PRE_ATOMS
+            and pb.n_nodes <= _DISJ_NODES and len(pb.levels) <= _PRE_DEPTH)
+
+
+def _presolved(pb: Problem, opts, backend: str, stats):
+    """Return ``"empty"``, the reduced member (a :class:`~.tree.Compiled`) or ``None``."""
+    from .tree import Compiled
+
+    ps = _Presolve(pb, opts, backend, stats)
+    if not ps.run():
+        return None
+    if ps.empty:
+        return "empty"
+    K = ps.reduced()
+    try:
+        return Compiled(K)
+    except Exception:  # noqa: BLE001 - never expected; the member is then searched as it is
+        return None
+
+
+def _run_general(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> None:
+    """Run the general searches of a member, after its feasibility presolve when they are long.
+
+    A member whose searches take more than ``_PRE_BUDGET`` nodes is presolved
+    (:class:`_Presolve`, once per set: the result is kept on the problem) and searched again
+    from scratch (the incumbent kept, the abandoned searches' ledger entries dropped): not at
+    all when it is proved empty, else without its empty disjuncts (a member that splits anew is
+    searched member by member, in the order of their bounds).
+    """
+    cache = pb.__dict__.setdefault("_search_cache", {})
+    key = ("presolve", sh.opts.feas_tol)
+    pre = cache.get(key, False)
+    if pre is False:
+        if not _presolvable(pb) or sh.pre_budget is not None:
+            pre = None
+        else:
+            floor, pruned = sh.floor, sh.pruned
+            sh.pre_budget = sh.stats.nodes + _PRE_BUDGET
+            try:
+                _run_searches(pb, x, sh, member, backend, root_bound)
+                return
+            except _PreBudget:
+                sh.floor, sh.pruned = floor, pruned
+            finally:
+                sh.pre_budget = None
+            pre = cache[key] = _presolved(pb, sh.opts, backend, sh.stats)
+    if pre is None:
+        _run_searches(pb, x, sh, member, backend, root_bound)
+        return
+    if isinstance(pre, str):  # proved empty: nothing of the member is searched
+        return
+    rp = pre.problem()
+    subs = [pre.problem(r) for r in rp.member_refs] if rp.is_or else [rp]
+    if rp.is_or:
+        V = rp.violations(x.reshape(1, -1))[:, 0]
+        allv = rp.evaluate(np.maximum(V, 0.0), all_nodes=True)
+        lbs = allv[np.asarray(rp.members, dtype=np.intp)]
+    else:
+        lbs = np.array([root_bound])
+    for i in np.argsort(lbs, kind="stable"):
+        sub = subs[i]
+        sub.__dict__.setdefault("_search_cache", {})[key] = None
+        lb = max(float(lbs[i]), root_bound)
+        if lb >= sh.cut():
+            sh.pruned = min(sh.pruned, lb)
+            continue
+        _run_member(sub, x, sh, member, backend, lb)
 
 
 # -- the plane: every active set of at most two boundaries, enumerated -------------------------
