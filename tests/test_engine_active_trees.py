@@ -152,12 +152,14 @@ def test_random_trees_in_6_to_8d_against_scip(seed, n):
     assert done >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="known limit: on 7-D members with removed balls and "
-                   "complements of boxes the active-set search finds SCIP's point early but "
-                   "its lower bound stalls below it within 5 000 nodes (the bound is checked "
-                   "honest first)")
 def test_tree_7d_with_removed_balls_is_certified():
+    # members with removed balls and complements of boxes: the search found SCIP's point early
+    # but its bound stalled (20 000 nodes, NODE_LIMIT); the feasibility presolve drops their
+    # empty disjuncts and the bound closes (1 900 nodes)
     K, x = load("active6_tree7d_removed_balls.json")  # drawn by the test above, seed (1, 7)
     r = pr.project(K, x, max_nodes=5000)
-    assert r.lower_bound <= 4.178425763182306 * (1 + 1e-6)  # SCIP's optimum: honest either way
-    assert r.status is pr.Status.OPTIMAL
+    ds = 4.178425763182306  # SCIP's optimum
+    assert r.lower_bound <= ds * (1 + 1e-6)
+    assert r.status is pr.Status.OPTIMAL, (r.status, r.nodes, r.lower_bound)
+    assert abs(r.distance - ds) <= 1e-6 * (1 + ds)
+    assert is_member(K, r.x[None], 1e-8)[0]
