@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import NotRepresentableError
-from .sets.algebra import Complement, Intersection, Union, flat_members
+from .sets.algebra import Complement, Union
 from .sets.base import ConvexSet, Set
 from .sets.reverse import ReverseConstraint
 
@@ -264,9 +264,10 @@ LAZY_PIECES = 64
 """Above this many pieces, complements of boxes and polytopes stay whole (lazy disjunctions)."""
 
 
-MAX_NESTING = 150
-"""The deepest alternation of unions and intersections the normal form is built for (its
-construction recurses once per alternation; nested operators of one kind are flattened)."""
+MAX_NESTING = 1000
+"""The deepest alternation of unions and intersections the normal form is built for. Its
+construction has no recursion; the limit bounds its size: a set that alternates ``d`` times
+(``K = (K - B) | C`` in a loop) has about ``d/2`` pieces of up to ``d`` leaves each."""
 
 
 def _alternations(s: Set) -> int:
@@ -298,27 +299,33 @@ def _count(s: Set) -> float:
 
 
 def _conjunctions(s: Set, path: str, lazy: bool = False):
-    """Return a list of ``(leaves, reverses, labels, disjunctions)`` whose union is ``s``."""
-    if isinstance(s, ConvexSet):
-        return [((s,), (), (path,), ())]
-    if isinstance(s, Complement):
-        kind, parts = s.parts
-        if kind == "reverse":
-            assert isinstance(parts, ReverseConstraint)
-            return [((), (parts,), ("~" + path,), ())]
-        if lazy and len(parts) > 1:
-            rows = [hs.linear_rows() for hs in parts]
-            G = np.vstack([r[0] for r in rows])
-            h = np.concatenate([r[1] for r in rows])
-            return [((), (), ("~" + path,), ((G, h),))]
-        return [((hs,), (), (f"~{path}.face[{i}]",), ()) for i, hs in enumerate(parts)]
-    if isinstance(s, Union):
-        out = []
-        for c, sub in flat_members(s):
-            out.extend(_conjunctions(c, path + sub, lazy))
-        return out
-    if isinstance(s, Intersection):
-        lists = [_conjunctions(c, path + sub, lazy) for c, sub in flat_members(s)]
+    """Return a list of ``(leaves, reverses, labels, disjunctions)`` whose union is ``s``.
+
+    Bottom-up over the tree with an explicit stack (:func:`~.sets.walk.fold`): a union is the
+    concatenation of its members' lists, an intersection their product (nested operators of one
+    kind give the same pieces in the same order as flattened ones), at any depth.
+    """
+    from .sets.walk import fold
+
+    def leaf(c, p):
+        if isinstance(c, ConvexSet):
+            return [((c,), (), (p,), ())]
+        if isinstance(c, Complement):
+            kind, parts = c.parts
+            if kind == "reverse":
+                assert isinstance(parts, ReverseConstraint)
+                return [((), (parts,), ("~" + p,), ())]
+            if lazy and len(parts) > 1:
+                rows = [hs.linear_rows() for hs in parts]
+                G = np.vstack([r[0] for r in rows])
+                h = np.concatenate([r[1] for r in rows])
+                return [((), (), ("~" + p,), ((G, h),))]
+            return [((hs,), (), (f"~{p}.face[{i}]",), ()) for i, hs in enumerate(parts)]
+        raise NotRepresentableError(f"cannot normalise a {type(c).__name__}")
+
+    def node(c, lists, p):
+        if isinstance(c, Union):
+            return [t for sub in lists for t in sub]
         count = int(np.prod([len(x) for x in lists], dtype=float))
         if count > MAX_PIECES:
             raise NotRepresentableError(
@@ -327,13 +334,14 @@ def _conjunctions(s: Set, path: str, lazy: bool = False):
             )
         out = []
         for combo in itertools.product(*lists):
-            leaves = tuple(itertools.chain.from_iterable(c[0] for c in combo))
-            rev = tuple(itertools.chain.from_iterable(c[1] for c in combo))
-            lab = tuple(itertools.chain.from_iterable(c[2] for c in combo))
-            dis = tuple(itertools.chain.from_iterable(c[3] for c in combo))
+            leaves = tuple(itertools.chain.from_iterable(t[0] for t in combo))
+            rev = tuple(itertools.chain.from_iterable(t[1] for t in combo))
+            lab = tuple(itertools.chain.from_iterable(t[2] for t in combo))
+            dis = tuple(itertools.chain.from_iterable(t[3] for t in combo))
             out.append((leaves, rev, lab, dis))
         return out
-    raise NotRepresentableError(f"cannot normalise a {type(s).__name__}")
+
+    return fold(s, leaf, node, paths=True, root=path)
 
 
 def normal_form(s: Set) -> tuple[Piece, ...]:

@@ -74,13 +74,9 @@ def test_carve_and_add_40_ellipses_is_answered():
     _check_carve_and_add(40)
 
 
-@pytest.mark.xfail(strict=True, raises=pr.NotRepresentableError,
-                   reason="known limit: 80 carved ellipses with a pad put back in each, built "
-                   "in a loop, alternate unions and intersections 160 deep, beyond the normal "
-                   "form's proxreg.normal_form.MAX_NESTING (150), so the general engine refuses "
-                   "it with NotRepresentableError; issue 7 asks that only a CvxpySet's "
-                   "complement be refused (40 are answered, tested above)")
 def test_carve_and_add_80_ellipses_is_answered():
+    # 160 alternations of unions and intersections: refused by the normal form's old nesting
+    # limit (150, NotRepresentableError); its construction is now iterative (limit 1 000)
     _check_carve_and_add(80)
 
 
