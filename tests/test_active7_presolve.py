@@ -271,3 +271,72 @@ def test_a_union_of_half_spaces_loses_its_dead_part():
     assert res.problem().n_atoms == pb.n_atoms - 1
     P = np.random.default_rng(76).uniform(-1.2, 1.2, (20000, n))
     assert np.array_equal(pb.violation(P) <= 0, res.problem().violation(P) <= 0)
+
+
+def test_a_proved_box_holds_every_point_of_the_polyhedron():
+    # a rotated box (the image of a box in a metric: no axis-aligned row), empty or not: every
+    # vertex an LP finds lies in the box; an unbounded polyhedron gets none
+    rng = np.random.default_rng(77)
+    for _ in range(30):
+        n = int(rng.integers(1, 6))
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        w = rng.uniform(0.1, 2.0, n)
+        c = rng.uniform(-3, 3, n)
+        G = np.vstack([Q.T, -Q.T])  # the box |Qᵀ(y - c)| <= w, rotated
+        h = np.concatenate([Q.T @ c + w, -(Q.T @ c) + w])
+        if rng.uniform() < 0.3:  # a cut that empties it
+            g = rng.normal(size=n)
+            g /= np.linalg.norm(g)
+            G = np.vstack([G, g])
+            h = np.concatenate([h, [float(g @ c) - float(np.abs(Q @ w).sum()) - 1.0]])
+        box = AS._certified_box(G, h, presolver(n)._point)
+        assert box is not None
+        lo, hi, sens = box
+        assert sens >= 0
+        for _ in range(6):
+            c = rng.normal(size=n)
+            res = linprog(c, A_ub=G, b_ub=h, bounds=[(None, None)] * n, method="highs")
+            if res.status == 0:
+                assert np.all(res.x >= lo - 1e-9) and np.all(res.x <= hi + 1e-9)
+    assert AS._certified_box(np.array([[1.0, 0.0]]), np.array([1.0]), presolver(2)._point) is None
+
+
+def test_the_metric_soak_tree_is_certified_through_a_proved_box():
+    # 6-D tree of boxes and half-spaces in a random metric: 2 156 nodes before (a member's
+    # polyhedron is empty, and in the metric no row is axis-aligned, so no box held it)
+    d = json.loads((DATA / "active7_soak66_43_metric.json").read_text())
+    K, x, W = pr.from_dict(d["set"]), np.array(d["x"]), np.array(d["metric"])
+    _, ds, st = scip_project(K, x, metric=W, time_limit=60)
+    assert st == "optimal"
+    r = pr.project(K, x, metric=W)
+    assert r.status is pr.Status.OPTIMAL
+    assert abs(r.distance - ds) <= 1e-6 * (1 + ds), (r.distance, ds)
+    assert r.nodes <= 500, r.nodes
+    assert is_member(K, r.x[None], 1e-8)[0]
+
+
+@pytest.mark.parametrize("metric", [False, True])
+def test_a_node_with_an_empty_relaxation_is_closed_by_a_certificate(metric):
+    # two half-spaces 0.1 apart inside a box, minus four boxes: the root's relaxation is empty;
+    # a checked Farkas vector closes it at once (its subtree was searched without the QP
+    # before: 17 nodes, and NODE_LIMIT at 20 000 in a metric, where no row is axis-aligned and
+    # the proved box holds the member)
+    rng = np.random.default_rng(78)
+    n = 6
+    a = rng.normal(size=n)
+    parts = [pr.Box(-3 * np.ones(n), 3 * np.ones(n)), pr.Halfspace(a, 0.2),
+             pr.Halfspace(-a, -0.2 - 0.1 * float(np.linalg.norm(a)))]
+    for _ in range(4):
+        c = rng.uniform(-1.5, 1.5, n)
+        parts.append(pr.Complement(pr.Box(c - 0.8, c + 0.8)))
+    K = pr.Intersection(*parts)
+    W = None
+    if metric:
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        W = Q @ np.diag(rng.uniform(0.5, 5.0, n)) @ Q.T
+    x = rng.uniform(-2, 2, n)
+    _, d, st = scip_project(K, x, metric=W, time_limit=30)
+    assert st == "infeasible"
+    r = pr.project(K, x, metric=W)
+    assert r.status is pr.Status.EMPTY, (r.status, r.nodes)
+    assert r.nodes <= 4 and r.unknown_nodes == 0, (r.nodes, r.unknown_nodes)

@@ -95,6 +95,7 @@ _POOL = 200      # tangent half-spaces of mandatory balls kept (the most recent)
 _PLAIN_BUDGET = 16  # nodes of the active-set search on a polyhedral formula before switching
 _MIXED_ON = True  # boxes minus axis-aligned boxes and balls: branching on the boxes (_run_mixed)
 _PLANE_ON = True  # 2-D members of those: their candidate points enumerated (_run_plane)
+_EMPTY = "empty"  # a relaxation proved empty by a checked certificate
 
 
 class Stats:
@@ -501,6 +502,9 @@ class _Search:
         if np.all(Gd @ node.y - hd <= 1e-9 * (1.0 + np.abs(hd))):
             return
         out = self._qp(node, dr)
+        if out is _EMPTY:  # no point of the node is nearer than the incumbent
+            node.bound = max(node.bound, self.sh.U)
+            return
         if out is None:  # the relaxation without the rows stays (valid, weaker)
             return
         y, lb, delta = out
@@ -538,6 +542,10 @@ class _Search:
                     sh.stats.closed_forms += 1
                     return
         out = self._qp(node)
+        if out is _EMPTY:  # L ∩ P is empty (a checked certificate): nothing in the subtree
+            node.bound = math.inf
+            node.y = None
+            return
         if out is None:  # failure: search the subtree without the QP
             node.pure = True
             node.y = None
@@ -585,6 +593,9 @@ class _Search:
                                               **sh.opts.backend_options)
         sh.stats.qp_time += time.perf_counter() - t0
         sh.stats.qp_solves += 1
+        if sol is not None and sol.status is QPStatus.INFEASIBLE and self._proved_empty(
+                G, hc + tolr, Aeq, beq, self.tol[S] if S else np.zeros(0)):
+            return _EMPTY
         if (sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None
                 or sol.lam is None or not np.all(np.isfinite(sol.y))):
             return None
@@ -607,6 +618,36 @@ class _Search:
             return None
         delta = math.sqrt(max(float(y @ y) - 2.0 * val, 0.0))
         return y, lb, delta
+
+    def _proved_empty(self, G, h, Aeq, beq, teq) -> bool:
+        """Whether ``G y <= h, |Aeq y - beq| <= teq`` is proved empty by a checked Farkas vector.
+
+        The rows are already loosened by the atoms' tolerances, so no point the search would
+        accept is in them. The box of :func:`_farkas_holds` is the rows' own axis box, within
+        the member's proved box when its presolve made one (moved to the centred coordinates,
+        widened by that rounding).
+        """
+        from ..backends import get_backend
+
+        Gf = np.vstack([G, Aeq, -Aeq]) if Aeq.shape[0] else G
+        hf = np.concatenate([h, beq + teq, teq - beq]) if Aeq.shape[0] else h
+        if Gf.shape[0] == 0:
+            return False
+        lam = self._farkas(Gf, hf, get_backend(self.backend))
+        if lam is None:
+            return False
+        if _farkas_holds(Gf, hf, lam):  # the rows' own box suffices
+            return True
+        be = get_backend(self.backend)
+        box = _member_box(self.pb, self.sh.opts, be, self.sh.stats)
+        if box is not None:  # proved with the rows loosened by ft + 4e-16|b|; these are more
+            x, pb = self.x, self.pb
+            ml = pb.mand_lin
+            t0 = self.sh.opts.feas_tol + 4e-16 * np.abs(pb.b[ml])
+            grow = box[2] * max(float((self.tol[ml] - t0).max(initial=0.0)), 0.0)
+            pad = grow + 1e-14 * (1.0 + np.abs(box[0]) + np.abs(box[1]) + np.abs(x))
+            box = (box[0] - x - pad, box[1] - x + pad)
+        return _farkas_holds(Gf, hf, lam, box)
 
     # -- the convex relaxation of a sphere node ----------------------------------------------------
     def _sphere_rows(self, node: _Node):
@@ -1762,16 +1803,18 @@ _PRE_BUDGET = 16    # nodes of a member's general search before its presolve run
 _PRE_QPS = 600      # QPs of one presolve at most (the rest of the formula is taken as alive)
 _PRE_ATOMS = 4096   # members with more atoms (or more than _DISJ_NODES nodes) are not presolved
 _PRE_DEPTH = 64     # ... nor formulas deeper than this
+_PRE_LP_DIM = 30    # members without an axis box get one proved (2n QPs) up to this dimension
 
 
 class _PreBudget(Exception):
     """A member's general search hands it to the presolve (see :func:`_run_general`)."""
 
 
-def _farkas_holds(G, h, lam) -> bool:
+def _farkas_holds(G, h, lam, box=None) -> bool:
     r"""Whether ``lam >= 0`` proves ``{y : G y <= h}`` empty, evaluated with its rounding.
 
-    ``B`` is the box of the axis-aligned rows of ``G`` (every point of the polyhedron is in it).
+    ``B`` is the box of the axis-aligned rows of ``G`` (every point of the polyhedron is in it),
+    intersected with ``box`` when given (a box known to hold every point of the polyhedron).
     For a point ``y`` of the polyhedron ``lamᵀ(G y - h) <= 0``; so ``min_{y ∈ B} (Gᵀlam)·y -
     lamᵀh > 0`` (computed exactly over the box, coordinate by coordinate) proves it empty. The
     margin covers the rounding of the products and sums (``(m + n)`` terms of relative error
@@ -1784,7 +1827,7 @@ def _farkas_holds(G, h, lam) -> bool:
         return False
     lam = lam / top
     m, n = G.shape
-    lo, hi = _axis_box(G, h)
+    lo, hi = _axis_box(G, h, box)
     r = lam @ G
     need_lo, need_hi = r > 0, r < 0
     if np.any(need_lo & ~np.isfinite(lo)) or np.any(need_hi & ~np.isfinite(hi)):
@@ -1798,10 +1841,13 @@ def _farkas_holds(G, h, lam) -> bool:
     return val > 4.0 * (m + n + 8) * 2.3e-16 * mag
 
 
-def _axis_box(G, h):
-    """Return the box ``[lo, hi]`` of the axis-aligned rows of ``G y <= h``."""
+def _axis_box(G, h, box=None):
+    """Return the box ``[lo, hi]`` of the axis-aligned rows of ``G y <= h`` (within ``box``)."""
     n = G.shape[1]
-    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    if box is None:
+        lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    else:
+        lo, hi = box[0].copy(), box[1].copy()
     nz = np.count_nonzero(G, axis=1)
     for k in np.flatnonzero(nz == 1):
         i = int(np.flatnonzero(G[k])[0])
@@ -1811,6 +1857,86 @@ def _axis_box(G, h):
         else:
             lo[i] = max(lo[i], v)
     return lo, hi
+
+
+def _certified_box(G, h, solve):
+    """Return ``(lo, hi, sens)``: a box holding every point of ``G y <= h`` (``None``: none).
+
+    For each bound ``s·y_i`` multipliers ``μ >= 0`` with ``Gᵀμ ≈ s e_i`` (a non-negative least
+    squares problem, ``solve(H, f, G, h)`` a QP backend; they exist whatever ``h`` when the
+    polyhedron's recession cone is ``{0}``, also when it is empty) give ``s·y_i = μᵀG y - εᵀy
+    <= μᵀh + ‖ε‖₁ M`` with ``ε = Gᵀμ - s e_i`` (computed here, the rounding added) and
+    ``M = max |y|_∞`` over the polyhedron; the largest of these ``2n`` bounds gives
+    ``M <= max β / (1 - max ‖ε‖₁)``, which closes them. Only the multipliers come from the
+    solver. ``sens`` bounds how far the box grows when every ``h`` is raised by one.
+    """
+    m, n = G.shape
+    eps = 4.0 * (m + n + 8) * 2.3e-16
+    beta = np.empty((2, n))
+    err = np.empty((2, n))
+    musum = np.empty((2, n))
+    aG = np.abs(G).sum(axis=1)
+    ah = np.abs(h)
+    H = G @ G.T
+    H[np.diag_indices(m)] += 1e-12 * (1.0 + float(np.trace(H)) / m)
+    nI, z = -np.eye(m), np.zeros(m)
+    for k, sgn in enumerate((1.0, -1.0)):
+        for i in range(n):
+            mu = solve(H, -sgn * G[:, i], nI, z)
+            if mu is None:
+                return None
+            mu = np.maximum(np.nan_to_num(mu, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+            resid = G.T @ mu
+            resid[i] -= sgn
+            musum[k, i] = float(mu.sum())
+            beta[k, i] = float(mu @ h) + eps * float(mu @ ah)
+            err[k, i] = float(np.abs(resid).sum()) + eps * (float(mu @ aG) + 1.0)
+    emax = float(err.max())
+    if not emax < 0.5:
+        return None
+    M = max(float(beta.max()), 0.0) / (1.0 - emax)
+    bound = beta + err * M
+    hi, lo = bound[0], -bound[1]
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return None
+    # raising every h by t moves each bound by at most sens·t (β by Σμ·t, M by max Σμ·t/(1 - emax))
+    return lo, hi, 2.0 * float(musum.max()) / (1.0 - emax)
+
+
+def _qp_point(be, opts, stats, H, f, G, h):
+    """Return the minimiser of ``½yᵀHy + fᵀy, G y <= h`` by the backend (``None``: not optimal)."""
+    from ..backends import QPStatus
+
+    t0 = time.perf_counter()
+    sol = be.solve(H, f, G, h, np.zeros((0, H.shape[0])), np.zeros(0), **opts.backend_options)
+    stats.qp_time += time.perf_counter() - t0
+    stats.qp_solves += 1
+    if sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None:
+        return None
+    return np.asarray(sol.y, dtype=float)
+
+
+def _member_box(pb: Problem, opts, be, stats):
+    """Return the proved box of a member without a bounded axis box (cached).
+
+    From the member's mandatory half-spaces loosened by ``feas_tol + 4e-16|b|``; ``None`` when
+    the axis rows bound it already, in more than ``_PRE_LP_DIM`` dimensions, or unproved.
+    """
+    cache = pb.__dict__.setdefault("_search_cache", {})
+    key = ("box0", opts.feas_tol)
+    if key in cache:
+        return cache[key]
+    box = None
+    ml = pb.mand_lin
+    if ml.size and pb.dim <= _PRE_LP_DIM:
+        G0 = pb.lsgn[ml, None] * pb.A[ml]
+        h0 = pb.lsgn[ml] * pb.b[ml] + opts.feas_tol + 4e-16 * np.abs(pb.b[ml])
+        lo0, hi0 = _axis_box(G0, h0)
+        if not (np.all(np.isfinite(lo0)) and np.all(np.isfinite(hi0))):
+            box = _certified_box(G0, h0, lambda H, f, G, h: _qp_point(be, opts, stats, H, f,
+                                                                         G, h))
+    cache[key] = box
+    return box
 
 
 class _Presolve:
@@ -1842,11 +1968,12 @@ class _Presolve:
         self.Gall = pb.lsgn[:, None] * pb.A
         self.hall = pb.lsgn * pb.b + ft + 4e-16 * np.abs(pb.b)
         lo, hi = pb.hull
-        c = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
-                     np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0)))
-        self.x0 = c
+        flo, fhi = np.isfinite(lo), np.isfinite(hi)
+        lo0, hi0 = np.where(flo, lo, 0.0), np.where(fhi, hi, 0.0)
+        self.x0 = np.where(flo & fhi, 0.5 * (lo0 + hi0), lo0 + hi0)  # a point of the hull
         self.ft = ft
         self.qps = 0
+        self.box0 = _member_box(pb, opts, self.be, stats)  # None: the axis rows' box only
         self.dead: dict = {}   # OR node (local value index) -> its dead members
         self.empty = False
 
@@ -1867,6 +1994,10 @@ class _Presolve:
             return None
         return sol, QPStatus
 
+    def _point(self, H, f, G, h):
+        """Return the minimiser of a QP by the backend (``None``: not optimal)."""
+        return _qp_point(self.be, self.opts, self.stats, H, f, G, h)
+
     def feasible(self, G, h, wit):
         """Decide whether ``G y <= h`` has a point.
 
@@ -1875,7 +2006,7 @@ class _Presolve:
         """
         if wit is not None and np.all(G @ wit <= h):
             return True, wit
-        lo, hi = _axis_box(G, h)
+        lo, hi = _axis_box(G, h, self.box0)
         bad = np.flatnonzero(lo > hi)
         if bad.size:  # two faces of the box apart: their rows are the certificate
             j = int(bad[0])
@@ -1888,7 +2019,7 @@ class _Presolve:
                 iu = up[np.argmin(h[up] / G[up, j])]
                 idn = dn[np.argmin(h[dn] / -G[dn, j])]
                 lam[iu], lam[idn] = 1.0 / G[iu, j], -1.0 / G[idn, j]
-                if _farkas_holds(G, h, lam):
+                if _farkas_holds(G, h, lam, self.box0):
                     return False, None
         n = self.n
         out = self._solve(np.eye(n), -self.x0, G, h)
@@ -1912,7 +2043,7 @@ class _Presolve:
             return None, wit
         sol, QPStatus = out
         if (sol.status is QPStatus.OPTIMAL and sol.y is not None
-                and _farkas_holds(G, h, sol.y)):
+                and _farkas_holds(G, h, sol.y, self.box0)):
             return False, None
         return None, wit
 
@@ -1943,7 +2074,7 @@ class _Presolve:
 
     def box_in_ball(self, G, h, c, r) -> bool:
         """Whether the polyhedron's box lies inside the removed ball ``(c, r)`` (shrunk)."""
-        lo, hi = _axis_box(G, h)
+        lo, hi = _axis_box(G, h, self.box0)
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             return False
         far = np.maximum(np.abs(c - lo), np.abs(hi - c))
