@@ -2231,9 +2231,14 @@ class _Presolve:
 
 
 def _presolvable(pb: Problem) -> bool:
+    """Whether a member gets the presolve: an intersection with a union below it.
+
+    (A member of atoms alone has no disjunct to drop; its empty relaxation is closed by the
+    search's own certificate.)
+    """
     nl = pb.n_atoms
     return (pb.root >= nl and pb.ops[pb.root - nl] == 0 and nl <= _PRE_ATOMS
-            and pb.n_nodes <= _DISJ_NODES and len(pb.levels) <= _PRE_DEPTH)
+            and 2 <= pb.n_nodes <= _DISJ_NODES and len(pb.levels) <= _PRE_DEPTH)
 
 
 def _presolved(pb: Problem, opts, backend: str, stats):
