@@ -158,6 +158,7 @@ class _Shared:
         self.open_lb = math.inf  # open nodes when a limit stopped the search
         self.yabs = None         # (incumbent, its exact uncentred point) of the box DP
         self.pre_budget = None   # a node count after which a member is presolved
+        self.pre_hook = None     # ... by this (True: the member changed, search it again)
 
     def offer_exact(self, y, x, lb, member):
         """Record a node's nearest point ``y`` in the member, found with bound ``lb``.
@@ -433,8 +434,10 @@ class _Search:
             st.nodes -= 1
             raise _Budget
         if sh.pre_budget is not None and st.nodes > sh.pre_budget:
-            st.nodes -= 1
-            raise _PreBudget
+            sh.pre_budget = None
+            if sh.pre_hook():  # the presolve changed the member: search it again
+                st.nodes -= 1
+                raise _PreBudget
         if st.nodes > o.max_nodes:
             stop = Status.NODE_LIMIT
         elif sh.deadline is not None and time.perf_counter() > sh.deadline:
@@ -2261,28 +2264,34 @@ def _run_general(pb, x, sh: _Shared, member: int, backend: str, root_bound: floa
     """Run the general searches of a member, after its feasibility presolve when they are long.
 
     A member whose searches take more than ``_PRE_BUDGET`` nodes is presolved
-    (:class:`_Presolve`, once per set: the result is kept on the problem) and searched again
-    from scratch (the incumbent kept, the abandoned searches' ledger entries dropped): not at
-    all when it is proved empty, else without its empty disjuncts (a member that splits anew is
-    searched member by member, in the order of their bounds).
+    (:class:`_Presolve`, once per set: the result is kept on the problem) while its search
+    waits; when the presolve changes nothing the search goes on, else the member is searched
+    again from scratch (the incumbent kept, the abandoned searches' ledger entries dropped):
+    not at all when it is proved empty, else without its empty disjuncts (a member that splits
+    anew is searched member by member, in the order of their bounds).
     """
     cache = pb.__dict__.setdefault("_search_cache", {})
     key = ("presolve", sh.opts.feas_tol)
     pre = cache.get(key, False)
     if pre is False:
-        if not _presolvable(pb) or sh.pre_budget is not None:
+        if not _presolvable(pb) or sh.pre_budget is not None or sh.pre_hook is not None:
             pre = None
         else:
+            def hook():
+                cache[key] = _presolved(pb, sh.opts, backend, sh.stats)
+                return cache[key] is not None
+
             floor, pruned = sh.floor, sh.pruned
             sh.pre_budget = sh.stats.nodes + _PRE_BUDGET
+            sh.pre_hook = hook
             try:
                 _run_searches(pb, x, sh, member, backend, root_bound)
                 return
             except _PreBudget:
                 sh.floor, sh.pruned = floor, pruned
             finally:
-                sh.pre_budget = None
-            pre = cache[key] = _presolved(pb, sh.opts, backend, sh.stats)
+                sh.pre_budget = sh.pre_hook = None
+            pre = cache[key]
     if pre is None:
         _run_searches(pb, x, sh, member, backend, root_bound)
         return
