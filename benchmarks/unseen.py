@@ -1787,6 +1787,24 @@ def k_self_and_whole(rng, n):
             ("far point (1e8)", A, 1e8 * _unit(rng, n), None)]
 
 
+def k_two_quadrics(rng, n):
+    """A trust region or ellipsoid intersected with one more curved convex constraint (a
+    rotated ellipsoid, the seed's cylinder, a paraboloid bowl): convex sets; the point near, 10
+    and 50 away (a long policy-gradient step)."""
+    c1 = rng.normal(size=n) * 0.3
+    c2 = c1 + rng.normal(size=n) * 0.3
+    E1 = pr.Ellipsoid(c1, rotated_spd(rng, n, 0.6, 1.4))
+    E2 = pr.Ellipsoid(c2, rotated_spd(rng, n, 0.6, 1.4))
+    cyl = pr.Ellipsoid(np.zeros(n), np.diag(np.r_[np.ones(n - 1), 0.0]))
+    bowl = pr.Quadratic(np.diag(np.r_[np.ones(n - 1), 0.0]), -np.eye(n)[-1], 0.0)
+    out = []
+    for tag, K in (("ellipsoid ∩ ellipsoid", E1 & E2), ("cylinder ∩ ball", cyl & pr.Ball(
+            c2, 1.2)), ("ball ∩ paraboloid", pr.Ball(c2 + np.eye(n)[-1], 1.0) & bowl)):
+        for far in (2.0, 10.0, 50.0):
+            out.append((f"{tag}, {far:g} away", K, c1 + far * _unit(rng, n), _quad_twin(K)))
+    return out
+
+
 _NEW7 = {
     "safe-RL cylinder ∩ trust region − unsafe": (k_rl_cylinder_trust, (10,), (10, 20, 50)),
     "(A − B) ∩ (C − D)": (k_diff_cap_diff, (2, 3), (2, 3, 5, 8)),
@@ -1807,6 +1825,7 @@ _NEW7 = {
     "convex-hull obstacles": (k_hull_obstacles, (2, 3), (2, 3, 4)),
     "badly scaled rows": (k_badly_scaled_rows, (2, 3), (2, 3, 5, 10)),
     "K − K; B ∪ ~B; shared faces": (k_self_and_whole, (2, 3), (2, 3, 5, 8)),
+    "two curved convex leaves (far steps)": (k_two_quadrics, (3, 10), (3, 6, 10, 20)),
 }
 _VARIANT7_QUICK = set(_NEW7)
 

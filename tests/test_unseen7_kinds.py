@@ -9,7 +9,8 @@ itself), a set read from hand-written JSON text, crossing elliptic cylinders, a 
 shells, a checkerboard of touching boxes, a slab 2e-3 thick with holes, points on a leaf's axis
 or centre, a tube of balls, diagonal and dense weighted metrics, unions of boxes with holes,
 nested differences 6–10 deep, convex-hull obstacles of point clouds, rows scaled by 1e-6 … 1e6,
-a tree minus itself, the whole space as ``B ∪ ~B`` minus a hole, boxes sharing a face;
+a tree minus itself, the whole space as ``B ∪ ~B`` minus a hole, boxes sharing a face, two curved
+convex leaves intersected (3-D here: 10-D points 50 away are open, see the defects file);
 and copies ×1e-3 / ×1e3 / +1e3. Each answer is certified, its point is in the set by the
 independent membership test of ``tests/oracle.py``, its distance is no larger than a sampled
 member's, a moved copy's distance is the scale times the original's, and SCIP agrees on the
@@ -36,7 +37,7 @@ def test_new7_kinds_build_and_are_reproducible():
     a = unseen.make_cases(5, True, set(unseen._NEW7_KINDS))
     b = unseen.make_cases(5, True, set(unseen._NEW7_KINDS))
     base = {c["kind"] for c in a if "base" not in c}
-    assert base == set(unseen._NEW7_KINDS) and len(base) >= 18
+    assert base == set(unseen._NEW7_KINDS) and len(base) >= 20
     assert any("×1e-3" in c["kind"] for c in a) and any("+1e3" in c["kind"] for c in a)
     for p, q in zip(a, b, strict=True):
         assert p["kind"] == q["kind"] and np.array_equal(p["x"], q["x"])
