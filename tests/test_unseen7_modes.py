@@ -22,7 +22,11 @@ import proxreg as pr  # noqa: E402
 pytest.importorskip("cvxpy")
 
 
-@pytest.mark.parametrize("n", [2])  # (3-D: a lone 3-norm ball ends UNKNOWN at a 1e-7 gap, open)
+@pytest.mark.parametrize("n", [2, pytest.param(3, marks=pytest.mark.xfail(
+    strict=True, reason="known limit: a lone CvxpySet 3-norm ball (a power cone, which cvxpy "
+    "writes as second-order cones) ends UNKNOWN at a relative gap above 1e-7: Clarabel reports "
+    "its support problems inaccurate at 1e-11, and the cut's padding follows the tolerance "
+    "reached; a certified dual of the support problem would close it"))])
 def test_cvxpy_cone_pieces_and_their_union_match_cvxpy(n):
     rng = np.random.default_rng([11, n])
     pieces = unseen._cone_pieces(rng, n)
