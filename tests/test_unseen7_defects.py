@@ -5,7 +5,8 @@ to the general engine: 56 fifth-sweep cases took 75 → 133 nodes and 0 → 766 
 time). They are now answered on the relaxation without that hole (the active-set engine or the
 closed forms), with the same distance as without the hole. The set read from hand-written JSON
 text (a box minus a ball, a slot, a triangle and one ellipse at distance ~2) likewise: 12 nodes /
-77 QPs in 2-D, 20 / 134 in 3-D, before.
+77 QPs in 2-D, 20 / 134 in 3-D, before. Two curved convex leaves intersected, with the point far
+away, ended UNKNOWN at the cut loop's 60 QPs.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import unseen  # noqa: E402
+from unseen_checks import certify_subset  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
@@ -50,3 +52,16 @@ def test_the_hand_written_json_set_needs_no_qp(n):
     row = unseen.run_case(c, 0, False, 0, None)
     assert row["certified"] and not set(row["flags"]) - {"SLOW"}
     assert row["brute_dist"] >= r.distance - 1e-9
+
+
+def test_two_curved_convex_leaves_with_far_points_are_certified():
+    """Ellipsoid ∩ ellipsoid, the seed's cylinder ∩ a ball and a ball ∩ a paraboloid in 10-D,
+    the point 2, 10 and 50 away (and ×1e-3 / ×1e3 / +1e3): every 50-away case ended UNKNOWN after
+    60 QPs of the cut loop (a ball ∩ paraboloid without a point), and 639 of 2 000 far points of
+    the 10-D cylinder ∩ trust region set of ``--stream``. Now certified, members by the oracle,
+    no farther than a sampled member, the copies at the scaled distance."""
+    kind = "two curved convex leaves (far steps)"
+    cases = unseen.make_cases(7113, True, {kind})
+    sub = [(i, c) for i, c in enumerate(cases) if c["K"].dim == 10]
+    assert len(sub) == 36 and any("50 away" in c["place"] for _, c in sub)
+    certify_subset(cases, sub)
