@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numbers
+import sys
 
 import numpy as np
 
@@ -30,7 +31,8 @@ def _real(value, name: str, err):
     if isinstance(value, bool | np.bool_) or (
             isinstance(value, np.ndarray) and value.dtype.kind == "b"):
         raise err(f"`{name}` must be an array of numbers, got booleans")
-    if isinstance(value, np.ma.MaskedArray) and np.ma.getmaskarray(value).any():
+    ma = sys.modules.get("numpy.ma")  # not imported: no masked array exists (np.ma costs ~9 ms)
+    if ma is not None and isinstance(value, ma.MaskedArray) and ma.getmaskarray(value).any():
         raise err(f"`{name}` has masked entries; pass the values to use (e.g. `.filled(v)`)")
     if isinstance(value, list | tuple):
         for v in _flat(value):

@@ -204,5 +204,5 @@ def test_the_tour_imports_no_solver_and_no_backend_package(tmp_path):
     assert "proxreg.project" in out
     heavy = [m for m in out if m.split(".")[0] in (
         "scipy", "cvxpy", "qpsolvers", "daqp", "clarabel", "osqp", "quadprog", "torch")
-        or m.startswith("proxreg.backends")]
+        or m.startswith("proxreg.backends") or m == "numpy.ma"]  # numpy.ma: ~9 ms to import
     assert heavy == []
