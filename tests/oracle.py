@@ -765,3 +765,19 @@ def grid_brute_force(K, B0, holes, x, metric=None):
     G = np.eye(n) if metric is None else metric
     d = np.sqrt(np.einsum("ij,jk,ik->i", D, G, D))
     return float(d.min()) if d.size else np.inf
+
+
+def fresh_set(K):
+    """``K`` with its compiled tree and frame forgotten (the next call compiles it again)."""
+    K.__dict__.pop("_active_compiled", None)
+    K.__dict__.pop("_frame_cache", None)
+    return K
+
+
+def load_case(name):
+    """``(K, x)`` of a JSON case ``{"set": ..., "x": ...}`` in ``tests/data``."""
+    import json
+    from pathlib import Path
+
+    d = json.loads((Path(__file__).parent / "data" / name).read_text())
+    return pr.from_dict(d["set"]), np.array(d["x"])

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracle import fresh_set as fresh
 from oracle import is_member, scip_project
+from oracle import load_case as load
 from scipy.optimize import linprog
 
 import proxreg as pr
@@ -30,17 +32,6 @@ import soak  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 KINDS = ("ball", "box", "box", "halfspace")
-
-
-def fresh(K):
-    K.__dict__.pop("_active_compiled", None)
-    K.__dict__.pop("_frame_cache", None)
-    return K
-
-
-def load(name):
-    d = json.loads((DATA / name).read_text())
-    return pr.from_dict(d["set"]), np.array(d["x"])
 
 
 def soak_case(seed, i, lo, hi):

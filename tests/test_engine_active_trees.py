@@ -9,13 +9,14 @@ members (an upper bound on the distance no certificate may exceed).
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from oracle import brute_force_point, is_member, scip_project
+from oracle import fresh_set as fresh
+from oracle import load_case as load
 
 import proxreg as pr
 from proxreg.engine import tree as T
@@ -25,17 +26,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import soak  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
-
-
-def fresh(K):
-    K.__dict__.pop("_active_compiled", None)
-    K.__dict__.pop("_frame_cache", None)
-    return K
-
-
-def load(name):
-    d = json.loads((DATA / name).read_text())
-    return pr.from_dict(d["set"]), np.array(d["x"])
 
 
 def tree(rng, n, depth):

@@ -286,20 +286,13 @@ class QPOracle:
         self.qp_time += time.perf_counter() - t0
         self.qp_solves += 1
         self.used_backends.add(self.backend)
-        if (sol.status is QPStatus.OPTIMAL and sol.y is not None
-                and math.isfinite(float(sol.y.sum()))):
+        if _final(sol):
             return sol
-        if sol.status is QPStatus.INFEASIBLE:
-            return sol  # the caller asks for a certificate
         last = sol
         for name in self.order[1:]:
             sol = self._call(name, H, f, G, h, A, b)
-            # (one sum: a NaN, an infinity or an overflowing sum tries the next backend)
-            if (sol.status is QPStatus.OPTIMAL and sol.y is not None
-                    and math.isfinite(float(sol.y.sum()))):
+            if _final(sol):
                 return sol
-            if sol.status is QPStatus.INFEASIBLE:
-                return sol  # the caller asks for a certificate
             last = sol
         return last
 
@@ -374,3 +367,14 @@ class QPOracle:
         if len(used) > 1:
             label = "+".join([self.backend] + sorted(used - {self.backend}))
         return label
+
+
+def _final(sol) -> bool:
+    """Whether a backend's answer ends the backend chain.
+
+    A finite optimum, or "infeasible" (the caller asks for a certificate). One sum checks the
+    point: a NaN, an infinity or an overflowing sum tries the next backend.
+    """
+    if sol.status is QPStatus.OPTIMAL:
+        return sol.y is not None and math.isfinite(float(sol.y.sum()))
+    return sol.status is QPStatus.INFEASIBLE
