@@ -302,6 +302,12 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     cp = _active(K, opts)
     if cp is not None:  # balls and polyhedra: the compiled formula, never the normal form
         return _with_piece(K, _active_set.solve(cp, p, opts, t0), opts)
+    # curved holes only: their relaxation first, before the normal form is built
+    t1 = time.perf_counter()
+    r = _relaxed_answer(K, p, opts, t0)
+    if r is not None:
+        return r
+    spent = time.perf_counter() - t1  # a failed attempt counts against the call's limit
     pieces = K.pieces
     if not pieces:  # e.g. Difference(K, whole space): the normal form has no piece
         return ProjectionResult(x=np.full_like(p, np.nan), distance=np.inf, lower_bound=np.inf,
@@ -318,14 +324,8 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
                 best, y, idx = dk, yk, k
         return ProjectionResult._exact(y, best, idx, pieces[idx].label,
                                        time.perf_counter() - t0, p, CLOSED_FORM)
-    t1 = time.perf_counter()
-    r = _relaxed_answer(K, p, opts, t1)
-    if r is not None:
-        return r
-    if opts.time_limit is not None and time.perf_counter() - t1 > 1e-3:
-        # the relaxation's failed attempt counts against the call's limit
-        left = opts.time_limit - (time.perf_counter() - t1)
-        opts = replace(opts, time_limit=max(left, 1e-3))
+    if opts.time_limit is not None and spent > 1e-3:
+        opts = replace(opts, time_limit=max(opts.time_limit - spent, 1e-3))
     from .engine.search import Search  # the general engine: not imported on closed-form paths
 
     return Search(pieces, p, opts).run()

@@ -19,8 +19,6 @@ import unseen  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
-pytest.importorskip("cvxpy")
-
 
 @pytest.mark.parametrize("n", [2, pytest.param(3, marks=pytest.mark.xfail(
     strict=True, reason="known limit: a lone CvxpySet 3-norm ball (a power cone, which cvxpy "
