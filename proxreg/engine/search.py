@@ -268,16 +268,7 @@ class Search:
             Zlo, Zhi = zc - Rad * fr["rad"], zc + Rad * fr["rad"]
         ulo = uhi = None
         if rd is not None:
-            n = self.n
-            ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
-            if _finite(ylo, yhi):
-                ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
-                uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
-                pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
-                ulo, uhi = ul - pad, uh + pad
-            if fin:
-                ulo = np.maximum(ulo, rd["xu"] - Rad * rd["wdiag"])
-                uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
+            ulo, uhi = _u_box(rd, ylo, yhi, Rad if fin else None, self.n)
         out = (ylo, yhi, Zlo, Zhi, ulo, uhi)
         self._inc_boxes[key] = (best, out)
         return out
@@ -292,14 +283,7 @@ class Search:
             else:
                 Zlo, Zhi = np.maximum(boxes[0], Zl0), np.minimum(boxes[1], Zh0)
             ulo, uhi = np.maximum(ulo, boxes[2]), np.minimum(uhi, boxes[3])
-            if not _finite(ulo, uhi):
-                return Zlo, Zhi, None
-            zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
-            zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
-            pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
-            Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
-            Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
-            return Zlo, Zhi, (ulo, uhi)
+            return _z_from_u(rd, fr, ulo, uhi, Zlo, Zhi)
         Zlo, Zhi = boxes[0].copy(), boxes[1].copy()
         ylo, yhi = fr["bbox"]
         best = self.incumbent.d
@@ -310,26 +294,8 @@ class Search:
             ylo, yhi, Zlo, Zhi = _within_incumbent(fr, x, Rad, ylo, yhi, Zlo, Zhi)
         if len(boxes) == 2:
             ylo, yhi = _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi)
-        n = self.n
-        ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
-        if _finite(ylo, yhi):
-            ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
-            uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
-            pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
-            ulo, uhi = ul - pad, uh + pad
-        if fin:
-            ulo = np.maximum(ulo, rd["xu"] - Rad * rd["wdiag"])
-            uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
-        if len(boxes) > 2:
-            ulo, uhi = np.maximum(ulo, boxes[2]), np.minimum(uhi, boxes[3])
-        if not _finite(ulo, uhi):
-            return Zlo, Zhi, None
-        zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
-        zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
-        pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
-        Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
-        Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
-        return Zlo, Zhi, (ulo, uhi)
+        ulo, uhi = _u_box(rd, ylo, yhi, Rad if fin else None, self.n)
+        return _z_from_u(rd, fr, ulo, uhi, Zlo, Zhi)
 
     def _initial_boxes(self, k: int):
         fr = self._frames(k)
@@ -1097,6 +1063,38 @@ class Search:
             message=status_message(status, y is not None), unknown_nodes=self.ledger.unknown,
             qp_time=self.oracle.qp_time,
         )
+
+
+def _u_box(rd, ylo, yhi, Rad, n):
+    """Return the box of ``u = Rᵀy`` over the box ``[ylo, yhi]``, padded for rounding.
+
+    Within the incumbent's reach ``Rad`` of ``x`` (``None``: no incumbent).
+    """
+    ulo, uhi = np.full(n, -np.inf), np.full(n, np.inf)
+    if _finite(ylo, yhi):
+        ul = rd["Rtp"] @ ylo + rd["Rtn"] @ yhi
+        uh = rd["Rtp"] @ yhi + rd["Rtn"] @ ylo
+        pad = 1e-12 * (1.0 + np.abs(ul) + np.abs(uh))
+        ulo, uhi = ul - pad, uh + pad
+    if Rad is not None:
+        ulo = np.maximum(ulo, rd["xu"] - Rad * rd["wdiag"])
+        uhi = np.minimum(uhi, rd["xu"] + Rad * rd["wdiag"])
+    return ulo, uhi
+
+
+def _z_from_u(rd, fr, ulo, uhi, Zlo, Zhi):
+    """Return ``(Zlo, Zhi, (ulo, uhi))``: the frames' boxes tightened by the box of u.
+
+    An unbounded box of u tightens nothing and is returned as ``None``.
+    """
+    if not _finite(ulo, uhi):
+        return Zlo, Zhi, None
+    zl = rd["LRp"] @ ulo + rd["LRn"] @ uhi + fr["l"]
+    zh = rd["LRp"] @ uhi + rd["LRn"] @ ulo + fr["l"]
+    pad = 1e-12 * (1.0 + np.abs(zl) + np.abs(zh))
+    Zlo = np.maximum(Zlo, np.where(fr["valid"], zl - pad, 0.0))
+    Zhi = np.minimum(Zhi, np.where(fr["valid"], zh + pad, 0.0))
+    return Zlo, Zhi, (ulo, uhi)
 
 
 def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
