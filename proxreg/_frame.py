@@ -270,27 +270,55 @@ def default_tolerances(K) -> tuple[float, float]:
     ``max(1, |side|)`` there is no floor at 1, because the size of a set (unlike a constraint's
     side) is never zero and does not grow with the set's distance from the origin. A set with
     no bounded leaf has ``s = 1``: 1e-9 absolute, as before.
+
+    A set of balls, boxes, half-spaces and polytopes only whose smallest leaf is below 1e-6 of
+    its largest (a 1e-3 obstacle in a ±1e6 workspace) is resolved to its smallest leaf instead:
+    ``max(1e-9·small, FINE·s)`` (``small`` as a power of two). Its answers lie exactly on faces
+    and spheres (the active-set engine, closed forms; exact power-of-two frame), so the finer
+    tolerance costs nothing there; a set with curved leaves keeps ``1e-9·s`` (its engine works
+    to the relative accuracy of its QPs) and gets the warning.
     """
     from .engine.options import DEFAULTS
 
     s = scale_of(K)
     ft = DEFAULTS["feas_tol"] * s
-    if "_coarse_checked" not in K.__dict__:
-        K.__dict__["_coarse_checked"] = True
-        small = K.__dict__.get("_extent_small")
+    d = K.__dict__
+    fine = d.get("_fine_tolerances")
+    if fine is not None:
+        return fine
+    small = d.get("_extent_small")
+    if small is not None and small < COARSE * ft and d.get("_extent_flat", False):
+        # a set of balls, boxes, half-spaces and polytopes only (the active-set engine's and the
+        # closed forms' answers lie exactly on their faces and spheres, in a power-of-two frame):
+        # resolved to its smallest leaf, down to FINE of its largest
+        e = round(math.log2(small))
+        t = max(DEFAULTS["feas_tol"] * 2.0 ** max(-1000, e), FINE * s)
+        fine = d["_fine_tolerances"] = (t, t * DEFAULTS["abs_gap"] / DEFAULTS["feas_tol"])
+        ft = t
+    if "_coarse_checked" not in d:
+        d["_coarse_checked"] = True
         if small is not None and small < COARSE * ft:
             import warnings
 
             from .errors import ToleranceWarning
 
             warnings.warn(ToleranceWarning(
-                f"the default tolerances of this set (feas_tol = abs_gap = {ft:.3g}, 1e-9 of its "
-                f"largest leaf) are more than 1/{COARSE:g} of its smallest leaf ({small:.3g}): "
+                f"the default tolerances of this set (feas_tol = abs_gap = {ft:.3g}, "
+                + ("the finest its largest leaf allows" if fine is not None else
+                   "1e-9 of its largest leaf")
+                + f") are more than 1/{COARSE:g} of its smallest leaf ({small:.3g}): "
                 "memberships and distances are resolved only to that tolerance (a point that "
                 "deep inside an obstacle may count as outside it); pass feas_tol and abs_gap "
                 "(tol to contains) suited to the smallest leaf"), stacklevel=3)
+    if fine is not None:
+        return fine
     return ft, DEFAULTS["abs_gap"] * s
 
+
+FINE = 2.0 ** -42
+"""The finest default tolerance of a set of balls, boxes, half-spaces and polytopes, relative to
+its largest leaf (2.3e-13, about a thousand ulps): one whose smallest leaf is below
+``COARSE``·1e-9 of its largest gets ``max(1e-9·small, FINE·s)`` instead of ``1e-9·s``."""
 
 COARSE = 1e3
 """:func:`default_tolerances` warns (:class:`~proxreg.ToleranceWarning`, once per set) when a
@@ -386,24 +414,37 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             g = float(np.linalg.norm(2.0 * (Q @ y) + q))
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
-    for c, absP, rmax, rmin in _ellipsoids(K):
+    for c, P, absP, rmax, rmin in _ellipsoids(K):
         d = y - c
         e = float(np.linalg.norm(np.spacing(np.abs(y)) + np.spacing(np.abs(c))))
-        fl = 4.0 * (rmax * e + _EPS * float(np.abs(d) @ (absP @ np.abs(d)))) / rmin
+        ds = _EPS * float(np.abs(d) @ (absP @ np.abs(d)))  # the rounding of dᵀPd
+        r = math.sqrt(max(float(d @ (P @ d)), 0.0))
+        fl = 4.0 * (rmax * e + _sqrt_error(ds, r)) / rmin
         if math.isfinite(fl):
             tol = max(tol, fl)
     return tol
 
 
+def _sqrt_error(ds: float, r: float) -> float:
+    """Bound the error of ``r = √s`` computed from ``s`` known to ``ds``: ``min(ds/r, √ds)``.
+
+    ``|√a - √b| = |a - b|/(√a + √b)``, at most ``|a - b|/√a`` and at most ``√|a - b|``: far from
+    an ellipsoid (``r ≫ 1``) the rounding of ``dᵀPd`` moves ``‖d‖_P`` by ``ds/r``, not ``ds``
+    (a 1e-3 ellipsoid 1e6 away: 4e-10 of its violation, not 1.3).
+    """
+    return min(ds / r, math.sqrt(ds)) if r > 0 else math.sqrt(ds)
+
+
 def _ellipsoids(K) -> tuple:
-    """Return ``(centre, |P|, √λmax(P), √λmin⁺(P))`` of each :class:`~proxreg.Ellipsoid` leaf.
+    """Return ``(centre, P, |P|, √λmax(P), √λmin⁺(P))`` of each :class:`~proxreg.Ellipsoid` leaf.
 
     Cached on the set, for the floor of :func:`membership_tol`.
 
     An ellipsoid's violation ``(‖d‖_P - 1)/√λmin⁺`` at a point whose coordinates are only known
     to their ulp moves by up to ``√λmax·‖ulp(y) + ulp(c)‖/√λmin⁺`` (plus the rounding of
-    ``dᵀPd``): a flat ellipsoid (semi-axes 1e-4 and 0.5) moved by 1e6 has 3e-6 of it, whatever
-    ``feas_tol`` asks, and the nearest representable point of its boundary may be that far.
+    ``‖d‖_P = √(dᵀPd)``, :func:`_sqrt_error`): a flat ellipsoid (semi-axes 1e-4 and 0.5) moved
+    by 1e6 has 3e-6 of it, whatever ``feas_tol`` asks, and the nearest representable point of
+    its boundary may be that far.
     """
     ells = K.__dict__.get("_ellipsoid_floors")
     if ells is None:
@@ -413,7 +454,7 @@ def _ellipsoids(K) -> tuple:
         for leaf in _leaves(K, []):
             if isinstance(leaf, Ellipsoid):
                 w = np.linalg.eigvalsh(leaf.shape)
-                out.append((leaf.center, np.abs(leaf.shape),
+                out.append((leaf.center, leaf.shape, np.abs(leaf.shape),
                             float(np.sqrt(max(w[-1], 0.0))), leaf._sqrt_w_min))
         ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
     return ells
@@ -461,10 +502,14 @@ def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarr
     if ells:
         Pf = np.where(fin[:, None], P, 0.0)
         with np.errstate(all="ignore"):
-            for c, absP, rmax, rmin in ells:
-                D = np.abs(Pf - c)
+            for c, Pe, absP, rmax, rmin in ells:
+                Dc = Pf - c
+                D = np.abs(Dc)
                 e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Pf)) + np.spacing(np.abs(c)))))
-                fl = 4.0 * (rmax * e + _EPS * np.einsum("ij,ij->i", D @ absP, D)) / rmin
+                ds = _EPS * np.einsum("ij,ij->i", D @ absP, D)
+                r = np.sqrt(np.maximum(np.einsum("ij,ij->i", Dc @ Pe, Dc), 0.0))
+                fl = 4.0 * (rmax * e + np.minimum(ds / np.where(r > 0, r, 1.0), np.sqrt(ds))
+                            ) / rmin
                 tol = np.maximum(tol, np.where(fin & np.isfinite(fl), fl, 0.0))
     return tol
 

@@ -149,7 +149,7 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
             and feas_tol is None and callback is None and not backend_options
             and isinstance(K, Set)):
         sc = K.__dict__.get("_defaults_scale")  # the common call: validated once per scale
-        opts = _DEFAULT_BY_SCALE.get(sc)
+        opts = _DEFAULT_BY_SCALE.get(sc)  # (keyed by the tolerances: a fine set has its own)
         if opts is None:
             opts = _default_options_of(K)
     else:
@@ -163,14 +163,18 @@ def project(K: Set, x, *, backend: str | None = None, metric=None,
 
 
 _DEFAULT_BY_SCALE: dict = {}
-"""The default options by set scale (:func:`scale_of`): a power of two, so few of them. Kept
+"""The default options by the set's default tolerances (``1e-9`` times a power of two, so few of
+them). Kept
 here, not on the set: sets are pickled and copied, options hold a mapping proxy."""
 
 
 def _default_options_of(K: Set) -> Options:
-    """Return the default options of ``K``: tolerances ``1e-9·scale_of(K)``."""
-    sc = scale_of(K)
+    """Return the default options of ``K``: its :func:`default_tolerances`.
+
+    ``1e-9·scale_of(K)``, or finer for a set of flat leaves with a tiny one.
+    """
     ft, ag = default_tolerances(K)  # once per set (it warns of coarse defaults)
+    sc = (ft, ag)
     K.__dict__["_defaults_scale"] = sc
     opts = _DEFAULT_BY_SCALE.get(sc)
     if opts is None:

@@ -20,6 +20,7 @@ import pytest
 from oracle import member_violation, scip_project
 
 import proxreg as pr
+from proxreg._frame import default_tolerances
 from proxreg.engine.tree import compile_set
 
 PROJECT = importlib.import_module("proxreg.project")
@@ -196,7 +197,8 @@ def _check(name, t, s, eng="active-set", defaults=False):
     with engine(eng):
         if defaults:
             r = pr.project(Km, xm)
-            assert r.abs_gap == 1e-9 * pr.scale_of(Km)
+            # 1e-9·scale_of, or finer for flat leaves with a tiny one (its smallest leaf)
+            assert r.abs_gap == default_tolerances(Km)[1] <= 1e-9 * pr.scale_of(Km)
             assert r.feas_tol >= r.abs_gap  # more where the check needed its rounding floor
         else:
             r = pr.project(Km, xm, feas_tol=1e-9 * s, abs_gap=1e-9 * s)

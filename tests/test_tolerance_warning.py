@@ -1,8 +1,13 @@
-"""Default tolerances coarse against a small leaf are announced (:class:`proxreg.ToleranceWarning`).
+"""Default tolerances too coarse for a small leaf are announced (`proxreg.ToleranceWarning`).
 
-The defaults are 1e-9 of the set's largest leaf; a 1e-3 obstacle in a 1e6 workspace is then
-resolved to ~1e-3, its own size. The oracle: the nearest point of a box minus one ball from a
-point inside the ball leaves it along the ray from the centre, ``r - |x - c|`` away.
+The defaults are 1e-9 of the set's largest leaf. A set of flat leaves (balls, boxes, half-spaces,
+polytopes: answers exactly on faces and spheres) whose smallest leaf is below 1e-6 of its largest
+is resolved to its smallest leaf instead, down to ``proxreg._frame.FINE`` (2^-42) of its largest;
+a set with curved leaves keeps 1e-9 of its largest, so a 1e-3 obstacle in a 1e6 workspace is
+resolved to ~1e-3, its own size, and the first call warns. The oracle: the nearest point of a box
+minus one ball from a point inside the ball leaves it along the ray from the centre,
+``r - |x - c|`` away; minus an ellipsoid, the same set at size 1 (where the defaults resolve
+every leaf).
 """
 
 from __future__ import annotations
@@ -13,40 +18,73 @@ import numpy as np
 import pytest
 
 import proxreg as pr
+from proxreg._frame import FINE, scale_of
+
+N = 3
+X = np.full(N, 0.3)
+C = X + 4e-4 * np.ones(N) / np.sqrt(N)
+SHAPE = np.diag([1.0, 2.0, 0.5]) * 1e6  # semi-axes 1e-3, 7.1e-4, 1.4e-3
 
 
-def _workspace(L, n=3):
-    x = np.full(n, 0.3)
-    c = x + 4e-4 * np.ones(n) / np.sqrt(n)
-    return pr.Box(-L * np.ones(n), L * np.ones(n)) - pr.Ball(c, 1e-3), x, c
+def _box(L):
+    return pr.Box(-L * np.ones(N), L * np.ones(N))
+
+
+@pytest.mark.parametrize("L", [1e4, 1e6, 1e8])
+def test_flat_sets_are_resolved_to_their_smallest_leaf_by_default(L):
+    K = _box(L) - pr.Ball(C, 1e-3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pr.ToleranceWarning)  # 1e4, 1e6: fine enough, no warning
+        if L > 1e7:
+            warnings.simplefilter("ignore", pr.ToleranceWarning)
+        r = pr.project(K, X)
+        inside = K.contains(X)
+    assert not inside  # 6e-4 deep in the obstacle
+    assert r.status is pr.Status.OPTIMAL
+    assert r.feas_tol == max(1e-9 * 2.0 ** -10, FINE * scale_of(K))
+    assert abs(r.distance - 6e-4) <= r.abs_gap
+    assert np.linalg.norm(r.x - C) >= 1e-3 - r.feas_tol
+    assert K.contains(r.x)
 
 
 @pytest.mark.parametrize("L", [1e4, 1e6, 1e7])
-def test_coarse_defaults_warn_once_per_set_and_explicit_tolerances_answer(L):
-    K, x, c = _workspace(L)
+def test_curved_sets_warn_once_and_explicit_tolerances_answer(L):
+    K = _box(L) - pr.Ellipsoid(C, SHAPE)
     with pytest.warns(pr.ToleranceWarning, match="smallest leaf"):
-        pr.project(K, x)
+        pr.project(K, X)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        pr.project(K, x)  # once per set
-        K.contains(x)
-        r = pr.project(K, x, feas_tol=1e-12, abs_gap=1e-12)  # the remedy the warning names
+        pr.project(K, X)  # once per set
+        K.contains(X)
+        r = pr.project(K, X, feas_tol=1e-12, abs_gap=1e-12)  # the remedy the warning names
     assert r.status is pr.Status.OPTIMAL
-    assert abs(r.distance - 6e-4) <= 1e-11
-    assert np.linalg.norm(r.x - c) >= 1e-3 - 1e-12
+    # the same set at size 1 (every leaf resolved by the defaults) gives the same distance
+    r1 = pr.project(_box(1.0) - pr.Ellipsoid(C, SHAPE), X)
+    assert r1.status is pr.Status.OPTIMAL and 0 < r1.distance < 6e-4 + 1e-12
+    assert abs(r.distance - r1.distance) <= 1e-11
+    assert pr.Ellipsoid(C, SHAPE).violation(r.x) >= -1e-12  # out of the obstacle
 
 
 def test_contains_warns_first_too():
-    K, x, _ = _workspace(1e6)
+    K = _box(1e6) - pr.Ellipsoid(C, SHAPE)
     with pytest.warns(pr.ToleranceWarning):
-        K.contains(x)
+        K.contains(X)
+
+
+def test_a_flat_set_beyond_the_finest_default_still_warns():
+    K = _box(1e11) - pr.Ball(C, 1e-3)  # FINE·s = 0.03: coarser than the obstacle
+    with pytest.warns(pr.ToleranceWarning, match="finest its largest leaf allows"):
+        pr.project(K, X)
 
 
 @pytest.mark.parametrize("L", [1.0, 1e2])
 def test_no_warning_when_the_defaults_resolve_every_leaf(L):
-    K, x, _ = _workspace(L)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        r = pr.project(K, x)
-        K.contains(x)
-    assert r.status is pr.Status.OPTIMAL and abs(r.distance - 6e-4) <= 1e-9
+    for K in (_box(L) - pr.Ball(C, 1e-3), _box(L) - pr.Ellipsoid(C, SHAPE)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = pr.project(K, X)
+            K.contains(X)
+        assert r.status is pr.Status.OPTIMAL
+        assert r.feas_tol == 1e-9 * scale_of(K)  # the plain default
+    r = pr.project(_box(L) - pr.Ball(C, 1e-3), X)
+    assert abs(r.distance - 6e-4) <= 1e-9

@@ -112,18 +112,14 @@ def test_interval_set_is_certified_at_every_scale(s):
     assert is_member(K, r.x[None], 2 * r.feas_tol)[0]
 
 
-@pytest.mark.xfail(strict=True, reason="known limit of the default tolerances: feas_tol = "
-                   "1e-9·scale_of(K) follows the largest leaf, so an obstacle of radius 1e-3 in "
-                   "a [-1e6, 1e6]³ workspace (feas_tol 1.05e-3) is below the certificate's "
-                   "resolution and x, 6e-4 deep inside it, is answered as a member (distance 0, "
-                   "within the reported tolerance); at L = 1e5 the answer is the right 6e-4. "
-                   "proxreg.ToleranceWarning says so, and an explicit feas_tol / abs_gap "
-                   "certifies 6e-4 (tests/test_tolerance_warning.py)")
+@pytest.mark.filterwarnings("ignore::proxreg.ToleranceWarning")  # from 1e7: finer than 1e-3
 def test_small_obstacle_in_a_large_workspace_is_not_ignored():
     n = 3
     x = np.full(n, 0.3)
     c = x + 4e-4 * np.ones(n) / np.sqrt(n)
-    for L in (1e5, 1e6):
+    # the defaults of a set of flat leaves follow its smallest leaf (down to 2^-42 of the
+    # largest): at 1e6 x was answered as a member (feas_tol 1.05e-3, 1e-9 of the box)
+    for L in (1e5, 1e6, 1e7, 1e8, 1e9):
         K = pr.Box(-L * np.ones(n), L * np.ones(n)) - pr.Ball(c, 1e-3)
         r = pr.project(K, x)
         assert r.status is pr.Status.OPTIMAL
