@@ -336,10 +336,13 @@ def _bounded(submit, chunks, window):
 
 def _joblib(K, chunks, options, jobs):
     # joblib's own process pool (loky), driven directly: Parallel(return_as="generator") keeps
-    # dispatching while the consumer writes, so finished chunks would pile up in memory
-    from joblib.externals.loky import get_reusable_executor
+    # dispatching while the consumer writes, so finished chunks would pile up in memory. The
+    # pool is joblib's memmapping executor, the one joblib.Parallel reuses: loky's bare
+    # reusable executor would be reused by a later Parallel(n_jobs>1) in the same process,
+    # which then fails (it lacks joblib's temporary-folder manager)
+    from joblib.executor import get_memmapping_executor
 
-    executor = get_reusable_executor(max_workers=jobs)
+    executor = get_memmapping_executor(jobs)
     yield from _bounded(lambda P: executor.submit(project_chunk, K, P, options), chunks,
                         2 * jobs)
 

@@ -5,6 +5,7 @@ import io
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 import tracemalloc
 from pathlib import Path
@@ -109,6 +110,33 @@ def test_csv_output_is_exact_and_identical_serial_joblib_dask(tmp_path, K, m):
         project_file(K, tmp_path / "X.npy", tcp_out, chunk_size=chunk,
                      scheduler=cluster.scheduler_address)
         assert tcp_out.read_bytes() == serial.read_bytes()
+
+
+def test_joblib_runs_after_a_parallel_stream_in_the_same_process(tmp_path):
+    # a fresh process (the pool is global): the stream's pool first, then joblib.Parallel and
+    # proxreg_rl's loky executor; loky's bare reusable executor made both fail
+    # ("'_ReusablePoolExecutor' object has no attribute '_temp_folder_manager'")
+    code = textwrap.dedent(f"""
+        import numpy as np, joblib, proxreg as pr
+        from proxreg_rl.experiment.executors import make_executor
+        K = pr.Box([-1.0, -1.0], [1.0, 1.0]) - pr.Ball([0.0, 0.0], 0.5)
+        X = np.random.default_rng(0).uniform(-2, 2, (40, 2))
+        np.save({str(tmp_path / "X.npy")!r}, X)
+        pr.project_file(K, {str(tmp_path / "X.npy")!r}, {str(tmp_path / "out.csv")!r},
+                        chunk_size=8, jobs=2)
+        out = joblib.Parallel(n_jobs=2)(joblib.delayed(abs)(-i) for i in range(4))
+        assert out == [0, 1, 2, 3], out
+        with make_executor("loky", jobs=2) as ex:
+            got = sorted(ex.map_unordered(abs, [-3, -1, -2]))
+        assert got == [1, 2, 3], got
+        print("ok")
+    """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "ok" in p.stdout
+    with open(tmp_path / "out.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert len(rows) == 41  # a header and every point
 
 
 def test_order_is_kept_when_later_chunks_finish_first(tmp_path):
