@@ -110,12 +110,16 @@ _FAST_ROWS = 64
 
 
 def _round_into(K: Set, y: np.ndarray, piece: int, dtype: np.dtype) -> np.ndarray:
-    """``y`` in ``dtype``, rounded so that it stays in ``K`` when a neighbour allows it.
+    """``y`` in ``dtype``, rounded so that it stays in ``K`` when a nearby ``dtype`` point allows.
 
     Casting a projection on a curved boundary (or on a face whose bound is not representable)
     to float32 can move it outside ``K`` by a rounding error. Among the ``2**n`` points of
     ``dtype`` around ``y`` (``n <= 10``), the one inside ``K``'s piece closest to ``y`` is
-    returned; when none is inside, the plain cast.
+    returned. At a corner of ``K`` (two boundaries meeting at ``y``) that cell may hold no
+    member: then the grids of points ``k = 1, 2, ...`` ulps of ``dtype`` around the cast, per
+    coordinate, are searched (up to ``_MAX_ULPS`` ulps and ``_MAX_GRID`` points), and the
+    member nearest ``y`` in the first grid that has one is returned; when none has one, the
+    plain cast.
     """
     yc = y.astype(dtype)
     yb = yc.astype(np.float64)
@@ -130,10 +134,35 @@ def _round_into(K: Set, y: np.ndarray, piece: int, dtype: np.dtype) -> np.ndarra
     C = np.where(bits == 1, hi, lo)
     Cb = C.astype(np.float64)
     ok = _inside(K, piece, Cb)
-    if not ok.any():
-        return yc
-    D = Cb[ok] - y
-    return C[ok][int(np.argmin(np.einsum("ij,ij->i", D, D)))]
+    if ok.any():
+        return _nearest(C[ok], Cb[ok], y)
+    # a corner of K: every coordinate moved by up to k ulps of dtype, k = 1, 2, ...
+    down, up = [yc], [yc]
+    for k in range(1, _MAX_ULPS + 1):
+        if (2 * k + 1) ** n > _MAX_GRID:
+            break
+        down.append(np.nextafter(down[-1], dtype.type(-np.inf)))
+        up.append(np.nextafter(up[-1], dtype.type(np.inf)))
+        steps = np.stack(down[:0:-1] + up)  # (2k + 1, n): yc moved by -k ... k ulps
+        G = np.stack(np.meshgrid(*steps.T, indexing="ij"), axis=-1).reshape(-1, n)
+        Gb = G.astype(np.float64)
+        ok = _inside(K, piece, Gb)
+        if ok.any():
+            return _nearest(G[ok], Gb[ok], y)
+    return yc
+
+
+def _nearest(C: np.ndarray, Cb: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Return the row of ``C`` (``Cb`` in float64) nearest ``y``."""
+    D = Cb - y
+    return C[int(np.argmin(np.einsum("ij,ij->i", D, D)))]
+
+
+_MAX_ULPS = 8
+"""At a corner of ``K`` :func:`_round_into` searches up to this many ulps of the action's dtype
+around the cast (fewer in higher dimensions: at most ``_MAX_GRID`` points)."""
+
+_MAX_GRID = 4096
 
 
 class ProjectAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
@@ -176,7 +205,11 @@ class ProjectAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
     space's dtype. For a float32 space the rounding could leave ``K`` by about ``1e-8``
     relative (a point on a sphere, a face at ``0.1``); the wrapper then picks, among the
     float32 neighbours of the projection, the nearest one inside ``K`` (for actions of up to
-    10 components), so the action the environment executes is in ``K`` exactly.
+    10 components), so the action the environment executes is in ``K`` exactly. At a corner
+    of ``K`` (two boundaries meeting at the projection) that cell of neighbours may hold no
+    member; the float32 points up to 8 ulps away per component are searched then (fewer past
+    3 components: at most 4 096 points). Where none of them is in ``K`` (a cusp thinner than
+    that) the plain cast is executed, outside ``K`` by float32 rounding.
 
     If ``K`` reaches outside the environment's action box, the environment clips the projected
     action; choose ``K`` inside the box. A projection that finds no feasible point (empty ``K``)

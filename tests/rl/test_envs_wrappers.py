@@ -249,6 +249,43 @@ def test_projection_is_the_nearest_safe_action():
         assert NONCONVEX_GENERAL.contains(y.astype(float), tol=0.0)
 
 
+CUSP = (proxreg.Box([-10.0, -10.0], [10.0, 10.0])
+        - proxreg.Ball([0.8606536802343496, 2.4235462481411156], 2.598946744840146)
+        - proxreg.Ball([-3.8044240029423593, 3.654439618534033], 2.959353976776117)
+        - proxreg.Ball([-1.1222149784056576, -0.8444950309958603], 2.0))
+"""A box minus three balls whose spheres meet pairwise near (-1.62, 1.66): projections onto
+that corner, where no float32 cell corner around the answer is in K."""
+
+
+def _float32_grid(y, k):
+    """Every float32 point within ``k`` ulps of ``y`` per coordinate, by integer steps of the
+    ordered bit patterns (independent of ``numpy.nextafter``)."""
+    b = y.astype(np.float32).view(np.int32).astype(np.int64)
+    o = np.where(b >= 0, b, -(b & 0x7FFFFFFF))  # monotone in the float's value
+    axes = [oi + np.arange(-k, k + 1) for oi in o]
+    G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, y.size)
+    bits = np.where(G >= 0, G, (-G) | 0x80000000).astype(np.uint32).view(np.int32)
+    return bits.view(np.float32).astype(np.float64)
+
+
+def test_actions_at_a_corner_of_K_are_float32_members():
+    env = ProjectAction(gymnasium.make("proxreg_rl/Bicycle-v0"), CUSP)
+    rng = np.random.default_rng(8103)
+    corner = 0
+    for a in np.array([-1.62, 1.66]) + rng.uniform(-0.3, 0.3, size=(300, 2)):
+        a32 = a.astype(np.float32)
+        r = proxreg.project(CUSP, a32.astype(np.float64))
+        plain = r.x.astype(np.float32).astype(np.float64)
+        y = env.action(a32).astype(np.float64)
+        if CUSP.contains(y, tol=0.0) and not CUSP.contains(plain, tol=0.0):
+            corner += 1
+        G = _float32_grid(r.x, 8)
+        if CUSP.contains(G, tol=0.0).any():  # a float32 member within 8 ulps: executed in K
+            assert CUSP.contains(y, tol=0.0), (a32, y, CUSP.violation(y))
+        assert np.max(np.abs(y - r.x) / np.spacing(np.abs(r.x).astype(np.float32))) <= 8.5
+    assert corner >= 1  # the draw reaches corners where the cast alone leaves K
+
+
 def test_penalty_subtracts_penalty_times_distance():
     plain = ProjectAction(gymnasium.make("proxreg_rl/SpringMass-v0"), UNION_OF_INTERVALS)
     penal = ProjectAction(gymnasium.make("proxreg_rl/SpringMass-v0"), UNION_OF_INTERVALS,
