@@ -296,15 +296,25 @@ def test_ball_rows_keep_every_point_of_the_node_outside_the_ball(seed, rotated):
 
 
 @pytest.mark.parametrize("seed", [5009, 5013])
-def test_a_tie_found_by_the_probe_gets_a_ball_at_each_answer_and_agrees_with_scip(seed):
-    """Mirror-image holes of ``ellipsoid_ties``: the second answer is found by a tie probe
-    (the inner approximation from a node's Lagrangian minimiser, then Newton on the KKT
-    system), both answers get a ball, and the certified distance is SCIP's."""
+@pytest.mark.parametrize("root_polish", [True, False])
+def test_a_tie_found_by_the_probe_gets_a_ball_at_each_answer_and_agrees_with_scip(
+        seed, root_polish, monkeypatch):
+    """Mirror-image holes of ``ellipsoid_ties``: the second answer is found at the root (a
+    run of the inner approximation ending near the incumbent, polished by Newton on the KKT
+    system) or, without that polish, by a tie probe (the inner approximation from a node's
+    Lagrangian minimiser, then Newton); both answers get a ball, and the certified distance
+    is SCIP's."""
+    from proxreg.engine import incumbents as inc_mod
+    if not root_polish:  # the root's runs as they were: stopped once 0.1 % above the incumbent
+        monkeypatch.setattr(inc_mod, "POLISH_BAND", -1.0)
+        monkeypatch.setattr(inc_mod, "TIE_BAND", -1.0)
+        monkeypatch.setattr(inc_mod, "_limit_above", lambda d0, d1, d2, bound: d2 > bound)
     K, x, piece = _ties_piece(seed)
     S = Search((piece,), x, validate_options(x.size))
     r = S.run()
     assert r.status is pr.Status.OPTIMAL
-    assert S.tie_probes >= 1
+    if not root_polish:
+        assert S.tie_probes >= 1
     centres = [b[1] for b in S._balls]
     assert any(np.allclose(c, r.x, atol=1e-7) for c in centres)
     assert any(np.allclose(c, -r.x, atol=1e-7) for c in centres)

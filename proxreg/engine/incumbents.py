@@ -12,12 +12,16 @@ import time
 
 import numpy as np
 
+from ..backends import QPStatus
 from .cuts import ConvexSolver
 from .oracle import Metric
 
 __all__ = ["Incumbent", "InnerApproximation"]
 
 MAX_TIES = 16
+EXTEND_ROUNDS = 30  # a run whose last round improved the incumbent goes on, up to this many
+TIE_BAND = 1e-2  # a run this close (relative) to the incumbent is heading for a tie, maybe
+POLISH_BAND = 5e-2  # a root run ending this close is polished (its KKT point may be a tie)
 MAX_RUNS = 4096  # inner-approximation runs remembered (then forgotten all at once)
 
 
@@ -98,39 +102,110 @@ def boundary_point(rc, y: np.ndarray) -> np.ndarray | None:
     return y + dy
 
 
-def linearised_rows(piece, y: np.ndarray):
+def ray_exit(piece, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """Return the first point past ``y`` on the ray from ``x`` outside every reverse hole.
+
+    That is the first point of the ray from ``x`` through ``y``, from ``y`` on, that
+    satisfies every reverse constraint (or ``None``). Along ``x + t(y - x)`` each ``g_j`` is
+    a quadratic in ``t`` with a nonnegative leading coefficient, negative only between its two
+    roots: the answer is the least ``t >= 1`` outside every such interval (pushed out by a
+    relative 1e-9). Only a candidate: the incumbent checks it against the whole piece.
+    """
+    if not piece.reverse:
+        return None
+    dvec = y - x
+    if not np.any(dvec):
+        return None
+    Ls, ls, a, c0 = piece.reverse_frames
+    z0 = Ls @ x + ls
+    w = Ls @ dvec
+    qa = np.sum(w * w, axis=1)
+    qb = 2.0 * np.sum(z0 * w, axis=1) + a @ dvec
+    qc = np.sum(z0 * z0, axis=1) + a @ x + c0
+    disc = qb * qb - 4.0 * qa * qc
+    flat = qa == 0
+    if np.any(flat & ((qb != 0) | (qc < 0))):
+        return None  # linear along the ray, or the whole ray in a hole: no simple exit
+    live = ~flat & (disc > 0)  # the others are >= 0 all along the ray
+    if not live.any():
+        return y.copy()
+    # the two roots of each live quadratic without cancellation (q != 0 since disc > 0)
+    sq = np.sqrt(np.where(live, disc, 1.0))
+    q = np.where(live, -0.5 * (qb + np.copysign(sq, qb)), 1.0)
+    r1 = np.where(live, q / np.where(live, qa, 1.0), np.inf)
+    r2 = np.where(live, qc / q, np.inf)
+    lo, hi = np.minimum(r1, r2), np.maximum(r1, r2)
+    t = 1.0
+    for _ in range(len(lo) + 1):  # each pass leaves one interval behind for good
+        inside = (lo < t) & (t < hi)
+        if not inside.any():
+            return x + t * dvec
+        t = float(hi[inside].max()) * (1.0 + 1e-9) + 1e-12
+    return None
+
+
+def linear_data(piece):
+    """Return the data :func:`linearised_rows` reads for ``piece`` (computed once per piece).
+
+    ``(Ls, C, lc, a, c0, scale, pushable, pinv, linear)``: the padded frames centred as
+    :attr:`~proxreg.normal_form.Piece.reverse_centres` (``z_j = L_j (y - C_j) + l'_j``), the
+    linear parts and constants, each constraint's length scale, which ones a radial push
+    reaches the boundary of (no linear part, ``c0 < 0``), the frames' pseudo-inverses and
+    whether any constraint has a linear part.
+    """
+    Ls, _, a, c0 = piece.reverse_frames
+    C, lc = piece.reverse_centres
+    linear = bool(np.any(a != 0))
+    pushable = ~np.any(a != 0, axis=1) & (c0 < 0)
+    return (Ls, C, lc, a, c0, np.sqrt(piece.reverse_scales2), pushable,
+            piece.reverse_frame_pinv, linear)
+
+
+def linearised_rows(piece, y: np.ndarray, data=None):
     """Rows ``G y <= h`` of every reverse constraint linearised, all at once.
 
     Each is linearised at ``y``, or where ``y`` violates it at :func:`boundary_point`:
     half-spaces inside the constraints (the inner approximation). Returns ``(None, None)`` when
-    a gradient vanishes (no half-space).
+    a gradient vanishes (no half-space). ``data``: :func:`linear_data` of the piece.
     """
     n = y.size
     if not piece.reverse:
         return np.zeros((0, n)), np.zeros(0)
-    Ls, ls, a, c0 = piece.reverse_frames
-    scale = piece.reverse_scales2 ** 0.5
-    Z = Ls @ y + ls  # the frames of boundary_point
-    g = piece.reverse_values(y)
-    push = (g < 0) & ~np.any(a != 0, axis=1) & (c0 < 0)
-    at = np.broadcast_to(y, (len(piece.reverse), n)).copy()
+    Ls, C, lc, a, c0, scale, pushable, pinv, linear = (
+        linear_data(piece) if data is None else data)
+    Z = (Ls @ (y - C)[:, :, None])[:, :, 0] + lc
+    g = _add_rows(Z * Z) + (a @ y + c0 if linear else c0)
+    push = pushable & (g < 0)
+    at = None
     if push.any():
-        Zp = Z[push]
-        nz = np.sqrt(np.sum(Zp * Zp, axis=1))
-        small = nz < 1e-12 * scale[push]
+        idx = np.flatnonzero(push)
+        Zp = Z[idx]
+        nz = np.sqrt(_add_rows(Zp * Zp))
+        small = nz < 1e-12 * scale[idx]
         if small.any():
             Zp[small] = 0.0
             Zp[small, 0] = 1.0
             nz[small] = 1.0
-        Zb = Zp * (scale[push] / nz)[:, None]
-        at[push] = y + np.einsum("kij,kj->ki", piece.reverse_frame_pinv[push], Zb - Zp)
-    C, lc = piece.reverse_centres
-    Za = np.einsum("kij,kj->ki", Ls, at - C) + lc
-    grad = 2.0 * np.einsum("kij,ki->kj", Ls, Za) + a
-    if np.any(np.sum(grad * grad, axis=1) == 0):
+        Zb = Zp * (scale[idx] / nz)[:, None]
+        at = np.empty_like(C)
+        at[:] = y
+        ap = y + (pinv[idx] @ (Zb - Zp)[:, :, None])[:, :, 0]
+        at[idx] = ap
+        Z[idx] = (Ls[idx] @ (ap - C[idx])[:, :, None])[:, :, 0] + lc[idx]
+    grad = 2.0 * (Z[:, None, :] @ Ls)[:, 0, :]
+    if linear:
+        grad += a
+    if not _add_rows(grad * grad).all():
         return None, None
-    g0 = np.sum(Za * Za, axis=1) + np.sum(a * at, axis=1) + c0
-    return -grad, g0 - np.sum(grad * at, axis=1)
+    if at is None:  # linearised at y itself: g(y) - ∇g(y)ᵀy
+        return -grad, _add_rows(Z * Z) + (a @ y if linear else 0.0) + c0 - grad @ y
+    g0 = _add_rows(Z * Z) + (_add_rows(a * at) if linear else 0.0) + c0
+    return -grad, g0 - _add_rows(grad * at)
+
+
+def _add_rows(A):
+    """``np.sum(A, axis=1)`` without the wrapper."""
+    return np.add.reduce(A, axis=1)
 
 
 class InnerApproximation:
@@ -147,9 +222,29 @@ class InnerApproximation:
         self.convex = convex
         self.incumbent = incumbent
         self._runs: dict = {}
+        self._lin: dict = {}  # piece -> linear_data(piece)
+
+    def _solve(self, k: int, G, h):
+        """Return the point of one inner-approximation round, or ``None``.
+
+        A piece without curved leaves is one QP over its core and the rows, called in place
+        (what :meth:`ConvexSolver.solve <proxreg.engine.cuts.ConvexSolver.solve>` does
+        for it without certificates, minus its bookkeeping and the dual bound nobody reads
+        here); otherwise the convex solver's loop.
+        """
+        piece = self.pieces[k]
+        if piece.curved:
+            res = self.convex.solve(k, G, h, certify=False)
+            return res.y if res.status == "ok" else None
+        obj = self.metric.objective
+        sol = self.convex.oracle.solve(obj.H, obj.f, np.vstack([piece.G, G]),
+                                       np.concatenate([piece.h, h]), piece.A, piece.b)
+        if sol is None or sol.status is not QPStatus.OPTIMAL or sol.y is None:
+            return None
+        return sol.y
 
     def ccp(self, k: int, y0: np.ndarray, rounds: int = 3, rows=None,
-            deadline: float | None = None):
+            deadline: float | None = None, polish: bool = False):
         """Inner convex approximation: linearise each reverse constraint, solve, repeat.
 
         Each solve gives a feasible point (the linearised half-spaces lie inside the reverse
@@ -157,8 +252,11 @@ class InnerApproximation:
         solves or when a round gains less than 1e-10 relative, and when it is heading for a
         point no better than the incumbent. ``rows = (G, h)``: extra rows kept in every solve
         (a node's chosen faces). ``deadline``: a ``time.perf_counter()`` value after which no
-        further round starts (the projection's time limit). Returns the last point found (a
-        feasible point of the piece, or ``None``).
+        further round starts (the projection's time limit). ``polish``: a run that ends
+        within ``POLISH_BAND`` of the incumbent without reaching it (the inner approximation
+        converges linearly: a second answer of a tie is approached, not reached) has its last
+        point polished to a KKT point (:func:`polish_kkt`) and offered. Returns the last point
+        found (a feasible point of the piece, or ``None``).
         """
         key = (k, rounds, y0.tobytes(), None if rows is None else
                (rows[0].shape, rows[0].tobytes(), rows[1].tobytes()))
@@ -169,6 +267,15 @@ class InnerApproximation:
         if len(self._runs) >= MAX_RUNS:
             self._runs.clear()
         out, complete = self._ccp(k, y0, rounds, rows, deadline)
+        inc = self.incumbent
+        if (polish and out is not None and inc.y is not None
+                and self.metric.dist(out) <= inc.d * (1.0 + POLISH_BAND)):
+            # a run stopped early is short of the boundary: constraints within 3 % count
+            for tol in (1e-3, 3e-2):
+                yp = polish_kkt(self.pieces[k], self.metric, out, tol=tol)
+                if yp is not None:
+                    self.incumbent.offer(k, yp)
+                    break
         if complete:  # a run the deadline cut short is not remembered
             self._runs[key] = out
         return out
@@ -177,29 +284,47 @@ class InnerApproximation:
         piece = self.pieces[k]
         y = y0
         last = None
-        d_prev = math.inf
-        for it in range(rounds):
+        improved = exited = False
+        d_prev2 = d_prev = math.inf
+        it = 0
+        while it < rounds or (improved and it < EXTEND_ROUNDS):
             if deadline is not None and time.perf_counter() > deadline:
                 return last, False
-            Gl, hl = linearised_rows(piece, y)
+            data = self._lin.get(k)
+            if data is None:
+                data = self._lin[k] = linear_data(piece)
+            Gl, hl = linearised_rows(piece, y, data)
             if Gl is None:
                 return last, True
             if rows is not None and rows[0].shape[0]:
                 Gl, hl = np.vstack([rows[0], Gl]), np.concatenate([rows[1], hl])
             if Gl.shape[0] == 0:
                 return last, True
-            res = self.convex.solve(k, Gl, hl, certify=False)
-            if res.status != "ok" or res.y is None:
+            yn = self._solve(k, Gl, hl)
+            if yn is None:
+                if it == 0 and not exited:
+                    # the linearisations at the pushes out of several holes can exclude each
+                    # other (a point inside two overlapping holes, pushed out of each on
+                    # opposite sides): start again from where the ray from x through the
+                    # point leaves every hole (a point outside all of them)
+                    exited = True
+                    ye = ray_exit(piece, self.metric.x, y)
+                    if ye is not None:
+                        self.incumbent.offer(k, ye)
+                        y = ye
+                        continue
                 return last, True
-            self.incumbent.offer(k, res.y)
-            last = res.y
-            d = self.metric.dist(res.y)
+            improved = self.incumbent.offer(k, yn)
+            last = yn
+            d = self.metric.dist(yn)
             if d >= d_prev * (1.0 - 1e-10):
                 return last, True  # converged
-            if it >= 2 and d > self.incumbent.d * (1.0 + 1e-3):
-                return last, True  # a worse local solution: not worth more rounds
-            d_prev = d
-            y = res.y
+            if (it >= 2 and d > self.incumbent.d * (1.0 + TIE_BAND)
+                    and _limit_above(d_prev2, d_prev, d, self.incumbent.d * (1.0 + 1e-3))):
+                return last, True  # heading for a worse local solution: not worth more rounds
+            d_prev2, d_prev = d_prev, d
+            y = yn
+            it += 1
         return last, True
 
     def probe(self, k: int) -> None:
@@ -221,6 +346,24 @@ class InnerApproximation:
             self.incumbent.offer_many(k, np.array(cands))
         for c in cands[:4]:
             self.ccp(k, c, rounds=2)
+
+
+def _limit_above(d0: float, d1: float, d2: float, bound: float) -> bool:
+    """Whether a decreasing run ``d0 > d1 > d2`` is heading for a value above ``bound``.
+
+    The run's limit is estimated by a geometric extrapolation of its last two decrements
+    (``Δ2 = d1 - d2 = r Δ1``: the limit is ``d2 - Δ2 r / (1 - r)``), trusted only once they
+    halve at least (``r <= 1/2``); a run whose decrements shrink slower may still go anywhere
+    (a path around a hole speeds up before it settles), and is kept. Only a heuristic on when to
+    stop looking: every point of the run was offered to the incumbent (checked there).
+    """
+    if not d2 > bound:
+        return False
+    s1, s2 = d0 - d1, d1 - d2
+    if not (math.isfinite(s1) and s1 > 0.0) or s2 > 0.5 * s1:
+        return False
+    r = s2 / s1
+    return d2 - s2 * r / (1.0 - r) > bound
 
 
 def _active(piece, y: np.ndarray, tol: float = 1e-6):
@@ -283,20 +426,21 @@ def kkt_multipliers(piece, metric: Metric, y: np.ndarray):
     return mu if np.all(np.isfinite(mu)) else None
 
 
-def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 8):
+def polish_kkt(piece, metric: Metric, y: np.ndarray, steps: int = 8, tol: float = 1e-3):
     """Newton steps on the KKT system of the constraints active at ``y`` (as equalities).
 
     ``W(y - x) = Σ μ_j ∇g_j(y)``, ``g_j(y) = 0``: a local solution found by the inner
     approximation is accurate to its stopping rule only; a few Newton steps make it a KKT
-    point to rounding. Returns the new point or ``None`` (the caller checks it like any
-    other candidate).
+    point to rounding. ``tol``: relative ``|g_j|`` (and face slack) below which a constraint
+    counts as active. Returns the new point or ``None`` (the caller checks it like any other
+    candidate).
     """
     if not piece.reverse or not _quadratic_curved(piece):
         return None
     W, x = metric.W, metric.x
     n = y.size
     # near-active too: an inner approximation can stop short of the boundary
-    act, rows, grads, Qs, gv, curv = _active(piece, y, 1e-3)
+    act, rows, grads, Qs, gv, curv = _active(piece, y, tol)
     forms = [piece.curved_forms[i] for i in curv]
     p = len(grads)
     if p == 0 or p > n:

@@ -478,7 +478,7 @@ class Search:
             for yb in starts[:CCP_STARTS]:
                 if self._gap_ok(lb0):
                     break
-                self.inner.ccp(k, yb, rounds=CCP_ROOT, deadline=self._deadline)
+                self.inner.ccp(k, yb, rounds=CCP_ROOT, deadline=self._deadline, polish=True)
             if math.isfinite(inc.d) and (lb0 >= inc.d or self._gap_ok(lb0)):
                 led.settle(lb0)  # solved at the root
                 continue
