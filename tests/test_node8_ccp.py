@@ -222,3 +222,27 @@ def test_clusters_against_scip(seed):
         if st in ("optimal", "gaplimit"):
             assert abs(r.distance - d_ref) <= 1e-6 * (1.0 + d_ref)
         assert r.distance <= d_ref * (1 + 1e-6) + 1e-9  # never worse than SCIP's point
+
+
+def test_an_incumbent_replaced_by_a_hair_becomes_a_tie():
+    """The second answer of a tie polished a hair closer replaces the incumbent: the first
+    answer stays a tie (and gets its own exclusion ball), a clearly worse one does not."""
+    from proxreg.engine.oracle import Metric
+    rng = np.random.default_rng(812)
+    K, x = ellipsoid_ties(rng, 2)
+    pieces = [pc for pc in normal_form(K) if pc.reverse]
+    r = pr.project(K, x)
+    y1 = r.x
+    y2 = -y1 * (1.0 - 1e-12)  # the mirror answer, a hair closer to x = 0
+    assert max(member_violation(K, y1).max(), member_violation(K, y2).max()) <= 1e-9
+    inc = I.Incumbent(pieces, Metric(x, None), 1e-9)
+    assert inc.offer(0, y1)
+    assert inc.offer(0, y2)  # better: the new incumbent
+    assert np.array_equal(inc.y, y2)
+    assert len(inc.ties) == 1 and np.array_equal(inc.ties[0][1], y1)
+    inc2 = I.Incumbent(pieces, Metric(x, None), 1e-9)
+    far = y1 * 1.01  # feasible (outside both holes, inside the box) and 1 % farther
+    assert member_violation(K, far).max() <= 0
+    assert inc2.offer(0, far)
+    assert inc2.offer(0, y2)
+    assert inc2.ties == []

@@ -19,7 +19,9 @@ from .oracle import Metric
 __all__ = ["Incumbent", "InnerApproximation"]
 
 MAX_TIES = 16
+TIE_APART = 1e-3  # ties closer than this (relative) are the same answer
 EXTEND_ROUNDS = 30  # a run whose last round improved the incumbent goes on, up to this many
+# (on pieces without curved leaves, whose rounds are one QP each)
 TIE_BAND = 1e-2  # a run this close (relative) to the incumbent is heading for a tie, maybe
 POLISH_BAND = 5e-2  # a root run ending this close is polished (its KKT point may be a tie)
 MAX_RUNS = 4096  # inner-approximation runs remembered (then forgotten all at once)
@@ -68,15 +70,31 @@ class Incumbent:
                 self._take(k, y, float(dy))
 
     def _take(self, k: int, y: np.ndarray, d: float) -> bool:
-        """Take a feasible ``y`` within the tie band: the new incumbent if better, else a tie."""
+        """Take a feasible ``y`` within the tie band: the new incumbent if better, else a tie.
+
+        An incumbent replaced by a point better by less than the band (the second answer of
+        a tie, polished a hair closer) becomes a tie itself.
+        """
+        old = (self.piece, self.y, self.d)
         if self.accept(k, y, d):
+            if (old[1] is not None and old[2] <= d * (1.0 + 1e-6)
+                    and np.abs(old[1] - y).max() > TIE_APART * (1.0 + float(np.abs(y).max()))):
+                self._tie(old[0], old[1])
             return True
-        if len(self.ties) < MAX_TIES:
-            scale = 1e-6 * (1.0 + float(np.abs(y).max()))
-            if (np.abs(y - self.y).max() > scale
-                    and all(np.abs(y - t).max() > scale for _, t in self.ties)):
-                self.ties.append((k, y.copy()))
+        self._tie(k, y)
         return False
+
+    def _tie(self, k: int, y: np.ndarray) -> None:
+        """Keep ``y`` (feasible, within the band of the incumbent) among the ties if new.
+
+        A point within ``TIE_APART`` (relative) of a kept tie is the same answer (a run
+        converging to it offers many): it is not kept again.
+        """
+        if len(self.ties) < MAX_TIES:
+            size = 1.0 + float(np.abs(y).max())
+            if (np.abs(y - self.y).max() > TIE_APART * size
+                    and all(np.abs(y - t).max() > TIE_APART * size for _, t in self.ties)):
+                self.ties.append((k, y.copy()))
 
     def accept(self, k: int, y: np.ndarray, d: float) -> bool:
         """Take ``y`` (known feasible, at distance ``d``) if it is better."""
@@ -287,7 +305,11 @@ class InnerApproximation:
         improved = exited = False
         d_prev2 = d_prev = math.inf
         it = 0
-        while it < rounds or (improved and it < EXTEND_ROUNDS):
+        # rounds on curved cores cost a cut loop each: there a run is not extended, not
+        # restarted, and stops once it is 0.1 % above the incumbent after three rounds
+        cheap = not piece.curved
+        extend = EXTEND_ROUNDS if cheap else 0
+        while it < rounds or (improved and it < extend):
             if deadline is not None and time.perf_counter() > deadline:
                 return last, False
             data = self._lin.get(k)
@@ -302,7 +324,7 @@ class InnerApproximation:
                 return last, True
             yn = self._solve(k, Gl, hl)
             if yn is None:
-                if it == 0 and not exited:
+                if it == 0 and not exited and cheap:
                     # the linearisations at the pushes out of several holes can exclude each
                     # other (a point inside two overlapping holes, pushed out of each on
                     # opposite sides): start again from where the ray from x through the
@@ -319,8 +341,10 @@ class InnerApproximation:
             d = self.metric.dist(yn)
             if d >= d_prev * (1.0 - 1e-10):
                 return last, True  # converged
-            if (it >= 2 and d > self.incumbent.d * (1.0 + TIE_BAND)
-                    and _limit_above(d_prev2, d_prev, d, self.incumbent.d * (1.0 + 1e-3))):
+            bound = self.incumbent.d * (1.0 + 1e-3)
+            if it >= 2 and (d > bound if not cheap else (
+                    d > self.incumbent.d * (1.0 + TIE_BAND)
+                    and _limit_above(d_prev2, d_prev, d, bound))):
                 return last, True  # heading for a worse local solution: not worth more rounds
             d_prev2, d_prev = d_prev, d
             y = yn

@@ -21,11 +21,15 @@ from .oracle import _EPS64, Convex, Metric, Objective, dual_bound, to_dist
 
 __all__ = ["ReverseBounds", "SdpBudget"]
 
+FLOOR_GRID = 32  # points per step of the single-hole floor's bisection (one array evaluation)
 SDP_MAX_DIM = 40  # the Shor SDP has (n+1)²/2 variables and a KKT system of about n⁴ entries:
 # never built past this dimension (a 200-D instance needed more than 20 GB)
-SDP_DEPTH, SDP_MAX, SDP_MISSES = 0, 16, 3  # nodes this shallow ask the Shor SDP for
-# multipliers, at most SDP_MAX times per projection (a few ms each through cvxpy), and below
-# the root only until SDP_MISSES calls in a row failed to close 5 % of the gap
+SDP_DEPTH, SDP_MAX, SDP_MISSES = 0, 0, 3  # nodes this shallow ask the Shor SDP for
+# multipliers, at most SDP_MAX times per projection (about a millisecond each), and below
+# the root only until SDP_MISSES calls in a row failed to close 5 % of the gap. Off by
+# default: once the inner approximation finds both answers of a tie at the root, the root's
+# SDP multipliers no longer pay for themselves (ties, clusters, enclosing clusters 2-6-D and
+# the slow tags of the sweeps: the same or fewer nodes without it); SDP_MAX = 16 restores it
 
 
 _LAPACK: tuple = ()
@@ -146,24 +150,28 @@ class ReverseBounds:
         def u_of(mu):
             return mu * p / (1.0 - 2.0 * mu * w)
 
-        def gval(mu):
-            uu = u_of(mu)
-            return float(np.sum(w * uu * uu) + p @ uu + ct), uu
-
         def qval(mu):
             uu = u_of(mu)
             return float(0.5 * uu @ uu - mu * (np.sum(w * uu * uu) + p @ uu + ct))
 
+        # bisection on the increasing g(u(μ)) over [0, μ_max), FLOOR_GRID points at a time:
+        # the bracket keeps g(lo) < 0 <= g(hi) (a NaN counts as >= 0), down to rounding
         lo, hi = 0.0, mu_max
-        for _ in range(64):
-            mid = 0.5 * (lo + hi)
-            if mid <= lo or mid >= hi:
-                break
-            gm, _ = gval(mid)
-            if gm < 0:
-                lo = mid
-            else:
-                hi = mid
+        frac = np.arange(1, FLOOR_GRID) / FLOOR_GRID
+        with np.errstate(all="ignore"):
+            for _ in range(64):
+                mids = lo + (hi - lo) * frac
+                mids = mids[(mids > lo) & (mids < hi)]
+                if not mids.size:
+                    break
+                Um = mids[:, None] * p / (1.0 - 2.0 * mids[:, None] * w)
+                neg = (Um * Um) @ w + Um @ p + ct < 0
+                j = int(np.argmin(neg)) if not neg.all() else mids.size
+                lo_new = float(mids[j - 1]) if j > 0 else lo
+                hi_new = float(mids[j]) if j < mids.size else hi
+                if lo_new == lo and hi_new == hi:
+                    break
+                lo, hi = lo_new, hi_new
         with np.errstate(all="ignore"):
             bound_q = qval(lo)
             bound_q = bound_q if bound_q > 0 else 0.0  # (NaN: no bound)

@@ -631,6 +631,12 @@ class Search:
         while self._ties_seen < len(inc.ties):  # a second answer of a tie: its own ball
             kt, yt = inc.ties[self._ties_seen]
             self._ties_seen += 1
+            if any(kb == kt and float(np.linalg.norm(yt - c)) <= 0.5 * r
+                   for kb, c, r, _ in self._balls):
+                # in the middle of a ball of its piece already (a run converging to the same
+                # answer offers many points within the tie band): its own ball, centred at
+                # the same KKT point once polished, would add nothing
+                continue
             if self.pieces[kt].reverse:
                 yp = polish_kkt(self.pieces[kt], self.metric, yt)
                 yp = yt if yp is None else yp
