@@ -1,7 +1,7 @@
 """Points within 1e-3..1e-2 of a `CvxpySet` (1-norm ball, second-order cone, exponential cone,
 quad_over_lin): every OPTIMAL answer against cvxpy's own projection solved directly at high
-accuracy, and a part of them certified at the default tolerances (their support values are
-solved at 1e-13 / 1e-12 where Clarabel reaches it, padded by a hundred times that)."""
+accuracy, and nearly all of them certified at the default tolerances (their support values are
+bounded by a checked point of the support problem's dual cone, exact to rounding)."""
 
 import warnings
 
@@ -60,5 +60,6 @@ def test_points_near_cvxpy_sets_agree_with_cvxpy_and_most_are_certified(n):
                 certified += 1
                 assert r.distance == pytest.approx(d, abs=1e-8)
                 assert K.contains(r.x, tol=1e-8)
-    # every one of these ended UNKNOWN (gap ~2e-9 > abs_gap) with the 1e-9 padding alone
-    assert certified >= total // 4
+    # every one of these ended UNKNOWN (gap ~2e-9 > abs_gap) with the 1e-9 padding alone, a
+    # quarter to a half with the tight support solves; nearly all with the dual certificate
+    assert certified >= total - 3

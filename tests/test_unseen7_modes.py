@@ -20,11 +20,7 @@ import unseen  # noqa: E402
 import proxreg as pr  # noqa: E402
 
 
-@pytest.mark.parametrize("n", [2, pytest.param(3, marks=pytest.mark.xfail(
-    strict=True, reason="known limit: a lone CvxpySet 3-norm ball (a power cone, which cvxpy "
-    "writes as second-order cones) ends UNKNOWN at a relative gap above 1e-7: Clarabel reports "
-    "its support problems inaccurate at 1e-11, and the cut's padding follows the tolerance "
-    "reached; a certified dual of the support problem would close it"))])
+@pytest.mark.parametrize("n", [2, 3])
 def test_cvxpy_cone_pieces_and_their_union_match_cvxpy(n):
     rng = np.random.default_rng([11, n])
     pieces = unseen._cone_pieces(rng, n)

@@ -43,11 +43,13 @@ class CvxpySet(ConvexSet):
     -----
     Projection: the conic program ``min ‖y - x‖² s.t. constraints``, solved by cvxpy. Inside the
     branch and bound the set enters through separating half-spaces ``(x - P(x))ᵀ(y - P(x)) <= 0``
-    whose direction comes from such a projection and whose offset is the support function
-    ``max a·z`` over the set, solved separately (and padded by a hundred times the gap
-    tolerance the solver reached, 1e-11 to 1e-7 relative): bounds involving
-    this leaf are certified up to the accuracy of the conic solver's optimal values, not to
-    machine precision as for the other leaves. The
+    whose direction comes from such a projection and whose offset bounds the support function
+    ``max a·z`` over the set: ``bᵀz`` for a point ``z`` of the dual cone of cvxpy's conic form
+    of that problem, made to satisfy the dual equations exactly (rational arithmetic) and
+    checked by proxreg (see ``proxreg/sets/_conic_dual.py``), so bounds involving this leaf do
+    not rest on the conic solver's accuracy. Where no such point is found (PSD or power cones, a
+    direction at the edge of an unbounded set's polar cone) the support value is solved and
+    padded by a hundred times the gap tolerance the solver reached (1e-11 to 1e-7 relative). The
     complement of such a set cannot be represented exactly and raises
     :class:`~proxreg.NotRepresentableError`.
 
@@ -130,6 +132,7 @@ class CvxpySet(ConvexSet):
         self._interior = None  # (point, its signed value < 0), or False when none is known
         self._memo: dict = {}  # point bytes -> violation (the last few points asked)
         self._tight = [[0, 0], [0, 0]]  # support solves at 1e-13 / 1e-12: reached it, did not
+        self._conic = None  # the support problem's conic form and dual certificates (lazy)
 
     def _param_state(self):
         return tuple(None if p.value is None else np.asarray(p.value).tobytes()
@@ -231,13 +234,25 @@ class CvxpySet(ConvexSet):
     def _support_value(self, a):
         """Return the support value and the padding that makes it an upper bound (or ``None``).
 
-        The padding is a hundred times the gap tolerance the solver reached, relative
+        First a certified bound (padding 0): ``bᵀz`` of a checked dual point of the support
+        problem (:class:`~proxreg.sets._conic_dual.ConicSupport`, Clarabel only). Otherwise the
+        padding is a hundred times the gap tolerance the solver reached, relative
         (``pad·(1 + |h|)``). Clarabel is asked first at 1e-13 and 1e-12 (padded by 1e-11 and
         1e-10: a point within the default ``abs_gap`` of the set can then be certified), each
         while this leaf's solves keep reaching it; then at the default 1e-11 (padded by 1e-9);
         where it ends "inaccurate" there too (an unbounded set such as a cone, in a direction at
         the edge of its polar cone), at 1e-9, padded by 1e-7.
         """
+        self._sync()
+        if self.solver == "CLARABEL":
+            if self._conic is None:
+                from ._conic_dual import ConicSupport
+
+                self._conic = ConicSupport(self._support, self._direction, self.dim,
+                                           self.solver_options)
+            h = self._conic.bound(a)
+            if h is not None:
+                return h, 0.0  # exact: bᵀz of a checked dual point, rounded up
         self._direction.value = np.asarray(a, dtype=float)
         tries = [(self.solver_options, 1e-9, None)]
         if self.solver == "CLARABEL" and self.solver_options.get("tol_gap_abs") == 1e-11:
