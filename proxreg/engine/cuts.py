@@ -309,10 +309,13 @@ class ConvexSolver:
                     mu_kkt = mu
                 if out is not None:
                     return out
-            if (1 < len(piece.curved) <= MAX_DUAL_LEAVES and G0.shape[0] == 0
-                    and piece.A.shape[0] == 0):
-                # several leaves active at once, no rows: Newton on their joint dual
-                out = self._quadrics_dual(piece, obj, best_bound)
+            if 1 < len(piece.curved) <= MAX_DUAL_LEAVES:
+                # several leaves active at once: Newton on their joint dual (with rows: on the
+                # subspace of the rows active at the QP of its multipliers)
+                if G0.shape[0] == 0 and piece.A.shape[0] == 0:
+                    out = self._quadrics_dual(piece, obj, best_bound)[0]
+                else:
+                    out, best_bound = self._quadrics_rows(piece, G0, h0, obj, best_bound)
                 if out is not None:
                     return out
         for rnd in range(MAX_CUT_ROUNDS):
@@ -417,14 +420,48 @@ class ConvexSolver:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
-    def _quadrics_dual(self, piece, obj: Objective, best_bound: float):
-        """Several quadric leaves and no rows: maximise their joint dual function by Newton.
+    def _nudged(self, piece, y):
+        """Return ``y`` if it satisfies the core, else ``y`` moved a hair inside (or ``None``).
 
-        ``g(μ) = min_y obj(y) + Σ μᵢqᵢ(y)`` is concave with gradient ``qᵢ(y(μ))`` and Hessian
-        ``-J M⁻¹ Jᵀ`` (``M = H + 2ΣμᵢQᵢ``, ``J`` the leaves' gradients at ``y(μ)``); projected
-        Newton steps on ``μ >= 0`` with a backtracking line search on ``g``. ``y(μ)`` is accepted
-        when it satisfies every leaf and proxreg's dual bound at that ``μ`` closes the gap (weak
-        duality, whatever ``μ``); else ``None`` (the cut loop decides). No QP.
+        Moved towards the curved leaves' interior points until it does (``None`` when that
+        takes more than ~1e-6 of its distance to them). A candidate from a pencil frame of a
+        badly conditioned quadric (semi-axes 1e-2 … 1e2) lands on the leaf to the frame's
+        rounding, which the leaf's own residual can read as a violation of a few ``feas_tol``;
+        the point moved inside keeps its objective to ~1e-11.
+        """
+        if self._core_ok(piece, y):
+            return y
+        z = y
+        for leaf in piece.curved:
+            r = float(leaf.residual(z.reshape(1, -1))[0])
+            if r <= 0:
+                continue
+            p = leaf.interior_point()
+            if p is None:
+                return None
+            dist = float(np.linalg.norm(z - p))
+            if not (dist > 0 and r <= 1e-6 * dist):
+                return None
+            for k in range(8):
+                w = p + (1.0 - (2.0 ** k) * 2.0 * r / dist) * (z - p)
+                if float(leaf.residual(w.reshape(1, -1))[0]) <= 0:
+                    z = w
+                    break
+            else:
+                return None
+        return z if self._core_ok(piece, z) else None
+
+    def _quadrics_dual(self, piece, obj: Objective, best_bound: float, G=None, h=None,
+                       act=None):
+        """Several quadric leaves: maximise their joint dual function by Newton.
+
+        ``g(μ) = min_y obj(y) + Σμᵢqᵢ(y)`` (over the affine subspace of the rows ``act`` of
+        ``G y <= h`` held as equalities, and the piece's equalities, when given) is concave with
+        gradient ``qᵢ(y(μ))`` and Hessian ``-J M⁻¹ Jᵀ`` (``M = H + 2ΣμᵢQᵢ`` on the subspace, ``J``
+        the leaves' gradients at ``y(μ)``); projected Newton steps on ``μ >= 0`` with a
+        backtracking line search on ``g``. ``y(μ)`` is accepted when it satisfies every row and
+        leaf and proxreg's dual bound at that ``μ`` (and the rows' multipliers from stationarity)
+        closes the gap (weak duality, whatever ``μ``). Returns ``(answer or None, last μ)``; no QP.
         """
         forms = piece.curved_forms
         k = len(forms)
@@ -432,44 +469,82 @@ class ConvexSolver:
         qs = np.array([f[1] for f in forms])
         cs = np.array([f[2] for f in forms])
         H, f = obj.H, obj.f
+        A, b = piece.A, piece.b
+        if G is None:
+            G = np.zeros((0, H.shape[0]))
+            h = np.zeros(0)
+        m = G.shape[0]
+        if act is None:
+            act = np.zeros(m, dtype=bool)
+        E = np.vstack([G[act], A]) if A.shape[0] else G[act]
+        e = np.concatenate([h[act], b]) if A.shape[0] else h[act]
+        if E.shape[0]:
+            # y = yp + N z on the subspace E y = e
+            U, sv, Vt = np.linalg.svd(E)
+            rank = int(np.sum(sv > 1e-12 * sv[0])) if sv.size else 0
+            if rank == 0:
+                return None, None
+            yp = Vt[:rank].T @ ((U[:, :rank].T @ e) / sv[:rank])
+            if float(np.max(np.abs(E @ yp - e))) > 1e-9 * (1.0 + float(np.max(np.abs(e)))):
+                return None, None  # inconsistent rows
+            N = Vt[rank:].T
+            if N.shape[1] == 0:
+                return None, None
+            Hs = N.T @ H @ N
+            fs = N.T @ (H @ yp + f)
+            Qz = np.einsum("ji,kjl,lm->kim", N, Qs, N)
+            qz = (2.0 * np.einsum("kij,j->ki", Qs, yp) + qs) @ N
+        else:
+            N = None
+            yp = None
+            Hs, fs, Qz, qz = H, f, Qs, qs
+        tol_r = 0.1 * self.feas_tol
 
         def at(mu):
-            M = H + 2.0 * np.tensordot(mu, Qs, axes=1)
+            M = Hs + 2.0 * np.tensordot(mu, Qz, axes=1)
             try:
-                y = np.linalg.solve(M, -(f + mu @ qs))
+                z = np.linalg.solve(M, -(fs + mu @ qz))
             except np.linalg.LinAlgError:
                 return None
+            y = z if N is None else yp + N @ z
             Qy = Qs @ y
             val = np.einsum("ki,i->k", Qy, y) + qs @ y + cs
             g = obj.value(y) + float(mu @ val)
-            return M, y, val, 2.0 * Qy + qs, g
+            J = 2.0 * Qy + qs
+            return M, y, val, (J if N is None else J @ N), g
 
         mu = np.ones(k)
         cur = at(mu)
         if cur is None:
-            return None
+            return None, None
         for _ in range(60):
             M, y, val, J, g = cur
-            if self._core_ok(piece, y):
+            if m == 0 or float(np.max(G @ y - h)) <= tol_r:
+                y = self._nudged(piece, y)
+            if y is not None and (m == 0 or float(np.max(G @ y - h)) <= tol_r):
                 om = obj
                 for j in range(k):
                     if mu[j] > 0:
                         om = om.plus_quadratic(float(mu[j]), *forms[j])
-                z = np.zeros(0)
-                Z = np.zeros((0, y.size))
-                bnd = max(best_bound, dual_bound(om, Z, z, Z, z, z, z, y))
+                lam = np.zeros(m)
+                nu = np.zeros(A.shape[0])
+                if E.shape[0]:
+                    w = np.linalg.lstsq(E.T, -om.grad(y), rcond=None)[0]
+                    na = int(act.sum())
+                    lam[act], nu = w[:na], w[na:]
+                bnd = max(best_bound, dual_bound(om, G, h, A, b, lam, nu, y))
                 v = obj.value(y)
                 if v - bnd <= 1e-10 * max(abs(v), abs(bnd)):
-                    return Convex("ok", y, bnd, exact=True)
+                    return Convex("ok", y, bnd, exact=True), mu
             free = (mu > 0) | (val > 0)
             if not free.any():
-                return None
+                return None, mu
             Jf = J[free]
             Hn = Jf @ np.linalg.solve(M, Jf.T)  # = -Hessian of g on the free multipliers
             try:
                 step = np.linalg.solve(Hn, val[free])
             except np.linalg.LinAlgError:
-                return None
+                return None, mu
             d = np.zeros(k)
             d[free] = step
             t = 1.0
@@ -479,12 +554,47 @@ class ConvexSolver:
                     break
                 t *= 0.5
             else:
-                return None
+                return None, mu
             new_mu = np.maximum(mu + t * d, 0.0)
             if np.array_equal(new_mu, mu):
-                return None
+                return None, mu
             mu, cur = new_mu, nxt
-        return None
+        return None, mu
+
+    def _quadrics_rows(self, piece, G, h, obj: Objective, best_bound: float):
+        """Several quadric leaves active together with rows, by their joint dual on a subspace.
+
+        :meth:`_quadrics_dual` on the subspace of an active set read from one QP at its last
+        multipliers (the leaves alone first; up to ``MAX_KKT_ROUNDS`` active sets). Returns
+        ``(answer or None, best bound)``.
+        """
+        forms = piece.curved_forms
+        A, b = piece.A, piece.b
+        m = G.shape[0]
+        act = np.zeros(m, dtype=bool)
+        seen = {act.tobytes()}
+        best = best_bound
+        for _ in range(MAX_KKT_ROUNDS):
+            out, mu = self._quadrics_dual(piece, obj, best, G, h, act)
+            if out is not None:
+                return out, max(best, out.bound)
+            if mu is None:
+                break
+            om = obj
+            for j, mj in enumerate(mu):
+                if mj > 0:
+                    om = om.plus_quadratic(float(mj), *forms[j])
+            sol = self.oracle.solve(om.H, om.f, G, h, A, b)
+            if sol is None or sol.status is not QPStatus.OPTIMAL:
+                break
+            best = max(best, dual_bound(om, G, h, A, b, sol.lam, sol.nu, sol.y))
+            new = sol.lam > 0
+            key = new.tobytes()
+            if key in seen:
+                break
+            seen.add(key)
+            act = new
+        return None, best
 
     def _single_quadric(self, piece, G, h, obj: Objective, certify: bool = True,
                         limit: float = math.inf, i: int = 0):
@@ -522,25 +632,50 @@ class ConvexSolver:
         if pencil is None:
             return None, best, mu
         zero_first = bool(piece.reverse or piece.disjunctions)
-        for rnd in range(MAX_KKT_ROUNDS):
+
+        def attempt(act):
+            """Return the secular candidate on ``act``'s subspace: (answer or None, (μ, obj+μq))."""
+            nonlocal best
             E = np.vstack([G[act], A]) if A.shape[0] else G[act]
             e = np.concatenate([h[act], b]) if A.shape[0] else h[act]
             cand = _secular(obj.H, obj.f, form, E, e, pencil)
             if cand is None:
-                break
-            mu, y = cand
-            om = _with_quadric(obj, mu, form, pencil) if mu > 0 else obj
-            if (m == 0 or float(np.max(G @ y - h)) <= tol_r) and self._core_ok(piece, y):
+                return None, None
+            mu_c, y = cand
+            om_c = _with_quadric(obj, mu_c, form, pencil) if mu_c > 0 else obj
+            if m == 0 or float(np.max(G @ y - h)) <= tol_r:
+                y = self._nudged(piece, y)
+            if y is not None and (m == 0 or float(np.max(G @ y - h)) <= tol_r):
                 lam = np.zeros(m)
                 nu = np.zeros(A.shape[0])
                 if E.shape[0]:
-                    w = np.linalg.lstsq(E.T, -om.grad(y), rcond=None)[0]
+                    w = np.linalg.lstsq(E.T, -om_c.grad(y), rcond=None)[0]
                     k = int(act.sum())
                     lam[act], nu = w[:k], w[k:]
-                best = max(best, dual_bound(om, G, h, A, b, lam, nu, y))
+                best = max(best, dual_bound(om_c, G, h, A, b, lam, nu, y))
                 val = value(y)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
-                    return Convex("ok", y, best, exact=True), best, mu
+                    return Convex("ok", y, best, exact=True), (mu_c, om_c)
+            return None, (mu_c, om_c)
+
+        for rnd in range(MAX_KKT_ROUNDS):
+            out, mo = attempt(act)
+            if out is not None:
+                return out, best, mo[0]
+            if zero_first and rnd == 1:
+                # the rows' own active set (read from the QP without the leaf) with the leaf
+                # active too: the leaf often relieves one of those rows, and their subspace may
+                # leave it no room at all (a vertex), so each subset without one row is tried
+                # (no QP; its multiplier is not kept for the QP that follows)
+                for j in np.flatnonzero(act):
+                    sub = act.copy()
+                    sub[j] = False
+                    out, mo2 = attempt(sub)
+                    if out is not None:
+                        return out, best, mo2[0]
+            if mo is None:
+                break
+            mu, om = mo
             # in a search (a piece with reverse constraints or unions of half-spaces, whose node
             # rows often keep the leaf inactive) the first QP is the rows' own, without the
             # leaf; else, and later, at the current μ
