@@ -62,4 +62,4 @@ def test_points_near_cvxpy_sets_agree_with_cvxpy_and_most_are_certified(n):
                 assert K.contains(r.x, tol=1e-8)
     # every one of these ended UNKNOWN (gap ~2e-9 > abs_gap) with the 1e-9 padding alone, a
     # quarter to a half with the tight support solves; nearly all with the dual certificate
-    assert certified >= total - 3
+    assert certified >= total - 1

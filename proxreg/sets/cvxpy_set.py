@@ -189,7 +189,7 @@ class CvxpySet(ConvexSet):
             out[k] = v
         return out
 
-    def _solve(self, y, metric=None):
+    def _solve(self, y, metric=None, options=None):
         if metric is None:
             self._param.value = np.asarray(y, dtype=float)
             prob = self._problem
@@ -198,7 +198,7 @@ class CvxpySet(ConvexSet):
         try:
             with warnings.catch_warnings():  # "inaccurate" is judged by proxreg's own checks
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=self.solver, **self.solver_options)
+                prob.solve(solver=self.solver, **(options or self.solver_options))
         except _solver_errors():  # a solver failure is "unknown"
             return None
         if prob.status not in ("optimal", "optimal_inaccurate"):
@@ -289,33 +289,43 @@ class CvxpySet(ConvexSet):
     def cut(self, y, tol: float = 0.0, metric=None):
         """Return a supporting half-space ``a·z <= h(a)`` with ``a`` from the projection of ``y``.
 
-        The direction comes from an (approximate) projection; the offset is the support
-        function ``h(a)`` solved separately, so an inaccurate projection point cannot make the
-        cut cut into the set: its validity rests only on the conic solver's optimal value
-        (padded by a hundred times the gap tolerance it reached, see :meth:`_support_value`).
-        Every cut computed is kept for :meth:`known_cut`.
+        The direction comes from an (approximate) projection, solved at 1e-13 first; the offset
+        bounds the support function ``h(a)``, found separately, so an inaccurate projection
+        point cannot make the cut cut into the set: its validity rests on a checked dual point
+        of the support problem, or else on the conic solver's optimal value padded by a hundred
+        times the gap tolerance it reached (see :meth:`_support_value`). Every cut computed is
+        kept for :meth:`known_cut`.
         """
         y = np.asarray(y, dtype=float)
         if self._violation(y.reshape(1, -1))[0] <= tol:
             return None
-        q = self._solve(y, metric)
-        if q is None:
-            return None
-        a = y - q if metric is None else np.asarray(metric) @ (y - q)  # the normal at q
-        nrm = np.linalg.norm(a)
-        if nrm == 0 or not np.isfinite(nrm):
-            return None
-        a = a / nrm
-        out = self._support_value(a)
-        if out is None:
-            return None
-        rhs = out[0] + out[1]
-        if not np.isfinite(rhs):
-            return None
-        self._store(a, rhs)
-        if float(a @ y) <= rhs:
-            return None
-        return a, rhs
+        tries = [None]
+        if self.solver == "CLARABEL" and self.solver_options.get("tol_gap_abs") == 1e-11:
+            # the direction from a projection solved at 1e-13 first: the minimiser of the
+            # squared distance is accurate to about the square root of the tolerance, and a
+            # direction off by ε loses ~ε²·d of the cut's bound (points within 0.01 of the set);
+            # at the default tolerance when that fails or its cut does not separate ``y``
+            tries.insert(0, dict(self.solver_options, tol_feas=1e-13, tol_gap_abs=1e-13,
+                                 tol_gap_rel=1e-13))
+        for options in tries:
+            q = self._solve(y, metric, options)
+            if q is None:
+                continue
+            a = y - q if metric is None else np.asarray(metric) @ (y - q)  # the normal at q
+            nrm = np.linalg.norm(a)
+            if nrm == 0 or not np.isfinite(nrm):
+                continue
+            a = a / nrm
+            out = self._support_value(a)
+            if out is None:
+                continue
+            rhs = out[0] + out[1]
+            if not np.isfinite(rhs):
+                continue
+            self._store(a, rhs)
+            if float(a @ y) > rhs:
+                return a, rhs
+        return None
 
     def _store(self, a, h) -> None:
         rows = self._cut_rows
