@@ -89,7 +89,8 @@ def test_the_corrected_dual_point_solves_the_equations_exactly():
         a = np.abs(rng.normal(size=3))
         z = rng.normal(size=cs.m)  # any z: the basis coordinates are recomputed exactly
         target = {int(j): float(v) for j, v in zip(cs.cols, a, strict=True)}
-        zq = cs._fix(z, target)
+        Z, D = cs._fix(z, target)
+        zq = [Fraction(v, D) for v in Z]
         A = cs.A.tocsc()
         for j in range(cs.ncol):
             lo, hi = A.indptr[j], A.indptr[j + 1]
@@ -167,3 +168,41 @@ def test_cone_pieces_of_the_fifth_sweep_are_certified():
                 assert r.status is pr.Status.OPTIMAL, (n, cons, x, r.gap)
                 assert r.distance == pytest.approx(float(p.value), abs=1e-7 * (1 + p.value))
                 assert r.lower_bound <= float(p.value) + 1e-9
+
+
+def test_direct_projection_matches_cvxpy():
+    """The projection solved by Clarabel on cvxpy's data made affine in the point (no cvxpy
+    call per projection) against cvxpy's own solve of the norm objective: the same distance
+    and a member; PSD and power-cone sets included, a variable cvxpy replaces (``nonneg``)
+    falls back to cvxpy."""
+    from proxreg.sets._conic_dual import ConicProjection
+
+    rng = np.random.default_rng(85)
+    cases = [(y, cons) for _, y, cons, _ in _sets(rng, 3)]
+    y = cp.Variable(3)
+    lo = rng.uniform(-1.5, -0.5, 3)
+    cases.append((y, [cp.geo_mean(y - lo) >= 1.0, y <= lo + 3.0]))
+    y = cp.Variable(3)
+    M = cp.bmat([[y[0], y[1]], [y[1], y[2]]])
+    cases.append((y, [M >> 0, y[0] + y[2] <= 2.0]))
+    y = cp.Variable(3)
+    cases.append((y, [cp.PowCone3D(y[0] + 1, y[1] + 1, y[2], 0.3), cp.norm(y, 2) <= 2]))
+    for y, cons in cases:
+        K = pr.CvxpySet(y, cons)
+        fp = ConicProjection(K._problem, K._param, K.variable, 3)
+        assert fp.ok, cons
+        for _ in range(5):
+            x = rng.normal(size=3) * 2
+            p = fp.solve(x, K.solver_options)
+            prob = cp.Problem(cp.Minimize(cp.norm(y - x, 2)), cons)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10,
+                           tol_feas=1e-10)
+            assert np.linalg.norm(p - x) == pytest.approx(float(prob.value), abs=1e-8)
+            assert K.contains(p, tol=1e-8)
+    y = cp.Variable(3, nonneg=True)
+    K = pr.CvxpySet(y, [cp.norm(y - 1, 2) <= 1.5])
+    assert not ConicProjection(K._problem, K._param, K.variable, 3).ok
+    q = K.projection(np.array([-1.0, 2.0, 0.5]))  # through cvxpy
+    assert q is not None and K.contains(q, tol=1e-8) and q.min() >= -1e-9

@@ -162,11 +162,13 @@ class ConicSupport:
         self._rows = {}
         for i in self._nonbasis:
             lo, hi = Acsr.indptr[i], Acsr.indptr[i + 1]
-            self._rows[int(i)] = [(int(j), Fraction(float(v))) for j, v in
+            self._rows[int(i)] = [(int(j), *float(v).as_integer_ratio()) for j, v in
                                   zip(Acsr.indices[lo:hi], Acsr.data[lo:hi], strict=True) if v]
         self.A, self.b, self.cones, self.blocks = sp.csc_matrix(A), b, cones, blocks
         self.cols, self.m, self.ncol = cols, m, ncol
-        self._bq = [Fraction(float(v)) for v in b]
+        bq = [float(v).as_integer_ratio() for v in b]
+        self._bden = max(d for _, d in bq)  # a power of two
+        self._bint = [n * (self._bden // d) for n, d in bq]  # b = _bint / _bden exactly
         self._settings = dict(solver_options)
         self.z0 = None
         self._z0_tried = False  # z₀ is looked for the first time a dual point needs a push
@@ -176,29 +178,41 @@ class ConicSupport:
     def _fix(self, z, target):
         """``z`` (floats) with its basis coordinates recomputed so that ``Aᵀz = target`` exactly.
 
-        ``target``: a dict column -> float (other columns 0). Returns a list of rationals.
+        ``target``: a dict column -> float (other columns 0). Returns ``(Z, D)``: integers over
+        one positive denominator (every float is a dyadic rational, so the sums are exact in
+        integers; only the basis inverse brings an odd denominator).
         """
-        acc = [Fraction(0)] * self.ncol
+        terms = [[] for _ in range(self.ncol)]  # (numerator, power-of-two denominator)
         for j, t in target.items():
-            acc[j] = Fraction(t)
-        out = [None] * self.m
+            terms[j].append(float(t).as_integer_ratio())
+        zn = {}
         for i in self._nonbasis:
             zi = float(z[i])
-            fz = Fraction(zi)
-            out[i] = fz
-            if zi:
-                for j, v in self._rows[int(i)]:
-                    acc[j] -= v * fz
-        # z_B = inv (acc): integer matrix over a common denominator
-        den = 1
-        for v in acc:
-            den = den * v.denominator // math.gcd(den, v.denominator)
-        ints = [int(v * den) for v in acc]
-        D = den * self._inv_d
+            if not zi:
+                continue
+            n_i, d_i = zi.as_integer_ratio()
+            zn[int(i)] = (n_i, d_i)
+            for j, na, da in self._rows[int(i)]:
+                terms[j].append((-na * n_i, da * d_i))
+        dacc = max((d for col in terms for _, d in col), default=1)
+        acc = [sum(n * (dacc // d) for n, d in col) for col in terms]
+        DB = dacc * self._inv_d
+        D = DB
+        for _, d_i in zn.values():
+            if D % d_i:
+                D = D * d_i // math.gcd(D, d_i)
+        fb = D // DB
+        Z = [0] * self.m
         for r, i in enumerate(self._basis):
-            row = self._inv_int[r]
-            out[i] = Fraction(sum(a * x for a, x in zip(row, ints, strict=True) if a), D)
-        return out
+            Z[i] = fb * sum(a * x for a, x in zip(self._inv_int[r], acc, strict=True) if a)
+        for i, (n_i, d_i) in zn.items():
+            Z[i] = n_i * (D // d_i)
+        return Z, D
+
+    @staticmethod
+    def _floats(zq):
+        Z, D = zq
+        return np.array([v / D for v in Z])
 
     def _margins(self, zf):
         """Per block: a float margin (>= 0 inside ``K*``, the larger the deeper; ``-inf`` out)."""
@@ -214,8 +228,9 @@ class ConicSupport:
                 out.append(_exp_dual_margin(*(float(v) for v in zf[s:s + 3])))
         return out
 
-    def _inside(self, z) -> bool:
-        """Exact membership of the rationals ``z`` in ``K*`` (exp cones: with a margin)."""
+    def _inside(self, zq) -> bool:
+        """Exact membership of ``zq = (Z, D)`` in ``K*`` (exp cones: with a margin)."""
+        z, D = zq
         for kind, s, k in self.blocks:
             if kind == "nonneg":
                 if any(v < 0 for v in z[s:s + k]):
@@ -228,7 +243,7 @@ class ConicSupport:
                 u, v, w = z[s:s + 3]
                 if not (u < 0 and w > 0):
                     return False
-                if not _exp_dual_margin(float(u), float(v), float(w)) > _EXP_MARGIN:
+                if not _exp_dual_margin(u / D, v / D, w / D) > _EXP_MARGIN:
                     return False
         return True
 
@@ -241,9 +256,10 @@ class ConicSupport:
         for key, val in settings.items():
             setattr(st, key, val)
         n = q.size
+        if getattr(self, "_P0", None) is None:
+            self._P0 = sp.csc_matrix((n, n))
         try:
-            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), q, self.A, self.b,
-                                            self.cones, st)
+            solver = clarabel.DefaultSolver(self._P0, q, self.A, self.b, self.cones, st)
             return solver.solve()
         except Exception:  # noqa: BLE001 - a failed solve gives no certificate
             return None
@@ -308,7 +324,7 @@ class ConicSupport:
         zq = self._fix(z, target)
         if not self._inside(zq):
             return None
-        zf = np.array([float(v) for v in zq])
+        zf = self._floats(zq)
         marg = self._margins(zf)
         if not all(mg > 0 for mg in marg):
             return None
@@ -330,15 +346,16 @@ class ConicSupport:
                 need = max(need, th)
             elif mg < 0:
                 need = max(need, -mg / (mg0 - mg) if convex else -mg / mg0)
-        theta = Fraction(min(2.0 * need + 1e-300, 1.0))
+        theta = min(2.0 * need + 1e-300, 1.0)
+        (Z, D), (Z0, D0) = zq, z0
         for _ in range(8):
-            if convex:
-                zt = [(1 - theta) * zi + theta * z0i for zi, z0i in zip(zq, z0, strict=True)]
-            else:
-                zt = [zi + theta * z0i for zi, z0i in zip(zq, z0, strict=True)]
+            tn, td = theta.as_integer_ratio()
+            a = (td - tn) * D0 if convex else td * D0
+            bz = tn * D
+            zt = ([a * u + bz * v for u, v in zip(Z, Z0, strict=True)], D * D0 * td)
             if self._inside(zt):
                 return zt
-            theta = min(theta * 4, Fraction(1))
+            theta = min(theta * 4.0, 1.0)
         return None
 
     # -- the certificate ---------------------------------------------------------------------
@@ -376,7 +393,7 @@ class ConicSupport:
         zq = self._fix(z, target)
         pushed = False
         if not self._inside(zq):
-            zf = np.array([float(v) for v in zq])
+            zf = self._floats(zq)
             zt = None
             if not self._z0_tried:
                 self._interior_dual()
@@ -394,7 +411,9 @@ class ConicSupport:
             if zt is None:
                 return None
             zq, pushed = zt, True
-        h = sum(bi * zi for bi, zi in zip(self._bq, zq, strict=True) if zi)
+        Z, D = zq
+        h = Fraction(sum(bi * zi for bi, zi in zip(self._bint, Z, strict=True) if zi),
+                     self._bden * D)
         hf = float(h)
         if Fraction(hf) < h:
             hf = math.nextafter(hf, math.inf)
@@ -413,3 +432,109 @@ class ConicSupport:
                 or "Time" in status):
             return None  # infeasible / unbounded: no finite bound in this direction
         return sol
+
+
+class ConicProjection:
+    """The Euclidean projection problem of one cvxpy set in conic form, solved by Clarabel directly.
+
+    cvxpy's data of ``min ‖y - p‖² s.t. constraints`` (a DPP problem in the parameter ``p``) is
+    affine in ``p``: ``A`` and ``P`` do not change, ``q(p) = q₀ + Q₁p`` and ``b(p) = b₀ + B₁p``
+    are read from ``n + 1`` compilations (``p = 0`` and the unit vectors) and checked at one
+    more point. A projection is then one Clarabel solve without cvxpy's per-call work (about a
+    tenth of the time in 2–5-D). ``ok`` is false when the data is not of that form (a variable
+    that cvxpy replaces, a cone type not mapped): the caller solves through cvxpy.
+    """
+
+    def __init__(self, problem, param, variable, dim: int):
+        self.ok = False
+        try:
+            self._build(problem, param, variable, dim)
+        except Exception:  # noqa: BLE001 - any failure to build: cvxpy's own path
+            self.ok = False
+
+    def _build(self, problem, param, variable, dim):
+        import clarabel
+        import cvxpy as cp
+        import scipy.sparse as sp
+
+        def data_at(v):
+            param.value = v
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return problem.get_problem_data(cp.CLARABEL)
+
+        d0, _, inv = data_at(np.zeros(dim))
+        last = None  # the offsets of the stuffed problem's variables: the last such map
+        for item in inv:
+            vo = getattr(item, "var_offsets", None)
+            if vo:
+                last = vo
+        if last is None or variable.id not in last:
+            return  # cvxpy replaced the variable (e.g. for its sign attribute)
+        off = int(last[variable.id])
+        dims = d0["dims"]
+        if dims.pnd:
+            return
+        A0 = sp.csc_matrix(d0["A"], dtype=float)
+        P0 = d0.get("P")
+        nv = np.asarray(d0["c"]).size
+        P0 = sp.csc_matrix((nv, nv)) if P0 is None else sp.csc_matrix(sp.triu(P0), dtype=float)
+        b0 = np.asarray(d0["b"], dtype=float).copy()
+        c0 = np.asarray(d0["c"], dtype=float).copy()
+        B1 = np.zeros((b0.size, dim))
+        C1 = np.zeros((c0.size, dim))
+
+        def same(M, N):
+            return M.shape == N.shape and (M != N).nnz == 0
+
+        for i in range(dim):
+            e = np.zeros(dim)
+            e[i] = 1.0
+            di, _, _ = data_at(e)
+            Pi = di.get("P")
+            Pi = sp.csc_matrix((nv, nv)) if Pi is None else sp.csc_matrix(sp.triu(Pi))
+            if not (same(sp.csc_matrix(di["A"]), A0) and same(Pi, P0)):
+                return
+            B1[:, i] = np.asarray(di["b"], dtype=float) - b0
+            C1[:, i] = np.asarray(di["c"], dtype=float) - c0
+        v = np.linspace(-0.7, 1.3, dim) + 0.1
+        dv, _, _ = data_at(v)
+        for got, want in ((np.asarray(dv["b"], dtype=float), b0 + B1 @ v),
+                          (np.asarray(dv["c"], dtype=float), c0 + C1 @ v)):
+            if np.max(np.abs(got - want), initial=0.0) > 1e-12 * (1.0 + np.max(np.abs(got),
+                                                                                 initial=0.0)):
+                return
+        cones = []
+        if dims.zero:
+            cones.append(clarabel.ZeroConeT(dims.zero))
+        if dims.nonneg:
+            cones.append(clarabel.NonnegativeConeT(dims.nonneg))
+        cones += [clarabel.SecondOrderConeT(int(k)) for k in dims.soc]
+        cones += [clarabel.PSDTriangleConeT(int(k)) for k in dims.psd]
+        cones += [clarabel.ExponentialConeT() for _ in range(dims.exp)]
+        cones += [clarabel.PowerConeT(float(a)) for a in dims.p3d]
+        self.P, self.A, self.cones = P0, A0, cones
+        self.b0, self.B1, self.c0, self.C1 = b0, B1, c0, C1
+        self.off, self.dim = off, dim
+        self.ok = True
+
+    def solve(self, y, options: dict):
+        """Return the projection of ``y`` (Clarabel "solved" or "almost solved"), or ``None``."""
+        import clarabel
+
+        if not self.ok:
+            return None
+        y = np.asarray(y, dtype=float)
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        try:
+            for key, val in options.items():
+                setattr(st, key, val)
+            sol = clarabel.DefaultSolver(self.P, self.c0 + self.C1 @ y, self.A,
+                                         self.b0 + self.B1 @ y, self.cones, st).solve()
+        except Exception:  # noqa: BLE001 - a failed solve: None, as cvxpy's failure would be
+            return None
+        if not str(sol.status).endswith("Solved"):
+            return None
+        x = np.asarray(sol.x, dtype=float)[self.off:self.off + self.dim]
+        return x.copy() if np.all(np.isfinite(x)) else None

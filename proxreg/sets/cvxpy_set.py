@@ -133,6 +133,7 @@ class CvxpySet(ConvexSet):
         self._memo: dict = {}  # point bytes -> violation (the last few points asked)
         self._tight = [[0, 0], [0, 0]]  # support solves at 1e-13 / 1e-12: reached it, did not
         self._conic = None  # the support problem's conic form and dual certificates (lazy)
+        self._fastproj = None  # the projection problem's conic form, solved directly (lazy)
 
     def _param_state(self):
         return tuple(None if p.value is None else np.asarray(p.value).tobytes()
@@ -190,6 +191,15 @@ class CvxpySet(ConvexSet):
         return out
 
     def _solve(self, y, metric=None, options=None):
+        self._sync()
+        if metric is None and self.solver == "CLARABEL":
+            if self._fastproj is None:
+                from ._conic_dual import ConicProjection
+
+                self._fastproj = ConicProjection(self._problem, self._param, self.variable,
+                                                 self.dim)
+            if self._fastproj.ok:
+                return self._fastproj.solve(y, options or self.solver_options)
         if metric is None:
             self._param.value = np.asarray(y, dtype=float)
             prob = self._problem
