@@ -128,3 +128,46 @@ def test_eccentric_ellipsoid_beside_its_thin_side(decades):
                 assert r.status is pr.Status.OPTIMAL, (n, s, r.message)
                 assert r.distance == pytest.approx(ref, rel=1e-6, abs=1e-9)
                 assert r.lower_bound <= ref + 1e-7 * (1 + ref)
+
+
+def test_a_union_of_ellipsoids_does_not_import_scipy(tmp_path):
+    """The pencil frames of quadric leaves are numpy's (Cholesky and ``eigh``): scipy's
+    generalized ``eigh`` cost ~0.7 s of import on the first call of a union of two ellipsoids."""
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = (
+        "import sys, numpy as np, proxreg as pr\n"
+        "E = pr.Ellipsoid\n"
+        "K = E([0, 0], np.diag([1.0, 4.0])) | E([1.5, 0], np.diag([4.0, 1.0]))\n"
+        "r = pr.project(K, [3.0, 3.0])\n"
+        "assert r.status is pr.Status.OPTIMAL, r\n"
+        "W = np.array([[2.0, 0.3], [0.3, 1.0]])\n"
+        "r = pr.project(K, [3.0, 3.0], metric=W)\n"
+        "assert r.status is pr.Status.OPTIMAL, r\n"
+        "print(' '.join(sorted(sys.modules)))\n")
+    env = dict(os.environ, PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, check=True,
+                         capture_output=True, text=True).stdout.split()
+    assert "proxreg.project" in out
+    assert [m for m in out if m.split(".")[0] == "scipy"] == []
+
+
+def test_numpy_pencil_frame():
+    from proxreg.sets.quadratic import eigh_pencil
+
+    rng = np.random.default_rng(86)
+    for n in (2, 5, 9):
+        A = rng.normal(size=(n, n))
+        Q = A @ A.T * np.diag(np.logspace(-3, 3, n)).sum() / n
+        B = rng.normal(size=(n, n))
+        W = B @ B.T + 0.1 * np.eye(n)
+        for WW in (None, W):
+            lam, V = eigh_pencil(Q, WW)
+            Wm = np.eye(n) if WW is None else WW
+            assert np.allclose(V.T @ Wm @ V, np.eye(n), atol=1e-10)
+            assert np.allclose(V.T @ Q @ V, np.diag(lam), atol=1e-9 * np.abs(lam).max())
+    with pytest.raises(np.linalg.LinAlgError):
+        eigh_pencil(np.eye(2), -np.eye(2))

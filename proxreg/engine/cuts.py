@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ..backends import QPStatus
-from ..sets.quadratic import QuadraticLeaf
+from ..sets.quadratic import QuadraticLeaf, eigh_pencil
 from .oracle import _EPS64, Convex, Metric, Objective, QPOracle, dual_bound
 
 __all__ = ["ConvexSolver"]
@@ -144,8 +144,6 @@ def _secular(H, f, form, E, e, pencil=None):
     inconsistent or misses the leaf. Only a candidate: the caller checks it and bounds it.
     ``pencil``: ``(λ, V, Vᵀq)`` of ``(Q, H)`` when known (no rows: the leaf's cached frame).
     """
-    import scipy.linalg
-
     Q, q, c = form
     n = H.shape[0]
     if E.shape[0]:
@@ -171,7 +169,7 @@ def _secular(H, f, form, E, e, pencil=None):
             p = V.T @ q
     else:
         try:
-            lam, V = scipy.linalg.eigh(0.5 * (Qr + Qr.T), 0.5 * (Hr + Hr.T))
+            lam, V = eigh_pencil(Qr, Hr)
         except (np.linalg.LinAlgError, ValueError):
             return None
         lam = np.maximum(lam, 0.0)
@@ -189,10 +187,8 @@ def _pencil(Q, H):
 
     ``None`` if the decomposition fails; the third entry (``Vᵀq``) is left to the caller.
     """
-    import scipy.linalg
-
     try:
-        lam, V = scipy.linalg.eigh(Q, H)
+        lam, V = eigh_pencil(Q, H)
     except (np.linalg.LinAlgError, ValueError):
         return None
     return np.maximum(lam, 0.0), V, None

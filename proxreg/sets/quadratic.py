@@ -13,6 +13,25 @@ from .reverse import ReverseConstraint
 
 __all__ = ["Quadratic", "QuadraticLeaf"]
 
+
+def eigh_pencil(Q, W=None):
+    """Return ``(λ, V)`` with ``VᵀWV = I`` and ``VᵀQV = diag(λ)`` (``W`` positive definite).
+
+    numpy only (scipy's generalized ``eigh`` costs ~0.7 s to import on a first call): ``W = LLᵀ``
+    by Cholesky, ``L⁻¹QL⁻ᵀ = UΛUᵀ``, ``V = L⁻ᵀU`` (the reduction LAPACK's ``sygv`` makes too).
+    ``W = None`` is the identity. Raises ``numpy.linalg.LinAlgError`` when ``W`` is not definite.
+    """
+    Q = np.asarray(Q, dtype=float)
+    Q = 0.5 * (Q + Q.T)
+    if W is None:
+        return np.linalg.eigh(Q)
+    W = np.asarray(W, dtype=float)
+    L = np.linalg.cholesky(0.5 * (W + W.T))
+    Li = np.linalg.inv(L)
+    M = Li @ Q @ Li.T
+    lam, U = np.linalg.eigh(0.5 * (M + M.T))
+    return lam, Li.T @ U
+
 _add_reduce = np.add.reduce
 
 
@@ -90,8 +109,6 @@ class QuadraticLeaf(ConvexSet):
 
     def _pencil(self, metric):
         """``(λ, V, Vᵀq, VᵀW)`` with ``VᵀWV = I``, ``VᵀQV = diag(λ)``; cached per metric."""
-        import scipy.linalg
-
         cache = self.__dict__.setdefault("_pencil_cache", {})
         key = None if metric is None else np.asarray(metric, dtype=float).tobytes()
         if key in cache:
@@ -99,7 +116,7 @@ class QuadraticLeaf(ConvexSet):
         n = self.dim
         W = np.eye(n) if metric is None else np.asarray(metric, dtype=float)
         try:
-            lam, V = scipy.linalg.eigh(self._Q, W)
+            lam, V = eigh_pencil(self._Q, None if metric is None else W)
         except (np.linalg.LinAlgError, ValueError):
             pen = None
         else:
