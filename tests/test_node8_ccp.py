@@ -246,3 +246,36 @@ def test_an_incumbent_replaced_by_a_hair_becomes_a_tie():
     assert inc2.offer(0, far)
     assert inc2.offer(0, y2)
     assert inc2.ties == []
+
+
+@pytest.mark.parametrize("seed", [813, 814])
+def test_the_incumbents_violation_is_the_pieces(seed):
+    """The incumbent's feasibility check (stacked frames) gives ``Piece.violation``'s value:
+    clusters, ties, balls and cylinders, pieces with disjunctions (a hole or a half-space),
+    points inside, outside and on boundaries."""
+    from proxreg.engine.oracle import Metric
+    rng = np.random.default_rng(seed)
+    pieces = _pieces(seed)
+    n = 2
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    for _ in range(4):
+        c = rng.uniform(-0.5, 0.5, n)
+        a = rng.normal(size=n)
+        K = K & (pr.Complement(pr.Ellipsoid(c, rotated_spd(rng, n, 0.2, 0.6)))
+                 | pr.Halfspace(a, float(a @ c) - 0.1))
+    pieces += list(normal_form(K))
+    checked = 0
+    for k in range(len(pieces)):
+        inc = I.Incumbent(pieces, Metric(np.zeros(pieces[k].dim), None), 1e-9)
+        for _ in range(30):
+            y = rng.normal(size=pieces[k].dim) * rng.choice([0.05, 0.5, 2.0])
+            ref = float(pieces[k].violation(y.reshape(1, -1))[0])
+            got = inc.violation(k, y)
+            assert abs(got - ref) <= 1e-12 * (1.0 + abs(ref)), (got, ref)
+            checked += 1
+        if pieces[k].reverse:  # a boundary point of a hole: g = 0 exactly counts as 0
+            yb = I.boundary_point(pieces[k].reverse[0], rng.normal(size=pieces[k].dim) * 0.01)
+            if yb is not None:
+                ref = float(pieces[k].violation(yb.reshape(1, -1))[0])
+                assert abs(inc.violation(k, yb) - ref) <= 1e-12 * (1.0 + abs(ref))
+    assert checked > 300

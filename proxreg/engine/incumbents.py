@@ -38,6 +38,7 @@ class Incumbent:
         self.d = math.inf
         self.piece = -1
         self.ties: list = []  # (piece, point): feasible points as close as the incumbent
+        self._lin: dict = {}  # piece -> linear_data(piece), for violation
 
     def offer(self, k: int, y: np.ndarray) -> bool:
         """Accept ``y`` if it is feasible for piece ``k`` and better; return whether it was.
@@ -50,9 +51,41 @@ class Incumbent:
         d = self.metric.dist(y)
         if not d <= self.d * (1.0 + 1e-6):
             return False  # neither better nor a tie: no need to check it
-        if self.pieces[k].violation(y.reshape(1, -1))[0] > self.feas_tol:
+        if self.violation(k, y) > self.feas_tol:
             return False
         return self._take(k, y, d)
+
+    def violation(self, k: int, y: np.ndarray) -> float:
+        """:meth:`~proxreg.normal_form.Piece.violation` of one point of piece ``k``.
+
+        The same quantities (every leaf's residual, each reverse constraint's ``-g/‖∇g‖``,
+        each disjunction's least face violation), the reverse constraints evaluated with
+        the piece's stacked frames (:func:`linear_data`) in a few array operations.
+        """
+        piece = self.pieces[k]
+        if not piece.reverse:
+            return float(piece.violation(y.reshape(1, -1))[0])
+        data = self._lin.get(k)
+        if data is None:
+            data = self._lin[k] = linear_data(piece)
+        Ls, C, lc, a, c0, _, _, _, linear = data
+        P = y.reshape(1, -1)
+        v = -math.inf
+        for leaf in piece.leaves:
+            v = max(v, float(leaf.residual(P)[0]))
+        Z = (Ls @ (y - C)[:, :, None])[:, :, 0] + lc
+        g = _add_rows(Z * Z) + (a @ y + c0 if linear else c0)
+        grad = 2.0 * (Z[:, None, :] @ Ls)[:, 0, :]
+        if linear:
+            grad += a
+        nrm = np.sqrt(_add_rows(grad * grad))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rv = np.where(nrm > 0, -g / np.where(nrm > 0, nrm, 1.0), -np.sign(g) * np.inf)
+        rv = np.where(g == 0, 0.0, rv)
+        v = max(v, float(rv.max()))
+        if piece.disjunctions:
+            v = max(v, float(piece.disjunction_violations(y).max()))
+        return v
 
     def offer_many(self, k: int, Y: np.ndarray) -> None:
         """:meth:`offer` each row of ``Y`` in turn, their feasibility checked all at once."""
