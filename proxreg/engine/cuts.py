@@ -310,8 +310,12 @@ class ConvexSolver:
                 # subspace of the rows active at the QP of its multipliers)
                 if G0.shape[0] == 0 and piece.A.shape[0] == 0:
                     out = self._quadrics_dual(piece, obj, best_bound)[0]
-                else:
+                elif not (piece.reverse or piece.disjunctions):
+                    # with rows: convex pieces only (in a search, nodes whose leaves are not
+                    # active together, or empty, would pay its QPs for nothing)
                     out, best_bound = self._quadrics_rows(piece, G0, h0, obj, best_bound)
+                else:
+                    out = None
                 if out is not None:
                     return out
         for rnd in range(MAX_CUT_ROUNDS):
