@@ -40,6 +40,12 @@ match SCIP's (or Gurobi's) certified optimum, and it flags every case that is
 ``--batch M`` instead runs ``project_batch`` on ``M`` points per set against ``project`` point by
 point; ``--cli`` sends every set through ``proxreg.io`` JSON and the command line.
 ``--metric-cond C`` adds every case again in a random metric of condition number ``C``.
+``--new5`` … ``--new8`` run the kinds each later sweep added (``--new8``: lenses of many balls,
+curved convex leaves with rows and far points, unions of curved pieces with holes, ellipsoidal
+shells, an isolated corner of ``n + 1`` holes, JSON with every leaf type, dense convex hulls,
+200–500-D, rank-deficient and very eccentric ellipsoids, flat polytopes, points on holes'
+boundaries); ``--calls8`` checks call patterns (a metric per call, buffers rewritten in place,
+10 000-point batches) and ``--rl8`` proxreg_rl on the sixth sweep's sets.
 
 A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
 (a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
@@ -1830,6 +1836,329 @@ _NEW7 = {
 _VARIANT7_QUICK = set(_NEW7)
 
 
+
+# -- the sixth sweep (--new8) ---------------------------------------------------------------------
+def _ball_lens(rng, n, m, c0):
+    """``m`` balls all containing ``c0`` whose intersection is a lens around it."""
+    K = None
+    for _ in range(m):
+        d = rng.uniform(0.3, 1.2)
+        B = pr.Ball(c0 + d * _unit(rng, n), d + rng.uniform(0.4, 0.9))
+        K = B if K is None else K & B
+    return K
+
+
+def k_lens(rng, n):
+    """Lenses: the intersection of 3–12 balls (a convex set with many curved faces), the point
+    outside near, 10 and 50 away; a lens minus a ball at its centre; a union of two lenses."""
+    c0 = rng.uniform(-0.5, 0.5, n)
+    L = _ball_lens(rng, n, int(rng.integers(3, 13)), c0)
+    c1 = c0 + 1.2 * _unit(rng, n)
+    U = L | _ball_lens(rng, n, int(rng.integers(3, 7)), c1)
+    u = _unit(rng, n)
+    return [("outside, near", L, c0 + 1.3 * u, None),
+            ("10 away", L, c0 + 10 * u, None),
+            ("50 away", L, c0 + 50 * _unit(rng, n), None),
+            ("at the centre of a hole in the lens", L - pr.Ball(c0, 0.25), c0.copy(), None),
+            ("between two lenses", U, 0.5 * (c0 + c1) + 0.3 * _unit(rng, n), None)]
+
+
+def k_quadrics_and_rows(rng, n):
+    """Two or three curved convex leaves active together *with* polyhedral rows: two ellipsoids
+    ∩ a half-space through both, the seed's cylinder ∩ a ball ∩ two half-spaces, a lens of
+    three balls ∩ a box; the point 2, 10 and 50 away."""
+    c1 = rng.normal(size=n) * 0.3
+    c2 = c1 + rng.normal(size=n) * 0.3
+    E1 = pr.Ellipsoid(c1, rotated_spd(rng, n, 0.6, 1.4))
+    E2 = pr.Ellipsoid(c2, rotated_spd(rng, n, 0.6, 1.4))
+    a = _unit(rng, n)
+    H = pr.Halfspace(a, float(a @ (0.5 * (c1 + c2))))
+    cyl = pr.Ellipsoid(np.zeros(n), np.diag(np.r_[np.ones(n - 1), 0.0]))
+    a2 = _unit(rng, n)
+    Kc = cyl & pr.Ball(c2, 1.2) & pr.Halfspace(a, float(a @ c2) + 0.3) & pr.Halfspace(
+        a2, float(a2 @ c2) + 0.2)
+    L = _ball_lens(rng, n, 3, c1) & pr.Box(c1 - 0.6, c1 + 0.6)
+    out = []
+    for tag, K in (("ellipsoid ∩ ellipsoid ∩ half-space", E1 & E2 & H),
+                   ("cylinder ∩ ball ∩ 2 half-spaces", Kc), ("3-ball lens ∩ box", L)):
+        for far in (2.0, 10.0, 50.0):
+            out.append((f"{tag}, {far:g} away", K, c1 + far * _unit(rng, n), _quad_twin(K)))
+    return out
+
+
+def k_union_curved_holey(rng, n):
+    """A union of curved pieces (rotated ellipsoids, a rotated elliptic cylinder cut by a box,
+    a ball) minus holes (balls, a rotated box) placed across the members' rims."""
+    V = _rotation(rng, n)
+    P = (V * np.r_[0.0, np.full(n - 1, 1 / 0.35**2)]) @ V.T  # a cylinder along V[:, 0]
+    cyl = pr.Ellipsoid(np.zeros(n), 0.5 * (P + P.T)) & pr.Box(-1.5 * np.ones(n), 1.5 * np.ones(n))
+    cs = [rng.uniform(-0.8, 0.8, n) for _ in range(3)]
+    E = [pr.Ellipsoid(c, rotated_spd(rng, n, 0.4, 0.9)) for c in cs[:2]]
+    U = E[0] | E[1] | cyl | pr.Ball(cs[2], 0.6)
+    h1 = 0.5 * (cs[0] + cs[1])
+    h2 = cs[2] + 0.5 * _unit(rng, n)
+    K = U - pr.Ball(h1, 0.35) - rotated_box(rng, h2, rng.uniform(0.15, 0.3, n)) - pr.Ball(
+        0.8 * V[:, 0], 0.3)
+    tw = _quad_twin(K)
+    return [("in the hole across two ellipsoids", K, h1 + rng.normal(size=n) * 0.02, tw),
+            ("in the box hole", K, h2.copy(), tw),
+            ("in the hole on the cylinder's axis", K, 0.8 * V[:, 0], tw),
+            ("outside every member", K, 2.2 * _unit(rng, n), tw)]
+
+
+def k_ellipsoidal_shell(rng, n):
+    """Ellipsoidal shells: an ellipsoid minus a concentric similar one half its size (the point
+    at the centre: a tie at ± the inner shortest semi-axis), and minus a rotated non-similar
+    inner one (the point at its centre, and far)."""
+    c = rng.uniform(-0.5, 0.5, n)
+    S = rotated_spd(rng, n, 1.0, 2.0)  # semi-axes
+    Eo = pr.Ellipsoid(c, S)
+    K1 = Eo - pr.Ellipsoid(c, 4.0 * S)
+    off = c + 0.1 * _unit(rng, n)
+    K2 = Eo - pr.Ellipsoid(off, rotated_spd(rng, n, 0.3, 0.7))
+    u = _unit(rng, n)
+    return [("similar, at the centre (a tie)", K1, c.copy(), None),
+            ("similar, in the hole", K1, c + 0.05 * u, None),
+            ("rotated inner, at its centre", K2, off.copy(), None),
+            ("rotated inner, far", K2, c + 20 * u, None)]
+
+
+def k_isolated_corner(rng, n):
+    """A box minus ``n + 1`` balls whose spheres all pass through one point ``p`` with outward
+    normals that positively span: ``p`` is an isolated point of the set (a corner of many holes).
+    The point near ``p`` (the answer is ``p``), at ``p`` itself, at a hole's centre; and with
+    ``n`` balls only (a thin cusp left open)."""
+    p = rng.uniform(-0.3, 0.3, n)
+    U = rng.standard_normal((n + 1, n))
+    U -= U.mean(axis=0)
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    K = B
+    cs = []
+    for u in U:
+        r = rng.uniform(0.5, 0.9)
+        cs.append(p + r * u)
+        K = K - pr.Ball(p + r * u, r)
+    K2 = B
+    for cc in cs[:n]:
+        K2 = K2 - pr.Ball(cc, float(np.linalg.norm(cc - p)))
+    return [("near the isolated point", K, p + 0.01 * _unit(rng, n), None),
+            ("at the isolated point", K, p.copy(), None),
+            ("at a hole's centre", K, cs[0].copy(), None),
+            ("n holes: near the cusp", K2, p + 0.01 * _unit(rng, n), None)]
+
+
+def _leaf_json(rng, n, kind, at=None):
+    c = [round(float(v), 3) for v in (rng.uniform(-0.6, 0.6, n) if at is None else at)]
+    if kind == "ball":
+        return {"type": "ball", "center": c, "radius": round(float(rng.uniform(0.2, 0.4)), 3)}
+    if kind == "box":
+        w = rng.uniform(0.1, 0.3, n)
+        return {"type": "box", "lo": (np.array(c) - w).tolist(), "hi": (np.array(c) + w).tolist()}
+    if kind == "halfspace":
+        a = _unit(rng, n)
+        return {"type": "halfspace", "a": a.tolist(), "b": float(a @ c) - 1.2}
+    if kind == "polytope":
+        return {"type": "polytope", "A": (-np.vstack([np.eye(n), -np.ones((1, n))])).tolist(),
+                "b": (-np.r_[np.array(c) - 0.3, -(np.sum(c) + 0.3)]).tolist()}
+    if kind == "ellipsoid":
+        return {"type": "ellipsoid", "center": c, "shape": rotated_spd(rng, n, 0.2, 0.4).tolist()}
+    if kind == "cylinder":
+        v = _unit(rng, n)
+        P = (np.eye(n) - np.outer(v, v)) / 0.15**2
+        return {"type": "ellipsoid", "center": c, "shape": P.tolist()}
+    if kind == "quadratic":  # a rotated paraboloid's inside, vertex near c
+        Q = np.diag(np.r_[np.full(n - 1, 4.0), 0.0])
+        q = np.zeros(n)
+        q[-1] = -1.0
+        return {"type": "quadratic", "Q": Q.tolist(), "q": q.tolist(), "c": c[-1] - 0.3}
+    raise ValueError(kind)
+
+
+def k_json_every_leaf(rng, n):
+    """A set read from JSON with every leaf type of the format (ball, box, half-space,
+    polytope, ellipsoid, elliptic cylinder = a PSD shape, quadratic) and every node type
+    (union, intersection, complement, difference), nested three deep."""
+    lf = {k: _leaf_json(rng, n, k) for k in ("ball", "box", "halfspace", "ellipsoid",
+                                             "quadratic")}
+    mid = np.r_[1.45, rng.uniform(-0.3, 0.3, n - 1)]  # the third member's box [1, 1.9] × ...
+    lf["polytope"] = _leaf_json(rng, n, "polytope", mid)
+    lf["cylinder"] = _leaf_json(rng, n, "cylinder", mid)
+    room = {"type": "box", "lo": [-2.0] * n, "hi": [2.0] * n}
+    d = {"type": "intersection", "sets": [
+        room,
+        {"type": "complement", "set": lf["halfspace"]},
+        {"type": "union", "sets": [
+            {"type": "difference", "sets": [
+                {"type": "ball", "center": [0.0] * n, "radius": 1.5},
+                lf["ball"], lf["box"], lf["ellipsoid"]]},
+            {"type": "intersection", "sets": [lf["quadratic"], {"type": "box", "lo": [-0.4] * n,
+                                                                 "hi": [0.4] * n}]},
+            {"type": "difference", "sets": [
+                {"type": "box", "lo": [1.0] + [-1.0] * (n - 1), "hi": [1.9] + [1.0] * (n - 1)},
+                lf["polytope"], {"type": "complement", "set": lf["cylinder"]}]}]}]}
+    text = json.dumps(d, indent=1)
+    K = pr.from_json(text)
+    _JSON_TEXTS[id(K)] = text
+    tw = _quad_twin(K)
+    return [("in the ball hole", K, np.asarray(lf["ball"]["center"], float), tw),
+            ("in the ellipsoid hole", K, np.asarray(lf["ellipsoid"]["center"], float), tw),
+            ("at the polytope hole's corner", K, np.round(mid, 3) - 0.3, tw),
+            ("outside the room", K, 2.5 * _unit(rng, n), tw)]
+
+
+def k_dense_hulls(rng, n):
+    """Polytopes given as the convex hull of 25–60 random points in 4–7-D (hundreds of dense
+    facets, ``scipy.spatial.ConvexHull``): the hull minus a ball, and a box minus the hull."""
+    from scipy.spatial import ConvexHull
+
+    P = rng.normal(size=(int(rng.integers(25, 61)), n)) * rng.uniform(0.5, 1.0, n)
+    H = ConvexHull(P)
+    A, b = H.equations[:, :-1], -H.equations[:, -1]
+    hull = pr.Polytope(A, b)
+    m = P.mean(axis=0)
+    K1 = hull - pr.Ball(m, 0.3)
+    K2 = pr.Box(m - 4.0, m + 4.0) - hull
+    v = P[H.vertices[0]]
+    return [("outside the hull, near a vertex", K1, m + 1.2 * (v - m), None),
+            ("far from the hull", K1, m + 20 * _unit(rng, n), None),
+            ("in the ball hole", K1, m + 0.05 * _unit(rng, n), None),
+            ("inside the hull hole, at its mean", K2, m.copy(), None),
+            ("at a vertex of the hull hole", K2, v.copy(), None)]
+
+
+def k_very_high_dim(rng, n):
+    """200–500-D: a union of 5 balls minus 3 boxes, a box minus 10 balls; the point in a
+    hole, far."""
+    cs = [rng.normal(size=n) * 0.3 for _ in range(5)]
+    U = pr.Union(*[pr.Ball(c, 1.0) for c in cs])
+    hs = [cs[j] + 0.3 * _unit(rng, n) for j in range(3)]
+    for h in hs:
+        U = U - pr.Box(h - 0.2, h + 0.2)
+    B = pr.Box(-np.ones(n), np.ones(n))
+    hb = [rng.uniform(-0.5, 0.5, n) for _ in range(10)]
+    K2 = B
+    for h in hb:
+        K2 = K2 - pr.Ball(h, 0.8)
+    return [("in a box hole of the union", U, hs[0].copy(), None),
+            ("far from the union", U, cs[0] + 5.0 * _unit(rng, n), None),
+            ("at a ball hole's centre", K2, hb[0].copy(), None),
+            ("outside the box", K2, 1.5 * _unit(rng, n) * math.sqrt(n), None)]
+
+
+def k_rank_deficient(rng, n):
+    """Ellipsoids of rank 1 (a slab ``|a·(y − c)| <= w``) and rank ``n − 2`` (a cylinder
+    around a plane): as the set and as holes (a box minus a slab is two pieces)."""
+    a = _unit(rng, n)
+    c = rng.uniform(-0.3, 0.3, n)
+    w = rng.uniform(0.2, 0.4)
+    slab = pr.Ellipsoid(c, np.outer(a, a) / w**2)
+    B = pr.Box(-np.ones(n), np.ones(n))
+    K1 = slab & pr.Ball(c, 1.0) - pr.Ball(c, 0.15)
+    K2 = B - slab
+    out = [("slab ∩ ball − ball, at the centre", K1, c.copy(), _quad_twin(K1)),
+           ("slab ∩ ball, far along a", K1, c + 5 * a, _quad_twin(K1)),
+           ("box − slab, on the mid-plane (a tie)", K2, c + 0.3 * _perp(rng, a),
+            _quad_twin(K2))]
+    if n >= 3:
+        V = _rotation(rng, n)
+        P = (V[:, :2] @ V[:, :2].T) / 0.3**2  # rank 2: a cylinder around an (n−2)-plane
+        cyl = pr.Ellipsoid(c, 0.5 * (P + P.T))
+        K3 = (cyl & B) - pr.Ball(c + 0.2 * V[:, 2], 0.2)
+        out += [("plane-cylinder ∩ box − ball, in the hole", K3, c + 0.2 * V[:, 2],
+                 _quad_twin(K3)),
+                ("box − plane-cylinder, on its plane", B - cyl, c + 0.3 * V[:, 2],
+                 _quad_twin(B - cyl))]
+    return out
+
+
+def k_eccentric(rng, n):
+    """Very eccentric rotated ellipsoids (semi-axes 1e-2 … 1e2): as the set (the point far,
+    on the long axis, near the thin side) and as a hole in a box (the point at its centre)."""
+    V = _rotation(rng, n)
+    ax = np.logspace(-2, 2, n)
+    S = (V / ax**2) @ V.T
+    c = rng.uniform(-0.3, 0.3, n)
+    E = pr.Ellipsoid(c, 0.5 * (S + S.T))
+    ax2 = np.logspace(-2, 0, n) * 0.5
+    S2 = (V / ax2**2) @ V.T
+    H = pr.Ellipsoid(c, 0.5 * (S2 + S2.T))
+    B = pr.Box(-np.ones(n), np.ones(n))
+    return [("far, off every axis", E, c + 300 * _unit(rng, n), None),
+            ("beyond the long axis", E, c + 120 * V[:, -1], None),
+            ("beside the thin side", E, c + 0.5 * V[:, 0] + 3 * V[:, -1], None),
+            ("at a needle hole's centre", B - H, c.copy(), None)]
+
+
+def k_flat_polytope(rng, n):
+    """Lower-dimensional polytopes written as rows (``a·y <= b`` and ``−a·y <= −b``): a polygon
+    in a rotated plane of 3–6-D, alone, minus a ball, and in a union with a ball."""
+    V = _rotation(rng, n)
+    c = rng.uniform(-0.3, 0.3, n)
+    N = V[:, 2:]  # normals of the plane spanned by V[:, :2]
+    k = int(rng.integers(5, 9))
+    ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+    D = np.cos(ang)[:, None] * V[:, 0] + np.sin(ang)[:, None] * V[:, 1]
+    A = np.vstack([N.T, -N.T, D])
+    b = np.r_[N.T @ c, -N.T @ c, 0.8 + D @ c]
+    F = pr.Polytope(A, b)
+    u = V[:, 0] * 0.3
+    return [("off the plane", F, c + 0.5 * V[:, -1] + 0.2 * V[:, 0], None),
+            ("in the plane, in a hole", F - pr.Ball(c + u, 0.2), c + u, None),
+            ("between the polygon and a ball", F | pr.Ball(c + 2.0 * V[:, -1], 0.5),
+             c + 1.1 * V[:, -1], None)]
+
+
+def _perp(rng, a):
+    """A unit vector orthogonal to the unit vector ``a``."""
+    w = rng.standard_normal(a.size)
+    w -= (w @ a) * a
+    return w / np.linalg.norm(w)
+
+
+def k_on_hole_boundaries(rng, n):
+    """The point exactly on boundaries: where two ball holes' spheres meet, on a box hole's
+    corner inside a ball hole's rim, on a polytope hole's vertex (distance 0: a member), and
+    1e-9 inside both of two holes."""
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    c1 = rng.uniform(-0.5, 0.5, n)
+    u = _unit(rng, n)
+    r1, r2 = 0.6, 0.5
+    d = 0.8
+    c2 = c1 + d * u
+    K = B - pr.Ball(c1, r1) - pr.Ball(c2, r2)
+    t = (d * d + r1 * r1 - r2 * r2) / (2 * d)  # the spheres' meeting circle: along u at t
+    w = _perp(rng, u)
+    p = c1 + t * u + math.sqrt(r1 * r1 - t * t) * w
+    lo = c1 + 0.1
+    Kb = B - pr.Box(lo, lo + 0.5) - pr.Ball(lo + 0.5, 0.3)
+    S = simplex(rng, np.zeros(n), 0.4)
+    from scipy.optimize import linprog
+
+    vtx = linprog(S.A[0], A_ub=S.A, b_ub=S.b, bounds=[(None, None)] * n).x
+    return [("on the circle where two holes meet", K, p, None),
+            ("1e-9 inside both holes", K, p - 1e-9 * (w + u), None),
+            ("at a ball hole's centre on a box hole's corner", Kb, lo + 0.5, None),
+            ("on a simplex hole's vertex", B - S, vtx, None)]
+
+
+_NEW8 = {
+    "lenses (intersections of balls)": (k_lens, (2, 3), (2, 3, 5, 10, 20)),
+    "curved leaves with rows (far steps)": (k_quadrics_and_rows, (3, 6), (3, 6, 10, 20)),
+    "union of curved pieces − holes": (k_union_curved_holey, (2, 3), (2, 3, 5, 8)),
+    "ellipsoidal shells": (k_ellipsoidal_shell, (2, 3), (2, 3, 5, 10, 30)),
+    "isolated corner of n+1 holes": (k_isolated_corner, (2, 3), (2, 3, 4, 6)),
+    "JSON with every leaf type": (k_json_every_leaf, (2, 3), (2, 3, 5)),
+    "dense convex hulls": (k_dense_hulls, (4,), (4, 5, 6, 7)),
+    "200–500-D": (k_very_high_dim, (200,), (200, 500)),
+    "rank-deficient ellipsoids": (k_rank_deficient, (2, 3), (2, 3, 5, 10)),
+    "eccentric ellipsoids": (k_eccentric, (2, 3), (2, 3, 5, 10)),
+    "flat polytopes": (k_flat_polytope, (3,), (3, 4, 6)),
+    "points on hole boundaries": (k_on_hole_boundaries, (2, 3), (2, 3, 5, 10)),
+}
+_VARIANT8_QUICK = set(_NEW8) - {"200–500-D"}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -1881,6 +2210,8 @@ KINDS.update(_NEW6)
 _NEW6_KINDS = tuple(_NEW6)
 KINDS.update(_NEW7)
 _NEW7_KINDS = tuple(_NEW7)
+KINDS.update(_NEW8)
+_NEW8_KINDS = tuple(_NEW8)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -1937,6 +2268,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT6_QUICK or not quick) else ()
                 if kind in _NEW7:
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT7_QUICK or not quick) else ()
+                if kind in _NEW8:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT8_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -2476,99 +2809,110 @@ def _action_sets(rng):
             ("two rings ∩ box", K3)]
 
 
-def rl7_check(seed, out=print, scip_time=5.0, steps=200):
-    """proxreg_rl's Gymnasium wrappers, Stable-Baselines3 and ``proxreg.torch`` on sets of
-    kinds the earlier RL checks did not use. Prints one line per check; returns the list of
-    ``(check, ok, text)``."""
+class _Seen:
+    """A Gymnasium action wrapper (made on first use) recording the action the environment
+    executes (under the projection)."""
+
+    def __new__(cls, env):
+        import gymnasium
+
+        class Seen(gymnasium.ActionWrapper):
+            def __init__(self, env):
+                super().__init__(env)
+                self.seen = []
+
+            def action(self, a):
+                self.seen.append(np.array(a, dtype=np.float64))
+                return a
+
+        return Seen(env)
+
+
+def _wrapper_checks(seed, rng, name, K, note, scip_time, steps):
+    """``ProjectAction`` on float32 Bicycle actions (the executed action in K, info equal to
+    ``project``'s answer, a few against SCIP) and ``VectorProjectAction`` on ``make_vec(8)``."""
     import gymnasium
-    import torch
 
-    import proxreg.torch as prt
-    import proxreg_rl.envs  # noqa: F401 - registers the ids
-    from proxreg_rl.wrappers import ProjectAction, VectorProjectAction, project_params
+    from proxreg_rl.wrappers import ProjectAction, VectorProjectAction
 
-    rng = np.random.default_rng([seed, 71])
-    res = []
+    inner = _Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
+    env = ProjectAction(inner, K, penalty=0.1)
+    env.reset(seed=seed)
+    A = np.vstack([rng.uniform(-12, 12, (steps // 2, 2)),
+                   rng.normal(size=(steps - steps // 2, 2)) * 2]).astype(np.float32)
+    bad_in = bad_d = bad_st = rounded_out = 0
+    worst = 0.0
+    for a in A:
+        t0 = time.perf_counter()
+        _, _, term, trunc, info = env.step(a)
+        worst = max(worst, time.perf_counter() - t0)
+        r = pr.project(K, np.asarray(a, np.float64))
+        ya = inner.seen[-1]
+        # outside K at all (the docstring promises none), and beyond float32 rounding
+        rounded_out += not bool(K.contains(ya, tol=0.0))
+        bad_in += not bool(K.contains(ya, tol=2.0**-22 * (1.0 + np.abs(ya).max())))
+        bad_st += info["projection_status"] != "optimal"
+        bad_d += abs(info["projection_distance"] - r.distance) > 1e-9 * (1 + r.distance)
+        if term or trunc:
+            env.reset()
+    wrong = solved = 0
+    for a in A[:4]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, ds, sst = oracle.scip_project(K, np.asarray(a, np.float64),
+                                             time_limit=scip_time, gap=1e-7)
+        if sst in ("optimal", "gaplimit"):
+            solved += 1
+            wrong += pr.project(K, np.asarray(a, np.float64)).distance > ds + REL * ds + ABS
+    note(f"ProjectAction Bicycle, {name}", bad_in == bad_d == bad_st == wrong == 0,
+         f"{steps} float32 steps: {rounded_out} executed outside K ({bad_in} beyond float32 "
+         f"rounding), {bad_st} uncertified, "
+         f"{bad_d} distances differ from project; worst step {fmt(worst)}; SCIP {solved} "
+         f"solved, {wrong} below proxreg")
+    venv = VectorProjectAction(gymnasium.make_vec("proxreg_rl/Bicycle-v0", num_envs=8), K)
+    venv.reset(seed=seed)
+    bad = 0
+    for _ in range(10):
+        Av = rng.uniform(-12, 12, (8, 2)).astype(np.float32)
+        _, _, _, _, info = venv.step(Av)
+        Y = np.array([pr.project(K, a.astype(np.float64)).distance for a in Av])
+        bad += int(np.sum(np.abs(np.asarray(info["projection_distance"]) - Y)
+                          > 1e-9 * (1 + Y)))
+    note(f"VectorProjectAction make_vec(8), {name}", bad == 0,
+         f"80 actions, {bad} distances differ from project")
+    venv.close()
 
-    def note(name, ok, text):
-        res.append((name, ok, text))
-        out(f"{'ok  ' if ok else 'BAD '} {name}: {text}")
 
-    class Seen(gymnasium.ActionWrapper):
-        """Records the action the environment executes (under the projection)."""
+def _ppo_check(seed, name, K, note):
+    """Stable-Baselines3 PPO, 256 steps on a wrapped Bicycle: every executed action in K."""
+    import gymnasium
 
-        def __init__(self, env):
-            super().__init__(env)
-            self.seen = []
+    from proxreg_rl.wrappers import ProjectAction
 
-        def action(self, a):
-            self.seen.append(np.array(a, dtype=np.float64))
-            return a
-
-    for name, K in _action_sets(rng):
-        # ProjectAction on float32 actions: the executed action in K, info = project's answer
-        inner = Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
-        env = ProjectAction(inner, K, penalty=0.1)
-        env.reset(seed=seed)
-        A = np.vstack([rng.uniform(-12, 12, (steps // 2, 2)),
-                       rng.normal(size=(steps - steps // 2, 2)) * 2]).astype(np.float32)
-        bad_in = bad_d = bad_st = 0
-        worst = 0.0
-        for a in A:
-            t0 = time.perf_counter()
-            _, _, term, trunc, info = env.step(a)
-            worst = max(worst, time.perf_counter() - t0)
-            r = pr.project(K, np.asarray(a, np.float64))
-            bad_in += not bool(K.contains(inner.seen[-1]))
-            bad_st += info["projection_status"] != "optimal"
-            bad_d += abs(info["projection_distance"] - r.distance) > 1e-9 * (1 + r.distance)
-            if term or trunc:
-                env.reset()
-        wrong = solved = 0
-        for a in A[:4]:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                _, ds, sst = oracle.scip_project(K, np.asarray(a, np.float64),
-                                                 time_limit=scip_time, gap=1e-7)
-            if sst in ("optimal", "gaplimit"):
-                solved += 1
-                wrong += pr.project(K, np.asarray(a, np.float64)).distance > ds + REL * ds + ABS
-        note(f"ProjectAction Bicycle, {name}", bad_in == bad_d == bad_st == wrong == 0,
-             f"{steps} float32 steps: {bad_in} executed outside K, {bad_st} uncertified, "
-             f"{bad_d} distances differ from project; worst step {fmt(worst)}; SCIP {solved} "
-             f"solved, {wrong} below proxreg")
-        # VectorProjectAction on gymnasium.make_vec
-        venv = VectorProjectAction(gymnasium.make_vec("proxreg_rl/Bicycle-v0", num_envs=8), K)
-        venv.reset(seed=seed)
-        bad = 0
-        for _ in range(10):
-            Av = rng.uniform(-12, 12, (8, 2)).astype(np.float32)
-            _, _, _, _, info = venv.step(Av)
-            Y = np.array([pr.project(K, a.astype(np.float64)).distance for a in Av])
-            bad += int(np.sum(np.abs(np.asarray(info["projection_distance"]) - Y)
-                              > 1e-9 * (1 + Y)))
-        note(f"VectorProjectAction make_vec(8), {name}", bad == 0,
-             f"80 actions, {bad} distances differ from project")
-        venv.close()
-    # Stable-Baselines3 PPO on a wrapped env: every executed action in K
     try:
         from stable_baselines3 import PPO
     except ImportError as exc:
         note("stable-baselines3", False, f"not importable: {exc}")
-    else:
-        name, K = _action_sets(np.random.default_rng([seed, 72]))[1]
-        inner = Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
-        env = ProjectAction(inner, K, penalty=0.1)
-        t0 = time.perf_counter()
-        PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=seed,
-            device="cpu").learn(256)
-        tt = time.perf_counter() - t0
-        out_k = sum(not bool(K.contains(a)) for a in inner.seen)
-        note(f"SB3 PPO 256 steps, {name}", out_k == 0 and len(inner.seen) >= 256,
-             f"{len(inner.seen)} executed actions, {out_k} outside K; {fmt(tt)}")
-    # proxreg.torch on fifth-sweep sets: certified rows, Jacobian against central differences
-    for kind, n in (("(A − B) ∩ (C − D)", 3), ("quadratic leaves", 2),
-                    ("weighted: diagonal and dense W", 3), ("crossing cylinders", 3)):
+        return
+    inner = _Seen(gymnasium.make("proxreg_rl/Bicycle-v0"))
+    env = ProjectAction(inner, K, penalty=0.1)
+    t0 = time.perf_counter()
+    PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=seed,
+        device="cpu").learn(256)
+    tt = time.perf_counter() - t0
+    out_k = sum(not bool(K.contains(a)) for a in inner.seen)
+    note(f"SB3 PPO 256 steps, {name}", out_k == 0 and len(inner.seen) >= 256,
+         f"{len(inner.seen)} executed actions, {out_k} outside K; {fmt(tt)}")
+
+
+def _torch_checks(seed, rng, kinds, note):
+    """``proxreg.torch.project`` on cases of ``kinds`` (kind, dim): certified rows, vᵀJ against
+    central differences of the certified projection."""
+    import torch
+
+    import proxreg.torch as prt
+
+    for kind, n in kinds:
         c = next(c for c in make_cases(seed, True, {kind}) if c["kind"] == kind
                  and c["K"].dim == n)
         K, W = c["K"], c["W"]
@@ -2605,6 +2949,31 @@ def rl7_check(seed, out=print, scip_time=5.0, steps=200):
         note(f"proxreg.torch.project {kind} n={n}", worst < 1e-4 and used >= 8,
              f"16 rows certified; vᵀJ against central differences on {used} rows: worst "
              f"relative error {worst:.1e}")
+
+
+def _noter(res, out):
+    def note(name, ok, text):
+        res.append((name, ok, text))
+        out(f"{'ok  ' if ok else 'BAD '} {name}: {text}")
+    return note
+
+
+def rl7_check(seed, out=print, scip_time=5.0, steps=200):
+    """proxreg_rl's Gymnasium wrappers, Stable-Baselines3 and ``proxreg.torch`` on sets of
+    kinds the earlier RL checks did not use. Prints one line per check; returns the list of
+    ``(check, ok, text)``."""
+    import proxreg_rl.envs  # noqa: F401 - registers the ids
+    from proxreg_rl.wrappers import project_params
+
+    rng = np.random.default_rng([seed, 71])
+    res = []
+    note = _noter(res, out)
+    for name, K in _action_sets(rng):
+        _wrapper_checks(seed, rng, name, K, note, scip_time, steps)
+    _ppo_check(seed, *_action_sets(np.random.default_rng([seed, 72]))[1], note)
+    _torch_checks(seed, rng, (("(A − B) ∩ (C − D)", 3), ("quadratic leaves", 2),
+                              ("weighted: diagonal and dense W", 3), ("crossing cylinders", 3)),
+                  note)
     # project_params on the seed's cylinder ∩ trust region − unsafe ellipsoids, Fisher metric
     c = next(c for c in make_cases(seed, True, {"safe-RL cylinder ∩ trust region − unsafe"})
              if c["W"] is not None and "base" not in c)
@@ -2620,6 +2989,100 @@ def rl7_check(seed, out=print, scip_time=5.0, steps=200):
     ok = ok and (sst not in ("optimal", "gaplimit") or r.distance <= ds + REL * ds + ABS)
     note(f"project_params (2, {K.dim // 2}) weights, seed cylinder ∩ trust region, Fisher", ok,
          f"{r.status.value} {r.distance:.9g} ({r.nodes} nodes); SCIP {sst} {ds:.9g}")
+    return res
+
+
+def _action_sets8(rng):
+    """Safe-action sets of the Bicycle action box ``[-10, 10]²`` of the sixth sweep's kinds: a
+    lens of four balls ∩ the box, the box minus three balls meeting in a cusp, an ellipsoidal
+    shell ∩ the box, a union of two ellipses minus a ball across both."""
+    B = pr.Box([-10.0, -10.0], [10.0, 10.0])
+    L = B
+    c0 = rng.uniform(-2, 2, 2)
+    for _ in range(4):
+        d = rng.uniform(2.0, 5.0)
+        L = L & pr.Ball(c0 + d * _unit(rng, 2), d + rng.uniform(3.0, 6.0))
+    p = rng.uniform(-3, 3, 2)
+    Kc = B
+    for ang in (0.3, 2.4):
+        u = np.array([math.cos(ang), math.sin(ang)])
+        r = rng.uniform(2.0, 4.0)
+        Kc = Kc - pr.Ball(p + r * u, r)
+    Kc = Kc - pr.Ball(p + 3.0 * np.array([0.0, -1.0]) + 0.5, 2.0)
+    S = rotated_spd(rng, 2, 5.0, 9.0)
+    Ks = B & (pr.Ellipsoid(np.zeros(2), S) - pr.Ellipsoid(rng.uniform(-1, 1, 2), 4.0 * S))
+    E1 = pr.Ellipsoid(rng.uniform(-4, 0, 2), rotated_spd(rng, 2, 2.0, 5.0))
+    E2 = pr.Ellipsoid(rng.uniform(0, 4, 2), rotated_spd(rng, 2, 2.0, 5.0))
+    Ku = (E1 | E2) - pr.Ball(0.5 * (E1.center + E2.center), 1.5)
+    return [("lens of 4 balls ∩ box", L), ("box − balls meeting in a cusp", Kc),
+            ("ellipsoidal shell ∩ box", Ks), ("two ellipses − a ball across both", Ku)]
+
+
+def rl8_check(seed, out=print, scip_time=5.0, steps=200):
+    """proxreg_rl on the sixth sweep's sets: Gymnasium's environment checker on a wrapped
+    env, ``ProjectAction`` / ``VectorProjectAction`` on float32 actions, SB3 PPO, a
+    ``ProjectedOptimizer`` under a learning-rate scheduler with a checkpoint round trip, and
+    ``proxreg.torch`` derivatives. Returns ``[(check, ok, text)]``."""
+    import gymnasium
+    import torch
+    from gymnasium.utils.env_checker import check_env
+
+    import proxreg_rl.envs  # noqa: F401 - registers the ids
+    from proxreg_rl.optim import ProjectedOptimizer
+    from proxreg_rl.wrappers import ProjectAction
+
+    rng = np.random.default_rng([seed, 82])
+    res = []
+    note = _noter(res, out)
+    sets = _action_sets8(rng)
+    for name, K in sets:
+        env = ProjectAction(gymnasium.make("proxreg_rl/Bicycle-v0"), K, penalty=0.1)
+        try:
+            with warnings.catch_warnings(record=True) as w:
+                warnings.simplefilter("always")
+                check_env(env, skip_render_check=True)
+            msgs = sorted({str(m.message)[:80] for m in w})
+            note(f"gymnasium check_env, {name}", True, f"passed; warnings: {msgs or 'none'}")
+        except Exception as exc:  # noqa: BLE001 - a failure of the checker is a finding
+            note(f"gymnasium check_env, {name}", False, f"{type(exc).__name__}: {exc}"[:200])
+        _wrapper_checks(seed, rng, name, K, note, scip_time, steps)
+    _ppo_check(seed, *sets[0], note)
+    # ProjectedOptimizer: a linear model's weights kept in a 6-D lens minus a ball, Adam under
+    # StepLR, a checkpoint (state_dict) loaded into a fresh wrapper mid-run
+    n = 6
+    c0 = rng.uniform(-0.5, 0.5, n)
+    K = _ball_lens(rng, n, 5, c0) - pr.Ball(c0, 0.2)
+    torch.manual_seed(seed)
+    model = torch.nn.Linear(n, 1, bias=False).double()
+    opt = ProjectedOptimizer(torch.optim.Adam(model.parameters(), lr=0.3), [model.weight], K)
+    sched = torch.optim.lr_scheduler.StepLR(opt, step_size=5, gamma=0.5)
+    Xd = torch.tensor(rng.normal(size=(64, n)))
+    yd = Xd @ torch.tensor(c0 + 3.0 * _unit(rng, n)) + 0.01 * torch.tensor(rng.normal(size=64))
+    outside = uncert = 0
+    lrs = []
+    for it in range(20):
+        opt.zero_grad()
+        loss = ((model(Xd).squeeze(-1) - yd) ** 2).mean()
+        loss.backward()
+        opt.step()
+        sched.step()
+        lrs.append(opt.param_groups[0]["lr"])
+        w = model.weight.detach().numpy().ravel()
+        outside += not bool(K.contains(w, tol=1e-9))
+        uncert += opt.last_result.status is not pr.Status.OPTIMAL
+        if it == 9:
+            sd = opt.state_dict()
+            opt2 = ProjectedOptimizer(torch.optim.Adam(model.parameters(), lr=0.3),
+                                      [model.weight], K)
+            opt2.load_state_dict(sd)
+            same = opt2.param_groups[0]["lr"] == opt.param_groups[0]["lr"]
+    note("ProjectedOptimizer Adam + StepLR, 6-D lens − ball", outside == uncert == 0 and same
+         and lrs[4] == 0.15 and lrs[-1] < lrs[0],
+         f"20 steps: {outside} weights outside K, {uncert} uncertified; lr {lrs[0]:g} → "
+         f"{lrs[-1]:g}; checkpoint reloaded with its lr: {same}")
+    _torch_checks(seed, rng, (("lenses (intersections of balls)", 3),
+                              ("ellipsoidal shells", 3), ("rank-deficient ellipsoids", 3),
+                              ("union of curved pieces − holes", 2)), note)
     return res
 
 
@@ -2750,6 +3213,121 @@ def cones_check(seed, out=print):
     return rows
 
 
+
+# -- the sixth sweep's call patterns (--calls8) ---------------------------------------------------
+def _same(r, s, size):
+    """Two results of one projection agree: status, and distance to 1e-9 of the set's size."""
+    if r.status is not s.status:
+        return False
+    return r.status is not pr.Status.OPTIMAL or abs(r.distance - s.distance) <= (
+        1e-9 * size + 1e-7 * s.distance)
+
+
+def calls8_check(seed, out=print, m=10_000, scip_points=8, scip_time=5.0):
+    """Call patterns of a user rather than sets: a metric that differs per call on one set
+    object (and one metric buffer overwritten in place between calls), arrays a set was built
+    from and a point's buffer mutated after the call, results that must not alias the input,
+    and ``project_batch`` on ``m`` points (a sample of them against ``project`` and SCIP).
+    Returns ``[(check, ok, text)]``."""
+    rng = np.random.default_rng([seed, 81])
+    res = []
+
+    def note(name, ok, text):
+        res.append((name, ok, text))
+        out(f"{'ok  ' if ok else 'BAD '} {name}: {text}")
+
+    bases = [c for c in make_cases(seed, True, set(_NEW8_KINDS)) if "base" not in c
+             and c["W"] is None and c["K"].dim <= 5]
+    picked = {}
+    for c in bases:
+        picked.setdefault(c["kind"], c)
+    # 1. a metric per call: the same set object, metrics interleaved, against a fresh copy of
+    # the set per (point, metric); and a buffer overwritten in place
+    for kind, c in picked.items():
+        K, n = c["K"], c["K"].dim
+        Ws = [fisher(np.random.default_rng([seed, j, n]), n, cond) for j, cond in
+              enumerate((1.0, 1e2, 1e4, 10.0))]
+        X = [c["x"]] + [c["x"] + rng.normal(size=n) * 0.2 for _ in range(2)]
+        size = float(pr.scale_of(K))
+        bad = unc = 0
+        buf = np.empty((n, n))
+        for x in X:
+            for j in (0, 1, 2, 3, 1, 0, 3, 2):
+                r = pr.project(K, x, metric=Ws[j])
+                fresh = pr.project(pr.from_dict(K.to_dict()) if kind != "JSON with every leaf "
+                                   "type" else pr.from_json(_JSON_TEXTS[id(K)]), x, metric=Ws[j])
+                buf[...] = Ws[j]  # one buffer, rewritten in place before each call
+                rb = pr.project(K, x, metric=buf)
+                bad += (not _same(r, fresh, size)) + (not _same(rb, fresh, size))
+                unc += fresh.status is not pr.Status.OPTIMAL
+        note(f"metric per call, {kind} n={n}", bad == 0,
+             f"{len(X)} points × 8 calls (4 metrics κ 1–1e4, interleaved, and one buffer "
+             f"rewritten in place): {bad} differ from a fresh set, {unc} not optimal")
+    # 2. arrays mutated after construction / after the call; results must not alias inputs
+    n = 3
+    c, lo, hi = rng.uniform(-0.3, 0.3, n), -np.ones(n), np.ones(n)
+    S = rotated_spd(rng, n, 1.0, 3.0)
+    A = np.vstack([np.eye(n), -np.eye(n)])
+    b = np.r_[np.full(n, 3.0), np.full(n, -2.0)]  # the box [2, 3]^n as rows
+    K = (pr.Box(lo, hi) - pr.Ball(c, 0.4) - pr.Ellipsoid(c + 0.5, S)) | pr.Polytope(A, b)
+    x = c + 0.05
+    r0 = pr.project(K, x)
+    d0 = K.to_dict()
+    for arr in (c, lo, hi, S, A, b):
+        arr += 0.37
+    r1 = pr.project(K, x)
+    note("set arrays mutated after construction", _same(r0, r1, 2.0) and K.to_dict() == d0,
+         f"before {r0.status.value} {r0.distance:.12g}, after {r1.status.value} "
+         f"{r1.distance:.12g}; the set's JSON form unchanged: {K.to_dict() == d0}")
+    xin = np.array([0.9, 0.9, 0.9])  # a member: the answer is the point itself
+    r = pr.project(K, xin)
+    keep = r.x.copy()
+    xin[:] = 5.0
+    note("a member's answer does not alias the point", np.array_equal(r.x, keep),
+         f"r.x after the caller rewrote x: {r.x.tolist()}")
+    X = rng.uniform(-1.2, 1.2, (50, n))
+    X[0] = [0.9, 0.9, 0.9]
+    B = pr.project_batch(K, X)
+    keep = np.array(B.x, copy=True)
+    X[:] = 7.0
+    note("a batch's answers do not alias the points", np.array_equal(B.x, keep), "")
+    # 3. project_batch on m points: a sample against project, a few against SCIP
+    for kind in ("isolated corner of n+1 holes", "lenses (intersections of balls)",
+                 "union of curved pieces − holes", "JSON with every leaf type"):
+        c = picked[kind]
+        K, n = c["K"], c["K"].dim
+        X = _points_around(rng, K, c["x"], m)
+        t0 = time.perf_counter()
+        Bt = pr.project_batch(K, X)
+        tb = time.perf_counter() - t0
+        idx = rng.choice(m, 300, replace=False)
+        t0 = time.perf_counter()
+        R = [pr.project(K, X[i]) for i in idx]
+        ts = (time.perf_counter() - t0) / len(idx) * m
+        size = float(pr.scale_of(K))
+        diff = sum(not (R[k].status is Bt.status[i] and (
+            R[k].status is not pr.Status.OPTIMAL or abs(R[k].distance - Bt.distance[i])
+            <= 1e-9 * size + 1e-7 * R[k].distance)) for k, i in enumerate(idx))
+        unc = int(sum(s is not pr.Status.OPTIMAL for s in Bt.status))
+        outside = int(sum(not oracle.is_member(_oracle_set(c), Bt.x[i][None], 1e-7 * size)[0]
+                          for i in range(m) if Bt.status[i] is pr.Status.OPTIMAL))
+        wrong = solved = 0
+        for i in idx[:scip_points]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                _, ds, sst = oracle.scip_project(_oracle_set(c), X[i], time_limit=scip_time,
+                                                 gap=1e-7)
+            if sst in ("optimal", "gaplimit"):
+                solved += 1
+                wrong += Bt.distance[i] > ds + REL * ds + ABS
+        note(f"project_batch {m} points, {kind} n={n}",
+             diff == unc == outside == wrong == 0,
+             f"{fmt(tb)} ({fmt(tb / m)} per point; project ≈ {fmt(ts)} for all); {unc} not "
+             f"optimal, {outside} answers outside K, 300 sampled: {diff} differ from project; "
+             f"SCIP {solved} solved, {wrong} below proxreg")
+    return res
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
@@ -2759,6 +3337,7 @@ def main(argv=None):
     ap.add_argument("--new5", action="store_true", help="only the kinds added in the third sweep")
     ap.add_argument("--new6", action="store_true", help="only the kinds added in the fourth sweep")
     ap.add_argument("--new7", action="store_true", help="only the kinds added in the fifth sweep")
+    ap.add_argument("--new8", action="store_true", help="only the kinds added in the sixth sweep")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -2784,6 +3363,12 @@ def main(argv=None):
     ap.add_argument("--rl7", action="store_true",
                     help="instead: proxreg_rl's Gymnasium wrappers, Stable-Baselines3 and "
                     "proxreg.torch on the fifth sweep's sets, and exit")
+    ap.add_argument("--rl8", action="store_true",
+                    help="instead: proxreg_rl (Gymnasium checker, wrappers, SB3, a projected "
+                    "optimizer under a scheduler, proxreg.torch) on the sixth sweep's sets")
+    ap.add_argument("--calls8", action="store_true",
+                    help="instead: metrics per call, mutated buffers and 10 000-point batches "
+                    "on the sixth sweep's sets, and exit")
     ap.add_argument("--cones", action="store_true",
                     help="instead: CvxpySet pieces of other cone types against cvxpy, and exit")
     ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
@@ -2807,6 +3392,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW6_KINDS)
     if a.new7:
         only = (only or set()) | set(_NEW7_KINDS)
+    if a.new8:
+        only = (only or set()) | set(_NEW8_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
@@ -2823,6 +3410,10 @@ def main(argv=None):
         return rl7_check(a.seed, scip_time=a.scip_time)
     if a.cones:
         return cones_check(a.seed)
+    if a.rl8:
+        return rl8_check(a.seed, scip_time=a.scip_time)
+    if a.calls8:
+        return calls8_check(a.seed, scip_time=a.scip_time)
     cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
     rows = []
     for i, c in enumerate(cases):

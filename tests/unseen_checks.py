@@ -21,9 +21,11 @@ def smallest_dim_subset(seed, kinds):
     return cases, out
 
 
-def certify_subset(cases, sub):
+def certify_subset(cases, sub, allow=None):
     """Run each case (no SCIP), its copies against their original; assert every row certified
-    and unflagged (``SLOW`` aside). Return the rows by case index."""
+    and unflagged (``SLOW`` aside, and the flags ``allow[kind]`` names for a kind, checked by
+    the caller). Return the rows by case index."""
+    allow = allow or {}
     rows = {}
     for i, c in sub:
         b = c.get("base")
@@ -32,7 +34,8 @@ def certify_subset(cases, sub):
             row["flags"] += unseen.scale_flags(row, rows[b], c["scale"])
         rows[i] = row
         assert row["status"] == "optimal", (c["kind"], c["place"], row)
-        assert not set(row["flags"]) - {"SLOW"}, (c["kind"], c["place"], row["flags"])
+        ok = {"SLOW"} | set(allow.get(c["kind"].split(" ×")[0].split(" +")[0], ()))
+        assert not set(row["flags"]) - ok, (c["kind"], c["place"], row["flags"])
     return rows
 
 
