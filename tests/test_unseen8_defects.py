@@ -1,17 +1,17 @@
-"""What the sixth sweep (``benchmarks/unseen.py --new8``) found and is still open, as strict
-expected failures whose reasons give the limit, next to what already holds.
+"""What the sixth sweep (``benchmarks/unseen.py --new8``) found: what is fixed, as regressions,
+and what is still open, as strict expected failures whose reasons give the limit.
 
 * A unit ball minus one box ``[-w, w]^n`` (``w = 1.5/√n``) with the point 5 away along about
   ``(1, …, 1)``: the nearest sphere point lies in the box, the answer leaves it through one face
   (a closed form: the face of the largest coordinate). The active-set engine takes about
   ``6n + 18`` nodes (618 at 100-D, 2 s) and ends ``TIME_LIMIT`` at 200-D; a union of 5 balls
-  minus 3 such boxes in 200-D ran 60 s (12 545 nodes) with an incumbent 60 % too far.
+  minus 3 such boxes in 200-D ran 60 s (12 545 nodes) with an incumbent 60 % too far. Open.
 * One rotated ellipsoid with semi-axes 1e-2 … 1e2 (shape condition 1e8), the point beside its
-  thin side: ``UNKNOWN`` with no point in about 1 case in 9 (0 with semi-axes 1e-1.5 … 1e1.5).
+  thin side, ended ``UNKNOWN`` with no point in about 1 case in 9: fixed (0 of 240). With
+  semi-axes 1e-3 … 1e3 (condition 1e12) about 1 case in 17 still does: open.
 * Two curved convex leaves together with polyhedral rows (two ellipsoids ∩ a half-space through
-  both, the seed's cylinder ∩ a ball ∩ two half-spaces) in 20-D, the point 10 or 50 away: the cut
-  loop stops at its cap (~64 QPs) and the answer is ``UNKNOWN`` with no point; 3-D and 6-D are
-  certified (in 5–30 ms).
+  both) in 20-D, the point 10 or 50 away, ended ``UNKNOWN`` with no point at the cut loop's cap
+  (~64 QPs): fixed (the joint dual on the active rows' subspace).
 """
 
 from __future__ import annotations
@@ -110,10 +110,8 @@ def test_eccentric_ellipsoid_far_and_beyond_its_long_axis_is_certified():
                 assert abs(r.distance - ref) <= 1e-6 * (1 + ref)
 
 
-@pytest.mark.xfail(strict=True, reason="one ellipsoid of semi-axes 1e-2 … 1e2, the point beside "
-                   "its thin side: UNKNOWN with no point (lower bound right) in 7 of 60 such "
-                   "cases; these 3-D / 5-D / 8-D seeds are three of them")
 def test_eccentric_ellipsoid_beside_its_thin_side_is_certified():
+    """(These 3-D / 5-D / 8-D cases ended UNKNOWN with no point.)"""
     bad = []
     for n, seed in ((3, 3), (5, 17), (8, 1)):
         E, c, V, ax = _eccentric(n, [87, n, seed])
@@ -144,12 +142,32 @@ def test_two_ellipsoids_and_a_halfspace_far_away_are_certified(n):
         assert abs(r.distance - ref) <= 1e-6 * (1 + ref), (far, r.distance, ref)
 
 
-@pytest.mark.xfail(strict=True, reason="two ellipsoids ∩ a half-space in 20-D, the point 10 and "
-                   "50 away: the cut loop's cap (~64 QPs) is reached, UNKNOWN with no point")
 def test_two_ellipsoids_and_a_halfspace_far_away_in_20d_are_certified():
+    """(These ended UNKNOWN with no point at the cut loop's cap, ~64 QPs.)"""
     for far in (10.0, 50.0):
         K, x, E1, E2, H = _two_ellipsoids_and_a_halfspace(20, 0, far)
         r = pr.project(K, x)
         assert r.status is pr.Status.OPTIMAL
         ref = _cvx_ellipsoid_distance(E1, x, H.a[None], np.array([H.b]), (E2,))
         assert abs(r.distance - ref) <= 1e-6 * (1 + ref), (far, r.distance, ref)
+
+
+@pytest.mark.xfail(strict=True, reason="one ellipsoid of semi-axes 1e-3 … 1e3 (shape condition "
+                   "1e12), the point beside its thin side: UNKNOWN with no point in 10 of 60 "
+                   "such cases (3/5/8-D); these three 3-D seeds are among them")
+def test_very_eccentric_ellipsoid_beside_its_thin_side_is_certified():
+    bad = []
+    for seed in (1, 9, 11):
+        n = 3
+        rng = np.random.default_rng([85, n, seed])
+        V = unseen._rotation(rng, n)
+        ax = np.logspace(-3, 3, n)
+        S = (V / ax**2) @ V.T
+        c = rng.uniform(-0.3, 0.3, n)
+        E = pr.Ellipsoid(c, 0.5 * (S + S.T))
+        x = c + 50 * ax[0] * V[:, 0] + 0.03 * ax[-1] * V[:, -1]
+        r = pr.project(E, x)
+        ref = _cvx_ellipsoid_distance(E, x)
+        if r.status is not pr.Status.OPTIMAL or abs(r.distance - ref) > 1e-6 * (1 + ref):
+            bad.append((seed, r.status.value, r.distance, ref))
+    assert not bad, bad

@@ -163,8 +163,7 @@ def test_eccentric_ellipsoids_are_certified_to_their_own_size(n):
     coordinates 1e2 long)."""
     rng = np.random.default_rng([84, n])
     for _ in range(3):
-        # (beside the thin side: sometimes UNKNOWN, see test_unseen8_defects.py)
-        for place, E, x, _ in unseen.k_eccentric(rng, n)[:2]:
+        for place, E, x, _ in unseen.k_eccentric(rng, n)[:3]:
             r = pr.project(E, x)
             ref = _cvx_distance(x, ellipsoids=(E,))
             assert r.status is pr.Status.OPTIMAL, place
