@@ -1739,6 +1739,10 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     search meets a node it cannot resolve, the active-set search covers the member in the same
     way, without a budget.
     """
+    dist = _distributed(pb) if _DIST_MAX > 0 else None
+    if dist is not None:
+        _run_split(dist[0], x, sh, member, backend, root_bound)
+        return
     mixed = _mixed_form(pb) if _MIXED_ON else None
     if mixed is not None:
         if _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX and _run_plane(
@@ -2205,32 +2209,105 @@ class _Presolve:
 
     def reduced(self):
         """Return the member without its dead disjuncts, as a set tree."""
-        from ..sets.algebra import Complement, Intersection, Union
-        from ..sets.ball import Ball
-        from ..sets.halfspace import Halfspace
+        return _set_tree(self.pb, self.pb.root, self.dead)
 
-        pb = self.pb
-        nl = pb.n_atoms
 
-        def atom(a):
-            if a < pb.mh:
-                hs = Halfspace(pb.A[a], float(pb.b[a]))
-                return hs if pb.lsgn[a] > 0 else Complement(hs)
-            s = a - pb.mh
-            bl = Ball(pb.C[s], float(pb.R[s]))
-            return bl if pb.ssgn[s] > 0 else Complement(bl)
+def _set_tree(pb: Problem, v: int, dead=None):
+    """Return node ``v`` of ``pb``'s formula as a set tree (without ``dead[w]`` under ``w``)."""
+    from ..sets.algebra import Complement, Intersection, Union
+    from ..sets.ball import Ball
+    from ..sets.halfspace import Halfspace
 
-        def build(v):
-            if v < nl:
-                return atom(v)
-            j = v - nl
-            dead = self.dead.get(v, ())
-            kids = [build(k) for k in pb.kids[j] if k not in dead]
-            if len(kids) == 1:
-                return kids[0]
-            return Intersection(*kids) if pb.ops[j] == 0 else Union(*kids)
+    nl = pb.n_atoms
+    dead = dead or {}
 
-        return build(pb.root)
+    def atom(a):
+        if a < pb.mh:
+            hs = Halfspace(pb.A[a], float(pb.b[a]))
+            return hs if pb.lsgn[a] > 0 else Complement(hs)
+        s = a - pb.mh
+        bl = Ball(pb.C[s], float(pb.R[s]))
+        return bl if pb.ssgn[s] > 0 else Complement(bl)
+
+    def build(v):
+        if v < nl:
+            return atom(v)
+        j = v - nl
+        dv = dead.get(v, ())
+        kids = [build(k) for k in pb.kids[j] if k not in dv]
+        if len(kids) == 1:
+            return kids[0]
+        return Intersection(*kids) if pb.ops[j] == 0 else Union(*kids)
+
+    return build(v)
+
+
+_DIST_MAX = 32  # members of a union below the root distributed over the root's other conjuncts
+_DIST_ATOMS = 8192  # ... when (members × atoms of the other conjuncts) stays below this
+
+
+def _distributed(pb: Problem):
+    r"""Return ``pb`` with its root intersection distributed over one union, compiled, or ``None``.
+
+    The kind: the root is an intersection ``U ∩ R_1 ∩ … ∩ R_m`` of exactly one union ``U`` of
+    pieces (at most ``_DIST_MAX`` members, not all of them half-space atoms: those are a box's
+    or a polytope's complement, which the searches branch on face by face) and conjuncts ``R_i``
+    that hold no such union (atoms, and unions of half-space atoms). Then
+    ``K = ∪_k (U_k ∩ R_1 ∩ … ∩ R_m)`` -- the same set, whose members are searched one by one in
+    the order of their bounds, each by the path its kind has (a ball minus boxes, a box minus
+    boxes ...). Cached on the problem.
+    """
+    c = pb.__dict__.get("_distributed")
+    if c is not None:
+        return c or None
+    out = False
+    nl = pb.n_atoms
+    if pb.root >= nl and pb.ops[-1] == 0:
+        def flat(w):  # an atom, or a union / intersection of half-space atoms
+            return w < nl or all(k < pb.mh for k in pb.kids[w - nl])
+        pieces = [k for k in pb.kids[-1] if k >= nl and pb.ops[k - nl] == 1 and not all(
+            q < pb.mh for q in pb.kids[k - nl])]
+        if len(pieces) == 1:
+            u = pieces[0]
+            ks = pb.kids[u - nl]
+            rest = [k for k in pb.kids[-1] if k != u]
+            size = sum(1 if k < nl else len(pb.kids[k - nl]) for k in rest)
+            if (len(ks) <= _DIST_MAX and all(flat(k) for k in ks) and all(flat(k) for k in rest)
+                    and rest and len(ks) * size <= _DIST_ATOMS):
+                from ..sets.algebra import Intersection, Union
+                from .tree import Compiled
+
+                others = [_set_tree(pb, k) for k in rest]
+                try:
+                    cp = Compiled(Union(*[Intersection(_set_tree(pb, k), *others) for k in ks]))
+                    rp = cp.problem()
+                    out = (cp, rp) if cp.constant is None and rp.is_or else False
+                except Exception:  # noqa: BLE001 - never expected; the member is then searched whole
+                    out = False
+    pb.__dict__["_distributed"] = out
+    return out or None
+
+
+def _run_split(cp, x, sh: _Shared, member: int, backend: str, root_bound: float,
+               key=None) -> None:
+    """Search the members of the compiled union ``cp`` in the order of their bounds."""
+    rp = cp.problem()
+    subs = [cp.problem(r) for r in rp.member_refs] if rp.is_or else [rp]
+    if rp.is_or:
+        V = rp.violations(x.reshape(1, -1))[:, 0]
+        allv = rp.evaluate(np.maximum(V, 0.0), all_nodes=True)
+        lbs = allv[np.asarray(rp.members, dtype=np.intp)]
+    else:
+        lbs = np.array([root_bound])
+    for i in np.argsort(lbs, kind="stable"):
+        sub = subs[i]
+        if key is not None:
+            sub.__dict__.setdefault("_search_cache", {})[key] = None
+        lb = max(float(lbs[i]), root_bound)
+        if lb >= sh.cut():
+            sh.pruned = min(sh.pruned, lb)
+            continue
+        _run_member(sub, x, sh, member, backend, lb)
 
 
 def _presolvable(pb: Problem) -> bool:
@@ -2297,22 +2374,7 @@ def _run_general(pb, x, sh: _Shared, member: int, backend: str, root_bound: floa
         return
     if isinstance(pre, str):  # proved empty: nothing of the member is searched
         return
-    rp = pre.problem()
-    subs = [pre.problem(r) for r in rp.member_refs] if rp.is_or else [rp]
-    if rp.is_or:
-        V = rp.violations(x.reshape(1, -1))[:, 0]
-        allv = rp.evaluate(np.maximum(V, 0.0), all_nodes=True)
-        lbs = allv[np.asarray(rp.members, dtype=np.intp)]
-    else:
-        lbs = np.array([root_bound])
-    for i in np.argsort(lbs, kind="stable"):
-        sub = subs[i]
-        sub.__dict__.setdefault("_search_cache", {})[key] = None
-        lb = max(float(lbs[i]), root_bound)
-        if lb >= sh.cut():
-            sh.pruned = min(sh.pruned, lb)
-            continue
-        _run_member(sub, x, sh, member, backend, lb)
+    _run_split(pre, x, sh, member, backend, root_bound, key)
 
 
 # -- the plane: every active set of at most two boundaries, enumerated -------------------------
@@ -2629,8 +2691,10 @@ def _mixed_form(pb: Problem):
                     lo = np.maximum(lo, np.nextafter(pb.C[s] - pb.R[s], -np.inf))
                     hi = np.minimum(hi, np.nextafter(pb.C[s] + pb.R[s], np.inf))
             if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi):
+                inner = np.flatnonzero(pb.ssgn > 0)
                 form = {"dp": (lo, hi, col, up, t, holes),
-                        "ors": np.asarray(ors, dtype=np.intp), "tpl": False}
+                        "ors": np.asarray(ors, dtype=np.intp), "tpl": False,
+                        "inner": (pb.C[inner], pb.R[inner]) if inner.size else None}
     if form:
         form["pb"] = pb
     pb.__dict__["_mixed"] = form
@@ -2713,6 +2777,61 @@ def _mixed_dp(pb, form, x, qlo, qhi, act, cap=_MIXED_DP_MAX):
         act = sorted(act + new)
 
 
+def _face_ball(x, C, R, j, t, up):
+    r"""Bound ``min ‖y - x‖`` over each ball cut by the half-space ``y_j <= t`` (or ``>= t``).
+
+    The balls are ``B(C_s, R_s)``; the half-space is ``y_j <= t`` when ``up``, else
+    ``y_j >= t``. Each bound comes with the nearest point (closed form, exact up to rounding).
+
+    The ball's nearest point ``p`` is the answer when it lies on the half-space's side; else the
+    half-space is active at the answer (a convex problem whose constraint ``p`` violates), so
+    the answer is the nearest point of the hyperplane's section of the ball, the ball of centre
+    ``C_s`` with coordinate ``j`` set to ``t`` and radius ``sqrt(R_s² - (t - C_sj)²)``:
+    ``dist² = (x_j - t)² + max(0, ‖x' - c'‖ - r')²`` with ``x'`` the point moved to the
+    hyperplane. A ball the half-space misses gives ``inf``. The bounds are lowered by their
+    rounding (the section's radius taken from an upper bound of its square, norms shrunk);
+    near the switch between the two cases (``p`` within ``1e-12`` of the hyperplane) only the
+    ball's own distance is used. Returns ``(bounds, points)`` (``points[s]`` the nearest point of
+    ball ``s``'s relaxation, ``None`` where it is empty).
+    """
+    n = x.size
+    eps = 2.3e-16
+    sg = 1.0 if up else -1.0
+    D = x[None, :] - C
+    dn = np.sqrt(np.sum(D * D, axis=1))
+    out = dn > R
+    with np.errstate(invalid="ignore", divide="ignore"):
+        P = np.where(out[:, None], C + (R / np.where(out, dn, 1.0))[:, None] * D, x[None, :])
+    dball = np.maximum(dn * (1.0 - (n + 8) * eps) - R * (1.0 + 4 * eps), 0.0)
+    bounds = dball.copy()
+    pts = [P[s].copy() for s in range(C.shape[0])]
+    s_off = sg * (C[:, j] - t)  # how far the centre lies beyond the hyperplane, on the wrong side
+    scale = np.abs(C[:, j]) + abs(t) + R + 1.0
+    for s in range(C.shape[0]):
+        if s_off[s] - R[s] > 8 * eps * scale[s]:
+            bounds[s], pts[s] = math.inf, None  # the ball lies beyond the hyperplane
+            continue
+        if sg * (P[s, j] - t) <= 1e-12 * scale[s]:
+            continue  # the ball's nearest point is on the half-space's side (or too close to say)
+        dj = t - C[s, j]
+        r2hi = (R[s] * R[s] - dj * dj) + 4 * eps * (R[s] * R[s] + dj * dj)
+        rp = math.sqrt(max(r2hi, 0.0)) * (1.0 + 2 * eps)
+        xp = x.copy()
+        xp[j] = t
+        cp = C[s].copy()
+        cp[j] = t
+        v = xp - cp
+        vn = float(np.sqrt(v @ v))
+        inpl = max(vn * (1.0 - (n + 8) * eps) - rp, 0.0)
+        dperp = abs(x[j] - t)
+        bounds[s] = max(bounds[s], math.sqrt(dperp * dperp + inpl * inpl) * (1.0 - 8 * eps))
+        r_true = math.sqrt(max(R[s] * R[s] - dj * dj, 0.0))
+        y = xp if vn <= r_true else cp + (r_true * (1.0 - 4 * eps) / vn) * v
+        y[j] = t
+        pts[s] = y
+    return bounds, pts
+
+
 def _boxdp_branching(pb: Problem, form):
     """:func:`_run_mixed`'s data for a box minus boxes only (:func:`_boxdp_form`'s kind)."""
     nl = pb.n_atoms
@@ -2723,6 +2842,8 @@ def _boxdp_branching(pb: Problem, form):
 
 
 _LAG_ITERS = 24  # subgradient steps of the Lagrangian bound per node (multipliers carried over)
+_LAG_NODE_MU = True  # ... from the node's parent (else from the node searched last)
+_LAG_CHILD = True    # children bounded at the parent's multipliers before they are queued
 _LAG_SIZE = 3_000_000  # (candidates × holes × coordinates) at most in one node's bound
 
 
@@ -2781,7 +2902,31 @@ def _lag_repair(form, x, y, qlo, qhi):
     return None
 
 
-def _lag_bound(form, x, qlo, qhi, target):
+def _lag_data(form):
+    """Every face of every hole as a candidate value, with the holes each one leaves (cached).
+
+    ``V`` (``2k × n``: row ``h`` is hole ``h``'s lower faces ``L[h]``, row ``k + h`` its upper
+    faces ``H[h]``; ``±inf`` where it has none) and ``Ef`` (``k × 2k·n``: 1 where the value
+    ``V[c, j]`` taken by ``y_j`` leaves hole ``h``), or ``None`` when that is too large.
+    """
+    c = form.get("lagd")
+    if c is None:
+        L, H = form["lag"]
+        k, n = L.shape
+        if 2 * k * k * n > _LAG_SIZE:
+            c = False
+        else:
+            V = np.vstack([L, H])
+            fin = np.isfinite(V)
+            Vs = np.where(fin, V, 0.0)
+            E = ((Vs[None, :, :] <= L[:, None, :]) | (Vs[None, :, :] >= H[:, None, :]))
+            E &= fin[None, :, :]
+            c = (V, fin, E, E.reshape(k, -1).astype(float))
+        form["lagd"] = c
+    return c or None
+
+
+def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
     r"""Bound ``min ‖y - x‖²`` over the box ``Q = [qlo, qhi]`` minus the holes (Lagrangian).
 
     Every point ``y`` of ``Q`` that leaves every hole has, for each hole ``h`` meeting ``Q``,
@@ -2791,56 +2936,101 @@ def _lag_bound(form, x, qlo, qhi, target):
     (weak duality: each added term ``μ_h (1 - Σ_j e_hj)`` is at most 0). On a coordinate the
     penalty is constant between thresholds and largest at them (the faces are closed), so the
     inner minimum is attained at ``x_j`` clipped to ``Q`` or at a face inside ``Q``: evaluated
-    exactly over those candidates. ``μ`` (kept in ``form["mu"]`` from node to node: any
-    ``μ >= 0`` is valid) is improved by subgradient steps toward ``target`` (the incumbent's
-    squared distance, finite). Returns ``(bound, y)``: the best value less its rounding (sums of at
-    most ``k + n`` terms), and a candidate point that leaves every hole meeting ``Q`` (or
-    ``None``).
+    exactly over those candidates (every face of every hole, :func:`_lag_data`, those inside
+    ``Q``). ``μ`` (zero on the holes ``Q`` misses) is improved by subgradient steps toward
+    ``target`` (the incumbent's squared distance, finite), from ``mu_all`` (default
+    ``form["mu"]``; updated to the best multipliers: any ``μ >= 0`` is valid). Returns
+    ``(bound, y)``: the best value less its rounding (sums of at most ``k + n`` terms), and a
+    candidate point that leaves every hole meeting ``Q`` (or ``None``); with ``keep``, also the
+    data :func:`_lag_child` bounds sub-boxes of ``Q`` with (``None`` when there is none).
     """
     L, H = form["lag"]
-    mu_all = form["mu"]
-    R = np.flatnonzero(np.all((L < qhi) & (H > qlo), axis=1))  # holes meeting Q
+    if mu_all is None:
+        mu_all = form["mu"]
+    Rm = np.all((L < qhi) & (H > qlo), axis=1)  # holes meeting Q
     n = x.size
-    k = R.size
-    if k == 0 or (2 * k + 1) * k * n > _LAG_SIZE:
-        return 0.0, None
-    Lr, Hr = L[R], H[R]
-    C = np.vstack([np.clip(x, qlo, qhi)[None, :], Lr, Hr])  # candidates (2k+1, n)
-    valid = (C >= qlo) & (C <= qhi) & np.isfinite(C)
-    Cs = np.where(valid, C, 0.0)
-    E = (Cs[:, None, :] <= Lr[None, :, :]) | (Cs[:, None, :] >= Hr[None, :, :])  # (c, h, j)
-    E &= valid[:, None, :]
-    w0 = np.where(valid, (Cs - x) ** 2, np.inf)
-    Ef = E.transpose(1, 0, 2).reshape(k, -1).astype(float)  # (h, c·j)
-    mu = mu_all[R].copy()
+    k = int(Rm.sum())
+    data = _lag_data(form)
+    if k == 0 or data is None:
+        return (0.0, None, None) if keep else (0.0, None)
+    V, fin, E, Ef = data
+    K = L.shape[0]
+    valid = fin & (V >= qlo) & (V <= qhi)
+    Vs = np.where(valid, V, 0.0)
+    w0 = np.where(valid, (Vs - x) ** 2, np.inf)
+    c = np.clip(x, qlo, qhi)
+    ec = (c[None, :] <= L) | (c[None, :] >= H)  # (h, j): the clip point's holes left
+    wc = (c - x) ** 2
+    mu = np.where(Rm, mu_all, 0.0)
     cols = np.arange(n)
-    best, best_y, yfeas = -np.inf, None, None
+    best, yfeas, st = -np.inf, None, None
     eps = 2.3e-16
     for _ in range(_LAG_ITERS):
-        pen = (mu @ Ef).reshape(2 * k + 1, n)
+        pen = (mu @ Ef).reshape(2 * K, n)
         W = w0 - pen
         arg = np.argmin(W, axis=0)
         val = W[arg, cols]
+        pc = mu @ ec
+        use = wc - pc <= val  # the clip point is the coordinate's minimiser
+        val = np.where(use, wc - pc, val)
         tot = float(mu.sum())
         Lv = tot + float(val.sum())
         # rounding: every term is a sum of at most k + 2 roundings of magnitudes below these
-        mag = tot + float(w0[arg, cols].sum()) + float(pen[arg, cols].sum())
-        Lv -= 8 * eps * (k + n + 4) * mag
-        cover = E[arg, :, cols].sum(axis=0)  # (h,): how many coordinates leave each hole
-        g = 1.0 - cover
+        mag = tot + float(np.where(use, wc, w0[arg, cols]).sum()) + float(
+            np.where(use, pc, pen[arg, cols]).sum())
+        Lv -= 8 * eps * (K + n + 4) * mag
+        cover = np.where(use[None, :], ec, E[:, arg, cols]).sum(axis=1)  # (h,)
+        g = np.where(Rm, 1.0 - cover, 0.0)
         if Lv > best:
-            best, best_y = Lv, Cs[arg, cols]
-            mu_all[R] = mu
+            best = Lv
+            mu_all[:] = mu
+            if keep:
+                st = (mu, valid, w0, pen)
         if yfeas is None and np.all(g <= 0.0):
-            yfeas = Cs[arg, cols].copy()
+            yfeas = np.where(use, c, Vs[arg, cols])
         if Lv >= target:
             break
         gg = float(g @ g)
         if gg == 0.0 or not math.isfinite(target):
             break
         mu = np.maximum(0.0, mu + ((target - Lv) / gg) * g)  # Polyak's step toward target
-    del best_y
+    if keep:
+        return max(best, 0.0), yfeas, st
     return max(best, 0.0), yfeas
+
+
+def _lag_child(form, st, x, nlo, nhi):
+    """Bound ``min ‖y - x‖²`` over a box ``[nlo, nhi]`` inside ``Q`` minus the holes.
+
+    :func:`_lag_bound`'s Lagrangian at ``Q``'s best multipliers (one pass, no steps), less its
+    rounding.
+
+    The inner minimum on coordinate ``j`` is over ``Q``'s candidates within ``[nlo_j, nhi_j]``
+    and the box's own clip of ``x_j``, evaluated here; the multipliers of holes the box misses
+    stay valid (every point of the box leaves them).
+    """
+    mu, valid, w0, pen = st
+    L, H = form["lag"]
+    V = form["lagd"][0]
+    n = x.size
+    K = L.shape[0]
+    eps = 2.3e-16
+    c = np.clip(x, nlo, nhi)
+    ec = (c[None, :] <= L) | (c[None, :] >= H)  # (h, j)
+    pc = mu @ ec  # the clip's penalty per coordinate
+    wc = (c - x) ** 2
+    ok = valid & (V >= nlo) & (V <= nhi)
+    W = np.where(ok, w0 - pen, np.inf)
+    arg = np.argmin(W, axis=0)
+    cols = np.arange(n)
+    val = W[arg, cols]
+    use = wc - pc <= val
+    vals = np.where(use, wc - pc, val)
+    tot = float(mu.sum())
+    Lv = tot + float(vals.sum())
+    mag = tot + float(np.where(use, wc, w0[arg, cols]).sum()) + float(
+        np.where(use, pc, pen[arg, cols]).sum())
+    return max(Lv - 8 * eps * (K + n + 4) * mag, 0.0)
 
 
 def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: float):
@@ -2867,19 +3057,22 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
     top = _Search(pb, x, sh, member, backend)  # the member's formula and tolerances
     tolv = top.tol
     cap = _MIXED_DP_MAX if form["tpl"] is not None else _BOXDP_NODE_MAX
-    heap = [(root_bound, 0, lo.copy(), hi.copy(), [])]
+    inner = form.get("inner")
+    lag = form["tpl"] is None and form.get("lag") is not None
+    heap = [(root_bound, 0, lo.copy(), hi.copy(), [], form["mu"] if lag else None)]
     seq = 0
     shrink = 1.0 - (n + 8) * 2.3e-16  # the rounding of the programme's sums
     while heap:
-        bnd, _, qlo, qhi, act = heapq.heappop(heap)
+        bnd, _, qlo, qhi, act, mu = heapq.heappop(heap)
         if bnd >= sh.cut():
             sh.pruned = min(sh.pruned, bnd)
             return
         top._limits(bnd)
         sh.stats.closed_forms += 1
-        lag = form["tpl"] is None and form.get("lag") is not None
+        lst = None
         if lag and math.isfinite(sh.U):  # boxes only: every hole at once, through multipliers
-            lq, yq = _lag_bound(form, x, qlo, qhi, sh.U * sh.U)  # (before the programme)
+            mu = mu.copy() if _LAG_NODE_MU else form["mu"]  # from the parent's best ones
+            lq, yq, lst = _lag_bound(form, x, qlo, qhi, sh.U * sh.U, mu, keep=True)
             if yq is not None and pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
                 sh.offer_point(yq, x, member)
             bnd = max(bnd, math.sqrt(lq))
@@ -2943,10 +3136,26 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             if nlo[j] <= nhi[j]:
                 dv = np.clip(x, nlo, nhi) - x
                 cb = max(lb, float(np.sqrt(dv @ dv)) * shrink)
+                if inner is not None and cb < sh.cut():  # the inner balls cut by the face
+                    fb, fp = _face_ball(x, inner[0], inner[1], j, tr, bool(up[r]))
+                    s = int(np.argmax(fb))
+                    cb = max(cb, float(fb[s]))
+                    yf = fp[s]
+                    if (cb < sh.cut() and yf is not None and np.all(yf >= nlo)
+                            and np.all(yf <= nhi)):
+                        # the relaxation's nearest point lies in the child: if it is in K,
+                        # it is the child's nearest point and the child is closed
+                        yc = (yf - x).reshape(1, -1)
+                        if top._offer(yc):
+                            sh.pruned = min(sh.pruned, cb)
+                            sh.stats.closed_forms += 1
+                            cb = math.inf
+                if lst is not None and _LAG_CHILD and cb < sh.cut():  # the parent's multipliers
+                    cb = max(cb, math.sqrt(_lag_child(form, lst, x, nlo, nhi)))
                 if cb < sh.cut():
                     seq += 1
-                    heapq.heappush(heap, (cb, seq, nlo, nhi, act))
-                else:
+                    heapq.heappush(heap, (cb, seq, nlo, nhi, act, mu))
+                elif math.isfinite(cb):
                     sh.pruned = min(sh.pruned, cb)
             if up[r]:  # the later children lie on the closed other side of this face
                 clo[j] = max(clo[j], tr)
