@@ -216,11 +216,13 @@ def test_distributed_formula_is_the_set(monkeypatch):
         if dist is None:
             continue
         done += 1
-        dcp, rp = dist
-        assert rp.is_or and len(rp.members) >= 2
+        subs = [AS._dist_member(pb, dist, i) for i in range(len(dist["ks"]))]
+        assert len(subs) >= 2 and all(q is not None for q in subs)
         P = rng.uniform(-1.5, 1.5, (4000, n))
         a = pb.evaluate(pb.violations(P)) <= 0.0
-        b = rp.evaluate(rp.violations(P)) <= 0.0
+        b = np.zeros(P.shape[0], dtype=bool)
+        for q in subs:
+            b |= q.evaluate(q.violations(P)) <= 0.0
         assert np.array_equal(a, b)
         inside += int(a.sum())
     assert done >= 15 and inside >= 1000

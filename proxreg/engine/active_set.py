@@ -1728,7 +1728,8 @@ def _violated_ors(pb, x, any_sphere: bool = False) -> int:
     return sum(1 for j, op in enumerate(pb.ops) if op == 1 and vals[nl + j] > 0.0)
 
 
-def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> None:
+def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float,
+                distribute: bool = True) -> None:
     """Search one member: active sets, or branching on disjunctions for polyhedral formulas.
 
     A polyhedral formula whose point violates ``_DISJ_MIN`` or more OR nodes is searched by
@@ -1739,9 +1740,9 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     search meets a node it cannot resolve, the active-set search covers the member in the same
     way, without a budget.
     """
-    dist = _distributed(pb) if _DIST_MAX > 0 else None
+    dist = _distributed(pb) if _DIST_MAX > 0 and distribute else None
     if dist is not None:
-        _run_split(dist[0], x, sh, member, backend, root_bound)
+        _run_distributed(pb, dist, x, sh, member, backend, root_bound)
         return
     mixed = _mixed_form(pb) if _MIXED_ON else None
     if mixed is not None:
@@ -2243,19 +2244,20 @@ def _set_tree(pb: Problem, v: int, dead=None):
 
 
 _DIST_MAX = 32  # members of a union below the root distributed over the root's other conjuncts
-_DIST_ATOMS = 8192  # ... when (members × atoms of the other conjuncts) stays below this
+_DIST_ATOMS = 65536  # ... and the other conjuncts have at most this many atoms
 
 
 def _distributed(pb: Problem):
-    r"""Return ``pb`` with its root intersection distributed over one union, compiled, or ``None``.
+    r"""Return the data of ``pb``'s root intersection distributed over one union, or ``None``.
 
     The kind: the root is an intersection ``U ∩ R_1 ∩ … ∩ R_m`` of exactly one union ``U`` of
     pieces (at most ``_DIST_MAX`` members, not all of them half-space atoms: those are a box's
     or a polytope's complement, which the searches branch on face by face) and conjuncts ``R_i``
     that hold no such union (atoms, and unions of half-space atoms). Then
-    ``K = ∪_k (U_k ∩ R_1 ∩ … ∩ R_m)`` -- the same set, whose members are searched one by one in
-    the order of their bounds, each by the path its kind has (a ball minus boxes, a box minus
-    boxes ...). Cached on the problem.
+    ``K = ∪_k (U_k ∩ R_1 ∩ … ∩ R_m)`` -- the same set, whose members
+    (:func:`_run_distributed`) are searched one by one in the order of their bounds, each by
+    the path its kind has (a ball minus boxes, a box minus boxes ...), and compiled only when
+    they are searched (a far point's nearest member alone, as a rule). Cached on the problem.
     """
     c = pb.__dict__.get("_distributed")
     if c is not None:
@@ -2272,20 +2274,55 @@ def _distributed(pb: Problem):
             ks = pb.kids[u - nl]
             rest = [k for k in pb.kids[-1] if k != u]
             size = sum(1 if k < nl else len(pb.kids[k - nl]) for k in rest)
-            if (len(ks) <= _DIST_MAX and all(flat(k) for k in ks) and all(flat(k) for k in rest)
-                    and rest and len(ks) * size <= _DIST_ATOMS):
-                from ..sets.algebra import Intersection, Union
-                from .tree import Compiled
-
-                others = [_set_tree(pb, k) for k in rest]
-                try:
-                    cp = Compiled(Union(*[Intersection(_set_tree(pb, k), *others) for k in ks]))
-                    rp = cp.problem()
-                    out = (cp, rp) if cp.constant is None and rp.is_or else False
-                except Exception:  # noqa: BLE001 - never expected; the member is then searched whole
-                    out = False
+            if (2 <= len(ks) <= _DIST_MAX and all(flat(k) for k in ks)
+                    and all(flat(k) for k in rest) and rest and size <= _DIST_ATOMS):
+                out = {"ks": list(ks), "rest": rest, "others": None, "members": {}}
     pb.__dict__["_distributed"] = out
     return out or None
+
+
+def _dist_member(pb: Problem, d, i: int):
+    """Compile member ``i`` of :func:`_distributed`'s union (cached); ``None``: not one."""
+    m = d["members"].get(i)
+    if m is None:
+        from ..sets.algebra import Intersection
+        from .tree import Compiled
+
+        if d["others"] is None:
+            d["others"] = [_set_tree(pb, k) for k in d["rest"]]
+        try:
+            cp = Compiled(Intersection(_set_tree(pb, d["ks"][i]), *d["others"]))
+            m = cp.problem() if cp.constant is None else False
+        except Exception:  # noqa: BLE001 - never expected; the set is then searched whole
+            m = False
+        d["members"][i] = m
+    return m or None
+
+
+def _run_distributed(pb: Problem, d, x, sh: _Shared, member: int, backend: str,
+                     root_bound: float) -> None:
+    """Search :func:`_distributed`'s members in the order of their formula bounds at ``x``.
+
+    A member's bound is the largest of its parts' values (the distance to its piece of the
+    union, and to each conjunct's relaxation); a member beyond the incumbent is neither
+    compiled nor searched. If a member cannot be compiled on its own (the compiler folds it to
+    a constant), the set is searched whole by the searches below (what the members searched so
+    far found stays valid: each is a subset of the set).
+    """
+    V = pb.violations(x.reshape(1, -1))[:, 0]
+    allv = pb.evaluate(np.maximum(V, 0.0), all_nodes=True)
+    rest = max(float(allv[k]) for k in d["rest"])
+    lbs = np.array([max(float(allv[k]), rest, root_bound) for k in d["ks"]])
+    for i in np.argsort(lbs, kind="stable"):
+        lb = float(lbs[i])
+        if lb >= sh.cut():
+            sh.pruned = min(sh.pruned, lb)
+            continue
+        sub = _dist_member(pb, d, int(i))
+        if sub is None:
+            _run_member(pb, x, sh, member, backend, root_bound, distribute=False)
+            return
+        _run_member(sub, x, sh, member, backend, lb)
 
 
 def _run_split(cp, x, sh: _Shared, member: int, backend: str, root_bound: float,
