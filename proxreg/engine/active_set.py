@@ -2678,6 +2678,8 @@ def _run_boxdp(pb, form, x, sh: _Shared, member: int):
 
 _MIXED_DP_MAX = 10  # holes in a node's dynamic programme at most (its bound stays valid beyond)
 _BOXDP_NODE_MAX = 10  # ... of a box minus more boxes than one programme takes (_BOXDP_MAX)
+_BOXDP_LAG_MAX = 3  # ... when the Lagrangian bounds those nodes (the programme then mostly picks
+#                     the hole to split: a small one is cheaper, and its trees no larger)
 
 
 def _mixed_form(pb: Problem):
@@ -3093,7 +3095,8 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
     n = x.size
     top = _Search(pb, x, sh, member, backend)  # the member's formula and tolerances
     tolv = top.tol
-    cap = _MIXED_DP_MAX if form["tpl"] is not None else _BOXDP_NODE_MAX
+    cap = (_MIXED_DP_MAX if form["tpl"] is not None else
+           _BOXDP_LAG_MAX if form.get("lag") is not None else _BOXDP_NODE_MAX)
     inner = form.get("inner")
     lag = form["tpl"] is None and form.get("lag") is not None
     heap = [(root_bound, 0, lo.copy(), hi.copy(), [], form["mu"] if lag else None)]
