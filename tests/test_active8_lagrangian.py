@@ -150,3 +150,29 @@ def test_overlapping_20d_every_hole_left():
     assert all(np.any(y <= o.lo) or np.any(y >= o.hi) for o in obs)
     assert is_member(K, y[None])[0]
     assert r.nodes <= 400  # 403 before the children's Lagrangian bounds
+
+
+def test_penalty_prefix_sums_match_the_definition():
+    """``Σ_h μ_h e_hj(v)`` by sorted prefix sums equals the sum over holes, ties and missing
+    faces included (holes sharing faces, faces at ``±inf``)."""
+    rng = np.random.default_rng(8103)
+    for _ in range(30):
+        n = int(rng.integers(1, 6))
+        k = int(rng.integers(1, 12))
+        grid = np.round(rng.uniform(-1, 1, 7), 2)  # few values: many ties
+        L = rng.choice(grid, (k, n)) - 1.0
+        H = L + rng.choice([0.5, 1.0, 2.0], (k, n))
+        L[rng.random((k, n)) < 0.2] = -np.inf
+        H[rng.random((k, n)) < 0.2] = np.inf
+        form = {"lag": (L, H)}
+        data = AS._lag_data(form)
+        mu = rng.random(k) * rng.choice([0.0, 1.0], k)
+        pen = AS._lag_pen(mu, data)
+        V, fin = data[0], data[1]
+        ref = np.zeros_like(V)
+        for c in range(V.shape[0]):
+            for j in range(n):
+                if fin[c, j]:
+                    ref[c, j] = sum(mu[h] for h in range(k)
+                                    if V[c, j] <= L[h, j] or V[c, j] >= H[h, j])
+        assert np.allclose(pen[fin], ref[fin], rtol=1e-12, atol=1e-15)

@@ -2942,27 +2942,46 @@ def _lag_repair(form, x, y, qlo, qhi):
 
 
 def _lag_data(form):
-    """Every face of every hole as a candidate value, with the holes each one leaves (cached).
+    """Every face of every hole as a candidate value, with how many holes each one leaves.
 
     ``V`` (``2k × n``: row ``h`` is hole ``h``'s lower faces ``L[h]``, row ``k + h`` its upper
-    faces ``H[h]``; ``±inf`` where it has none) and ``Ef`` (``k × 2k·n``: 1 where the value
-    ``V[c, j]`` taken by ``y_j`` leaves hole ``h``), or ``None`` when that is too large.
+    faces ``H[h]``; ``±inf`` where it has none, ``fin`` marks the others). The value ``v`` taken
+    by ``y_j`` leaves hole ``h`` when ``v <= L[h, j]`` or ``v >= H[h, j]`` (never both: ``L <
+    H``), so the multipliers of the holes it leaves sum to ``Σ_{L[h,j] >= v} μ_h +
+    Σ_{H[h,j] <= v} μ_h``: prefix sums of ``μ`` over the holes sorted by ``L[:, j]``
+    (descending) and by ``H[:, j]`` (ascending), taken at the counts of holes on each side of
+    every candidate (computed once, exactly, and kept as flat indices). Cached.
     """
     c = form.get("lagd")
     if c is None:
         L, H = form["lag"]
         k, n = L.shape
-        if 2 * k * k * n > _LAG_SIZE:
+        if 2 * k * k * n > 16 * _LAG_SIZE:
             c = False
         else:
             V = np.vstack([L, H])
             fin = np.isfinite(V)
-            Vs = np.where(fin, V, 0.0)
-            E = ((Vs[None, :, :] <= L[:, None, :]) | (Vs[None, :, :] >= H[:, None, :]))
-            E &= fin[None, :, :]
-            c = (V, fin, E, E.reshape(k, -1).astype(float))
+            oL = np.argsort(-L, axis=0, kind="stable")
+            oH = np.argsort(H, axis=0, kind="stable")
+            cL = np.zeros((2 * k, n), dtype=np.intp)
+            cH = np.zeros((2 * k, n), dtype=np.intp)
+            for j in range(n):  # counts by exact comparisons (sorted values, right-hand ties)
+                Ld = np.sort(-L[:, j])   # ascending -L: L[h] >= v  <=>  -L[h] <= -v
+                Ha = np.sort(H[:, j])
+                cL[:, j] = np.searchsorted(Ld, -V[:, j], side="right")
+                cH[:, j] = np.searchsorted(Ha, V[:, j], side="right")
+            base = (np.arange(n) * (k + 1))[None, :]  # flat indices into (2n, k + 1) sums
+            c = (V, fin, np.vstack([oL.T, oH.T]), base + cL, base + n * (k + 1) + cH)
         form["lagd"] = c
     return c or None
+
+
+def _lag_pen(mu, data):
+    """``Σ_h μ_h e_hj(V[c, j])`` for every candidate (see :func:`_lag_data`)."""
+    o, iL, iH = data[2], data[3], data[4]
+    S = np.zeros((o.shape[0], o.shape[1] + 1))  # per coordinate and side: 0, prefix sums
+    np.cumsum(mu[o], axis=1, out=S[:, 1:])
+    return S.take(iL) + S.take(iH)
 
 
 def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
@@ -2992,7 +3011,7 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
     data = _lag_data(form)
     if k == 0 or data is None:
         return (0.0, None, None) if keep else (0.0, None)
-    V, fin, E, Ef = data
+    V, fin = data[0], data[1]
     K = L.shape[0]
     valid = fin & (V >= qlo) & (V <= qhi)
     Vs = np.where(valid, V, 0.0)
@@ -3005,7 +3024,7 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
     best, yfeas, st = -np.inf, None, None
     eps = 2.3e-16
     for _ in range(_LAG_ITERS):
-        pen = (mu @ Ef).reshape(2 * K, n)
+        pen = _lag_pen(mu, data)
         W = w0 - pen
         arg = np.argmin(W, axis=0)
         val = W[arg, cols]
@@ -3015,10 +3034,11 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
         tot = float(mu.sum())
         Lv = tot + float(val.sum())
         # rounding: every term is a sum of at most k + 2 roundings of magnitudes below these
-        mag = tot + float(np.where(use, wc, w0[arg, cols]).sum()) + float(
-            np.where(use, pc, pen[arg, cols]).sum())
+        mag = tot + float(np.where(use, wc + pc, w0[arg, cols] + pen[arg, cols]).sum())
         Lv -= 8 * eps * (K + n + 4) * mag
-        cover = np.where(use[None, :], ec, E[:, arg, cols]).sum(axis=1)  # (h,)
+        yv = np.where(use, c, Vs[arg, cols])
+        # (h,): how many coordinates of the minimiser leave each hole
+        cover = np.count_nonzero((yv <= L) | (yv >= H), axis=1)
         g = np.where(Rm, 1.0 - cover, 0.0)
         if Lv > best:
             best = Lv
@@ -3026,7 +3046,7 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
             if keep:
                 st = (mu, valid, w0, pen)
         if yfeas is None and np.all(g <= 0.0):
-            yfeas = np.where(use, c, Vs[arg, cols])
+            yfeas = yv
         if Lv >= target:
             break
         gg = float(g @ g)
