@@ -65,10 +65,9 @@ def test_ball_minus_one_box_leaving_through_a_face_is_certified(n):
     assert abs(r.distance - _exit_one_face(x, w)) <= 1e-9 * (1 + r.distance)
 
 
-@pytest.mark.xfail(strict=True, reason="a ball minus one box in 50-D, the nearest sphere point in "
-                   "the box: the active-set engine takes ~6n + 18 = 318 nodes (one face child "
-                   "at a time), so max_nodes=4n ends NODE_LIMIT; 200-D ends TIME_LIMIT")
 def test_ball_minus_one_box_in_50d_takes_few_nodes():
+    """Was ~6n + 18 = 318 nodes (one face child at a time); the face children are now bounded
+    and closed by the closed form of the ball cut by their face."""
     n = 50
     K, x, w = _ball_minus_box(n)
     r = pr.project(K, x, max_nodes=4 * n)
