@@ -420,6 +420,28 @@ class ConvexSolver:
         Y = y.reshape(1, -1)
         return max([lf.residual(Y)[0] for lf in piece.leaves], default=-1.0) <= self.feas_tol
 
+    def _kkt_point(self, piece, y, om, G, h, A, b, E, act, tol_r):
+        """Return ``(y, bound)`` for a candidate ``y`` of the Lagrangian ``om``, or ``None``.
+
+        ``y`` within the rows (``tol_r``) is :meth:`_nudged` into the core; the rows'
+        multipliers are read from stationarity on the active rows ``E`` (``act`` of ``G``, then
+        ``A``) by least squares, and ``bound`` is proxreg's dual bound at them
+        (:func:`dual_bound`: valid for any multipliers).
+        """
+        m = G.shape[0]
+        if m and float(np.max(G @ y - h)) > tol_r:
+            return None
+        y = self._nudged(piece, y)
+        if y is None or (m and float(np.max(G @ y - h)) > tol_r):
+            return None
+        lam = np.zeros(m)
+        nu = np.zeros(A.shape[0])
+        if E.shape[0]:
+            w = np.linalg.lstsq(E.T, -om.grad(y), rcond=None)[0]
+            na = int(act.sum())
+            lam[act], nu = w[:na], w[na:]
+        return y, dual_bound(om, G, h, A, b, lam, nu, y)
+
     def _nudged(self, piece, y):
         """Return ``y`` if it satisfies the core, else ``y`` moved a hair inside (or ``None``).
 
@@ -519,20 +541,14 @@ class ConvexSolver:
             return None, None
         for _ in range(60):
             M, y, val, J, g = cur
-            if m == 0 or float(np.max(G @ y - h)) <= tol_r:
-                y = self._nudged(piece, y)
-            if y is not None and (m == 0 or float(np.max(G @ y - h)) <= tol_r):
-                om = obj
-                for j in range(k):
-                    if mu[j] > 0:
-                        om = om.plus_quadratic(float(mu[j]), *forms[j])
-                lam = np.zeros(m)
-                nu = np.zeros(A.shape[0])
-                if E.shape[0]:
-                    w = np.linalg.lstsq(E.T, -om.grad(y), rcond=None)[0]
-                    na = int(act.sum())
-                    lam[act], nu = w[:na], w[na:]
-                bnd = max(best_bound, dual_bound(om, G, h, A, b, lam, nu, y))
+            om = obj
+            for j in range(k):
+                if mu[j] > 0:
+                    om = om.plus_quadratic(float(mu[j]), *forms[j])
+            got = self._kkt_point(piece, y, om, G, h, A, b, E, act, tol_r)
+            if got is not None:
+                y, bnd = got
+                bnd = max(best_bound, bnd)
                 v = obj.value(y)
                 if v - bnd <= 1e-10 * max(abs(v), abs(bnd)):
                     return Convex("ok", y, bnd, exact=True), mu
@@ -643,16 +659,10 @@ class ConvexSolver:
                 return None, None
             mu_c, y = cand
             om_c = _with_quadric(obj, mu_c, form, pencil) if mu_c > 0 else obj
-            if m == 0 or float(np.max(G @ y - h)) <= tol_r:
-                y = self._nudged(piece, y)
-            if y is not None and (m == 0 or float(np.max(G @ y - h)) <= tol_r):
-                lam = np.zeros(m)
-                nu = np.zeros(A.shape[0])
-                if E.shape[0]:
-                    w = np.linalg.lstsq(E.T, -om_c.grad(y), rcond=None)[0]
-                    k = int(act.sum())
-                    lam[act], nu = w[:k], w[k:]
-                best = max(best, dual_bound(om_c, G, h, A, b, lam, nu, y))
+            got = self._kkt_point(piece, y, om_c, G, h, A, b, E, act, tol_r)
+            if got is not None:
+                y, bnd = got
+                best = max(best, bnd)
                 val = value(y)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
                     return Convex("ok", y, best, exact=True), (mu_c, om_c)
