@@ -271,6 +271,47 @@ class ReverseBounds:
             return self._lagrangian_direct(k, Gx, hx, mu, limit, frame)
         return self._lagrangian_generic(k, Gx, hx, mu, limit, frame)
 
+    def _hessian(self, k: int, mu):
+        """Return ``(-μ, H, Qs, qs, cs)`` of piece ``k``'s Lagrangian at ``μ``.
+
+        ``H = W - 2 Σ μ_j Q_j`` and the stacked quadratics of the nonzero ``μ_j`` only (no copy
+        of the stacked data when every ``μ_j`` is nonzero, the common case).
+        """
+        Qf, Qs, qs, cs, *_ = self._piece_data(k)
+        W = self.metric.W
+        mu = np.asarray(mu, dtype=float)
+        nz = mu != 0
+        n = W.shape[0]
+        if mu.size and nz.all():
+            neg = -mu
+            return neg, W + 2.0 * (neg @ Qf).reshape(n, n), Qs, qs, cs
+        neg = -mu[nz]
+        H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
+        return neg, H, Qs[nz], qs[nz], cs[nz]
+
+    def _slab_shift(self, H, frame):
+        """Return ``(H, Hu, β, frame data)`` with the slab products of ``frame`` added, or ``None``.
+
+        ``Hu = RᵀHR`` (symmetrised). With slab products at hand ``H`` is mostly indefinite
+        along the slab axes ``N``: the Schur complement over the other axes decides the
+        shift ``β`` (no eigendecomposition of the indefinite ``H``), and ``H + 2βP`` is
+        definite by that argument (the caller's factorisation checks it). ``None``: no ``β``
+        makes it definite. Sets :attr:`last_beta` when ``β > 0``.
+        """
+        R, lo, hi, axes = frame
+        fd = self._frame_data(R, axes)
+        _, Rt, N, T, Rn, P, _, iTT, iTN, iNN, dNN = fd
+        Hu = Rt @ H @ R
+        Hu = 0.5 * (Hu + Hu.T)
+        b = self._slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN)
+        if b is None:
+            return None
+        if b > 0:
+            H = H + (2.0 * b) * P
+            Hu[dNN] += 2.0 * b
+            self.last_beta = b
+        return H, Hu, b, fd
+
     def _lagrangian_generic(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
         """:meth:`lagrangian` through the cut loop, for any piece (the reference path).
 
@@ -279,19 +320,8 @@ class ReverseBounds:
         :class:`~proxreg.engine.oracle.Objective` is solved by
         :meth:`~proxreg.engine.cuts.ConvexSolver.solve`.
         """
-        Qf, Qs, qs, cs, *_ = self._piece_data(k)
-        W = self.metric.W
-        mu = np.asarray(mu, dtype=float)
-        nz = mu != 0
-        n = W.shape[0]
-        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
-            neg = -mu
-            H = W + 2.0 * (neg @ Qf).reshape(n, n)
-            stack = (neg, Qs, qs, cs)
-        else:
-            neg = -mu[nz]
-            H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
-            stack = (neg, Qs[nz], qs[nz], cs[nz])
+        neg, H, Qs, qs, cs = self._hessian(k, mu)
+        stack = (neg, Qs, qs, cs)
         self.last_beta = 0.0
         syevd = _lapack()[0]
         if frame is None:
@@ -301,29 +331,23 @@ class ReverseBounds:
             Hinv = (V / w) @ V.T
         else:
             R, lo, hi, axes = frame
-            _, Rt, N, T, Rn, P, Qb, iTT, iTN, iNN, dNN = self._frame_data(R, axes)
-            Hu = Rt @ H @ R
-            Hu = 0.5 * (Hu + Hu.T)
-            # with slab products at hand H is mostly indefinite along N: the Schur complement
-            # over the other axes decides (no eigendecomposition of the indefinite H)
-            b = self._slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN)
-            if b is None:
+            sl = self._slab_shift(H, frame)
+            if sl is None:
                 return None
+            H, Hu, b, fd = sl
             if b > 0:
-                H = H + (2.0 * b) * P  # definite by the Schur argument (checked below)
-                Hu[dNN] += 2.0 * b
-                self.last_beta = b
+                N, Rn, Qb = fd[2], fd[4], fd[6]
                 stack = (np.concatenate([neg, np.full(N.size, b)]),
-                         np.concatenate([Qs[nz], Qb]),
-                         np.concatenate([qs[nz], -(lo[N] + hi[N])[:, None] * Rn.T]),
-                         np.concatenate([cs[nz], lo[N] * hi[N]]))
+                         np.concatenate([Qs, Qb]),
+                         np.concatenate([qs, -(lo[N] + hi[N])[:, None] * Rn.T]),
+                         np.concatenate([cs, lo[N] * hi[N]]))
             w, V, info = syevd(Hu, lower=1)  # the eigenvalues of H, in the frame
             if info != 0 or not w[0] > 1e-8 * w[-1]:
                 return None  # (nearly) singular, or failed: no useful bound
             RV = R @ V
             Hinv = (RV / w) @ RV.T
         # ½(y-x)ᵀW(y-x) - Σ μ_j g_j(y) (- Σ β_i s_i(y)), kept by its parts
-        obj = Objective.lagrangian(W, self.metric.x, self.metric.Wx, stack, H, Hinv,
+        obj = Objective.lagrangian(self.metric.W, self.metric.x, self.metric.Wx, stack, H, Hinv,
                                    float(w[-1] / w[0]))
         res = self.convex.solve(k, Gx, hx, obj=obj, limit=limit)
         if res.status == "infeasible":
@@ -345,18 +369,7 @@ class ReverseBounds:
         """
         if frame is not None:
             return self._lagrangian_frame(k, Gx, hx, mu, limit, frame)
-        Qf, Qs, qs, cs, *_ = self._piece_data(k)
-        W = self.metric.W
-        mu = np.asarray(mu, dtype=float)
-        nz = mu != 0
-        n = W.shape[0]
-        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
-            neg = -mu
-            H = W + 2.0 * (neg @ Qf).reshape(n, n)
-        else:
-            neg = -mu[nz]
-            H = W + 2.0 * (neg @ Qf[nz]).reshape(n, n) if neg.size else W
-            Qs, qs, cs = Qs[nz], qs[nz], cs[nz]
+        neg, H, Qs, qs, cs = self._hessian(k, mu)
         self.last_beta = 0.0
         _, potrf, trtri = _lapack()
         slab = None
@@ -365,16 +378,12 @@ class ReverseBounds:
             Rt = None
         else:
             R, lo, hi, axes = frame
-            _, Rt, N, T, Rn, P, _, iTT, iTN, iNN, dNN = self._frame_data(R, axes)
-            Hu = Rt @ H @ R
-            Hu = 0.5 * (Hu + Hu.T)
-            b = self._slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN)
-            if b is None:
+            sl = self._slab_shift(H, frame)
+            if sl is None:
                 return None
+            H, Hu, b, fd = sl
+            Rt, N, Rn = fd[1], fd[2], fd[4]
             if b > 0:
-                H = H + (2.0 * b) * P  # definite by the Schur argument (checked below)
-                Hu[dNN] += 2.0 * b
-                self.last_beta = b
                 slab = (b, Rn, lo[N] + hi[N], lo[N] * hi[N])
         Lc, info = potrf(Hu, lower=1)
         if info != 0:
