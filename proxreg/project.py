@@ -306,8 +306,12 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     cp = _active(K, opts)
     if cp is not None:  # balls and polyhedra: the compiled formula, never the normal form
         return _with_piece(K, _active_set.solve(cp, p, opts, t0), opts)
-    # curved holes only: their relaxation first, before the normal form is built
     t1 = time.perf_counter()
+    if opts.W is not None:  # balls beyond the answer's reach folded to constants (metric)
+        r = _active_set.solve_far_balls(K, p, opts, t0)
+        if r is not None:
+            return _with_piece(K, r, opts)
+    # curved holes only: their relaxation first, before the normal form is built
     r = _relaxed_answer(K, p, opts, t0)
     if r is not None:
         return r

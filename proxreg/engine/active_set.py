@@ -78,7 +78,7 @@ import numpy as np
 from ..result import ProjectionResult, Status
 from .tree import Problem
 
-__all__ = ["solve", "Stats"]
+__all__ = ["solve", "solve_far_balls", "Stats"]
 
 AFFINE, SPHERE, POINTS = 0, 1, 2
 _EPS_CF = 1e-9   # relative accuracy of closed-form candidates when deciding "violated"
@@ -2108,6 +2108,8 @@ class _Presolve:
     def atom_dead(self, a, G, h, wit):
         """Whether atom ``a`` is proved empty within the polyhedron ``G y <= h``."""
         pb = self.pb
+        if G.shape[0] == 0:
+            return False  # one atom alone (a half-space of unit normal, a ball, an outside)
         if a < pb.mh:
             ok, _ = self.feasible(np.vstack([G, self.Gall[a:a + 1]]),
                                   np.concatenate([h, self.hall[a:a + 1]]), wit)
@@ -3394,18 +3396,24 @@ def _polish(pb: Problem, x: np.ndarray, yc: np.ndarray, U: float, ft: float):
     return y, U
 
 
-def _image(K, Rinv):
+def _image(K, Rinv, truth=None):
     """Return the image of ``K`` under ``z = R y``, or ``None`` outside the domain.
 
     Only polyhedral leaves map to leaves of the same engine (a row ``a·y <= b`` becomes
-    ``(a R⁻¹)·z <= b``); a ball becomes an ellipsoid, which this engine does not search.
+    ``(a R⁻¹)·z <= b``); a ball becomes an ellipsoid, which this engine does not search. With
+    ``truth`` (a function of a ball's centre and radius returning ``True``/``False``), every ball
+    is replaced by that constant and the tree folded (:func:`solve_far_balls`): the image may
+    then be ``True`` (the whole space) or ``False`` (empty).
     """
     from ..sets.algebra import Complement, Intersection, Union
+    from ..sets.ball import Ball
     from ..sets.box import Box
     from ..sets.halfspace import Halfspace
     from ..sets.polytope import Polytope
+    from ..sets.walk import fold
+    from .tree import _quadratic_as_ball_or_halfspace
 
-    def leaf(c):
+    def flat(c):
         if isinstance(c, Box):
             n = c.dim
             rows, rhs = [], []
@@ -3418,29 +3426,51 @@ def _image(K, Rinv):
                     rows.append(Rinv[i])
                     rhs.append(c.hi[i])
             if not rows:
-                return None
+                return None if truth is None else True
             return Polytope(np.array(rows), np.array(rhs))
         if isinstance(c, Halfspace):
             return Halfspace(c.a @ Rinv, c.b)
         if isinstance(c, Polytope):
             return Polytope(c.A @ Rinv, c.b)
-        return None
+        if truth is None:
+            return None
+        if isinstance(c, Ball):
+            return bool(truth(c.center, float(c.radius)))
+        form = _quadratic_as_ball_or_halfspace(c)
+        if form is None:
+            return None
+        if form[0] in ("true", "false"):
+            return form[0] == "true"
+        if form[0] == "half":
+            return Halfspace(form[1] @ Rinv, form[2])
+        return bool(truth(form[1], form[2]))
 
-    def walk(s):
-        if isinstance(s, Union | Intersection):
-            kids = [walk(c) for c in s.sets]
-            if any(k is None for k in kids):
-                return None
-            return (Union if isinstance(s, Union) else Intersection)(*kids)
+    def leaf(s):
         if isinstance(s, Complement):
-            c = leaf(s.set)
-            return None if c is None else Complement(c)
-        return leaf(s)
+            c = flat(s.set)
+            return c if c is None else (not c if isinstance(c, bool) else Complement(c))
+        return flat(s)
+
+    def node(s, kids):
+        if any(k is None for k in kids):
+            return None
+        is_or = isinstance(s, Union)
+        if any(k is is_or for k in kids if isinstance(k, bool)):
+            return is_or  # an absorbing constant
+        left = [k for k in kids if not isinstance(k, bool)]
+        if not left:
+            return not is_or
+        if len(left) == 1 and len(left) < len(kids):
+            return left[0]
+        return (Union if is_or else Intersection)(*left)
 
     try:
-        return walk(K)
-    except (RecursionError, ValueError, ArithmeticError):
+        img = fold(K, leaf, node)
+    except (ValueError, ArithmeticError):
         return None
+    if isinstance(img, bool) and truth is None:
+        return None
+    return img
 
 
 def compile_metric(K, W):
@@ -3512,6 +3542,153 @@ def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> Projecti
         status, msg = Status.UNKNOWN, "the metric's rounding keeps the gap open"
     return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
                                message=msg, point=x, solve_time=time.perf_counter() - t0)
+
+
+_FAR_SHARE = 0.25  # share of max_nodes and time_limit the search with the balls folded may take
+_FAR_TIME = 1.0    # ... and seconds at most (the general engine then gets the rest)
+
+
+def _metric_eig(W):
+    """Return ``(g, V, R, Rinv, cond)``: ``W = V diag(g) Vᵀ`` (ascending ``g``) and ``W = RᵀR``."""
+    g, V = np.linalg.eigh(W)
+    R = np.linalg.cholesky(W).T
+    return g, V, R, np.linalg.inv(R), float(np.linalg.cond(R))
+
+
+def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> bool:
+    """Whether every point of the sphere ``‖u - d‖ = r`` is farther than ``rho`` from 0 in ``W``.
+
+    ``W = V diag(g) Vᵀ``; ``inside`` says 0 is inside the ball. A certificate evaluated here:
+    the Euclidean distance ``s`` of 0 to the sphere with ``‖u‖_W >= sqrt(g_min)·‖u‖``, or weak
+    duality of ``min uᵀWu`` over the ball (0 outside: ``φ(μ) = Σ d̃ᵢ² μgᵢ/(gᵢ+μ) - μr²``,
+    ``μ >= 0``) or over its complement (0 inside: ``φ(μ) = μ(r² - ‖d‖²) - μ² Σ d̃ᵢ²/(gᵢ-μ)``,
+    ``0 <= μ < g_min``, the S-lemma's dual), at a grid of multipliers refined once around its
+    best. Each is lowered by its rounding (``max(1e3 ε·cond(W), 1e-9)`` relative, the
+    eigenvalues by ``16 n ε·g_max``) and compared with ``rho²(1 + 1e-9)``.
+    """
+    eps = 2.2e-16
+    nd = float(np.sqrt(d @ d))
+    s = (r - nd) if inside else (nd - r)
+    if s <= 0:
+        return False
+    need = rho * rho * (1.0 + 1e-9)
+    # eigh is backward stable: W's eigenvalues are within ~n ε·g_max of g; lowering every g by
+    # more keeps W ⪰ V diag(g) Vᵀ, so the bounds below are those of a smaller metric
+    g = g - 16.0 * g.size * eps * float(g[-1])
+    g0 = float(g[0])
+    if g0 <= 0:
+        return False
+    rel = max(1e3 * eps * cond, 1e-9)
+    crude = (s - 8 * eps * (nd + r)) ** 2 * g0
+    if crude * (1.0 - rel) > need:
+        return True
+    dt = V.T @ d
+    w = dt * dt
+    gc = g[:, None]
+
+    def low(mu):  # φ(μ) lowered by its rounding
+        if inside:
+            den = gc - mu[None, :]
+            if np.any(den <= 0):
+                return np.full(mu.size, -np.inf)
+            t2 = mu * mu * (w @ (1.0 / den))
+            t1 = mu * (r * r - nd * nd)
+            mag = mu * (r * r + nd * nd) + t2
+        else:
+            t1 = w @ (mu[None, :] * gc / (gc + mu[None, :]))
+            t2 = mu * r * r
+            mag = t1 + t2
+        return (t1 - t2) - rel * mag - rel * need
+
+    if inside:  # 0 < μ <= g_min (1 - 1e-6): W - μI stays well inside the positive cone
+        mu = g0 * np.unique(np.concatenate([np.logspace(-8, 0, 24)[:-1],
+                                            1.0 - np.logspace(-6, -0.3, 24)]))
+    else:
+        mu = g0 * np.logspace(-6, 12, 64)
+    v = low(mu)
+    k = int(np.argmax(v))
+    if v[k] > need:
+        return True
+    # one finer pass between the best multiplier's neighbours (φ is concave in μ)
+    a = mu[k - 1] if k > 0 else 0.0
+    b = mu[k + 1] if k + 1 < mu.size else (g0 * (1.0 - 1e-6) if inside else 10.0 * mu[k])
+    fine = np.linspace(a, b, 66)[1:-1]
+    return bool(low(fine).max() > need)
+
+
+def solve_far_balls(K, x: np.ndarray, opts, t0: float):
+    """Project ``x`` onto a tree of balls and polyhedra in the metric ``W``, or return ``None``.
+
+    Every ball is replaced by its truth value at ``x`` (the tree folded), the polyhedral rest is
+    searched in ``z = R y`` (:func:`solve`, at most ``_FAR_SHARE`` of the limits), and its
+    answer ``y*`` at distance ``ρ`` is kept only when it is certified ``OPTIMAL`` and every
+    sphere is proved farther than ``ρ`` from ``x`` in ``W`` (:func:`_sphere_beyond`). Then the
+    set and its folded tree agree on ``E = {y : ‖y - x‖_W <= ρ}``: ``y*`` is in ``K`` (also
+    checked), a point of ``K`` nearer than the folded tree's lower bound would be a nearer point
+    of the folded tree, and the answer and its bound hold for ``K``. ``None`` otherwise (a
+    sphere within reach, a limit, the folded tree constant or outside the domain): the general
+    engine answers ``K`` as before. The answer's ``piece`` is -1 (the folded tree's members are
+    not ``K``'s); ``piece_label`` names ``K``'s leaves whose boundary holds it.
+    """
+    import dataclasses
+
+    W = opts.W
+    if W is None or opts.callback is not None:
+        return None
+    from .tree import compile_set
+
+    orig = compile_set(K)
+    if orig is None or orig.constant is not None or orig.ms == 0:
+        return None
+    C, Rad = orig.C, orig.R
+    D = C - x
+    nd = np.sqrt(np.einsum("ij,ij->i", D, D))
+    if np.any(np.abs(nd - Rad) <= 1e-12 * (1.0 + nd + Rad)):
+        return None  # x (nearly) on a sphere: its truth changes within any reach
+    pattern = (nd < Rad)
+    cache = K.__dict__.setdefault("_active_far_balls", {})
+    key = (W.tobytes(), pattern.tobytes())
+    ent = cache.get(key)
+    if ent is None:
+        eig = _metric_eig(W)
+
+        def truth(c, r):
+            dv = c - x
+            return bool(np.sqrt(dv @ dv) < r)
+
+        img = _image(K, eig[3], truth)
+        cp = None
+        if img is not None and not isinstance(img, bool):
+            cp = compile_set(img)
+            if cp is not None and cp.constant is None and cp.ms == 0:
+                cp.metric = (eig[2], eig[3], eig[4], orig)
+            else:
+                cp = None
+        if len(cache) >= 8:
+            cache.pop(next(iter(cache)))
+        ent = cache[key] = (cp, eig)
+    cp, (g, V, _R, _Rinv, cond) = ent
+    if cp is None:
+        return None
+    tl = _FAR_TIME if opts.time_limit is None else min(_FAR_TIME, opts.time_limit * _FAR_SHARE)
+    ro = dataclasses.replace(opts, max_nodes=max(1, int(opts.max_nodes * _FAR_SHARE)),
+                             time_limit=time.perf_counter() - t0 + tl)
+    r = solve(cp, x, ro, t0)
+    if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
+        return None
+    rho = max(float(r.distance), float(r.lower_bound))
+    condW = cond * cond
+    for s in range(orig.ms):
+        if not _sphere_beyond(D[s], float(Rad[s]), bool(pattern[s]), rho, g, V, condW):
+            return None
+    y = r.x
+    va = orig.problem().violations(y.reshape(1, -1))[:, 0]
+    act = np.flatnonzero(np.abs(va) <= 1e-7 * (1.0 + r.distance))
+    label = " & ".join(dict.fromkeys(orig.paths[a] for a in act))
+    stats = dict(r.stats or {})
+    stats["far_balls"] = orig.ms
+    return dataclasses.replace(r, piece=-1, piece_label=label, stats=stats,
+                               solve_time=time.perf_counter() - t0)
 
 
 def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
