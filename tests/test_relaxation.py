@@ -158,13 +158,14 @@ def test_batch_rows_equal_project_and_metric_and_callback():
     seen = []
     r = pr.project(K, X[0], callback=lambda info: seen.append(info))
     assert not _relaxed(r)
-    # a metric: polyhedral sets compile in it, balls do not (the general engine answers)
+    # a metric: polyhedral sets compile in it, balls do not: a ball beyond the answer's reach
+    # is folded to its truth value (active_set.solve_far_balls), else the relaxation answers
     W = np.diag([1.0, 4.0, 9.0])
     P = pr.Box(-np.ones(3), np.ones(3)) - pr.Box(-0.5 * np.ones(3), 0.5 * np.ones(3))
     Kp = P - pr.Ellipsoid(np.full(3, 5.0), np.eye(3))
     x = np.array([0.1, 0.2, -0.1])
     r, g = pr.project(Kp, x, metric=W), _general(Kp, x, metric=W)
-    assert r.status is pr.Status.OPTIMAL and _relaxed(r)
+    assert r.status is pr.Status.OPTIMAL and (_relaxed(r) or (r.stats or {}).get("far_balls"))
     assert abs(r.distance - g.distance) <= 1e-8 * (1 + g.distance)
 
 
