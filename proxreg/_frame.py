@@ -205,10 +205,28 @@ def _extent(K):
                max(sizes) if sizes else None)
         cache["_extent_small"] = min(sizes) if sizes else None
         cache["_extent_flat"] = all(type(leaf).__name__ in _FLAT for leaf in _leaves(K, []))
+        cache["_extent_eccentric"] = any(_eccentric(leaf) for leaf in _leaves(K, []))
     except (ArithmeticError, ValueError):  # a set whose leaves cannot be measured: no frame
         out = (None, None)
     cache["_extent_cache"] = out
     return out
+
+
+ECCENTRIC = 2.0 ** 20
+"""An :class:`~proxreg.Ellipsoid` whose shape has a condition number above this is mapped into a
+frame by a power of two only (exact): scaling its shape by any other factor rounds each entry,
+which moves ``(y - c)ᵀP(y - c)`` by ``ε·|d|ᵀ|P||d|``, up to ``ε·n·cond`` of it. At semi-axes
+1e-3 … 1e3 (condition 1e12), 3 000 away, the frame's set was 1e-6 farther from the point than the
+user's, and its certified lower bound above the user's distance."""
+
+
+def _eccentric(leaf) -> bool:
+    from .sets.ellipsoid import Ellipsoid
+
+    if not isinstance(leaf, Ellipsoid):
+        return False
+    w = np.linalg.eigvalsh(leaf.shape)
+    return bool(w[-1] > ECCENTRIC * max(w[0], 0.0))
 
 
 def scale_of(K) -> float:
@@ -252,7 +270,8 @@ def _frame_scale(size: float, small: float | None = None, exact: bool = False) -
     nodes on a 10-D flat hole, 433 against 610 on an 8-D box minus tunnels). Sizes beyond
     ``2^±1000``, or whose smallest leaf is below :data:`SPAN` of it, keep the power of two,
     and so does ``exact`` (a set of balls, boxes, half-spaces and polytopes only: the active-set
-    engine's answers lie exactly on their faces, which a rounding scaling would lose).
+    engine's answers lie exactly on their faces, which a rounding scaling would lose; or a set
+    with an eccentric ellipsoid, :data:`ECCENTRIC`).
     """
     if (exact or not (2.0 ** -1000 <= size <= 2.0 ** 1000)
             or (small is not None and small < SPAN * size)):
@@ -335,7 +354,9 @@ def frame_of(K) -> Frame | None:
         o, size = _extent(K)
         if o is not None or size is not None:
             o = np.zeros(K.dim) if o is None else o
-            s = (_frame_scale(size, cache.get("_extent_small"), cache.get("_extent_flat", True))
+            s = (_frame_scale(size, cache.get("_extent_small"),
+                              cache.get("_extent_flat", True)
+                              or cache.get("_extent_eccentric", False))
                  if size is not None else 1.0)
             far = float(np.abs(o).max()) > FAR * (size if size is not None else 1.0)
             if far or s != 1.0:
@@ -387,6 +408,7 @@ def rounding_floor(Y: np.ndarray) -> float:
 
 
 _EPS = float(np.finfo(float).eps)
+_RES = 2.0 ** -36  # proxreg.sets.ellipsoid.RESOLUTION (not imported: no sets on this path)
 
 
 def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
@@ -419,7 +441,10 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
         e = float(np.linalg.norm(np.spacing(np.abs(y)) + np.spacing(np.abs(c))))
         ds = _EPS * float(np.abs(d) @ (absP @ np.abs(d)))  # the rounding of dᵀPd
         r = math.sqrt(max(float(d @ (P @ d)), 0.0))
-        fl = 4.0 * (rmax * e + _sqrt_error(ds, r)) / rmin
+        # the leaf evaluates itself nearly exactly where that rounding would exceed RESOLUTION
+        # of its shortest semi-axis (Ellipsoid._violation): its error is at most that
+        ev = (_RES / rmax + 8.0 * _EPS * abs(r - 1.0) / rmin) * rmin
+        fl = 4.0 * (rmax * e + min(_sqrt_error(ds, r), ev)) / rmin
         if math.isfinite(fl):
             tol = max(tol, fl)
     return tol
@@ -508,8 +533,9 @@ def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarr
                 e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Pf)) + np.spacing(np.abs(c)))))
                 ds = _EPS * np.einsum("ij,ij->i", D @ absP, D)
                 r = np.sqrt(np.maximum(np.einsum("ij,ij->i", Dc @ Pe, Dc), 0.0))
-                fl = 4.0 * (rmax * e + np.minimum(ds / np.where(r > 0, r, 1.0), np.sqrt(ds))
-                            ) / rmin
+                ev = _RES / rmax * rmin + 8.0 * _EPS * np.abs(r - 1.0)  # see membership_tol
+                fl = 4.0 * (rmax * e + np.minimum(np.minimum(
+                    ds / np.where(r > 0, r, 1.0), np.sqrt(ds)), ev)) / rmin
                 tol = np.maximum(tol, np.where(fin & np.isfinite(fl), fl, 0.0))
     return tol
 

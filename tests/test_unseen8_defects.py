@@ -8,7 +8,8 @@ and what is still open, as strict expected failures whose reasons give the limit
   minus 3 such boxes in 200-D ran 60 s (12 545 nodes) with an incumbent 60 % too far. Open.
 * One rotated ellipsoid with semi-axes 1e-2 … 1e2 (shape condition 1e8), the point beside its
   thin side, ended ``UNKNOWN`` with no point in about 1 case in 9: fixed (0 of 240). With
-  semi-axes 1e-3 … 1e3 (condition 1e12) about 1 case in 17 still does: open.
+  semi-axes 1e-3 … 1e3 (condition 1e12) about 1 case in 17 still did: fixed (candidates refined
+  against the leaf itself, the leaf evaluated nearly exactly).
 * Two curved convex leaves together with polyhedral rows (two ellipsoids ∩ a half-space through
   both) in 20-D, the point 10 or 50 away, ended ``UNKNOWN`` with no point at the cut loop's cap
   (~64 QPs): fixed (the joint dual on the active rows' subspace).
@@ -151,9 +152,6 @@ def test_two_ellipsoids_and_a_halfspace_far_away_in_20d_are_certified():
         assert abs(r.distance - ref) <= 1e-6 * (1 + ref), (far, r.distance, ref)
 
 
-@pytest.mark.xfail(strict=True, reason="one ellipsoid of semi-axes 1e-3 … 1e3 (shape condition "
-                   "1e12), the point beside its thin side: UNKNOWN with no point in 10 of 60 "
-                   "such cases (3/5/8-D); these three 3-D seeds are among them")
 def test_very_eccentric_ellipsoid_beside_its_thin_side_is_certified():
     bad = []
     for seed in (1, 9, 11):

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ..backends import QPStatus
-from ..sets.quadratic import QuadraticLeaf, eigh_pencil
+from ..sets.quadratic import QuadraticLeaf, _two_diff, eigh_pencil, matvec_accurate
 from .oracle import _EPS64, Convex, Metric, Objective, QPOracle, dual_bound
 
 __all__ = ["ConvexSolver"]
@@ -29,6 +29,7 @@ MAX_POOL = 200
 MAX_KKT_ROUNDS = 4  # active sets a single quadric leaf tries before its cut loop
 MAX_KKT_LEAVES = 2  # quadric leaves of a piece tried one at a time before its cut loop
 MAX_DUAL_LEAVES = 4  # at most this many quadric leaves (and no rows): Newton on their dual
+MAX_DUAL_MU = 1e15  # a joint dual's multipliers beyond this: no maximiser (Newton stops)
 PULL_GAP = 0.25
 """A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
 objective is within ``PULL_GAP · rel_gap`` (relative) of the loop's bound (for a projection,
@@ -180,6 +181,100 @@ def _secular(H, f, form, E, e, pencil=None):
     mu, u = root
     z = V @ u
     return mu, (y0 + z if N is None else y0 + N @ z)
+
+
+def _normal_step(leaf, form, z):
+    """Return ``z`` moved inside the quadric leaf along its normal, or ``None``.
+
+    ``f(z - t∇f) = f - t‖∇f‖² + t²·∇fᵀQ∇f`` (``f`` evaluated nearly exactly, the leaf's
+    ``_f_accurate``): its smallest root ``t``, grown by margins until the leaf's own residual
+    holds. The move is along the normal, which at the optimum is the direction to the point:
+    the objective moves by the move's length to first order (a step towards the interior point
+    of an eccentric ellipsoid runs along its long axis, and moves the objective by far more).
+    ``None`` when the move would exceed 1e-6 of ``‖z‖ + 1``.
+    """
+    fa = getattr(leaf, "_f_accurate", None)
+    if fa is None:
+        return None
+    Q, q, _ = form
+    f = fa(z)
+    if not math.isfinite(f):
+        return None
+    g = 2.0 * (Q @ z) + q
+    gg = float(g @ g)
+    gQg = float(g @ Q @ g)
+    if not gg > 0:
+        return None
+    if f <= 0:
+        t = 0.0
+    else:
+        disc = gg * gg - 4.0 * f * gQg
+        if disc < 0:
+            return None
+        t = 2.0 * f / (gg + math.sqrt(disc))
+    ng = math.sqrt(gg)
+    cap = 1e-6 * (float(np.linalg.norm(z)) + 1.0)
+    unit = 4.0 * _EPS64 * (float(np.abs(z).max()) + 1.0) / ng  # a few ulps of z, as a t
+    for k in range(10):
+        tk = t * (1.0 + 2.0 ** (k - 30)) + (2.0 ** k) * unit
+        if tk * ng > cap:
+            return None
+        w = z - tk * g
+        if float(leaf.residual(w.reshape(1, -1))[0]) <= 0:
+            return w
+    return None
+
+
+def _refine_kkt(leaf, form, obj: Objective, mu: float, y: np.ndarray, pencil):
+    """Newton on the KKT system of ``min obj + μq`` at ``q = 0``, with accurate residuals.
+
+    ``obj`` is ``½(y - x)ᵀW(y - x)``. A secular candidate solved in a pencil frame is the answer
+    of the frame's quadric, which for an eccentric one (semi-axes 1e-3 … 1e3) is not the leaf's:
+    its small eigenvalues carry ``nε·λ_max`` of error, 1e-4 of themselves, and the candidate
+    misses the leaf by far more than ``feas_tol`` (tens of its shortest semi-axes near the tip
+    of its long axis). Iterative refinement (Wilkinson): the residuals ``W(y - x) + μ∇q(y)``
+    and ``q(y)`` evaluated nearly exactly (:func:`~proxreg.sets.quadratic.matvec_accurate`,
+    the leaf's ``_f_accurate``), the Newton step solved approximately through the pencil
+    frame, ``(W + 2μQ)⁻¹ ≈ V diag(1/(1 + 2μλ)) Vᵀ``, whose error contracts the residuals by
+    about ``nε·cond`` a step. Returns ``(μ, y)`` or ``None``; only a candidate (the caller
+    checks it and bounds it).
+    """
+    fa = getattr(leaf, "_f_accurate", None)
+    if fa is None or obj.mus is not None:
+        return None
+    Q, q, _ = form
+    lam, V = pencil[0], pencil[1]
+    W, x = obj.W, obj.x
+    centre = getattr(leaf, "center", None)
+    for _ in range(8):
+        if centre is not None and getattr(leaf, "shape", None) is Q:
+            d, de = _two_diff(y, centre)  # y - c exactly, as d + de
+            g = 2.0 * (matvec_accurate(Q, d) + Q @ de)
+        else:
+            g = 2.0 * matvec_accurate(Q, y) + q
+        e, ee = _two_diff(y, x)
+        F1 = matvec_accurate(W, e) + W @ ee + mu * g
+        F2 = fa(y)
+        if not (math.isfinite(F2) and np.all(np.isfinite(F1))):
+            return None
+        dinv = 1.0 / (1.0 + 2.0 * mu * lam)
+        a = V @ (dinv * (V.T @ F1))
+        bv = V @ (dinv * (V.T @ g))
+        gb = float(g @ bv)
+        if not gb > 0:
+            return None
+        dmu = (F2 - float(g @ a)) / gb
+        dy = -(a + bv * dmu)
+        mu_new = mu + dmu
+        if not mu_new > 0:
+            return None
+        y = y + dy
+        done = abs(dmu) <= 1e-15 * mu and float(np.abs(dy).max()) <= 1e-15 * (
+            float(np.abs(y).max()) + 1.0)
+        mu = mu_new
+        if done:
+            break
+    return mu, y
 
 
 def _pencil(Q, H):
@@ -454,10 +549,15 @@ class ConvexSolver:
         if self._core_ok(piece, y):
             return y
         z = y
-        for leaf in piece.curved:
+        for leaf, form in zip(piece.curved, piece.curved_forms, strict=True):
             r = float(leaf.residual(z.reshape(1, -1))[0])
             if r <= 0:
                 continue
+            if form is not None:
+                w = _normal_step(leaf, form, z)
+                if w is not None:
+                    z = w
+                    continue
             p = leaf.interior_point()
             if p is None:
                 return None
@@ -523,16 +623,25 @@ class ConvexSolver:
         tol_r = 0.1 * self.feas_tol
 
         def at(mu):
+            if not float(mu.max()) <= MAX_DUAL_MU:
+                return None  # a multiplier running off: the dual has no maximiser there
             M = Hs + 2.0 * np.tensordot(mu, Qz, axes=1)
-            try:
-                z = np.linalg.solve(M, -(fs + mu @ qz))
-            except np.linalg.LinAlgError:
+            with np.errstate(over="ignore", invalid="ignore"):
+                try:
+                    z = np.linalg.solve(M, -(fs + mu @ qz))
+                except np.linalg.LinAlgError:
+                    return None
+                y = z if N is None else yp + N @ z
+                if not np.all(np.isfinite(y)):
+                    return None
+                Qy = Qs @ y
+                val = np.einsum("ki,i->k", Qy, y) + qs @ y + cs
+                if not np.all(np.isfinite(val)):
+                    return None
+                g = obj.value(y) + float(mu @ val)
+                J = 2.0 * Qy + qs
+            if not math.isfinite(g):
                 return None
-            y = z if N is None else yp + N @ z
-            Qy = Qs @ y
-            val = np.einsum("ki,i->k", Qy, y) + qs @ y + cs
-            g = obj.value(y) + float(mu @ val)
-            J = 2.0 * Qy + qs
             return M, y, val, (J if N is None else J @ N), g
 
         mu = np.ones(k)
@@ -560,6 +669,8 @@ class ConvexSolver:
             try:
                 step = np.linalg.solve(Hn, val[free])
             except np.linalg.LinAlgError:
+                return None, mu
+            if not np.all(np.isfinite(step)):
                 return None, mu
             d = np.zeros(k)
             d[free] = step
@@ -661,11 +772,24 @@ class ConvexSolver:
             om_c = _with_quadric(obj, mu_c, form, pencil) if mu_c > 0 else obj
             got = self._kkt_point(piece, y, om_c, G, h, A, b, E, act, tol_r)
             if got is not None:
-                y, bnd = got
+                y2, bnd = got
                 best = max(best, bnd)
-                val = value(y)
+                val = value(y2)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
-                    return Convex("ok", y, best, exact=True), (mu_c, om_c)
+                    return Convex("ok", y2, best, exact=True), (mu_c, om_c)
+            if mu_c > 0 and E.shape[0] == 0 and pencil[1].shape[0] == y.shape[0]:
+                # the frame's candidate did not close: refined against the leaf itself
+                ref = _refine_kkt(leaf, form, obj, mu_c, y, pencil)
+                if ref is not None:
+                    mu_r, y_r = ref
+                    om_r = _with_quadric(obj, mu_r, form, pencil)
+                    got = self._kkt_point(piece, y_r, om_r, G, h, A, b, E, act, tol_r)
+                    if got is not None:
+                        y_r, bnd = got
+                        best = max(best, bnd)
+                        val = value(y_r)
+                        if val - best <= 1e-10 * max(abs(val), abs(best)):
+                            return Convex("ok", y_r, best, exact=True), (mu_r, om_r)
             return None, (mu_c, om_c)
 
         for rnd in range(MAX_KKT_ROUNDS):

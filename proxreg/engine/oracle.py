@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backends import FALLBACK_ORDER, QPStatus, available_backends, get_backend
+from ..sets.quadratic import form_accurate, matvec_accurate
 
 __all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
 
@@ -127,8 +128,27 @@ class Objective:
         t = self.mus * (quad + lin + self.cs)
         am = self._abs
         if am is None:
-            am = self._abs = (np.abs(self.mus), np.abs(self.cs))
-        mag = am[0] * (np.abs(quad) + np.abs(lin) + am[1])
+            am = self._abs = (np.abs(self.mus), np.abs(self.cs), np.abs(self.Qs),
+                              np.abs(self.qs))
+        # the rounding of each part is that of its terms, |y|ᵀ|Q||y| + |q|ᵀ|y| + |c|, not of
+        # |yᵀQy|: a rotated eccentric Q (semi-axes 1e-3 … 1e3) cancels 1e9 in them to 1. Where
+        # they cancel by more than 2^10, the part is evaluated nearly exactly instead (its error
+        # then ε·|value| + ~n²ε²·terms)
+        ay = np.abs(y)
+        terms = (am[2] @ ay) @ ay + am[3] @ ay + am[1]
+        mag = am[0] * terms
+        big = terms > 1024.0 * (np.abs(quad) + np.abs(lin) + am[1])
+        if big.any():
+            # and so is its gradient 2Qy + q, whose rounding (ε·μ|Q||y|, 30 at a multiplier of
+            # 1e11) the dual bound's ½rᵀH⁻¹r would otherwise take for a KKT residual
+            t = t.copy()
+            Qy = Qy.copy()
+            for k in np.flatnonzero(big):
+                val = form_accurate(y, self.Qs[k], self.qs[k], float(self.cs[k]))
+                if math.isfinite(val):
+                    t[k] = self.mus[k] * val
+                    mag[k] = am[0][k] * (abs(val) + 2.0 ** -40 * terms[k])
+                    Qy[k] = matvec_accurate(self.Qs[k], y)
         return (v0 + float(t.sum()), abs(v0) + float(mag.sum()),
                 Wd + self.mus @ (2.0 * Qy + self.qs))
 

@@ -34,6 +34,82 @@ def eigh_pencil(Q, W=None):
 
 _add_reduce = np.add.reduce
 
+_EPS = float(np.finfo(float).eps)
+_SPLIT = 134217729.0  # 2^27 + 1 (Veltkamp's split of a double)
+
+
+def _split(a: np.ndarray):
+    t = _SPLIT * a
+    hi = t - (t - a)
+    return hi, a - hi
+
+
+def _two_prod(a: np.ndarray, b: np.ndarray):
+    """Return ``a·b`` elementwise and its exact rounding error (Dekker's product, no FMA).
+
+    Exact unless a product overflows or its parts underflow (``|a·b|`` within ``2^±990``).
+    """
+    p = a * b
+    ah, al = _split(a)
+    bh, bl = _split(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _two_diff(a: np.ndarray, b: np.ndarray):
+    """Return ``a - b`` elementwise and its exact rounding error (Knuth's TwoSum)."""
+    r = a - b
+    bb = r - a
+    return r, (a - (r - bb)) + (-b - bb)
+
+
+def matvec_accurate(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Return ``A @ v`` as if computed in twice the working precision (Ogita-Rump-Oishi Dot2).
+
+    Every product split exactly (Dekker), the row sums accumulated with their exact errors
+    (TwoSum): the error is ``ε·|A v| + γ²·|A||v|`` instead of ``γ·|A||v|``.
+    """
+    m, n = A.shape
+    s = np.zeros(m)
+    comp = np.zeros(m)
+    for j in range(n):
+        p, pe = _two_prod(A[:, j], np.full(m, v[j]))
+        t = s + p
+        bb = t - s
+        comp += ((s - (t - bb)) + (p - bb)) + pe
+        s = t
+    return s + comp
+
+
+def centred_form_accurate(y: np.ndarray, c: np.ndarray, P: np.ndarray) -> float:
+    """``(y - c)ᵀP(y - c) - 1`` to about ``ε·|result| + ε²·|d|ᵀ|P||d|`` (``d = y - c``).
+
+    The float evaluation loses ``ε·|d|ᵀ|P||d|``, which for an eccentric ellipsoid (semi-axes
+    1e-3 … 1e3) is far more than the value near its boundary: ``d = dh + dl`` exactly
+    (TwoSum), every product ``P_ij·dh_i·dh_j`` split exactly into two (Dekker's product), the
+    terms of ``dl`` (relative size ``ε``) in floats, and all of them summed exactly rounded
+    (``math.fsum``). NaN when a product overflows.
+    """
+    dh, dl = _two_diff(np.asarray(y, dtype=float), c)
+    a, ae = _two_prod(dh[:, None], dh[None, :])
+    b, be = _two_prod(P, a)
+    cross = 2.0 * (dl @ (P @ dh))
+    terms = np.concatenate([b.ravel(), be.ravel(), (P * ae).ravel(), [cross, -1.0]])
+    if not np.all(np.isfinite(terms)):
+        return math.nan
+    return math.fsum(terms.tolist())
+
+
+def form_accurate(y: np.ndarray, Q: np.ndarray, q: np.ndarray, c: float) -> float:
+    """``yᵀQy + qᵀy + c`` to about ``ε·|result| + ε²·(|y|ᵀ|Q||y| + |q|ᵀ|y|)`` (see above)."""
+    y = np.asarray(y, dtype=float)
+    a, ae = _two_prod(y[:, None], y[None, :])
+    b, be = _two_prod(Q, a)
+    lin, le = _two_prod(q, y)
+    terms = np.concatenate([b.ravel(), be.ravel(), (Q * ae).ravel(), lin, le, [float(c)]])
+    if not np.all(np.isfinite(terms)):
+        return math.nan
+    return math.fsum(terms.tolist())
+
 
 class QuadraticLeaf(ConvexSet):
     """Base of leaves given by one convex quadratic inequality ``f(y) = yᵀQy + qᵀy + c <= 0``.
@@ -58,6 +134,10 @@ class QuadraticLeaf(ConvexSet):
     def f(self, Y: np.ndarray) -> np.ndarray:
         """Evaluate the defining quadratic at each row of ``Y``."""
         return np.sum((Y @ self._Q) * Y, axis=-1) + Y @ self._q + self._c
+
+    def _f_accurate(self, y: np.ndarray) -> float:
+        """``f`` at one point, nearly exactly for the float data (:func:`form_accurate`)."""
+        return form_accurate(y, self._Q, self._q, self._c)
 
     def _segment_cut(self, y: np.ndarray, tol: float):
         """Supporting half-space at the boundary point between the interior point and ``y``.
