@@ -2159,6 +2159,521 @@ _NEW8 = {
 _VARIANT8_QUICK = set(_NEW8) - {"200–500-D"}
 
 
+# -- the seventh sweep (--new9) -------------------------------------------------------------------
+# Some kinds carry an exact distance (a sixth item): a closed form or an enumeration that uses
+# no solver (the nearest member of a union of convex pieces, each projected by hand; 1-D sets
+# by their breakpoints). It is the reference where it exists; SCIP is still run beside it.
+def _proj_ellipsoid(x, c, P):
+    """The distance from ``x`` to ``{(y − c)ᵀP(y − c) <= 1}`` (``P`` PSD, maybe singular): the
+    multiplier of the one constraint by bisection on the secular equation (no solver)."""
+    w, V = np.linalg.eigh(0.5 * (P + P.T))
+    w = np.maximum(w, 0.0)
+    z = V.T @ (np.asarray(x, float) - c)
+    if float(np.sum(w * z * z)) <= 1.0:
+        return 0.0
+
+    def g(lam):
+        return float(np.sum(w * (z / (1.0 + lam * w)) ** 2)) - 1.0
+
+    lo, hi = 0.0, 1.0
+    while g(hi) > 0:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if g(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-16 * hi:
+            break
+    lam = hi
+    return float(np.linalg.norm(z - z / (1.0 + lam * w)))
+
+
+def _proj_polytope(x, A, b):
+    """The distance from ``x`` to ``{A y <= b}`` (small ``n``, few rows) by enumerating the
+    active sets: each subset of at most ``n`` rows, its equality-constrained projection, kept
+    when feasible with non-negative multipliers (KKT of a convex QP: the optimum)."""
+    import itertools
+
+    x = np.asarray(x, float)
+    if np.all(A @ x <= b + 1e-12 * (1 + np.abs(b))):
+        return 0.0
+    m, n = A.shape
+    best = math.inf
+    for k in range(1, min(n, m) + 1):
+        for S in itertools.combinations(range(m), k):
+            As = A[list(S)]
+            G = As @ As.T
+            if np.linalg.matrix_rank(G) < k:
+                continue
+            lam = np.linalg.solve(G, As @ x - b[list(S)])
+            if np.any(lam < -1e-12):
+                continue
+            y = x - As.T @ lam
+            if np.all(A @ y <= b + 1e-9 * (1 + np.abs(b))):
+                best = min(best, float(np.linalg.norm(y - x)))
+        if math.isfinite(best):
+            return best
+    return best
+
+
+class _RotBox:
+    """A rotated box kept with its frame (centre, rotation, half widths), as a ``Polytope``."""
+
+    def __init__(self, rng, c, half):
+        self.c, self.half = np.asarray(c, float), np.asarray(half, float)
+        self.V = _rotation(rng, self.c.size)
+        A = np.vstack([self.V.T, -self.V.T])
+        self.K = pr.Polytope(A, np.r_[self.half, self.half] + A @ self.c)
+
+    def dist(self, x):
+        z = self.V.T @ (np.asarray(x, float) - self.c)
+        return float(np.linalg.norm(z - np.clip(z, -self.half, self.half)))
+
+
+def _dist_box(x, lo, hi):
+    return float(np.linalg.norm(x - np.clip(x, lo, hi)))
+
+
+def _leaf_breaks(leaf):
+    """The points of the line where a 1-D leaf's membership can change."""
+    if isinstance(leaf, pr.Box):
+        return [float(leaf.lo[0]), float(leaf.hi[0])]
+    if isinstance(leaf, pr.Ball):
+        c, r = float(leaf.center[0]), float(leaf.radius)
+        return [c - r, c + r]
+    if isinstance(leaf, pr.Ellipsoid):
+        c, h = float(leaf.center[0]), 1.0 / math.sqrt(float(leaf.shape[0, 0]))
+        return [c - h, c + h]
+    if isinstance(leaf, pr.Halfspace):
+        return [float(leaf.b) / float(leaf.a[0])]
+    if isinstance(leaf, pr.Polytope):
+        return [float(bi) / float(ai) for ai, bi in zip(leaf.A[:, 0], leaf.b, strict=True)
+                if ai != 0]
+    if isinstance(leaf, pr.Quadratic):
+        Q, q, c = float(leaf.Q[0, 0]), float(leaf.q[0]), float(leaf.c)
+        if Q == 0:
+            return [-c / q] if q else []
+        disc = q * q - 4 * Q * c
+        if disc < 0:
+            return []
+        s = math.sqrt(disc)
+        return [(-q - s) / (2 * Q), (-q + s) / (2 * Q)]
+    raise TypeError(type(leaf).__name__)
+
+
+def _exact_1d(K, x):
+    """The distance from ``x`` to a 1-D set: ``x`` itself if a member, else the nearest member
+    among the leaves' breakpoints (a closed 1-D set's nearest point is ``x`` or on a breakpoint);
+    membership by ``tests/oracle.py``."""
+    x = float(np.asarray(x, float).reshape(-1)[0])
+    cands = [x] + [p for leaf in oracle._leaves(K) for p in _leaf_breaks(leaf)]
+    P = np.array(cands)[:, None]
+    ok = oracle.is_member(K, P, 1e-12 * (1.0 + np.abs(P[:, 0]).max()))
+    d = [abs(p - x) for p, m in zip(cands, ok, strict=True) if m]
+    return min(d) if d else math.inf
+
+
+def _intervals(rng, m, lo, hi, wmax):
+    a = np.sort(rng.uniform(lo, hi, m))
+    return [pr.Box([v], [v + rng.uniform(0.02, wmax)]) for v in a]
+
+
+def k9_one_dim(rng, n):
+    """1-D everything: a union of 40 intervals (the point in a gap's middle: a tie), an
+    interval minus the complement of a union, a 1-D ellipsoid minus a ball, the outside of a
+    quadratic ``y² <= 1`` ∩ a half-line, a polytope of redundant rows, intersections of unions
+    of intervals, and a point 1e7 away. Exact distances by the breakpoints."""
+    del n
+    I1 = _intervals(rng, 40, -20, 20, 0.6)
+    U = pr.Union(*I1)
+    gaps = [(float(a.hi[0]), float(b.lo[0])) for a, b in zip(I1, I1[1:], strict=False)
+            if b.lo[0] > a.hi[0] + 0.05]
+    g = gaps[int(rng.integers(len(gaps)))]
+    I2 = pr.Union(*_intervals(rng, 6, -3, 3, 0.8))
+    K2 = pr.Box([-4.0], [4.0]) - ~I2  # = the box ∩ the union
+    hb = pr.Ball([rng.uniform(-1, 1)], 0.4)
+    E = pr.Ellipsoid([0.3], [[1 / 2.5**2]]) - hb
+    Q = pr.Complement(pr.Quadratic([[1.0]], [0.0], -1.0)) & pr.Halfspace([1.0], 3.0)
+    P = pr.Polytope([[1.0], [2.0], [-1.0], [-3.0], [1.0]], [2.0, 3.0, 1.5, 6.0, 5.0])
+    A = pr.Union(*_intervals(rng, 8, -5, 5, 1.5))
+    B = pr.Union(*_intervals(rng, 8, -5, 5, 1.5))
+    C = pr.Union(*_intervals(rng, 8, -5, 5, 1.5)) | pr.Ball([0.0], 0.2)
+    AB = pr.Box([-6.0], [6.0]) & (A | pr.Ball([0.0], 0.3)) & (B | pr.Box([-0.25], [0.25])) & C
+    out = [("in a gap's middle (a tie)", U, np.array([0.5 * (g[0] + g[1])])),
+           ("in a gap, off-centre", U, np.array([g[0] + 0.3 * (g[1] - g[0])])),
+           ("1e7 away from the union", U, np.array([1e7])),
+           ("box − complement of a union", K2, np.array([rng.uniform(-4, 4)])),
+           ("ellipsoid − ball, in the hole", E, hb.center + 0.1),
+           ("outside y² <= 1, ∩ y <= 3: at 0", Q, np.array([0.0])),
+           ("redundant rows, beyond", P, np.array([4.0])),
+           ("∩ of 3 unions of intervals", AB, np.array([rng.uniform(-5, 5)]))]
+    return [(p, K, x, None, None, _exact_1d(K, x)) for p, K, x in out]
+
+
+def k9_polytope_holes(rng, n):
+    """An ellipsoid minus rotated boxes, simplices and a random polytope that overlap; the
+    point where two holes overlap, at a simplex's centre, at a rotated box's centre, and far."""
+    c = rng.uniform(-0.3, 0.3, n)
+    E = pr.Ellipsoid(c, rotated_spd(rng, n, 1.5, 2.5))
+    h = [c + rng.uniform(-0.6, 0.6, n) for _ in range(5)]
+    R1 = rotated_box(rng, h[0], rng.uniform(0.2, 0.4, n))
+    R2 = rotated_box(rng, h[0] + 0.25 * _unit(rng, n), rng.uniform(0.2, 0.4, n))
+    S1 = simplex(rng, h[1], 0.25)
+    S2 = simplex(rng, h[1] + 0.2 * _unit(rng, n), 0.2)
+    P = random_polytope(rng, h[2], 0.2, 0.35, 2 * n + 2)
+    K = E - R1 - R2 - S1 - S2 - P
+    return [("where two rotated boxes overlap", K, h[0] + 0.12 * _unit(rng, n), None),
+            ("at a simplex's centre", K, h[1].copy(), None),
+            ("at the random polytope's centre", K, h[2].copy(), None),
+            ("far", K, c + 8.0 * _unit(rng, n), None)]
+
+
+def _line_cylinder(c, v, r):
+    """The infinite cylinder of radius ``r`` around the line ``c + t v`` (a singular ellipsoid)."""
+    v = v / np.linalg.norm(v)
+    P = (np.eye(v.size) - np.outer(v, v)) / r**2
+    return pr.Ellipsoid(c, 0.5 * (P + P.T))
+
+
+def k9_cylinder_obstacles(rng, n):
+    """Unbounded sets: the outside of three infinite cylinders whose axes cross at one point
+    (the point there, on one axis, between them), that ∩ a half-space, and a union of two
+    infinite cylinders minus balls on their axes (the point in a hole, far off every axis)."""
+    p = rng.uniform(-0.5, 0.5, n)
+    vs = [_unit(rng, n) for _ in range(3)]
+    Cs = [_line_cylinder(p, v, rng.uniform(0.2, 0.5)) for v in vs]
+    K = pr.Intersection(*[pr.Complement(C) for C in Cs])
+    a = _unit(rng, n)
+    Kh = K & pr.Halfspace(a, float(a @ p) + 0.3)
+    U = (Cs[0] | Cs[1]) - pr.Ball(p + 1.5 * vs[0], 0.6) - pr.Ball(p - 1.0 * vs[1], 0.7)
+    out = [("where the axes cross", K, p.copy(), None),
+           ("on one axis, away from the crossing", K, p + 2.0 * vs[0], None),
+           ("∩ half-space, at the crossing", Kh, p.copy(), None),
+           ("union − balls, in a hole on an axis", U, p + 1.5 * vs[0], None),
+           ("union − balls, far off the axes", U, p + 6.0 * _unit(rng, n), None)]
+    return [(pl, Ks, x, _quad_twin(Ks)) for pl, Ks, x, _ in out]
+
+
+def _piece(rng, n, c, r):
+    """A random convex piece containing the ball of radius ``r`` around ``c``."""
+    t = int(rng.integers(4))
+    if t == 0:
+        return pr.Ball(c + 0.3 * r * _unit(rng, n), 1.3 * r + rng.uniform(0, 0.5))
+    if t == 1:
+        return rotated_box(rng, c, r + rng.uniform(0, 0.6, n))
+    if t == 2:
+        return pr.Ellipsoid(c, rotated_spd(rng, n, r, r + 0.8))
+    a = _unit(rng, n)
+    return pr.Halfspace(a, float(a @ c) + r + rng.uniform(0, 0.5))
+
+
+def k9_cap_of_unions(rng, n):
+    """``(A ∪ B) ∩ (C ∪ D) ∩ (E ∪ F) [∩ (G ∪ H)]`` of mixed convex pieces (balls, rotated
+    boxes, ellipsoids, half-spaces), each union holding one piece around a common point; and one
+    whose unions hold no common point by construction (maybe empty: EMPTY must be proved)."""
+    c0 = rng.uniform(-0.5, 0.5, n)
+    k = int(rng.integers(3, 5))
+    room = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    U = [pr.Union(_piece(rng, n, c0, 0.3), _piece(rng, n, rng.uniform(-2, 2, n), 0.4))
+         for _ in range(k)]
+    K = pr.Intersection(room, *U)
+    V = [pr.Union(*[pr.Ball(rng.uniform(-2, 2, n), rng.uniform(0.3, 0.9)) for _ in range(2)])
+         for _ in range(3)]
+    K2 = pr.Intersection(room, *V)
+    return [("anywhere", K, rng.uniform(-2.5, 2.5, n), None),
+            ("near the common point", K, c0 + 0.5 * _unit(rng, n), None),
+            ("far", K, c0 + 12 * _unit(rng, n), None),
+            ("∩ of unions of random balls (maybe empty)", K2, rng.uniform(-2, 2, n), None)]
+
+
+def k9_complement_unions(rng, n):
+    """Complements of unions and differences of differences: a box ∩ ~(ball ∪ ball ∪
+    ellipsoid), a box − (ball − (ball ∪ box)) (islands in a hole), (A ∪ B) − (C ∩ D) (a lens
+    hole), ~(~A ∪ ~B) (De Morgan); the point in the holes and on an island."""
+    B = pr.Box(-np.ones(n), np.ones(n))
+    cs = [rng.uniform(-0.5, 0.5, n) for _ in range(3)]
+    H = pr.Union(pr.Ball(cs[0], 0.35), pr.Ball(cs[1], 0.3),
+                 pr.Ellipsoid(cs[2], rotated_spd(rng, n, 0.2, 0.4)))
+    K1 = B & ~H
+    c = rng.uniform(-0.2, 0.2, n)
+    isl = c + 0.3 * _unit(rng, n)
+    K2 = B - (pr.Ball(c, 0.7) - (pr.Ball(isl, 0.12) | pr.Box(c - 0.08, c + 0.08)))
+    u = _unit(rng, n)
+    A1, A2 = pr.Ball(c - 0.4 * u, 0.8), pr.Ball(c + 0.4 * u, 0.8)
+    L = pr.Ball(c + 0.3 * u, 0.5) & pr.Ball(c - 0.3 * u, 0.5)  # a lens around c
+    K3 = (A1 | A2) - L
+    K4 = ~(~A1 | ~B) - pr.Ball(c - 0.4 * u, 0.3)
+    return [("in a ball of the complemented union", K1, cs[0] + 0.02 * _unit(rng, n), None),
+            ("in the ellipsoid of the complemented union", K1, cs[2].copy(), None),
+            ("in the hole, beside an island", K2, isl + 0.2 * _unit(rng, n), None),
+            ("on the box island's centre", K2, c.copy(), None),
+            ("at the lens hole's centre", K3, c.copy(), None),
+            ("De Morgan ∩ − ball, in the hole", K4, c - 0.4 * u, None)]
+
+
+def _grid(n, m, drop, gap=0.0):
+    """The cells of an ``m^k`` grid in the first ``k = min(n, 3)`` coordinates (the others in
+    [−0.5, 0.5]) but those in ``drop``, each shrunk by ``gap`` on every side."""
+    k = min(n, 3)
+    cells = []
+    for idx in np.ndindex(*([m] * k)):
+        if idx in drop:
+            continue
+        lo, hi = -0.5 * np.ones(n), 0.5 * np.ones(n)
+        lo[:k], hi[:k] = np.array(idx, float), np.array(idx, float) + 1.0
+        cells.append((lo + gap * (np.arange(n) < k), hi - gap * (np.arange(n) < k)))
+    return cells
+
+
+def k9_tessellation(rng, n):
+    """Grids of adjacent boxes sharing faces exactly: a 4×4(×4) grid with a few cells missing
+    (the point at a missing cell's centre, a tie between its neighbours' faces; off-centre; on a
+    shared face), and the same grid with 1e-6 gaps between cells (the point in a gap).
+    Exact distances: the nearest cell."""
+    k = min(n, 3)
+    m = 4
+    interior = [idx for idx in np.ndindex(*([m] * k)) if all(0 < i < m - 1 for i in idx)]
+    drop = {interior[int(rng.integers(len(interior)))]}
+    while len(drop) < 3:
+        drop.add(tuple(int(v) for v in rng.integers(0, m, k)))
+    cells = _grid(n, m, drop)
+    K = pr.Union(*[pr.Box(lo, hi) for lo, hi in cells])
+    hole = np.zeros(n)
+    hole[:k] = np.array(sorted(drop & set(interior))[0], float) + 0.5
+    face = np.zeros(n)
+    face[:k] = rng.integers(0, m, k) + 0.5
+    face[0] = float(rng.integers(1, m))
+    g = 1e-6
+    cg = _grid(n, m, set(), g)
+    Kg = pr.Union(*[pr.Box(lo, hi) for lo, hi in cg])
+    gp = np.zeros(n)
+    gp[:k] = rng.integers(0, m, k) + 0.5
+    gp[0] = float(rng.integers(1, m))
+
+    def ex(C, x):
+        return min(_dist_box(x, lo, hi) for lo, hi in C)
+
+    off = hole + 0.2 * _unit(rng, n)
+    out = [("at a missing cell's centre (a tie)", K, hole, cells),
+           ("in a missing cell, off-centre", K, off, cells),
+           ("on a shared face", K, face, cells),
+           ("in a 1e-6 gap between cells", Kg, gp, cg),
+           ("outside the grid", K, np.r_[-0.4, rng.uniform(0, m, n - 1)], cells)]
+    return [(p, Ks, x, None, None, ex(C, x)) for p, Ks, x, C in out]
+
+
+def k9_duplicates(rng, n):
+    """Duplicate and coincident leaves: a union of one ball three times minus one hole three
+    times, a ball ∪ the same ball as an ellipsoid, a box ∩ itself as a polytope minus a box
+    hole written as a box and as a polytope, a union with an empty member (two disjoint balls'
+    intersection), and an empty set (two disjoint balls ∩ each other, minus a hole)."""
+    c = rng.uniform(-0.5, 0.5, n)
+    r = rng.uniform(0.8, 1.2)
+    Bl = pr.Ball(c, r)
+    h = c + 0.3 * _unit(rng, n)
+    H = pr.Ball(h, 0.3)
+    K1 = pr.Union(Bl, pr.Ball(c, r), pr.Ball(c, r)) - H - pr.Ball(h, 0.3) - H
+    K2 = (Bl | pr.Ellipsoid(c, np.eye(n) / r**2)) - pr.Ball(h, 0.3)
+    lo, hi = -np.ones(n), np.ones(n)
+    Bx = pr.Box(lo, hi)
+    Px = pr.Polytope(np.vstack([np.eye(n), -np.eye(n)]), np.r_[hi, -lo])
+    hl, hh = c - 0.2, c + 0.2
+    K3 = (Bx & Px) - pr.Box(hl, hh) - pr.Polytope(np.vstack([np.eye(n), -np.eye(n)]),
+                                                   np.r_[hh, -hl])
+    u = _unit(rng, n)
+    empty = pr.Ball(c + 2 * u, 0.5) & pr.Ball(c - 2 * u, 0.5)
+    K4 = pr.Union(empty, pr.Ball(c + 3 * u, 0.4))
+    K5 = empty - pr.Ball(c, 0.1)
+    return [("×3 union − ×3 hole, in the hole", K1, h + 0.05 * _unit(rng, n), None),
+            ("ball ∪ the same ellipsoid − hole", K2, h.copy(), None),
+            ("box ∩ its polytope − hole twice, at its centre", K3, c.copy(), None),
+            ("a union with an empty member", K4, c.copy(), None),
+            ("an empty intersection − hole", K5, c.copy(), None)]
+
+
+def k9_far_points(rng, n):
+    """The point 1e6, 1e7 and 1e8 away from a box minus interior balls, a union of rotated
+    ellipsoids, a spherical shell; exact distances (the box's clip, the nearest ellipsoid, the
+    outer sphere)."""
+    B = pr.Box(-np.ones(n), np.ones(n))
+    K1 = B
+    for _ in range(3):
+        K1 = K1 - pr.Ball(rng.uniform(-0.4, 0.4, n), 0.3)
+    Es = [(rng.uniform(-1, 1, n), rotated_spd(rng, n, 0.3, 1.0)) for _ in range(3)]
+    K2 = pr.Union(*[pr.Ellipsoid(cc, P) for cc, P in Es])
+    cs = rng.uniform(-0.5, 0.5, n)
+    K3 = pr.Ball(cs, 1.5) - pr.Ball(cs, 1.0)
+    out = []
+    for far in (1e6, 1e7, 1e8):
+        x = far * _unit(rng, n)
+        out += [(f"box − balls, {far:.0e} away", K1, x, None, None,
+                 float(np.linalg.norm(x - np.clip(x, -1, 1)))),
+                (f"union of ellipsoids, {far:.0e} away", K2, x, None, None,
+                 min(_proj_ellipsoid(x, cc, P) for cc, P in Es)),
+                (f"shell, {far:.0e} away", K3, x, None, None,
+                 float(np.linalg.norm(x - cs)) - 1.5)]
+    return out
+
+
+def k9_metric_spread(rng, n):
+    """Diagonal metrics of huge spread (weights log-spaced 1e-4 … 1e4, permuted; condition
+    1e8) and a rotated one of condition 1e8: a box minus balls, a union of ellipsoids, a
+    polytope minus a ball; the point in a hole and outside."""
+    d = rng.permutation(np.logspace(-4, 4, n))
+    Wd = np.diag(d)
+    Wr = fisher(rng, n, 1e8) * 1e4
+    K1 = pr.Box(-np.ones(n), np.ones(n))
+    hs = [rng.uniform(-0.5, 0.5, n) for _ in range(3)]
+    for hc in hs:
+        K1 = K1 - pr.Ball(hc, 0.3)
+    K2 = pr.Union(*[pr.Ellipsoid(rng.uniform(-1, 1, n), rotated_spd(rng, n, 0.3, 1.0))
+                    for _ in range(3)])
+    pc = rng.uniform(-0.3, 0.3, n)
+    K3 = random_polytope(rng, pc, 0.8, 1.2, 2 * n + 2) - pr.Ball(pc, 0.3)
+    out = []
+    for tag, W in (("diag 1e-4…1e4", Wd), ("rotated κ=1e8", Wr)):
+        out += [(f"box − balls, in a hole, {tag}", K1, hs[0] + 0.02 * _unit(rng, n), None, W),
+                (f"box − balls, outside, {tag}", K1, 1.6 * _unit(rng, n), None, W),
+                (f"union of ellipsoids, between, {tag}", K2, rng.uniform(-1.5, 1.5, n), None, W),
+                (f"polytope − ball, at its centre, {tag}", K3, pc.copy(), None, W)]
+    return out
+
+
+def k9_many_leaves(rng, n):
+    """Sets of 1 000–5 000 leaves of shapes the benchmark has not: a union of small balls on a
+    jittered grid (the point between them, far), a box minus as many disjoint small balls (the
+    point in one), a union of 1 000 rotated boxes, a union of 500 ellipsoids. Exact distances:
+    the nearest member; the sphere of the hole the point is in (the holes are disjoint)."""
+    m = {2: 5000, 3: 1000}.get(n, 2000)
+    k = int(math.ceil(m ** (1 / min(n, 3))))
+    idx = np.array(list(np.ndindex(*([k] * min(n, 3)))))[:m]
+    s = 1.0
+    C = np.zeros((len(idx), n))
+    C[:, :idx.shape[1]] = idx * s
+    C += rng.uniform(-0.1, 0.1, C.shape) * s
+    R = rng.uniform(0.15, 0.3, len(C)) * s
+    U = pr.Union(*[pr.Ball(c, r) for c, r in zip(C, R, strict=True)])
+    mid = C[len(C) // 2] + 0.5 * s * np.r_[1.0, np.zeros(n - 1)] + 0.1 * _unit(rng, n)
+    far = C.mean(axis=0) + 50 * _unit(rng, n)
+
+    def d_balls(x):
+        return float(max(0.0, (np.linalg.norm(C - x, axis=1) - R).min()))
+
+    lo, hi = C.min(axis=0) - 0.6, C.max(axis=0) + 0.6
+    Kh = pr.Intersection(pr.Box(lo, hi), *[~pr.Ball(c, r) for c, r in zip(C, R, strict=True)])
+    j = len(C) // 3
+    xin = C[j] + 0.3 * R[j] * _unit(rng, n)
+    d_in = float(R[j] - np.linalg.norm(xin - C[j]))
+    nb = 1000 if n >= 3 else 1500
+    Bs = [_RotBox(rng, C[i % len(C)] + rng.uniform(-0.2, 0.2, n), rng.uniform(0.05, 0.25, n))
+          for i in range(nb)]
+    UB = pr.Union(*[b.K for b in Bs])
+    xb = C[7] + 0.5 * _unit(rng, n)
+    ne = 500
+    Es = [(C[i] + rng.uniform(-0.2, 0.2, n), rotated_spd(rng, n, 0.08, 0.3)) for i in range(ne)]
+    UE = pr.Union(*[pr.Ellipsoid(c, P) for c, P in Es])
+    xe = C[11] + 0.45 * _unit(rng, n)
+    return [(f"{len(C)} balls, between them", U, mid, None, None, d_balls(mid)),
+            (f"{len(C)} balls, far", U, far, None, None, d_balls(far)),
+            (f"box − {len(C)} balls, in a hole", Kh, xin, None, None, d_in),
+            (f"{nb} rotated boxes, between", UB, xb, None, None, min(b.dist(xb) for b in Bs)),
+            (f"{ne} ellipsoids, between", UE, xe, None, None,
+             min(_proj_ellipsoid(xe, c, P) for c, P in Es))]
+
+
+def _simplices_of_cube(n, lo=0.0, w=1.0):
+    """The ``n!`` simplices of the Kuhn triangulation of the cube ``[lo, lo + w]^n``
+    (``y_{σ1} >= … >= y_{σn}``), as (A, b) with ``A y <= b``."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(n)):
+        rows, rhs = [], []
+        e = np.eye(n)
+        rows.append(e[perm[0]])  # y_{σ1} <= lo + w
+        rhs.append(lo + w)
+        for a, b in zip(perm, perm[1:], strict=False):  # y_b - y_a <= 0
+            rows.append(e[b] - e[a])
+            rhs.append(0.0)
+        rows.append(-e[perm[-1]])  # y_{σn} >= lo
+        rhs.append(-lo)
+        out.append((np.array(rows), np.array(rhs)))
+    return out
+
+
+def k9_simplicial(rng, n):
+    """Triangulations: a polygon (2-D) as a fan of 6–10 triangles with one missing, a cube as
+    the union of its Kuhn simplices (3-D: 6) with one missing; the point in the missing one,
+    on a shared facet, outside. Exact distances: the nearest simplex, by active-set
+    enumeration."""
+    if n == 2:
+        k = int(rng.integers(6, 11))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = rng.uniform(0.8, 1.5, k)
+        V = np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+        simp = []
+        for i in range(k):
+            T = np.array([[0.0, 0.0], V[i], V[(i + 1) % k]])
+            e1, e2 = T[1] - T[0], T[2] - T[0]
+            if e1[0] * e2[1] - e1[1] * e2[0] <= 0:
+                continue
+            A, b = [], []
+            for a_, b_ in ((0, 1), (1, 2), (2, 0)):
+                e = T[b_] - T[a_]
+                nrm = np.array([e[1], -e[0]])
+                nrm /= np.linalg.norm(nrm)
+                A.append(nrm)
+                b.append(float(nrm @ T[a_]))
+            simp.append((np.array(A), np.array(b), T.mean(axis=0)))
+        miss = int(rng.integers(len(simp)))
+        mc = simp[miss][2]
+        shared = 0.5 * V[(miss + 3) % k] * rng.uniform(0.2, 0.8)
+    else:
+        simp = [(A, b, None) for A, b in _simplices_of_cube(n)]
+        miss = int(rng.integers(len(simp)))
+        A, b, _ = simp[miss]
+        # the barycentre of the missing simplex: the mean of its vertices (cube corners)
+        verts = [p for p in np.ndindex(*([2] * n))
+                 if np.all(A @ np.array(p, float) <= b + 1e-12)]
+        mc = np.mean(np.array(verts, float), axis=0)
+        shared = np.full(n, 0.5)
+        shared[0] = 0.7
+        shared[1] = 0.7  # on the facet y_0 = y_1 of two simplices
+    rest = [s for i, s in enumerate(simp) if i != miss]
+    K = pr.Union(*[pr.Polytope(A, b) for A, b, _ in rest])
+    Kall = pr.Union(*[pr.Polytope(A, b) for A, b, _ in simp]) - pr.Ball(mc, 0.05)
+
+    def ex(S, x):
+        return min(_proj_polytope(x, A, b) for A, b, _ in S)
+
+    xo = 3.0 * _unit(rng, n) + (0.5 if n > 2 else 0.0)
+    out = [("at the missing simplex's centre", K, mc, rest),
+           ("on a shared facet", K, shared, rest),
+           ("outside", K, xo, rest)]
+    res = [(p, Ks, x, None, None, ex(S, x)) for p, Ks, x, S in out]
+    res.append(("whole triangulation − ball at a centre", Kall, mc + 0.01 * _unit(rng, n),
+                None))
+    return res
+
+
+_NEW9 = {
+    "1-D everything": (k9_one_dim, (1,), (1,)),
+    "ellipsoid − rotated boxes, simplices, polytope": (k9_polytope_holes, (2, 3), (2, 3, 4, 6)),
+    "outside infinite cylinders (unbounded)": (k9_cylinder_obstacles, (3,), (3, 4, 6, 10)),
+    "∩ of 3–4 unions": (k9_cap_of_unions, (2, 3), (2, 3, 5, 8)),
+    "complements of unions, nested differences": (k9_complement_unions, (2, 3), (2, 3, 5, 8)),
+    "tessellations of adjacent boxes": (k9_tessellation, (2, 3), (2, 3, 4, 6)),
+    "duplicate and coincident leaves": (k9_duplicates, (2, 3), (2, 3, 5, 10)),
+    "points 1e6–1e8 away": (k9_far_points, (2, 3), (2, 3, 5, 10)),
+    "metrics of spread 1e8": (k9_metric_spread, (2, 3), (2, 3, 5, 10)),
+    "1 000–5 000 leaves of other shapes": (k9_many_leaves, (3,), (2, 3, 5)),
+    "simplicial tessellations": (k9_simplicial, (2, 3), (2, 3)),
+}
+_VARIANT9_QUICK = set(_NEW9) - {"1 000–5 000 leaves of other shapes", "points 1e6–1e8 away"}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -2212,6 +2727,8 @@ KINDS.update(_NEW7)
 _NEW7_KINDS = tuple(_NEW7)
 KINDS.update(_NEW8)
 _NEW8_KINDS = tuple(_NEW8)
+KINDS.update(_NEW9)
+_NEW9_KINDS = tuple(_NEW9)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -2252,9 +2769,10 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
             for item in gen(rng, n):
                 place, K, x, twin = item[:4]
                 W = item[4] if len(item) > 4 else None
+                exact = item[5] if len(item) > 5 else None
                 base = len(cases)
                 cases.append(dict(kind=kind, place=place, K=K, x=np.asarray(x, float),
-                                  twin=twin, W=W, scale=1.0))
+                                  twin=twin, W=W, scale=1.0, exact=exact))
                 if metric_cond is not None and W is None:
                     Wc = fisher(np.random.default_rng([seed, n, len(cases)]), n, metric_cond)
                     cases.append(dict(kind=f"{kind} metric κ={metric_cond:g}", place=place, K=K,
@@ -2270,6 +2788,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT7_QUICK or not quick) else ()
                 if kind in _NEW8:
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT8_QUICK or not quick) else ()
+                if kind in _NEW9:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT9_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -2285,7 +2805,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                             continue  # a metric is scale-free: the shift is the variant
                         cases.append(dict(kind=f"{kind} {tag}", place=place, K=Kt,
                                           x=np.asarray(x, float) * s + t, twin=tw, W=W,
-                                          scale=s, shift=t, base=base))
+                                          scale=s, shift=t, base=base,
+                                          exact=None if exact is None else exact * s))
     return cases
 
 
@@ -2361,8 +2882,11 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
     if use_gurobi:
         t0 = time.perf_counter()
         try:
-            _, dg, sg = oracle.gurobi_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
-                                              ub_point=ub)
+            yg, dg, sg = oracle.gurobi_project(Ko, x, metric=W, time_limit=scip_time, gap=1e-7,
+                                               ub_point=ub)
+            if sg == "optimal" and not oracle.is_member(
+                    Ko, np.asarray(yg, float)[None], 1e-8 * case["scale"])[0]:
+                sg = "bad point"  # as SCIP's: Gurobi's answer misses the set (its tolerances)
         except Exception as exc:  # noqa: BLE001
             dg, sg = math.nan, "n/a" if "size" in str(exc).lower() else f"error: {exc}"[:40]
         row.update(gurobi_s=time.perf_counter() - t0, gurobi_status=sg, gurobi_dist=dg)
@@ -2371,6 +2895,10 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
     gur_ok = row["gurobi_status"] == "optimal"
     ref = ds if scip_ok else (row["gurobi_dist"] if gur_ok else math.nan)
     ref = ref if math.isfinite(ref) else math.nan
+    ex = case.get("exact")
+    row["exact"] = math.nan if ex is None else float(ex)
+    if math.isfinite(row["exact"]):
+        ref = row["exact"]  # a closed form beats a solver's tolerance
     row["ref"] = ref
     tol = REL * (ref if math.isfinite(ref) else 0.0) + ABS * case["scale"]
     cert = row["status"] == "optimal"
@@ -2404,6 +2932,12 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
             flags.append("WRONG(brute)")
     if row["status"] == "empty" and math.isfinite(ref):
         flags.append("WRONG(empty)")
+    # against a closed form, tighter than the match: 1e-8 of the distance (or of the set's
+    # size) plus twice the tolerance proxreg certified with
+    if cert and math.isfinite(row["exact"]) and "WRONG(dist)" not in flags and abs(
+            row["dist"] - row["exact"]) > 1e-8 * max(row["exact"], row["size"]) + 2 * row[
+            "feas_tol"]:
+        flags.append("INEXACT")
     row["match"] = bool((cert and math.isfinite(ref) and abs(row["dist"] - ref) <= tol)
                         or empty_ok)
     row["certified"] = bool(cert or empty_ok)
@@ -3328,6 +3862,96 @@ def calls8_check(seed, out=print, m=10_000, scip_points=8, scip_time=5.0):
     return res
 
 
+# -- the seventh sweep's solver sequences (--nvi9) ----------------------------------------------
+def _skew_operator(rng, n, t, skew=0.5):
+    """``T(u) = M (u − t)`` with ``M = I + skew·S`` (``S`` skew-symmetric, unit spectral norm):
+    strongly monotone, not a gradient, so the projected steps walk along the set's boundary."""
+    S = rng.standard_normal((n, n))
+    S = S - S.T
+    S /= max(np.linalg.norm(S, 2), 1e-12)
+    M = np.eye(n) + skew * S
+    return lambda u: M @ (np.asarray(u, float) - t)
+
+
+def nvi9_check(seed, only=None, out=print, scip_time=3.0, iters=40, scip_points=4):
+    """``proxreg.nvi.Mann`` and ``TwoStep`` (the seed's ρ = 0.9, α = β = 0.8) on one set per
+    kind of the seventh sweep (``only``: other kinds), ``T(u) = (I + ½S)(u − t)``; every
+    projection along the way recorded. Checks: the iterates with the set as projector equal
+    those with a recording projector (``proxreg.project`` per call); none uncertified; every
+    projected point a member of the set by ``tests/oracle.py``; ``scip_points`` projections
+    per run against SCIP (distance and lower bound). Returns the rows (one per set and method).
+    """
+    from proxreg import nvi
+
+    rng = np.random.default_rng([seed, 9])
+    rows, seen = [], set()
+    for c in make_cases(seed, True, only or set(_NEW9_KINDS)):
+        key = c["kind"]
+        if key in seen or "base" in c or c["W"] is not None or not isinstance(
+                c["twin"] if c["twin"] is not None else c["K"], pr.Set):
+            continue
+        K, x = c["K"], c["x"]
+        Ko = _oracle_set(c)  # (a singular ellipsoid's quadratic twin for the oracle)
+        r0 = pr.project(K, x)
+        if r0.status is not pr.Status.OPTIMAL:  # an empty set: no iteration to run
+            continue
+        seen.add(key)
+        n = K.dim
+        size = float(pr.scale_of(K))
+        t = x + 0.5 * size * _unit(rng, n)
+        T = _skew_operator(rng, n, t)
+        for name, cls, kw in (("Mann", nvi.Mann, {}), ("TwoStep", nvi.TwoStep, {"beta": 0.8})):
+            log = []
+
+            def proj(v, log=log, K=K):
+                r = pr.project(K, v)
+                log.append((np.array(v, float), r))
+                return np.asarray(r.x, float)
+
+            t0 = time.perf_counter()
+            sA = cls(T, K, rho=0.9, alpha=0.8, **kw)
+            uA, hA = sA.run(x, max_iter=iters, tol=0.0)
+            ts = time.perf_counter() - t0
+            sB = cls(T, proj, rho=0.9, alpha=0.8, **kw)
+            uB, hB = sB.run(x, max_iter=iters, tol=0.0)
+            same = bool(np.array_equal(uA, uB) and np.array_equal(hA, hB))
+            unc = sum(r.status is not pr.Status.OPTIMAL for _, r in log)
+            P = np.array([np.asarray(r.x, float) for _, r in log])
+            tol = np.array([max(2 * float(r.feas_tol), 1e-9 * size) for _, r in log])
+            mem = np.array([bool(oracle.is_member(Ko, P[i:i + 1], tol[i])[0])
+                            for i in range(len(P))])
+            wrong = solved = 0
+            for i in rng.choice(len(log), size=min(scip_points, len(log)), replace=False):
+                v, r = log[i]
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        ys, ds, sst = oracle.scip_project(Ko, v, time_limit=scip_time,
+                                                          gap=1e-7, ub_point=np.asarray(r.x))
+                except Exception:  # noqa: BLE001 - SCIP's failures are not proxreg's
+                    continue
+                if sst not in ("optimal", "gaplimit") or not oracle.is_member(
+                        Ko, np.asarray(ys, float)[None], 1e-8 * size)[0]:
+                    continue
+                solved += 1
+                if r.distance > ds + REL * ds + ABS * size or r.lower_bound > ds + REL * ds + \
+                        ABS * size:
+                    wrong += 1
+                    out(f"WRONG vs SCIP {key} {name} projection {i}: proxreg {r.distance!r} "
+                        f"(lb {r.lower_bound!r}) SCIP {ds!r}; v={v.tolist()}")
+            row = dict(kind=key, method=name, dim=n, projections=len(log), same=same,
+                       uncert=int(unc), outside=int((~mem).sum()),
+                       res0=float(hA[0]), res=float(hA[-1]), scip_solved=solved,
+                       scip_wrong=wrong, seconds=ts)
+            rows.append(row)
+            ok = same and not unc and not row["outside"] and not wrong
+            out(f"{'ok  ' if ok else 'BAD '} {key[:40]:40s} n={n} {name:7s}: {len(log)} "
+                f"projections in {fmt(ts)}, residual {hA[0]:.3g} -> {hA[-1]:.3g}, same iterates "
+                f"{same}, uncertified {unc}, outside K {row['outside']}, SCIP {solved} solved, "
+                f"{wrong} wrong")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer dimensions and variants")
@@ -3338,6 +3962,8 @@ def main(argv=None):
     ap.add_argument("--new6", action="store_true", help="only the kinds added in the fourth sweep")
     ap.add_argument("--new7", action="store_true", help="only the kinds added in the fifth sweep")
     ap.add_argument("--new8", action="store_true", help="only the kinds added in the sixth sweep")
+    ap.add_argument("--new9", action="store_true",
+                    help="only the kinds added in the seventh sweep")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -3369,6 +3995,9 @@ def main(argv=None):
     ap.add_argument("--calls8", action="store_true",
                     help="instead: metrics per call, mutated buffers and 10 000-point batches "
                     "on the sixth sweep's sets, and exit")
+    ap.add_argument("--nvi9", action="store_true",
+                    help="instead: Mann and two-step iterations (proxreg.nvi) on the seventh "
+                    "sweep's sets, every projection checked, a sample against SCIP, and exit")
     ap.add_argument("--cones", action="store_true",
                     help="instead: CvxpySet pieces of other cone types against cvxpy, and exit")
     ap.add_argument("--table", metavar="FILE", help="print the table of a --json file and exit")
@@ -3394,6 +4023,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW7_KINDS)
     if a.new8:
         only = (only or set()) | set(_NEW8_KINDS)
+    if a.new9:
+        only = (only or set()) | set(_NEW9_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
@@ -3414,6 +4045,8 @@ def main(argv=None):
         return rl8_check(a.seed, scip_time=a.scip_time)
     if a.calls8:
         return calls8_check(a.seed, scip_time=a.scip_time)
+    if a.nvi9:
+        return nvi9_check(a.seed, only, scip_time=a.scip_time)
     cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
     rows = []
     for i, c in enumerate(cases):

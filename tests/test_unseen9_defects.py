@@ -1,0 +1,65 @@
+"""What the seventh sweep (``benchmarks/unseen.py --new9``, ``--nvi9``) found that is still
+open, as strict expected failures whose reasons give the limit (and what was checked right).
+
+* An intersection of four unions of mixed pieces (balls, ellipsoids, rotated boxes, half-spaces)
+  in 2-D, at a point a Mann iteration projected: the answer is right (OPTIMAL at SCIP's distance,
+  8 nodes) but numpy's ``RuntimeWarning: overflow encountered in dot`` / ``in matmul`` reaches
+  the caller: the joint dual of several quadrics (``engine/cuts.py``, ``_quadrics_dual``) takes
+  a Newton step on its multipliers so long that ``mu + t d`` overflows. Open.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import proxreg as pr
+
+_CAP_OF_UNIONS = json.loads(
+    '{"set":{"type":"intersection","sets":[{"type":"box","lo":[-3.0,-3.0],"hi":[3.0,3.0]},{"typ'
+    'e":"union","sets":[{"type":"polytope","A":[[-0.11523602530269539,-0.9933381390404963],[-0.'
+    '9933381390404963,0.11523602530269564],[0.11523602530269539,0.9933381390404963],[0.99333813'
+    '90404963,-0.11523602530269564]],"b":[0.6954412015911671,0.8151164470326552,0.6563264506787'
+    '849,-0.08013584120327033]},{"type":"ellipsoid","center":[0.37914410357622197,-0.6893204104'
+    '851756],"shape":[[2.688729049089582,-0.08536720963809068],[-0.08536720963809068,2.67259588'
+    '91496955]]}]},{"type":"union","sets":[{"type":"halfspace","a":[-0.877077147677447,0.480349'
+    '53629830207],"b":0.945607185083531},{"type":"ball","center":[-1.2860110051309808,1.9124829'
+    '68616183],"radius":0.719488136162685}]},{"type":"union","sets":[{"type":"polytope","A":[[-'
+    '0.8925210877523355,0.4510056628440347],[0.4510056628440347,0.8925210877523359],[0.89252108'
+    '77523355,-0.4510056628440347],[-0.4510056628440347,-0.8925210877523359]],"b":[0.7167835399'
+    '871995,0.139246769054697,-0.10995263296308755,0.48495462789813015]},{"type":"polytope","A"'
+    ':[[-0.15801923346844138,0.9874360343100947],[0.9874360343100947,0.15801923346844104],[0.15'
+    '801923346844138,-0.9874360343100947],[-0.9874360343100947,-0.15801923346844104]],"b":[-1.1'
+    '067318386082985,2.444968260417525,1.9344310505145839,-1.0813981644084973]}]},{"type":"unio'
+    'n","sets":[{"type":"polytope","A":[[-0.8159709935476094,0.5780928452151328],[0.57809284521'
+    '51328,0.8159709935476092],[0.8159709935476094,-0.5780928452151328],[-0.5780928452151328,-0'
+    '.8159709935476092]],"b":[0.873386349305392,0.6033357913105365,0.10689719736042425,1.067556'
+    '6474569216]},{"type":"ball","center":[0.43295816227284145,-0.20845492044432384],"radius":0'
+    '.5209310072643505}]}]},"x":[1.5298287843358516,-0.9710455176164495]}')
+
+
+def _cap_of_unions():
+    return pr.from_dict(_CAP_OF_UNIONS["set"]), np.array(_CAP_OF_UNIONS["x"], float)
+
+
+def test_cap_of_unions_nvi_point_is_right():
+    K, x = _cap_of_unions()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (the open item below)
+        r = pr.project(K, x)
+    assert r.status is pr.Status.OPTIMAL
+    # SCIP (tests/oracle.py, gap 1e-9): 1.91330411007
+    assert abs(r.distance - 1.91330411007) <= 1e-8
+    assert r.lower_bound <= r.distance and K.contains(r.x, tol=2 * r.feas_tol)
+
+
+@pytest.mark.xfail(strict=True, reason="the joint dual of several quadrics overflows its "
+                   "Newton step (engine/cuts.py _quadrics_dual): numpy RuntimeWarnings leak")
+def test_cap_of_unions_nvi_point_raises_no_numpy_warning():
+    K, x = _cap_of_unions()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        pr.project(K, x)
