@@ -46,6 +46,11 @@ shells, an isolated corner of ``n + 1`` holes, JSON with every leaf type, dense 
 200–500-D, rank-deficient and very eccentric ellipsoids, flat polytopes, points on holes'
 boundaries); ``--calls8`` checks call patterns (a metric per call, buffers rewritten in place,
 10 000-point batches) and ``--rl8`` proxreg_rl on the sixth sweep's sets.
+``--new9``: 1-D sets, polytope holes, the unbounded outside of infinite cylinders, intersections
+of 3–4 unions, complements of unions, grids of adjacent boxes, duplicate leaves, points 1e6–1e8
+away, metrics of spread 1e8, 1 000–5 000 leaves, triangulations; a kind may carry an exact
+distance (a closed form, no solver), then the reference (``INEXACT``: a certified distance more
+than 1e-8 from it). ``--nvi9`` checks every projection of ``proxreg.nvi`` iterations on them.
 
 A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
 (a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
@@ -3130,10 +3135,14 @@ def cli_check(seed, only=None, out=print):
             except (ValueError, IndexError):
                 got = {"status": f"rc {p.returncode}: {p.stderr.strip()[-200:]}",
                        "distance": math.nan}
+            if (r.status is pr.Status.EMPTY and p.returncode == 1 and "empty" in p.stderr
+                    and r2.status is pr.Status.EMPTY):
+                got = {"status": "empty", "distance": r.distance}  # the CLI's documented exit 1
             tol = 1e-9 * pr.scale_of(c["K"]) + 1e-7 * r.distance
             ok = (got["status"] == r.status.value == r2.status.value
-                  and abs(got["distance"] - r.distance) <= tol
-                  and abs(r2.distance - r.distance) <= tol)
+                  and (r.status is pr.Status.EMPTY
+                       or (abs(got["distance"] - r.distance) <= tol
+                           and abs(r2.distance - r.distance) <= tol)))
             if not ok:
                 bad += 1
                 out(f"CLI DIFFERS {c['kind']} / {c['place']} n={c['K'].dim}: cli {got['status']} "
