@@ -1,11 +1,11 @@
-"""What the seventh sweep (``benchmarks/unseen.py --new9``, ``--nvi9``) found that is still
-open, as strict expected failures whose reasons give the limit (and what was checked right).
+"""What the seventh sweep (``benchmarks/unseen.py --new9``, ``--nvi9``) found: what is fixed, as
+regressions, and what is still open, as strict expected failures whose reasons give the limit.
 
 * An intersection of four unions of mixed pieces (balls, ellipsoids, rotated boxes, half-spaces)
-  in 2-D, at a point a Mann iteration projected: the answer is right (OPTIMAL at SCIP's distance,
-  8 nodes) but numpy's ``RuntimeWarning: overflow encountered in dot`` / ``in matmul`` reaches
-  the caller: the joint dual of several quadrics (``engine/cuts.py``, ``_quadrics_dual``) takes
-  a Newton step on its multipliers so long that ``mu + t d`` overflows. Open.
+  in 2-D, at a point a Mann iteration projected: the answer was right (OPTIMAL at SCIP's
+  distance, 8 nodes) but numpy's ``RuntimeWarning: overflow encountered in dot`` / ``in matmul``
+  reached the caller (the joint dual of several quadrics took a Newton step on its multipliers
+  so long that ``mu + t d`` overflowed). Fixed.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import json
 import warnings
 
 import numpy as np
-import pytest
 
 import proxreg as pr
 
@@ -47,17 +46,13 @@ def _cap_of_unions():
 
 def test_cap_of_unions_nvi_point_is_right():
     K, x = _cap_of_unions()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # (the open item below)
-        r = pr.project(K, x)
+    r = pr.project(K, x)
     assert r.status is pr.Status.OPTIMAL
     # SCIP (tests/oracle.py, gap 1e-9): 1.91330411007
     assert abs(r.distance - 1.91330411007) <= 1e-8
     assert r.lower_bound <= r.distance and K.contains(r.x, tol=2 * r.feas_tol)
 
 
-@pytest.mark.xfail(strict=True, reason="the joint dual of several quadrics overflows its "
-                   "Newton step (engine/cuts.py _quadrics_dual): numpy RuntimeWarnings leak")
 def test_cap_of_unions_nvi_point_raises_no_numpy_warning():
     K, x = _cap_of_unions()
     with warnings.catch_warnings():
