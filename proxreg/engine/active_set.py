@@ -1785,18 +1785,18 @@ def _run_searches(pb, x, sh: _Shared, member: int, backend: str, root_bound: flo
     k = _violated_ors(pb, x)
     floor, pruned = sh.floor, sh.pruned
     if k < 0 or k < _DISJ_MIN:
+        if plane and _run_plane(pb, x, sh, member):  # a plane member: the enumeration first
+            return
         s = _Search(pb, x, sh, member, backend)
-        if k >= 0 or plane:  # a plane member: its first nodes, then the enumeration
-            s.budget = sh.stats.nodes + (_PLANE_BUDGET if plane else _PLAIN_BUDGET)
-        try:
+        if k >= 0:
+            s.budget = sh.stats.nodes + _PLAIN_BUDGET
+            try:
+                s.run(root_bound)
+                return
+            except _Budget:
+                sh.floor, sh.pruned = floor, pruned
+        else:
             s.run(root_bound)
-            return
-        except _Budget:
-            sh.floor, sh.pruned = floor, pruned
-        if plane and _run_plane(pb, x, sh, member):
-            return
-        if k < 0:
-            _Search(pb, x, sh, member, backend).run(root_bound)
             return
     try:
         _Disjunctive(pb, x, sh, member, backend).run(root_bound)
@@ -2419,7 +2419,69 @@ def _run_general(pb, x, sh: _Shared, member: int, backend: str, root_bound: floa
 # -- the plane: every active set of at most two boundaries, enumerated -------------------------
 
 _PLANE_MAX = 64  # 2-D members with at most this many atoms: enumerated (pairs of boundaries)
-_PLANE_BUDGET = 2  # ... after this many nodes of the active-set search
+
+def _plane_crossings(pb: Problem):
+    """Return the usable boundaries of a 2-D member and their pairwise crossings (uncentred).
+
+    A crossing of two boundaries does not depend on the point projected: it is computed once per
+    set (line-line, line-circle, circle-circle; tangencies kept to the rounding) and only
+    translated by each call of :func:`_run_plane`. Returns ``(lh, ls, A, b, C, R, Zx)``.
+    """
+    cache = pb.__dict__.setdefault("_search_cache", {})
+    g = cache.get("plane")
+    if g is not None:
+        return g
+    use = np.flatnonzero(pb.usable)
+    mh = pb.mh
+    lh, ls = use[use < mh], use[use >= mh] - mh
+    A, b = pb.A[lh], pb.b[lh]
+    C, R = pb.C[ls], pb.R[ls]
+    pts = [np.zeros((0, 2))]
+    # line-line
+    if lh.size > 1:
+        i, j = np.triu_indices(lh.size, 1)
+        det = A[i, 0] * A[j, 1] - A[i, 1] * A[j, 0]
+        ok = np.abs(det) > 1e-12
+        i, j, det = i[ok], j[ok], det[ok]
+        zx = (b[i] * A[j, 1] - b[j] * A[i, 1]) / det
+        zy = (A[i, 0] * b[j] - A[j, 0] * b[i]) / det
+        pts.append(np.c_[zx, zy])
+    # line-circle: z = b a + s a_perp
+    if lh.size and ls.size:
+        i, j = np.repeat(np.arange(lh.size), ls.size), np.tile(np.arange(ls.size), lh.size)
+        a = A[i]
+        ap = np.c_[-a[:, 1], a[:, 0]]
+        p0 = b[i, None] * a - C[j]
+        bb = np.sum(p0 * ap, axis=1)
+        cc = np.sum(p0 * p0, axis=1) - R[j] ** 2
+        disc = bb * bb - cc
+        tol = 1e-12 * (R[j] ** 2 + np.sum(p0 * p0, axis=1))
+        ok = disc >= -tol
+        sq = np.sqrt(np.maximum(disc[ok], 0.0))
+        base = b[i[ok], None] * a[ok]
+        for sg in (-1.0, 1.0):
+            pts.append(base + (-bb[ok] + sg * sq)[:, None] * ap[ok])
+    # circle-circle
+    if ls.size > 1:
+        i, j = np.triu_indices(ls.size, 1)
+        d = C[j] - C[i]
+        D = np.sqrt(np.sum(d * d, axis=1))
+        ok = D > 1e-12 * (R[i] + R[j])
+        i, j, d, D = i[ok], j[ok], d[ok], D[ok]
+        a = (R[i] ** 2 - R[j] ** 2 + D * D) / (2.0 * D)
+        h2 = R[i] ** 2 - a * a
+        ok = h2 >= -1e-12 * (R[i] ** 2 + a * a)
+        i, d, D, a = i[ok], d[ok], D[ok], a[ok]
+        h = np.sqrt(np.maximum(h2[ok], 0.0))
+        u = d / D[:, None]
+        m = C[i] + a[:, None] * u
+        up = np.c_[-u[:, 1], u[:, 0]]
+        pts.append(m + h[:, None] * up)
+        pts.append(m - h[:, None] * up)
+    Zx = np.vstack(pts)
+    Zx = Zx[np.all(np.isfinite(Zx), axis=1)]
+    g = cache["plane"] = (lh, ls, A, b, C, R, Zx)
+    return g
 
 
 def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:
@@ -2430,85 +2492,55 @@ def _run_plane(pb: Problem, x, sh: _Shared, member: int) -> bool:
     line or circle (every boundary of ``A`` the same curve; at a circle's centre every point of it
     is as near, and a few are taken, with the circle's crossings with every other boundary --
     the ends of its arcs in the member), or a crossing of two different boundaries. Every such
-    point of the usable boundaries is computed (tangencies to the rounding kept) and checked
-    against the formula (the search's tolerances); the nearest member is the answer and its
-    distance, less the rounding of the construction, the bound. With no member among the
-    candidates nothing is concluded (``False``: the searches take the member).
+    point of the usable boundaries is computed (tangencies to the rounding kept; the crossings,
+    which do not depend on ``x``, once per set by :func:`_plane_crossings`) and checked against
+    the formula (the search's tolerances); the nearest member is the answer and its distance,
+    less the rounding of the construction, the bound. With no member among the candidates
+    nothing is concluded (``False``: the searches take the member).
     """
-    use = np.flatnonzero(pb.usable)
-    mh = pb.mh
-    lh, ls = use[use < mh], use[use >= mh] - mh
-    A = pb.A[lh]
-    beta = pb.b[lh] - A @ x
-    Cc = pb.C[ls] - x
-    R = pb.R[ls]
+    lh, ls, A, b, C, R, Zx = _plane_crossings(pb)
+    beta = b - A @ x
+    Cc = C - x
     pts = [np.zeros((1, 2)), beta[:, None] * A]
     nc = np.sqrt(np.sum(Cc * Cc, axis=1))
     cen = nc <= 1e-12 * (R + 1.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         pts.append((Cc * (1.0 - R / np.where(cen, 1.0, nc))[:, None])[~cen])
-    E = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-    for c, r in zip(Cc[cen], R[cen], strict=True):
-        pts.append(c + r * E)
-    # line-line
-    if lh.size > 1:
-        i, j = np.triu_indices(lh.size, 1)
-        det = A[i, 0] * A[j, 1] - A[i, 1] * A[j, 0]
-        ok = np.abs(det) > 1e-12
-        i, j, det = i[ok], j[ok], det[ok]
-        zx = (beta[i] * A[j, 1] - beta[j] * A[i, 1]) / det
-        zy = (A[i, 0] * beta[j] - A[j, 0] * beta[i]) / det
-        pts.append(np.c_[zx, zy])
-    # line-circle: z = beta a + s a_perp
-    if lh.size and ls.size:
-        i, j = np.repeat(np.arange(lh.size), ls.size), np.tile(np.arange(ls.size), lh.size)
-        a = A[i]
-        ap = np.c_[-a[:, 1], a[:, 0]]
-        p0 = beta[i, None] * a - Cc[j]
-        bb = np.sum(p0 * ap, axis=1)
-        cc = np.sum(p0 * p0, axis=1) - R[j] ** 2
-        disc = bb * bb - cc
-        tol = 1e-12 * (R[j] ** 2 + np.sum(p0 * p0, axis=1))
-        ok = disc >= -tol
-        sq = np.sqrt(np.maximum(disc[ok], 0.0))
-        base = beta[i[ok], None] * a[ok]
-        for sg in (-1.0, 1.0):
-            pts.append(base + (-bb[ok] + sg * sq)[:, None] * ap[ok])
-    # circle-circle
-    if ls.size > 1:
-        i, j = np.triu_indices(ls.size, 1)
-        d = Cc[j] - Cc[i]
-        D = np.sqrt(np.sum(d * d, axis=1))
-        ok = D > 1e-12 * (R[i] + R[j])
-        i, j, d, D = i[ok], j[ok], d[ok], D[ok]
-        a = (R[i] ** 2 - R[j] ** 2 + D * D) / (2.0 * D)
-        h2 = R[i] ** 2 - a * a
-        ok = h2 >= -1e-12 * (R[i] ** 2 + a * a)
-        i, d, D, a = i[ok], d[ok], D[ok], a[ok]
-        h = np.sqrt(np.maximum(h2[ok], 0.0))
-        u = d / D[:, None]
-        m = Cc[i] + a[:, None] * u
-        up = np.c_[-u[:, 1], u[:, 0]]
-        pts.append(m + h[:, None] * up)
-        pts.append(m - h[:, None] * up)
+    if cen.any():
+        E = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+        for c, r in zip(Cc[cen], R[cen], strict=True):
+            pts.append(c + r * E)
+    pts.append(Zx - x)
     Z = np.vstack(pts)
     Z = Z[np.all(np.isfinite(Z), axis=1)]
     s = _Search(pb, x, sh, member, "closed-form")
     s._limits(0.0)
     sh.stats.closed_forms += 1
-    V = s._viol(Z)
-    ok = pb.evaluate(V - s.tol[:, None]) <= 0.0
-    if not ok.any():
-        return False
+    # the candidates are checked nearest first, in growing chunks, until one is a member: every
+    # candidate nearer than the answer is checked (the near-miss test below needs only those)
     d = np.sqrt(np.sum(Z * Z, axis=1))
-    k = int(np.argmin(np.where(ok, d, np.inf)))
+    order = np.argsort(d, kind="stable")
+    evs, ds = [], []
+    lo, m, k = 0, 16, -1
+    while lo < order.size:
+        idx = order[lo:lo + m]
+        V = s._viol(Z[idx])
+        ok = pb.evaluate(V - s.tol[:, None]) <= 0.0
+        evs.append(pb.evaluate(V))
+        ds.append(d[idx])
+        if ok.any():
+            k = int(idx[int(np.argmax(ok))])
+            break
+        lo, m = lo + m, 4 * m
+    if k < 0:
+        return False
     U = float(d[k])
     scale = (1.0 + float(np.abs(x).max()) + float(np.abs(Z[k]).max())
              + float(np.abs(pb.C).max(initial=0.0)) + float(np.abs(pb.b).max(initial=0.0)))
     # a crossing near a tangency is computed to ~sqrt(eps) only: a candidate that misses the
     # member by less than that could stand for a nearer answer, and then nothing is concluded
-    near = pb.evaluate(V) <= 1e-7 * scale
-    if float(np.min(np.where(near, d, np.inf))) < U - sh.gap(U):
+    near = np.concatenate(evs) <= 1e-7 * scale
+    if float(np.min(np.where(near, np.concatenate(ds), np.inf))) < U - sh.gap(U):
         return False
     lb = max(U * (1.0 - 1e-12) - 1e-13 * scale, 0.0)
     if U < sh.U:
