@@ -18,13 +18,14 @@ the frame, whatever the set's scale (see :func:`default_tolerances`).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
 from .result import ProjectionResult, Status
 
 __all__ = ["Frame", "frame_of", "scale_of", "default_tolerances", "membership_tol",
-           "membership_tols"]
+           "membership_tols", "localise", "project_localised"]
 
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
@@ -294,8 +295,10 @@ def default_tolerances(K) -> tuple[float, float]:
     its largest (a 1e-3 obstacle in a ±1e6 workspace) is resolved to its smallest leaf instead:
     ``max(1e-9·small, FINE·s)`` (``small`` as a power of two). Its answers lie exactly on faces
     and spheres (the active-set engine, closed forms; exact power-of-two frame), so the finer
-    tolerance costs nothing there; a set with curved leaves keeps ``1e-9·s`` (its engine works
-    to the relative accuracy of its QPs) and gets the warning.
+    tolerance costs nothing there. A set with curved leaves gets the same defaults, reached
+    through the set localised to the point (:func:`project_localised`: the general engine works
+    to the relative accuracy of its QPs, so it sees only the leaves near the point, at their own
+    size); where that fails the answer keeps ``1e-9·s`` and says so in its ``feas_tol``.
     """
     from .engine.options import DEFAULTS
 
@@ -306,10 +309,11 @@ def default_tolerances(K) -> tuple[float, float]:
     if fine is not None:
         return fine
     small = d.get("_extent_small")
-    if small is not None and small < COARSE * ft and d.get("_extent_flat", False):
-        # a set of balls, boxes, half-spaces and polytopes only (the active-set engine's and the
-        # closed forms' answers lie exactly on their faces and spheres, in a power-of-two frame):
-        # resolved to its smallest leaf, down to FINE of its largest
+    if small is not None and small < COARSE * ft:
+        # resolved to its smallest leaf, down to FINE of its largest: a set of balls, boxes,
+        # half-spaces and polytopes only directly (the active-set engine's and the closed forms'
+        # answers lie exactly on their faces and spheres, in a power-of-two frame); a set with
+        # curved leaves through the set localised to the point (project_localised)
         e = round(math.log2(small))
         t = max(DEFAULTS["feas_tol"] * 2.0 ** max(-1000, e), FINE * s)
         fine = d["_fine_tolerances"] = (t, t * DEFAULTS["abs_gap"] / DEFAULTS["feas_tol"])
@@ -711,3 +715,224 @@ def checked_far_point(K, p: np.ndarray, opts, r, project_one):
     msg = r.message if status is r.status else status_message(status, math.isfinite(d))
     return dataclasses.replace(r, x=y, distance=d, lower_bound=lb, gap=gap, status=status,
                                message=msg)
+
+
+# -- localisation: the set restricted to a ball around the point ------------------------------
+
+ALL = "all"
+NONE = "none"
+"""Markers of :func:`localise`: the ball lies in the set, or misses it."""
+
+LOCAL_TIME = 1.0
+"""Seconds the fine solve of :func:`project_localised` may take (at least; or 20 times the
+coarse solve), within the caller's time limit: the coarse answer stands when it ends."""
+
+
+def _classify(leaf, x: np.ndarray, R: float):
+    """Return :data:`ALL` if the ball ``B(x, R)`` lies in the leaf, :data:`NONE` if it misses it.
+
+    ``None`` when neither is proved (or the leaf is of another kind). Each test holds with a
+    margin of several times the rounding of its terms, so a verdict is never a rounding's.
+    """
+    from .sets.ball import Ball
+    from .sets.box import Box
+    from .sets.ellipsoid import Ellipsoid
+    from .sets.halfspace import Halfspace
+    from .sets.polytope import Polytope
+
+    t = type(leaf)
+    n = x.size
+    ax = np.abs(x)
+    if t is Box:
+        lo, hi = leaf.lo, leaf.hi
+        with np.errstate(invalid="ignore"):
+            a = x - lo
+            b = hi - x
+            sa = 8.0 * _EPS * (ax + np.where(np.isfinite(lo), np.abs(lo), 0.0))
+            sb = 8.0 * _EPS * (ax + np.where(np.isfinite(hi), np.abs(hi), 0.0))
+        Rm = R * (1.0 + 8.0 * _EPS)
+        if np.all(a >= Rm + sa) and np.all(b >= Rm + sb):
+            return ALL
+        g = np.maximum(np.maximum(-a - sa, -b - sb), 0.0)
+        if float(np.linalg.norm(g)) * (1.0 - 8.0 * _EPS * n) > Rm:
+            return NONE
+        return None
+    if t is Ball:
+        d = float(np.linalg.norm(x - leaf.center))
+        sl = 8.0 * _EPS * (math.sqrt(n) * float(np.maximum(ax, np.abs(leaf.center)).max())
+                           + d + leaf.radius) * n
+        if d + R * (1.0 + 8.0 * _EPS) <= leaf.radius - sl:
+            return ALL
+        if d - leaf.radius > R * (1.0 + 8.0 * _EPS) + sl:
+            return NONE
+        return None
+    if t is Halfspace or t is Polytope:
+        A = leaf.a[None] if t is Halfspace else leaf.A
+        b = np.atleast_1d(leaf.b)
+        v = A @ x
+        na = np.linalg.norm(A, axis=1) * (1.0 + 8.0 * _EPS * n)
+        sl = 8.0 * _EPS * n * (np.abs(A) @ ax + np.abs(b))
+        if np.all(v + R * na <= b - sl):
+            return ALL
+        if np.any(v - R * na > b + sl):
+            return NONE
+        return None
+    if t is Ellipsoid:
+        from .sets.quadratic import centred_form_accurate
+
+        f = centred_form_accurate(x, leaf.center, leaf.shape)  # ‖x - c‖²_P - 1
+        if not math.isfinite(f):
+            return None
+        r = math.sqrt(max(1.0 + f, 0.0)) * (1.0 + 4.0 * _EPS)
+        r_lo = math.sqrt(max(1.0 + f, 0.0)) * (1.0 - 4.0 * _EPS)
+        w_top = leaf.__dict__.get("_w_top")
+        if w_top is None:
+            w_top = leaf.__dict__["_w_top"] = float(np.linalg.eigvalsh(leaf.shape)[-1]) * (
+                1.0 + 8.0 * n * _EPS)
+        sq = math.sqrt(w_top)
+        # ‖y - c‖_P <= ‖x - c‖_P + √λmax‖y - x‖, and the distance from x to the leaf is at least
+        # (‖x - c‖_P - 1)/√λmax (a cylinder too)
+        if r + R * sq * (1.0 + 8.0 * _EPS) <= 1.0 - 8.0 * _EPS:
+            return ALL
+        if (r_lo - 1.0 - 8.0 * _EPS) / sq * (1.0 - 8.0 * _EPS) > R:
+            return NONE
+        return None
+    return None
+
+
+def localise(K, x: np.ndarray, R: float):
+    """Return ``K`` restricted to the ball ``B(x, R)``: a set that agrees with ``K`` on the ball.
+
+    Leaves that contain the ball or miss it (proved by :func:`_classify`) are replaced by the
+    whole space or the empty set and folded away (``A ∩ everything = A``, ``A ∪ nothing = A``,
+    a complement swaps them). Returns :data:`ALL` (the ball lies in ``K``), :data:`NONE` (it
+    misses ``K``), ``K`` itself when nothing was dropped, or the smaller set.
+    """
+    from .sets.algebra import Complement, Intersection, Union
+    from .sets.base import ConvexSet
+    from .sets.walk import fold
+
+    changed = [False]
+
+    def leaf(c):
+        inner = c if isinstance(c, ConvexSet) else c.set
+        v = _classify(inner, x, R)
+        if v is None:
+            return c
+        changed[0] = True
+        if isinstance(c, Complement):
+            return NONE if v == ALL else ALL
+        return v
+
+    def node(c, kids):
+        if isinstance(c, Union):
+            if any(k is ALL for k in kids):
+                return ALL
+            kids = [k for k in kids if k is not NONE]
+            if not kids:
+                return NONE
+        else:
+            if any(k is NONE for k in kids):
+                return NONE
+            kids = [k for k in kids if k is not ALL]
+            if not kids:
+                return ALL
+        if len(kids) == 1:
+            return kids[0]
+        return (Union if isinstance(c, Union) else Intersection)(*kids)
+
+    out = fold(K, leaf, node)
+    return out if changed[0] else K
+
+
+def local_coarse(K):
+    """``(feas_tol, abs_gap)`` below which a projection onto ``K`` is localised, or ``None``.
+
+    ``1e-9·s`` (the defaults of its largest leaf) for a set with curved leaves and a leaf below
+    :data:`COARSE` of that (:func:`default_tolerances` resolves such a set to its smallest leaf
+    through :func:`project_localised`); ``None`` for any other set. Cached on the set.
+    """
+    d = K.__dict__
+    v = d.get("_local_coarse_v", False)
+    if v is False:
+        from .engine.options import DEFAULTS
+
+        s = scale_of(K)  # (measures the leaves: _extent_small, _extent_flat)
+        small = d.get("_extent_small")
+        v = None
+        if (small is not None and not d.get("_extent_flat", False)
+                and small < COARSE * DEFAULTS["feas_tol"] * s):
+            v = (DEFAULTS["feas_tol"] * s, DEFAULTS["abs_gap"] * s)
+        d["_local_coarse_v"] = v
+    return v
+
+
+def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
+    """Project ``p`` onto ``K`` (curved leaves, a tiny one) at tolerances finer than ``1e-9·s``.
+
+    The general engine's QPs work to a relative accuracy of their problem's size (a set of size
+    ``s`` with a 1e-3 hole in a 1e6 box: at ``2^-42·s`` its node boxes and rows are below what
+    they resolve, and a search ends at ``min_box`` or ``UNKNOWN``). So the set is solved first
+    at ``1e-9·s``; its answer, ``d₀`` away, bounds the radius ``R = d₀(1 + 1e-6) + 4t₀`` of a
+    ball around the point, and the set restricted to that ball (:func:`localise`: the
+    workspace's faces, holes far away dropped) is solved at the requested tolerances, in its own
+    frame, at its own size. Its answer is ``K``'s when it lies inside the ball: ``K`` and the
+    localised set agree on the ball, so its point (checked against ``K`` itself) is a member of
+    ``K``, and its lower bound, below ``R``, bounds ``K``'s distance too
+    (``dist(x, K) >= min(dist(x, K_R), R)``). Otherwise the first answer is returned, with its
+    coarser ``feas_tol`` (so it is when the fine solve ends at its time limit,
+    :data:`LOCAL_TIME`: a set with nothing to drop is tried whole).
+
+    ``project_one(K, p, opts)`` projects without localising; ``piece_of(K, y, opts)`` is the
+    ``(piece, label)`` of ``K``'s normal form holding ``y``.
+    """
+    import dataclasses
+
+    from .result import Status
+
+    t0 = time.perf_counter()
+    ft_c, ag_c = local_coarse(K)
+    coarse = dataclasses.replace(opts, feas_tol=max(opts.feas_tol, ft_c),
+                                 abs_gap=max(opts.abs_gap, ag_c))
+    r0 = project_one(K, p, coarse)
+    r0.__dict__["feas_tol"] = max(r0.__dict__.get("feas_tol", 0.0), coarse.feas_tol)
+    t_coarse = time.perf_counter() - t0
+    if not math.isfinite(r0.distance):
+        return r0
+    # a member of K within the coarse tolerance of the coarse answer: within R, up to a margin
+    # (the verdict does not depend on it: an answer beyond R is not taken)
+    R = r0.distance * (1.0 + 1e-6) + 4.0 * coarse.feas_tol
+    W = opts.W
+    Re = R
+    if W is not None:  # ‖y - x‖_W <= R  ⇒  ‖y - x‖ <= R/√λmin(W)
+        wl = float(np.linalg.eigvalsh(W)[0]) * (1.0 - 1e-12)
+        if not wl > 0:
+            return r0
+        Re = R / math.sqrt(wl)
+    KR = localise(K, p, Re)
+    if KR is ALL:  # the ball lies in K: p is a member, exactly
+        if r0.distance == 0 and r0.status is Status.OPTIMAL:
+            r0.__dict__["feas_tol"] = opts.feas_tol
+        return r0
+    if KR is NONE:
+        return r0
+    limit = opts.time_limit
+    local_limit = max(LOCAL_TIME, 20.0 * t_coarse)
+    if limit is not None:
+        local_limit = min(local_limit, max(limit - t_coarse, 0.0))
+        if local_limit <= 0:
+            return r0
+    r1 = project_one(KR, p, dataclasses.replace(opts, time_limit=local_limit))
+    y = r1.x
+    if not (r1.status is Status.OPTIMAL and np.all(np.isfinite(y))
+            and r1.distance <= R * (1.0 - 1e-9) and r1.lower_bound <= r1.distance):
+        return r0
+    tol = membership_tol(K, y, opts.feas_tol)
+    if K._violation(y.reshape(1, -1))[0] > tol:
+        return r0
+    k, label = piece_of(K, y, opts)
+    out = dataclasses.replace(r1, piece=k, piece_label=label, nodes=r0.nodes + r1.nodes,
+                              qp_solves=r0.qp_solves + r1.qp_solves,
+                              solve_time=time.perf_counter() - t0)
+    out.__dict__["feas_tol"] = max(r1.__dict__.get("feas_tol", opts.feas_tol), tol)
+    return out

@@ -13,8 +13,10 @@ from ._frame import (
     checked_far_point,
     default_tolerances,
     frame_of,
+    local_coarse,
     local_options,
     project_in_frame,
+    project_localised,
     scale_of,
 )
 from ._relax import relaxation as _relaxation
@@ -249,8 +251,20 @@ _NO_FRAME = object()
 def _project_one(K: Set, p: np.ndarray, opts: Options, big=None) -> ProjectionResult:
     """Project the checked point ``p`` (``big``: ``max|p|`` when known).
 
-    The result reports the tolerances of ``opts`` (absolute, in the user's coordinates).
+    The result reports the tolerances of ``opts`` (absolute, in the user's coordinates). A set
+    with curved leaves and a tiny one, at tolerances finer than ``1e-9`` of its largest leaf, is
+    localised to the point first (:func:`proxreg._frame.project_localised`).
     """
+    lc = K.__dict__.get("_local_coarse_v", False)
+    if lc is False:
+        lc = local_coarse(K)
+    if lc is not None and opts.feas_tol < lc[0] and opts.callback is None:
+        return project_localised(K, p, opts, _project_plain, _inside_piece)
+    return _project_plain(K, p, opts, big)
+
+
+def _project_plain(K: Set, p: np.ndarray, opts: Options, big=None) -> ProjectionResult:
+    """:func:`_project_one` without localising."""
     d = K.__dict__
     fr = d.get("_frame_cache", _NO_FRAME)
     if fr is _NO_FRAME:

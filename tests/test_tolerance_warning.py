@@ -1,13 +1,13 @@
 """Default tolerances too coarse for a small leaf are announced (`proxreg.ToleranceWarning`).
 
-The defaults are 1e-9 of the set's largest leaf. A set of flat leaves (balls, boxes, half-spaces,
-polytopes: answers exactly on faces and spheres) whose smallest leaf is below 1e-6 of its largest
-is resolved to its smallest leaf instead, down to ``proxreg._frame.FINE`` (2^-42) of its largest;
-a set with curved leaves keeps 1e-9 of its largest, so a 1e-3 obstacle in a 1e6 workspace is
-resolved to ~1e-3, its own size, and the first call warns. The oracle: the nearest point of a box
-minus one ball from a point inside the ball leaves it along the ray from the centre,
-``r - |x - c|`` away; minus an ellipsoid, the same set at size 1 (where the defaults resolve
-every leaf).
+The defaults are 1e-9 of the set's largest leaf. A set whose smallest leaf is below 1e-6 of its
+largest is resolved to its smallest leaf instead, down to ``proxreg._frame.FINE`` (2^-42) of its
+largest: a set of flat leaves (balls, boxes, half-spaces, polytopes: answers exactly on faces and
+spheres) directly, a set with curved leaves through the set localised to the point
+(``proxreg._frame.project_localised``). Beyond that (a 1e-3 obstacle in a 1e7 workspace) the
+first call warns. The oracle: the nearest point of a box minus one ball from a point inside the
+ball leaves it along the ray from the centre, ``r - |x - c|`` away; minus an ellipsoid, the same
+set at size 1 (where the defaults resolve every leaf).
 """
 
 from __future__ import annotations
@@ -47,7 +47,24 @@ def test_flat_sets_are_resolved_to_their_smallest_leaf_by_default(L):
     assert K.contains(r.x)
 
 
-@pytest.mark.parametrize("L", [1e4, 1e6, 1e7])
+@pytest.mark.parametrize("L", [1e4, 1e6])
+def test_curved_sets_are_resolved_to_their_smallest_leaf_by_default(L):
+    K = _box(L) - pr.Ellipsoid(C, SHAPE)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # resolved: no warning
+        r = pr.project(K, X)
+        inside = K.contains(X)
+    assert not inside  # 6e-4 deep in the obstacle (the coarse default took it for a member)
+    assert r.status is pr.Status.OPTIMAL
+    assert r.feas_tol == max(1e-9 * 2.0 ** -10, FINE * scale_of(K))
+    r1 = pr.project(_box(1.0) - pr.Ellipsoid(C, SHAPE), X)  # the same set at size 1
+    assert abs(r.distance - r1.distance) <= r.abs_gap + 1e-12
+    assert r.lower_bound <= r1.distance + 1e-12
+    assert pr.Ellipsoid(C, SHAPE).violation(r.x) >= -r.feas_tol  # out of the obstacle
+    assert K.contains(r.x)
+
+
+@pytest.mark.parametrize("L", [1e7, 1e8])
 def test_curved_sets_warn_once_and_explicit_tolerances_answer(L):
     K = _box(L) - pr.Ellipsoid(C, SHAPE)
     with pytest.warns(pr.ToleranceWarning, match="smallest leaf"):
@@ -66,7 +83,7 @@ def test_curved_sets_warn_once_and_explicit_tolerances_answer(L):
 
 
 def test_contains_warns_first_too():
-    K = _box(1e6) - pr.Ellipsoid(C, SHAPE)
+    K = _box(1e7) - pr.Ellipsoid(C, SHAPE)
     with pytest.warns(pr.ToleranceWarning):
         K.contains(X)
 

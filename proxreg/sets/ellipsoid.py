@@ -93,6 +93,12 @@ class Ellipsoid(QuadraticLeaf):
     def _violation(self, P):
         d = P - self.center
         r2 = np.einsum("...i,ij,...j->...", d, self.shape, d)
+        if r2.shape == (1,):  # one row (the engine's residual): the same arithmetic in floats
+            r2f = float(r2[0])
+            r = math.sqrt(r2f) if r2f > 0.0 else (0.0 if r2f <= 0.0 else math.nan)
+            if float(_add_reduce(d * d, axis=-1)[0]) > self._dd_trust * (r + 1.0):
+                return np.array([self._violation_accurate(P[0])])
+            return np.array([(r - 1.0) / self._sqrt_w_min])
         r = np.sqrt(np.maximum(r2, 0.0))
         # (r - 1) is the violation in the ellipsoid's own scale; divided by the largest semi-axis
         # factor it bounds the Euclidean distance to the boundary from above
