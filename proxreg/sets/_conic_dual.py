@@ -422,6 +422,37 @@ class ConicSupport:
         self.stats[1 if pushed else 0] += 1
         return hf
 
+    def certify_empty(self) -> bool:
+        """Whether the set is proved empty by a checked Farkas vector of its conic form.
+
+        ``z ∈ K*`` with ``Aᵀz = 0`` and ``bᵀz < 0`` proves that ``A x + s = b``, ``s ∈ K`` has
+        no solution (``0 <= sᵀz = bᵀz - xᵀAᵀz = bᵀz``). Clarabel's certificate of primal
+        infeasibility is corrected exactly (``Aᵀz = 0`` in rationals), pushed into ``K*`` towards
+        ``z₀`` if needed, checked, and ``bᵀz`` evaluated exactly. ``False`` when any step fails
+        (the set is then treated as it was: no cut).
+        """
+        if not self.ok:
+            return False
+        st = dict(self._settings, tol_feas=1e-9, tol_gap_abs=1e-9, tol_gap_rel=1e-9)
+        sol = self._solve(np.zeros(self.ncol), st)
+        if sol is None or "Infeasible" not in str(sol.status) or "Dual" in str(sol.status):
+            return False
+        z = np.asarray(sol.z, dtype=float)
+        if z.shape != (self.m,) or not np.all(np.isfinite(z)) or not np.any(z):
+            return False
+        z = z / float(np.max(np.abs(z)))
+        zq = self._fix(z, {})
+        if not self._inside(zq):
+            if not self._z0_tried:
+                self._interior_dual()
+            if self.z0 is None:
+                return False
+            zq = self._push(zq, self._floats(zq), self.z0, self._z0f, self._z0marg, False)
+            if zq is None:
+                return False
+        Z, _ = zq
+        return sum(bi * zi for bi, zi in zip(self._bint, Z, strict=True) if zi) < 0
+
     def _solve_support(self, q, tol):
         settings = dict(self._settings, tol_feas=tol, tol_gap_abs=tol, tol_gap_rel=tol)
         sol = self._solve(q, settings)

@@ -134,6 +134,8 @@ class CvxpySet(ConvexSet):
         self._tight = [[0, 0], [0, 0]]  # support solves at 1e-13 / 1e-12: reached it, did not
         self._conic = None  # the support problem's conic form and dual certificates (lazy)
         self._fastproj = None  # the projection problem's conic form, solved directly (lazy)
+        self._empty_proof = None  # a checked Farkas vector proves the set empty (lazy)
+        self._empty_side = 1.0  # the side of the next cut of the empty set
 
     def _param_state(self):
         return tuple(None if p.value is None else np.asarray(p.value).tobytes()
@@ -309,6 +311,9 @@ class CvxpySet(ConvexSet):
         y = np.asarray(y, dtype=float)
         if self._violation(y.reshape(1, -1))[0] <= tol:
             return None
+        self._sync()
+        if self._empty_proof:
+            return self._empty_cut()
         tries = [None]
         if self.solver == "CLARABEL" and self.solver_options.get("tol_gap_abs") == 1e-11:
             # the direction from a projection solved at 1e-13 first: the minimiser of the
@@ -335,7 +340,38 @@ class CvxpySet(ConvexSet):
             self._store(a, rhs)
             if float(a @ y) > rhs:
                 return a, rhs
+        if self._empty_proof is None and not self._cut_rows and self._proved_empty():
+            return self._empty_cut()  # no cut anywhere yet: the set may be empty, and is
         return None
+
+    def _proved_empty(self) -> bool:
+        """Whether the set is proved empty by a checked Farkas vector (Clarabel only), cached.
+
+        Asked only when a point needs a cut and none was found (one conic solve per parameter
+        state of the leaf, not per cut).
+        """
+        if self._empty_proof is None:
+            self._empty_proof = False
+            if self.solver == "CLARABEL":
+                self._sync()
+                if self._conic is None:
+                    from ._conic_dual import ConicSupport
+
+                    self._conic = ConicSupport(self._support, self._direction, self.dim,
+                                               self.solver_options)
+                self._empty_proof = bool(self._conic.certify_empty())
+        return self._empty_proof
+
+    def _empty_cut(self):
+        """Return a cut of the empty set: two exclude each other (one a call), ``±y₀ <= -1``.
+
+        Every half-space holds the empty set; the QP oracle checks their Farkas vector (1, 1)
+        itself when it declares a node infeasible.
+        """
+        self._empty_side = -self._empty_side
+        a = np.zeros(self.dim)
+        a[0] = self._empty_side
+        return a, -1.0
 
     def _store(self, a, h) -> None:
         rows = self._cut_rows
