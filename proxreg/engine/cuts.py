@@ -392,8 +392,10 @@ class ConvexSolver:
                 viol = [float(lf.residual(y0.reshape(1, -1))[0]) for lf in piece.curved]
                 order = sorted(range(len(viol)), key=lambda i: -viol[i])[:MAX_KKT_LEAVES]
             mus = []
+            shared: dict = {}  # the rows' own QP, the same for every leaf tried
             for i in order:
-                out, bb, mu = self._single_quadric(piece, G0, h0, obj, certify, limit, i)
+                out, bb, mu = self._single_quadric(piece, G0, h0, obj, certify, limit, i,
+                                                   shared)
                 best_bound = max(best_bound, bb)
                 mus.append(mu)
                 if len(piece.curved) == 1:
@@ -724,7 +726,7 @@ class ConvexSolver:
         return None, best
 
     def _single_quadric(self, piece, G, h, obj: Objective, certify: bool = True,
-                        limit: float = math.inf, i: int = 0):
+                        limit: float = math.inf, i: int = 0, shared: dict | None = None):
         """One quadric leaf ``q(y) <= 0`` and linear rows, by the structure of their KKT system.
 
         With the active rows ``S`` known, the minimiser is that of one quadric on the affine
@@ -737,7 +739,8 @@ class ConvexSolver:
         Returns ``(answer or None, best bound, last μ)``; ``None`` leaves the node to the cut
         loop (a rank-deficient or empty subspace, a failed QP, an active set seen before).
         ``i``: the piece's curved leaf taken; any others are dropped from the subproblem (a
-        relaxation: the bound stays valid) and must hold at an accepted answer.
+        relaxation: the bound stays valid) and must hold at an accepted answer. ``shared``: the
+        rows' own QP (without any leaf) kept across the leaves one call tries.
         """
         form = piece.curved_forms[i]
         Q, q, c = form
@@ -814,7 +817,12 @@ class ConvexSolver:
             # rows often keep the leaf inactive) the first QP is the rows' own, without the
             # leaf; else, and later, at the current μ
             qo = obj if rnd == 0 and zero_first else om
-            sol = self.oracle.solve(qo.H, qo.f, G, h, A, b)
+            if qo is obj and shared is not None and "rows" in shared:
+                sol = shared["rows"]  # solved for another leaf of this piece already
+            else:
+                sol = self.oracle.solve(qo.H, qo.f, G, h, A, b)
+                if qo is obj and shared is not None:
+                    shared["rows"] = sol
             if sol is not None and sol.status is QPStatus.INFEASIBLE:
                 # the rows alone (this QP has no leaf in it): as the cut loop would find it.
                 # A bound for obj + μq (μ >= 0) is one for obj over the node (q <= 0 there)
