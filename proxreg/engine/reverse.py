@@ -93,11 +93,14 @@ class ReverseBounds:
         self.n = metric.x.size
         self._mu_max: dict = {}
         self._pdata: dict = {}  # piece -> its Lagrangians' fixed data (_piece_data)
-        self.first = None  # (node rows, μ, lagrangian(μ), β): a node's first Lagrangian
+        self.first = None  # (node rows, μ, lagrangian(μ), β, factor): a node's first Lagrangian
         self.direct = DIRECT  # polyhedral cores take _lagrangian_direct (False: the cut loop)
         self._mfactor = None  # (L⁻¹ with W = LLᵀ, the metric's margin, empty stacks)
         self._node_rows_u: tuple = (None, None, None)  # see _rows_in
         self._kdata: dict = {}  # (piece, rotated frame) -> _kernel_data
+        self._sdata: dict = {}  # (piece, rotated frame, nonzero μ) -> _subset
+        self.last_fac = None  # the factored Hessian of the last Lagrangian (_lagrangian_frame)
+        self.best_fac = None  # ... of the best Lagrangian of the last ascent
         self._knode: tuple = (None,)  # the last node's frame and its slab data
         self._node_rows: tuple = (None, None, -1, None, None)  # see _rows
         self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
@@ -247,7 +250,7 @@ class ReverseBounds:
                                      np.ix_(T, N), np.ix_(N, N), (N, N))
         return fd
 
-    def lagrangian(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
+    def lagrangian(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None, fac=None):
         """``min ½‖y-x‖²_W - Σ μ_j g_j(y) - Σ β_i s_i(y)`` over the node's relaxation.
 
         For a feasible ``y`` every ``g_j(y) >= 0``, so the objective is at most ``½‖y-x‖²_W``;
@@ -266,9 +269,12 @@ class ReverseBounds:
 
         Pieces without curved leaves take :meth:`_lagrangian_direct` (one QP and its dual
         bound evaluated in place), the others :meth:`_lagrangian_generic` (the cut loop).
+        ``fac``: a :attr:`last_fac` of an earlier call (its factored Hessian, used only if it
+        was made for the same piece, frame and ``μ``).
         """
         if self.direct and not self.pieces[k].curved:
-            return self._lagrangian_direct(k, Gx, hx, mu, limit, frame)
+            return self._lagrangian_direct(k, Gx, hx, mu, limit, frame, fac)
+        self.last_fac = None
         return self._lagrangian_generic(k, Gx, hx, mu, limit, frame)
 
     def _hessian(self, k: int, mu):
@@ -356,7 +362,8 @@ class ReverseBounds:
             return None
         return res.bound, res.y, self.values(k, res.y)
 
-    def _lagrangian_direct(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None):
+    def _lagrangian_direct(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame=None,
+                           fac=None):
         """:meth:`lagrangian` for a piece whose core is polyhedral: one QP, its dual bound.
 
         The same problem and the same weak-duality bound as :meth:`_lagrangian_generic` (there
@@ -368,34 +375,29 @@ class ReverseBounds:
         condition number gives, never a smaller one.
         """
         if frame is not None:
-            return self._lagrangian_frame(k, Gx, hx, mu, limit, frame)
-        neg, H, Qs, qs, cs = self._hessian(k, mu)
+            return self._lagrangian_frame(k, Gx, hx, mu, limit, frame, fac)
         self.last_beta = 0.0
-        _, potrf, trtri = _lapack()
-        slab = None
-        if frame is None:
+        mkey = np.asarray(mu, dtype=float).tobytes()
+        if not (fac is not None and fac[0] == k and fac[1] is None and fac[3] == mkey):
+            # (else: the factored Hessian of this piece at this μ is at hand: H depends on
+            # nothing else)
+            self.last_fac = None
+            neg, H, Qs, qs, cs = self._hessian(k, mu)
+            _, potrf, trtri = _LAPACK or _lapack()
             Hu = 0.5 * (H + H.T)
-            Rt = None
-        else:
-            R, lo, hi, axes = frame
-            sl = self._slab_shift(H, frame)
-            if sl is None:
+            Lc, info = potrf(Hu, lower=1)
+            if info != 0:
+                return None  # not (numerically) definite: no bound
+            Li, info = trtri(Lc, lower=1)
+            if info != 0:
                 return None
-            H, Hu, b, fd = sl
-            Rt, N, Rn = fd[1], fd[2], fd[4]
-            if b > 0:
-                slab = (b, Rn, lo[N] + hi[N], lo[N] * hi[N])
-        Lc, info = potrf(Hu, lower=1)
-        if info != 0:
-            return None  # not (numerically) definite: no bound
-        Li, info = trtri(Lc, lower=1)
-        if info != 0:
-            return None
-        cond = float(np.abs(Hu).sum(axis=1).max()) * float((Li * Li).sum())
-        if not cond < COND_MAX:
-            return None  # (nearly) singular: no useful bound
-        F = Li if Rt is None else Li @ Rt  # rᵀH⁻¹r = ‖F r‖²
-        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit)
+            cond = float(np.abs(Hu).sum(axis=1).max()) * float((Li * Li).sum())
+            if not cond < COND_MAX:
+                return None  # (nearly) singular: no useful bound
+            fac = (k, None, None, mkey, neg, H, Qs, qs, cs, Li, cond)  # rᵀH⁻¹r = ‖Li r‖²
+        _, _, _, _, neg, H, Qs, qs, cs, F, cond = fac
+        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, H, F, cond, None, limit)
+        self.last_fac = fac
         return None if isinstance(out, Convex) else out
 
     def _kernel_data(self, k: int, R, axes):
@@ -423,7 +425,31 @@ class ReverseBounds:
                 WR, qs @ Rp, Rpt @ self.metric.Wx, [(T.size + i) * (n + 1) for i in range(N.size)])
         return kd
 
-    def _lagrangian_frame(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame):
+    def _subset(self, k: int, R, axes, nz):
+        """Return :meth:`_kernel_data` and the piece's quadratics restricted to ``nz``.
+
+        ``nz`` marks the nonzero multipliers; the restriction is kept per pattern (a node's
+        Lagrangians share one: the constraints live in it). Returns ``(R, axes, N, t, Rp,
+        Rpt, Rn, QRf, WR, qsR, WRx, diagN, Qs, qs, cs, all nonzero)`` (``diagN``: the flat
+        positions of the slab axes' diagonal entries of ``Hu``).
+        """
+        key = (k, id(R), nz.tobytes())
+        sd = self._sdata.get(key)
+        if sd is None or sd[0] is not R or sd[1] is not axes:
+            (_, _, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx, diagN) = self._kernel_data(k, R, axes)
+            _, Qs, qs, cs, *_ = self._piece_data(k)
+            full = bool(nz.size and nz.all())
+            if not full:
+                QRf, qsR, Qs, qs, cs = QRf[nz], qsR[nz], Qs[nz], qs[nz], cs[nz]
+            sd = (R, axes, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx,
+                  np.array(diagN, dtype=np.intp), Qs, qs, cs, full)
+            if len(self._sdata) >= 4096:
+                self._sdata.clear()
+            self._sdata[key] = sd
+        return sd
+
+    def _lagrangian_frame(self, k: int, Gx, hx, mu: np.ndarray, limit: float, frame,
+                          fac=None):
         """:meth:`_lagrangian_direct` on a node that is a box of a rotated frame.
 
         Everything is set up in the frame ``u = Rpᵀy`` (:meth:`_kernel_data`): ``Hu =
@@ -431,30 +457,49 @@ class ReverseBounds:
         rule) as slices, the QP solved in ``u``; its point is mapped back and the bound is
         evaluated in ``y`` (:meth:`_polyhedral`), with ``rᵀH⁻¹r = ‖L⁻¹Rpᵀr‖²`` from the
         Cholesky factor of ``Hu`` and the condition number bounded by ``tr(Hu) ‖L⁻¹‖_F²``.
+
+        ``Hu``, the slab multiplier ``β`` (a function of ``Hu`` alone) and the factor depend
+        only on the piece, the frame and ``μ``: they are recorded in :attr:`last_fac`, and a
+        ``fac`` recorded for the same ``(piece, frame, μ)`` (a parent's multipliers handed to
+        its children) is used as it is; only the node's slab offsets are its own.
         """
         R, lo, hi, axes = frame
-        (_, _, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx, diagN) = self._kernel_data(k, R, axes)
-        _, Qs, qs, cs, *_ = self._piece_data(k)
-        n = self.n
         mu = np.asarray(mu, dtype=float)
+        self.last_fac = None
+        self.last_beta = 0.0
+        mkey = mu.tobytes()
+        if (fac is not None and fac[0] == k and fac[1] is R and fac[2] is axes
+                and fac[3] == mkey):
+            _, _, _, _, sd, neg, Hu, fu0, b, Li, cond, F = fac
+            N, t, Rp, Rn = sd[2], sd[3], sd[4], sd[6]
+            Qs, qs, cs = sd[12], sd[13], sd[14]
+            fu, slab = fu0, None
+            if b > 0:
+                kn = self._node_slab(frame, N)
+                if not kn[3]:
+                    return None
+                fu = fu0.copy()
+                fu[t:] -= b * kn[1]
+                self.last_beta = b
+                slab = (b, Rn, kn[1], kn[2])
+            out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, None, F, cond, slab, limit,
+                                   qp=(Hu, fu, Rp))
+            self.last_fac = fac
+            return None if isinstance(out, Convex) else out
         nz = mu != 0
-        if mu.size and nz.all():  # (the common case: no copies of the stacked data)
-            neg = -mu
-        else:
-            neg = -mu[nz]
-            QRf, qsR, Qs, qs, cs = QRf[nz], qsR[nz], Qs[nz], qs[nz], cs[nz]
+        sd = self._subset(k, R, axes, nz)
+        (_, _, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx, diagN, Qs, qs, cs, full) = sd
+        n = self.n
+        neg = -mu if full else -mu[nz]
         Hu = WR + 2.0 * (neg @ QRf).reshape(n, n) if neg.size else WR.copy()
         fu = neg @ qsR - WRx if neg.size else -WRx
-        self.last_beta = 0.0
-        syevd, potrf, trtri = _lapack()
+        fu0 = fu
+        syevd, potrf, trtri = _LAPACK or _lapack()
         slab = None
+        b = 0.0
         nN = n - t
         if nN:
-            kn = self._knode
-            if kn[0] is not frame:  # the node's slab data, once per node
-                loN, hiN = lo[N], hi[N]
-                sN = loN + hiN
-                kn = self._knode = (frame, sN, loN * hiN, math.isfinite(float(sN.sum())))
+            kn = self._node_slab(frame, N)
             if t:
                 Lc, info = potrf(Hu[:t, :t], lower=1)
                 if info != 0:
@@ -478,9 +523,8 @@ class ReverseBounds:
                 if not (math.isfinite(lam) and kn[3]):
                     return None
                 b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
-                flat = Hu.reshape(-1)
-                for i in diagN:
-                    flat[i] += 2.0 * b
+                Hu.reshape(-1)[diagN] += 2.0 * b
+                fu0 = fu.copy()
                 fu[t:] -= b * kn[1]
                 self.last_beta = b
                 slab = (b, Rn, kn[1], kn[2])
@@ -493,9 +537,24 @@ class ReverseBounds:
         cond = float(Hu.trace()) * float(np.vdot(Li, Li))
         if not cond < COND_MAX:
             return None  # (nearly) singular: no useful bound
-        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, None, Li @ Rpt, cond, slab, limit,
+        F = Li @ Rpt
+        out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, None, F, cond, slab, limit,
                                qp=(Hu, fu, Rp))
+        self.last_fac = (k, R, axes, mkey, sd, neg, Hu, fu0, b, Li, cond, F)
         return None if isinstance(out, Convex) else out
+
+    def _node_slab(self, frame, N):
+        """Return the node's slab offsets ``(frame, lo+hi, lo·hi, finite)`` on the axes ``N``.
+
+        Computed once per node (its frame tuple), kept for its other Lagrangians.
+        """
+        kn = self._knode
+        if kn[0] is not frame:
+            _, lo, hi, _ = frame
+            loN, hiN = lo[N], hi[N]
+            sN = loN + hiN
+            kn = self._knode = (frame, sN, loN * hiN, math.isfinite(float(sN.sum())))
+        return kn
 
     def relaxation(self, k: int, Gx, hx, limit: float):
         """``min ½‖y-x‖²_W`` over a node's relaxation of a piece with a polyhedral core.
@@ -849,11 +908,12 @@ class ReverseBounds:
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
         self.best_beta = 0.0
+        self.best_fac = None
         target = 0.5 * limit * limit if math.isfinite(limit) else None
         first, self.first = self.first, None
         if first is not None and first[0] is Gx and np.array_equal(first[1], mu):
             out = first[2]  # evaluated already (the node's relaxation)
-            self.last_beta = first[3]
+            self.last_beta, self.last_fac = first[3], first[4]
         else:
             out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
@@ -862,7 +922,7 @@ class ReverseBounds:
             bnd, y, vals = out
             if bnd > best[0]:
                 best = (bnd, mu.copy(), y)
-                self.best_beta = self.last_beta
+                self.best_beta, self.best_fac = self.last_beta, self.last_fac
             if bnd == math.inf or done(to_dist(best[0])) or target is None:
                 return best
             sg = np.where(live, -vals, 0.0)
@@ -882,6 +942,6 @@ class ReverseBounds:
                 return best
         if out is not None and out[0] > best[0]:
             best = (out[0], mu.copy(), out[1])
-            self.best_beta = self.last_beta
+            self.best_beta, self.best_fac = self.last_beta, self.last_fac
         return best
 

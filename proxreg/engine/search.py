@@ -83,6 +83,7 @@ class Node:
     depth: int = field(compare=False, default=0)
     mu: np.ndarray | None = field(compare=False, default=None)
     faces: tuple = field(compare=False, default=())  # (disjunction, face) chosen so far
+    fac: tuple | None = field(compare=False, default=None)  # the factored Lagrangian at mu
 
 
 class Ledger:
@@ -893,12 +894,12 @@ class Search:
                 and not piece.disjunctions):
             mu0 = np.where(live, node.mu, 0.0)
             if mu0.any():
-                first = self.bounds.lagrangian(k, Gx, hx, mu0, inc.d, frame)
+                first = self.bounds.lagrangian(k, Gx, hx, mu0, inc.d, frame, node.fac)
         if first is not None:
             self.nodes += 1
             if first[1] is None:
                 return  # the relaxation is infeasible
-            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta)
+            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta, self.bounds.last_fac)
             res = Convex("ok", first[1], first[0], exact=False)
             vals = first[2]
         elif direct:
@@ -941,12 +942,10 @@ class Search:
             self.inner.ccp(k, y, rounds=1, rows=(Gf, hf))
         if lbd >= inc.d:
             return
-        rel = np.where(live, vals / piece.reverse_scales2, np.inf)
-        j = int(np.argmin(rel))
         mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu.copy()
         mu[~live] = 0.0  # constraints that hold on the whole node need no multiplier
+        fac = None
         if not self._gap_ok(lbd):
-            viol = [int(i) for i in np.argsort(vals) if vals[i] < 0 and live[i]] or [j]
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
             if node.depth == 0 and inc.piece == k:
@@ -963,8 +962,10 @@ class Search:
             if node.depth > 0 and ybranch:
                 qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
                                                 frame)
+                fac = self.bounds.best_fac  # (the children start from mu: its factor)
                 lbd = max(lbd, to_dist(qb))
                 passes = 0
+            viol = _most_violated(vals, live, piece)[0] if passes else ()
             for _ in range(passes):
                 for jj in viol:
                     qb, mu, yl = self.bounds.search_mu(k, Gx, hx, mu, jj, iters, inc.d,
@@ -1027,9 +1028,10 @@ class Search:
                 else:
                     nlo[i] = split
                 heapq.heappush(heap, Node(lbd, next(seq), k, (Zlo, Zhi, nlo, nhi),
-                                          node.depth + 1, mu, node.faces))
+                                          node.depth + 1, mu, node.faces, fac))
             return
         # branch: most violated constraint, coordinate with the largest secant error
+        j = _most_violated(vals, live, piece)[1]
         rc = piece.reverse[j]
         r = rc.L.shape[0]
         lo, hi = Zlo[j, :r], Zhi[j, :r]
@@ -1118,6 +1120,18 @@ def _y_box_from_frames(fr, Zlo, Zhi, ylo, yhi):
     Yhi = np.einsum("kij,kj->ki", fr["Mp"], dhi) + np.einsum("kij,kj->ki", fr["Mn"], dlo)
     pad = 1e-12 * (1.0 + np.abs(Ylo) + np.abs(Yhi))
     return np.maximum(ylo, (Ylo - pad).max(axis=0)), np.minimum(yhi, (Yhi + pad).min(axis=0))
+
+
+def _most_violated(vals, live, piece):
+    """Return ``(violated, j)``: the violated live constraints and the least relative one.
+
+    ``violated``: the live constraints that ``vals`` violates, most violated first (``[j]``
+    if none); ``j``: the live one of least relative value ``g_j / scale_j²`` (the constraint
+    a node branched on a frame splits).
+    """
+    rel = np.where(live, vals / piece.reverse_scales2, np.inf)
+    j = int(np.argmin(rel))
+    return [int(i) for i in np.argsort(vals) if vals[i] < 0 and live[i]] or [j], j
 
 
 def _add_rows(A):

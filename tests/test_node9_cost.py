@@ -1,0 +1,192 @@
+"""General engine: the cost of a node, without changing a single number of the search.
+
+What changed and what these tests hold it to:
+
+* a Lagrangian's factored Hessian (``H(μ)``, in a rotated frame ``Hu`` with its slab
+  multiplier ``β``, the Cholesky factor's inverse and the condition bound) depends only on the
+  piece, the frame and ``μ``; the best one of a node's ascent is handed to its children, whose
+  first Lagrangian is taken at that same ``μ``. Checked: every Lagrangian that used a handed
+  factor gives, bit for bit, the bound, point and values of the same call computed afresh; a
+  factor made for another ``μ`` (or piece) is never used; whole searches give the same nodes,
+  QPs, distances and bounds with and without the hand-over, and SCIP's distance.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+import proxreg as pr
+from proxreg.engine import reverse as R
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+sys.path.insert(0, os.path.dirname(__file__))
+
+from families import enclosing_ellipsoids  # noqa: E402
+from oracle import polytope_minus_ellipsoids, random_spd, scip_project  # noqa: E402
+
+
+def _cases(seed: int):
+    """Clusters of ellipsoids (rotated frames), balls in a metric and polytopes minus
+    ellipsoids (unrotated nodes), at fresh seeds."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for n, k in ((2, 6), (3, 8), (4, 6), (5, 6)):
+        K, x = enclosing_ellipsoids(rng, n, k)
+        out.append((K, x, None))
+    for n in (2, 3):
+        K, x = enclosing_ellipsoids(rng, n, 7, balls=True)
+        out.append((K, x, random_spd(rng, n, 0.5, 2.0)))
+    for n in (2, 3):
+        out.append((polytope_minus_ellipsoids(rng, n, 4), rng.uniform(-0.5, 0.5, n), None))
+    return out
+
+
+def _same(a, b) -> bool:
+    """Bit-equal Lagrangian outputs (``None``, or ``(bound, y, values)``)."""
+    if a is None or b is None:
+        return a is None and b is None
+    if a[0] != b[0] and not (np.isnan(a[0]) and np.isnan(b[0])):
+        return False
+    for u, v in zip(a[1:], b[1:], strict=True):
+        if (u is None) != (v is None):
+            return False
+        if u is not None and not np.array_equal(u, v):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("seed", [90101, 90102])
+def test_handed_factor_gives_the_fresh_lagrangian_bit_for_bit(monkeypatch, seed):
+    used = {"frame": 0, "plain": 0}
+    bad = []
+
+    def check(name, orig):
+        def wrapped(self, k, Gx, hx, mu, limit, frame=None, fac=None):
+            out = orig(self, k, Gx, hx, mu, limit, frame, fac)
+            if fac is None or self.last_fac is not fac:
+                return out  # computed afresh (no factor, or one for another μ)
+            state = (self.last_fac, self.last_beta)
+            fresh = orig(self, k, Gx, hx, mu, limit, frame, None)
+            if not (_same(out, fresh) and self.last_beta == state[1]):
+                bad.append((name, k, mu))
+            self.last_fac, self.last_beta = state
+            used[name] += 1
+            return out
+        return wrapped
+
+    frame_orig = R.ReverseBounds._lagrangian_frame
+    direct_orig = R.ReverseBounds._lagrangian_direct
+    monkeypatch.setattr(R.ReverseBounds, "_lagrangian_frame", check("frame", frame_orig))
+
+    def direct(self, k, Gx, hx, mu, limit, frame=None, fac=None):
+        if frame is not None:
+            return self._lagrangian_frame(k, Gx, hx, mu, limit, frame, fac)
+        return check("plain", direct_orig)(self, k, Gx, hx, mu, limit, None, fac)
+
+    monkeypatch.setattr(R.ReverseBounds, "_lagrangian_direct", direct)
+    for K, x, W in _cases(seed):
+        r = pr.project(K, x, metric=W)
+        assert r.status is pr.Status.OPTIMAL
+    assert not bad
+    assert used["frame"] > 20  # the hand-over was exercised
+
+
+def test_unrotated_factor_reused_bit_for_bit():
+    """Unrotated nodes (no frame): a call repeated with its own factor is the same call."""
+    rng = np.random.default_rng(90104)
+    calls = []
+    orig = R.ReverseBounds._lagrangian_direct
+
+    def rec(self, k, Gx, hx, mu, limit, frame=None, fac=None):
+        out = orig(self, k, Gx, hx, mu, limit, frame, fac)
+        if frame is None and out is not None and len(calls) < 30:
+            calls.append((self, k, Gx, hx, np.array(mu), limit, self.last_fac, out))
+        return out
+
+    R.ReverseBounds._lagrangian_direct = rec
+    try:
+        for K, x, W in _cases(90104):
+            pr.project(K, x, metric=W)
+        for n in (2, 3):
+            K = pr.Box(-2.0 * np.ones(n), 2.0 * np.ones(n))
+            for _ in range(3):
+                K = K - pr.Ball(rng.uniform(-0.5, 0.5, n), rng.uniform(0.4, 0.9))
+            pr.project(K, rng.uniform(-0.5, 0.5, n), metric=random_spd(rng, n, 0.3, 3.0))
+    finally:
+        R.ReverseBounds._lagrangian_direct = orig
+    assert len(calls) >= 5
+    for self, k, Gx, hx, mu, limit, fac, out in calls:
+        assert fac is not None and fac[1] is None
+        again = orig(self, k, Gx, hx, mu, limit, None, fac)
+        assert self.last_fac is fac  # used as it is
+        assert _same(again, out)
+        assert _same(orig(self, k, Gx, hx, mu, limit, None, None), out)
+        assert self.last_fac is not fac  # (made afresh)
+
+
+def test_a_factor_for_another_mu_is_not_used():
+    rng = np.random.default_rng(90103)
+    K, x = enclosing_ellipsoids(rng, 3, 8)
+    calls = []
+    orig = R.ReverseBounds._lagrangian_frame
+
+    def rec(self, k, Gx, hx, mu, limit, frame, fac=None):
+        out = orig(self, k, Gx, hx, mu, limit, frame, fac)
+        if out is not None and len(calls) < 40:
+            calls.append((self, k, Gx, hx, np.array(mu), limit, frame, self.last_fac))
+        return out
+
+    R.ReverseBounds._lagrangian_frame = rec
+    try:
+        pr.project(K, x)
+    finally:
+        R.ReverseBounds._lagrangian_frame = orig
+    assert len(calls) >= 10
+    checked = 0
+    for (self, k, Gx, hx, mu, limit, frame, fac), other in zip(calls, calls[1:] + calls[:1],
+                                                               strict=True):
+        if np.array_equal(other[4], mu):
+            continue
+        # the factor of another μ, offered for this μ: the fresh Lagrangian of this μ
+        got = orig(self, k, Gx, hx, mu, limit, frame, other[7])
+        assert self.last_fac is not other[7]
+        fresh = orig(self, k, Gx, hx, mu, limit, frame, None)
+        assert _same(got, fresh)
+        # and this μ's own factor, labelled as another piece's: not used either
+        fake = (fac[0] + 1,) + fac[1:]
+        assert _same(orig(self, k, Gx, hx, mu, limit, frame, fake), fresh)
+        assert self.last_fac is not fake
+        checked += 1
+    assert checked >= 5
+
+
+@pytest.mark.parametrize("seed", [90111, 90112])
+def test_searches_are_the_same_without_the_hand_over(monkeypatch, seed):
+    cases = _cases(seed)
+    with_ = [pr.project(K, x, metric=W) for K, x, W in cases]
+    lag = R.ReverseBounds.lagrangian
+
+    def no_fac(self, k, Gx, hx, mu, limit, frame=None, fac=None):
+        return lag(self, k, Gx, hx, mu, limit, frame, None)
+
+    monkeypatch.setattr(R.ReverseBounds, "lagrangian", no_fac)
+    without = [pr.project(K, x, metric=W) for K, x, W in cases]
+    for a, b in zip(with_, without, strict=True):
+        assert (a.status, a.nodes, a.qp_solves) == (b.status, b.nodes, b.qp_solves)
+        assert a.distance == b.distance and a.lower_bound == b.lower_bound
+        assert np.array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("seed", [90121])
+def test_clusters_against_scip(seed):
+    cases = _cases(seed)
+    for K, x, W in cases[:3] + cases[4:5]:  # (2-4-D clusters, a metric: SCIP is quick there)
+        r = pr.project(K, x, metric=W)
+        _, ds, ss = scip_project(K, x, metric=W, time_limit=30.0, gap=1e-7)
+        assert r.status is pr.Status.OPTIMAL and ss in ("optimal", "gaplimit")
+        assert abs(r.distance - ds) <= 1e-6 * max(1.0, ds)
+        assert r.lower_bound <= ds * (1 + 1e-6) + 1e-9
