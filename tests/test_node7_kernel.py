@@ -54,11 +54,11 @@ def _capture(monkeypatch, K, x, metric=None, keep=40, seed=0):
     calls = []
     orig = R.ReverseBounds.lagrangian
 
-    def spy(self, k, Gx, hx, mu, limit, frame=None):
+    def spy(self, k, Gx, hx, mu, limit, frame=None, fac=None):
         if len(calls) < keep and rng.random() < 0.3:
             calls.append((self, k, Gx.copy(), hx.copy(), np.array(mu, dtype=float), limit,
                           frame))
-        return orig(self, k, Gx, hx, mu, limit, frame)
+        return orig(self, k, Gx, hx, mu, limit, frame, fac)
 
     monkeypatch.setattr(R.ReverseBounds, "lagrangian", spy)
     r = pr.project(K, x, metric=metric)

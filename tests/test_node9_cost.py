@@ -190,3 +190,79 @@ def test_clusters_against_scip(seed):
         assert r.status is pr.Status.OPTIMAL and ss in ("optimal", "gaplimit")
         assert abs(r.distance - ds) <= 1e-6 * max(1.0, ds)
         assert r.lower_bound <= ds * (1 + 1e-6) + 1e-9
+
+
+def _capture_splits(monkeypatch, cases):
+    """Run projections; record each split bound with the Lagrangian problem it came from."""
+    from proxreg.engine import search as S
+
+    last = {}
+    rec = []
+    asc = R.ReverseBounds.ascent
+    sb = R.ReverseBounds.split_bounds
+
+    def ascent(self, k, Gx, hx, mu0, live, iters, limit, done, frame=None):
+        out = asc(self, k, Gx, hx, mu0, live, iters, limit, done, frame)
+        last.update(bounds=self, k=k, Gx=Gx, hx=hx, frame=frame, mu=out[1], q=out[0],
+                    dual=self.best_dual)
+        return out
+
+    def split(dual, a, beta):
+        out = sb(dual, a, beta)
+        if dual is last.get("dual"):
+            rec.append((dict(last), a.copy(), float(beta), out))
+        return out
+
+    monkeypatch.setattr(R.ReverseBounds, "ascent", ascent)
+    monkeypatch.setattr(R.ReverseBounds, "split_bounds", staticmethod(split))
+    closed = []
+    run = S.Search.run
+
+    def run_(self):
+        res = run(self)
+        closed.append(self.split_closed)
+        return res
+
+    monkeypatch.setattr(S.Search, "run", run_)
+    results = [pr.project(K, x, metric=W) for K, x, W in cases]
+    return rec, results, closed
+
+
+@pytest.mark.parametrize("seed", [90131, 90132])
+def test_split_bounds_hold_for_each_half(monkeypatch, seed):
+    """Each half's bound is at most the same Lagrangian minimised over the half (a QP):
+    the parent's relaxation with the half's face added, at the parent's multipliers; and at
+    least the parent's own bound (the face's multiplier may be zero)."""
+    rec, results, closed = _capture_splits(monkeypatch, _cases(seed))
+    assert all(r.status is pr.Status.OPTIMAL for r in results)
+    assert len(rec) >= 20 and sum(closed) > 0
+    gained = 0
+    for ctx, a, beta, out in rec[:200]:
+        b, k, Gx, hx, frame, mu = (ctx[key] for key in ("bounds", "k", "Gx", "hx", "frame",
+                                                        "mu"))
+        for side, sgn in ((0, 1.0), (1, -1.0)):
+            half = b.lagrangian(k, np.vstack([Gx, sgn * a[None, :]]),
+                                np.concatenate([hx, [sgn * beta]]), mu, np.inf, frame)
+            if half is None:
+                continue
+            tol = 1e-9 * (1.0 + abs(half[0]))
+            assert out[side] <= half[0] + tol, (out[side], half[0])
+            assert out[side] >= ctx["q"] - 1e-9 * (1.0 + abs(ctx["q"]))
+            gained += out[side] > ctx["q"] + 1e-6 * (1.0 + abs(ctx["q"]))
+    assert gained > 0  # the face of the half away from the QP point raises its bound
+
+
+@pytest.mark.parametrize("seed", [90141, 90142])
+def test_searches_agree_with_and_without_split_bounds(monkeypatch, seed):
+    from proxreg.engine import search as S
+
+    cases = _cases(seed)
+    on = [pr.project(K, x, metric=W) for K, x, W in cases]
+    monkeypatch.setattr(S, "SPLIT_BOUNDS", False)
+    off = [pr.project(K, x, metric=W) for K, x, W in cases]
+    for a, b in zip(on, off, strict=True):
+        assert a.status is b.status is pr.Status.OPTIMAL
+        assert abs(a.distance - b.distance) <= 1e-6 * max(1.0, b.distance)
+        assert a.lower_bound <= a.distance and b.lower_bound <= b.distance
+        assert a.lower_bound <= b.distance * (1 + 1e-9) and b.lower_bound <= a.distance * (1 + 1e-9)
+    assert sum(a.nodes for a in on) < sum(b.nodes for b in off)

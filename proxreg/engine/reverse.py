@@ -101,6 +101,8 @@ class ReverseBounds:
         self._sdata: dict = {}  # (piece, rotated frame, nonzero μ) -> _subset
         self.last_fac = None  # the factored Hessian of the last Lagrangian (_lagrangian_frame)
         self.best_fac = None  # ... of the best Lagrangian of the last ascent
+        self.last_dual = None  # the last direct Lagrangian's dual data (see split_bounds)
+        self.best_dual = None  # ... of the best Lagrangian of the last ascent
         self._knode: tuple = (None,)  # the last node's frame and its slab data
         self._node_rows: tuple = (None, None, -1, None, None)  # see _rows
         self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
@@ -631,6 +633,7 @@ class ReverseBounds:
         """
         piece = self.pieces[k]
         m = self.metric
+        self.last_dual = None
         G, h = self._rows(k, Gx, hx)
         A, bA = piece.A, piece.b
         oracle = self.convex.oracle
@@ -684,8 +687,9 @@ class ReverseBounds:
         if slab is not None:
             u = Rn.T @ y
             lin = s_ * u
-            val += b * float((u * u - lin + p_).sum())
-            mag += b * float((u * u + np.abs(lin) + np.abs(p_)).sum())
+            uu = u * u
+            val += b * float((uu - lin + p_).sum())
+            mag += b * float((uu + np.abs(lin) + np.abs(p_)).sum())
             g0 = g0 + Rn @ (b * (2.0 * u - s_))
         t1 = float(lam @ (G @ y - h))
         r = g0 + G.T @ lam
@@ -698,8 +702,41 @@ class ReverseBounds:
         q = val + t1 + t2 - corr
         if err is None:
             err = 1e-14 + _EPS64 * cond
+        self.last_dual = (y, z, F, val + t1 + t2, mag + abs(t1) + abs(t2), err)
         return (q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr), y,
                 self.values(k, y))
+
+    @staticmethod
+    def split_bounds(dual, a, beta):
+        """Bounds on ``½d²`` over the two halves ``aᵀy <= β`` and ``aᵀy >= β`` of a node.
+
+        ``dual``: a Lagrangian's dual data from :meth:`_polyhedral` (:attr:`last_dual`: its QP
+        point ``y0``, ``z = F r`` with ``r`` the gradient of the Lagrangian plus ``Gᵀλ +
+        Aᵀν`` at ``y0``, ``F`` with ``FᵀF = H⁻¹``, the value ``L(y0) + λᵀ(Gy0 - h) + νᵀ(Ay0 -
+        b)``, the magnitudes of its terms and the rounding factor of the correction). Every
+        row and product of that Lagrangian is valid on each half, so adding the half's face
+        ``±(aᵀy - β) <= 0`` with a multiplier ``ν_f >= 0`` gives its dual function ``value +
+        ν_f s - ½‖z + ν_f w‖²`` (``s = ±(aᵀy0 - β)``, ``w = ±F a``): weak duality, a bound for
+        any ``ν_f >= 0``; the one taken maximises it, ``ν_f = max(0, (s - zᵀw) / ‖w‖²)``. The
+        rounding margin is the Lagrangian's own (``1e-13`` of the magnitudes, now with
+        ``ν_f (|a|ᵀ|y0| + |β|)``, and the factor ``err`` of the correction). Returns the two
+        bounds (the second half's last).
+        """
+        y0, z, F, value, mag, err = dual
+        w = F @ a
+        ww = float(w @ w)
+        ay = float(a @ y0)
+        zw = float(z @ w)
+        scale = float(np.abs(a) @ np.abs(y0)) + abs(beta)
+        zz = float(z @ z)
+        out = []
+        for sgn in (1.0, -1.0):
+            s_ = sgn * (ay - beta)
+            num = s_ - sgn * zw
+            nu = num / ww if num > 0 and ww > 0 else 0.0
+            corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nu * ww)
+            out.append(value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * abs(corr))
+        return out
 
     @staticmethod
     def _slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN):
@@ -908,12 +945,12 @@ class ReverseBounds:
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
         self.best_beta = 0.0
-        self.best_fac = None
+        self.best_fac = self.best_dual = None
         target = 0.5 * limit * limit if math.isfinite(limit) else None
         first, self.first = self.first, None
         if first is not None and first[0] is Gx and np.array_equal(first[1], mu):
             out = first[2]  # evaluated already (the node's relaxation)
-            self.last_beta, self.last_fac = first[3], first[4]
+            self.last_beta, self.last_fac, self.last_dual = first[3], first[4], first[5]
         else:
             out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
@@ -923,6 +960,7 @@ class ReverseBounds:
             if bnd > best[0]:
                 best = (bnd, mu.copy(), y)
                 self.best_beta, self.best_fac = self.last_beta, self.last_fac
+                self.best_dual = self.last_dual
             if bnd == math.inf or done(to_dist(best[0])) or target is None:
                 return best
             sg = np.where(live, -vals, 0.0)
@@ -943,5 +981,6 @@ class ReverseBounds:
         if out is not None and out[0] > best[0]:
             best = (out[0], mu.copy(), out[1])
             self.best_beta, self.best_fac = self.last_beta, self.last_fac
+            self.best_dual = self.last_dual
         return best
 

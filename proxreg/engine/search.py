@@ -64,6 +64,8 @@ TIE_GAP, TIE_ROUNDS, TIE_MISSES = 1e-3, 6, 3  # a node this close to the incumbe
 # for a tie (TIE_ROUNDS of the inner approximation), until TIE_MISSES probes in a row found none
 WARM_CHILD = True  # a child of a node split in y with multipliers starts from them (no plain QP)
 NODE_BALLS = 2  # exclusion balls a node's relaxation may leave out (_balls_in_node)
+SPLIT_BOUNDS = True  # each half of a split in y is bounded from its parent's dual data
+# (ReverseBounds.split_bounds) and closed at once when that bound prunes it
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
 
@@ -142,6 +144,7 @@ class Search:
         self.nodes = 0
         self.excluded = 0  # nodes closed by an exclusion ball
         self.tie_probes = 0
+        self.split_closed = 0  # halves of a split closed by split_bounds, never opened
         self._tie_misses = 0
         self._frame_cache: dict = {}
         self._eye2 = [np.eye(self.n), -np.eye(self.n)]  # a node's box rows (unrotated)
@@ -152,7 +155,7 @@ class Search:
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
         self._ties_seen = 0  # the incumbent's ties given a ball so far
-        self._shared: dict = {}  # piece -> indices of other pieces' balls tried for it
+        self._shared: dict = {}  # piece -> how many of the balls were tried for it
         self._gain = (math.inf, 0)  # (incumbent distance, node count) at its last improvement
         self._deadline = None if opts.time_limit is None else self.t0 + opts.time_limit
 
@@ -685,12 +688,14 @@ class Search:
         piece = self.pieces[k]
         if not piece.reverse:
             return
-        tried = self._shared.setdefault(k, set())
-        for i in range(len(self._balls)):
+        start, end = self._shared.get(k, 0), len(self._balls)
+        if start >= end:
+            return  # every ball was tried for this piece already
+        self._shared[k] = end
+        for i in range(start, end):
             kb, yc, _, _ = self._balls[i]
-            if kb == k or i in tried:
+            if kb == k:
                 continue
-            tried.add(i)
             if any(kk == k and np.array_equal(c, yc) for kk, c, _, _ in self._balls):
                 continue
             if piece.violation(yc.reshape(1, -1))[0] > self.opts.feas_tol:
@@ -899,7 +904,8 @@ class Search:
             self.nodes += 1
             if first[1] is None:
                 return  # the relaxation is infeasible
-            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta, self.bounds.last_fac)
+            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta, self.bounds.last_fac,
+                                 self.bounds.last_dual)
             res = Convex("ok", first[1], first[0], exact=False)
             vals = first[2]
         elif direct:
@@ -944,7 +950,7 @@ class Search:
             return
         mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu.copy()
         mu[~live] = 0.0  # constraints that hold on the whole node need no multiplier
-        fac = None
+        fac = dual = None
         if not self._gap_ok(lbd):
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
@@ -963,6 +969,7 @@ class Search:
                 qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
                                                 frame)
                 fac = self.bounds.best_fac  # (the children start from mu: its factor)
+                dual = self.bounds.best_dual  # (and the bound of each from its dual data)
                 lbd = max(lbd, to_dist(qb))
                 passes = 0
             viol = _most_violated(vals, live, piece)[0] if passes else ()
@@ -1021,13 +1028,28 @@ class Search:
                 led.close(lbd, min_box=True)
                 return
             split = 0.5 * (ylo[i] + yhi[i])
+            cut = None
+            if dual is not None and SPLIT_BOUNDS:
+                # each half's bound from the node's best Lagrangian with the half's face added
+                a = rd["Rt"][i] if rd is not None else self._eye2[0][i]
+                cut = self.bounds.split_bounds(dual, a, split)
             for side in (0, 1):
+                cb = lbd
+                if cut is not None:
+                    cb = max(lbd, to_dist(cut[side]))
+                    if cb >= inc.d:
+                        self.split_closed += 1
+                        continue  # no point of this half is closer than the incumbent
+                    if self._gap_ok(cb):
+                        self.split_closed += 1
+                        led.settle(cb)
+                        continue
                 nlo, nhi = ylo.copy(), yhi.copy()
                 if side == 0:
                     nhi[i] = split
                 else:
                     nlo[i] = split
-                heapq.heappush(heap, Node(lbd, next(seq), k, (Zlo, Zhi, nlo, nhi),
+                heapq.heappush(heap, Node(cb, next(seq), k, (Zlo, Zhi, nlo, nhi),
                                           node.depth + 1, mu, node.faces, fac))
             return
         # branch: most violated constraint, coordinate with the largest secant error
