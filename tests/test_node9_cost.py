@@ -266,3 +266,117 @@ def test_searches_agree_with_and_without_split_bounds(monkeypatch, seed):
         assert a.lower_bound <= a.distance and b.lower_bound <= b.distance
         assert a.lower_bound <= b.distance * (1 + 1e-9) and b.lower_bound <= a.distance * (1 + 1e-9)
     assert sum(a.nodes for a in on) < sum(b.nodes for b in off)
+
+
+def _exact_dual(bounds, k, Gx, hx, neg, Qs, qs, cs, slab, lam, nu):
+    """The dual function at ``(μ, λ, ν)`` in exact rational arithmetic (the floats as given).
+
+    ``min_y ½(y-x)ᵀW(y-x) + Σ -μ_j g_j(y) + β Σ_i ((r_iᵀy)² - s_i r_iᵀy + p_i) + λᵀ(Gy - h) +
+    νᵀ(Ay - b)``: one quadratic ``½yᵀHy + fᵀy + c``, minimised exactly (``c - ½fᵀH⁻¹f``).
+    """
+    from fractions import Fraction as Fr
+
+    piece = bounds.pieces[k]
+    x, W = bounds.metric.x, bounds.metric.W
+    n = x.size
+    G = np.vstack([piece.G, Gx])
+    h = np.concatenate([piece.h, hx])
+    A, b = piece.A, piece.b
+
+    def q(v):
+        return [Fr(float(t)) for t in np.ravel(v)]
+
+    X = q(x)
+    Wm = [q(W[i]) for i in range(n)]
+    H = [[Wm[i][j] for j in range(n)] for i in range(n)]
+    f = [-sum(Wm[i][j] * X[j] for j in range(n)) for i in range(n)]
+    c = sum(Fr(1, 2) * X[i] * Wm[i][j] * X[j] for i in range(n) for j in range(n))
+    for m_, Q, qq, cc in zip(neg, Qs, qs, cs, strict=True):
+        m_, Q, qq = Fr(float(m_)), [q(r) for r in Q], q(qq)
+        for i in range(n):
+            for j in range(n):
+                H[i][j] += 2 * m_ * Q[i][j]
+            f[i] += m_ * qq[i]
+        c += m_ * Fr(float(cc))
+    if slab is not None:
+        bb, Rn, s_, p_ = slab
+        bb = Fr(float(bb))
+        for col in range(Rn.shape[1]):
+            r, si, pi = q(Rn[:, col]), Fr(float(s_[col])), Fr(float(p_[col]))
+            for i in range(n):
+                for j in range(n):
+                    H[i][j] += 2 * bb * r[i] * r[j]
+                f[i] -= bb * si * r[i]
+            c += bb * pi
+    lam = np.maximum(lam, 0.0)
+    for row, hi, li in zip(G, h, lam, strict=True):
+        li = Fr(float(li))
+        if li:
+            row = q(row)
+            for i in range(n):
+                f[i] += li * row[i]
+            c -= li * Fr(float(hi))
+    for row, bi, ni in zip(A, b, nu, strict=True):
+        ni, row = Fr(float(ni)), q(row)
+        for i in range(n):
+            f[i] += ni * row[i]
+        c -= ni * Fr(float(bi))
+    # solve H v = f exactly (Gaussian elimination), then c - ½ fᵀv
+    M = [H[i][:] + [f[i]] for i in range(n)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if M[r][col] != 0)
+        M[col], M[piv] = M[piv], M[col]
+        for r in range(n):
+            if r != col and M[r][col] != 0:
+                t = M[r][col] / M[col][col]
+                M[r] = [a - t * bcol for a, bcol in zip(M[r], M[col], strict=True)]
+    v = [M[i][n] / M[i][i] for i in range(n)]
+    return c - Fr(1, 2) * sum(fi * vi for fi, vi in zip(f, v, strict=True))
+
+
+def _eccentric(seed: int):
+    """A box minus rotated ellipsoids around the point, semi-axes 1e-2 … 1.2 (the first one,
+    centred at the point, 0.3 … 1)."""
+    rng = np.random.default_rng(seed)
+    n = 2 + seed % 2
+    x = rng.uniform(-0.3, 0.3, n)
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for i in range(6):
+        R_, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        ax = rng.uniform(0.3, 1.0, n) if i == 0 else 10.0 ** rng.uniform(-2.0, 0.1, n)
+        u = rng.standard_normal(n)
+        c = x + (0.0 if i == 0 else rng.uniform(0.1, 0.5)) * u / np.linalg.norm(u)
+        K = K - pr.Ellipsoid(c, R_ @ np.diag(1 / ax**2) @ R_.T)
+    return K, x
+
+
+@pytest.mark.parametrize("seed", [90151, 90167])
+def test_lagrangian_bounds_below_the_exact_dual_function(monkeypatch, seed):
+    """Every direct Lagrangian bound is at most the dual function at the same multipliers
+    evaluated in exact rational arithmetic: the rounding margins hold, for clusters, rotated
+    eccentric holes (semi-axes 1e-2 … 1.2) and both moved to ×1e3 + 1e3."""
+    from families import transform
+
+    rng = np.random.default_rng(seed)
+    cases = [enclosing_ellipsoids(rng, 2, 6), enclosing_ellipsoids(rng, 3, 6),
+             _eccentric(seed), _eccentric(seed + 1)]
+    cases += [(transform(K, 1e3, 1e3), np.asarray(x) * 1e3 + 1e3) for K, x in cases]
+    rec = []
+    orig = R.ReverseBounds._polyhedral
+
+    def spy(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err=None, qp=None):
+        out = orig(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err, qp)
+        if (isinstance(out, tuple) and out[1] is not None and self.last_dual is not None
+                and len(rec) < per + 12):
+            rec.append((self, k, Gx, hx, neg, Qs, qs, cs, slab, self.last_dual, out[0]))
+        return out
+
+    monkeypatch.setattr(R.ReverseBounds, "_polyhedral", spy)
+    for i, (K, x) in enumerate(cases):
+        per = 12 * i
+        r = pr.project(K, x)
+        assert r.status is pr.Status.OPTIMAL
+    assert len(rec) >= 20
+    for self, k, Gx, hx, neg, Qs, qs, cs, slab, dual, bound in rec:
+        exact = _exact_dual(self, k, Gx, hx, neg, Qs, qs, cs, slab, dual[6], dual[7])
+        assert bound <= exact, (bound, float(exact))

@@ -623,8 +623,8 @@ class ReverseBounds:
         ``y0``: with ``r = ∇L(y0) + Gᵀλ + Aᵀν``, ``min_y L + λᵀ(Gy - h) + νᵀ(Ay - b) = L(y0) +
         λᵀ(Gy0 - h) + νᵀ(Ay0 - b) - ½rᵀH⁻¹r`` exactly (``L`` quadratic), and ``rᵀH⁻¹r =
         ‖F r‖²``. The rounding margin is :func:`~proxreg.engine.oracle.dual_bound`'s: ``1e-13``
-        of the magnitudes of the terms (each ``|μ|(|yᵀQy| + |qᵀy| + |c|)`` counted, not their
-        sum) and ``(1e-14 + 64 ε cond)`` of the correction. A failed QP gives no bound
+        of the magnitudes of the terms (each ``|μ|(|y|ᵀ|Q||y| + |q|ᵀ|y| + |c|)`` counted, not
+        their sum) and ``(1e-14 + 64 ε cond)`` of the correction. A failed QP gives no bound
         (``None``); a backend's "infeasible" is certified as in the cut loop
         (:meth:`~proxreg.engine.oracle.QPOracle.certify_infeasible`). ``qp = (Hu, fu, R)``:
         the QP is solved in the frame ``u = Rᵀy`` instead (its answer is only a point and
@@ -682,7 +682,11 @@ class ReverseBounds:
             quad = Qy @ y
             lin = qs @ y
             val += float((neg * (quad + lin + cs)).sum())
-            mag += float((np.abs(neg) * (np.abs(quad) + np.abs(lin) + np.abs(cs))).sum())
+            # the rounding of each part is that of its terms, |y|ᵀ|Q||y| + |q|ᵀ|y| + |c|: a
+            # rotated eccentric Q cancels them far below |yᵀQy|
+            ay = np.abs(y)
+            mag += float((np.abs(neg) * ((np.abs(Qs) @ ay) @ ay + np.abs(qs) @ ay
+                                         + np.abs(cs))).sum())
             g0 = g0 + neg @ (2.0 * Qy + qs)
         if slab is not None:
             u = Rn.T @ y
@@ -702,7 +706,7 @@ class ReverseBounds:
         q = val + t1 + t2 - corr
         if err is None:
             err = 1e-14 + _EPS64 * cond
-        self.last_dual = (y, z, F, val + t1 + t2, mag + abs(t1) + abs(t2), err)
+        self.last_dual = (y, z, F, val + t1 + t2, mag + abs(t1) + abs(t2), err, lam, nu)
         return (q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr), y,
                 self.values(k, y))
 
@@ -722,7 +726,7 @@ class ReverseBounds:
         ``ν_f (|a|ᵀ|y0| + |β|)``, and the factor ``err`` of the correction). Returns the two
         bounds (the second half's last).
         """
-        y0, z, F, value, mag, err = dual
+        y0, z, F, value, mag, err = dual[:6]
         w = F @ a
         ww = float(w @ w)
         ay = float(a @ y0)
