@@ -380,3 +380,48 @@ def test_lagrangian_bounds_below_the_exact_dual_function(monkeypatch, seed):
     for self, k, Gx, hx, neg, Qs, qs, cs, slab, dual, bound in rec:
         exact = _exact_dual(self, k, Gx, hx, neg, Qs, qs, cs, slab, dual[6], dual[7])
         assert bound <= exact, (bound, float(exact))
+
+
+@pytest.mark.parametrize("seed", [90161, 90170])
+def test_split_bounds_below_the_exact_dual_function_of_each_half(monkeypatch, seed):
+    """Each half's bound is at most the half's dual function — the parent's Lagrangian with
+    the half's face added at the multiplier the bound chose — in exact rational arithmetic."""
+    from families import transform
+
+    rng = np.random.default_rng(seed)
+    cases = [enclosing_ellipsoids(rng, 2, 6), enclosing_ellipsoids(rng, 3, 6)]
+    cases += [(transform(K, 1e3, 1e3), np.asarray(x) * 1e3 + 1e3) for K, x in cases]
+    made = {}
+    rec = []
+    orig = R.ReverseBounds._polyhedral
+    sb = R.ReverseBounds.split_bounds
+
+    def spy(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err=None, qp=None):
+        out = orig(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err, qp)
+        if self.last_dual is not None:
+            made[id(self.last_dual)] = (self, k, Gx, hx, neg, Qs, qs, cs, slab, self.last_dual)
+        return out
+
+    def split(dual, a, beta):
+        out = sb(dual, a, beta)
+        ctx = made.get(id(dual))
+        if ctx is not None and ctx[-1] is dual and len(rec) < 40:
+            rec.append((ctx, a.copy(), float(beta), out))
+        return out
+
+    monkeypatch.setattr(R.ReverseBounds, "_polyhedral", spy)
+    monkeypatch.setattr(R.ReverseBounds, "split_bounds", staticmethod(split))
+    for K, x in cases:
+        assert pr.project(K, x).status is pr.Status.OPTIMAL
+    assert len(rec) >= 20
+    for (self, k, Gx, hx, neg, Qs, qs, cs, slab, dual), a, beta, out in rec:
+        y0, z, F = dual[:3]
+        w = F @ a
+        for side, sgn in ((0, 1.0), (1, -1.0)):
+            s_ = sgn * (float(a @ y0) - beta)
+            num = s_ - sgn * float(z @ w)
+            nu = num / float(w @ w) if num > 0 else 0.0
+            exact = _exact_dual(self, k, np.vstack([Gx, sgn * a[None, :]]),
+                                np.concatenate([hx, [sgn * beta]]), neg, Qs, qs, cs, slab,
+                                np.concatenate([dual[6], [nu]]), dual[7])
+            assert out[side] <= exact, (out[side], float(exact))
