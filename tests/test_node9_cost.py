@@ -233,9 +233,12 @@ def test_split_bounds_hold_for_each_half(monkeypatch, seed):
     """Each half's bound is at most the same Lagrangian minimised over the half (a QP):
     the parent's relaxation with the half's face added, at the parent's multipliers; and at
     least the parent's own bound (the face's multiplier may be zero)."""
+    from proxreg.engine import search as S
+
+    monkeypatch.setattr(S, "DUAL_BOX", False)  # (else the box is cut first: few halves close)
     rec, results, closed = _capture_splits(monkeypatch, _cases(seed))
     assert all(r.status is pr.Status.OPTIMAL for r in results)
-    assert len(rec) >= 20 and sum(closed) > 0
+    assert len(rec) >= 10 and sum(closed) > 0
     gained = 0
     for ctx, a, beta, out in rec[:200]:
         b, k, Gx, hx, frame, mu = (ctx[key] for key in ("bounds", "k", "Gx", "hx", "frame",
@@ -253,12 +256,13 @@ def test_split_bounds_hold_for_each_half(monkeypatch, seed):
 
 
 @pytest.mark.parametrize("seed", [90141, 90142])
-def test_searches_agree_with_and_without_split_bounds(monkeypatch, seed):
+def test_searches_agree_with_and_without_split_bounds_and_dual_boxes(monkeypatch, seed):
     from proxreg.engine import search as S
 
     cases = _cases(seed)
     on = [pr.project(K, x, metric=W) for K, x, W in cases]
     monkeypatch.setattr(S, "SPLIT_BOUNDS", False)
+    monkeypatch.setattr(S, "DUAL_BOX", False)
     off = [pr.project(K, x, metric=W) for K, x, W in cases]
     for a, b in zip(on, off, strict=True):
         assert a.status is b.status is pr.Status.OPTIMAL
@@ -425,3 +429,79 @@ def test_split_bounds_below_the_exact_dual_function_of_each_half(monkeypatch, se
                                 np.concatenate([hx, [sgn * beta]]), neg, Qs, qs, cs, slab,
                                 np.concatenate([dual[6], [nu]]), dual[7])
             assert out[side] <= exact, (out[side], float(exact))
+
+
+@pytest.mark.parametrize("seed", [90181, 90182])
+def test_dual_box_cuts_off_only_parts_beyond_the_incumbent(monkeypatch, seed):
+    """Each side a node's box loses to :meth:`dual_box` cuts off a part whose dual function
+    (the node's best Lagrangian with that part's face, at the multiplier the bound chose),
+    evaluated in exact rational arithmetic, is at least ``½ d²`` of the incumbent: no point of
+    it is closer. Clusters in 2-D / 3-D, ×1 and ×1e3 + 1e3."""
+    from fractions import Fraction as Fr
+
+    from families import transform
+
+    rng = np.random.default_rng(seed)
+    cases = [enclosing_ellipsoids(rng, n, 7) for n in (2, 3, 3, 4)]
+    cases += [(transform(K, 1e3, 1e3), np.asarray(x) * 1e3 + 1e3) for K, x in cases[:2]]
+    made, rec = {}, []
+    orig = R.ReverseBounds._polyhedral
+    db = R.ReverseBounds.dual_box.__func__
+
+    def spy(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err=None, qp=None):
+        out = orig(self, k, Gx, hx, neg, Qs, qs, cs, H, F, cond, slab, limit, err, qp)
+        if self.last_dual is not None:
+            made[id(self.last_dual)] = (self, k, Gx, hx, neg, Qs, qs, cs, slab, self.last_dual)
+        return out
+
+    def box(cls, dual, A, lo, hi, limit):
+        nlo, nhi = db(cls, dual, A, lo, hi, limit)
+        ctx = made.get(id(dual))
+        if ctx is not None and ctx[-1] is dual and nlo is not lo and len(rec) < 30:
+            rec.append((ctx, A.copy(), lo.copy(), hi.copy(), nlo, nhi, limit))
+        return nlo, nhi
+
+    monkeypatch.setattr(R.ReverseBounds, "_polyhedral", spy)
+    monkeypatch.setattr(R.ReverseBounds, "dual_box", classmethod(box))
+    for K, x in cases:
+        assert pr.project(K, x).status is pr.Status.OPTIMAL
+    assert len(rec) >= 8
+    moved = 0
+    for (self, k, Gx, hx, neg, Qs, qs, cs, slab, dual), A, lo, hi, nlo, nhi, limit in rec:
+        assert (nlo >= lo).all() and (nhi <= hi).all()
+        y0, z, F = dual[:3]
+        for i in range(A.shape[0]):
+            for sgn, beta, old in ((-1.0, nhi[i], hi[i]), (1.0, nlo[i], lo[i])):
+                if beta == old:
+                    continue
+                moved += 1
+                a = A[i]
+                w = F @ a
+                s_ = sgn * (float(a @ y0) - beta)
+                num = s_ - sgn * float(z @ w)
+                nu = num / float(w @ w) if num > 0 else 0.0
+                exact = _exact_dual(self, k, np.vstack([Gx, sgn * a[None, :]]),
+                                    np.concatenate([hx, [sgn * beta]]), neg, Qs, qs, cs, slab,
+                                    np.concatenate([dual[6], [nu]]), dual[7])
+                assert exact >= Fr(limit) ** 2 / 2, (float(exact), 0.5 * limit**2)
+    assert moved >= 10
+
+
+def test_dual_box_leaves_a_box_it_cannot_shrink_as_it_is():
+    """No side moves when the incumbent is no farther than the node's own bound allows
+    (the same arrays come back), and a node wholly beyond the incumbent comes back empty."""
+    n = 3
+    F = np.eye(n)
+    y0 = np.zeros(n)
+    z = np.zeros(n)
+    dual = (y0, z, F, 0.5, 1.0, 1e-14)  # ½d² >= 0.5 everywhere, the minimiser at 0
+    A = np.eye(n)
+    lo, hi = -np.ones(n), np.ones(n)
+    assert R.ReverseBounds.dual_box(dual, A, lo, hi, 0.9)[0] is lo  # limit below the bound
+    a, b = R.ReverseBounds.dual_box(dual, A, lo, hi, 1.0 + 1e-6)
+    # ½|y|² + 0.5 reaches ½(1 + 1e-6)² at |y| ~ 1.4e-3: every side moves in to about there
+    assert (a > lo).all() and (b < hi).all() and (a <= b).all()
+    assert np.allclose(b, np.sqrt((1.0 + 1e-6) ** 2 - 1.0), rtol=1e-4)
+    # a dual whose value at its minimiser is far above the limit: nothing to keep
+    far = (y0, z, F, 10.0, 1.0, 1e-14)
+    assert R.ReverseBounds.dual_box(far, A, lo, hi, 1.0)[0] is lo  # (its bound prunes it)

@@ -711,36 +711,74 @@ class ReverseBounds:
                 self.values(k, y))
 
     @staticmethod
-    def split_bounds(dual, a, beta):
-        """Bounds on ``½d²`` over the two halves ``aᵀy <= β`` and ``aᵀy >= β`` of a node.
+    def face_bounds(dual, A, beta, sgn):
+        """Bounds on ``½d²`` over the node's relaxation cut by one face each, row by row.
 
         ``dual``: a Lagrangian's dual data from :meth:`_polyhedral` (:attr:`last_dual`: its QP
         point ``y0``, ``z = F r`` with ``r`` the gradient of the Lagrangian plus ``Gᵀλ +
-        Aᵀν`` at ``y0``, ``F`` with ``FᵀF = H⁻¹``, the value ``L(y0) + λᵀ(Gy0 - h) + νᵀ(Ay0 -
-        b)``, the magnitudes of its terms and the rounding factor of the correction). Every
-        row and product of that Lagrangian is valid on each half, so adding the half's face
-        ``±(aᵀy - β) <= 0`` with a multiplier ``ν_f >= 0`` gives its dual function ``value +
-        ν_f s - ½‖z + ν_f w‖²`` (``s = ±(aᵀy0 - β)``, ``w = ±F a``): weak duality, a bound for
-        any ``ν_f >= 0``; the one taken maximises it, ``ν_f = max(0, (s - zᵀw) / ‖w‖²)``. The
-        rounding margin is the Lagrangian's own (``1e-13`` of the magnitudes, now with
-        ``ν_f (|a|ᵀ|y0| + |β|)``, and the factor ``err`` of the correction). Returns the two
-        bounds (the second half's last).
+        Aᵀν`` at ``y0``, ``F`` with ``FᵀF = H⁻¹``, the value ``L(y0) + λᵀ(Gy0 - h) +
+        νᵀ(Ay0 - b)``, the magnitudes of its terms and the rounding factor of its correction).
+        Every row and product of that Lagrangian holds on any part of its node, so adding the
+        face ``sgn_i (a_iᵀy - β_i) <= 0`` with a multiplier ``ν_f >= 0`` gives that part's
+        dual function ``value + ν_f s - ½‖z + ν_f sgn_i w‖²`` (``s = sgn_i (a_iᵀy0 - β_i)``,
+        ``w = F a_i``): weak duality, a bound for any ``ν_f >= 0``; the one taken maximises
+        it, ``ν_f = max(0, (s - sgn_i zᵀw) / ‖w‖²)``. The rounding margin is the Lagrangian's
+        own (``1e-13`` of the magnitudes, now with ``ν_f (|a_i|ᵀ|y0| + |β_i|)``, and the
+        factor ``err`` of the correction). Returns one bound per row.
         """
         y0, z, F, value, mag, err = dual[:6]
-        w = F @ a
-        ww = float(w @ w)
-        ay = float(a @ y0)
-        zw = float(z @ w)
-        scale = float(np.abs(a) @ np.abs(y0)) + abs(beta)
+        Wr = A @ F.T  # rows w_i = F a_i
+        ww = np.einsum("ij,ij->i", Wr, Wr)
+        zw = Wr @ z
         zz = float(z @ z)
-        out = []
-        for sgn in (1.0, -1.0):
-            s_ = sgn * (ay - beta)
-            num = s_ - sgn * zw
-            nu = num / ww if num > 0 and ww > 0 else 0.0
-            corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nu * ww)
-            out.append(value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * abs(corr))
-        return out
+        s_ = sgn * (A @ y0 - beta)
+        num = s_ - sgn * zw
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nu = np.where((num > 0) & (ww > 0), num / ww, 0.0)
+        corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nu * ww)
+        scale = np.abs(A) @ np.abs(y0) + np.abs(beta)
+        return value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * np.abs(corr)
+
+    @classmethod
+    def split_bounds(cls, dual, a, beta):
+        """Bounds on ``½d²`` over the two halves ``aᵀy <= β`` and ``aᵀy >= β`` of a node.
+
+        :meth:`face_bounds` of the two faces (the second half's last).
+        """
+        return cls.face_bounds(dual, np.vstack([a, a]), np.array([beta, beta]),
+                               np.array([1.0, -1.0]))
+
+    @classmethod
+    def dual_box(cls, dual, A, lo, hi, limit: float):
+        """Shrink the box ``lo <= A y <= hi`` of a node to where a point may beat ``limit``.
+
+        Lagrangian bound tightening: by :meth:`face_bounds` the part ``a_iᵀy >= β`` of the
+        node has a bound growing with ``β`` past ``a_iᵀy0 - zᵀw``; the least ``β`` at which
+        that bound reaches ``limit`` (the incumbent's distance) is solved for in closed form,
+        checked by :meth:`face_bounds` itself, and becomes the new upper side ``hi_i`` (the
+        part beyond it holds no point closer than the incumbent); the same for ``lo_i``. Sides
+        whose check fails stay as they were. Returns ``(lo, hi)`` (the same arrays when no side
+        moved; ``lo_i > hi_i`` when the whole node is beyond the incumbent).
+        """
+        y0, z, F, value = dual[:4]
+        Wr = A @ F.T
+        ww = np.einsum("ij,ij->i", Wr, Wr)
+        zz = float(z @ z)
+        slack = 0.5 * limit * limit * (1.0 + 1e-12) - value + 0.5 * zz
+        if not (slack > 0 and math.isfinite(slack)):
+            return lo, hi
+        reach = np.sqrt(2.0 * slack * ww) * (1.0 + 1e-9)
+        c = A @ y0 - Wr @ z
+        up, down = c + reach, c - reach
+        m = A.shape[0]
+        q = cls.face_bounds(dual, np.vstack([A, A]), np.concatenate([up, down]),
+                            np.concatenate([np.full(m, -1.0), np.ones(m)]))
+        ok = 2.0 * q * (1.0 - 1e-15) >= limit * limit  # to_dist(q) >= limit
+        top = ok[:m] & (up < hi)
+        bot = ok[m:] & (down > lo)
+        if not (top.any() or bot.any()):
+            return lo, hi
+        return np.where(bot, down, lo), np.where(top, up, hi)
 
     @staticmethod
     def _slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN):

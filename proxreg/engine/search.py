@@ -66,6 +66,8 @@ WARM_CHILD = True  # a child of a node split in y with multipliers starts from t
 NODE_BALLS = 2  # exclusion balls a node's relaxation may leave out (_balls_in_node)
 SPLIT_BOUNDS = True  # each half of a split in y is bounded from its parent's dual data
 # (ReverseBounds.split_bounds) and closed at once when that bound prunes it
+DUAL_BOX = True  # a node's box is first shrunk to where its best Lagrangian leaves room for a
+# point closer than the incumbent (ReverseBounds.dual_box), then split
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
 
@@ -145,6 +147,7 @@ class Search:
         self.excluded = 0  # nodes closed by an exclusion ball
         self.tie_probes = 0
         self.split_closed = 0  # halves of a split closed by split_bounds, never opened
+        self.dual_cuts = 0  # sides of node boxes moved by ReverseBounds.dual_box
         self._tie_misses = 0
         self._frame_cache: dict = {}
         self._eye2 = [np.eye(self.n), -np.eye(self.n)]  # a node's box rows (unrotated)
@@ -1016,6 +1019,16 @@ class Search:
                 return
             # spatial branching on y: every constraint's box shrinks through the tightening
             ylo, yhi = ybox
+            if dual is not None and DUAL_BOX and math.isfinite(inc.d):
+                # first the parts of the box that the best Lagrangian puts beyond the incumbent
+                nlo, nhi = self.bounds.dual_box(
+                    dual, rd["Rt"] if rd is not None else self._eye2[0], ylo, yhi, inc.d)
+                if nlo is not ylo:
+                    self.dual_cuts += int(np.sum(nlo != ylo) + np.sum(nhi != yhi))
+                    if (nlo > nhi).any():
+                        return  # every part of the node is beyond the incumbent
+                    ylo, yhi = nlo, nhi
+                    ybox = (ylo, yhi)
             wy = (yhi - ylo) / (fr["wdiag"] if rd is None else rd["wdiag"])
             if rd is not None:
                 # the slab axes first: near the answer only they need splitting
