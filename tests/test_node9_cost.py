@@ -204,7 +204,7 @@ def _capture_splits(monkeypatch, cases):
     def ascent(self, k, Gx, hx, mu0, live, iters, limit, done, frame=None):
         out = asc(self, k, Gx, hx, mu0, live, iters, limit, done, frame)
         last.update(bounds=self, k=k, Gx=Gx, hx=hx, frame=frame, mu=out[1], q=out[0],
-                    dual=self.best_dual)
+                    dual=self.node_best[1])
         return out
 
     def split(dual, a, beta):

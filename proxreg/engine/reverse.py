@@ -101,8 +101,9 @@ class ReverseBounds:
         self._sdata: dict = {}  # (piece, rotated frame, nonzero μ) -> _subset
         self.last_fac = None  # the factored Hessian of the last Lagrangian (_lagrangian_frame)
         self.best_fac = None  # ... of the best Lagrangian of the last ascent
-        self.last_dual = None  # the last direct Lagrangian's dual data (see split_bounds)
-        self.best_dual = None  # ... of the best Lagrangian of the last ascent
+        self.last_dual = None  # the last direct Lagrangian's dual data (see face_bounds)
+        self.node_best = (-math.inf, None)  # (bound, dual data) of the best direct Lagrangian
+        # since the search last reset it (at each node)
         self._knode: tuple = (None,)  # the last node's frame and its slab data
         self._node_rows: tuple = (None, None, -1, None, None)  # see _rows
         self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
@@ -707,8 +708,10 @@ class ReverseBounds:
         if err is None:
             err = 1e-14 + _EPS64 * cond
         self.last_dual = (y, z, F, val + t1 + t2, mag + abs(t1) + abs(t2), err, lam, nu)
-        return (q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr), y,
-                self.values(k, y))
+        qb = q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr)
+        if qb > self.node_best[0]:
+            self.node_best = (qb, self.last_dual)
+        return qb, y, self.values(k, y)
 
     @staticmethod
     def face_bounds(dual, A, beta, sgn):
@@ -987,12 +990,12 @@ class ReverseBounds:
         mu = np.where(live, mu0, 0.0)
         best = (-math.inf, mu.copy(), None)
         self.best_beta = 0.0
-        self.best_fac = self.best_dual = None
+        self.best_fac = None
         target = 0.5 * limit * limit if math.isfinite(limit) else None
         first, self.first = self.first, None
         if first is not None and first[0] is Gx and np.array_equal(first[1], mu):
             out = first[2]  # evaluated already (the node's relaxation)
-            self.last_beta, self.last_fac, self.last_dual = first[3], first[4], first[5]
+            self.last_beta, self.last_fac = first[3], first[4]
         else:
             out = self.lagrangian(k, Gx, hx, mu, limit, frame)
         for _ in range(iters):
@@ -1002,7 +1005,6 @@ class ReverseBounds:
             if bnd > best[0]:
                 best = (bnd, mu.copy(), y)
                 self.best_beta, self.best_fac = self.last_beta, self.last_fac
-                self.best_dual = self.last_dual
             if bnd == math.inf or done(to_dist(best[0])) or target is None:
                 return best
             sg = np.where(live, -vals, 0.0)
@@ -1023,6 +1025,5 @@ class ReverseBounds:
         if out is not None and out[0] > best[0]:
             best = (out[0], mu.copy(), out[1])
             self.best_beta, self.best_fac = self.last_beta, self.last_fac
-            self.best_dual = self.last_dual
         return best
 

@@ -895,6 +895,7 @@ class Search:
                 Gs.append(near[0])
                 hs.append(near[1])
         Gx, hx = np.vstack(Gs), np.concatenate(hs)
+        self.bounds.node_best = (-math.inf, None)  # the Lagrangians of this node's rows only
         vals = None
         first = None  # the Lagrangian at the parent's multipliers, in place of the plain QP
         direct = self.bounds.direct and not piece.curved
@@ -907,8 +908,7 @@ class Search:
             self.nodes += 1
             if first[1] is None:
                 return  # the relaxation is infeasible
-            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta, self.bounds.last_fac,
-                                 self.bounds.last_dual)
+            self.bounds.first = (Gx, mu0, first, self.bounds.last_beta, self.bounds.last_fac)
             res = Convex("ok", first[1], first[0], exact=False)
             vals = first[2]
         elif direct:
@@ -953,7 +953,7 @@ class Search:
             return
         mu = np.zeros(len(piece.reverse)) if node.mu is None else node.mu.copy()
         mu[~live] = 0.0  # constraints that hold on the whole node need no multiplier
-        fac = dual = None
+        fac = None
         if not self._gap_ok(lbd):
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
@@ -972,7 +972,6 @@ class Search:
                 qb, mu, yl = self.bounds.ascent(k, Gx, hx, mu, live, ASCENT, inc.d, self._done,
                                                 frame)
                 fac = self.bounds.best_fac  # (the children start from mu: its factor)
-                dual = self.bounds.best_dual  # (and the bound of each from its dual data)
                 lbd = max(lbd, to_dist(qb))
                 passes = 0
             viol = _most_violated(vals, live, piece)[0] if passes else ()
@@ -1019,6 +1018,7 @@ class Search:
                 return
             # spatial branching on y: every constraint's box shrinks through the tightening
             ylo, yhi = ybox
+            dual = self.bounds.node_best[1]  # the node's best Lagrangian (this node's rows)
             if dual is not None and DUAL_BOX and math.isfinite(inc.d):
                 # first the parts of the box that the best Lagrangian puts beyond the incumbent
                 nlo, nhi = self.bounds.dual_box(
