@@ -305,10 +305,14 @@ def test_a_tie_found_by_the_probe_gets_a_ball_at_each_answer_and_agrees_with_sci
     Lagrangian minimiser, then Newton); both answers get a ball, and the certified distance
     is SCIP's."""
     from proxreg.engine import incumbents as inc_mod
+    from proxreg.engine import search as search_mod
     if not root_polish:  # the root's runs as they were: stopped once 0.1 % above the incumbent
         monkeypatch.setattr(inc_mod, "POLISH_BAND", -1.0)
         monkeypatch.setattr(inc_mod, "TIE_BAND", -1.0)
         monkeypatch.setattr(inc_mod, "_limit_above", lambda d0, d1, d2, bound: d2 > bound)
+        # and the node boxes not cut by their Lagrangians (with the cuts the search is short
+        # enough that a node's inner approximation may find the tie before any probe runs)
+        monkeypatch.setattr(search_mod, "DUAL_BOX", False)
     K, x, piece = _ties_piece(seed)
     S = Search((piece,), x, validate_options(x.size))
     r = S.run()
