@@ -2914,6 +2914,12 @@ def _boxdp_branching(pb: Problem, form):
             "mu": None if lag is None else np.zeros(lag[0].shape[0])}
 
 
+_POLISH_ROUNDS = 4  # rounds of the incumbents' local search (_cover_polish)
+_POLISH_ON = True
+_POLISH_LAG = True  # ... also of the Lagrangian's minimiser, moved out of its holes
+_POLISH_MISS = 32  # ... at every node until this many in a row gain nothing, then every 32nd
+_POLISH_NEAR = 1.2  # ... of points within this factor of the incumbent's distance
+_LAG_STEP = 1.0  # Polyak's step length toward the incumbent's squared distance
 _LAG_ITERS = 24  # subgradient steps of the Lagrangian bound per node (multipliers carried over)
 _LAG_NODE_MU = True  # ... from the node's parent (else from the node searched last)
 _LAG_CHILD = True    # children bounded at the parent's multipliers before they are queued
@@ -2973,6 +2979,90 @@ def _lag_repair(form, x, y, qlo, qhi):
         else:
             y[jh] = H[h, jh]
     return None
+
+
+def _cover_polish(L, H, x, y, lo, hi, rounds=_POLISH_ROUNDS):
+    """Improve a point ``y`` of ``B0 = [lo, hi]`` that leaves every hole (a local search).
+
+    Hole ``h`` is the open box ``∏_j (L[h, j], H[h, j])``; ``y`` leaves it along coordinate
+    ``j`` when ``y_j <= L[h, j]`` or ``y_j >= H[h, j]``. Two moves, repeated while they gain:
+    *shrink* a coordinate to the value nearest ``x_j`` that still leaves the holes it alone
+    leaves, and *swap*: put a coordinate back at ``x_j`` (clipped to ``B0``) and leave the holes
+    that only it left by moving one other coordinate (to its nearest value that leaves those and
+    its own), when that costs less than it saves. Candidate values are ``x_j`` and the faces
+    (the inner minimum of any such choice is at one of them). Returns the point (every hole
+    still left, inside ``B0``) or ``None`` when ``y`` does not leave every hole. For incumbents
+    only: the caller checks membership before offering it.
+    """
+    k, n = L.shape
+    y = y.copy()
+    C = (y[None, :] <= L) | (y[None, :] >= H)
+    cnt = C.sum(axis=1)
+    if np.any(cnt == 0):
+        return None
+    xc = np.clip(x, lo, hi)
+
+    def nearest(need):  # (k, n) bool: per coordinate, the nearest value leaving `need`
+        Ln = np.where(need, L, np.inf)
+        Hn = np.where(need, H, -np.inf)
+        u, d = xc.copy(), xc.copy()
+        for _ in range(k + 1):  # up: past every needed interval holding u (closed faces)
+            inn = (Ln < u) & (u < Hn)
+            if not inn.any():
+                break
+            u = np.maximum(u, np.where(inn, Hn, -np.inf).max(axis=0))
+        for _ in range(k + 1):  # down, likewise
+            inn = (Ln < d) & (d < Hn)
+            if not inn.any():
+                break
+            d = np.minimum(d, np.where(inn, Ln, np.inf).min(axis=0))
+        cu = np.where(u <= hi, (u - x) ** 2, np.inf)
+        cd = np.where(d >= lo, (d - x) ** 2, np.inf)
+        down = cd < cu
+        return np.where(down, d, u), np.where(down, cd, cu)
+
+    def setc(j, v):
+        nonlocal cnt
+        y[j] = v
+        nc = (v <= L[:, j]) | (v >= H[:, j])
+        cnt = cnt + nc.astype(np.intp) - C[:, j].astype(np.intp)
+        C[:, j] = nc
+
+    for _ in range(rounds):
+        gained = False
+        # shrink: every coordinate at once would interact, so one at a time (largest first)
+        for j in np.argsort(-(y - x) ** 2, kind="stable"):
+            need = C & (cnt == 1)[:, None]
+            v, c = nearest(need)
+            if c[j] < (y[j] - x[j]) ** 2:
+                setc(j, v[j])
+                gained = True
+        # swap
+        for j in np.argsort(-(y - x) ** 2, kind="stable"):
+            saved = (y[j] - x[j]) ** 2 - (xc[j] - x[j]) ** 2
+            if saved <= 0.0:
+                continue
+            nc = (xc[j] <= L[:, j]) | (xc[j] >= H[:, j])
+            cnt2 = cnt - C[:, j] + nc
+            lost = cnt2 == 0
+            if not lost.any():
+                setc(j, xc[j])
+                gained = True
+                continue
+            need = (C & (cnt2 == 1)[:, None]) | lost[:, None]
+            v, c = nearest(need)
+            delta = c - (y - x) ** 2
+            delta[j] = np.inf
+            j2 = int(np.argmin(delta))
+            if delta[j2] < saved * (1.0 - 1e-12):
+                setc(j, xc[j])
+                setc(j2, v[j2])
+                gained = True
+        if not gained:
+            break
+    if np.any(cnt == 0):
+        return None
+    return y
 
 
 def _lag_data(form):
@@ -3086,10 +3176,28 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
         gg = float(g @ g)
         if gg == 0.0 or not math.isfinite(target):
             break
-        mu = np.maximum(0.0, mu + ((target - Lv) / gg) * g)  # Polyak's step toward target
+        mu = np.maximum(0.0, mu + (_LAG_STEP * (target - Lv) / gg) * g)  # Polyak's step
     if keep:
         return max(best, 0.0), yfeas, st
     return max(best, 0.0), yfeas
+
+
+def _lag_point(form, st, x, qlo, qhi):
+    """Return the minimiser of :func:`_lag_bound`'s Lagrangian at ``Q``'s best multipliers.
+
+    A point of ``Q``, usually inside some holes: a start for the incumbents' repair.
+    """
+    mu, valid, w0, pen = st
+    L, H = form["lag"]
+    V = form["lagd"][0]
+    n = x.size
+    c = np.clip(x, qlo, qhi)
+    ec = (c[None, :] <= L) | (c[None, :] >= H)
+    W = np.where(valid, w0 - pen, np.inf)
+    arg = np.argmin(W, axis=0)
+    cols = np.arange(n)
+    use = (c - x) ** 2 - mu @ ec <= W[arg, cols]
+    return np.where(use, c, V[arg, cols])
 
 
 def _lag_child(form, st, x, nlo, nhi):
@@ -3155,6 +3263,19 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
     lag = form["tpl"] is None and form.get("lag") is not None
     heap = [(root_bound, 0, lo.copy(), hi.copy(), [], form["mu"] if lag else None)]
     seq = 0
+
+    miss = [0]  # Lagrangian points repaired since the last that improved the incumbent
+
+    def offer(yq):  # a point leaving every hole: polished (near the incumbent), then offered
+        if yq is None:
+            return
+        if _POLISH_ON and float((yq - x) @ (yq - x)) < (_POLISH_NEAR * sh.U) ** 2:
+            yp = _cover_polish(form["lag"][0], form["lag"][1], x, yq, lo, hi)
+            if yp is not None and pb.evaluate(pb.violations(yp.reshape(1, -1)))[0] <= 0.0:
+                yq = yp
+        if pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
+            sh.offer_point(yq, x, member)
+
     shrink = 1.0 - (n + 8) * 2.3e-16  # the rounding of the programme's sums
     while heap:
         bnd, _, qlo, qhi, act, mu = heapq.heappop(heap)
@@ -3167,8 +3288,14 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
         if lag and math.isfinite(sh.U):  # boxes only: every hole at once, through multipliers
             mu = mu.copy() if _LAG_NODE_MU else form["mu"]  # from the parent's best ones
             lq, yq, lst = _lag_bound(form, x, qlo, qhi, sh.U * sh.U, mu, keep=True)
-            if yq is not None and pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
-                sh.offer_point(yq, x, member)
+            offer(yq)
+            if _POLISH_LAG and lst is not None and (miss[0] < _POLISH_MISS
+                                                     or miss[0] % _POLISH_MISS == 0):
+                u0 = sh.U
+                offer(_lag_repair(form, x, _lag_point(form, lst, x, qlo, qhi), lo, hi))
+                miss[0] = 0 if sh.U < u0 else miss[0] + 1
+            else:
+                miss[0] += 1
             bnd = max(bnd, math.sqrt(lq))
             if bnd >= sh.cut():
                 sh.pruned = min(sh.pruned, bnd)
@@ -3186,9 +3313,7 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
             continue
         if form["tpl"] is None:  # boxes only: the answer lies in a hole it had no room for
             if lag:  # the programme's answer moved out of its other holes: an incumbent
-                yq = _lag_repair(form, x, y, qlo, qhi)
-                if yq is not None and pb.evaluate(pb.violations(yq.reshape(1, -1)))[0] <= 0.0:
-                    sh.offer_point(yq, x, member)
+                offer(_lag_repair(form, x, y, qlo, qhi))
             yv, allv = y, vals
         else:  # the balls over Q, exactly (within the gap), with the incumbent as cut-off
             sub = _Shared(sh.opts, n)
