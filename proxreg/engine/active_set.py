@@ -2914,7 +2914,7 @@ def _boxdp_branching(pb: Problem, form):
             "mu": None if lag is None else np.zeros(lag[0].shape[0])}
 
 
-_POLISH_ROUNDS = 4  # rounds of the incumbents' local search (_cover_polish)
+_POLISH_ROUNDS = 2  # rounds of the incumbents' local search (_cover_polish)
 _POLISH_ON = True
 _POLISH_LAG = True  # ... also of the Lagrangian's minimiser, moved out of its holes
 _POLISH_MISS = 32  # ... at every node until this many in a row gain nothing, then every 32nd
@@ -3021,6 +3021,23 @@ def _cover_polish(L, H, x, y, lo, hi, rounds=_POLISH_ROUNDS):
         down = cd < cu
         return np.where(down, d, u), np.where(down, cd, cu)
 
+    def near1(j, nd):  # nearest(...) on coordinate j alone, needing the holes `nd`
+        Lj, Hj = L[nd, j], H[nd, j]
+        u = d = float(xc[j])
+        for _ in range(Lj.size + 1):
+            inn = (Lj < u) & (u < Hj)
+            if not inn.any():
+                break
+            u = float(Hj[inn].max())
+        for _ in range(Lj.size + 1):
+            inn = (Lj < d) & (d < Hj)
+            if not inn.any():
+                break
+            d = float(Lj[inn].min())
+        cu = (u - x[j]) ** 2 if u <= hi[j] else math.inf
+        cd = (d - x[j]) ** 2 if d >= lo[j] else math.inf
+        return (d, cd) if cd < cu else (u, cu)
+
     def setc(j, v):
         nonlocal cnt
         y[j] = v
@@ -3031,11 +3048,10 @@ def _cover_polish(L, H, x, y, lo, hi, rounds=_POLISH_ROUNDS):
     for _ in range(rounds):
         gained = False
         # shrink: every coordinate at once would interact, so one at a time (largest first)
-        for j in np.argsort(-(y - x) ** 2, kind="stable"):
-            need = C & (cnt == 1)[:, None]
-            v, c = nearest(need)
-            if c[j] < (y[j] - x[j]) ** 2:
-                setc(j, v[j])
+        for j in np.argsort(-(y - x) ** 2, kind="stable").tolist():
+            v, c = near1(j, C[:, j] & (cnt == 1))
+            if c < (y[j] - x[j]) ** 2:
+                setc(j, v)
                 gained = True
         # swap
         for j in np.argsort(-(y - x) ** 2, kind="stable"):
