@@ -193,3 +193,78 @@ def test_point_on_a_sphere_is_not_folded():
     W = np.diag([1.0, 1e-3])
     assert AS.solve_far_balls(K, x, pr.engine.options.validate_options(n, metric=W), 0.0) \
         is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sphere_reach_is_a_tight_lower_bound(seed):
+    rng = np.random.default_rng(9800 + seed)
+    n = int(rng.integers(2, 20))
+    W = metric(rng, n, 10.0 ** rng.uniform(0, 4))
+    g, V, cond = eig(W)
+    for inside in (False, True):
+        for _ in range(3):
+            d = rng.standard_normal(n)
+            if inside:
+                r = rng.uniform(0.5, 3.0)
+                d *= rng.uniform(0.0, 0.95) * r / np.linalg.norm(d)
+                true = inside_distance(W, d, r)[1]
+            else:
+                d *= rng.uniform(1.0, 4.0) / np.linalg.norm(d)
+                r = rng.uniform(0.05, 0.9) * np.linalg.norm(d)
+                true = outside_distance(W, d, r)
+            reach = AS._sphere_reach(d, r, inside, g, V, cond)
+            assert 0.99 * true <= reach <= true * (1 + 1e-6)
+    # the point on the sphere, or on its wrong side: nothing is certified
+    d = np.zeros(n)
+    d[0] = 1.0
+    assert AS._sphere_reach(d, 1.0, True, g, V, cond) == 0.0
+    assert AS._sphere_reach(d, 2.0, False, g, V, cond) == 0.0
+
+
+@pytest.mark.parametrize("n,m", [(6, 20), (8, 30)])
+def test_ball_minus_overlapping_boxes_in_a_metric_vs_the_general_engine(n, m, monkeypatch):
+    sys_path_families()
+    import families
+
+    rng = np.random.default_rng([3, n, m, 5])
+    K, obs = families.remove_boxes(pr.Ball(np.zeros(n), 2.0), rng, m, 0.15, (0.2, 0.6))
+    x = rng.normal(size=n) * 0.01
+    W = metric(rng, n, 10.0)
+    new = pr.project(K, x, metric=W)
+    assert (new.stats or {}).get("far_balls") == 1
+    old = old_path(K, x, W, monkeypatch)
+    assert "far_balls" not in (old.stats or {})
+    assert new.status is pr.Status.OPTIMAL and old.status is pr.Status.OPTIMAL
+    assert new.distance == pytest.approx(old.distance, rel=1e-9)
+    assert is_member(K, new.x[None], 1e-8)[0]  # mapped back from z = R y: faces to rounding
+
+
+def sys_path_families():
+    import sys
+    from pathlib import Path
+
+    p = str(Path(__file__).resolve().parents[1] / "benchmarks")
+    if p not in sys.path:
+        sys.path.insert(0, p)
+
+
+def test_cutoff_keeps_the_answer_below_it_and_finds_nothing_above():
+    rng = np.random.default_rng(9900)
+    n = 4
+    K = pr.Box(-np.ones(n), np.ones(n))
+    for _ in range(3):
+        c = rng.uniform(-0.1, 0.1, n)
+        K = K - pr.Box(c - 0.4, c + 0.4)
+    x = np.zeros(n)
+    W = metric(rng, n, 100.0)
+    opts = pr.engine.options.validate_options(n, metric=W)
+    cp = AS.compile_metric(K, W)
+    assert cp is not None
+    r = AS.solve(cp, x, opts, 0.0)
+    assert r.status is pr.Status.OPTIMAL
+    above = AS.solve(cp, x, opts, 0.0, cutoff=r.distance * 1.01)
+    assert above.status is pr.Status.OPTIMAL
+    assert above.distance == pytest.approx(r.distance, rel=1e-12)
+    below = AS.solve(cp, x, opts, 0.0, cutoff=r.distance * 0.99)
+    assert below.status is not pr.Status.OPTIMAL
+    assert not np.all(np.isfinite(below.x))

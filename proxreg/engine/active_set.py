@@ -3681,7 +3681,8 @@ def violation(cp, P: np.ndarray) -> np.ndarray:
     return (cp if met is None else met[3]).problem().violation(P)
 
 
-def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> ProjectionResult:
+def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None,
+          cutoff: float = math.inf) -> ProjectionResult:
     """Project ``x`` onto the compiled set ``cp`` (see the module docstring).
 
     A set compiled for a metric (:func:`compile_metric`) is searched in ``z = R y``; the answer
@@ -3693,9 +3694,9 @@ def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> Projecti
 
     met = getattr(cp, "metric", None)
     if met is None:
-        return _solve_euclid(cp, x, opts, t0)
+        return _solve_euclid(cp, x, opts, t0, cutoff)
     R, Rinv, cond, orig = met
-    r = _solve_euclid(cp, R @ x, opts, t0)
+    r = _solve_euclid(cp, R @ x, opts, t0, cutoff)
     lb = r.lower_bound
     if math.isfinite(lb) and lb > 0:
         lb = lb * (1.0 - 16 * 2.2e-16 * cond) - 16 * 2.2e-16 * cond * float(np.abs(R @ x).max())
@@ -3717,8 +3718,8 @@ def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None) -> Projecti
                                message=msg, point=x, solve_time=time.perf_counter() - t0)
 
 
-_FAR_SHARE = 0.25  # share of max_nodes and time_limit the search with the balls folded may take
-_FAR_TIME = 1.0    # ... and seconds at most (the general engine then gets the rest)
+_FAR_SHARE = 0.5  # share of max_nodes and time_limit the search with the balls folded may take
+_FAR_TIME = 10.0   # ... and seconds at most (the general engine then gets the rest)
 
 
 def _metric_eig(W):
@@ -3728,8 +3729,8 @@ def _metric_eig(W):
     return g, V, R, np.linalg.inv(R), float(np.linalg.cond(R))
 
 
-def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> bool:
-    """Whether every point of the sphere ``‖u - d‖ = r`` is farther than ``rho`` from 0 in ``W``.
+def _sphere_reach(d, r: float, inside: bool, g, V, cond: float) -> float:
+    """Return a distance in ``W`` from 0 that no point of the sphere ``‖u - d‖ = r`` is below.
 
     ``W = V diag(g) Vᵀ``; ``inside`` says 0 is inside the ball. A certificate evaluated here:
     the Euclidean distance ``s`` of 0 to the sphere with ``‖u‖_W >= sqrt(g_min)·‖u‖``, or weak
@@ -3737,24 +3738,22 @@ def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> 
     ``μ >= 0``) or over its complement (0 inside: ``φ(μ) = μ(r² - ‖d‖²) - μ² Σ d̃ᵢ²/(gᵢ-μ)``,
     ``0 <= μ < g_min``, the S-lemma's dual), at a grid of multipliers refined once around its
     best. Each is lowered by its rounding (``max(1e3 ε·cond(W), 1e-9)`` relative, the
-    eigenvalues by ``16 n ε·g_max``) and compared with ``rho²(1 + 1e-9)``.
+    eigenvalues by ``16 n ε·g_max``), and the root by another ``1e-9`` relative. 0 when 0 is
+    on the sphere or the wrong side of it.
     """
     eps = 2.2e-16
     nd = float(np.sqrt(d @ d))
     s = (r - nd) if inside else (nd - r)
-    if s <= 0:
-        return False
-    need = rho * rho * (1.0 + 1e-9)
+    if not s > 0:
+        return 0.0
     # eigh is backward stable: W's eigenvalues are within ~n ε·g_max of g; lowering every g by
     # more keeps W ⪰ V diag(g) Vᵀ, so the bounds below are those of a smaller metric
     g = g - 16.0 * g.size * eps * float(g[-1])
     g0 = float(g[0])
     if g0 <= 0:
-        return False
+        return 0.0
     rel = max(1e3 * eps * cond, 1e-9)
-    crude = (s - 8 * eps * (nd + r)) ** 2 * g0
-    if crude * (1.0 - rel) > need:
-        return True
+    best = max(s - 8 * eps * (nd + r), 0.0) ** 2 * g0 * (1.0 - rel)
     dt = V.T @ d
     w = dt * dt
     gc = g[:, None]
@@ -3771,7 +3770,8 @@ def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> 
             t1 = w @ (mu[None, :] * gc / (gc + mu[None, :]))
             t2 = mu * r * r
             mag = t1 + t2
-        return (t1 - t2) - rel * mag - rel * need
+        v = (t1 - t2) - rel * mag
+        return v - rel * np.abs(v)
 
     if inside:  # 0 < μ <= g_min (1 - 1e-6): W - μI stays well inside the positive cone
         mu = g0 * np.unique(np.concatenate([np.logspace(-8, 0, 24)[:-1],
@@ -3780,22 +3780,31 @@ def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> 
         mu = g0 * np.logspace(-6, 12, 64)
     v = low(mu)
     k = int(np.argmax(v))
-    if v[k] > need:
-        return True
     # one finer pass between the best multiplier's neighbours (φ is concave in μ)
     a = mu[k - 1] if k > 0 else 0.0
     b = mu[k + 1] if k + 1 < mu.size else (g0 * (1.0 - 1e-6) if inside else 10.0 * mu[k])
     fine = np.linspace(a, b, 66)[1:-1]
-    return bool(low(fine).max() > need)
+    best = max(best, float(v[k]), float(low(fine).max()))
+    return math.sqrt(best / (1.0 + 1e-9)) if best > 0 else 0.0
+
+
+def _sphere_beyond(d, r: float, inside: bool, rho: float, g, V, cond: float) -> bool:
+    """Whether every point of the sphere ``‖u - d‖ = r`` is farther than ``rho`` from 0 in ``W``.
+
+    By :func:`_sphere_reach`'s certified bound.
+    """
+    return _sphere_reach(d, r, inside, g, V, cond) > rho
 
 
 def solve_far_balls(K, x: np.ndarray, opts, t0: float):
     """Project ``x`` onto a tree of balls and polyhedra in the metric ``W``, or return ``None``.
 
     Every ball is replaced by its truth value at ``x`` (the tree folded), the polyhedral rest is
-    searched in ``z = R y`` (:func:`solve`, at most ``_FAR_SHARE`` of the limits), and its
-    answer ``y*`` at distance ``ρ`` is kept only when it is certified ``OPTIMAL`` and every
-    sphere is proved farther than ``ρ`` from ``x`` in ``W`` (:func:`_sphere_beyond`). Then the
+    searched in ``z = R y`` (:func:`solve`, at most ``_FAR_SHARE`` of the limits) for points
+    nearer than every sphere (each sphere's distance from ``x`` in ``W`` bounded below first,
+    :func:`_sphere_reach`: the search's cut-off, and no search when one is 0), and its answer
+    ``y*`` at distance ``ρ`` is kept only when it is certified ``OPTIMAL`` and ``ρ`` is below
+    every sphere's bound. Then the
     set and its folded tree agree on ``E = {y : ‖y - x‖_W <= ρ}``: ``y*`` is in ``K`` (also
     checked), a point of ``K`` nearer than the folded tree's lower bound would be a nearer point
     of the folded tree, and the answer and its bound hold for ``K``. ``None`` otherwise (a
@@ -3843,17 +3852,20 @@ def solve_far_balls(K, x: np.ndarray, opts, t0: float):
     cp, (g, V, _R, _Rinv, cond) = ent
     if cp is None:
         return None
+    condW = cond * cond
+    reach = math.inf  # no sphere comes nearer than this (a certificate per sphere)
+    for s in range(orig.ms):
+        reach = min(reach, _sphere_reach(D[s], float(Rad[s]), bool(pattern[s]), g, V, condW))
+        if reach <= 0.0:
+            return None
     tl = _FAR_TIME if opts.time_limit is None else min(_FAR_TIME, opts.time_limit * _FAR_SHARE)
     ro = dataclasses.replace(opts, max_nodes=max(1, int(opts.max_nodes * _FAR_SHARE)),
                              time_limit=time.perf_counter() - t0 + tl)
-    r = solve(cp, x, ro, t0)
+    r = solve(cp, x, ro, t0, cutoff=reach)
     if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
         return None
-    rho = max(float(r.distance), float(r.lower_bound))
-    condW = cond * cond
-    for s in range(orig.ms):
-        if not _sphere_beyond(D[s], float(Rad[s]), bool(pattern[s]), rho, g, V, condW):
-            return None
+    if not max(float(r.distance), float(r.lower_bound)) < reach:
+        return None
     y = r.x
     va = orig.problem().violations(y.reshape(1, -1))[:, 0]
     act = np.flatnonzero(np.abs(va) <= 1e-7 * (1.0 + r.distance))
@@ -3864,11 +3876,19 @@ def solve_far_balls(K, x: np.ndarray, opts, t0: float):
                                solve_time=time.perf_counter() - t0)
 
 
-def _solve_euclid(cp, x: np.ndarray, opts, t0: float) -> ProjectionResult:
-    """Project ``x`` onto the compiled set ``cp`` in the Euclidean metric."""
+def _solve_euclid(cp, x: np.ndarray, opts, t0: float, cutoff: float = math.inf
+                  ) -> ProjectionResult:
+    """Project ``x`` onto the compiled set ``cp`` in the Euclidean metric.
+
+    With a finite ``cutoff`` only points nearer than it are looked for (the search starts with
+    it as its incumbent's distance, without a point): none found ends without a point (the
+    status is then not ``OPTIMAL``; :func:`solve_far_balls` uses it so).
+    """
     pb = cp.problem()
     n = cp.dim
     sh = _Shared(opts, n)
+    if math.isfinite(cutoff):
+        sh.U = float(cutoff)
     sh.stats.t0 = t0
     status = None
     backend = opts.backend
