@@ -33,6 +33,9 @@ match SCIP's (or Gurobi's) certified optimum, and it flags every case that is
 * ``SCALE``: a moved copy (×1e3, +1e3, and with ``--extreme`` ×1e-6, ×1e6, +1e6) whose status
   differs from the original's, or whose certified distance is not the scale times it (1e-6,
   plus twice the tolerance the copy reports it was certified with);
+* ``REFTOL``: farther than SCIP's (or Gurobi's) answer whose point lies outside the set by more
+  than twice the tolerance proxreg certified with (no evidence: near a cusp such a point buys
+  distance);
 * ``LOOSE``: certified with a feasibility tolerance (``r.feas_tol``) over 1e-6 of the set's size
   (a shifted ``Quadratic`` whose own evaluation error is that large).
   SCIP is no reference at ×1e-6 (its absolute tolerances are the set's size there): this is.
@@ -2870,6 +2873,7 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
         e = np.asarray(ub, float) - x
         row["brute_dist"] = float(math.sqrt(e @ (e if W is None else W @ e)))
     t0 = time.perf_counter()
+    row["ref_viol"] = math.nan  # how far the reference solver's point lies outside K
     try:
         if scip_time <= 0:
             raise RuntimeError("skipped")
@@ -2880,6 +2884,8 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
         if sst in ("optimal", "gaplimit") and not oracle.is_member(
                 Ko, np.asarray(ys, float)[None], 1e-8 * case["scale"])[0]:
             sst = "bad point"  # SCIP's answer misses the set (its tolerance on squares)
+        if sst in ("optimal", "gaplimit"):
+            row["ref_viol"] = float(oracle.member_violation(Ko, np.asarray(ys, float))[0])
     except Exception as exc:  # noqa: BLE001 - SCIP failures are counted, not fatal
         ds, sst = math.nan, f"error: {exc}"[:50]
     row.update(scip_s=time.perf_counter() - t0, scip_status=sst, scip_dist=ds)
@@ -2892,6 +2898,8 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
             if sg == "optimal" and not oracle.is_member(
                     Ko, np.asarray(yg, float)[None], 1e-8 * case["scale"])[0]:
                 sg = "bad point"  # as SCIP's: Gurobi's answer misses the set (its tolerances)
+            if sg == "optimal" and sst not in ("optimal", "gaplimit"):
+                row["ref_viol"] = float(oracle.member_violation(Ko, np.asarray(yg, float))[0])
         except Exception as exc:  # noqa: BLE001
             dg, sg = math.nan, "n/a" if "size" in str(exc).lower() else f"error: {exc}"[:40]
         row.update(gurobi_s=time.perf_counter() - t0, gurobi_status=sg, gurobi_dist=dg)
@@ -2904,6 +2912,7 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
     row["exact"] = math.nan if ex is None else float(ex)
     if math.isfinite(row["exact"]):
         ref = row["exact"]  # a closed form beats a solver's tolerance
+        row["ref_viol"] = math.nan
     row["ref"] = ref
     tol = REL * (ref if math.isfinite(ref) else 0.0) + ABS * case["scale"]
     cert = row["status"] == "optimal"
@@ -2928,10 +2937,16 @@ def run_case(case, scip_time, use_gurobi, repeats, time_limit, base=None):
                                            ptol / s)[0])
         if not member:
             flags.append("WRONG(point)")
-        if math.isfinite(ref) and row["dist"] > ref + tol:
-            flags.append("WRONG(dist)")
-        if math.isfinite(ref) and row["lb"] > ref + tol:
-            flags.append("WRONG(bound)")
+        far = math.isfinite(ref) and (row["dist"] > ref + tol or row["lb"] > ref + tol)
+        if far and row["ref_viol"] > 2 * row["feas_tol"]:
+            # the solver's point is outside K by more than proxreg's tolerance (in a cusp that
+            # buys distance): no evidence against the certificate, but shown
+            flags.append("REFTOL")
+        elif far:
+            if row["dist"] > ref + tol:
+                flags.append("WRONG(dist)")
+            if row["lb"] > ref + tol:
+                flags.append("WRONG(bound)")
         bd = row["brute_dist"]
         if math.isfinite(bd) and row["dist"] > bd + REL * bd + ABS * case["scale"]:
             flags.append("WRONG(brute)")
