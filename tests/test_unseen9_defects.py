@@ -6,6 +6,9 @@ regressions, and what is still open, as strict expected failures whose reasons g
   distance, 8 nodes) but numpy's ``RuntimeWarning: overflow encountered in dot`` / ``in matmul``
   reached the caller (the joint dual of several quadrics took a Newton step on its multipliers
   so long that ``mu + t d`` overflowed). Fixed.
+* A half-space (or a polytope row) with a nonzero normal of norm below ~1e-154 (``a = (1e-200,
+  0)``, ``b = 1e-200``: the set ``y_0 <= 1``) is refused with "`a` must be nonzero" (the squared
+  norm underflows to 0): the message is false for that input. Open.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import json
 import warnings
 
 import numpy as np
+import pytest
 
 import proxreg as pr
 
@@ -58,3 +62,19 @@ def test_cap_of_unions_nvi_point_raises_no_numpy_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         pr.project(K, x)
+
+
+@pytest.mark.xfail(strict=True, reason="a half-space whose nonzero normal has a squared norm "
+                   "below the smallest float is refused as 'must be nonzero'")
+@pytest.mark.parametrize("s", [1e-200, 1e-300])
+def test_tiny_but_nonzero_normal_is_accepted_or_refused_truthfully(s):
+    """``a = (s, 0)``, ``b = s`` is ``y_0 <= 1``: either the projection of (5, 0) (distance 4)
+    or a typed error that does not call the normal zero."""
+    for make in (lambda: pr.Halfspace([s, 0.0], s),
+                 lambda: pr.Polytope([[s, 0.0], [0.0, 1.0]], [s, 1.0])):
+        try:
+            r = pr.project(make(), np.array([5.0, 0.0]))
+        except pr.InvalidSetError as exc:
+            assert "nonzero" not in str(exc) and "zero row" not in str(exc), str(exc)
+        else:
+            assert r.status is pr.Status.OPTIMAL and abs(r.distance - 4.0) <= 1e-9
