@@ -9,6 +9,11 @@ regressions, and what is still open, as strict expected failures whose reasons g
 * A half-space (or a polytope row) with a nonzero normal of norm below ~1e-154 (``a = (1e-200,
   0)``, ``b = 1e-200``: the set ``y_0 <= 1``) is refused with "`a` must be nonzero" (the squared
   norm underflows to 0): the message is false for that input. Open.
+* A 2-D box minus three balls in a rotated metric of condition 1e8 (eigenvalues 1e-4 … 1e4),
+  the point in a hole (``--new9 --extreme --seed 9108``): the set itself, ×1e-3 and ×1e6 are
+  certified (5–8 nodes), the copies shifted by 1e3 and 1e6 end ``UNKNOWN`` after 10 nodes at
+  the same distance with a relative gap of ~1e-6 ("node problems failed or were too
+  inaccurate"). Open.
 """
 
 from __future__ import annotations
@@ -78,3 +83,32 @@ def test_tiny_but_nonzero_normal_is_accepted_or_refused_truthfully(s):
             assert "nonzero" not in str(exc) and "zero row" not in str(exc), str(exc)
         else:
             assert r.status is pr.Status.OPTIMAL and abs(r.distance - 4.0) <= 1e-9
+
+
+def _metric_spread_case(tag):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import unseen
+
+    return next(c for c in unseen.make_cases(9108, True, {"metrics of spread 1e8"}, extreme=True)
+                if c["place"] == "box − balls, in a hole, rotated κ=1e8" and c["K"].dim == 2
+                and c["kind"] == "metrics of spread 1e8" + tag)
+
+
+def test_metric_spread_1e8_unshifted_is_certified():
+    c = _metric_spread_case("")
+    r = pr.project(c["K"], c["x"], metric=c["W"])
+    assert r.status is pr.Status.OPTIMAL and r.lower_bound <= r.distance
+
+
+@pytest.mark.xfail(strict=True, reason="a metric of condition 1e8, the set shifted by 1e3 or "
+                   "1e6: UNKNOWN at the unshifted distance (node QPs too inaccurate)")
+@pytest.mark.parametrize("tag", [" +1e3", " +1e6"])
+def test_metric_spread_1e8_shifted_copy_is_certified(tag):
+    c0, c = _metric_spread_case(""), _metric_spread_case(tag)
+    r0 = pr.project(c0["K"], c0["x"], metric=c0["W"])
+    r = pr.project(c["K"], c["x"], metric=c["W"])
+    assert abs(r.distance - r0.distance) <= 1e-6 * r0.distance + 2 * r.feas_tol
+    assert r.status is pr.Status.OPTIMAL
