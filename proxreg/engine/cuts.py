@@ -520,8 +520,9 @@ class ConvexSolver:
     def _kkt_point(self, piece, y, om, G, h, A, b, E, act, tol_r):
         """Return ``(y, bound)`` for a candidate ``y`` of the Lagrangian ``om``, or ``None``.
 
-        ``y`` within the rows (``tol_r``) is :meth:`_nudged` into the core; the rows'
-        multipliers are read from stationarity on the active rows ``E`` (``act`` of ``G``, then
+        ``y`` within the rows (``tol_r``) is :meth:`_nudged` into the core (``om`` may be a
+        function that builds the Lagrangian: called only then); the rows' multipliers are read
+        from stationarity on the active rows ``E`` (``act`` of ``G``, then
         ``A``) by least squares, and ``bound`` is proxreg's dual bound at them
         (:func:`dual_bound`: valid for any multipliers).
         """
@@ -531,6 +532,8 @@ class ConvexSolver:
         y = self._nudged(piece, y)
         if y is None or (m and float(np.max(G @ y - h)) > tol_r):
             return None
+        if callable(om):
+            om = om()  # the Lagrangian built only for a candidate that got this far
         lam = np.zeros(m)
         nu = np.zeros(A.shape[0])
         if E.shape[0]:
@@ -555,8 +558,8 @@ class ConvexSolver:
             r = float(leaf.residual(z.reshape(1, -1))[0])
             if r <= 0:
                 continue
-            if form is not None:
-                w = _normal_step(leaf, form, z)
+            if form is not None and r <= 1e-6 * (float(np.abs(z).max()) + 1.0):
+                w = _normal_step(leaf, form, z)  # (a hair outside: its residual bounds the move)
                 if w is not None:
                     z = w
                     continue
@@ -652,11 +655,15 @@ class ConvexSolver:
             return None, None
         for _ in range(60):
             M, y, val, J, g = cur
-            om = obj
-            for j in range(k):
-                if mu[j] > 0:
-                    om = om.plus_quadratic(float(mu[j]), *forms[j])
-            got = self._kkt_point(piece, y, om, G, h, A, b, E, act, tol_r)
+
+            def om_of(mu=mu):
+                om = obj
+                for j in range(k):
+                    if mu[j] > 0:
+                        om = om.plus_quadratic(float(mu[j]), *forms[j])
+                return om
+
+            got = self._kkt_point(piece, y, om_of, G, h, A, b, E, act, tol_r)
             if got is not None:
                 y, bnd = got
                 bnd = max(best_bound, bnd)
@@ -780,8 +787,12 @@ class ConvexSolver:
                 val = value(y2)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
                     return Convex("ok", y2, best, exact=True), (mu_c, om_c)
-            if mu_c > 0 and E.shape[0] == 0 and pencil[1].shape[0] == y.shape[0]:
-                # the frame's candidate did not close: refined against the leaf itself
+            if (mu_c > 0 and E.shape[0] == 0 and pencil[1].shape[0] == y.shape[0]
+                    and (m == 0 or float(np.max(G @ y - h)) <= tol_r)
+                    and all(float(lf.residual(y.reshape(1, -1))[0]) <= self.feas_tol
+                            for j, lf in enumerate(piece.curved) if j != i)):
+                # the frame's candidate did not close, though it holds the rows and the other
+                # leaves: refined against the leaf itself
                 ref = _refine_kkt(leaf, form, obj, mu_c, y, pencil)
                 if ref is not None:
                     mu_r, y_r = ref

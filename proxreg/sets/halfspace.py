@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .._validate import as_scalar, as_vector
+from .._validate import as_scalar, as_vector, frozen
 from ..errors import InvalidSetError
 from .base import ConvexSet
 
 __all__ = ["Halfspace"]
+
+SCALE_LO, SCALE_HI = 1e-140, 1e140
+"""A normal (a row) whose largest entry is outside this range is rescaled by a power of two: its
+squared norm would underflow or overflow (``Halfspace([1e-200, 0], 1e-200)`` was refused as
+"zero")."""
 
 
 class Halfspace(ConvexSet):
@@ -17,6 +24,8 @@ class Halfspace(ConvexSet):
     Parameters
     ----------
     a : array_like, shape (n,), nonzero
+        (with ``max|a_i|`` below 1e-140 or above 1e140, ``a`` and ``b`` are stored times the power
+        of two that brings it into [0.5, 1): the same set)
     b : float
 
     Notes
@@ -30,11 +39,23 @@ class Halfspace(ConvexSet):
     has_closed_form = True
 
     def __init__(self, a, b: float):
-        self.a = as_vector(a, "a")
-        self.b = as_scalar(b, "b")
-        self._norm = float(np.linalg.norm(self.a))
-        if self._norm == 0:
+        a = as_vector(a, "a")
+        b = as_scalar(b, "b")
+        top = float(np.abs(a).max())
+        if top == 0:
             raise InvalidSetError("`a` must be nonzero")
+        if not SCALE_LO <= top <= SCALE_HI:
+            # a normal whose norm would underflow or overflow (1e-200): the same set exactly,
+            # written with a and b times the power of two that brings max|a| into [0.5, 1)
+            k = -math.frexp(top)[1]
+            a2, b2 = np.ldexp(a, k), math.ldexp(b, k)
+            if not (np.all(np.isfinite(a2)) and math.isfinite(b2)):
+                raise InvalidSetError("`a` and `b` cannot be rescaled into floating point: "
+                                      f"max|a| = {top:.3g}, b = {b:.3g}")
+            a, b = frozen(a2), float(b2)
+        self.a = a
+        self.b = b
+        self._norm = float(np.linalg.norm(self.a))
         self.dim = self.a.size
 
     def _violation(self, P):

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import as_matrix, as_vector
+from .._validate import as_matrix, as_vector, frozen
 from ..errors import InvalidSetError
 from .base import ConvexSet
-from .halfspace import Halfspace
+from .halfspace import SCALE_HI, SCALE_LO, Halfspace
 
 __all__ = ["Polytope"]
 
@@ -26,11 +26,22 @@ class Polytope(ConvexSet):
 
     def __init__(self, A, b):
         A = as_matrix(A, "A")
+        b = as_vector(b, "b", A.shape[0])
+        top = np.abs(A).max(axis=1) if A.size else np.zeros(A.shape[0])
+        if np.any(top == 0):
+            raise InvalidSetError(f"`A` must have no zero rows, row {int(np.argmin(top))} is 0")
+        odd = (top < SCALE_LO) | (top > SCALE_HI)
+        if odd.any():
+            # rows whose norms would underflow or overflow: the same rows times the power of
+            # two that brings their largest entry into [0.5, 1) (as a Halfspace does)
+            k = -np.frexp(top)[1] * odd
+            A2, b2 = np.ldexp(A, k[:, None]), np.ldexp(b, k)
+            if not (np.all(np.isfinite(A2)) and np.all(np.isfinite(b2))):
+                raise InvalidSetError("`A` and `b` cannot be rescaled into floating point")
+            A, b = frozen(A2), frozen(b2)
         self.A = A
-        self.b = as_vector(b, "b", A.shape[0])
+        self.b = b
         norms = np.linalg.norm(A, axis=1)
-        if np.any(norms == 0):
-            raise InvalidSetError(f"`A` must have no zero rows, row {int(np.argmin(norms))} is 0")
         self._norms = norms
         self.dim = A.shape[1]
 
