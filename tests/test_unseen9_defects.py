@@ -8,7 +8,8 @@ regressions, and what is still open, as strict expected failures whose reasons g
   so long that ``mu + t d`` overflowed). Fixed.
 * A half-space (or a polytope row) with a nonzero normal of norm below ~1e-154 (``a = (1e-200,
   0)``, ``b = 1e-200``: the set ``y_0 <= 1``) is refused with "`a` must be nonzero" (the squared
-  norm underflows to 0): the message is false for that input. Open.
+  norm underflows to 0): the message is false for that input. Fixed (such a row is stored times
+  a power of two: the same set).
 * A 2-D box minus three balls in a rotated metric of condition 1e8 (eigenvalues 1e-4 … 1e4),
   the point in a hole (``--new9 --extreme --seed 9108``): the set itself, ×1e-3 and ×1e6 are
   certified (5–8 nodes), the copies shifted by 1e3 and 1e6 end ``UNKNOWN`` after 10 nodes at
@@ -69,8 +70,6 @@ def test_cap_of_unions_nvi_point_raises_no_numpy_warning():
         pr.project(K, x)
 
 
-@pytest.mark.xfail(strict=True, reason="a half-space whose nonzero normal has a squared norm "
-                   "below the smallest float is refused as 'must be nonzero'")
 @pytest.mark.parametrize("s", [1e-200, 1e-300])
 def test_tiny_but_nonzero_normal_is_accepted_or_refused_truthfully(s):
     """``a = (s, 0)``, ``b = s`` is ``y_0 <= 1``: either the projection of (5, 0) (distance 4)
