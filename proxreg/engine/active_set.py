@@ -1746,18 +1746,11 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
         return
     mixed = _mixed_form(pb) if _MIXED_ON else None
     if mixed is not None:
-        if _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX and _run_plane(
-                pb, x, sh, member):
+        if _is_plane(pb) and _run_plane(pb, x, sh, member):
             return
-        if _violated_ors(pb, x, any_sphere=True) == 0:  # in no box hole: often one node
-            floor, pruned = sh.floor, sh.pruned
-            s = _Search(pb, x, sh, member, backend)
-            s.budget = sh.stats.nodes + _PLAIN_BUDGET
-            try:
-                s.run(root_bound)
-                return
-            except _Budget:
-                sh.floor, sh.pruned = floor, pruned
+        if (_violated_ors(pb, x, any_sphere=True) == 0  # in no box hole: often one node
+                and _run_budgeted(pb, x, sh, member, backend, root_bound)):
+            return
         floor, pruned = sh.floor, sh.pruned
         try:
             _run_mixed(pb, mixed, x, sh, member, backend, root_bound)
@@ -1770,8 +1763,7 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
         if lb is None:
             return
         root_bound = max(root_bound, lb)  # too many holes: branch on them, from the DP's bound
-        if _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX and _run_plane(
-                pb, x, sh, member):
+        if _is_plane(pb) and _run_plane(pb, x, sh, member):
             return
         if _MIXED_ON:
             _run_mixed(pb, _boxdp_branching(pb, form), x, sh, member, backend, root_bound)
@@ -1779,24 +1771,35 @@ def _run_member(pb, x, sh: _Shared, member: int, backend: str, root_bound: float
     _run_general(pb, x, sh, member, backend, root_bound)
 
 
+def _is_plane(pb) -> bool:
+    """Whether a member is enumerated in the plane (:func:`_run_plane`)."""
+    return _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX
+
+
+def _run_budgeted(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> bool:
+    """Search a member for at most ``_PLAIN_BUDGET`` nodes; ``False``: not done, ledger restored."""
+    floor, pruned = sh.floor, sh.pruned
+    s = _Search(pb, x, sh, member, backend)
+    s.budget = sh.stats.nodes + _PLAIN_BUDGET
+    try:
+        s.run(root_bound)
+        return True
+    except _Budget:
+        sh.floor, sh.pruned = floor, pruned
+        return False
+
+
 def _run_searches(pb, x, sh: _Shared, member: int, backend: str, root_bound: float) -> None:
     """Run the general searches of a member (:func:`_run_member`'s last resort)."""
-    plane = _PLANE_ON and pb.dim == 2 and pb.n_atoms <= _PLANE_MAX
     k = _violated_ors(pb, x)
     floor, pruned = sh.floor, sh.pruned
     if k < 0 or k < _DISJ_MIN:
-        if plane and _run_plane(pb, x, sh, member):  # a plane member: the enumeration first
+        if _is_plane(pb) and _run_plane(pb, x, sh, member):  # the enumeration first
             return
-        s = _Search(pb, x, sh, member, backend)
-        if k >= 0:
-            s.budget = sh.stats.nodes + _PLAIN_BUDGET
-            try:
-                s.run(root_bound)
-                return
-            except _Budget:
-                sh.floor, sh.pruned = floor, pruned
-        else:
-            s.run(root_bound)
+        if k < 0:
+            _Search(pb, x, sh, member, backend).run(root_bound)
+            return
+        if _run_budgeted(pb, x, sh, member, backend, root_bound):
             return
     try:
         _Disjunctive(pb, x, sh, member, backend).run(root_bound)
