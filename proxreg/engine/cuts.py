@@ -779,14 +779,24 @@ class ConvexSolver:
             if cand is None:
                 return None, None
             mu_c, y = cand
-            om_c = _with_quadric(obj, mu_c, form, pencil) if mu_c > 0 else obj
-            got = self._kkt_point(piece, y, om_c, G, h, A, b, E, act, tol_r)
-            if got is not None:
+
+            def closed(y, om):
+                """Return the KKT point at ``y`` as the answer if its bound closes the gap."""
+                nonlocal best
+                got = self._kkt_point(piece, y, om, G, h, A, b, E, act, tol_r)
+                if got is None:
+                    return None
                 y2, bnd = got
                 best = max(best, bnd)
                 val = value(y2)
                 if val - best <= 1e-10 * max(abs(val), abs(best)):
-                    return Convex("ok", y2, best, exact=True), (mu_c, om_c)
+                    return Convex("ok", y2, best, exact=True)
+                return None
+
+            om_c = _with_quadric(obj, mu_c, form, pencil) if mu_c > 0 else obj
+            out = closed(y, om_c)
+            if out is not None:
+                return out, (mu_c, om_c)
             if (mu_c > 0 and E.shape[0] == 0 and pencil[1].shape[0] == y.shape[0]
                     and (m == 0 or float(np.max(G @ y - h)) <= tol_r)
                     and all(float(lf.residual(y.reshape(1, -1))[0]) <= self.feas_tol
@@ -797,13 +807,9 @@ class ConvexSolver:
                 if ref is not None:
                     mu_r, y_r = ref
                     om_r = _with_quadric(obj, mu_r, form, pencil)
-                    got = self._kkt_point(piece, y_r, om_r, G, h, A, b, E, act, tol_r)
-                    if got is not None:
-                        y_r, bnd = got
-                        best = max(best, bnd)
-                        val = value(y_r)
-                        if val - best <= 1e-10 * max(abs(val), abs(best)):
-                            return Convex("ok", y_r, best, exact=True), (mu_r, om_r)
+                    out = closed(y_r, om_r)
+                    if out is not None:
+                        return out, (mu_r, om_r)
             return None, (mu_c, om_c)
 
         for rnd in range(MAX_KKT_ROUNDS):
