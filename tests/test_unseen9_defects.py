@@ -14,7 +14,8 @@ regressions, and what is still open, as strict expected failures whose reasons g
   the point in a hole (``--new9 --extreme --seed 9108``): the set itself, ×1e-3 and ×1e6 are
   certified (5–8 nodes), the copies shifted by 1e3 and 1e6 end ``UNKNOWN`` after 10 nodes at
   the same distance with a relative gap of ~1e-6 ("node problems failed or were too
-  inaccurate"). Open.
+  inaccurate"). Fixed (a sliver node's QP that daqp called infeasible took clarabel's loose
+  dual bound; clarabel's answers are now polished on their active rows).
 """
 
 from __future__ import annotations
@@ -102,8 +103,6 @@ def test_metric_spread_1e8_unshifted_is_certified():
     assert r.status is pr.Status.OPTIMAL and r.lower_bound <= r.distance
 
 
-@pytest.mark.xfail(strict=True, reason="a metric of condition 1e8, the set shifted by 1e3 or "
-                   "1e6: UNKNOWN at the unshifted distance (node QPs too inaccurate)")
 @pytest.mark.parametrize("tag", [" +1e3", " +1e6"])
 def test_metric_spread_1e8_shifted_copy_is_certified(tag):
     c0, c = _metric_spread_case(""), _metric_spread_case(tag)

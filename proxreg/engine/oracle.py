@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..backends import FALLBACK_ORDER, QPStatus, available_backends, get_backend
+from ..backends import FALLBACK_ORDER, QPSolution, QPStatus, available_backends, get_backend
 from ..sets.quadratic import form_accurate, matvec_accurate
 
 __all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
@@ -293,6 +293,8 @@ class QPOracle:
         self.qp_solves += 1
         if record:
             self.used_backends.add(name)
+        if name in _INEXACT and sol.status is QPStatus.OPTIMAL:
+            sol = polish(H, f, G, h, A, b, sol)
         return sol
 
     def solve(self, H, f, G, h, A, b):
@@ -387,6 +389,93 @@ class QPOracle:
         if len(used) > 1:
             label = "+".join([self.backend] + sorted(used - {self.backend}))
         return label
+
+
+_INEXACT = frozenset({"clarabel", "osqp"})
+"""Backends whose optimal answers are accurate only to their solver tolerances (interior point,
+ADMM): :meth:`QPOracle._call` polishes them (:func:`polish`)."""
+
+POLISH_ITERS = 8
+"""Active-set changes :func:`polish` makes at most beyond the backend's own active rows."""
+
+
+def polish(H, f, G, h, A, b, sol):
+    """Return ``sol`` made exact on its active rows when that raises its dual value.
+
+    An interior-point answer of ``min ½yᵀHy + fᵀy  s.t.  Gy <= h, Ay = b`` satisfies the KKT
+    conditions to the solver's tolerance only (~1e-8): its dual bound can be well below its
+    objective on an ill-conditioned ``H`` (a metric of condition 1e8 and a node cut to a sliver
+    that daqp calls infeasible: the bound 6.6e-9 of the distance below the point, which left
+    the gap open). From its active rows (positive multipliers, or slack within ``1e-9`` of the
+    rows' magnitudes) the equality-constrained KKT system is solved directly, in a primal
+    active-set loop that drops a negative multiplier or adds the most violated row (at most
+    :data:`POLISH_ITERS` changes beyond the first rows). Its answer replaces the backend's
+    when its multipliers are ``>= 0`` and their dual value is at least the backend's (both
+    evaluated at the polished point, where the common terms cancel). Nothing is trusted: the
+    engine evaluates the dual function at the multipliers returned and checks the point.
+    """
+    y0, lam0, nu0 = sol.y, sol.lam, sol.nu
+    n, m, p = H.shape[0], G.shape[0], A.shape[0]
+    if y0 is None or not np.all(np.isfinite(y0)):
+        return sol
+    lam0 = np.zeros(m) if lam0 is None else np.maximum(np.nan_to_num(lam0), 0.0)
+    nu0 = np.zeros(p) if nu0 is None or not p else np.nan_to_num(nu0)
+    if lam0.shape != (m,) or nu0.shape != (p,):
+        return sol
+    ah, aG = np.abs(h), np.abs(G)
+    lmax = float(lam0.max(initial=0.0))
+    act = lam0 > 1e-6 * lmax if lmax > 0 else np.zeros(m, bool)
+    act |= h - G @ y0 <= 1e-9 * (aG @ np.abs(y0) + ah)
+    act = [int(i) for i in np.flatnonzero(act)]
+    if len(act) > n + POLISH_ITERS:
+        return sol  # a degenerate vertex: the backend's answer stands
+    out = None
+    for _ in range(len(act) + POLISH_ITERS + 1):
+        k = len(act)
+        K = np.zeros((n + k + p, n + k + p))
+        K[:n, :n] = H
+        K[:n, n:n + k] = G[act].T
+        K[n:n + k, :n] = G[act]
+        if p:
+            K[:n, n + k:] = A.T
+            K[n + k:, :n] = A
+        try:
+            z = np.linalg.lstsq(K, np.concatenate([-f, h[act], b]), rcond=None)[0]
+        except np.linalg.LinAlgError:
+            return sol
+        if not np.all(np.isfinite(z)):
+            return sol
+        y, li = z[:n], z[n:n + k]
+        if k and li.min() < 0:
+            act.pop(int(np.argmin(li)))
+            continue
+        out = (y, act, li, z[n + k:])
+        excess = (G @ y - h) - 1e-12 * (aG @ np.abs(y) + ah)
+        j = int(np.argmax(excess)) if m else 0
+        if m and excess[j] > 0 and j not in act:
+            act = act + [j]
+            continue
+        break  # exact (or the active rows meet only to rounding: a sliver)
+    if out is None:
+        return sol
+    y, act, li, nu = out
+    lam = np.zeros(m)
+    lam[act] = li
+
+    def score(la, nv):  # the dual function at (la, nv) less ½y'Hy + f'y, evaluated at y
+        r = H @ y + f + G.T @ la
+        t = float(la @ (G @ y - h))
+        if p:
+            r = r + A.T @ nv
+            t += float(nv @ (A @ y - b))
+        try:
+            return t - 0.5 * float(r @ np.linalg.solve(H, r))
+        except np.linalg.LinAlgError:
+            return -math.inf
+
+    if not score(lam, nu) >= score(lam0, nu0):
+        return sol
+    return QPSolution(QPStatus.OPTIMAL, y, lam, nu if p else sol.nu, sol.backend)
 
 
 def _final(sol) -> bool:
