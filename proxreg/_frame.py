@@ -845,6 +845,172 @@ def localise(K, x: np.ndarray, R: float):
     return out if changed[0] else K
 
 
+LOCAL_SPAN = 2.0 ** 10
+""":func:`project_localised` solves the localised set in a frame of its own ball
+(:func:`_local_frame`) when its scale is more than this many times the ball's radius: a huge
+curved leaf (a workspace of 1e9 whose rim runs through the holes near the point) left the
+localised set at the workspace's size, where the fine tolerance is ``2^-42`` of it and the search
+failed after its full time (1–15 s) and kept the coarse answer."""
+
+FLAT = 0.5
+"""A curved leaf is rewritten as a quadratic of the ball's frame (:func:`_local_quadratic`) when
+its gradient varies by less than this fraction over the ball (nearly a half-space there)."""
+
+
+def _local_quadratic(leaf, o: np.ndarray, s: float, rho: float):
+    """Return ``(Quadratic, shift)``: a huge ball or ellipsoid in the frame ``y = o + s·u``.
+
+    ``f(y) = (y - c)ᵀP(y - c) - 1`` (a ball: ``‖y - c‖² - r²``) is ``f(o + su) = s²uᵀPu +
+    2s(o - c)ᵀPu + f(o)``, with ``f(o)`` evaluated nearly exactly
+    (:func:`~proxreg.sets.quadratic.centred_form_accurate`): the frame's coefficients are
+    then small numbers computed without cancellation, where the leaf mapped as an ellipsoid
+    keeps a centre ``1e9`` sizes away and a constant ``c'ᵀP'c' - 1`` that cancels to its last
+    digits. Divided by the power of two nearest ``‖2sP(o - c)‖``. ``shift`` bounds (in the
+    user's units) how far the rounding of those coefficients moves the leaf's boundary inside
+    the ball ``‖u‖ <= rho``: their error over the ball divided by the least gradient there.
+    ``None`` when the leaf is not nearly flat on the ball (:data:`FLAT`) or a number overflows.
+    """
+    from .sets.ball import Ball
+    from .sets.quadratic import Quadratic
+
+    n = o.size
+    if type(leaf) is Ball:
+        r = float(leaf.radius)
+        if not r > 0:
+            return None
+        P, c = None, leaf.center
+    else:
+        P, c = leaf.shape, leaf.center
+    dh, dl = _two_diff(o, c)  # o - c = dh + dl exactly
+    with np.errstate(all="ignore"):
+        if P is None:
+            sq, sqe = _two_prod(dh, dh)
+            rr, rre = _two_prod(r, np.array([r]))
+            terms = np.concatenate([sq, sqe, 2.0 * dh * dl, dl * dl, -rr, -rre])
+            fo = math.fsum(terms.tolist()) if np.all(np.isfinite(terms)) else math.nan
+            Pd = dh
+            Pn = 1.0
+            absPd = np.abs(dh)
+            Q = np.eye(n) * (s * s)
+        else:
+            from .sets.quadratic import centred_form_accurate
+
+            fo = centred_form_accurate(o, c, P)
+            Pd = P @ dh
+            Pn = float(np.linalg.eigvalsh(P)[-1])
+            absPd = np.abs(P) @ np.abs(dh)
+            Q = P * (s * s)
+        q = 2.0 * s * Pd
+        nq = float(np.linalg.norm(q))
+    if not (math.isfinite(fo) and math.isfinite(nq) and nq > 0 and math.isfinite(Pn)):
+        return None
+    # the gradient 2Q'u + q over the ball: at least ‖q‖ - 2‖Q‖ρ
+    curv = 2.0 * s * s * Pn * rho
+    if not curv <= FLAT * nq:
+        return None
+    m = 2.0 ** round(math.log2(nq))
+    # the rounding of q (of o - c, the product, its scaling by 2s: exact) and of f(o)
+    dq = 2.0 * s * ((n + 2) * _EPS * absPd + (0.0 if P is None else
+                                              (np.abs(P) @ np.abs(dl))))
+    err = float(np.linalg.norm(dq)) * rho + 4.0 * _EPS * abs(fo) + 1e-300
+    grad_lo = nq - curv - float(np.linalg.norm(dq))
+    if not grad_lo > 0:
+        return None
+    shift = s * err / grad_lo * (1.0 + 1e-6)
+    try:
+        leafq = Quadratic(Q / m, q / m, fo / m)
+    except (ValueError, ArithmeticError):
+        return None
+    return leafq, shift
+
+
+def _huge_curved(K, size: float) -> bool:
+    """Whether ``K`` has a huge curved leaf that its own frame leaves to the general engine.
+
+    An :class:`~proxreg.Ellipsoid` larger than ``size``, or a :class:`~proxreg.Ball` larger
+    than that in a set with other curved leaves. A set of balls, boxes and polyhedra only keeps
+    its own frame when localised (the active-set engine and the closed forms resolve it at any
+    size: a huge ball's rim through round holes is answered in a millisecond there).
+    """
+    from .sets.ball import Ball
+    from .sets.ellipsoid import Ellipsoid
+
+    leaves = _leaves(K, [])
+    flat = all(type(leaf).__name__ in _FLAT for leaf in leaves)
+    for leaf in leaves:
+        t = type(leaf)
+        if t is Ellipsoid or (t is Ball and not flat):
+            sz = _leaf_extent(leaf)[1]
+            if sz is not None and sz > size:
+                return True
+    return False
+
+
+def _local_frame(KR, p: np.ndarray, Re: float):
+    """Return ``(Frame, shift)``: ``KR`` in the frame of the ball ``B(p, Re)``, or ``None``.
+
+    ``y = p + s·u`` with ``s`` the power of two at or above ``Re`` (exact scaling). Each leaf
+    mapped as by :func:`frame_of` (:func:`_map_leaf`), except a huge ball or ellipsoid nearly
+    flat on the ball, rewritten as a quadratic of the frame (:func:`_local_quadratic`), and a
+    box, whose faces beyond ``2s`` are moved to ``2s`` (the leaf changes only outside the ball's
+    box, where ``KR`` need not agree with ``K``: in either polarity). The frame's set gets no
+    frame of its own (it is at its size already). ``shift`` bounds how far the rewritten
+    leaves' rounding moves their boundaries (a lower bound of the frame's set, less ``shift``,
+    is one for ``KR`` on the ball).
+    """
+    from .sets.algebra import Complement, Intersection, Union
+    from .sets.ball import Ball
+    from .sets.base import ConvexSet
+    from .sets.box import Box
+    from .sets.ellipsoid import Ellipsoid
+    from .sets.walk import fold
+
+    s = 2.0 ** math.ceil(math.log2(Re)) if Re > 0 and math.isfinite(Re) else 0.0
+    if not 2.0 ** -1000 <= s <= 2.0 ** 1000:
+        return None
+    o = np.array(p, dtype=float)
+    rho = Re / s
+    shift = [0.0]
+
+    def one(leaf):
+        t = type(leaf)
+        if t is Ellipsoid or t is Ball:
+            size = _leaf_extent(leaf)[1]
+            if size is not None and size > LOCAL_SPAN * s:
+                out = _local_quadratic(leaf, o, s, rho)
+                if out is not None:
+                    shift[0] += out[1]
+                    return out[0]
+        if t is Box:
+            lo = np.maximum(leaf.lo, o - 2.0 * s)
+            hi = np.minimum(leaf.hi, o + 2.0 * s)
+            if np.all(lo <= hi):
+                leaf = Box(lo, hi)
+        return _map_leaf(leaf, o, s)
+
+    def leaf(c):
+        if isinstance(c, ConvexSet):
+            return one(c)
+        if isinstance(c, Complement):
+            inner = one(c.set)
+            return None if inner is None else Complement(inner)
+        return None
+
+    def node(c, kids):
+        if any(k is None for k in kids):
+            return None
+        return (Union if isinstance(c, Union) else Intersection)(*kids)
+
+    try:
+        Kf = fold(KR, leaf, node)
+    except (ArithmeticError, ValueError):
+        return None
+    if Kf is None:
+        return None
+    Kf.__dict__["_frame_cache"] = None  # at its own size already
+    return Frame(o, s, Kf), shift[0]
+
+
 def local_coarse(K):
     """``(feas_tol, abs_gap)`` below which a projection onto ``K`` is localised, or ``None``.
 
@@ -922,7 +1088,32 @@ def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
         local_limit = min(local_limit, max(limit - t_coarse, 0.0))
         if local_limit <= 0:
             return r0
-    r1 = project_one(KR, p, dataclasses.replace(opts, time_limit=local_limit))
+    lopts = dataclasses.replace(opts, time_limit=local_limit)
+    local = None
+    if scale_of(KR) > LOCAL_SPAN * Re and _huge_curved(KR, LOCAL_SPAN * Re):
+        local = _local_frame(KR, p, Re)  # a huge curved leaf's rim in the ball: its frame
+    if local is not None:
+        sf = local[0].s
+
+        def in_frame(Kf, u, fopts):  # its reported feas_tol in the user's units
+            r = project_one(Kf, u, fopts)
+            ft = r.__dict__.get("feas_tol", math.nan)
+            if math.isfinite(ft):
+                r.__dict__["feas_tol"] = ft * sf
+            return r
+
+        r1 = project_in_frame(local[0], KR, p, lopts, in_frame)
+        if local[1] > 0 and math.isfinite(r1.lower_bound):
+            lb1 = max(r1.lower_bound - local[1], 0.0)
+            r1 = dataclasses.replace(r1, lower_bound=lb1, gap=r1.distance - lb1)
+            if not opts.gap_ok(lb1, r1.distance):
+                return r0
+        rd = r1.__dict__  # the tolerances it was certified with, as _project_plain reports
+        if not rd.get("feas_tol", math.nan) > opts.feas_tol:
+            rd["feas_tol"] = opts.feas_tol
+        rd["abs_gap"] = opts.abs_gap
+    else:
+        r1 = project_one(KR, p, lopts)
     y = r1.x
     if not (r1.status is Status.OPTIMAL and np.all(np.isfinite(y))
             and r1.distance <= R * (1.0 - 1e-9) and r1.lower_bound <= r1.distance):
