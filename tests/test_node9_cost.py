@@ -494,7 +494,8 @@ def test_dual_box_leaves_a_box_it_cannot_shrink_as_it_is():
     F = np.eye(n)
     y0 = np.zeros(n)
     z = np.zeros(n)
-    dual = (y0, z, F, 0.5, 1.0, 1e-14)  # ½d² >= 0.5 everywhere, the minimiser at 0
+    dual = (y0, z, F, 0.5, 1.0, 1e-14, None, None, 0.0, np.sqrt(n))  # ½d² >= 0.5 everywhere,
+    # the minimiser at 0 (no rounding of r: ez = 0)
     A = np.eye(n)
     lo, hi = -np.ones(n), np.ones(n)
     assert R.ReverseBounds.dual_box(dual, A, lo, hi, 0.9)[0] is lo  # limit below the bound
@@ -503,5 +504,5 @@ def test_dual_box_leaves_a_box_it_cannot_shrink_as_it_is():
     assert (a > lo).all() and (b < hi).all() and (a <= b).all()
     assert np.allclose(b, np.sqrt((1.0 + 1e-6) ** 2 - 1.0), rtol=1e-4)
     # a dual whose value at its minimiser is far above the limit: nothing to keep
-    far = (y0, z, F, 10.0, 1.0, 1e-14)
+    far = (y0, z, F, 10.0, 1.0, 1e-14, None, None, 0.0, np.sqrt(n))
     assert R.ReverseBounds.dual_box(far, A, lo, hi, 1.0)[0] is lo  # (its bound prunes it)

@@ -21,6 +21,17 @@ from ..sets.quadratic import form_accurate, matvec_accurate
 __all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
 
 _EPS64 = 64.0 * float(np.finfo(float).eps)  # (64 ulps: the factor of cond(H) in Objective.err)
+_EPS = float(np.finfo(float).eps) / 2.0  # the unit roundoff u
+
+
+def _gamma(N: int) -> float:
+    """Return ``γ_N = N u / (1 - N u)`` (``u`` the unit roundoff).
+
+    A sum of ``N`` products is off by at most ``γ_N`` times the sum of their magnitudes
+    (Higham, *Accuracy and Stability of Numerical Algorithms*, 2nd ed., §3.1).
+    """
+    t = N * _EPS
+    return t / (1.0 - t)
 
 
 @dataclass
@@ -57,7 +68,8 @@ class Objective:
     unconstrained minimiser (when ``H`` is nearly singular) enters them.
     """
 
-    __slots__ = ("W", "x", "mus", "Qs", "qs", "cs", "H", "Hinv", "f", "err", "_abs")
+    __slots__ = ("W", "x", "mus", "Qs", "qs", "cs", "H", "Hinv", "f", "err", "_abs", "_aw",
+                 "_hn")
 
     def __init__(self, W, x, Winv=None, quads=(), cond=None, stack=None, H=None, Hinv=None):
         self.W, self.x = W, x
@@ -84,6 +96,7 @@ class Objective:
             cond = float(w[-1] / w[0]) if w[0] > 0 else math.inf
         self.err = 1e-14 + _EPS64 * cond
         self._abs = None
+        self._aw = self._hn = None
 
     @classmethod
     def lagrangian(cls, W, x, Wx, stack, H, Hinv, cond: float) -> Objective:
@@ -103,6 +116,7 @@ class Objective:
             self.f = self.mus @ self.qs - Wx
         self.err = 1e-14 + _EPS64 * cond
         self._abs = None
+        self._aw = self._hn = None
         return self
 
     def value_scale(self, y):
@@ -115,12 +129,18 @@ class Objective:
         """
         return self.value_scale_grad(y)[:2]
 
-    def value_scale_grad(self, y):
-        """Return :meth:`value_scale` and the gradient at ``y``, sharing the products."""
+    def value_scale_grad(self, y, magnitudes: bool = False):
+        """Return :meth:`value_scale` and the gradient at ``y``, sharing the products.
+
+        ``magnitudes``: also the sums of the magnitudes of the gradient's terms, component by
+        component (its rounding is at most ``γ_N`` times them).
+        """
         d = y - self.x
         Wd = self.W @ d
         v0 = 0.5 * float(d @ Wd)
         if self.mus is None:
+            if magnitudes:
+                return v0, abs(v0), Wd, self._absW() @ np.abs(d)
             return v0, abs(v0), Wd
         Qy = self.Qs @ y
         quad = Qy @ y
@@ -135,8 +155,10 @@ class Objective:
         # they cancel by more than 2^10, the part is evaluated nearly exactly instead (its error
         # then ε·|value| + ~n²ε²·terms)
         ay = np.abs(y)
-        terms = (am[2] @ ay) @ ay + am[3] @ ay + am[1]
+        aQy = am[2] @ ay
+        terms = aQy @ ay + am[3] @ ay + am[1]
         mag = am[0] * terms
+        gterms = 2.0 * aQy + am[3]  # the magnitudes of each part's gradient 2Qy + q
         big = terms > 1024.0 * (np.abs(quad) + np.abs(lin) + am[1])
         if big.any():
             # and so is its gradient 2Qy + q, whose rounding (ε·μ|Q||y|, 30 at a multiplier of
@@ -149,8 +171,26 @@ class Objective:
                     t[k] = self.mus[k] * val
                     mag[k] = am[0][k] * (abs(val) + 2.0 ** -40 * terms[k])
                     Qy[k] = matvec_accurate(self.Qs[k], y)
-        return (v0 + float(t.sum()), abs(v0) + float(mag.sum()),
-                Wd + self.mus @ (2.0 * Qy + self.qs))
+                    # (its Qy nearly exact: what is left is the sum 2Qy + q)
+                    gterms[k] = (2.0 * np.abs(Qy[k]) + am[3][k]
+                                 + 2.0 ** -40 * (2.0 * aQy[k] + am[3][k]))
+        out = (v0 + float(t.sum()), abs(v0) + float(mag.sum()),
+               Wd + self.mus @ (2.0 * Qy + self.qs))
+        if magnitudes:
+            return out + (self._absW() @ np.abs(d) + am[0] @ gterms,)
+        return out
+
+    def _absW(self):
+        """``|W|`` (kept in the slot of the absolute parts)."""
+        if self._aw is None:
+            self._aw = np.abs(self.W)
+        return self._aw
+
+    def hinv_norm(self) -> float:
+        """Return an upper bound on ``‖H⁻¹‖₂``: its Frobenius norm (computed once)."""
+        if self._hn is None:
+            self._hn = math.sqrt(float(np.vdot(self.Hinv, self.Hinv)))
+        return self._hn
 
     def value(self, y) -> float:
         """Evaluate the objective at ``y``."""
@@ -210,16 +250,34 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     lam = np.maximum(lam, 0.0)
     if y0 is None or not math.isfinite(float(y0.sum())):
         y0 = obj.x
-    v0, scale, g0 = obj.value_scale_grad(y0)
+    v0, scale, g0, rho = obj.value_scale_grad(y0, magnitudes=True)
+    ay = np.abs(y0)
     t1 = float(lam @ (G @ y0 - h))
-    t2 = float(nu @ (A @ y0 - b)) if nu.size else 0.0
+    aGl = np.abs(G).T @ lam
+    scale += float(aGl @ ay + lam @ np.abs(h))  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
+    rho = rho + aGl
     r = g0 + G.T @ lam
+    t2 = 0.0
     if nu.size:
+        t2 = float(nu @ (A @ y0 - b))
+        anu = np.abs(nu)
+        aAn = np.abs(A).T @ anu
+        scale += float(aAn @ ay + anu @ np.abs(b))
+        rho = rho + aAn
         r = r + A.T @ nu
-    corr = 0.5 * float(r @ obj.Hinv @ r)
+    Hr = obj.Hinv @ r
+    corr = 0.5 * float(r @ Hr)
     q = v0 + t1 + t2 - corr
+    # the rounding of r: |fl(r) - r| <= γ ρ (ρ: the magnitudes of its terms), so with δ the
+    # error the exact ½rᵀH⁻¹r is at most corr + ‖δ‖‖H⁻¹r‖ + ½‖H⁻¹‖‖δ‖², plus the rounding of
+    # H⁻¹r itself, γ_n ‖H⁻¹‖_F ‖r‖²
+    n = y0.size
+    dl = _gamma(2 * n + G.shape[0] + A.shape[0] + (0 if obj.mus is None else obj.mus.size) + 8)
+    dl *= math.sqrt(float(rho @ rho))
+    hn = obj.hinv_norm()
+    er = dl * math.sqrt(float(Hr @ Hr)) + 0.5 * hn * dl * dl + _gamma(n) * hn * float(r @ r)
     # rounding margin: relative to the magnitudes that cancel, and cond(H)-scaled for H⁻¹
-    return q - 1e-13 * (scale + abs(t1) + abs(t2)) - obj.err * abs(corr)
+    return q - 1e-13 * scale - obj.err * abs(corr) - er
 
 
 def ray_bound(obj: Objective, G, h, A, b, lam, nu) -> float:

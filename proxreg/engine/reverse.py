@@ -17,7 +17,7 @@ import numpy as np
 
 from ..backends import QPStatus
 from .cuts import ConvexSolver
-from .oracle import _EPS64, Convex, Metric, Objective, dual_bound, to_dist
+from .oracle import _EPS64, Convex, Metric, Objective, _gamma, dual_bound, to_dist
 
 __all__ = ["ReverseBounds", "SdpBudget"]
 
@@ -108,6 +108,11 @@ class ReverseBounds:
         self._node_rows: tuple = (None, None, -1, None, None)  # see _rows
         self._fdata: dict = {}  # rotated frame -> its slab products' fixed data (_frame_data)
         self.last_beta = 0.0  # β of the slab products in the last Lagrangian (0: none)
+        self._absW = None  # |W| (the rounding of the Lagrangian's gradient)
+        self._arows: tuple = (None, None, None)  # (rows G, |G|, |h|) of the last node
+        self._aug: dict = {}  # id(stack of quadratics) -> it as (n+1)² forms (_augmented)
+        self._ya = (np.ones(self.n + 1), np.ones(self.n + 1))  # (ŷ, |ŷ|) buffers
+        self._nF: tuple = (None, 0.0)  # (F, ‖F‖_F) of the last Lagrangian
         self.best_beta = 0.0  # ... in the best Lagrangian of the last ascent
 
     # -- one reverse constraint alone (S-lemma: exact) ----------------------------------------
@@ -607,6 +612,36 @@ class ReverseBounds:
         self._node_rows = (Gx, hx, k, G, h)
         return G, h
 
+    def _augmented(self, Qs, qs, cs, y, ay):
+        """Return ``(Q̂, |Q̂|, ŷ, |ŷ|)``: the stacked quadratics as ``(n+1)²`` forms.
+
+        ``Q̂_j = [[Q_j, q_j/2], [q_jᵀ/2, c_j]]`` (kept per stack: a node's Lagrangians share
+        one) and ``ŷ = (y, 1)``.
+        """
+        a = self._aug.get(id(Qs))
+        if a is None or a[0] is not Qs:
+            m, n = qs.shape
+            Qa = np.empty((m, n + 1, n + 1))
+            Qa[:, :n, :n] = Qs
+            Qa[:, :n, n] = Qa[:, n, :n] = 0.5 * qs
+            Qa[:, n, n] = cs
+            if len(self._aug) >= 256:
+                self._aug.clear()
+            a = self._aug[id(Qs)] = (Qs, Qa, np.abs(Qa))
+        ya, aya = self._ya
+        if ya.size != y.size + 1:
+            ya, aya = self._ya = (np.ones(y.size + 1), np.ones(y.size + 1))
+        ya[:-1] = y
+        aya[:-1] = ay
+        return a[1], a[2], ya, aya
+
+    def _abs_rows(self, G, h):
+        """Return ``|G|`` and ``|h|`` of the last node's rows (kept: its Lagrangians share them)."""
+        r = self._arows
+        if r[0] is not G:
+            r = self._arows = (G, np.abs(G), np.abs(h))
+        return r[1], r[2]
+
     def _rows_in(self, Rp):
         """Return the last node's rows (:meth:`_rows`) in the frame ``u = Rpᵀy``: ``G Rp``."""
         r = self._node_rows_u
@@ -625,7 +660,13 @@ class ReverseBounds:
         λᵀ(Gy0 - h) + νᵀ(Ay0 - b) - ½rᵀH⁻¹r`` exactly (``L`` quadratic), and ``rᵀH⁻¹r =
         ‖F r‖²``. The rounding margin is :func:`~proxreg.engine.oracle.dual_bound`'s: ``1e-13``
         of the magnitudes of the terms (each ``|μ|(|y|ᵀ|Q||y| + |q|ᵀ|y| + |c|)`` counted, not
-        their sum) and ``(1e-14 + 64 ε cond)`` of the correction. A failed QP gives no bound
+        their sum, and ``|λ|ᵀ(|G||y| + |h|)``, ``|ν|ᵀ(|A||y| + |b|)`` for the rows: rows far
+        from the origin round ``Gy - h`` to ``ε|h|``), ``(1e-14 + 64 ε cond)`` of the
+        correction, and the rounding of ``r`` itself: with ``ρ`` the sum of the magnitudes of
+        ``r``'s terms, ``|fl(r) - r| <= γ ρ`` and ``‖fl(F r) - F r‖ <= ‖F‖_F (γ ‖ρ‖ + γ_n
+        ‖r‖) = ez``, so the exact correction is at most ``½(‖z‖ + ez)²``: ``ez (‖z‖ + ez/2)``
+        is subtracted (``ez`` and ``‖F‖_F`` go with :attr:`last_dual` to
+        :meth:`face_bounds`). A failed QP gives no bound
         (``None``); a backend's "infeasible" is certified as in the cut loop
         (:meth:`~proxreg.engine.oracle.QPOracle.certify_infeasible`). ``qp = (Hu, fu, R)``:
         the QP is solved in the frame ``u = Rᵀy`` instead (its answer is only a point and
@@ -678,17 +719,23 @@ class ReverseBounds:
         v0 = 0.5 * float(d @ Wd)
         val, mag = v0, abs(v0)
         g0 = Wd
+        aW = self._absW
+        if aW is None:
+            aW = self._absW = np.abs(m.W)
+        ay = np.abs(y)
+        rho = aW @ np.abs(d)  # |terms| of the gradient r, component by component
         if neg.size:
-            Qy = Qs @ y
-            quad = Qy @ y
-            lin = qs @ y
-            val += float((neg * (quad + lin + cs)).sum())
-            # the rounding of each part is that of its terms, |y|ᵀ|Q||y| + |q|ᵀ|y| + |c|: a
-            # rotated eccentric Q cancels them far below |yᵀQy|
-            ay = np.abs(y)
-            mag += float((np.abs(neg) * ((np.abs(Qs) @ ay) @ ay + np.abs(qs) @ ay
-                                         + np.abs(cs))).sum())
-            g0 = g0 + neg @ (2.0 * Qy + qs)
+            # each part yᵀQy + qᵀy + c = ŷᵀQ̂ŷ (ŷ = (y, 1), Q̂ = [[Q, q/2], [qᵀ/2, c]]); its
+            # rounding is that of its terms, ŷᵀ|Q̂|ŷ = |y|ᵀ|Q||y| + |q|ᵀ|y| + |c|: a rotated
+            # eccentric Q cancels them far below |yᵀQy|
+            Qa, aQa, ya, aya = self._augmented(Qs, qs, cs, y, ay)
+            Qy = Qa @ ya  # rows (Qy + q/2, ½qᵀy + c)
+            aQy = aQa @ aya
+            aneg = np.abs(neg)
+            val += float(neg @ (Qy @ ya))
+            mag += float(aneg @ (aQy @ aya))
+            g0 = g0 + 2.0 * (neg @ Qy[:, :-1])  # Σ -μ_j (2Q_j y + q_j)
+            rho = rho + 2.0 * (aneg @ aQy[:, :-1])
         if slab is not None:
             u = Rn.T @ y
             lin = s_ * u
@@ -696,19 +743,38 @@ class ReverseBounds:
             val += b * float((uu - lin + p_).sum())
             mag += b * float((uu + np.abs(lin) + np.abs(p_)).sum())
             g0 = g0 + Rn @ (b * (2.0 * u - s_))
+            rho = rho + np.abs(Rn) @ (b * (2.0 * np.abs(u) + np.abs(s_)))
+        aG, ah = self._abs_rows(G, h)
         t1 = float(lam @ (G @ y - h))
+        aGl = aG.T @ lam
+        m1 = float(aGl @ ay + lam @ ah)  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
         r = g0 + G.T @ lam
-        t2 = 0.0
+        rho = rho + aGl
+        t2 = m2 = 0.0
         if nu.size:
             t2 = float(nu @ (A @ y - bA))
+            anu = np.abs(nu)
+            aAn = np.abs(A).T @ anu
+            m2 = float(aAn @ ay + anu @ np.abs(bA))
             r = r + A.T @ nu
+            rho = rho + aAn
         z = F @ r
         corr = 0.5 * float(z @ z)
         q = val + t1 + t2 - corr
         if err is None:
             err = 1e-14 + _EPS64 * cond
-        self.last_dual = (y, z, F, val + t1 + t2, mag + abs(t1) + abs(t2), err, lam, nu)
-        qb = q - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr)
+        # the rounding of r (|δ| <= γ ρ component by component) and of z = F r: ‖F δ‖ +
+        # ‖fl(F r) - F r‖ <= ‖F‖_F (γ ‖ρ‖ + γ_n ‖r‖) = ez, and ½‖z_exact‖² <= ½(‖z‖ + ez)²
+        nf = self._nF
+        if nf[0] is not F:
+            nf = self._nF = (F, math.sqrt(float(np.vdot(F, F))))
+        nF = nf[1]
+        gam = _gamma(2 * self.n + G.shape[0] + A.shape[0] + neg.size + 8)
+        # (|fl(r)| <= (1 + γ) ρ: ‖r‖ by ‖ρ‖)
+        ez = nF * math.sqrt(float(rho @ rho)) * (gam + _gamma(self.n) * (1.0 + gam))
+        mg = mag + m1 + m2
+        self.last_dual = (y, z, F, val + t1 + t2, mg, err, lam, nu, ez, nF)
+        qb = q - 1e-13 * mg - err * abs(corr) - ez * (math.sqrt(2.0 * corr) + 0.5 * ez)
         if qb > self.node_best[0]:
             self.node_best = (qb, self.last_dual)
         return qb, y, self.values(k, y)
@@ -726,10 +792,12 @@ class ReverseBounds:
         dual function ``value + ν_f s - ½‖z + ν_f sgn_i w‖²`` (``s = sgn_i (a_iᵀy0 - β_i)``,
         ``w = F a_i``): weak duality, a bound for any ``ν_f >= 0``; the one taken maximises
         it, ``ν_f = max(0, (s - sgn_i zᵀw) / ‖w‖²)``. The rounding margin is the Lagrangian's
-        own (``1e-13`` of the magnitudes, now with ``ν_f (|a_i|ᵀ|y0| + |β_i|)``, and the
-        factor ``err`` of the correction). Returns one bound per row.
+        own (``1e-13`` of the magnitudes, now with ``ν_f (|a_i|ᵀ|y0| + |β_i|)``; the factor
+        ``err`` of the correction's terms, which cancel at the best ``ν_f``; the bound ``ez``
+        on the rounding of ``z``, plus ``ν_f γ_n ‖F‖_F ‖a_i‖`` for that of ``w``, entering
+        as ``e (‖z + ν_f sgn_i w‖ + e/2)``). Returns one bound per row.
         """
-        y0, z, F, value, mag, err = dual[:6]
+        y0, z, F, value, mag, err, _, _, ez, nF = dual
         Wr = A @ F.T  # rows w_i = F a_i
         ww = np.einsum("ij,ij->i", Wr, Wr)
         zw = Wr @ z
@@ -738,9 +806,14 @@ class ReverseBounds:
         num = s_ - sgn * zw
         with np.errstate(divide="ignore", invalid="ignore"):
             nu = np.where((num > 0) & (ww > 0), num / ww, 0.0)
-        corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nu * ww)
+        nw = nu * ww
+        corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nw)
+        terms = 0.5 * (zz + 2.0 * nu * np.abs(zw) + nu * nw)  # (corr's, which may cancel)
         scale = np.abs(A) @ np.abs(y0) + np.abs(beta)
-        return value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * np.abs(corr)
+        # the rounding of r (ez) and of w_i = F a_i (γ_n ‖F‖_F ‖a_i‖ each), as in _polyhedral
+        e = ez + nu * (_gamma(F.shape[1]) * nF) * np.sqrt(np.einsum("ij,ij->i", A, A))
+        return (value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * terms
+                - e * (np.sqrt(2.0 * np.maximum(corr, 0.0)) + 0.5 * e))
 
     @classmethod
     def split_bounds(cls, dual, a, beta):
