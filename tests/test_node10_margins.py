@@ -57,26 +57,28 @@ MOVES = ((1.0, 0.0), (1.0, 1e3), (1.0, 1e6), (1e3, 1e6), (1e-3, 0.0))
 
 
 def _old_bound(bounds, k, Gx, hx, neg, Qs, qs, cs, slab, dual):
-    """The same Lagrangian's bound with the margin before: ``1e-13 (|terms| + |t1| + |t2|)``
-    and ``err |corr|``, nothing for the rounding of ``r``."""
-    y, z, _, value, _, err, lam, nu = dual[:8]
+    """The same Lagrangian's bound as evaluated before: every part in floats, the margin
+    ``1e-13 (|terms| + |t1| + |t2|)`` and ``err |corr|``, nothing for the rounding of ``r``."""
+    y, z, _, _, _, err, lam, nu = dual[:8]
     G, h = bounds._rows(k, Gx, hx)
     A, b = bounds.pieces[k].A, bounds.pieces[k].b
     d = y - bounds.metric.x
     v0 = 0.5 * float(d @ bounds.metric.W @ d)
-    mag = abs(v0)
+    val, mag = v0, abs(v0)
     ay = np.abs(y)
     if neg.size:
+        val += float((neg * (np.einsum("kij,i,j->k", Qs, y, y) + qs @ y + cs)).sum())
         mag += float((np.abs(neg) * ((np.abs(Qs) @ ay) @ ay + np.abs(qs) @ ay
                                      + np.abs(cs))).sum())
     if slab is not None:
         bb, Rn, s_, p_ = slab
         u = Rn.T @ y
+        val += bb * float((u * u - s_ * u + p_).sum())
         mag += bb * float((u * u + np.abs(s_ * u) + np.abs(p_)).sum())
     t1 = float(lam @ (G @ y - h))
     t2 = float(nu @ (A @ y - b)) if nu.size else 0.0
     corr = 0.5 * float(z @ z)
-    return value - corr - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr)
+    return val + t1 + t2 - corr - 1e-13 * (mag + abs(t1) + abs(t2)) - err * abs(corr)
 
 
 def _record_lagrangians(monkeypatch, cases, per_case=25):

@@ -18,7 +18,8 @@ import numpy as np
 from ..backends import FALLBACK_ORDER, QPSolution, QPStatus, available_backends, get_backend
 from ..sets.quadratic import form_accurate, matvec_accurate
 
-__all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "to_dist"]
+__all__ = ["Metric", "Objective", "Convex", "QPOracle", "dual_bound", "ray_bound", "rows_part",
+           "to_dist"]
 
 _EPS64 = 64.0 * float(np.finfo(float).eps)  # (64 ulps: the factor of cond(H) in Objective.err)
 _EPS = float(np.finfo(float).eps) / 2.0  # the unit roundoff u
@@ -237,6 +238,30 @@ class Metric:
         return math.sqrt(max(float(d @ self.W @ d), 0.0))
 
 
+def rows_part(G, h, y, lam, aGl, ay, scale: float):
+    """Return ``(λᵀ(Gy - h), its terms' magnitude)`` for the dual bound at ``y``.
+
+    The magnitude is ``|λ|ᵀ(|G||y| + |h|)`` (``aGl = |G|ᵀ|λ|``, ``ay = |y|``): ``Gy - h`` is
+    computed only to ``γ_{n+1}`` of it, which for rows far from the origin (``|h| >> |Gy - h|``
+    at an active row) is far above the rest of the bound's terms (``scale``). Where it exceeds
+    ``1024·scale``, the residuals of the rows with ``λ > 0`` are computed as in twice the working
+    precision (:func:`~proxreg.sets.quadratic.matvec_accurate` of ``[G, -h]`` at ``(y, 1)``,
+    error ``ε|Gy - h| + γ²(|G||y| + |h|)``), and the magnitude becomes ``λᵀ|Gy - h| + 2^-40``
+    of the terms.
+    """
+    t = float(lam @ (G @ y - h))
+    mag = float(aGl @ ay + np.abs(lam) @ np.abs(h))
+    if not mag > 1024.0 * scale or not math.isfinite(mag):
+        return t, mag
+    act = np.flatnonzero(lam)
+    aug = np.hstack([G[act], -h[act, None]])
+    res = matvec_accurate(aug, np.append(y, 1.0))
+    if not np.all(np.isfinite(res)):
+        return t, mag
+    la = lam[act]
+    return float(la @ res), float(np.abs(la) @ np.abs(res)) + 2.0 ** -40 * mag
+
+
 def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
     """Evaluate the dual function at ``(max(lam, 0), nu)``: a valid lower bound on ``obj``.
 
@@ -252,19 +277,17 @@ def dual_bound(obj: Objective, G, h, A, b, lam, nu, y0=None) -> float:
         y0 = obj.x
     v0, scale, g0, rho = obj.value_scale_grad(y0, magnitudes=True)
     ay = np.abs(y0)
-    t1 = float(lam @ (G @ y0 - h))
     aGl = np.abs(G).T @ lam
-    scale += float(aGl @ ay + lam @ np.abs(h))  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
+    t1, m1 = rows_part(G, h, y0, lam, aGl, ay, scale)  # the rows' terms (see rows_part)
     rho = rho + aGl
     r = g0 + G.T @ lam
-    t2 = 0.0
+    t2 = m2 = 0.0
     if nu.size:
-        t2 = float(nu @ (A @ y0 - b))
-        anu = np.abs(nu)
-        aAn = np.abs(A).T @ anu
-        scale += float(aAn @ ay + anu @ np.abs(b))
+        aAn = np.abs(A).T @ np.abs(nu)
+        t2, m2 = rows_part(A, b, y0, nu, aAn, ay, scale)
         rho = rho + aAn
         r = r + A.T @ nu
+    scale += m1 + m2
     Hr = obj.Hinv @ r
     corr = 0.5 * float(r @ Hr)
     q = v0 + t1 + t2 - corr

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..backends import QPStatus
 from .cuts import ConvexSolver
-from .oracle import _EPS64, Convex, Metric, Objective, _gamma, dual_bound, to_dist
+from .oracle import _EPS64, Convex, Metric, Objective, _gamma, dual_bound, rows_part, to_dist
 
 __all__ = ["ReverseBounds", "SdpBudget"]
 
@@ -661,7 +661,9 @@ class ReverseBounds:
         ‖F r‖²``. The rounding margin is :func:`~proxreg.engine.oracle.dual_bound`'s: ``1e-13``
         of the magnitudes of the terms (each ``|μ|(|y|ᵀ|Q||y| + |q|ᵀ|y| + |c|)`` counted, not
         their sum, and ``|λ|ᵀ(|G||y| + |h|)``, ``|ν|ᵀ(|A||y| + |b|)`` for the rows: rows far
-        from the origin round ``Gy - h`` to ``ε|h|``), ``(1e-14 + 64 ε cond)`` of the
+        from the origin round ``Gy - h`` to ``ε|h|``; where that dominates, the residuals are
+        computed nearly exactly, :func:`~proxreg.engine.oracle.rows_part`), ``(1e-14 + 64 ε
+        cond)`` of the
         correction, and the rounding of ``r`` itself: with ``ρ`` the sum of the magnitudes of
         ``r``'s terms, ``|fl(r) - r| <= γ ρ`` and ``‖fl(F r) - F r‖ <= ‖F‖_F (γ ‖ρ‖ + γ_n
         ‖r‖) = ez``, so the exact correction is at most ``½(‖z‖ + ez)²``: ``ez (‖z‖ + ez/2)``
@@ -748,14 +750,15 @@ class ReverseBounds:
         t1 = float(lam @ (G @ y - h))
         aGl = aG.T @ lam
         m1 = float(aGl @ ay + lam @ ah)  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
+        if m1 > 1024.0 * mag:  # rows far from the origin: their residuals nearly exactly
+            t1, m1 = rows_part(G, h, y, lam, aGl, ay, mag)
         r = g0 + G.T @ lam
         rho = rho + aGl
         t2 = m2 = 0.0
         if nu.size:
-            t2 = float(nu @ (A @ y - bA))
             anu = np.abs(nu)
             aAn = np.abs(A).T @ anu
-            m2 = float(aAn @ ay + anu @ np.abs(bA))
+            t2, m2 = rows_part(A, bA, y, nu, aAn, ay, mag)
             r = r + A.T @ nu
             rho = rho + aAn
         z = F @ r
