@@ -3253,6 +3253,89 @@ def _lag_child(form, st, x, nlo, nhi):
     return max(Lv - 8 * eps * (K + n + 4) * mag, 0.0)
 
 
+def _lag_columns(form, st, x, js, lo, hi):
+    """:func:`_lag_child`'s terms of single coordinates, each over its own range.
+
+    The Lagrangian at fixed multipliers separates over coordinates, so a box that differs from
+    another on one coordinate needs that coordinate's term only. Entry ``e`` is coordinate
+    ``js[e]`` over ``[lo[e], hi[e]]`` (inside ``Q``). Returns ``(val, mag)`` per entry: the
+    inner minimum and the magnitude its rounding is bounded with (:func:`_lag_child` sums them,
+    with ``Σ μ``, into its value and margin).
+    """
+    mu, valid, w0, pen = st
+    L, H = form["lag"]
+    V = form["lagd"][0]
+    xj = x[js]
+    c = np.clip(xj, lo, hi)
+    pc = mu @ ((c[None, :] <= L[:, js]) | (c[None, :] >= H[:, js]))
+    wc = (c - xj) ** 2
+    Vj = V[:, js]
+    w0j, pj = w0[:, js], pen[:, js]
+    W = np.where(valid[:, js] & (Vj >= lo) & (Vj <= hi), w0j - pj, np.inf)
+    arg = np.argmin(W, axis=0)
+    cols = np.arange(js.size)
+    val = W[arg, cols]
+    use = wc - pc <= val
+    return (np.where(use, wc - pc, val),
+            np.where(use, wc + pc, w0j[arg, cols] + pj[arg, cols]))
+
+
+def _lag_split(form, st, x, qlo, qhi, fj, ft, fup):
+    """:func:`_lag_child` at every child of a split of ``Q`` along a hole's faces, at once.
+
+    The faces ``(fj[i], ft[i], fup[i])`` in the split's order: child ``i`` is the running box
+    (``Q`` narrowed to the closed other side of every face before ``i``) narrowed beyond face
+    ``i`` on coordinate ``fj[i]``. So each child differs from the running box on one
+    coordinate, and the running box from ``Q`` on the coordinates of earlier faces: every term
+    needed is one coordinate's over one range, evaluated in one batch
+    (:func:`_lag_columns`); each child's bound is then its ``n`` terms summed afresh with
+    :func:`_lag_child`'s margin. Returns the bound per face (``-inf`` where the child is
+    empty or the split ended before it: the running box emptied).
+    """
+    n = x.size
+    m = len(fj)
+    clo, chi = qlo.copy(), qhi.copy()
+    ej, elo, ehi = list(range(n)), list(qlo), list(qhi)  # Q's own terms first
+    kid = [-1] * m  # entry of child i's term
+    run = [-1] * m  # entry of the running box's term on fj[i] after face i
+    for i in range(m):
+        j, tr = int(fj[i]), float(ft[i])
+        a, b = clo[j], chi[j]
+        if fup[i]:
+            b = min(b, tr)
+        else:
+            a = max(a, tr)
+        if a <= b:
+            kid[i] = len(ej)
+            ej.append(j), elo.append(a), ehi.append(b)
+        if fup[i]:
+            clo[j] = max(clo[j], tr)
+        else:
+            chi[j] = min(chi[j], tr)
+        if clo[j] > chi[j]:
+            break
+        run[i] = len(ej)
+        ej.append(j), elo.append(clo[j]), ehi.append(chi[j])
+    val, mag = _lag_columns(form, st, x, np.asarray(ej, dtype=np.intp), np.asarray(elo),
+                            np.asarray(ehi))
+    tot = float(st[0].sum())
+    K = form["lag"][0].shape[0]
+    out = np.full(m, -np.inf)
+    cv, cm = val[:n].copy(), mag[:n].copy()
+    for i in range(m):
+        j = int(fj[i])
+        if kid[i] >= 0:
+            v, g = cv.copy(), cm.copy()
+            v[j], g[j] = val[kid[i]], mag[kid[i]]
+            Lv = tot + float(v.sum())
+            mg = tot + float(g.sum())
+            out[i] = max(Lv - 8 * 2.3e-16 * (K + n + 4) * mg, 0.0)
+        if run[i] < 0:
+            break
+        cv[j], cm[j] = val[run[i]], mag[run[i]]
+    return out
+
+
 def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: float):
     r"""Project ``x`` onto a "box minus axis-aligned boxes and balls" member (exact).
 
@@ -3364,7 +3447,9 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
         rows = holes[i]
         gap = np.where(up[rows], yv[col[rows]] - t[rows], t[rows] - yv[col[rows]])
         clo, chi = qlo.copy(), qhi.copy()
-        for r in rows[np.argsort(gap, kind="stable")]:
+        order = rows[np.argsort(gap, kind="stable")]
+        lsb = None  # the children's Lagrangian bounds, made at the first child that needs them
+        for fi, r in enumerate(order):
             j, tr = int(col[r]), float(t[r])
             nlo, nhi = clo.copy(), chi.copy()
             if up[r]:
@@ -3389,7 +3474,9 @@ def _run_mixed(pb, form, x, sh: _Shared, member: int, backend: str, root_bound: 
                             sh.stats.closed_forms += 1
                             cb = math.inf
                 if lst is not None and _LAG_CHILD and cb < sh.cut():  # the parent's multipliers
-                    cb = max(cb, math.sqrt(_lag_child(form, lst, x, nlo, nhi)))
+                    if lsb is None:
+                        lsb = _lag_split(form, lst, x, qlo, qhi, col[order], t[order], up[order])
+                    cb = max(cb, math.sqrt(lsb[fi]))
                 if cb < sh.cut():
                     seq += 1
                     heapq.heappush(heap, (cb, seq, nlo, nhi, act, mu))
@@ -3721,8 +3808,8 @@ def solve(cp, x: np.ndarray, opts, t0: float, *, metric_factor=None,
                                message=msg, point=x, solve_time=time.perf_counter() - t0)
 
 
-_FAR_SHARE = 0.5  # share of max_nodes and time_limit the search with the balls folded may take
-_FAR_TIME = 10.0   # ... and seconds at most (the general engine then gets the rest)
+_FAR_SHARE = 0.5  # share of max_nodes the search with the balls folded may take: a node budget,
+#                   not seconds, so that the same call takes the same path on a busy machine
 
 
 def _metric_eig(W):
@@ -3803,7 +3890,8 @@ def solve_far_balls(K, x: np.ndarray, opts, t0: float):
     """Project ``x`` onto a tree of balls and polyhedra in the metric ``W``, or return ``None``.
 
     Every ball is replaced by its truth value at ``x`` (the tree folded), the polyhedral rest is
-    searched in ``z = R y`` (:func:`solve`, at most ``_FAR_SHARE`` of the limits) for points
+    searched in ``z = R y`` (:func:`solve`, at most ``_FAR_SHARE`` of ``max_nodes``: a node
+    budget, so the same call takes the same path however busy the machine) for points
     nearer than every sphere (each sphere's distance from ``x`` in ``W`` bounded below first,
     :func:`_sphere_reach`: the search's cut-off, and no search when one is 0), and its answer
     ``y*`` at distance ``ρ`` is kept only when it is certified ``OPTIMAL`` and ``ρ`` is below
@@ -3811,9 +3899,12 @@ def solve_far_balls(K, x: np.ndarray, opts, t0: float):
     set and its folded tree agree on ``E = {y : ‖y - x‖_W <= ρ}``: ``y*`` is in ``K`` (also
     checked), a point of ``K`` nearer than the folded tree's lower bound would be a nearer point
     of the folded tree, and the answer and its bound hold for ``K``. ``None`` otherwise (a
-    sphere within reach, a limit, the folded tree constant or outside the domain): the general
-    engine answers ``K`` as before. The answer's ``piece`` is -1 (the folded tree's members are
-    not ``K``'s); ``piece_label`` names ``K``'s leaves whose boundary holds it.
+    sphere within reach, the node budget, the folded tree constant or outside the domain): the
+    general engine answers ``K`` as before. When the call's own ``time_limit`` runs out in the
+    folded search, its result is returned (``TIME_LIMIT``, its point checked against ``K``,
+    its bound lowered to the smallest sphere bound if that is smaller). The answer's ``piece``
+    is -1 (the folded tree's members are not ``K``'s); ``piece_label`` names ``K``'s leaves
+    whose boundary holds it.
     """
     import dataclasses
 
@@ -3861,10 +3952,20 @@ def solve_far_balls(K, x: np.ndarray, opts, t0: float):
         reach = min(reach, _sphere_reach(D[s], float(Rad[s]), bool(pattern[s]), g, V, condW))
         if reach <= 0.0:
             return None
-    tl = _FAR_TIME if opts.time_limit is None else min(_FAR_TIME, opts.time_limit * _FAR_SHARE)
+    tl = opts.time_limit
+    if tl is not None:  # the call's own limit, what is left of it (a limit, never a budget)
+        tl = max(tl - (time.perf_counter() - t0), 1e-3)
     ro = dataclasses.replace(opts, max_nodes=max(1, int(opts.max_nodes * _FAR_SHARE)),
-                             time_limit=time.perf_counter() - t0 + tl)
+                             time_limit=tl)
     r = solve(cp, x, ro, t0, cutoff=reach)
+    if r.status is Status.TIME_LIMIT:
+        # the call's time is spent: no engine could go on. Every point of K nearer than
+        # ``reach`` is a point of the folded tree, so min(its bound, reach) bounds K; its
+        # point (if any) was checked against K by ``solve``
+        lb = min(float(r.lower_bound), reach)
+        return dataclasses.replace(r, lower_bound=lb, gap=float(r.distance) - lb, piece=-1,
+                                   piece_label="", stats=dict(r.stats or {}, far_balls=orig.ms),
+                                   solve_time=time.perf_counter() - t0)
     if r.status is not Status.OPTIMAL or not np.all(np.isfinite(r.x)):
         return None
     if not max(float(r.distance), float(r.lower_bound)) < reach:
