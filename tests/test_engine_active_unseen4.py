@@ -146,7 +146,7 @@ def test_box_enclosures_in_many_dimensions_against_scip(seed, n):
     x = rng.normal(size=n) * 0.01
     r = pr.project(K, x)
     certified(K, x, r)
-    _, d, st = scip_project(K, x, time_limit=30, gap=1e-8)
+    _, d, st = scip_project(K, x, time_limit=120, gap=1e-8)  # SCIP's wall limit: a busy machine
     assert st in ("optimal", "gaplimit")
     assert close(r.distance, d) or r.distance < d
 
