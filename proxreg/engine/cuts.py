@@ -28,7 +28,7 @@ SWITCH_ROUND = 4  # cut rounds before a single curved leaf switches to its multi
 MAX_POOL = 200
 MAX_KKT_ROUNDS = 4  # active sets a single quadric leaf tries before its cut loop
 MAX_KKT_LEAVES = 2  # quadric leaves of a piece tried one at a time before its cut loop
-MAX_DUAL_LEAVES = 4  # at most this many quadric leaves (and no rows): Newton on their dual
+MAX_DUAL_LEAVES = 16  # at most this many quadric leaves (and no rows): Newton on their dual
 MAX_DUAL_MU = 1e15  # a joint dual's multipliers beyond this: no maximiser (Newton stops)
 PULL_GAP = 0.25
 """A point pulled into leaves without a quadratic form (no solve) ends the cut loop when its
@@ -402,7 +402,7 @@ class ConvexSolver:
                     mu_kkt = mu
                 if out is not None:
                     return out
-            if 1 < len(piece.curved) <= MAX_DUAL_LEAVES:
+            if 1 < len(piece.curved) <= (MAX_DUAL_LEAVES if H.shape[0] >= 3 else 4):
                 # several leaves active at once: Newton on their joint dual (with rows: on the
                 # subspace of the rows active at the QP of its multipliers)
                 if G0.shape[0] == 0 and piece.A.shape[0] == 0:
@@ -626,11 +626,13 @@ class ConvexSolver:
             yp = None
             Hs, fs, Qz, qz = H, f, Qs, qs
         tol_r = 0.1 * self.feas_tol
+        nz = Hs.shape[0]
+        Qzf = Qz.reshape(k, nz * nz)
 
         def at(mu):
             if not float(mu.max()) <= MAX_DUAL_MU:
                 return None  # a multiplier running off: the dual has no maximiser there
-            M = Hs + 2.0 * np.tensordot(mu, Qz, axes=1)
+            M = Hs + (2.0 * mu @ Qzf).reshape(nz, nz)
             with np.errstate(over="ignore", invalid="ignore"):
                 try:
                     z = np.linalg.solve(M, -(fs + mu @ qz))
@@ -657,13 +659,26 @@ class ConvexSolver:
             M, y, val, J, g = cur
 
             def om_of(mu=mu):
-                om = obj
-                for j in range(k):
-                    if mu[j] > 0:
-                        om = om.plus_quadratic(float(mu[j]), *forms[j])
-                return om
+                on = mu > 0
+                if not on.any():
+                    return obj
+                # one Lagrangian of every active leaf (its H⁻¹ and cond(H) computed once)
+                st = (mu[on], Qs[on], qs[on], cs[on])
+                if obj.mus is not None:  # obj's own terms kept
+                    st = (np.concatenate([obj.mus, st[0]]), np.concatenate([obj.Qs, st[1]]),
+                          np.vstack([obj.qs, st[2]]), np.concatenate([obj.cs, st[3]]))
+                return Objective(obj.W, obj.x, stack=st)
 
-            got = self._kkt_point(piece, y, om_of, G, h, A, b, E, act, tol_r)
+            # a candidate is worth its Lagrangian (and its dual bound) only when it nearly
+            # holds every leaf and the dual value g(μ) (the bound without its rounding
+            # margin) nearly closes the gap to its value
+            gn = np.sqrt(np.einsum("ij,ij->i", J, J)) if N is None else None
+            v0 = obj.value(y)
+            near = (v0 - g <= 1e-9 * max(abs(v0), abs(g))
+                    and (gn is None or bool(np.all(val <= 1e-6 * (1.0 + float(np.abs(y).max()))
+                                                   * gn))))
+            got = (self._kkt_point(piece, y, om_of, G, h, A, b, E, act, tol_r) if near
+                   else None)
             if got is not None:
                 y, bnd = got
                 bnd = max(best_bound, bnd)
@@ -676,19 +691,26 @@ class ConvexSolver:
             Jf = J[free]
             Hn = Jf @ np.linalg.solve(M, Jf.T)  # = -Hessian of g on the free multipliers
             try:
-                step = np.linalg.solve(Hn, val[free])
+                if Hn.shape[0] <= Jf.shape[1] or Jf.shape[1] < 3:
+                    step = np.linalg.solve(Hn, val[free])
+                else:  # more free leaves than dimensions: a singular Hessian, least norm
+                    step = np.linalg.lstsq(Hn, val[free], rcond=None)[0]
             except np.linalg.LinAlgError:
                 return None, mu
             if not np.all(np.isfinite(step)):
                 return None, mu
             d = np.zeros(k)
             d[free] = step
-            t = 1.0
-            for _ in range(30):
+            # the projected full step, then the longest step that keeps every μ >= 0 (a
+            # multiplier reaching 0 there, no projection bending the step), then halving
+            neg = d < 0
+            t_max = float(np.min(mu[neg] / -d[neg])) if neg.any() else math.inf
+            trials = [1.0] + ([t_max] if 0.0 < t_max < 1.0 else [])
+            trials += [0.5 ** j for j in range(1, 30)]
+            for t in trials:
                 nxt = at(np.maximum(mu + t * d, 0.0))
                 if nxt is not None and nxt[4] >= g - 1e-15 * abs(g):
                     break
-                t *= 0.5
             else:
                 return None, mu
             new_mu = np.maximum(mu + t * d, 0.0)
