@@ -2968,7 +2968,7 @@ def _lag_repair(form, x, y, qlo, qhi):
     L, H = form["lag"]
     y = y.copy()
     for _ in range(L.shape[0]):
-        inside = np.flatnonzero(np.all((y > L) & (y < H), axis=1))
+        inside = np.flatnonzero(((y > L) & (y < H)).all(axis=1))
         if inside.size == 0:
             return y
         h = int(inside[0])
@@ -3113,8 +3113,9 @@ def _lag_data(form):
                 Ha = np.sort(H[:, j])
                 cL[:, j] = np.searchsorted(Ld, -V[:, j], side="right")
                 cH[:, j] = np.searchsorted(Ha, V[:, j], side="right")
-            base = (np.arange(n) * (k + 1))[None, :]  # flat indices into (2n, k + 1) sums
-            c = (V, fin, np.vstack([oL.T, oH.T]), base + cL, base + n * (k + 1) + cH)
+            # flat indices into the (k + 1, 2n) prefix sums: count, then coordinate and side
+            j = np.arange(n)[None, :]
+            c = (V, fin, np.hstack([oL, oH]), cL * (2 * n) + j, cH * (2 * n) + n + j)
         form["lagd"] = c
     return c or None
 
@@ -3122,8 +3123,10 @@ def _lag_data(form):
 def _lag_pen(mu, data):
     """``Σ_h μ_h e_hj(V[c, j])`` for every candidate (see :func:`_lag_data`)."""
     o, iL, iH = data[2], data[3], data[4]
-    S = np.zeros((o.shape[0], o.shape[1] + 1))  # per coordinate and side: 0, prefix sums
-    np.cumsum(mu[o], axis=1, out=S[:, 1:])
+    S = np.empty((o.shape[0] + 1, o.shape[1]))  # per coordinate and side: 0, prefix sums
+    S[0] = 0.0
+    # down the columns (one vector add per hole: faster than along rows, the same sums)
+    mu[o].cumsum(axis=0, out=S[1:])
     return S.take(iL) + S.take(iH)
 
 
@@ -3148,7 +3151,7 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
     L, H = form["lag"]
     if mu_all is None:
         mu_all = form["mu"]
-    Rm = np.all((L < qhi) & (H > qlo), axis=1)  # holes meeting Q
+    Rm = ((L < qhi) & (H > qlo)).all(axis=1)  # holes meeting Q
     n = x.size
     k = int(Rm.sum())
     data = _lag_data(form)
@@ -3160,7 +3163,7 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
     Vs = np.where(valid, V, 0.0)
     w0 = np.where(valid, (Vs - x) ** 2, np.inf)
     c = np.clip(x, qlo, qhi)
-    ec = (c[None, :] <= L) | (c[None, :] >= H)  # (h, j): the clip point's holes left
+    ec = ((c[None, :] <= L) | (c[None, :] >= H)).astype(float)  # (h, j): the clip's holes left
     wc = (c - x) ** 2
     mu = np.where(Rm, mu_all, 0.0)
     cols = np.arange(n)
@@ -3181,14 +3184,14 @@ def _lag_bound(form, x, qlo, qhi, target, mu_all=None, keep=False):
         Lv -= 8 * eps * (K + n + 4) * mag
         yv = np.where(use, c, Vs[arg, cols])
         # (h,): how many coordinates of the minimiser leave each hole
-        cover = np.count_nonzero((yv <= L) | (yv >= H), axis=1)
+        cover = ((yv <= L) | (yv >= H)).sum(axis=1)
         g = np.where(Rm, 1.0 - cover, 0.0)
         if Lv > best:
             best = Lv
             mu_all[:] = mu
             if keep:
                 st = (mu, valid, w0, pen)
-        if yfeas is None and np.all(g <= 0.0):
+        if yfeas is None and g.max() <= 0.0:
             yfeas = yv
         if Lv >= target:
             break
