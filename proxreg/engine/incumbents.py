@@ -274,6 +274,7 @@ class InnerApproximation:
         self.incumbent = incumbent
         self._runs: dict = {}
         self._lin: dict = {}  # piece -> linear_data(piece)
+        self.flat: set = set()  # pieces whose curved leaves hold near the point (the search's)
 
     def _solve(self, k: int, G, h):
         """Return the point of one inner-approximation round, or ``None``.
@@ -284,7 +285,7 @@ class InnerApproximation:
         here); otherwise the convex solver's loop.
         """
         piece = self.pieces[k]
-        if piece.curved:
+        if piece.curved and k not in self.flat:
             res = self.convex.solve(k, G, h, certify=False)
             return res.y if res.status == "ok" else None
         obj = self.metric.objective
@@ -340,7 +341,7 @@ class InnerApproximation:
         it = 0
         # rounds on curved cores cost a cut loop each: there a run is not extended, not
         # restarted, and stops once it is 0.1 % above the incumbent after three rounds
-        cheap = not piece.curved
+        cheap = not piece.curved or k in self.flat
         extend = EXTEND_ROUNDS if cheap else 0
         while it < rounds or (improved and it < extend):
             if deadline is not None and time.perf_counter() > deadline:

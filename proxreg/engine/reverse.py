@@ -57,6 +57,7 @@ DIRECT = True  # pieces with a polyhedral core evaluate their Lagrangians and re
 # place (:meth:`ReverseBounds._lagrangian_direct`); False: through the cut loop, as any piece
 COND_MAX = 1e8  # a Lagrangian whose Hessian's condition number (bounded above) reaches this
 # gives no bound: H⁻¹ is noise there, and the multiplier sits at the edge of its range
+FLAT_CUTS = 2  # supporting half-spaces of the incumbent ball per Lagrangian (_lagrangian_flat)
 STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
 # made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
 
@@ -95,6 +96,8 @@ class ReverseBounds:
         self._pdata: dict = {}  # piece -> its Lagrangians' fixed data (_piece_data)
         self.first = None  # (node rows, μ, lagrangian(μ), β, factor): a node's first Lagrangian
         self.direct = DIRECT  # polyhedral cores take _lagrangian_direct (False: the cut loop)
+        self.flat: set = set()  # pieces whose curved leaves hold wherever a point can beat the
+        # incumbent (Search._flat): their Lagrangians drop those leaves (a relaxation)
         self._mfactor = None  # (L⁻¹ with W = LLᵀ, the metric's margin, empty stacks)
         self._node_rows_u: tuple = (None, None, None)  # see _rows_in
         self._kdata: dict = {}  # (piece, rotated frame) -> _kernel_data
@@ -282,8 +285,39 @@ class ReverseBounds:
         """
         if self.direct and not self.pieces[k].curved:
             return self._lagrangian_direct(k, Gx, hx, mu, limit, frame, fac)
+        if self.direct and k in self.flat:
+            return self._lagrangian_flat(k, Gx, hx, mu, limit, frame, fac)
         self.last_fac = None
         return self._lagrangian_generic(k, Gx, hx, mu, limit, frame)
+
+    def _lagrangian_flat(self, k: int, Gx, hx, mu, limit: float, frame=None, fac=None):
+        """:meth:`_lagrangian_direct` for a piece whose curved leaves hold on the incumbent ball.
+
+        The leaves are dropped (a relaxation); where the QP's point lies outside the ball
+        ``‖y - x‖_W <= limit``, the ball's supporting half-space at that direction (every
+        point that can beat the incumbent satisfies it: the bound holds for them, which is
+        all pruning needs) is added to the rows and the Lagrangian solved again, at most
+        ``FLAT_CUTS`` times.
+        """
+        out = self._lagrangian_direct(k, Gx, hx, mu, limit, frame, fac)
+        if not math.isfinite(limit):
+            return out
+        m = self.metric
+        for _ in range(FLAT_CUTS):
+            if out is None or out[1] is None:
+                return out
+            d = out[1] - m.x
+            a = m.W @ d
+            s = math.sqrt(max(float(d @ a), 0.0))
+            if not s > limit * (1.0 + 1e-9):
+                return out
+            rhs = float(a @ m.x) + s * limit * (1.0 + 1e-9)
+            rhs += 1e-12 * (float(np.abs(a) @ np.abs(m.x)) + s * limit)
+            Gx = np.vstack([Gx, a[None, :]])
+            hx = np.append(hx, rhs)
+            fac = self.last_fac
+            out = self._lagrangian_direct(k, Gx, hx, mu, limit, frame, fac)
+        return out
 
     def _hessian(self, k: int, mu):
         """Return ``(-μ, H, Qs, qs, cs)`` of piece ``k``'s Lagrangian at ``μ``.

@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..result import ProjectionResult, Status
+from ..sets.ball import Ball
+from ..sets.ellipsoid import Ellipsoid
 from .cuts import ConvexSolver
 from .incumbents import (
     Incumbent,
@@ -141,6 +143,8 @@ class Search:
         self.incumbent = Incumbent(pieces, self.metric, opts.feas_tol)
         self.inner = InnerApproximation(pieces, self.metric, self.convex, self.incumbent)
         self.bounds = ReverseBounds(pieces, self.metric, self.convex)
+        self._wmin = None  # λ_min(W) (see _flat)
+        self.inner.flat = self.bounds.flat
         self.sdp = SdpBudget()
         self.ledger = Ledger()
         self.nodes = 0
@@ -586,6 +590,46 @@ class Search:
             self._expand(node, heap, seq)
         return None
 
+    def _flat(self, k: int) -> bool:
+        """Whether piece ``k``'s curved leaves hold on the whole incumbent ball.
+
+        Every point closer than the incumbent lies in ``{‖y - x‖_W < d}``; when that ball is
+        inside each curved leaf (balls and ellipsoids, bounded with a margin), no point that
+        can matter meets a curved boundary, and the node problems may drop the leaves: a
+        relaxation (every bound stays a bound), whose answers closer than the incumbent are
+        members of the leaves. Decided once per piece (the incumbent only improves); the
+        piece's own check (:meth:`~proxreg.normal_form.Piece.violation`) still judges every
+        point offered.
+        """
+        flat = self.bounds.flat
+        if k in flat:
+            return True
+        d = self.incumbent.d
+        if not math.isfinite(d):
+            return False
+        if self._wmin is None:
+            m = self.metric
+            self._wmin = 1.0 if m.identity else float(np.linalg.eigvalsh(m.W)[0])
+        if not self._wmin > 0:
+            return False
+        reach = d / math.sqrt(self._wmin) * (1.0 + 1e-9)  # |y - x| within the ball
+        for leaf in self.pieces[k].curved:
+            if isinstance(leaf, Ball):
+                if not (float(np.linalg.norm(self.x - leaf.center)) + reach
+                        <= leaf.radius * (1.0 - 1e-9)):
+                    return False
+            elif isinstance(leaf, Ellipsoid):
+                P = leaf.shape
+                u = self.x - leaf.center
+                top = float(np.abs(P).sum(axis=1).max())  # >= λ_max(P)
+                if not (math.sqrt(max(float(u @ P @ u), 0.0)) + reach * math.sqrt(top)
+                        <= 1.0 - 1e-9):
+                    return False
+            else:
+                return False
+        flat.add(k)
+        return True
+
     def _ccp_due(self) -> bool:
         """Whether a node's Lagrangian minimiser should start an inner approximation.
 
@@ -898,7 +942,7 @@ class Search:
         self.bounds.node_best = (-math.inf, None)  # the Lagrangians of this node's rows only
         vals = None
         first = None  # the Lagrangian at the parent's multipliers, in place of the plain QP
-        direct = self.bounds.direct and not piece.curved
+        direct = self.bounds.direct and (not piece.curved or self._flat(k))
         if (WARM_CHILD and direct and ybranch and node.depth > 0 and node.mu is not None
                 and not piece.disjunctions):
             mu0 = np.where(live, node.mu, 0.0)
