@@ -134,7 +134,7 @@ def _scip_check(K, K_ref, x, metric=None):
     r = pr.project(K, x, metric=metric)
     assert r.status is pr.Status.OPTIMAL, r
     assert K.contains(r.x, tol=1e-7)
-    _, d, st = scip_project(K_ref, x, metric=metric, time_limit=8.0, gap=1e-7)
+    _, d, st = scip_project(K_ref, x, metric=metric, time_limit=120.0, gap=1e-7)
     assert st in ("optimal", "gaplimit"), st
     assert r.distance <= d + 1e-6 * d + 1e-7
     assert r.distance >= d - 1e-6 * d - 1e-7

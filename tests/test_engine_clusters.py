@@ -85,7 +85,7 @@ def test_tightened_frame_boxes_contain_every_point_of_the_node(seed):
     assert np.all((Y >= ylo) & (Y <= yhi))
 
 
-def _agrees_with_scip(K, x, metric=None, time_limit=10.0):
+def _agrees_with_scip(K, x, metric=None, time_limit=120.0):
     pytest.importorskip("pyscipopt")
     from oracle import scip_project
 

@@ -81,7 +81,7 @@ def test_dropping_inactive_curved_leaves_against_scip(monkeypatch):
     res, used = _run(monkeypatch, cases, True)
     assert used >= 3
     for (K, x, W), r in zip(cases, res, strict=True):
-        _, ds, ss = scip_project(K, x, metric=W, time_limit=30.0, gap=1e-7)
+        _, ds, ss = scip_project(K, x, metric=W, time_limit=120.0, gap=1e-7)
         assert r.status is pr.Status.OPTIMAL and ss in ("optimal", "gaplimit")
         assert abs(r.distance - ds) <= 1e-6 * max(1.0, ds)
         assert r.lower_bound <= ds * (1 + 1e-6) + 1e-9
@@ -95,7 +95,7 @@ def test_leaves_within_reach_are_kept(monkeypatch):
     for (K, x, W), r in zip(cases, res, strict=True):
         assert r.status in (pr.Status.OPTIMAL, pr.Status.EMPTY)
         if r.status is pr.Status.OPTIMAL:
-            _, ds, ss = scip_project(K, x, metric=W, time_limit=30.0, gap=1e-7)
+            _, ds, ss = scip_project(K, x, metric=W, time_limit=120.0, gap=1e-7)
             assert ss in ("optimal", "gaplimit")
             assert abs(r.distance - ds) <= 1e-6 * max(1.0, ds)
             assert K.violation(r.x.reshape(1, -1))[0] <= 1e-7

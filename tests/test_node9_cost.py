@@ -186,7 +186,7 @@ def test_clusters_against_scip(seed):
     cases = _cases(seed)
     for K, x, W in cases[:3] + cases[4:5]:  # (2-4-D clusters, a metric: SCIP is quick there)
         r = pr.project(K, x, metric=W)
-        _, ds, ss = scip_project(K, x, metric=W, time_limit=30.0, gap=1e-7)
+        _, ds, ss = scip_project(K, x, metric=W, time_limit=120.0, gap=1e-7)
         assert r.status is pr.Status.OPTIMAL and ss in ("optimal", "gaplimit")
         assert abs(r.distance - ds) <= 1e-6 * max(1.0, ds)
         assert r.lower_bound <= ds * (1 + 1e-6) + 1e-9
