@@ -54,6 +54,12 @@ of 3–4 unions, complements of unions, grids of adjacent boxes, duplicate leave
 away, metrics of spread 1e8, 1 000–5 000 leaves, triangulations; a kind may carry an exact
 distance (a closed form, no solver), then the reference (``INEXACT``: a certified distance more
 than 1e-8 from it). ``--nvi9`` checks every projection of ``proxreg.nvi`` iterations on them.
+``--new10``: moving obstacles in space-time, intersections of 3–6 ellipsoids, a 50–200-D ball
+minus a few mixed holes, obstacle fields of mixed shapes (capped cylinders among them), parking
+lots of rotated boxes, unions of slabs, a robot arm's workspace, natural-gradient steps in a
+logistic regression's Fisher metric, 10–20-D polytope holes, sensor coverage, range rings,
+consecutive points along a path, a CPO-like trust-region step, ellipsoids ∩ a polytope, unions
+of ellipsoids and an ellipsoid minus ellipsoids in 10–30-D.
 
 A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
 (a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
@@ -127,6 +133,20 @@ def _leaf_box(leaf):
 def _boundary_points(leaf, x, rng, m):
     if isinstance(leaf, IndefiniteQuadratic):
         return np.zeros((0, leaf.dim))
+    if isinstance(leaf, pr.Ellipsoid):  # a singular shape (a cylinder): its axes at x's place
+        w, V = np.linalg.eigh(leaf.shape)
+        null = w <= 1e-12 * w.max()
+        if null.any():
+            Vr, Vn, sr = V[:, ~null], V[:, null], 1 / np.sqrt(w[~null])
+            d = x - leaf.center
+            U = rng.standard_normal((m, Vr.shape[1]))
+            zr = (Vr.T @ d) / sr
+            if np.linalg.norm(zr) > 0:
+                U = np.vstack([zr, U])
+            U /= np.linalg.norm(U, axis=1, keepdims=True)
+            T = (Vn.T @ d) + rng.normal(size=(U.shape[0], Vn.shape[1])) * 0.5 * sr.max()
+            T[0] = Vn.T @ d
+            return leaf.center + (U * sr) @ Vr.T + T @ Vn.T
     return _orig_bp(leaf, x, rng, m)
 
 
@@ -2682,6 +2702,369 @@ _NEW9 = {
 _VARIANT9_QUICK = set(_NEW9) - {"1 000–5 000 leaves of other shapes", "points 1e6–1e8 away"}
 
 
+# -- the eighth sweep (--new10) -------------------------------------------------------------------
+def k10_spacetime(rng, n):
+    """Moving obstacles in space-time ``(y, t)``: an (n−1)-D room × [0, 10] minus obstacles that
+    hop (a box per 2-s slot, a union over time of box × interval) and obstacles moving at constant
+    velocity (sheared prisms: ``|y − c − v t| <= h`` per axis, a polytope in ``(y, t)``). The
+    planned state inside a moving obstacle, at a slot boundary, and beyond the horizon; once in a
+    metric that makes time 100× dearer than space (a schedule that may barely move)."""
+    d = n - 1
+    T = 10.0
+    room = pr.Box(np.r_[-3 * np.ones(d), 0.0], np.r_[3 * np.ones(d), T])
+    K = room
+    slot_c = None
+    for _ in range(int(rng.integers(2, 5))):
+        c, v, h = rng.uniform(-2, 2, d), rng.normal(size=d) * 0.3, rng.uniform(0.2, 0.5, d)
+        for s in range(0, 10, 2):
+            cs = c + v * s
+            K = K - pr.Box(np.r_[cs - h, s], np.r_[cs + h, s + 2])
+            if slot_c is None:
+                slot_c = np.r_[cs, 2.0]  # on the boundary between two slots
+    movers = []
+    for _ in range(int(rng.integers(2, 4))):
+        c, v, h = rng.uniform(-2, 2, d), rng.normal(size=d) * 0.3, rng.uniform(0.3, 0.6, d)
+        e = np.zeros(d + 1)
+        e[-1] = 1.0
+        A = np.vstack([np.c_[np.eye(d), -v], np.c_[-np.eye(d), v], e, -e])
+        b = np.r_[h + c, h - c, T, 0.0]
+        movers.append((c, v))
+        K = K - pr.Polytope(A, b)
+    c, v = movers[0]
+    t0 = rng.uniform(2, 8)
+    W = np.diag(np.r_[np.ones(d), 100.0])
+    return [("inside a moving obstacle", K, np.r_[c + v * t0, t0] + 0.05 * _unit(rng, n), None),
+            ("at a slot boundary", K, slot_c, None),
+            ("beyond the horizon", K, np.r_[rng.uniform(-2, 2, d), 12.0], None),
+            ("inside a mover, time 100× dearer", K, np.r_[c + v * t0, t0], None, W)]
+
+
+def k10_ellipsoid_caps(rng, n):
+    """Intersections of 3–6 ellipsoids (sets defined by several quadratic constraints, a common
+    core by construction): the point far and just outside; the same minus two balls near the
+    point; the outside of such an intersection (a union of ellipsoid complements)."""
+    c0 = rng.uniform(-0.5, 0.5, n)
+    m = int(rng.integers(3, 7))
+    Es = [pr.Ellipsoid(c0 + 0.3 * _unit(rng, n), rotated_spd(rng, n, 0.6, 2.0)) for _ in range(m)]
+    K = pr.Intersection(*Es)
+    u = _unit(rng, n)
+    y = _member_near(K, c0, rng, 0.3)
+    Kh = K - pr.Ball(y, 0.25) - pr.Ball(y + 0.2 * u, 0.2)
+    Ko = ~K & pr.Box(-5 * np.ones(n), 5 * np.ones(n))
+    return [("far", K, c0 + 8 * u, None),
+            ("just outside", K, c0 + 2.2 * u, None),
+            ("minus two balls, in a hole", Kh, y + 0.01 * _unit(rng, n), None),
+            ("outside of the ∩, at the core", Ko, c0.copy(), None)]
+
+
+def k10_highdim_few(rng, n):
+    """50–200-D: a ball minus 2–4 holes of mixed shapes (a rotated ellipsoid, a rotated box, a
+    ball, a simplex) near the centre; the point in a hole, in two overlapping holes, outside."""
+    K = pr.Ball(np.zeros(n), 3.0)
+    p = rng.normal(size=n) * 0.05
+    holes = [pr.Ellipsoid(p + 0.1 * _unit(rng, n), rotated_spd(rng, n, 0.3, 0.8)),
+             rotated_box(rng, p + 0.2 * _unit(rng, n), rng.uniform(0.1, 0.4, n)),
+             pr.Ball(p + 0.3 * _unit(rng, n), 0.5)]
+    if rng.random() < 0.5:
+        holes.append(simplex(rng, p, 0.3))
+    for h in holes:
+        K = K - h
+    return [("in the holes", K, p.copy(), None),
+            ("in the ball hole only", K, p + 0.3 * _unit(rng, n) + 0.01, None),
+            ("outside", K, 3.5 * _unit(rng, n), None)]
+
+
+def _capsule(rng, n, c, r, L):
+    """A capped cylinder: an infinite cylinder ∩ two planes across its axis."""
+    v = _unit(rng, n)
+    return pr.Intersection(_line_cylinder(c, v, r),
+                           pr.Polytope(np.vstack([v, -v]), np.r_[v @ c + L, -v @ c + L]))
+
+
+def k10_field(rng, n):
+    """An obstacle field of mixed shapes: a room minus 15–40 boxes, rotated boxes, balls,
+    ellipsoids, capped cylinders and random polytopes; the point in one, in the overlap of two,
+    between them, outside the room."""
+    room = pr.Box(-4 * np.ones(n), 4 * np.ones(n))
+    K = room
+    obs = []
+    for j in range(int(rng.integers(15, 41))):
+        c = rng.uniform(-3.5, 3.5, n)
+        t = j % 6
+        if t == 0:
+            h = rng.uniform(0.2, 0.6, n)
+            o = pr.Box(c - h, c + h)
+        elif t == 1:
+            o = rotated_box(rng, c, rng.uniform(0.2, 0.6, n))
+        elif t == 2:
+            o = pr.Ball(c, rng.uniform(0.2, 0.6))
+        elif t == 3:
+            o = pr.Ellipsoid(c, rotated_spd(rng, n, 0.15, 0.7))
+        elif t == 4:
+            o = _capsule(rng, n, c, rng.uniform(0.1, 0.3), rng.uniform(0.3, 1.0))
+        else:
+            o = random_polytope(rng, c, 0.2, 0.5, n + 3)
+        obs.append((c, o))
+        K = K - o
+    c1 = obs[1][0]
+    c2 = obs[2][0]
+    mid = 0.5 * (c1 + c2)
+    return [("in a rotated box", K, c1 + 0.05 * _unit(rng, n), None),
+            ("in a ball", K, c2.copy(), None),
+            ("in a capped cylinder", K, obs[4][0].copy(), None),
+            ("between two obstacles", K, mid, None),
+            ("outside the room", K, 5.0 * _unit(rng, n), None)]
+
+
+def k10_parking(rng, n):
+    """A parking lot / warehouse: a box minus rows of rotated rectangles (cars, shelves, 30–80),
+    some touching; the point in a car, in the gap between two, in the aisle."""
+    cols, rows = (10, 4) if n == 2 else (5, 3)
+    K = pr.Box(-np.ones(n), np.r_[cols * 1.0 + 1, rows * 3.0 + 1, np.full(n - 2, 3.0)])
+    cars = []
+    for i in range(cols):
+        for j in range(rows):
+            if rng.random() < 0.15:
+                continue
+            c = np.r_[i * 1.0 + 0.5, j * 3.0 + 1.0, np.full(n - 2, 1.0)]
+            c[:2] += rng.normal(size=2) * 0.03
+            half = np.r_[0.45, 0.9, np.full(n - 2, 0.8)]
+            V = np.eye(n)
+            a = rng.normal() * 0.08
+            V[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+            A = np.vstack([V.T, -V.T])
+            car = pr.Polytope(A, np.r_[half, half] + A @ c)
+            cars.append(c)
+            K = K - car
+    c = cars[len(cars) // 2]
+    gap = c + np.r_[0.5, 0.0, np.zeros(n - 2)]
+    aisle = c + np.r_[0.1, 1.5, np.zeros(n - 2)]
+    return [("in a car", K, c + 0.02 * _unit(rng, n), None),
+            ("in the gap between two", K, gap, None),
+            ("in the aisle", K, aisle, None)]
+
+
+def _slab(a, b, w):
+    return pr.Polytope(np.vstack([a, -a]), np.r_[b + w, w - b])
+
+
+def k10_slabs(rng, n):
+    """Corridors as unions of slabs ``|aᵀy − b| <= w`` inside a box (unbounded pieces cut by
+    the box), the same minus pillars (boxes); the point off every slab, at a crossing, far."""
+    m = int(rng.integers(3, 7))
+    sl = []
+    for _ in range(m):
+        a = _unit(rng, n)
+        sl.append((a, float(rng.uniform(-1, 1)), float(rng.uniform(0.05, 0.2))))
+    U = pr.Union(*[_slab(a, b, w) for a, b, w in sl])
+    room = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    K = room & U
+    Kp, _ = remove_boxes(K, rng, 6, 2.0, (0.05, 0.2))
+    x = rng.uniform(-2, 2, n)
+    a0, b0, _ = sl[0]
+    a1, b1, _ = sl[1]
+    # a crossing of the first two slabs' middle planes, near x
+    M = np.vstack([a0, a1])
+    cr = x + np.linalg.lstsq(M, np.r_[b0, b1] - M @ x, rcond=None)[0]
+    return [("off the slabs", K, x, None),
+            ("at a crossing", K, cr, None),
+            ("minus pillars, off the slabs", Kp, x, None),
+            ("far", K, 8 * _unit(rng, n), None)]
+
+
+def k10_arm(rng, n):
+    """A robot arm's reachable workspace: an annulus (ball minus ball) ∩ joint-limit
+    half-spaces (a sector) minus 2–5 obstacle balls and boxes; the point at the base, beyond
+    reach, in an obstacle, behind the sector."""
+    R, r = rng.uniform(1.5, 2.5), rng.uniform(0.3, 0.6)
+    u1, u2 = _unit(rng, n), _unit(rng, n)
+    K = (pr.Ball(np.zeros(n), R) - pr.Ball(np.zeros(n), r)) & pr.Halfspace(u1, 0.3) \
+        & pr.Halfspace(u2, 0.3)
+    obs = []
+    for _ in range(int(rng.integers(2, 6))):
+        c = _member_near(K, -(u1 + u2) * 0.5, rng, 0.8)
+        if rng.random() < 0.5:
+            o = pr.Ball(c, rng.uniform(0.15, 0.35))
+        else:
+            h = rng.uniform(0.1, 0.3, n)
+            o = pr.Box(c - h, c + h)
+        obs.append(c)
+        K = K - o
+    return [("at the base", K, 0.01 * _unit(rng, n), None),
+            ("beyond reach", K, -(u1 + u2) / np.linalg.norm(u1 + u2) * (R + 0.5), None),
+            ("in an obstacle", K, obs[0] + 0.02 * _unit(rng, n), None),
+            ("behind the sector", K, (u1 + u2) * 1.2, None)]
+
+
+def _logistic_fisher(rng, n, N=400):
+    """The Fisher information of a logistic regression at random correlated data (the metric a
+    natural-gradient step uses), damped by 1e-6."""
+    L = rng.normal(size=(n, n)) * 0.4 + np.eye(n)
+    X = rng.normal(size=(N, n)) @ L
+    th = rng.normal(size=n) * 0.5
+    p = 1 / (1 + np.exp(-X @ th))
+    F = (X * (p * (1 - p))[:, None]).T @ X / N + 1e-6 * np.eye(n)
+    return 0.5 * (F + F.T), th
+
+
+def k10_fisher(rng, n):
+    """Natural-gradient steps: a trust region minus unsafe ellipsoids and a box minus balls, in
+    the Fisher metric of a logistic regression on correlated data; the step inside an unsafe
+    region, outside the trust region."""
+    F, th = _logistic_fisher(rng, n)
+    K = pr.Ball(th, 1.0)
+    bad = []
+    for _ in range(int(rng.integers(2, 5))):
+        c = th + _unit(rng, n) * rng.uniform(0.2, 0.6)
+        bad.append(c)
+        K = K - pr.Ellipsoid(c, rotated_spd(rng, n, 0.1, 0.3))
+    K2 = pr.Box(th - 1.0, th + 1.0)
+    for _ in range(4):
+        K2 = K2 - pr.Ball(th + rng.uniform(-0.5, 0.5, n), 0.25)
+    w, V = np.linalg.eigh(F)
+    return [("step into an unsafe region", K, bad[0] + 0.01 * _unit(rng, n), None, F),
+            ("step along the flattest direction", K, th + 3.0 * V[:, 0], None, F),
+            ("box − balls, at the centre", K2, th.copy(), None, F)]
+
+
+def k10_polytope_holes(rng, n):
+    """10–20-D: a box minus 3–8 simplices and random polytopes near the point (keep-out
+    polytopes in a configuration space); the point in one, in the overlap, outside."""
+    K = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    p = rng.normal(size=n) * 0.05
+    cs = []
+    for j in range(int(rng.integers(3, 9))):
+        c = p + _unit(rng, n) * rng.uniform(0.0, 0.4)
+        cs.append(c)
+        K = K - (simplex(rng, c, 0.3) if j % 2 == 0 else random_polytope(rng, c, 0.25, 0.5,
+                                                                         n + 4))
+    return [("in the overlap", K, p.copy(), None),
+            ("in one", K, cs[-1] + 0.01 * _unit(rng, n), None),
+            ("outside", K, 2.5 * _unit(rng, n), None)]
+
+
+def k10_sensor_cover(rng, n):
+    """Sensor coverage: the union of 8–25 sensor footprints, each a ball ∩ two half-spaces
+    (a sector) or a lens of two balls; the point in a coverage gap, far."""
+    pieces = []
+    for _ in range(int(rng.integers(8, 26))):
+        c = rng.uniform(-3, 3, n)
+        if rng.random() < 0.6:
+            a1, a2 = _unit(rng, n), _unit(rng, n)
+            pieces.append(pr.Ball(c, rng.uniform(0.5, 1.2)) & pr.Halfspace(a1, float(a1 @ c) + 0.1)
+                          & pr.Halfspace(a2, float(a2 @ c) + 0.1))
+        else:
+            u = _unit(rng, n)
+            pieces.append(pr.Ball(c + 0.3 * u, 0.8) & pr.Ball(c - 0.3 * u, 0.8))
+    K = pr.Union(*pieces)
+    return [("in a gap", K, rng.uniform(-2, 2, n), None),
+            ("far", K, 9 * _unit(rng, n), None)]
+
+
+def k10_range_rings(rng, n):
+    """Range-only localisation: the intersection of 2–4 spherical shells (distance to each
+    beacon within [r, R]) and a box; the noisy estimate inside a shell's hole, outside every
+    ring, near where rings cross."""
+    truth = rng.uniform(-1, 1, n)
+    rings, beacons = [], []
+    for _ in range(int(rng.integers(2, 5))):
+        b = rng.uniform(-4, 4, n)
+        beacons.append(b)
+        d = float(np.linalg.norm(truth - b))
+        e = rng.uniform(0.05, 0.2)
+        rings.append(pr.Ball(b, d + e) - pr.Ball(b, max(d - e, 1e-3)))
+    K = pr.Intersection(pr.Box(-5 * np.ones(n), 5 * np.ones(n)), *rings)
+    return [("noisy estimate", K, truth + rng.normal(size=n) * 0.4, None),
+            ("near the truth", K, truth + rng.normal(size=n) * 0.05, None),
+            ("at a beacon", K, beacons[0].copy(), None)]
+
+
+def k10_path(rng, n):
+    """A point moving along a straight path through a box minus 20 balls and boxes: eight
+    consecutive nearby points (the projection a controller asks for at every step)."""
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    K, _ = remove_boxes(K, rng, 10, 2.5, (0.1, 0.5))
+    p0, p1 = rng.uniform(-2.5, 2.5, n), rng.uniform(-2.5, 2.5, n)
+    hole = []
+    for _ in range(10):
+        c = p0 + rng.uniform(0, 1) * (p1 - p0) + rng.normal(size=n) * 0.2
+        hole.append(c)
+        K = K - pr.Ball(c, rng.uniform(0.2, 0.5))
+    return [(f"step {i} of 8", K, p0 + (i / 7) * (p1 - p0), None) for i in range(8)]
+
+
+def k10_cpo_step(rng, n):
+    """A constrained policy step (CPO-like): the KL trust region (an ellipsoid shaped by a
+    Fisher matrix) ∩ 1–3 linearised cost constraints (half-spaces), 20–100-D; the same minus an
+    unsafe ball; the gradient step far outside."""
+    F, th = _logistic_fisher(rng, n)
+    E = pr.Ellipsoid(th, F / 0.01)
+    hs = []
+    for _ in range(int(rng.integers(1, 4))):
+        a = _unit(rng, n)
+        hs.append(pr.Halfspace(a, float(a @ th) + rng.uniform(0.0, 0.05)))
+    K = pr.Intersection(E, *hs)
+    g = rng.normal(size=n)
+    y = _member_near(K, th, rng, 0.01)
+    Kh = K - pr.Ball(y, 0.02)
+    return [("the gradient step", K, th + g, None),
+            ("a short step", K, th + 0.05 * g / np.linalg.norm(g), None),
+            ("minus an unsafe ball, in it", Kh, y + 0.001 * _unit(rng, n), None)]
+
+
+def k10_caps_rows(rng, n):
+    """∩ of 2–4 rotated ellipsoids ∩ a polytope of n + 2 … 2n rows (a common core), 3–10-D;
+    the point far and just outside."""
+    c0 = rng.uniform(-0.5, 0.5, n)
+    Es = [pr.Ellipsoid(c0 + 0.3 * _unit(rng, n), rotated_spd(rng, n, 0.6, 2.0))
+          for _ in range(int(rng.integers(2, 5)))]
+    P = random_polytope(rng, c0, 0.5, 1.2, int(rng.integers(n + 2, 2 * n + 1)))
+    K = pr.Intersection(*Es, P)
+    u = _unit(rng, n)
+    return [("far", K, c0 + 8 * u, None), ("just outside", K, c0 + 1.5 * u, None)]
+
+
+def k10_union_ellipsoids_hd(rng, n):
+    """A union of 4–8 rotated ellipsoids in 10–30-D (reachable sets of several modes); the point
+    between them, far."""
+    Es = [pr.Ellipsoid(rng.uniform(-1, 1, n), rotated_spd(rng, n, 0.2, 1.0))
+          for _ in range(int(rng.integers(4, 9)))]
+    K = pr.Union(*Es)
+    return [("between", K, rng.uniform(-1, 1, n), None), ("far", K, 6 * _unit(rng, n), None)]
+
+
+def k10_ellipsoid_minus_ellipsoids(rng, n):
+    """An ellipsoid minus 1–3 eccentric rotated ellipsoids, 10–30-D; the point in a hole, in
+    two, outside."""
+    E = pr.Ellipsoid(np.zeros(n), rotated_spd(rng, n, 1.5, 3.0))
+    p = rng.normal(size=n) * 0.05
+    K = E
+    for _ in range(int(rng.integers(1, 4))):
+        K = K - pr.Ellipsoid(p + 0.2 * _unit(rng, n), rotated_spd(rng, n, 0.1, 0.8))
+    return [("in the holes", K, p.copy(), None), ("outside", K, 4 * _unit(rng, n), None)]
+
+
+_NEW10 = {
+    "space-time: moving obstacles": (k10_spacetime, (3,), (2, 3, 4)),
+    "∩ of 3–6 ellipsoids": (k10_ellipsoid_caps, (2, 5), (2, 3, 5, 10)),
+    "50–200-D with few mixed holes": (k10_highdim_few, (50,), (50, 100, 200)),
+    "obstacle field of mixed shapes": (k10_field, (3,), (2, 3, 4)),
+    "parking lot of rotated boxes": (k10_parking, (2, 3), (2, 3)),
+    "unions of slabs in a box": (k10_slabs, (2, 4), (2, 3, 6, 10)),
+    "arm workspace: annulus ∩ sector − obstacles": (k10_arm, (2, 3), (2, 3, 6)),
+    "logistic Fisher metric": (k10_fisher, (4, 10), (4, 10, 20, 50)),
+    "10–20-D polytope holes": (k10_polytope_holes, (10,), (10, 20)),
+    "sensor coverage (union of sectors and lenses)": (k10_sensor_cover, (2, 3), (2, 3, 5)),
+    "range rings (∩ of shells)": (k10_range_rings, (2, 3), (2, 3, 5)),
+    "a path through obstacles": (k10_path, (2, 3), (2, 3, 6)),
+    "CPO step: KL ellipsoid ∩ cost half-spaces": (k10_cpo_step, (20,), (20, 50, 100)),
+    "∩ of ellipsoids ∩ polytope": (k10_caps_rows, (3, 6), (3, 6, 10)),
+    "union of ellipsoids in 10–30-D": (k10_union_ellipsoids_hd, (10,), (10, 20, 30)),
+    "ellipsoid − ellipsoids in 10–30-D": (k10_ellipsoid_minus_ellipsoids, (10,), (10, 20, 30)),
+}
+_VARIANT10_QUICK = set(_NEW10) - {"50–200-D with few mixed holes"}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -2737,6 +3120,8 @@ KINDS.update(_NEW8)
 _NEW8_KINDS = tuple(_NEW8)
 KINDS.update(_NEW9)
 _NEW9_KINDS = tuple(_NEW9)
+KINDS.update(_NEW10)
+_NEW10_KINDS = tuple(_NEW10)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -2798,6 +3183,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT8_QUICK or not quick) else ()
                 if kind in _NEW9:
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT9_QUICK or not quick) else ()
+                if kind in _NEW10:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT10_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -3988,6 +4375,8 @@ def main(argv=None):
     ap.add_argument("--new8", action="store_true", help="only the kinds added in the sixth sweep")
     ap.add_argument("--new9", action="store_true",
                     help="only the kinds added in the seventh sweep")
+    ap.add_argument("--new10", action="store_true",
+                    help="only the kinds added in the eighth sweep")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -4049,6 +4438,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW8_KINDS)
     if a.new9:
         only = (only or set()) | set(_NEW9_KINDS)
+    if a.new10:
+        only = (only or set()) | set(_NEW10_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
