@@ -440,40 +440,101 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             g = float(np.linalg.norm(2.0 * (Q @ y) + q))
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
-    for c, P, absP, rmax, rmin in _ellipsoids(K):
-        d = y - c
-        e = float(np.linalg.norm(np.spacing(np.abs(y)) + np.spacing(np.abs(c))))
-        ds = _EPS * float(np.abs(d) @ (absP @ np.abs(d)))  # the rounding of dᵀPd
-        r = math.sqrt(max(float(d @ (P @ d)), 0.0))
-        # the leaf evaluates itself nearly exactly where that rounding would exceed RESOLUTION
-        # of its shortest semi-axis (Ellipsoid._violation): its error is at most that
-        ev = (_RES / rmax + 8.0 * _EPS * abs(r - 1.0) / rmin) * rmin
-        fl = 4.0 * (rmax * e + min(_sqrt_error(ds, r), ev)) / rmin
-        if math.isfinite(fl):
-            tol = max(tol, fl)
+    ells = _ellipsoids(K)
+    if ells:
+        Y = y.reshape(1, -1)
+        for ell in ells:
+            fl = float(_ellipsoid_floor(Y, ell)[0])
+            if math.isfinite(fl):
+                tol = max(tol, fl)
     return tol
 
 
-def _sqrt_error(ds: float, r: float) -> float:
-    """Bound the error of ``r = √s`` computed from ``s`` known to ``ds``: ``min(ds/r, √ds)``.
+def _ellipsoid_floor(Y: np.ndarray, ell) -> np.ndarray:
+    """Bound the error of an :class:`~proxreg.Ellipsoid` leaf's violation at each row of ``Y``.
 
-    ``|√a - √b| = |a - b|/(√a + √b)``, at most ``|a - b|/√a`` and at most ``√|a - b|``: far from
-    an ellipsoid (``r ≫ 1``) the rounding of ``dᵀPd`` moves ``‖d‖_P`` by ``ds/r``, not ``ds``
-    (a 1e-3 ellipsoid 1e6 away: 4e-10 of its violation, not 1.3).
+    The violation (``Ellipsoid._violation``) is the least of two lengths of moves onto the
+    boundary computed from ``f = dᵀPd - 1``: the radial ``‖d‖·|r - 1|/r`` and the gradient
+    move ``|f|·‖Pd‖/(‖Pd‖² + √(‖Pd‖²(‖Pd‖² - λmax f)))`` outside, ``|f|/(2‖Pd‖)`` inside
+    (``a_max`` at the centre). ``f`` rounds by
+    ``(n + 4)ε·|d|ᵀ|P||d|`` in floats (``8ε|f|`` and ``ε²`` of that where the leaf evaluates
+    it nearly exactly); each length moves by ``Δf`` times its derivative in ``f``, plus a few
+    ulps of itself (and the gradient move's rounding safety). The least moves by at most the
+    largest error among the lengths within reach of it. Then 4 times that, plus the move of
+    the violation when the coordinates are off by an ulp (``‖ulp(y) + ulp(c)‖`` times its
+    slope: about 1 for the gradient move near the boundary, ``a_max/a_min`` for the first): the
+    nearest representable point of the boundary may be that far.
     """
-    return min(ds / r, math.sqrt(ds)) if r > 0 else math.sqrt(ds)
+    c, P, absP, rmax, rmin, trust, kappa = ell
+    n = P.shape[0]
+    with np.errstate(all="ignore"):
+        D = Y - c
+        AD = np.abs(D)
+        Pd = D @ P
+        r2 = np.einsum("ij,ij->i", D, Pd)
+        f = r2 - 1.0
+        dd = np.einsum("ij,ij->i", D, D)
+        dn = np.sqrt(dd)
+        gn2 = np.einsum("ij,ij->i", Pd, Pd)
+        gn = np.sqrt(gn2)
+        mag = np.einsum("ij,ij->i", AD @ absP, AD)  # |d|ᵀ|P||d|
+        r = np.sqrt(np.maximum(r2, 0.0))
+        acc = dd > trust * (r + 1.0)
+        if acc.any():  # the leaf's own f there: nearly exact
+            from .sets.quadratic import centred_form_accurate
+
+            f = f.copy()
+            for i in np.flatnonzero(acc):
+                fi = centred_form_accurate(Y[i], c, P)
+                if math.isfinite(fi):
+                    f[i] = fi
+            r = np.sqrt(np.maximum(f + 1.0, 0.0))
+        af = np.abs(f)
+        df = np.where(acc, 8.0 * _EPS * af + 4.0 * n * n * _EPS * _EPS * mag,
+                      (n + 4) * _EPS * mag) + 1e-300
+        amax = 1.0 / rmin
+        v_old = af / (r + 1.0) * amax
+        e_old = df / (r + 1.0) * amax * 2.0 + 8.0 * _EPS * v_old
+        rr = r * (r + 1.0)
+        v_rad = np.where(r > 0, dn * af / np.where(rr > 0, rr, 1.0), np.inf)
+        e_rad = np.where(r > 0, 2.0 * dn * df / np.where(rr > 0, rr, 1.0) + 8.0 * _EPS * np.where(
+            r > 0, v_rad, 0.0), np.inf)
+        wtop = rmax * rmax * (1.0 + 1e-12) + 4.0 * n * _EPS * rmax * rmax  # Ellipsoid._w_top
+        disc = gn2 * (gn2 - wtop * f)
+        ok = (gn2 > 0) & ((f <= 0) | (disc >= 0.25 * gn2 * gn2))  # (else: error not bounded)
+        den = np.where(f > 0, gn2 + np.sqrt(np.maximum(disc, 0.0)), 2.0 * gn2)
+        den = np.where(ok, den, 1.0)
+        v_g = np.where(ok, af * gn / den, np.inf)
+        kap = np.where(acc, kappa * n * _EPS + 2.0 * _EPS, kappa)  # (Ellipsoid._tight's)
+        safe = kap * dn / np.where(gn > 0, gn, 1.0) + 16.0 * _EPS
+        e_g = np.where(ok, 2.0 * df * gn / den + 2.0 * safe * v_g, np.inf)
+        # (|r - 1|·a_max never beats the radial move; it is the centre's alone)
+        v_rad = np.where(r > 0, v_rad, v_old)
+        e_rad = np.where(r > 0, e_rad, e_old)
+        vals = np.stack([v_rad, v_g])
+        errs = np.stack([e_rad, e_g])
+        best = np.min(vals, axis=0)
+        k = np.argmin(vals, axis=0)
+        e_best = np.take_along_axis(errs, k[None], 0)[0]
+        near = vals - errs <= best + e_best
+        err = np.max(np.where(near, errs, 0.0), axis=0)
+        # the slope of the chosen length in y (an ulp of the coordinates moves it by that)
+        slope_g = 2.0 * (1.0 + af * rmax * rmax / np.where(gn2 > 0, 2.0 * gn2, 1.0))
+        slope_r = 2.0 * (1.0 + dn * gn / np.where(r > 0, r, 1.0))
+        slope_o = rmax / rmin
+        slope = np.where(near[1] & ~near[0], slope_g, np.maximum(
+            slope_r, np.where(near[1], slope_g, 0.0)))
+        slope = np.minimum(np.where(r > 0, slope, slope_o), slope_o)
+        e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Y)) + np.spacing(np.abs(c)))))
+        return 4.0 * (slope * e + err)
 
 
 def _ellipsoids(K) -> tuple:
-    """Return ``(centre, P, |P|, √λmax(P), √λmin⁺(P))`` of each :class:`~proxreg.Ellipsoid` leaf.
+    """Return ``(centre, P, |P|, √λmax(P), √λmin⁺(P), trust, κ)`` of each ellipsoid leaf.
 
-    Cached on the set, for the floor of :func:`membership_tol`.
-
-    An ellipsoid's violation ``(‖d‖_P - 1)/√λmin⁺`` at a point whose coordinates are only known
-    to their ulp moves by up to ``√λmax·‖ulp(y) + ulp(c)‖/√λmin⁺`` (plus the rounding of
-    ``‖d‖_P = √(dᵀPd)``, :func:`_sqrt_error`): a flat ellipsoid (semi-axes 1e-4 and 0.5) moved
-    by 1e6 has 3e-6 of it, whatever ``feas_tol`` asks, and the nearest representable point of
-    its boundary may be that far.
+    Cached on the set, for the floor of :func:`membership_tol` (:func:`_ellipsoid_floor`);
+    ``trust`` and ``κ`` are the leaf's own (where it evaluates itself nearly exactly, and the
+    relative rounding of its ``Pd`` per ``‖d‖/‖Pd‖``).
     """
     ells = K.__dict__.get("_ellipsoid_floors")
     if ells is None:
@@ -484,7 +545,8 @@ def _ellipsoids(K) -> tuple:
             if isinstance(leaf, Ellipsoid):
                 w = np.linalg.eigvalsh(leaf.shape)
                 out.append((leaf.center, leaf.shape, np.abs(leaf.shape),
-                            float(np.sqrt(max(w[-1], 0.0))), leaf._sqrt_w_min))
+                            float(np.sqrt(max(w[-1], 0.0))), leaf._sqrt_w_min,
+                            leaf._dd_trust, leaf._kappa))
         ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
     return ells
 
@@ -530,17 +592,9 @@ def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarr
     ells = _ellipsoids(K)
     if ells:
         Pf = np.where(fin[:, None], P, 0.0)
-        with np.errstate(all="ignore"):
-            for c, Pe, absP, rmax, rmin in ells:
-                Dc = Pf - c
-                D = np.abs(Dc)
-                e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Pf)) + np.spacing(np.abs(c)))))
-                ds = _EPS * np.einsum("ij,ij->i", D @ absP, D)
-                r = np.sqrt(np.maximum(np.einsum("ij,ij->i", Dc @ Pe, Dc), 0.0))
-                ev = _RES / rmax * rmin + 8.0 * _EPS * np.abs(r - 1.0)  # see membership_tol
-                fl = 4.0 * (rmax * e + np.minimum(np.minimum(
-                    ds / np.where(r > 0, r, 1.0), np.sqrt(ds)), ev)) / rmin
-                tol = np.maximum(tol, np.where(fin & np.isfinite(fl), fl, 0.0))
+        for ell in ells:
+            fl = _ellipsoid_floor(Pf, ell)
+            tol = np.maximum(tol, np.where(fin & np.isfinite(fl), fl, 0.0))
     return tol
 
 

@@ -151,12 +151,32 @@ def test_cuts_of_an_eccentric_ellipsoid_are_valid(seed):
 
 
 def _exact_violation(E, y):
+    """The leaf's violation formula at the float data, exactly (rationals, 40-digit roots).
+
+    The least of the radial move ``‖d‖·|r - 1|/r`` and the gradient move
+    (``Ellipsoid._violation``; the one of ``tests/test_membership_floor.py``).
+    """
+    n = len(y)
     d = [Fraction(float(a)) - Fraction(float(b)) for a, b in zip(y, E.center, strict=True)]
     P = [[Fraction(float(v)) for v in row] for row in E.shape]
-    f = sum(d[i] * P[i][j] * d[j] for i in range(len(d)) for j in range(len(d))) - 1
+    Pd = [sum(P[j][i] * d[j] for j in range(n)) for i in range(n)]
+    f = sum(d[i] * Pd[i] for i in range(n)) - 1
+    if f == 0:
+        return 0.0
+    gn2 = sum(t * t for t in Pd)
+    lam = Fraction(float(E._w_top))
     with mp.workdps(40):
-        r = mp.sqrt(mp.mpf(f.numerator) / f.denominator + 1)
-        return float((r - 1) / mp.mpf(E._sqrt_w_min))
+        def q(x):
+            return mp.mpf(x.numerator) / x.denominator
+
+        af = abs(q(f))
+        r = mp.sqrt(q(f) + 1)
+        best = mp.sqrt(q(sum(t * t for t in d))) * af / (r * (r + 1))
+        if f > 0 and gn2 * (gn2 - lam * f) >= 0:
+            best = min(best, af * mp.sqrt(q(gn2)) / (q(gn2) + mp.sqrt(q(gn2 * (gn2 - lam * f)))))
+        elif f < 0:
+            best = min(best, af / (2 * mp.sqrt(q(gn2))))
+        return float(best if f > 0 else -best)
 
 
 def test_the_violation_of_an_eccentric_ellipsoid_is_accurate():

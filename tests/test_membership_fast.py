@@ -45,11 +45,25 @@ def ref_leaf(s, y) -> float:
         d = [float(t) - float(c) for t, c in zip(y, s.center, strict=True)]
         return math.sqrt(_dot(d, d)) - s.radius
     if isinstance(s, pr.Ellipsoid):
+        # the shorter of the radial and the gradient move onto the boundary (Ellipsoid._violation)
         d = [float(t) - float(c) for t, c in zip(y, s.center, strict=True)]
-        q = _dot(d, [_dot(row, d) for row in s.shape])
+        Pd = [_dot(row, d) for row in s.shape]
+        f = _dot(d, Pd) - 1.0
+        if f == 0:
+            return 0.0
         w = np.linalg.eigvalsh(s.shape)
-        wmin = float(w[w > 1e-12 * w.max()].min())
-        return (math.sqrt(max(q, 0.0)) - 1.0) / math.sqrt(wmin)
+        r = math.sqrt(max(f + 1.0, 0.0))
+        if r == 0:
+            return math.copysign(abs(f) / math.sqrt(float(w[w > 1e-12 * w.max()].min())), f)
+        best = math.sqrt(_dot(d, d)) * abs(f) / (r * (r + 1.0))
+        gn2 = _dot(Pd, Pd)
+        if gn2 > 0:
+            disc = gn2 * (gn2 - float(w.max()) * f)
+            if f < 0:
+                best = min(best, -f / (2.0 * math.sqrt(gn2)))
+            elif disc >= 0:
+                best = min(best, f * math.sqrt(gn2) / (gn2 + math.sqrt(disc)))
+        return math.copysign(best, f)
     if isinstance(s, pr.Quadratic):
         Qy = [_dot(row, y) for row in s.Q]
         f = _dot(y, Qy) + _dot(s.q, y) + s.c

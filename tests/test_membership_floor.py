@@ -1,9 +1,10 @@
 """The ellipsoid floor of the membership check is sound and does not grow with the distance.
 
-An :class:`~proxreg.Ellipsoid` leaf's violation ``(√(dᵀPd) - 1)/√λmin`` is computed in floating
-point; :func:`proxreg._frame.membership_tol` floors the check's tolerance at a bound of that
+An :class:`~proxreg.Ellipsoid` leaf's violation (the least of three lengths of moves onto its
+boundary, computed from ``dᵀPd``) is computed in floating point;
+:func:`proxreg._frame.membership_tol` floors the check's tolerance at a bound of that
 computation's error. The oracle: the same violation in exact rational arithmetic
-(:mod:`fractions`, the square root to 60 digits by :mod:`decimal`) at the float coordinates.
+(:mod:`fractions`, the square roots to 60 digits by :mod:`decimal`) at the float coordinates.
 """
 
 from __future__ import annotations
@@ -20,15 +21,43 @@ from proxreg._frame import membership_tol, membership_tols
 
 
 def _exact_violation(E, y):
-    """``(‖y - c‖_P - 1)/√λmin`` of the float data, exactly (rationals, a 60-digit root)."""
+    """The leaf's violation formula at the float data, exactly (rationals, 60-digit roots).
+
+    With ``f = dᵀPd - 1``, ``r = √(f + 1)``: the least of the radial move ``‖d‖·|r - 1|/r``
+    and the gradient move ``|f|·‖Pd‖/(‖Pd‖² + √(‖Pd‖²(‖Pd‖² - λ f)))`` outside (``λ`` the
+    leaf's bound on ``λmax``), ``|f|/(2‖Pd‖)`` inside; ``a_max`` at the centre; signed as ``f``
+    (see ``Ellipsoid._violation``; its rounding safety is not part of it).
+    """
+    n = len(y)
     d = [Fraction(float(a)) - Fraction(float(b)) for a, b in zip(y, E.center, strict=True)]
     P = [[Fraction(float(v)) for v in row] for row in E.shape]
-    s = sum(d[i] * P[i][j] * d[j] for i in range(len(d)) for j in range(len(d)))
+    Pd = [sum(P[j][i] * d[j] for j in range(n)) for i in range(n)]
+    f = sum(d[i] * Pd[i] for i in range(n)) - 1
+    if f == 0:
+        return 0.0
+    gn2 = sum(t * t for t in Pd)
+    dd = sum(t * t for t in d)
+    lam = Fraction(float(E._w_top))
     with decimal.localcontext() as ctx:
         ctx.prec = 60
-        r = (decimal.Decimal(s.numerator) / decimal.Decimal(s.denominator)).sqrt()
-        w = decimal.Decimal(float(E._sqrt_w_min))  # the leaf's own divisor, as it uses it
-        return float((r - 1) / w)
+
+        def D(q):
+            return decimal.Decimal(q.numerator) / decimal.Decimal(q.denominator)
+
+        af = abs(D(f))
+        r = (D(f) + 1).sqrt() if f > -1 else decimal.Decimal(0)
+        if r == 0:
+            best = af / decimal.Decimal(float(E._sqrt_w_min))
+        else:
+            best = D(dd).sqrt() * af / (r * (r + 1))
+            if gn2 > 0:
+                if f > 0:
+                    disc = gn2 * (gn2 - lam * f)
+                    if disc >= 0:
+                        best = min(best, af * D(gn2).sqrt() / (D(gn2) + D(disc).sqrt()))
+                else:
+                    best = min(best, af / (2 * D(gn2).sqrt()))
+        return float(best if f > 0 else -best)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._validate import as_matrix, as_vector, frozen
 from ..errors import InvalidSetError
-from .quadratic import QuadraticLeaf, centred_form_accurate
+from .quadratic import QuadraticLeaf, _two_diff, centred_form_accurate, matvec_accurate
 from .reverse import ZERO_EIG
 
 __all__ = ["Ellipsoid"]
@@ -80,6 +80,8 @@ class Ellipsoid(QuadraticLeaf):
         rho = float(np.linalg.eigvalsh(self._absP)[-1]) * (1.0 + 1e-12)
         self._dd_trust = (RESOLUTION / math.sqrt(top) * self._sqrt_w_min
                           / ((n + 4) * _EPS * rho))
+        self._kappa = (n + 2) * _EPS * rho  # (times ‖d‖/‖Pd‖: the rounding of Pd, relative)
+        self._w_top = top * (1.0 + 1e-12) + 4.0 * n * _EPS * top  # >= λmax (rounding of eigh)
         # half-widths of the bounding box: √((P⁺)_ii) along range directions, ∞ along any
         # coordinate with a component in the null space
         if keep.all():
@@ -91,37 +93,107 @@ class Ellipsoid(QuadraticLeaf):
         self._half = frozen(half)
 
     def _violation(self, P):
+        """Return the signed distance bound of each row, tight to first order at the boundary.
+
+        Outside: an upper bound on the distance to the leaf; inside: minus one on the distance
+        to its boundary. With ``d = y - c``, ``f = dᵀPd - 1`` and ``r = √(dᵀPd)``, the least of
+        three lengths of moves that reach the boundary: ``|r - 1|`` times the largest semi-axis,
+        the radial move to ``c + d/r`` (``‖d‖·|r - 1|/r``), and the move along the gradient:
+        ``f(y ∓ τPd) = f ∓ 2τ‖Pd‖² + τ²(Pd)ᵀP(Pd)`` with ``(Pd)ᵀP(Pd)`` between 0 and
+        ``λmax‖Pd‖²``, so outside ``τ = f/(‖Pd‖² + √(‖Pd‖²(‖Pd‖² - λmax f)))`` reaches the leaf
+        and inside ``τ = |f|/(2‖Pd‖²)`` reaches the boundary or beyond: ``τ‖Pd‖``, which is
+        ``|f|/‖∇f‖`` to first order (exactly so inside), times its rounding safety (of ``Pd``:
+        ``(n + 2)ε·ρ(|P|)‖d‖/‖Pd‖``). Beside the thin side of an eccentric ellipsoid (semi-axes
+        1e-3 … 1e3) ``(r - 1)·a_max`` alone overstated the distance a millionfold. Rows whose
+        float ``dᵀPd`` may round by more than :data:`RESOLUTION` of the shortest semi-axis are
+        evaluated nearly exactly (``f`` by
+        :func:`~proxreg.sets.quadratic.centred_form_accurate`, ``Pd`` by a twice-precision
+        product). One row or many: the same arithmetic (bitwise).
+        """
         d = P - self.center
-        r2 = np.einsum("...i,ij,...j->...", d, self.shape, d)
+        Pd = np.einsum("...i,ij->...j", d, self.shape)
+        if P.shape[0] == 1 and self.dim < 8:
+            # one row (the engine's residual): the same arithmetic in floats (numpy sums fewer
+            # than 8 terms left to right from 0, as Python does)
+            dl, pl = d[0].tolist(), Pd[0].tolist()
+            r2f = sum([a * b for a, b in zip(dl, pl, strict=True)])
+            ddf = sum([a * a for a in dl])
+            gn2f = sum([b * b for b in pl])
+            r = math.sqrt(r2f) if r2f > 0.0 else (0.0 if r2f <= 0.0 else math.nan)
+            if ddf > self._dd_trust * (r + 1.0):
+                return np.array([self._violation_accurate(P[0])])
+            return np.array([self._tight(r2f - 1.0, math.sqrt(ddf), gn2f, self._kappa, r)])
+        r2 = _add_reduce(d * Pd, axis=-1)
+        dd = _add_reduce(d * d, axis=-1)
+        gn2 = _add_reduce(Pd * Pd, axis=-1)
         if r2.shape == (1,):  # one row (the engine's residual): the same arithmetic in floats
             r2f = float(r2[0])
             r = math.sqrt(r2f) if r2f > 0.0 else (0.0 if r2f <= 0.0 else math.nan)
-            if float(_add_reduce(d * d, axis=-1)[0]) > self._dd_trust * (r + 1.0):
+            ddf = float(dd[0])
+            if ddf > self._dd_trust * (r + 1.0):
                 return np.array([self._violation_accurate(P[0])])
-            return np.array([(r - 1.0) / self._sqrt_w_min])
-        r = np.sqrt(np.maximum(r2, 0.0))
-        # (r - 1) is the violation in the ellipsoid's own scale; divided by the largest semi-axis
-        # factor it bounds the Euclidean distance to the boundary from above
-        v = (r - 1.0) / self._sqrt_w_min
-        # the rounding of dᵀPd (and of d) is up to (n + 4)ε·|d|ᵀ|P||d|; where that moves v by
-        # more than RESOLUTION of the shortest semi-axis (an eccentric ellipsoid: 1e-3 … 1e3
-        # loses ~1e-7 of r beside its thin side), r is recomputed nearly exactly
-        bad = _add_reduce(d * d, axis=-1) > self._dd_trust * (r + 1.0)
+            return np.array([self._tight(r2f - 1.0, math.sqrt(ddf), float(gn2[0]),
+                                         self._kappa, r)])
+        with np.errstate(all="ignore"):
+            f = r2 - 1.0
+            af = np.abs(f)
+            r = np.sqrt(np.maximum(r2, 0.0))
+            bad = dd > self._dd_trust * (r + 1.0)
+            dn = np.sqrt(dd)
+            gn = np.sqrt(gn2)
+            outside = f > 0.0
+            disc = gn2 * (gn2 - self._w_top * f)
+            den = np.where(outside, gn2 + np.sqrt(disc), 2.0 * gn2)  # (NaN: no gradient move)
+            best = np.fmin(dn * af / (r * (r + 1.0)),  # the radial move (NaN at the centre)
+                           af * (gn + self._kappa * dn + 16.0 * _EPS * gn) / den)
+            best = np.where(r > 0.0, best, af / self._sqrt_w_min)  # the centre: a_max
+            v = np.where(outside, best, -best)
+            v[f == 0.0] = 0.0
         if bad.any():
             v = np.array(v, dtype=float)
-            if v.ndim == 0:
-                return self._violation_accurate(P)
             for i in np.flatnonzero(bad):
                 v[i] = self._violation_accurate(P[i])
         return v
 
+    def _tight(self, f: float, dn: float, gn2: float, kappa: float, r: float | None = None
+               ) -> float:
+        """Return :meth:`_violation` of one row from ``f``, ``‖d‖``, ``‖Pd‖²`` (same arithmetic).
+
+        ``kappa``: the relative rounding of ``Pd`` per ``‖d‖/‖Pd‖`` (floats or twice
+        precision); ``r``: ``√(f + 1)`` as the caller computed it.
+        """
+        if f == 0.0:
+            return 0.0
+        if not (f == f and dn == dn and gn2 == gn2):
+            return math.nan
+        af = abs(f)
+        if r is None:
+            r = math.sqrt(max(1.0 + f, 0.0))
+        if not r > 0.0:
+            return math.copysign(af / self._sqrt_w_min, f)  # the centre: a_max
+        best = dn * af / (r * (r + 1.0))  # the radial move (never longer than |r - 1|·a_max)
+        if gn2 > 0.0:
+            gn = math.sqrt(gn2)
+            if f > 0.0:
+                disc = gn2 * (gn2 - self._w_top * f)
+                den = gn2 + math.sqrt(disc) if disc >= 0.0 else math.nan
+            else:
+                den = 2.0 * gn2
+            if den == den:
+                best = min(best, af * (gn + kappa * dn + 16.0 * _EPS * gn) / den)
+        return best if f > 0.0 else -best
+
     def _violation_accurate(self, y):
         f = centred_form_accurate(y, self.center, self.shape)  # r² - 1
+        d = y - self.center
         if not math.isfinite(f):
-            d = y - self.center
             return float((math.sqrt(max(float(d @ self.shape @ d), 0.0)) - 1.0)
                          / self._sqrt_w_min)
-        return f / (math.sqrt(max(1.0 + f, 0.0)) + 1.0) / self._sqrt_w_min  # (r - 1)/√λmin
+        dh, dl = _two_diff(np.asarray(y, dtype=float), self.center)
+        Pd = matvec_accurate(self.shape, dh) + self.shape @ dl
+        dn = math.sqrt(float(dh @ dh))
+        # Pd in twice the precision: relative 2ε + (nε)²ρ(|P|)‖d‖/‖Pd‖ (the float's κ·nε)
+        return self._tight(f, dn, float(Pd @ Pd), self._kappa * self.dim * _EPS + 2.0 * _EPS)
 
     def _tangent(self, b: np.ndarray):
         """Return the gradient cut at ``b``, its right-hand side valid for the rounded row.

@@ -7,8 +7,8 @@ immutable):
 
 - leaves of one kind are stacked and evaluated together: boxes (``max(lo - y, y - hi)``),
   half-spaces and polytopes (``(a·y - b)/‖a‖``, one matrix product for all their rows), balls
-  (``‖y - c‖ - r``), ellipsoids (``(√((y-c)ᵀP(y-c)) - 1)/√λ_min(P)``); any other leaf evaluates
-  itself (:meth:`Set._violation`);
+  (``‖y - c‖ - r``); any other leaf (an ellipsoid: the shorter of its radial and gradient
+  moves onto the boundary) evaluates itself (:meth:`Set._violation`);
 - nested unions (intersections) are flattened, and the tree becomes a list of max/min
   instructions over slots, evaluated in order (no recursion: any depth).
 
