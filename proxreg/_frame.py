@@ -443,11 +443,84 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
     ells = _ellipsoids(K)
     if ells:
         Y = y.reshape(1, -1)
+        yl = y.tolist() if y.size < 8 else None
         for ell in ells:
-            fl = float(_ellipsoid_floor(Y, ell)[0])
+            fl = (_ellipsoid_floor1(yl, ell) if yl is not None
+                  else float(_ellipsoid_floor(Y, ell)[0]))
             if math.isfinite(fl):
                 tol = max(tol, fl)
     return tol
+
+
+def _ellipsoid_floor1(y: list, ell) -> float:
+    """:func:`_ellipsoid_floor` of one point (a list of fewer than 8 floats), in Python floats.
+
+    The same bound, evaluated without arrays (a projection's answer is checked against every
+    ellipsoid of its set: 7 leaves cost 7 small array programs otherwise).
+    """
+    c, P, absP, rmax, rmin, trust, kappa = ell[:7]
+    n = len(y)
+    cl, Pl, Al = ell[7] if len(ell) > 7 else (c.tolist(), P.tolist(), absP.tolist())
+    d = [a - b for a, b in zip(y, cl, strict=True)]
+    ad = [abs(t) for t in d]
+    Pd = [sum([Pl[i][j] * d[i] for i in range(n)]) for j in range(n)]
+    r2 = sum([a * b for a, b in zip(d, Pd, strict=True)])
+    f = r2 - 1.0
+    dd = sum([a * a for a in d])
+    dn = math.sqrt(dd)
+    gn2 = sum([b * b for b in Pd])
+    gn = math.sqrt(gn2)
+    mag = sum([ad[i] * sum([Al[i][j] * ad[j] for j in range(n)]) for i in range(n)])
+    if not (math.isfinite(f) and math.isfinite(mag)):
+        return math.inf
+    r = math.sqrt(max(r2, 0.0))
+    acc = dd > trust * (r + 1.0)
+    if acc:  # the leaf's own f there: nearly exact
+        from .sets.quadratic import centred_form_accurate
+
+        fi = centred_form_accurate(np.array(y), c, P)
+        if math.isfinite(fi):
+            f = fi
+        r = math.sqrt(max(f + 1.0, 0.0))
+    af = abs(f)
+    df = (8.0 * _EPS * af + 4.0 * n * n * _EPS * _EPS * mag if acc
+          else (n + 4) * _EPS * mag) + 1e-300
+    amax = 1.0 / rmin
+    if r > 0:
+        rr = r * (r + 1.0)
+        v_rad = dn * af / rr
+        e_rad = 2.0 * dn * df / rr + 8.0 * _EPS * v_rad
+    else:  # the centre: |r - 1|·a_max
+        v_rad = af / (r + 1.0) * amax
+        e_rad = df / (r + 1.0) * amax * 2.0 + 8.0 * _EPS * v_rad
+    wtop = rmax * rmax * (1.0 + 1e-12) + 4.0 * n * _EPS * rmax * rmax
+    disc = gn2 * (gn2 - wtop * f)
+    ok = gn2 > 0 and (f <= 0 or disc >= 0.25 * gn2 * gn2)
+    v_g = e_g = math.inf
+    if ok:
+        den = gn2 + math.sqrt(max(disc, 0.0)) if f > 0 else 2.0 * gn2
+        v_g = af * gn / den
+        kap = kappa * n * _EPS + 2.0 * _EPS if acc else kappa
+        safe = kap * dn / gn + 16.0 * _EPS
+        e_g = 2.0 * df * gn / den + 2.0 * safe * v_g
+    if v_rad <= v_g:
+        best, e_best = v_rad, e_rad
+    else:
+        best, e_best = v_g, e_g
+    near_r = v_rad - e_rad <= best + e_best
+    near_g = v_g - e_g <= best + e_best
+    err = max(e_rad if near_r else 0.0, e_g if near_g else 0.0)
+    slope_o = rmax / rmin
+    slope_g = 2.0 * (1.0 + af * rmax * rmax / (2.0 * gn2)) if gn2 > 0 else slope_o
+    slope_r = 2.0 * (1.0 + dn * gn / r) if r > 0 else slope_o
+    if near_g and not near_r:
+        slope = slope_g
+    else:
+        slope = max(slope_r, slope_g if near_g else 0.0)
+    slope = min(slope if r > 0 else slope_o, slope_o)
+    e = math.sqrt(sum([(float(np.spacing(abs(a))) + float(np.spacing(abs(b)))) ** 2
+                       for a, b in zip(y, cl, strict=True)]))
+    return 4.0 * (slope * e + err)
 
 
 def _ellipsoid_floor(Y: np.ndarray, ell) -> np.ndarray:
@@ -465,7 +538,7 @@ def _ellipsoid_floor(Y: np.ndarray, ell) -> np.ndarray:
     slope: about 1 for the gradient move near the boundary, ``a_max/a_min`` for the first): the
     nearest representable point of the boundary may be that far.
     """
-    c, P, absP, rmax, rmin, trust, kappa = ell
+    c, P, absP, rmax, rmin, trust, kappa = ell[:7]
     n = P.shape[0]
     with np.errstate(all="ignore"):
         D = Y - c
@@ -530,11 +603,12 @@ def _ellipsoid_floor(Y: np.ndarray, ell) -> np.ndarray:
 
 
 def _ellipsoids(K) -> tuple:
-    """Return ``(centre, P, |P|, √λmax(P), √λmin⁺(P), trust, κ)`` of each ellipsoid leaf.
+    """Return ``(centre, P, |P|, √λmax(P), √λmin⁺(P), trust, κ, lists)`` of each ellipsoid leaf.
 
     Cached on the set, for the floor of :func:`membership_tol` (:func:`_ellipsoid_floor`);
     ``trust`` and ``κ`` are the leaf's own (where it evaluates itself nearly exactly, and the
-    relative rounding of its ``Pd`` per ``‖d‖/‖Pd‖``).
+    relative rounding of its ``Pd`` per ``‖d‖/‖Pd‖``); ``lists``: the centre, ``P`` and ``|P|``
+    as Python lists (:func:`_ellipsoid_floor1`).
     """
     ells = K.__dict__.get("_ellipsoid_floors")
     if ells is None:
@@ -546,7 +620,9 @@ def _ellipsoids(K) -> tuple:
                 w = np.linalg.eigvalsh(leaf.shape)
                 out.append((leaf.center, leaf.shape, np.abs(leaf.shape),
                             float(np.sqrt(max(w[-1], 0.0))), leaf._sqrt_w_min,
-                            leaf._dd_trust, leaf._kappa))
+                            leaf._dd_trust, leaf._kappa,
+                            (leaf.center.tolist(), leaf.shape.tolist(),
+                             np.abs(leaf.shape).tolist())))
         ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
     return ells
 
