@@ -982,6 +982,12 @@ curved leaf (a workspace of 1e9 whose rim runs through the holes near the point)
 localised set at the workspace's size, where the fine tolerance is ``2^-42`` of it and the search
 failed after its full time (1–15 s) and kept the coarse answer."""
 
+LOCAL_NODES = 2000
+LOCAL_FRAME_TIME = 5.0
+"""Nodes and seconds (at least) the fine solve in a ball's frame (:func:`_local_frame`) may
+take, within the caller's limits: such a solve takes 2–20 nodes (0.05 s warm), so it is bounded
+by nodes, and its wall limit leaves room for a cold first call on a loaded machine."""
+
 FLAT = 0.5
 """A curved leaf is rewritten as a quadratic of the ball's frame (:func:`_local_quadratic`) when
 its gradient varies by less than this fraction over the ball (nearly a half-space there)."""
@@ -1213,6 +1219,8 @@ def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
     if KR is NONE:
         return r0
     limit = opts.time_limit
+    from .engine import search  # noqa: F401  (imported before its time counts: ~0.7 s cold)
+
     local_limit = max(LOCAL_TIME, 20.0 * t_coarse)
     if limit is not None:
         local_limit = min(local_limit, max(limit - t_coarse, 0.0))
@@ -1223,6 +1231,12 @@ def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
     if scale_of(KR) > LOCAL_SPAN * Re and _huge_curved(KR, LOCAL_SPAN * Re):
         local = _local_frame(KR, p, Re)  # a huge curved leaf's rim in the ball: its frame
     if local is not None:
+        # a solve that usually takes a few dozen nodes: bounded by nodes, with a longer wall
+        # limit (a cold first call under load took 1.2–1.5 s and lost its answer at 1 s)
+        lt = max(LOCAL_FRAME_TIME, 20.0 * t_coarse)
+        lopts = dataclasses.replace(
+            opts, max_nodes=min(opts.max_nodes, LOCAL_NODES),
+            time_limit=lt if limit is None else min(lt, max(limit - t_coarse, 0.0)))
         sf = local[0].s
 
         def in_frame(Kf, u, fopts):  # its reported feas_tol in the user's units
