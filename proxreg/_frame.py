@@ -853,9 +853,11 @@ ALL = "all"
 NONE = "none"
 """Markers of :func:`localise`: the ball lies in the set, or misses it."""
 
-LOCAL_TIME = 1.0
+LOCAL_TIME = 5.0
 """Seconds the fine solve of :func:`project_localised` may take (at least; or 20 times the
-coarse solve), within the caller's time limit: the coarse answer stands when it ends."""
+coarse solve), within the caller's time limit, besides :data:`LOCAL_NODES`: the coarse answer
+stands when it ends. It was 1 s: on a loaded machine (load 8 on 2 cores) a cold first call ran
+past that and kept the coarse ``feas_tol``, so the answer depended on the load."""
 
 
 def _classify(leaf, x: np.ndarray, R: float):
@@ -983,10 +985,8 @@ localised set at the workspace's size, where the fine tolerance is ``2^-42`` of 
 failed after its full time (1–15 s) and kept the coarse answer."""
 
 LOCAL_NODES = 2000
-LOCAL_FRAME_TIME = 5.0
-"""Nodes and seconds (at least) the fine solve in a ball's frame (:func:`_local_frame`) may
-take, within the caller's limits: such a solve takes 2–20 nodes (0.05 s warm), so it is bounded
-by nodes, and its wall limit leaves room for a cold first call on a loaded machine."""
+"""Nodes the fine solve of :func:`project_localised` may take (within the caller's limit): such
+a solve takes 1–20 nodes (leaf9's sweeps, the rim cases), so it is bounded by nodes first."""
 
 FLAT = 0.5
 """A curved leaf is rewritten as a quadratic of the ball's frame (:func:`_local_quadratic`) when
@@ -1221,22 +1221,19 @@ def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
     limit = opts.time_limit
     from .engine import search  # noqa: F401  (imported before its time counts: ~0.7 s cold)
 
+    # a solve that usually takes a few dozen nodes: bounded by nodes, with a wall limit that
+    # leaves room for a cold first call on a loaded machine (at 1 s such calls lost their answer)
     local_limit = max(LOCAL_TIME, 20.0 * t_coarse)
     if limit is not None:
         local_limit = min(local_limit, max(limit - t_coarse, 0.0))
         if local_limit <= 0:
             return r0
-    lopts = dataclasses.replace(opts, time_limit=local_limit)
+    lopts = dataclasses.replace(opts, time_limit=local_limit,
+                                max_nodes=min(opts.max_nodes, LOCAL_NODES))
     local = None
     if scale_of(KR) > LOCAL_SPAN * Re and _huge_curved(KR, LOCAL_SPAN * Re):
         local = _local_frame(KR, p, Re)  # a huge curved leaf's rim in the ball: its frame
     if local is not None:
-        # a solve that usually takes a few dozen nodes: bounded by nodes, with a longer wall
-        # limit (a cold first call under load took 1.2–1.5 s and lost its answer at 1 s)
-        lt = max(LOCAL_FRAME_TIME, 20.0 * t_coarse)
-        lopts = dataclasses.replace(
-            opts, max_nodes=min(opts.max_nodes, LOCAL_NODES),
-            time_limit=lt if limit is None else min(lt, max(limit - t_coarse, 0.0)))
         sf = local[0].s
 
         def in_frame(Kf, u, fopts):  # its reported feas_tol in the user's units
