@@ -9,12 +9,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ._frame import (
+    ALL,
     FAR_POINT,
+    NONE,
     checked_far_point,
     default_tolerances,
     frame_of,
     local_coarse,
     local_options,
+    localise,
+    membership_tol,
     project_in_frame,
     project_localised,
     scale_of,
@@ -329,6 +333,9 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     r = _relaxed_answer(K, p, opts, t0)
     if r is not None:
         return r
+    r = _localised_answer(K, p, opts, t0)
+    if r is not None:
+        return r
     spent = time.perf_counter() - t1  # a failed attempt counts against the call's limit
     pieces = K.pieces
     if not pieces:  # e.g. Difference(K, whole space): the normal form has no piece
@@ -351,6 +358,96 @@ def _project_direct(K: Set, p: np.ndarray, opts: Options) -> ProjectionResult:
     from .engine.search import Search  # the general engine: not imported on closed-form paths
 
     return Search(pieces, p, opts).run()
+
+
+LOCALISE_PIECES = 4096
+"""Above this many pieces of the eager normal form, a projection with curved leaves is first tried
+on the set restricted to a ball around the point (:func:`_localised_answer`)."""
+
+LOCALISE_DIRECTIONS = 64
+"""Fixed directions (besides the coordinate axes) along which :func:`_member_radius` samples."""
+
+
+def _member_radius(K: Set, p: np.ndarray, lo_r: float, hi_r: float):
+    """Return the distance from ``p`` of a point of ``K`` on a sphere around ``p`` (or ``None``).
+
+    Spheres of radii ``lo_r · 1.25^k`` up to ``hi_r``, each sampled along the coordinate axes
+    and :data:`LOCALISE_DIRECTIONS` fixed directions, a few radii per membership call; the
+    first radius with a point of violation ``<= 0`` is returned (the point's exact distance).
+    """
+    n = p.size
+    rng = np.random.default_rng(20261217)  # fixed: the same directions on every call
+    U = rng.standard_normal((LOCALISE_DIRECTIONS, n))
+    U /= np.sqrt(np.einsum("ij,ij->i", U, U))[:, None]
+    U = np.vstack([np.eye(n), -np.eye(n), U])
+    radii = lo_r * 1.25 ** np.arange(int(math.log(hi_r / lo_r) / math.log(1.25)) + 2)
+    for start in range(0, radii.size, 8):
+        rs = radii[start:start + 8]
+        Y = (p[None, None, :] + rs[:, None, None] * U[None, :, :]).reshape(-1, n)
+        v = K._violation(Y)
+        hit = np.flatnonzero(v <= 0.0)
+        if hit.size:
+            dv = Y[hit] - p
+            return float(np.min(np.sqrt(np.einsum("ij,ij->i", dv, dv))))
+    return None
+
+
+def _localised_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
+    """Answer ``K`` through its restriction to a ball around ``p`` when its normal form is large.
+
+    A point of ``K`` found at distance ``r`` from ``p`` (:func:`_member_radius`) bounds the
+    answer's distance; leaves proved to hold or to miss the ball ``B(p, R)``, ``R`` just above
+    ``r``, are folded away (:func:`proxreg._frame.localise`: a box minus many capped cylinders
+    keeps the few near the point). ``K`` and the restricted set ``K_R`` agree on the ball, so
+    every point of ``K`` is either outside the ball or in ``K_R``:
+    ``dist(p, K) >= min(dist(p, K_R), R)``. The answer onto ``K_R`` is kept only when it is
+    certified ``OPTIMAL``, its lower bound is at most ``R`` (so it bounds ``dist(p, K)``), and its
+    point passes ``K``'s own membership check; anything else returns ``None`` (the normal form
+    of ``K`` as before). Euclidean norm only, no callback (it would see ``K_R``'s incumbents).
+    """
+    if opts.W is not None or opts.callback is not None or K.__dict__.get("_localised"):
+        return None
+    from .errors import NotRepresentableError
+    from .normal_form import _count
+
+    d = K.__dict__
+    cnt = d.get("_piece_count")
+    if cnt is None:
+        try:
+            cnt = d["_piece_count"] = _count(K)
+        except NotRepresentableError:
+            return None
+    if not cnt > LOCALISE_PIECES:
+        return None
+    s = scale_of(K)
+    lo, hi = K.bounding_box()
+    span = np.concatenate([np.abs(p - lo), np.abs(hi - p)])
+    span = span[np.isfinite(span)]
+    hi_r = 4.0 * max(float(np.max(span)) if span.size else 0.0, s)
+    r = _member_radius(K, p, max(1e-6 * s, 4.0 * opts.feas_tol), hi_r)
+    if r is None:
+        return None
+    R = r * (1.0 + 1e-9) + opts.feas_tol
+    KR = localise(K, p, R)
+    if KR is ALL or KR is NONE or KR is K:
+        return None
+    KR.__dict__["_localised"] = True
+    lopts = opts
+    if opts.time_limit is not None:
+        left = opts.time_limit - (time.perf_counter() - t0)
+        if left <= 0:
+            return None
+        lopts = replace(opts, time_limit=left)
+    res = _project_direct(KR, p, lopts)
+    y = res.x
+    if not (res.status is Status.OPTIMAL and np.all(np.isfinite(y)) and res.lower_bound <= R):
+        return None
+    tol = membership_tol(K, y, opts.feas_tol)
+    if K._violation(y.reshape(1, -1))[0] > tol:
+        return None
+    stats = dict(res.stats or {}, localised=True)
+    return replace(res, piece=-1, piece_label="", stats=stats,
+                   solve_time=time.perf_counter() - t0)
 
 
 RELAX_SHARE = 0.25
