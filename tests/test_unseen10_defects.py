@@ -9,8 +9,9 @@ the engine closes the case.
   (65 536 nodes), while the same field with ``Ball ∩ Polytope`` holes takes 1 node. SCIP answers
   the ellipsoid ∩ polytope field in about 1 s.
 * ``[-4, 4]^3`` minus 8 capped cylinders all within reach of the point (their union encloses
-  it): ``TIME_LIMIT`` 20 s (534 nodes, 13 594 QPs; 12 of them 4 096 nodes), SCIP certifies it in
-  1.7 s (12: 3.6 s); 17 or more are refused as above, and no hole can be localised away.
+  it): 601 nodes, 13 796 QPs, 8 s (``TIME_LIMIT`` at 20 s under load; 12 of them: 4 096 nodes,
+  ``TIME_LIMIT``), SCIP certifies it in 1.7 s (12: 3.6 s); 17 or more are refused as above, and
+  no hole can be localised away.
 * A 10-D ball minus a rotated ellipsoid, a rotated box and a ball around the point (inside all
   three): ``NODE_LIMIT`` (20 000 nodes, 25–45 s; its incumbent is SCIP's, 0.3821145, not proved;
   5-D takes 14 nodes), SCIP out of time too.
@@ -98,8 +99,8 @@ def _capsules_around_the_point(m):
     return K, np.zeros(n)
 
 
-@pytest.mark.xfail(strict=True, reason="8 capped cylinders enclosing the point: TIME_LIMIT 20 s "
-                   "(534 nodes, 13 594 QPs) while SCIP certifies it in ~2 s")
+@pytest.mark.xfail(strict=True, reason="8 capped cylinders enclosing the point: ~600 nodes and "
+                   "13 800 QPs (8 s) while SCIP certifies it in ~2 s")
 def test_8_capped_cylinders_enclosing_the_point_as_scip_does():
     K, x = _capsules_around_the_point(8)
     r = pr.project(K, x, max_nodes=60, time_limit=20)
