@@ -7,7 +7,8 @@ the engine closes the case.
   singular ellipsoid ∩ two planes) is refused: ``NotRepresentableError`` ("the normal form of
   this intersection has 1048576 pieces"); 10 such holes take 1 536 nodes, 16 the node limit
   (65 536 nodes), while the same field with ``Ball ∩ Polytope`` holes takes 1 node. SCIP answers
-  the ellipsoid ∩ polytope field in about 1 s.
+  the ellipsoid ∩ polytope field in about 1 s. Fixed (such a set is first projected restricted
+  to a ball around the point, where only the holes near it are distributed: 30 ms).
 * ``[-4, 4]^3`` minus 8 capped cylinders all within reach of the point (their union encloses
   it): 601 nodes, 13 796 QPs, 8 s (``TIME_LIMIT`` at 20 s under load; 12 of them: 4 096 nodes,
   ``TIME_LIMIT``), SCIP certifies it in 1.7 s (12: 3.6 s); 17 or more are refused as above, and
@@ -66,8 +67,6 @@ def _field_of_curved_caps(m, capsules):
     return K, first + 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="a box minus 20 ellipsoid ∩ polytope holes: "
-                   "NotRepresentableError (2^20 pieces); SCIP answers it in ~1 s")
 def test_box_minus_20_ellipsoid_cap_polytope_holes_is_answered_as_scip_does():
     K, x = _field_of_curved_caps(20, capsules=False)
     r = pr.project(K, x, max_nodes=2000, time_limit=20)
@@ -80,8 +79,6 @@ def test_box_minus_20_ellipsoid_cap_polytope_holes_is_answered_as_scip_does():
     assert r.lower_bound <= ds + 1e-6 * ds + 1e-7
 
 
-@pytest.mark.xfail(strict=True, reason="a box minus 20 capped cylinders (singular ellipsoid ∩ "
-                   "2 planes): NotRepresentableError (2^20 pieces)")
 def test_box_minus_20_capped_cylinders_is_answered():
     K, x = _field_of_curved_caps(20, capsules=True)
     r = pr.project(K, x, max_nodes=2000, time_limit=20)
