@@ -368,8 +368,10 @@ LOCALISE_DIRECTIONS = 64
 """Fixed directions (besides the coordinate axes) along which :func:`_member_radius` samples."""
 
 
-def _member_radius(K: Set, p: np.ndarray, lo_r: float, hi_r: float):
+def _member_radius(K: Set, p: np.ndarray, lo_r: float, hi_r: float, W=None):
     """Return the distance from ``p`` of a point of ``K`` on a sphere around ``p`` (or ``None``).
+
+    The distance is in the metric ``W`` when it is given (the spheres are Euclidean).
 
     Spheres of radii ``lo_r · 1.25^k`` up to ``hi_r``, each sampled along the coordinate axes
     and :data:`LOCALISE_DIRECTIONS` fixed directions, a few radii per membership call; the
@@ -388,7 +390,8 @@ def _member_radius(K: Set, p: np.ndarray, lo_r: float, hi_r: float):
         hit = np.flatnonzero(v <= 0.0)
         if hit.size:
             dv = Y[hit] - p
-            return float(np.min(np.sqrt(np.einsum("ij,ij->i", dv, dv))))
+            dw = dv if W is None else dv @ W
+            return float(np.min(np.sqrt(np.einsum("ij,ij->i", dw, dv))))
     return None
 
 
@@ -403,9 +406,11 @@ def _localised_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
     ``dist(p, K) >= min(dist(p, K_R), R)``. The answer onto ``K_R`` is kept only when it is
     certified ``OPTIMAL``, its lower bound is at most ``R`` (so it bounds ``dist(p, K)``), and its
     point passes ``K``'s own membership check; anything else returns ``None`` (the normal form
-    of ``K`` as before). Euclidean norm only, no callback (it would see ``K_R``'s incumbents).
+    of ``K`` as before). In a metric ``W``, ``r`` and ``R`` are ``W``-distances and the leaves
+    are classified against the Euclidean ball of radius ``R/√λmin(W)``, which holds the
+    ``W``-ball. Not with a callback (it would see ``K_R``'s incumbents).
     """
-    if opts.W is not None or opts.callback is not None or K.__dict__.get("_localised"):
+    if opts.callback is not None or K.__dict__.get("_localised"):
         return None
     from .errors import NotRepresentableError
     from .normal_form import _count
@@ -424,11 +429,18 @@ def _localised_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
     span = np.concatenate([np.abs(p - lo), np.abs(hi - p)])
     span = span[np.isfinite(span)]
     hi_r = 4.0 * max(float(np.max(span)) if span.size else 0.0, s)
-    r = _member_radius(K, p, max(1e-6 * s, 4.0 * opts.feas_tol), hi_r)
+    W = opts.W
+    r = _member_radius(K, p, max(1e-6 * s, 4.0 * opts.feas_tol), hi_r, W)
     if r is None:
         return None
-    R = r * (1.0 + 1e-9) + opts.feas_tol
-    KR = localise(K, p, R)
+    R = r * (1.0 + 1e-9) + opts.feas_tol  # in the norm of the answer (W's, if any)
+    Re = R
+    if W is not None:  # ‖z - p‖_W <= R  ⇒  ‖z - p‖ <= R/√λmin(W)
+        wl = float(np.linalg.eigvalsh(W)[0]) * (1.0 - 1e-12)
+        if not wl > 0:
+            return None
+        Re = R / math.sqrt(wl)
+    KR = localise(K, p, Re)
     if KR is ALL or KR is NONE or KR is K:
         return None
     KR.__dict__["_localised"] = True

@@ -107,7 +107,7 @@ def test_a_field_of_20_curved_holes_is_answered_and_agrees_with_scip(kind):
     assert r.lower_bound <= ds * (1 + 1e-6) + 1e-7
 
 
-def test_a_callback_or_a_metric_keeps_the_full_normal_form():
+def test_a_callback_keeps_the_full_normal_form():
     K, centres, rng = _field(8, "cap", 3)
     x = centres[0] + 0.01 * _unit(rng, 3)
     seen = []
@@ -116,5 +116,22 @@ def test_a_callback_or_a_metric_keeps_the_full_normal_form():
     loc = pr.project(K, x)
     assert loc.stats.get("localised")
     assert abs(r.distance - loc.distance) <= 1e-7 * max(1.0, loc.distance)
-    rm = pr.project(K, x, metric=np.diag([1.0, 2.0, 3.0]), time_limit=120)
-    assert not (rm.stats or {}).get("localised")
+
+
+@pytest.mark.parametrize("kind", ["capsule", "cap"])
+def test_in_a_metric_the_localised_answer_equals_the_full_normal_form(kind, monkeypatch):
+    K, centres, rng = _field(8, kind, 4)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    W = Q @ np.diag([0.2, 1.0, 5.0]) @ Q.T  # condition 25, rotated
+    for x in _points(centres, rng)[:2] + [centres[2] + 0.01 * _unit(rng, 3)]:
+        r = pr.project(K, x, metric=W)
+        ref = _whole(K, x, monkeypatch, metric=W, time_limit=120)
+        assert r.status is pr.Status.OPTIMAL and ref.status is pr.Status.OPTIMAL, (r, ref)
+        tol = 1e-7 * max(1.0, ref.distance)
+        assert abs(r.distance - ref.distance) <= tol
+        assert r.lower_bound <= ref.distance + tol
+        dv = r.x - x
+        assert abs(np.sqrt(dv @ W @ dv) - r.distance) <= tol  # the distance is W's
+        assert K._violation(r.x.reshape(1, -1))[0] <= r.feas_tol
+        if ref.distance > 0 and not (r.stats or {}).get("relaxation"):
+            assert (r.stats or {}).get("localised"), r.stats
