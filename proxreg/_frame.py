@@ -1169,6 +1169,20 @@ def local_coarse(K):
     return v
 
 
+def euclidean_radius(R: float, W) -> float | None:
+    """Return the radius of a Euclidean ball holding the ball of radius ``R`` in the metric ``W``.
+
+    ``‖y - x‖_W <= R`` implies ``‖y - x‖ <= R/√λmin(W)`` (``λmin`` rounded down); ``R`` itself
+    without a metric, ``None`` when ``W`` is not positive definite.
+    """
+    if W is None:
+        return R
+    wl = float(np.linalg.eigvalsh(W)[0]) * (1.0 - 1e-12)
+    if not wl > 0:
+        return None
+    return R / math.sqrt(wl)
+
+
 def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
     """Project ``p`` onto ``K`` (curved leaves, a tiny one) at tolerances finer than ``1e-9·s``.
 
@@ -1204,13 +1218,9 @@ def project_localised(K, p: np.ndarray, opts, project_one, piece_of):
     # a member of K within the coarse tolerance of the coarse answer: within R, up to a margin
     # (the verdict does not depend on it: an answer beyond R is not taken)
     R = r0.distance * (1.0 + 1e-6) + 4.0 * coarse.feas_tol
-    W = opts.W
-    Re = R
-    if W is not None:  # ‖y - x‖_W <= R  ⇒  ‖y - x‖ <= R/√λmin(W)
-        wl = float(np.linalg.eigvalsh(W)[0]) * (1.0 - 1e-12)
-        if not wl > 0:
-            return r0
-        Re = R / math.sqrt(wl)
+    Re = euclidean_radius(R, opts.W)
+    if Re is None:
+        return r0
     KR = localise(K, p, Re)
     if KR is ALL:  # the ball lies in K: p is a member, exactly
         if r0.distance == 0 and r0.status is Status.OPTIMAL:

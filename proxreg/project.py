@@ -14,6 +14,7 @@ from ._frame import (
     NONE,
     checked_far_point,
     default_tolerances,
+    euclidean_radius,
     frame_of,
     local_coarse,
     local_options,
@@ -434,12 +435,9 @@ def _localised_answer(K: Set, p: np.ndarray, opts: Options, t0: float):
     if r is None:
         return None
     R = r * (1.0 + 1e-9) + opts.feas_tol  # in the norm of the answer (W's, if any)
-    Re = R
-    if W is not None:  # ‖z - p‖_W <= R  ⇒  ‖z - p‖ <= R/√λmin(W)
-        wl = float(np.linalg.eigvalsh(W)[0]) * (1.0 - 1e-12)
-        if not wl > 0:
-            return None
-        Re = R / math.sqrt(wl)
+    Re = euclidean_radius(R, W)  # the Euclidean ball that holds the W-ball
+    if Re is None:
+        return None
     KR = localise(K, p, Re)
     if KR is ALL or KR is NONE or KR is K:
         return None
