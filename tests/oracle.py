@@ -645,6 +645,27 @@ def gurobi_project(K, x, *, metric=None, time_limit: float = 60, gap: float = 1e
 # ---------------------------------------------------------------------------------------------
 # The seed paper's sets
 # ---------------------------------------------------------------------------------------------
+
+def exact_unconstrained_min(H, f, c):
+    """Return ``c - ½ fᵀH⁻¹f`` in exact rational arithmetic (``H``: lists of ``Fraction``, SPD).
+
+    The minimum over ``y`` of ``½ yᵀHy - fᵀy + c``, by Gaussian elimination on ``[H | f]``; the
+    reference value of a Lagrangian's dual function in the exact-rational tests.
+    """
+    from fractions import Fraction
+
+    n = len(f)
+    M = [list(H[i]) + [f[i]] for i in range(n)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if M[r][col] != 0)
+        M[col], M[piv] = M[piv], M[col]
+        for r in range(n):
+            if r != col and M[r][col] != 0:
+                t = M[r][col] / M[col][col]
+                M[r] = [a - t * bcol for a, bcol in zip(M[r], M[col], strict=True)]
+    v = [M[i][n] / M[i][i] for i in range(n)]
+    return c - Fraction(1, 2) * sum(fi * vi for fi, vi in zip(f, v, strict=True))
+
 def seed_example1():
     """Example 1: ``{x² + (y - 2)² >= 4, -2 <= x <= 2, y >= -2}``."""
     return pr.Complement(pr.Ball([0.0, 2.0], 2.0)) & pr.Box([-2.0, -2.0], [2.0, np.inf])

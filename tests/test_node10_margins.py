@@ -28,6 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 sys.path.insert(0, os.path.dirname(__file__))
 
 from families import transform  # noqa: E402
+from oracle import exact_unconstrained_min  # noqa: E402
 from test_node9_cost import _exact_dual  # noqa: E402
 
 
@@ -213,16 +214,7 @@ def _exact_objective_dual(obj, G, h, A, b, lam, nu):
                 for i in range(n):
                     f[i] += li * row[i]
                 c -= li * Fr(float(hi))
-    M = [H[i][:] + [f[i]] for i in range(n)]
-    for col in range(n):
-        piv = next(r for r in range(col, n) if M[r][col] != 0)
-        M[col], M[piv] = M[piv], M[col]
-        for r in range(n):
-            if r != col and M[r][col] != 0:
-                t = M[r][col] / M[col][col]
-                M[r] = [a - t * bcol for a, bcol in zip(M[r], M[col], strict=True)]
-    v = [M[i][n] / M[i][i] for i in range(n)]
-    return c - Fr(1, 2) * sum(fi * vi for fi, vi in zip(f, v, strict=True))
+    return exact_unconstrained_min(H, f, c)
 
 
 def test_dual_bound_below_exact_next_to_far_rows():

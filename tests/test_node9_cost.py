@@ -26,7 +26,12 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 sys.path.insert(0, os.path.dirname(__file__))
 
 from families import enclosing_ellipsoids  # noqa: E402
-from oracle import polytope_minus_ellipsoids, random_spd, scip_project  # noqa: E402
+from oracle import (  # noqa: E402
+    exact_unconstrained_min,
+    polytope_minus_ellipsoids,
+    random_spd,
+    scip_project,
+)
 
 
 def _cases(seed: int):
@@ -325,17 +330,7 @@ def _exact_dual(bounds, k, Gx, hx, neg, Qs, qs, cs, slab, lam, nu):
         for i in range(n):
             f[i] += ni * row[i]
         c -= ni * Fr(float(bi))
-    # solve H v = f exactly (Gaussian elimination), then c - ½ fᵀv
-    M = [H[i][:] + [f[i]] for i in range(n)]
-    for col in range(n):
-        piv = next(r for r in range(col, n) if M[r][col] != 0)
-        M[col], M[piv] = M[piv], M[col]
-        for r in range(n):
-            if r != col and M[r][col] != 0:
-                t = M[r][col] / M[col][col]
-                M[r] = [a - t * bcol for a, bcol in zip(M[r], M[col], strict=True)]
-    v = [M[i][n] / M[i][i] for i in range(n)]
-    return c - Fr(1, 2) * sum(fi * vi for fi, vi in zip(f, v, strict=True))
+    return exact_unconstrained_min(H, f, c)
 
 
 def _eccentric(seed: int):
