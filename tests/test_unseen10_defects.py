@@ -19,6 +19,10 @@ the engine closes the case.
 * A 30-D ellipsoid minus three eccentric rotated ellipsoids around the point: ``TIME_LIMIT`` at
   3 000–3 500 nodes with a relative gap of 1.3e-5 (20-D: 2 nodes). Fixed (5 nodes: a piece whose
   curved outer leaf holds on the whole incumbent ball drops it from its node problems).
+* Moving obstacles in space-time (``unseen.k10_spacetime``, seed 10110), the point on the face
+  between two time slots of a hopping obstacle, scaled by 1e-3: ``UNKNOWN`` with no point (the
+  lower bound is the true distance, 1.0067e-4); at its own size and ×1e3 / +1e3 it is
+  ``OPTIMAL`` in 11 nodes (active-set engine). The same at the session's start code.
 * The benchmark's own ellipsoid cluster (``families.enclosing_ellipsoids``) drawn in 6-D: 3 383
   nodes, 5–11 s (the benchmark draws it in 2–4-D only; other 6-D and 8-D draws 2–815 nodes).
 """
@@ -36,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import oracle  # noqa: E402
 import unseen  # noqa: E402
-from families import enclosing_ellipsoids  # noqa: E402
+from families import enclosing_ellipsoids, transform  # noqa: E402
 
 import proxreg as pr  # noqa: E402
 
@@ -154,3 +158,29 @@ def test_benchmark_ellipsoid_cluster_in_6d_closes_within_500_nodes():
     K, x = enclosing_ellipsoids(rng, 6, int(rng.integers(6, 13)))
     r = pr.project(K, x, max_nodes=500, time_limit=30)
     _certified_and_no_farther_than_a_sampled_member(K, x, r)
+
+
+def _spacetime_slot_boundary():
+    import zlib
+
+    rng = np.random.default_rng([10110, zlib.crc32(b"space-time: moving obstacles")])
+    place, K, x = unseen.k10_spacetime(rng, 3)[1][:3]
+    assert place == "at a slot boundary"
+    return K, np.asarray(x, float)
+
+
+def test_spacetime_slot_boundary_is_certified_at_its_own_size():
+    K, x = _spacetime_slot_boundary()
+    r = pr.project(K, x)
+    _certified_and_no_farther_than_a_sampled_member(K, x, r)
+
+
+@pytest.mark.xfail(strict=True, reason="space-time obstacles ×1e-3, the point between two time "
+                   "slots: UNKNOWN with no point found (lower bound = the true distance)")
+def test_spacetime_slot_boundary_scaled_1e_3_is_certified():
+    K, x = _spacetime_slot_boundary()
+    r1 = pr.project(K, x)
+    Ks, xs = transform(K, 1e-3, 0.0), x * 1e-3
+    r = pr.project(Ks, xs)
+    _certified_and_no_farther_than_a_sampled_member(Ks, xs, r)
+    assert abs(r.distance - 1e-3 * r1.distance) <= 1e-9 * 1e-3 * max(1.0, r1.distance)
