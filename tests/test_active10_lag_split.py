@@ -13,27 +13,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from oracle import fresh_set as fresh
 
 import proxreg as pr
 from proxreg.engine import active_set as AS
-from proxreg.engine.tree import compile_set
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import families  # noqa: E402
-
-
-def form_of(K):
-    pb = compile_set(fresh(K)).problem()
-    f = AS._boxdp_form(pb)
-    assert f is not None
-    return pb, AS._boxdp_branching(pb, f)
-
-
-def exact(form, x, qlo, qhi):
-    lo, hi, col, up, t, holes = form["dp"]
-    res = AS._boxdp_solve((qlo, qhi, col, up, t, holes), x, list(range(len(holes))))
-    return np.inf if res is None else res[1]
+from test_active8_lagrangian import exact, form_of  # noqa: E402  (the same oracle)
 
 
 def children(form, rows, qlo, qhi):
