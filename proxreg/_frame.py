@@ -412,6 +412,8 @@ def rounding_floor(Y: np.ndarray) -> float:
 
 
 _EPS = float(np.finfo(float).eps)
+_STACK_ELLIPSOIDS = 8
+"""From this many ellipsoid leaves on, :func:`membership_tol` evaluates their floors at once."""
 _RES = 2.0 ** -36  # proxreg.sets.ellipsoid.RESOLUTION (not imported: no sets on this path)
 
 
@@ -441,7 +443,12 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
     ells = _ellipsoids(K)
-    if ells:
+    if len(ells) >= _STACK_ELLIPSOIDS:  # many: one broadcast evaluation
+        fl = _ellipsoid_floors(y, _ellipsoid_stack(K))
+        fl = fl[np.isfinite(fl)]
+        if fl.size:
+            tol = max(tol, float(fl.max()))
+    elif ells:
         Y = y.reshape(1, -1)
         yl = y.tolist() if y.size < 8 else None
         for ell in ells:
@@ -539,67 +546,103 @@ def _ellipsoid_floor(Y: np.ndarray, ell) -> np.ndarray:
     nearest representable point of the boundary may be that far.
     """
     c, P, absP, rmax, rmin, trust, kappa = ell[:7]
-    n = P.shape[0]
     with np.errstate(all="ignore"):
         D = Y - c
         AD = np.abs(D)
         Pd = D @ P
-        r2 = np.einsum("ij,ij->i", D, Pd)
-        f = r2 - 1.0
-        dd = np.einsum("ij,ij->i", D, D)
-        dn = np.sqrt(dd)
-        gn2 = np.einsum("ij,ij->i", Pd, Pd)
-        gn = np.sqrt(gn2)
         mag = np.einsum("ij,ij->i", AD @ absP, AD)  # |d|ᵀ|P||d|
-        r = np.sqrt(np.maximum(r2, 0.0))
-        acc = dd > trust * (r + 1.0)
-        if acc.any():  # the leaf's own f there: nearly exact
+
+        def accurate(i):
             from .sets.quadratic import centred_form_accurate
 
-            f = f.copy()
-            for i in np.flatnonzero(acc):
-                fi = centred_form_accurate(Y[i], c, P)
-                if math.isfinite(fi):
-                    f[i] = fi
-            r = np.sqrt(np.maximum(f + 1.0, 0.0))
-        af = np.abs(f)
-        df = np.where(acc, 8.0 * _EPS * af + 4.0 * n * n * _EPS * _EPS * mag,
-                      (n + 4) * _EPS * mag) + 1e-300
-        amax = 1.0 / rmin
-        v_old = af / (r + 1.0) * amax
-        e_old = df / (r + 1.0) * amax * 2.0 + 8.0 * _EPS * v_old
-        rr = r * (r + 1.0)
-        v_rad = np.where(r > 0, dn * af / np.where(rr > 0, rr, 1.0), np.inf)
-        e_rad = np.where(r > 0, 2.0 * dn * df / np.where(rr > 0, rr, 1.0) + 8.0 * _EPS * np.where(
-            r > 0, v_rad, 0.0), np.inf)
-        wtop = rmax * rmax * (1.0 + 1e-12) + 4.0 * n * _EPS * rmax * rmax  # Ellipsoid._w_top
-        disc = gn2 * (gn2 - wtop * f)
-        ok = (gn2 > 0) & ((f <= 0) | (disc >= 0.25 * gn2 * gn2))  # (else: error not bounded)
-        den = np.where(f > 0, gn2 + np.sqrt(np.maximum(disc, 0.0)), 2.0 * gn2)
-        den = np.where(ok, den, 1.0)
-        v_g = np.where(ok, af * gn / den, np.inf)
-        kap = np.where(acc, kappa * n * _EPS + 2.0 * _EPS, kappa)  # (Ellipsoid._tight's)
-        safe = kap * dn / np.where(gn > 0, gn, 1.0) + 16.0 * _EPS
-        e_g = np.where(ok, 2.0 * df * gn / den + 2.0 * safe * v_g, np.inf)
-        # (|r - 1|·a_max never beats the radial move; it is the centre's alone)
-        v_rad = np.where(r > 0, v_rad, v_old)
-        e_rad = np.where(r > 0, e_rad, e_old)
-        vals = np.stack([v_rad, v_g])
-        errs = np.stack([e_rad, e_g])
-        best = np.min(vals, axis=0)
-        k = np.argmin(vals, axis=0)
-        e_best = np.take_along_axis(errs, k[None], 0)[0]
-        near = vals - errs <= best + e_best
-        err = np.max(np.where(near, errs, 0.0), axis=0)
-        # the slope of the chosen length in y (an ulp of the coordinates moves it by that)
-        slope_g = 2.0 * (1.0 + af * rmax * rmax / np.where(gn2 > 0, 2.0 * gn2, 1.0))
-        slope_r = 2.0 * (1.0 + dn * gn / np.where(r > 0, r, 1.0))
-        slope_o = rmax / rmin
-        slope = np.where(near[1] & ~near[0], slope_g, np.maximum(
-            slope_r, np.where(near[1], slope_g, 0.0)))
-        slope = np.minimum(np.where(r > 0, slope, slope_o), slope_o)
-        e = np.sqrt(_add_rows(np.square(np.spacing(np.abs(Y)) + np.spacing(np.abs(c)))))
-        return 4.0 * (slope * e + err)
+            return centred_form_accurate(Y[i], c, P)
+
+        return _floor_of(D, Pd, mag, np.spacing(np.abs(Y)) + np.spacing(np.abs(c)), rmax, rmin,
+                         trust, kappa, accurate)
+
+
+def _ellipsoid_floors(y: np.ndarray, st) -> np.ndarray:
+    """:func:`_ellipsoid_floor` of one point ``y`` at every ellipsoid of a stack, ``(k,)``.
+
+    ``st``: :func:`_ellipsoid_stack` (centres ``(k, n)``, shapes and ``|P|`` ``(k, n, n)``, each
+    leaf's constants ``(k,)``). The same bound, the leaves' data broadcast instead of looped.
+    """
+    C, Ps, As, rmax, rmin, trust, kappa = st
+    with np.errstate(all="ignore"):
+        D = y - C
+        AD = np.abs(D)
+        Pd = np.einsum("ki,kij->kj", D, Ps)
+        mag = np.einsum("kj,kj->k", np.einsum("ki,kij->kj", AD, As), AD)
+
+        def accurate(i):
+            from .sets.quadratic import centred_form_accurate
+
+            return centred_form_accurate(y, C[i], Ps[i])
+
+        return _floor_of(D, Pd, mag, np.spacing(np.abs(y)) + np.spacing(np.abs(C)), rmax, rmin,
+                         trust, kappa, accurate)
+
+
+def _floor_of(D, Pd, mag, ulps, rmax, rmin, trust, kappa, accurate):
+    """Return the floor of :func:`_ellipsoid_floor` from ``d``, ``Pd``, ``|d|ᵀ|P||d|`` of each row.
+
+    ``ulps``: ``ulp(y) + ulp(c)`` per row and coordinate; ``rmax``, ``rmin``, ``trust``,
+    ``kappa``: scalars or one per row; ``accurate(i)``: row ``i``'s ``f`` nearly exactly.
+    """
+    n = D.shape[1]
+    r2 = np.einsum("ij,ij->i", D, Pd)
+    f = r2 - 1.0
+    dd = np.einsum("ij,ij->i", D, D)
+    dn = np.sqrt(dd)
+    gn2 = np.einsum("ij,ij->i", Pd, Pd)
+    gn = np.sqrt(gn2)
+    r = np.sqrt(np.maximum(r2, 0.0))
+    acc = dd > trust * (r + 1.0)
+    if acc.any():  # the leaf's own f there: nearly exact
+        f = f.copy()
+        for i in np.flatnonzero(acc):
+            fi = accurate(i)
+            if math.isfinite(fi):
+                f[i] = fi
+        r = np.sqrt(np.maximum(f + 1.0, 0.0))
+    af = np.abs(f)
+    df = np.where(acc, 8.0 * _EPS * af + 4.0 * n * n * _EPS * _EPS * mag,
+                  (n + 4) * _EPS * mag) + 1e-300
+    amax = 1.0 / rmin
+    v_old = af / (r + 1.0) * amax
+    e_old = df / (r + 1.0) * amax * 2.0 + 8.0 * _EPS * v_old
+    rr = r * (r + 1.0)
+    v_rad = np.where(r > 0, dn * af / np.where(rr > 0, rr, 1.0), np.inf)
+    e_rad = np.where(r > 0, 2.0 * dn * df / np.where(rr > 0, rr, 1.0) + 8.0 * _EPS * np.where(
+        r > 0, v_rad, 0.0), np.inf)
+    wtop = rmax * rmax * (1.0 + 1e-12) + 4.0 * n * _EPS * rmax * rmax  # Ellipsoid._w_top
+    disc = gn2 * (gn2 - wtop * f)
+    ok = (gn2 > 0) & ((f <= 0) | (disc >= 0.25 * gn2 * gn2))  # (else: error not bounded)
+    den = np.where(f > 0, gn2 + np.sqrt(np.maximum(disc, 0.0)), 2.0 * gn2)
+    den = np.where(ok, den, 1.0)
+    v_g = np.where(ok, af * gn / den, np.inf)
+    kap = np.where(acc, kappa * n * _EPS + 2.0 * _EPS, kappa)  # (Ellipsoid._tight's)
+    safe = kap * dn / np.where(gn > 0, gn, 1.0) + 16.0 * _EPS
+    e_g = np.where(ok, 2.0 * df * gn / den + 2.0 * safe * v_g, np.inf)
+    # (|r - 1|·a_max never beats the radial move; it is the centre's alone)
+    v_rad = np.where(r > 0, v_rad, v_old)
+    e_rad = np.where(r > 0, e_rad, e_old)
+    vals = np.stack([v_rad, v_g])
+    errs = np.stack([e_rad, e_g])
+    best = np.min(vals, axis=0)
+    k = np.argmin(vals, axis=0)
+    e_best = np.take_along_axis(errs, k[None], 0)[0]
+    near = vals - errs <= best + e_best
+    err = np.max(np.where(near, errs, 0.0), axis=0)
+    # the slope of the chosen length in y (an ulp of the coordinates moves it by that)
+    slope_g = 2.0 * (1.0 + af * rmax * rmax / np.where(gn2 > 0, 2.0 * gn2, 1.0))
+    slope_r = 2.0 * (1.0 + dn * gn / np.where(r > 0, r, 1.0))
+    slope_o = rmax / rmin
+    slope = np.where(near[1] & ~near[0], slope_g, np.maximum(
+        slope_r, np.where(near[1], slope_g, 0.0)))
+    slope = np.minimum(np.where(r > 0, slope, slope_o), slope_o)
+    e = np.sqrt(_add_rows(np.square(ulps)))
+    return 4.0 * (slope * e + err)
 
 
 def _ellipsoids(K) -> tuple:
@@ -625,6 +668,16 @@ def _ellipsoids(K) -> tuple:
                              np.abs(leaf.shape).tolist())))
         ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
     return ells
+
+
+def _ellipsoid_stack(K) -> tuple:
+    """:func:`_ellipsoids` of ``K`` stacked leaf by leaf (for :func:`_ellipsoid_floors`), cached."""
+    st = K.__dict__.get("_ellipsoid_stack")
+    if st is None:
+        ells = _ellipsoids(K)
+        st = K.__dict__["_ellipsoid_stack"] = tuple(
+            np.array([e[i] for e in ells]) for i in range(7))
+    return st
 
 
 def membership_tols(K, P: np.ndarray, feas_tol: float | None = None) -> np.ndarray:

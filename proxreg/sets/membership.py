@@ -7,8 +7,9 @@ immutable):
 
 - leaves of one kind are stacked and evaluated together: boxes (``max(lo - y, y - hi)``),
   half-spaces and polytopes (``(a·y - b)/‖a‖``, one matrix product for all their rows), balls
-  (``‖y - c‖ - r``); any other leaf (an ellipsoid: the shorter of its radial and gradient
-  moves onto the boundary) evaluates itself (:meth:`Set._violation`);
+  (``‖y - c‖ - r``), ellipsoids (the shorter of the radial and the gradient move onto the
+  boundary, with each leaf's constants); any other leaf evaluates itself
+  (:meth:`Set._violation`);
 - nested unions (intersections) are flattened, and the tree becomes a list of max/min
   instructions over slots, evaluated in order (no recursion: any depth).
 
@@ -34,6 +35,7 @@ _CHUNK = 1 << 20
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
 _add_reduce = np.add.reduce
+_EPS = float(np.finfo(float).eps)
 
 
 def _chunks(m: int, per_row: int):
@@ -139,6 +141,66 @@ class _Balls:
         return out
 
 
+class _Ellipsoids:
+    """Stacked ellipsoids: :meth:`Ellipsoid._violation` of every leaf at once, its arithmetic.
+
+    ``d = y - c``, ``Pd`` (one ``einsum``), ``dᵀPd``, ``‖d‖²`` and ``‖Pd‖²`` (sums over the last
+    axis), then the leaf's shorter of the radial and the gradient move elementwise with each
+    leaf's constants; a row a leaf would evaluate nearly exactly (its ``dᵀPd`` may round by
+    more than its resolution) is handed to that leaf. Complemented: negated.
+    """
+
+    __slots__ = ("leaves", "C", "P", "trust", "kappa", "wtop", "swmin", "k", "neg")
+
+    def __init__(self, leaves, neg):
+        self.leaves = tuple(leaves)
+        self.C = np.array([e.center for e in leaves])
+        self.P = np.array([e.shape for e in leaves])
+        self.trust = np.array([e._dd_trust for e in leaves])
+        self.kappa = np.array([e._kappa for e in leaves])
+        self.wtop = np.array([e._w_top for e in leaves])
+        self.swmin = np.array([e._sqrt_w_min for e in leaves])
+        self.k, self.neg = len(leaves), neg
+
+    def _values(self, Y):
+        """Violations of the rows of ``Y`` (``(m, n)``), shape ``(m, k)``."""
+        D = Y[:, None, :] - self.C
+        Pd = np.einsum("mki,kij->mkj", D, self.P)
+        r2 = _add_reduce(D * Pd, axis=-1)
+        dd = _add_reduce(D * D, axis=-1)
+        gn2 = _add_reduce(Pd * Pd, axis=-1)
+        with np.errstate(all="ignore"):
+            f = r2 - 1.0
+            af = np.abs(f)
+            r = np.sqrt(np.maximum(r2, 0.0))
+            bad = dd > self.trust * (r + 1.0)
+            dn = np.sqrt(dd)
+            gn = np.sqrt(gn2)
+            outside = f > 0.0
+            disc = gn2 * (gn2 - self.wtop * f)
+            den = np.where(outside, gn2 + np.sqrt(disc), 2.0 * gn2)
+            best = np.fmin(dn * af / (r * (r + 1.0)),
+                           af * (gn + self.kappa * dn + 16.0 * _EPS * gn) / den)
+            best = np.where(r > 0.0, best, af / self.swmin)
+            v = np.where(outside, best, -best)
+            v[f == 0.0] = 0.0
+        if bad.any():
+            for i, j in zip(*np.nonzero(bad), strict=True):
+                v[i, j] = self.leaves[j]._violation_accurate(Y[i])
+        return -v if self.neg else v
+
+    def one(self, P):
+        return self._values(P)[0].tolist()
+
+    def batch(self, P):
+        m, n = P.shape
+        out = np.empty((m, self.k))
+        rng, step = _chunks(m, self.k * n)
+        for s in rng:
+            out[s:s + step] = self._values(P[s:s + step])
+        return out
+
+
 class _Each:
     """Leaves that evaluate themselves, one column each (``leaf._violation``).
 
@@ -171,6 +233,7 @@ class _Each:
 def _kind(leaf) -> str:
     from .ball import Ball
     from .box import Box
+    from .ellipsoid import Ellipsoid
     from .halfspace import Halfspace
     from .polytope import Polytope
 
@@ -181,10 +244,12 @@ def _kind(leaf) -> str:
         return "lin"
     if t is Ball:
         return "ball"
+    if t is Ellipsoid:
+        return "ell"
     return "each"
 
 
-_GROUPS = {"box": _Boxes, "lin": _Linear, "ball": _Balls, "each": _Each}
+_GROUPS = {"box": _Boxes, "lin": _Linear, "ball": _Balls, "ell": _Ellipsoids, "each": _Each}
 
 
 class MembershipPlan:
