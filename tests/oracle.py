@@ -515,6 +515,7 @@ def _scip_solve(K, x, G, lo, hi, time_limit, gap, threads, feastol, ub_point):
     m.setParam("limits/gap", gap)
     m.setParam("limits/absgap", 1e-10)
     m.setParam("limits/time", float(time_limit))
+    m.setParam("timing/clocktype", 1)  # CPU seconds: the limit does not depend on the load
     m.setParam("parallel/maxnthreads", threads)
     api = _ScipAPI(m)
     b = _Builder(api, x, lo, hi)
