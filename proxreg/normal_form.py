@@ -21,7 +21,7 @@ from .sets.algebra import Complement, Union
 from .sets.base import ConvexSet, Set
 from .sets.reverse import ReverseConstraint
 
-__all__ = ["Piece", "normal_form", "MAX_PIECES", "LAZY_PIECES"]
+__all__ = ["Piece", "normal_form", "MAX_PIECES", "LAZY_PIECES", "MIXED_PIECES"]
 
 MAX_PIECES = 100_000
 """Distributing intersections over unions may multiply pieces; past this count proxreg refuses."""
@@ -43,6 +43,14 @@ class Piece:
         Unions of half-spaces kept whole (complements of boxes and polytopes, when distributing
         them would multiply pieces): a member satisfies at least one row of each ``G y <= h``.
         The engine branches on them lazily, one face at a time.
+    mixed : tuple of (rcs, G, h)
+        Holes that are a curved leaf cut by rows (``~(E ∩ P) = ~E ∪ ~row_1 ∪ …``), kept whole
+        when distributing them would multiply pieces: a member satisfies ``g >= 0`` of at least
+        one reverse constraint in ``rcs`` or at least one row of ``G y <= h``. The engine
+        branches on them lazily: one child per row, one per reverse constraint (committed).
+    committed : frozenset of int
+        The mixed disjunctions whose reverse constraint this piece holds among ``reverse``
+        (a piece derived by the engine's branching; they need no branching again).
     """
 
     leaves: tuple
@@ -50,6 +58,8 @@ class Piece:
     label: str
     dim: int
     disjunctions: tuple = ()
+    mixed: tuple = ()
+    committed: frozenset = frozenset()
     G: np.ndarray = field(init=False, repr=False)
     h: np.ndarray = field(init=False, repr=False)
     A: np.ndarray = field(init=False, repr=False)
@@ -75,7 +85,7 @@ class Piece:
         object.__setattr__(self, "A", np.vstack(As))
         object.__setattr__(self, "b", np.concatenate(bs))
         object.__setattr__(self, "curved", tuple(curved))
-        if self.disjunctions:
+        if self.disjunctions or self.mixed:
             kind = "general"
         elif not self.reverse and len(self.leaves) == 1 and self.leaves[0].has_closed_form:
             kind = "leaf"
@@ -214,16 +224,89 @@ class Piece:
     @property
     def is_convex(self) -> bool:
         """Whether the piece has no reverse-convex constraint and no disjunction."""
-        return not self.reverse and not self.disjunctions
+        return not self.reverse and not self.disjunctions and not self.mixed
 
     @cached_property
     def _disjunction_norms(self) -> tuple:
-        return tuple(np.maximum(np.linalg.norm(G, axis=1), 1e-300) for G, _ in self.disjunctions)
+        return tuple(np.maximum(np.linalg.norm(G, axis=1), 1e-300)
+                     for G, _ in self.disjunctions + tuple((G, h) for _, G, h in self.mixed))
+
+    def alternative_rows(self, d: int) -> tuple:
+        """``(G, h)`` of disjunction ``d``: the half-space ones first, then the mixed ones' rows."""
+        nd = len(self.disjunctions)
+        if d < nd:
+            return self.disjunctions[d]
+        _, G, h = self.mixed[d - nd]
+        return G, h
 
     def disjunction_violations(self, y: np.ndarray) -> np.ndarray:
-        """Violation of each disjunction at one point: the least over its faces (≤ 0 inside)."""
-        return np.array([float(np.min((G @ y - h) / nrm)) for (G, h), nrm
-                         in zip(self.disjunctions, self._disjunction_norms, strict=True)])
+        """Violation of each disjunction at one point: the least over its faces (≤ 0 inside).
+
+        The half-space disjunctions first, then the mixed ones (the least over their rows and
+        their reverse constraints; ``-inf`` for a committed one, whose constraint is among
+        ``reverse``).
+        """
+        nrms = self._disjunction_norms
+        out = [float(np.min((G @ y - h) / nrm)) if G.shape[0] else math.inf
+               for (G, h), nrm in zip(self.disjunctions, nrms, strict=False)]
+        if self.mixed:
+            v = self.mixed_violations(y.reshape(1, -1))[0]
+            if self.committed:
+                v[list(self.committed)] = -math.inf
+            out += v.tolist()
+        return np.array(out)
+
+    @cached_property
+    def _mixed_stack(self):
+        """The mixed disjunctions' alternatives stacked: their reverse constraints as one piece
+        (its vectorised violations), the start of each disjunction's among them, the rows
+        normalised and the start of each disjunction's rows (entries without any get none)."""
+        rcs, rstart, Gs, hs, gstart = [], [], [], [], []
+        for r, G, h in self.mixed:
+            rstart.append(len(rcs))
+            gstart.append(sum(g.shape[0] for g in Gs))
+            rcs += list(r)
+            nrm = np.maximum(np.linalg.norm(G, axis=1), 1e-300)
+            Gs.append(G / nrm[:, None])
+            hs.append(h / nrm)
+        stack = Piece(leaves=(), reverse=tuple(rcs), label="", dim=self.dim)
+        counts_r = np.array([len(r) for r, _, _ in self.mixed])
+        counts_g = np.array([G.shape[0] for _, G, _ in self.mixed])
+        return (stack, np.array(rstart), counts_r, np.vstack(Gs), np.concatenate(hs),
+                np.array(gstart), counts_g)
+
+    def mixed_violations(self, P: np.ndarray) -> np.ndarray:
+        """Violation of each mixed disjunction at the rows of ``P``: ``(p, m)`` (≤ 0 inside).
+
+        The least over its alternatives: each row's ``(Gy - h)/‖G_i‖`` and each reverse
+        constraint's ``-g/‖∇g‖`` (as :meth:`violation` measures them).
+        """
+        stack, rstart, cr, G, h, gstart, cg = self._mixed_stack
+        out = np.full((P.shape[0], len(self.mixed)), np.inf)
+        if G.shape[0]:
+            R = P @ G.T - h
+            has = cg > 0
+            out[:, has] = np.minimum.reduceat(R, gstart[has], axis=1)
+        if stack.reverse:
+            V = stack.reverse_violations(P)
+            has = cr > 0
+            out[:, has] = np.minimum(out[:, has], np.minimum.reduceat(V, rstart[has], axis=1))
+        return out
+
+    def commit(self, i: int, r: int | None = None, rows=()) -> "Piece":
+        """The piece of the members that hold an alternative of mixed disjunction ``i``.
+
+        Its reverse constraint ``r`` (appended to ``reverse``; ``None``: none) and the
+        half-spaces ``rows`` (pairs ``(a, b)`` of ``aᵀy <= b``, added to the leaves). The same
+        disjunctions and mixed disjunctions (indices unchanged), ``i`` among ``committed``.
+        """
+        from .sets.halfspace import Halfspace
+
+        rev = self.reverse if r is None else self.reverse + (self.mixed[i][0][r],)
+        leaves = self.leaves + tuple(Halfspace(a, b) for a, b in rows)
+        return Piece(leaves=leaves, reverse=rev, label=self.label, dim=self.dim,
+                     disjunctions=self.disjunctions, mixed=self.mixed,
+                     committed=self.committed | {i})
 
     def violation(self, P: np.ndarray) -> np.ndarray:
         """Largest constraint violation of each row of ``P`` (≤ 0 inside)."""
@@ -232,8 +315,11 @@ class Piece:
             v = np.maximum(v, leaf.residual(P))
         if self.reverse:
             v = np.maximum(v, self.reverse_violations(P).max(axis=1))
-        for (G, h), nrm in zip(self.disjunctions, self._disjunction_norms, strict=True):
+        nrms = self._disjunction_norms
+        for (G, h), nrm in zip(self.disjunctions, nrms, strict=False):
             v = np.maximum(v, np.min((P @ G.T - h) / nrm, axis=1))
+        if self.mixed:
+            v = np.maximum(v, self.mixed_violations(P).max(axis=1))
         return v
 
     def bounding_box(self):
@@ -262,6 +348,11 @@ class Piece:
 
 LAZY_PIECES = 64
 """Above this many pieces, complements of boxes and polytopes stay whole (lazy disjunctions)."""
+
+MIXED_PIECES = 16
+"""Above this many pieces of the lazy form, a hole that is a curved leaf cut by rows (its
+complement a union of reverse constraints and half-spaces) stays whole too: a mixed
+disjunction, branched on lazily (memory linear in the number of leaves)."""
 
 
 MAX_NESTING = 1000
@@ -298,33 +389,97 @@ def _count(s: Set) -> float:
     return fold(s, leaf, node)
 
 
-def _conjunctions(s: Set, path: str, lazy: bool = False):
-    """Return a list of ``(leaves, reverses, labels, disjunctions)`` whose union is ``s``.
+def _count_lazy(s: Set) -> float:
+    """Count the pieces of the lazy normal form (every complement one piece; any depth)."""
+    from .sets.walk import fold
+
+    def leaf(c) -> float:
+        if isinstance(c, (ConvexSet, Complement)):
+            return 1.0
+        raise NotRepresentableError(f"cannot normalise a {type(c).__name__}")
+
+    def node(c, vals) -> float:
+        return float(sum(vals)) if isinstance(c, Union) else float(math.prod(vals))
+
+    return fold(s, leaf, node)
+
+
+def _atom(t):
+    """``(rcs, G, h)`` of a conjunction that is one alternative of a hole, else ``None``.
+
+    One reverse constraint alone, one half-space alone, or one disjunction of half-spaces alone
+    (the complement of a ball or ellipsoid, of a half-space, of a polytope).
+    """
+    leaves, rev, _, dis = t
+    if len(leaves) + len(rev) + len(dis) != 1:
+        return None
+    if rev:
+        return rev, None, None
+    if dis:
+        return (), dis[0][0], dis[0][1]
+    leaf = leaves[0]
+    if not leaf.is_polyhedral:
+        return None
+    G, h, A, _ = leaf.linear_rows()
+    if A.shape[0] or G.shape[0] != 1:
+        return None
+    return (), G, h
+
+
+def _mixed_union(lists, p: str, dim: int):
+    """One conjunction holding a union of alternatives as a mixed disjunction, or ``None``.
+
+    A union whose members are each one reverse constraint, one half-space or one disjunction of
+    half-spaces, with at least one reverse constraint: the complement of a curved leaf cut by
+    rows (``~(E ∩ P) = ~E ∪ ~row_1 ∪ …``).
+    """
+    items = [t for sub in lists for t in sub]
+    if len(items) < 2:
+        return None
+    atoms = [_atom(t) for t in items]
+    if any(a is None for a in atoms) or not any(a[0] for a in atoms):
+        return None
+    rcs = tuple(rc for a in atoms for rc in a[0])
+    Gs = [a[1] for a in atoms if a[1] is not None]
+    G = np.vstack(Gs) if Gs else np.zeros((0, dim))
+    h = np.concatenate([a[2] for a in atoms if a[2] is not None]) if Gs else np.zeros(0)
+    return [((), (), ("~" + p,), ()), (rcs, G, h)]
+
+
+def _conjunctions(s: Set, path: str, lazy: bool = False, mixed: bool = False):
+    """Return a list of ``(leaves, reverses, labels, disjunctions, mixed)`` whose union is ``s``.
 
     Bottom-up over the tree with an explicit stack (:func:`~.sets.walk.fold`): a union is the
     concatenation of its members' lists, an intersection their product (nested operators of one
-    kind give the same pieces in the same order as flattened ones), at any depth.
+    kind give the same pieces in the same order as flattened ones), at any depth. With
+    ``mixed``, a union of a hole's alternatives (:func:`_mixed_union`) is one conjunction with a
+    mixed disjunction.
     """
     from .sets.walk import fold
 
     def leaf(c, p):
         if isinstance(c, ConvexSet):
-            return [((c,), (), (p,), ())]
+            return [((c,), (), (p,), (), ())]
         if isinstance(c, Complement):
             kind, parts = c.parts
             if kind == "reverse":
                 assert isinstance(parts, ReverseConstraint)
-                return [((), (parts,), ("~" + p,), ())]
+                return [((), (parts,), ("~" + p,), (), ())]
             if lazy and len(parts) > 1:
                 rows = [hs.linear_rows() for hs in parts]
                 G = np.vstack([r[0] for r in rows])
                 h = np.concatenate([r[1] for r in rows])
-                return [((), (), ("~" + p,), ((G, h),))]
-            return [((hs,), (), (f"~{p}.face[{i}]",), ()) for i, hs in enumerate(parts)]
+                return [((), (), ("~" + p,), ((G, h),), ())]
+            return [((hs,), (), (f"~{p}.face[{i}]",), (), ()) for i, hs in enumerate(parts)]
         raise NotRepresentableError(f"cannot normalise a {type(c).__name__}")
 
     def node(c, lists, p):
         if isinstance(c, Union):
+            if mixed and not any(t[4] for sub in lists for t in sub):
+                mu = _mixed_union([[t[:4] for t in sub] for sub in lists], p, s.dim)
+                if mu is not None:
+                    t, md = mu
+                    return [t + ((md,),)]
             return [t for sub in lists for t in sub]
         count = int(np.prod([len(x) for x in lists], dtype=float))
         if count > MAX_PIECES:
@@ -338,7 +493,8 @@ def _conjunctions(s: Set, path: str, lazy: bool = False):
             rev = tuple(itertools.chain.from_iterable(t[1] for t in combo))
             lab = tuple(itertools.chain.from_iterable(t[2] for t in combo))
             dis = tuple(itertools.chain.from_iterable(t[3] for t in combo))
-            out.append((leaves, rev, lab, dis))
+            mix = tuple(itertools.chain.from_iterable(t[4] for t in combo))
+            out.append((leaves, rev, lab, dis, mix))
         return out
 
     return fold(s, leaf, node, paths=True, root=path)
@@ -358,12 +514,14 @@ def normal_form(s: Set) -> tuple[Piece, ...]:
             "proxreg.normal_form.MAX_NESTING); its normal form is not built. Sets of balls and "
             "polyhedra in the Euclidean norm are projected without it, at any depth"
         )
-    conj = _conjunctions(s, "K", lazy=_count(s) > LAZY_PIECES)
+    lazy = _count(s) > LAZY_PIECES
+    conj = _conjunctions(s, "K", lazy=lazy, mixed=lazy and _count_lazy(s) > MIXED_PIECES)
     if len(conj) > MAX_PIECES:
         raise NotRepresentableError(
             f"the normal form has {len(conj)} pieces (> {MAX_PIECES}); simplify the set"
         )
     return tuple(
-        Piece(leaves=lv, reverse=rv, label=" & ".join(lb), dim=s.dim, disjunctions=ds)
-        for lv, rv, lb, ds in conj
+        Piece(leaves=lv, reverse=rv, label=" & ".join(lb), dim=s.dim, disjunctions=ds,
+              mixed=mx)
+        for lv, rv, lb, ds, mx in conj
     )

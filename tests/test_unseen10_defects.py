@@ -100,8 +100,8 @@ def _capsules_around_the_point(m):
     return K, np.zeros(n)
 
 
-@pytest.mark.xfail(strict=True, reason="8 capped cylinders enclosing the point: ~600 nodes and "
-                   "13 800 QPs (8 s) while SCIP certifies it in ~2 s")
+@pytest.mark.xfail(strict=True, reason="8 capped cylinders enclosing the point: ~100 nodes (the "
+                   "localised answer; 97 as mixed disjunctions) while SCIP certifies it in ~2 s")
 def test_8_capped_cylinders_enclosing_the_point_as_scip_does():
     K, x = _capsules_around_the_point(8)
     r = pr.project(K, x, max_nodes=60, time_limit=20)
@@ -113,8 +113,8 @@ def test_8_capped_cylinders_enclosing_the_point_as_scip_does():
     assert abs(r.distance - ds) <= 1e-6 * ds + 1e-7
 
 
-@pytest.mark.xfail(strict=True, reason="17 capped cylinders enclosing the point: "
-                   "NotRepresentableError (2^17 pieces), none can be localised away")
+@pytest.mark.xfail(strict=True, reason="17 capped cylinders enclosing the point: answered as "
+                   "mixed disjunctions, but in ~360 nodes (the limit here is 100)")
 def test_17_capped_cylinders_enclosing_the_point_are_answered():
     K, x = _capsules_around_the_point(17)
     r = pr.project(K, x, max_nodes=100, time_limit=20)

@@ -70,6 +70,8 @@ SPLIT_BOUNDS = True  # each half of a split in y is bounded from its parent's du
 # (ReverseBounds.split_bounds) and closed at once when that bound prunes it
 DUAL_BOX = True  # a node's box is first shrunk to where its best Lagrangian leaves room for a
 # point closer than the incumbent (ReverseBounds.dual_box), then split
+DERIVED_STARTS = 4  # inner-approximation starts at the root of a derived piece (_derived_root)
+RAY_DIRECTIONS, RAY_GROWTH, RAY_BISECT, RAY_SEED = 64, 1.15, 30, 20261217  # _ray_members
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
 
 
@@ -130,7 +132,15 @@ class Search:
     """One projection of one point onto a union of pieces."""
 
     def __init__(self, pieces, x: np.ndarray, opts: Options):
+        # the normal form's pieces, then the pieces the branching on mixed disjunctions derives
+        # (Piece.commit), appended as they appear; _base maps each to its normal-form piece
+        pieces = list(pieces)
         self.pieces = pieces
+        self._base = list(range(len(pieces)))
+        self._derived: dict = {}  # (piece, mixed disjunction, constraint) -> derived piece
+        self._floors: dict = {}  # id(reverse constraint) -> bounds.floor of it
+        self._rowd: dict = {}  # id(rows) -> (rows, _row_dists)
+        self._rooted: set = set(range(len(pieces)))  # pieces whose root work is done
         self.x = x
         self.n = x.size
         self.opts = opts
@@ -140,7 +150,7 @@ class Search:
         self.oracle = QPOracle(opts.backend, opts.backend_options, scale)
         self.convex = ConvexSolver(pieces, self.metric, self.oracle, opts.feas_tol,
                                    inf_radius=1e9 * scale, rel_gap=opts.rel_gap)
-        self.incumbent = Incumbent(pieces, self.metric, opts.feas_tol)
+        self.incumbent = _Incumbent(pieces, self.metric, opts.feas_tol)
         self.inner = InnerApproximation(pieces, self.metric, self.convex, self.incumbent)
         self.bounds = ReverseBounds(pieces, self.metric, self.convex)
         self._wmin = None  # λ_min(W) (see _flat)
@@ -229,7 +239,7 @@ class Search:
         rot = None
         self._refresh_incumbent()
         inc, piece = self.incumbent, self.pieces[k]
-        if inc.piece == k and inc.y is not None and len(piece.reverse) >= YBRANCH_MIN:
+        if inc.y is not None and len(piece.reverse) >= YBRANCH_MIN and self._holds_incumbent(k):
             mu = kkt_multipliers(piece, self.metric, inc.y)
             if mu is not None:
                 Qs = piece.reverse_quadratics[0]
@@ -239,6 +249,17 @@ class Search:
                     rot = self._rotation_data(k, V, w < 0, mu)
         self._rot[k] = rot
         return rot
+
+    def _holds_incumbent(self, k: int) -> bool:
+        """Whether the incumbent is a point of piece ``k`` (found in it, or in a piece derived
+        from the same normal-form piece and a member of ``k`` too)."""
+        inc = self.incumbent
+        if inc.y is None or inc.piece < 0:
+            return False
+        if inc.piece == k:
+            return True
+        return (self._base[inc.piece] == self._base[k]
+                and self.pieces[k].violation(inc.y.reshape(1, -1))[0] <= self.opts.feas_tol)
 
     def _rotation_data(self, k: int, R, axes, mu):
         fr = self._frames(k)
@@ -462,6 +483,19 @@ class Search:
                 continue
             floor_lb = 0.0
             cands = []
+            if piece.mixed:  # the alternatives' bound and nearest points; then commit the
+                # reverse constraint of every hole whose rows are all beyond the incumbent
+                floor_lb, mc = self._mixed_root(k)
+                mc.sort(key=lambda t: t[0])
+                for fl, yb in mc[:OFFER_MAX]:
+                    if fl >= inc.d:
+                        break
+                    inc.offer(k, yb)
+                if not math.isfinite(inc.d):
+                    self._ray_members(k, floor_lb)
+                k = self._commit_dead(k)
+                piece = self.pieces[k]
+                cands = [(fl, i, yb) for i, (fl, yb) in enumerate(mc)]
             x_seen = False
             for rc in piece.reverse:
                 if self._late():
@@ -544,9 +578,167 @@ class Search:
         piece = self.pieces[k]
         if not faces:
             return self._no_faces
-        G = np.array([piece.disjunctions[d][0][i] for d, i in faces])
-        h = np.array([piece.disjunctions[d][1][i] for d, i in faces])
+        G, h = np.empty((len(faces), self.n)), np.empty(len(faces))
+        for t, (d, i) in enumerate(faces):
+            Gd, hd = piece.alternative_rows(d)
+            if i >= 0:
+                G[t], h[t] = Gd[i], hd[i]
+            else:  # the complement of row ~i (a mixed disjunction's child: see below)
+                G[t], h[t] = -Gd[~i], -hd[~i]
         return G, h
+
+    def _floor(self, rc):
+        """:meth:`ReverseBounds.floor` of one reverse constraint, computed once."""
+        out = self._floors.get(id(rc))
+        if out is None:
+            out = self._floors[id(rc)] = (self.bounds.floor(rc), rc)  # (rc kept: its id)
+        return out[0]
+
+    def _commit(self, k: int, i: int, r: int | None = None, rows=(), key=None) -> int:
+        """Index of the piece derived from ``k`` by :meth:`~proxreg.normal_form.Piece.commit`.
+
+        ``key`` names the derivation (pieces are derived once per key).
+        """
+        key = (k, i, r) if key is None else (k, i) + key
+        k2 = self._derived.get(key)
+        if k2 is None:
+            pc = self.pieces[k].commit(i, r, rows)
+            k2 = self._derived[key] = len(self.pieces)
+            self.pieces.append(pc)
+            self._base.append(self._base[k])
+            self.convex.pools.append(list(pc.box_cuts))
+        return k2
+
+    def _row_dists(self, G, h):
+        """Distance from x to each row's half-space ``G_i y <= h_i`` (in the metric), cached."""
+        out = self._rowd.get(id(G))
+        if out is None or out[0] is not G:
+            Winv = self.metric.Winv
+            nrm = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, Winv, G), 1e-300))
+            out = self._rowd[id(G)] = (G, np.maximum(G @ self.x - h, 0.0) / nrm * (1.0 - 1e-12))
+        return out[1]
+
+    def _commit_dead(self, k: int) -> int:
+        """Piece ``k`` with every hole committed whose rows cannot hold a better point.
+
+        A mixed disjunction of one reverse constraint whose every row's half-space is at least
+        the incumbent's distance from x: only its reverse constraint can hold a point closer
+        than the incumbent, so the part of the piece that matters is the derived piece's
+        (no branching). Returns ``k`` itself when there is none.
+        """
+        piece = self.pieces[k]
+        d = self.incumbent.d
+        if not math.isfinite(d):
+            return k
+        for i, (rcs, G, h) in enumerate(piece.mixed):
+            if i in piece.committed or len(rcs) != 1:
+                continue
+            if G.shape[0] and float(self._row_dists(G, h).min()) < d:
+                continue
+            k = self._commit(k, i, 0, key=("dead",))
+        return k
+
+    def _derived_root(self, k: int, rows) -> float:
+        """The root work of a derived piece, once, at its first node: candidates and bound.
+
+        As :meth:`run` does for a piece of the normal form: each reverse constraint's nearest
+        boundary points are offered (nearest first), the inner approximation starts from the
+        nearest rejected ones (``DERIVED_STARTS``, the node's faces kept: ``rows``), so that
+        the incumbent may lie in the piece before its branching frame is chosen
+        (:meth:`_rotation`). Returns the largest floor of its reverse constraints (a bound on
+        the piece).
+        """
+        self._rooted.add(k)
+        inc = self.incumbent
+        lb, cands = 0.0, []
+        for rc in self.pieces[k].reverse:
+            fl, ybs = self._floor(rc)
+            lb = max(lb, fl)
+            cands += [(fl, len(cands), yb) for yb in ybs]
+        starts = []
+        for fl, _, yb in sorted(cands, key=lambda t: t[:2])[:OFFER_MAX]:
+            if fl >= inc.d or self._late():
+                break
+            if not inc.offer(k, yb):
+                starts.append(yb)
+        for yb in starts[:DERIVED_STARTS]:
+            if self._late():
+                break
+            self.inner.ccp(k, yb, rounds=CCP_ROOT, rows=rows, deadline=self._deadline,
+                           polish=True)
+        return lb
+
+    def _ray_members(self, k: int, lo_r: float) -> None:
+        """Offer the nearest members of piece ``k`` found along fixed rays from x.
+
+        Its holes may enclose x (every alternative's nearest point lies in another hole):
+        points ``x + t u`` along the ``±`` axes and ``RAY_DIRECTIONS`` fixed directions (unit
+        in the metric), ``t`` growing by ``RAY_GROWTH`` from ``lo_r`` (no member is nearer)
+        to the farthest corner of the piece's box, are tested all at once; the rays with a
+        member at the least ``t`` are bisected to their holes' boundary, and the members
+        offered. A heuristic for the incumbent: it proves nothing.
+        """
+        n, x = self.n, self.x
+        piece = self.pieces[k]
+        lo, hi = piece.bounding_box()
+        span = np.concatenate([np.abs(x - lo), np.abs(hi - x)])
+        span = span[np.isfinite(span)]
+        if not span.size:
+            return
+        U = np.random.default_rng(RAY_SEED).standard_normal((RAY_DIRECTIONS, n))
+        U = np.vstack([np.eye(n), -np.eye(n), U])
+        U /= np.sqrt(np.einsum("ij,jk,ik->i", U, self.metric.W, U))[:, None]
+        hi_r = float(np.sqrt(n) * span.max()) * math.sqrt(float(np.abs(self.metric.W).max()))
+        lo_r = max(lo_r, 1e-9 * hi_r)
+        if not hi_r > lo_r:
+            return
+        radii = lo_r * RAY_GROWTH ** np.arange(int(math.log(hi_r / lo_r) / math.log(RAY_GROWTH))
+                                                + 2)
+        Y = x + radii[:, None, None] * U[None]
+        ok = (piece.violation(Y.reshape(-1, n)) <= 0.0).reshape(radii.size, -1)
+        hit = np.flatnonzero(ok.any(axis=1))
+        if not hit.size:
+            return
+        i = int(hit[0])
+        dirs = np.flatnonzero(ok[i])
+        a = np.full(dirs.size, radii[i - 1] if i else 0.0)
+        b = np.full(dirs.size, radii[i])
+        for _ in range(RAY_BISECT):
+            mid = 0.5 * (a + b)
+            inside = piece.violation(x + mid[:, None] * U[dirs]) <= 0.0
+            b = np.where(inside, mid, b)
+            a = np.where(inside, a, mid)
+        self.incumbent.offer_many(k, x + b[:, None] * U[dirs])
+
+    def _mixed_root(self, k: int):
+        """Root bound and candidate points of a piece's mixed disjunctions.
+
+        Every member satisfies one alternative of each mixed disjunction, so its distance is
+        at least the least distance from x to an alternative (a reverse constraint's exact
+        floor, a row's half-space), for each of them: the largest of those is a bound. The
+        alternatives' nearest points are candidates. Returns ``(bound, [(distance, point)])``.
+        """
+        piece = self.pieces[k]
+        m = self.metric
+        x, Winv = self.x, m.Winv
+        lb, cands = 0.0, []
+        for rcs, G, h in piece.mixed:
+            least = math.inf
+            for rc in rcs:
+                fl, ybs = self._floor(rc)
+                least = min(least, fl)
+                cands += [(fl, yb) for yb in ybs]
+            if G.shape[0]:
+                WG = G @ Winv
+                gap = G @ x - h
+                nrm2 = np.maximum(np.einsum("ij,ij->i", WG, G), 1e-300)
+                fd = np.maximum(gap, 0.0) / np.sqrt(nrm2) * (1.0 - 1e-12)
+                least = min(least, float(fd.min()))
+                for i in range(G.shape[0]):
+                    t = max(0.0, float(gap[i])) / float(nrm2[i]) * (1.0 + 1e-12)
+                    cands.append((float(fd[i]), x - t * WG[i]))
+            lb = max(lb, least)
+        return lb, cands
 
     def _branch_disjunction(self, node: Node, boxes, lbd: float, dv, heap, seq) -> None:
         """Branch on the most violated disjunction: one child per face that can still matter.
@@ -555,18 +747,59 @@ class Search:
         the answer; the distance to the face is a valid bound for its child.
         """
         k = node.piece
+        piece = self.pieces[k]
         d = int(np.argmax(dv))
-        G, h = self.pieces[k].disjunctions[d]
+        G, h = piece.alternative_rows(d)
         Winv = self.metric.Winv
         gap = G @ self.x - h
         nrm = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, Winv, G), 1e-300))
         fdist = np.maximum(gap, 0.0) / nrm * (1.0 - 1e-12)
+        nd = len(piece.disjunctions)
+        if d >= nd:
+            self._branch_mixed(node, boxes, lbd, d - nd, fdist, heap, seq)
+            return
         for i in np.argsort(fdist):
             cb = max(lbd, float(fdist[i]))
             if cb >= self.incumbent.d:
                 break
             heapq.heappush(heap, Node(cb, next(seq), k, boxes, node.depth + 1, node.mu,
                                       node.faces + ((d, int(i)),)))
+
+    def _branch_mixed(self, node: Node, boxes, lbd: float, i: int, fdist, heap, seq) -> None:
+        """Branch on mixed disjunction ``i``: one derived piece per alternative, disjoint.
+
+        The t-th nearest row's child holds that row and the complements of the nearer rows;
+        each reverse constraint's child holds the constraint and the complements of every row
+        (the same union: a point of the hole's complement beyond no nearer row is in the t-th
+        row's child, or beyond none). The rows are leaves of the derived pieces (their cores:
+        incumbents are polished and exclusion balls computed with them). A row's child keeps
+        the node's boxes (the same reverse constraints); a reverse constraint's child starts
+        at its own root, bounded by the constraint's floor.
+        """
+        k = node.piece
+        piece = self.pieces[k]
+        rcs, G, h = piece.mixed[i]
+        inc = self.incumbent
+        negated = []
+        rd = self._rot.get(k)
+        for t in np.argsort(fdist):
+            t = int(t)
+            cb = max(lbd, float(fdist[t]))
+            if cb < inc.d:
+                k2 = self._commit(k, i, None, negated + [(G[t], h[t])], key=("row", t))
+                keep = boxes is not None and self._rot.setdefault(k2, rd) is rd
+                heapq.heappush(heap, Node(cb, next(seq), k2, boxes if keep else None,
+                                          node.depth + 1 if keep else 0,
+                                          node.mu if keep else None, node.faces))
+            negated.append((-G[t], -h[t]))
+        for r, rc in enumerate(rcs):
+            cb = max(lbd, self._floor(rc)[0])
+            if cb >= inc.d:
+                continue
+            # (depth 0: the derived piece's first node is its root)
+            heapq.heappush(heap, Node(cb, next(seq), self._commit(k, i, r, negated,
+                                                                  key=("rc", r)),
+                                      None, 0, None, node.faces))
 
     def _search(self, heap):
         opts, inc, led = self.opts, self.incumbent, self.ledger
@@ -883,7 +1116,19 @@ class Search:
     def _expand(self, node: Node, heap, seq) -> None:
         k = node.piece
         piece = self.pieces[k]
+        if len(piece.committed) < len(piece.mixed):
+            k2 = self._commit_dead(k)
+            if k2 != k:  # holes whose rows the incumbent put out of reach: commit them
+                moved = self._moved(node, k2)
+                if moved is not None:
+                    node, k, piece = moved, k2, self.pieces[k2]
         inc, led = self.incumbent, self.ledger
+        if node.boxes is None and k not in self._rooted:
+            lb = self._derived_root(k, self._face_rows(k, node.faces))
+            if lb >= inc.d:
+                return
+            if lb > node.bound:
+                node = Node(lb, node.seq, k, None, node.depth, node.mu, node.faces)
         if node.boxes is None:
             Zlo, Zhi, ybox = self._initial_boxes(k)
         else:
@@ -944,7 +1189,7 @@ class Search:
         first = None  # the Lagrangian at the parent's multipliers, in place of the plain QP
         direct = self.bounds.direct and (not piece.curved or self._flat(k))
         if (WARM_CHILD and direct and ybranch and node.depth > 0 and node.mu is not None
-                and not piece.disjunctions):
+                and not piece.disjunctions and not piece.mixed):
             mu0 = np.where(live, node.mu, 0.0)
             if mu0.any():
                 first = self.bounds.lagrangian(k, Gx, hx, mu0, inc.d, frame, node.fac)
@@ -979,7 +1224,7 @@ class Search:
                 inc.offer(k, y)
                 led.solve(lbd)
                 return  # the relaxation's answer is feasible: this node is solved
-        if piece.disjunctions:
+        if piece.disjunctions or piece.mixed:
             dv = piece.disjunction_violations(y)
             if dv.max() > self.opts.feas_tol:  # a hole the relaxation ignores: choose a face
                 if piece.reverse and (node.depth <= CCP_DEPTH
@@ -1001,7 +1246,7 @@ class Search:
         if not self._gap_ok(lbd):
             passes, iters = ROOT_MU if node.depth == 0 else NODE_MU
             yl = None
-            if node.depth == 0 and inc.piece == k:
+            if node.depth == 0 and self._holds_incumbent(k):
                 # the incumbent's KKT multipliers: exact when the Lagrangian is convex there
                 self._refresh_incumbent()
                 mu_k = kkt_multipliers(piece, self.metric, inc.y)
@@ -1131,6 +1376,25 @@ class Search:
             nb = (nlo, nhi) + ((ybox[0], ybox[1]) if ybox is not None else ())
             heapq.heappush(heap, Node(lbd, next(seq), k, nb, node.depth + 1, mu, node.faces))
 
+    def _moved(self, node: Node, k2: int):
+        """``node`` as a node of the derived piece ``k2`` (``None`` when its boxes cannot move).
+
+        The same region: a node without boxes starts as ``k2``'s root; a node with its own box
+        of y (unrotated) keeps it, and ``k2`` is then branched unrotated.
+        """
+        if node.boxes is None:
+            return Node(node.bound, node.seq, k2, None, 0, None, node.faces)
+        if len(node.boxes) != 4 or self._rot.get(node.piece) is not None:
+            return None
+        rd = self._rot.setdefault(k2, None)
+        if rd is not None:
+            return None
+        fr = self._frames(k2)
+        Zlo = np.where(fr["valid"], -np.inf, 0.0)
+        Zhi = np.where(fr["valid"], np.inf, 0.0)
+        return Node(node.bound, node.seq, k2, (Zlo, Zhi, node.boxes[2], node.boxes[3]),
+                    node.depth, None, node.faces)
+
     def _result(self, status: Status, lb: float) -> ProjectionResult:
         inc = self.incumbent
         y = inc.y
@@ -1143,13 +1407,26 @@ class Search:
             x, d = y, inc.d
             lb = min(lb, d)
         label = self.pieces[inc.piece].label if inc.piece >= 0 else ""
+        piece = self._base[inc.piece] if inc.piece >= 0 else inc.piece
         return ProjectionResult(
             x=x, distance=d, lower_bound=lb, gap=(d - lb) if y is not None else math.inf,
-            status=status, nodes=self.nodes, qp_solves=self.oracle.qp_solves, piece=inc.piece,
+            status=status, nodes=self.nodes, qp_solves=self.oracle.qp_solves, piece=piece,
             piece_label=label, backend=self.oracle.backend_label(), solve_time=dt, point=self.x,
             message=status_message(status, y is not None), unknown_nodes=self.ledger.unknown,
             qp_time=self.oracle.qp_time,
         )
+
+
+class _Incumbent(Incumbent):
+    """:class:`~proxreg.engine.incumbents.Incumbent` that checks mixed disjunctions too."""
+
+    def violation(self, k: int, y: np.ndarray) -> float:
+        """The piece's violation at ``y``, its mixed disjunctions' included."""
+        v = super().violation(k, y)
+        piece = self.pieces[k]
+        if piece.mixed and not piece.disjunctions and piece.reverse:
+            v = max(v, float(piece.disjunction_violations(y).max()))
+        return v
 
 
 def _u_box(rd, ylo, yhi, Rad, n):
