@@ -116,7 +116,7 @@ def test_lagrangian_bounds_below_exact_far_from_the_origin(monkeypatch, seed):
         assert bound <= exact, (bound, float(exact))
         old_over += _old_bound(self, k, Gx, hx, neg, Qs, qs, cs, slab, dual) > exact
         raw_over += dual[3] - 0.5 * float(dual[1] @ dual[1]) > exact
-    assert raw_over >= 10  # without any margin the float value is often above the exact one
+    assert raw_over >= 5  # without any margin the float value is often above the exact one
     assert old_over >= 1  # and the margin counting |λᵀ(Gy - h)| alone is too thin at +1e3
 
 

@@ -246,7 +246,7 @@ class ReverseBounds:
             Z = np.einsum("kij,kj->ki", Ls, y - C)
             return np.einsum("ki,ki->k", Z, Z) + c0
         Z = np.einsum("kij,kj->ki", Ls, y - C) + lc
-        return np.einsum("ki,ki->k", Z, Z) + a @ y + c0
+        return np.einsum("ki,ki->k", Z, Z) + a.dot(y) + c0
 
     def _frame_data(self, R, axes):
         """Return the parts of a rotated frame's slab products that no node changes."""
@@ -533,8 +533,8 @@ class ReverseBounds:
         (_, _, N, t, Rp, Rpt, Rn, QRf, WR, qsR, WRx, diagN, Qs, qs, cs, full) = sd
         n = self.n
         neg = -mu if full else -mu[nz]
-        Hu = WR + 2.0 * (neg @ QRf).reshape(n, n) if neg.size else WR.copy()
-        fu = neg @ qsR - WRx if neg.size else -WRx
+        Hu = WR + 2.0 * neg.dot(QRf).reshape(n, n) if neg.size else WR.copy()
+        fu = neg.dot(qsR) - WRx if neg.size else -WRx
         fu0 = fu
         syevd, potrf, trtri = _LAPACK or _lapack()
         slab = None
@@ -549,8 +549,8 @@ class ReverseBounds:
                 Li, info = trtri(Lc, lower=1)
                 if info != 0:
                     return None
-                B = Li @ Hu[:t, t:]
-                S = Hu[t:, t:] - B.T @ B
+                B = Li.dot(Hu[:t, t:])
+                S = Hu[t:, t:] - B.T.dot(B)
             else:
                 S = Hu
             if nN == 1:
@@ -576,10 +576,10 @@ class ReverseBounds:
         Li, info = trtri(Lc, lower=1)
         if info != 0:
             return None
-        cond = float(Hu.trace()) * float(np.vdot(Li, Li))
+        cond = sum(Hu.diagonal().tolist()) * float(np.vdot(Li, Li))
         if not cond < COND_MAX:
             return None  # (nearly) singular: no useful bound
-        F = Li @ Rpt
+        F = Li.dot(Rpt)
         out = self._polyhedral(k, Gx, hx, neg, Qs, qs, cs, None, F, cond, slab, limit,
                                qp=(Hu, fu, Rp))
         self.last_fac = (k, R, axes, mkey, sd, neg, Hu, fu0, b, Li, cond, F)
@@ -642,7 +642,7 @@ class ReverseBounds:
         if r[0] is Gx and r[1] is hx and r[2] == k:
             return r[3], r[4]
         piece = self.pieces[k]
-        G, h = np.vstack([piece.G, Gx]), np.concatenate([piece.h, hx])
+        G, h = np.concatenate([piece.G, Gx]), np.concatenate([piece.h, hx])
         self._node_rows = (Gx, hx, k, G, h)
         return G, h
 
@@ -681,7 +681,7 @@ class ReverseBounds:
         r = self._node_rows_u
         if r[0] is self._node_rows[3] and r[1] is Rp:
             return r[2]
-        Gu = self._node_rows[3] @ Rp
+        Gu = self._node_rows[3].dot(Rp)
         self._node_rows_u = (self._node_rows[3], Rp, Gu)
         return Gu
 
@@ -718,16 +718,16 @@ class ReverseBounds:
         if slab is not None:
             b, Rn, s_, p_ = slab
         if qp is None:
-            f = neg @ qs - m.Wx if neg.size else -m.Wx
+            f = neg.dot(qs) - m.Wx if neg.size else -m.Wx
             if slab is not None:
-                f = f - b * (Rn @ s_)
+                f = f - b * Rn.dot(s_)
             sol = oracle.solve(H, f, G, h, A, bA)
         else:  # the same QP in the frame u = Rᵀy (its point mapped back: y = R u)
             Hq, fq, Rp = qp
-            sol = oracle.solve(Hq, fq, self._rows_in(Rp), h, A if not A.shape[0] else A @ Rp,
+            sol = oracle.solve(Hq, fq, self._rows_in(Rp), h, A if not A.shape[0] else A.dot(Rp),
                                bA)
             if sol is not None and sol.y is not None:
-                sol.y = Rp @ sol.y
+                sol.y = Rp.dot(sol.y)
         if sol is None or sol.status is QPStatus.FAILED:
             return None
         if sol.status is QPStatus.INFEASIBLE:
@@ -746,57 +746,60 @@ class ReverseBounds:
                     self.values(k, y))
         y, lam, nu = sol.y, sol.lam, sol.nu
         # one sum each: any NaN or infinity (or an overflowing sum) takes the careful path
-        if not math.isfinite(float(lam.sum()) + (float(nu.sum()) if nu.size else 0.0)):
+        # (sums of Python floats: a NumPy reduction costs several µs on these short vectors)
+        if not math.isfinite(sum(lam.tolist()) + (sum(nu.tolist()) if nu.size else 0.0)):
             lam = np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)
             nu = np.nan_to_num(nu, nan=0.0, posinf=0.0, neginf=0.0)
         lam = np.maximum(lam, 0.0)
+        # (``a.dot(b)`` is the product ``a @ b``: the same BLAS call without the ufunc's
+        # dispatch, which costs more than the product itself at these sizes)
         d = y - m.x
-        Wd = m.W @ d
-        v0 = 0.5 * float(d @ Wd)
+        Wd = m.W.dot(d)
+        v0 = 0.5 * float(d.dot(Wd))
         val, mag = v0, abs(v0)
         g0 = Wd
         aW = self._absW
         if aW is None:
             aW = self._absW = np.abs(m.W)
         ay = np.abs(y)
-        rho = aW @ np.abs(d)  # |terms| of the gradient r, component by component
+        rho = aW.dot(np.abs(d))  # |terms| of the gradient r, component by component
         if neg.size:
             # each part yᵀQy + qᵀy + c = ŷᵀQ̂ŷ (ŷ = (y, 1), Q̂ = [[Q, q/2], [qᵀ/2, c]]); its
             # rounding is that of its terms, ŷᵀ|Q̂|ŷ = |y|ᵀ|Q||y| + |q|ᵀ|y| + |c|: a rotated
             # eccentric Q cancels them far below |yᵀQy|
             Qa, aQa, ya, aya = self._augmented(Qs, qs, cs, y, ay)
-            Qy = Qa @ ya  # rows (Qy + q/2, ½qᵀy + c)
-            aQy = aQa @ aya
+            Qy = Qa.dot(ya)  # rows (Qy + q/2, ½qᵀy + c)
+            aQy = aQa.dot(aya)
             aneg = np.abs(neg)
-            val += float(neg @ (Qy @ ya))
-            mag += float(aneg @ (aQy @ aya))
-            g0 = g0 + 2.0 * (neg @ Qy[:, :-1])  # Σ -μ_j (2Q_j y + q_j)
-            rho = rho + 2.0 * (aneg @ aQy[:, :-1])
+            val += float(neg.dot(Qy.dot(ya)))
+            mag += float(aneg.dot(aQy.dot(aya)))
+            g0 = g0 + 2.0 * neg.dot(Qy[:, :-1])  # Σ -μ_j (2Q_j y + q_j)
+            rho = rho + 2.0 * aneg.dot(aQy[:, :-1])
         if slab is not None:
-            u = Rn.T @ y
+            u = Rn.T.dot(y)
             lin = s_ * u
             uu = u * u
-            val += b * float((uu - lin + p_).sum())
-            mag += b * float((uu + np.abs(lin) + np.abs(p_)).sum())
-            g0 = g0 + Rn @ (b * (2.0 * u - s_))
-            rho = rho + np.abs(Rn) @ (b * (2.0 * np.abs(u) + np.abs(s_)))
+            val += b * sum((uu - lin + p_).tolist())
+            mag += b * sum((uu + np.abs(lin) + np.abs(p_)).tolist())
+            g0 = g0 + Rn.dot(b * (2.0 * u - s_))
+            rho = rho + np.abs(Rn).dot(b * (2.0 * np.abs(u) + np.abs(s_)))
         aG, ah = self._abs_rows(G, h)
-        t1 = float(lam @ (G @ y - h))
-        aGl = aG.T @ lam
-        m1 = float(aGl @ ay + lam @ ah)  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
+        t1 = float(lam.dot(G.dot(y) - h))
+        aGl = aG.T.dot(lam)
+        m1 = float(aGl.dot(ay) + lam.dot(ah))  # |λ|ᵀ(|G||y0| + |h|): the terms of t1
         if m1 > 1024.0 * mag:  # rows far from the origin: their residuals nearly exactly
             t1, m1 = rows_part(G, h, y, lam, aGl, ay, mag)
-        r = g0 + G.T @ lam
+        r = g0 + G.T.dot(lam)
         rho = rho + aGl
         t2 = m2 = 0.0
         if nu.size:
             anu = np.abs(nu)
-            aAn = np.abs(A).T @ anu
+            aAn = np.abs(A).T.dot(anu)
             t2, m2 = rows_part(A, bA, y, nu, aAn, ay, mag)
-            r = r + A.T @ nu
+            r = r + A.T.dot(nu)
             rho = rho + aAn
-        z = F @ r
-        corr = 0.5 * float(z @ z)
+        z = F.dot(r)
+        corr = 0.5 * float(z.dot(z))
         q = val + t1 + t2 - corr
         if err is None:
             err = 1e-14 + _EPS64 * cond
@@ -808,7 +811,7 @@ class ReverseBounds:
         nF = nf[1]
         gam = _gamma(2 * self.n + G.shape[0] + A.shape[0] + neg.size + 8)
         # (|fl(r)| <= (1 + γ) ρ: ‖r‖ by ‖ρ‖)
-        ez = nF * math.sqrt(float(rho @ rho)) * (gam + _gamma(self.n) * (1.0 + gam))
+        ez = nF * math.sqrt(float(rho.dot(rho))) * (gam + _gamma(self.n) * (1.0 + gam))
         mg = mag + m1 + m2
         self.last_dual = (y, z, F, val + t1 + t2, mg, err, lam, nu, ez, nF)
         qb = q - 1e-13 * mg - err * abs(corr) - ez * (math.sqrt(2.0 * corr) + 0.5 * ez)
@@ -817,7 +820,39 @@ class ReverseBounds:
         return qb, y, self.values(k, y)
 
     @staticmethod
-    def face_bounds(dual, A, beta, sgn):
+    def _row_data(dual, A):
+        """Return the parts of :meth:`face_bounds` that depend on the rows ``A`` only.
+
+        ``(A y0, (F a_i)ᵀz, ‖F a_i‖², ‖a_i‖, |A||y0|)``, shared by the two faces of each row
+        (:meth:`dual_box`).
+        """
+        y0, z, F = dual[0], dual[1], dual[2]
+        Wr = A.dot(F.T)  # rows w_i = F a_i
+        one = np.ones(A.shape[1])
+        return (A.dot(y0), Wr.dot(z), (Wr * Wr).dot(one), np.sqrt((A * A).dot(one)),
+                np.abs(A).dot(np.abs(y0)))
+
+    @staticmethod
+    def _faces(dual, rows, beta, sgn):
+        """:meth:`face_bounds` from :meth:`_row_data` (``rows``) of the faces' rows."""
+        _, z, F, value, mag, err, _, _, ez, nF = dual
+        Ay, zw, ww, an, aay = rows
+        zz = float(z.dot(z))
+        s_ = sgn * (Ay - beta)
+        num = s_ - sgn * zw
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nu = np.where((num > 0) & (ww > 0), num / ww, 0.0)
+        nw = nu * ww
+        corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nw)
+        terms = 0.5 * (zz + 2.0 * nu * np.abs(zw) + nu * nw)  # (corr's, which may cancel)
+        scale = aay + np.abs(beta)
+        # the rounding of r (ez) and of w_i = F a_i (γ_n ‖F‖_F ‖a_i‖ each), as in _polyhedral
+        e = ez + nu * (_gamma(F.shape[1]) * nF) * an
+        return (value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * terms
+                - e * (np.sqrt(2.0 * np.maximum(corr, 0.0)) + 0.5 * e))
+
+    @classmethod
+    def face_bounds(cls, dual, A, beta, sgn):
         """Bounds on ``½d²`` over the node's relaxation cut by one face each, row by row.
 
         ``dual``: a Lagrangian's dual data from :meth:`_polyhedral` (:attr:`last_dual`: its QP
@@ -834,32 +869,36 @@ class ReverseBounds:
         on the rounding of ``z``, plus ``ν_f γ_n ‖F‖_F ‖a_i‖`` for that of ``w``, entering
         as ``e (‖z + ν_f sgn_i w‖ + e/2)``). Returns one bound per row.
         """
-        y0, z, F, value, mag, err, _, _, ez, nF = dual
-        Wr = A @ F.T  # rows w_i = F a_i
-        ww = np.einsum("ij,ij->i", Wr, Wr)
-        zw = Wr @ z
-        zz = float(z @ z)
-        s_ = sgn * (A @ y0 - beta)
-        num = s_ - sgn * zw
-        with np.errstate(divide="ignore", invalid="ignore"):
-            nu = np.where((num > 0) & (ww > 0), num / ww, 0.0)
-        nw = nu * ww
-        corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nw)
-        terms = 0.5 * (zz + 2.0 * nu * np.abs(zw) + nu * nw)  # (corr's, which may cancel)
-        scale = np.abs(A) @ np.abs(y0) + np.abs(beta)
-        # the rounding of r (ez) and of w_i = F a_i (γ_n ‖F‖_F ‖a_i‖ each), as in _polyhedral
-        e = ez + nu * (_gamma(F.shape[1]) * nF) * np.sqrt(np.einsum("ij,ij->i", A, A))
-        return (value + nu * s_ - corr - 1e-13 * (mag + nu * scale) - err * terms
-                - e * (np.sqrt(2.0 * np.maximum(corr, 0.0)) + 0.5 * e))
+        return cls._faces(dual, cls._row_data(dual, A), beta, sgn)
 
-    @classmethod
-    def split_bounds(cls, dual, a, beta):
+    @staticmethod
+    def split_bounds(dual, a, beta):
         """Bounds on ``½d²`` over the two halves ``aᵀy <= β`` and ``aᵀy >= β`` of a node.
 
-        :meth:`face_bounds` of the two faces (the second half's last).
+        :meth:`face_bounds` of the two faces (the second half's last), in floats: one row's
+        two faces are scalars, where NumPy's per-call cost would be most of the work.
         """
-        return cls.face_bounds(dual, np.vstack([a, a]), np.array([beta, beta]),
-                               np.array([1.0, -1.0]))
+        y0, z, F, value, mag, err, _, _, ez, nF = dual
+        w = F.dot(a)
+        ww = float(w.dot(w))
+        zw = float(w.dot(z))
+        zz = float(z.dot(z))
+        ay = float(a.dot(y0))
+        aay = float(np.abs(a).dot(np.abs(y0)))
+        an = math.sqrt(float(a.dot(a)))
+        gF = _gamma(F.shape[1]) * nF
+        out = []
+        for sgn in (1.0, -1.0):
+            s_ = sgn * (ay - beta)
+            num = s_ - sgn * zw
+            nu = num / ww if (num > 0 and ww > 0) else 0.0
+            nw = nu * ww
+            corr = 0.5 * (zz + 2.0 * nu * sgn * zw + nu * nw)
+            terms = 0.5 * (zz + 2.0 * nu * abs(zw) + nu * nw)
+            e = ez + nu * gF * an
+            out.append(value + nu * s_ - corr - 1e-13 * (mag + nu * (aay + abs(beta)))
+                       - err * terms - e * (math.sqrt(2.0 * max(corr, 0.0)) + 0.5 * e))
+        return np.array(out)
 
     @classmethod
     def dual_box(cls, dual, A, lo, hi, limit: float):
@@ -873,25 +912,35 @@ class ReverseBounds:
         whose check fails stay as they were. Returns ``(lo, hi)`` (the same arrays when no side
         moved; ``lo_i > hi_i`` when the whole node is beyond the incumbent).
         """
-        y0, z, F, value = dual[:4]
-        Wr = A @ F.T
-        ww = np.einsum("ij,ij->i", Wr, Wr)
-        zz = float(z @ z)
+        z, value = dual[1], dual[3]
+        rows = cls._row_data(dual, A)
+        Ay, zw, ww = rows[:3]
+        zz = float(z.dot(z))
         slack = 0.5 * limit * limit * (1.0 + 1e-12) - value + 0.5 * zz
         if not (slack > 0 and math.isfinite(slack)):
             return lo, hi
         reach = np.sqrt(2.0 * slack * ww) * (1.0 + 1e-9)
-        c = A @ y0 - Wr @ z
+        c = Ay - zw
         up, down = c + reach, c - reach
         m = A.shape[0]
-        q = cls.face_bounds(dual, np.vstack([A, A]), np.concatenate([up, down]),
-                            np.concatenate([np.full(m, -1.0), np.ones(m)]))
+        q = cls._faces(dual, tuple(np.concatenate([v, v]) for v in rows),
+                       np.concatenate([up, down]), cls._sides(m))
         ok = 2.0 * q * (1.0 - 1e-15) >= limit * limit  # to_dist(q) >= limit
         top = ok[:m] & (up < hi)
         bot = ok[m:] & (down > lo)
-        if not (top.any() or bot.any()):
+        if not (np.count_nonzero(top) or np.count_nonzero(bot)):
             return lo, hi
         return np.where(bot, down, lo), np.where(top, up, hi)
+
+    _SIDES: dict = {}
+
+    @classmethod
+    def _sides(cls, m: int):
+        """Return ``(-1, …, -1, 1, …, 1)`` (``m`` each): the faces' signs in :meth:`dual_box`."""
+        s = cls._SIDES.get(m)
+        if s is None:
+            s = cls._SIDES[m] = np.concatenate([np.full(m, -1.0), np.ones(m)])
+        return s
 
     @staticmethod
     def _slab_beta(Hu, N, T, lo, hi, iTT, iTN, iNN):
@@ -1119,7 +1168,7 @@ class ReverseBounds:
                 return best
             sg = np.where(live, -vals, 0.0)
             sg[(mu <= 0) & (sg < 0)] = 0.0  # the projection onto μ >= 0
-            nrm2 = float(sg @ sg)
+            nrm2 = float(sg.dot(sg))
             if nrm2 <= 0:
                 return best
             t = (target - bnd) / nrm2
