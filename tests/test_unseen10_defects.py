@@ -152,7 +152,8 @@ def test_30d_ellipsoid_minus_ellipsoids_is_certified():
     _certified_and_no_farther_than_a_sampled_member(c["K"], c["x"], r)
 
 
-@pytest.mark.xfail(strict=True, reason="the benchmark's ellipsoid cluster in 6-D: 3 383 nodes")
+@pytest.mark.xfail(strict=True, reason="the benchmark's ellipsoid cluster in 6-D: ~820 nodes "
+                   "(3 383 before its frame was chosen again at the answer's corner)")
 def test_benchmark_ellipsoid_cluster_in_6d_closes_within_500_nodes():
     rng = np.random.default_rng([1, 6, 555])
     K, x = enclosing_ellipsoids(rng, 6, int(rng.integers(6, 13)))

@@ -58,6 +58,8 @@ DIRECT = True  # pieces with a polyhedral core evaluate their Lagrangians and re
 COND_MAX = 1e8  # a Lagrangian whose Hessian's condition number (bounded above) reaches this
 # gives no bound: H⁻¹ is noise there, and the multiplier sits at the edge of its range
 FLAT_CUTS = 2  # supporting half-spaces of the incumbent ball per Lagrangian (_lagrangian_flat)
+SLAB_LIFT = 1.1  # the slab multiplier β lifts the Schur complement's least eigenvalue λ < 0 to
+# (SLAB_LIFT - 1)|λ| (plus 1e-6 of the Hessian's scale) above zero
 STEP_TRIES, STEP_SHRINK = 4, 0.25  # an ascent step that leaves the region where H(μ) can be
 # made definite is shrunk by STEP_SHRINK, at most STEP_TRIES times
 
@@ -564,7 +566,7 @@ class ReverseBounds:
             if not lam >= 1e-6 * top:
                 if not (math.isfinite(lam) and kn[3]):
                     return None
-                b = 0.5 * (1.1 * (-lam) + 1e-6 * top)
+                b = 0.5 * (SLAB_LIFT * (-lam) + 1e-6 * top)
                 Hu.reshape(-1)[diagN] += 2.0 * b
                 fu0 = fu.copy()
                 fu[t:] -= b * kn[1]
@@ -982,7 +984,7 @@ class ReverseBounds:
             return 0.0  # definite along N already
         if not (math.isfinite(lam) and math.isfinite(float(lo[N].sum() + hi[N].sum()))):
             return None
-        return 0.5 * (1.1 * (-lam) + 1e-6 * top)
+        return 0.5 * (SLAB_LIFT * (-lam) + 1e-6 * top)
 
     def sdp_multipliers(self, k: int, Gx, hx):
         """Multipliers of the reverse constraints from the Shor SDP relaxation (Clarabel).

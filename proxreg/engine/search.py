@@ -73,6 +73,9 @@ DUAL_BOX = True  # a node's box is first shrunk to where its best Lagrangian lea
 DERIVED_STARTS = 4  # inner-approximation starts at the root of a derived piece (_derived_root)
 RAY_DIRECTIONS, RAY_GROWTH, RAY_BISECT, RAY_SEED = 64, 1.15, 30, 20261217  # _ray_members
 AXIS_FIRST = 0.5  # a rotated frame splits its slab axes while they are this wide relative
+REFRAME_MAX = 2  # times a piece's rotated frame may be chosen again (Search._reframe)
+REFRAME_MISS = 0.5  # ... when a new incumbent's negative curvature lies this far (the spectral
+# norm of its negative eigenvectors' part outside the frame's slab axes) outside the frame
 
 
 @dataclass(order=True)
@@ -169,6 +172,7 @@ class Search:
         self._inc_boxes: dict = {}  # (piece, rotated) -> (incumbent distance, boxes): see
         # _incumbent_boxes
         self._rot: dict = {}  # piece -> rotation of its spatial branching (or None)
+        self._reframes: dict = {}  # piece -> times its rotation was chosen again (_reframe)
         self._balls: list = []  # (piece, centre, radius, bound on ½d²): exclusion balls
         self._ball_of = None  # the incumbent point the last ball was computed for
         self._ties_seen = 0  # the incumbent's ties given a ball so far
@@ -260,6 +264,48 @@ class Search:
             return True
         return (self._base[inc.piece] == self._base[k]
                 and self.pieces[k].violation(inc.y.reshape(1, -1))[0] <= self.opts.feas_tol)
+
+    def _reframe(self, heap, seq) -> None:
+        """Choose the incumbent's piece's frame again when the incumbent moved to another corner.
+
+        :meth:`_rotation` fixes the frame at the first incumbent. When a better one lies where
+        other holes cross, its Lagrangian's Hessian ``H*`` is indefinite along other axes, which
+        the frame's slab products miss: the node bounds near the answer then rise only by
+        splitting (a 6-D cluster: 3 383 nodes, 502 in the answer's frame). Called after an
+        improvement of the incumbent: if the negative eigenvectors of ``H*`` at it have a part of
+        spectral norm above ``REFRAME_MISS`` outside the slab axes, the piece's open nodes are
+        replaced by one root node of the piece (it covers them all; its bound is its own, from
+        its relaxation) searched in ``H*``'s eigenbasis. At most ``REFRAME_MAX`` times per piece.
+        """
+        inc = self.incumbent
+        k = inc.piece
+        if k < 0 or inc.y is None or k not in self._rot:
+            return
+        if self._reframes.get(k, 0) >= REFRAME_MAX or not any(nd.piece == k for nd in heap):
+            return
+        self._refresh_incumbent()
+        piece = self.pieces[k]
+        mu = kkt_multipliers(piece, self.metric, inc.y)
+        if mu is None:
+            return
+        H = self.metric.W - 2.0 * np.tensordot(mu, piece.reverse_quadratics[0], axes=1)
+        w, V = np.linalg.eigh(0.5 * (H + H.T))
+        neg = w < -1e-9 * abs(w[-1])
+        if not neg.any():
+            return
+        rd = self._rot[k]
+        Vn = V[:, neg]
+        if rd is not None:
+            Rn = rd["R"][:, rd["axes"]]
+            if float(np.linalg.norm(Vn - Rn @ (Rn.T @ Vn), 2)) <= REFRAME_MISS:
+                return
+        heap[:] = [nd for nd in heap if nd.piece != k]
+        heapq.heapify(heap)
+        self._rot[k] = self._rotation_data(k, V, neg, mu)
+        for key in [key for key in self._inc_boxes if key[0] == k]:
+            del self._inc_boxes[key]
+        self._reframes[k] = self._reframes.get(k, 0) + 1
+        heapq.heappush(heap, Node(0.0, next(seq), k, None, 0))
 
     def _rotation_data(self, k: int, R, axes, mu):
         fr = self._frames(k)
@@ -820,7 +866,10 @@ class Search:
                 if opts.callback(self.nodes, lb, inc.d, inc.y):
                     return Status.CALLBACK_STOP
             heapq.heappop(heap)
+            d0 = inc.d
             self._expand(node, heap, seq)
+            if inc.d < d0:
+                self._reframe(heap, seq)
         return None
 
     def _flat(self, k: int) -> bool:
