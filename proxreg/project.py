@@ -711,7 +711,7 @@ def _piece_blocks(pieces) -> tuple:
 
     def kind(pc):
         leaf = pc.leaves[0] if len(pc.leaves) == 1 else None
-        if (leaf is None or pc.reverse or pc.disjunctions
+        if (leaf is None or pc.reverse or pc.disjunctions or pc.mixed
                 or type(leaf).residual is not ConvexSet.residual):
             return "one"
         t = type(leaf)
