@@ -22,7 +22,11 @@ the engine closes the case.
 * Moving obstacles in space-time (``unseen.k10_spacetime``, seed 10110), the point on the face
   between two time slots of a hopping obstacle, scaled by 1e-3: ``UNKNOWN`` with no point (the
   lower bound is the true distance, 1.0067e-4); at its own size and ×1e3 / +1e3 it is
-  ``OPTIMAL`` in 11 nodes (active-set engine). The same at the session's start code.
+  ``OPTIMAL`` in 11 nodes (active-set engine). The same at the session's start code. Fixed (the
+  QP of a node took the one face of a box hole within reach loosened by its tolerance, so its
+  minimiser lay a tolerance inside the neighbouring slot's box: a member only within the
+  search's tolerances, dropped by the check in the user's coordinates; the face now enters at
+  its exact offset, tests/test_active11_slot_faces.py).
 * The benchmark's own ellipsoid cluster (``families.enclosing_ellipsoids``) drawn in 6-D: 3 383
   nodes, 5–11 s (the benchmark draws it in 2–4-D only; other 6-D and 8-D draws 2–815 nodes).
 """
@@ -176,8 +180,6 @@ def test_spacetime_slot_boundary_is_certified_at_its_own_size():
     _certified_and_no_farther_than_a_sampled_member(K, x, r)
 
 
-@pytest.mark.xfail(strict=True, reason="space-time obstacles ×1e-3, the point between two time "
-                   "slots: UNKNOWN with no point found (lower bound = the true distance)")
 def test_spacetime_slot_boundary_scaled_1e_3_is_certified():
     K, x = _spacetime_slot_boundary()
     r1 = pr.project(K, x)

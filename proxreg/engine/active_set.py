@@ -375,7 +375,16 @@ class _Search:
         """Disjunctive rows of the root's OR children (see :meth:`_cuts`), cached per incumbent.
 
         Every point of the member that is nearer than the incumbent satisfies them, so they may
-        join any relaxation of a node (affine or sphere): ``(rows, offsets)`` or ``None``.
+        join any relaxation of a node (affine or sphere): ``(rows, offsets, loosening, check)``
+        or ``None``. A forced atom (the one member of an OR within reach) is its own row, at its
+        exact offset: ``offsets + loosening`` (its tolerance) holds every point the formula
+        accepts, and a relaxation's minimiser is checked against ``offsets + check``. A
+        relaxation solved over the loosened row puts its minimiser a tolerance inside the atom
+        (a point on the face between two adjacent boxes moved just inside one of them, a member
+        only within the search's tolerances, not within ``feas_tol``: found on space-time
+        obstacles scaled by 1e-3); over the exact row it lies on the face, and its bound holds
+        for every point of the set. The big-M rows keep their loosened offsets (``loosening``
+        0, ``check`` ``1e-9(1 + |offset|)``).
         """
         U = self.sh.U
         c = self._dcache
@@ -389,12 +398,16 @@ class _Search:
                 cut = self._cuts(ors)
                 if cut is not None:
                     forced, Gc, hcut = cut
+                    loose = np.zeros(hcut.size)
+                    chk = 1e-9 * (1.0 + np.abs(hcut))
                     if forced:
                         F = np.asarray(forced, dtype=np.intp)
                         Gc = np.vstack([Gc, self.Gall[F]])
-                        hcut = np.concatenate([hcut, self.hall[F] + self.tol[F]])
+                        hcut = np.concatenate([hcut, self.hall[F]])
+                        loose = np.concatenate([loose, self.tol[F]])
+                        chk = np.concatenate([chk, self.tol[F]])
                     if Gc.shape[0]:
-                        out = (Gc, hcut)
+                        out = (Gc, hcut, loose, chk)
         self._dcache = (U, out)
         return out
 
@@ -501,8 +514,7 @@ class _Search:
         dr = self._drows()
         if dr is None:
             return
-        Gd, hd = dr
-        if np.all(Gd @ node.y - hd <= 1e-9 * (1.0 + np.abs(hd))):
+        if np.all(dr[0] @ node.y - dr[1] <= dr[3]):
             return
         out = self._qp(node, dr)
         if out is _EMPTY:  # no point of the node is nearer than the incumbent
@@ -584,7 +596,7 @@ class _Search:
         tolr = self.tol[self.pb.mand_lin]
         if extra is not None:  # disjunctive rows (valid for every point nearer than U)
             G, hc = np.vstack([G, extra[0]]), np.concatenate([hc, extra[1]])
-            tolr = np.concatenate([tolr, 1e-9 * (1.0 + np.abs(extra[1]))])
+            tolr = np.concatenate([tolr, extra[3]])
         keep = hc < sh.U  # rows farther than the incumbent from x cannot bind
         G, hc, tolr = G[keep], hc[keep], tolr[keep]
         S = [j for j in node.S]
@@ -687,10 +699,10 @@ class _Search:
             ts.append(-sg * val)
             tt.append(-sg * 0.5 * (rho * rho + DD - pb.R[msp] ** 2))
         dr = self._drows()
-        if dr is not None:  # disjunctive rows: linear already (and loosened)
+        if dr is not None:  # disjunctive rows: linear already (loosened by their tolerances)
             Us.append(dr[0])
-            ts.append(dr[1] - dr[0] @ q)
-            tt.append(ts[-1])
+            tt.append(dr[1] - dr[0] @ q)
+            ts.append(tt[-1] + dr[2])
         if not Us:
             return None
         return np.concatenate(Us, axis=0), np.concatenate(ts), np.concatenate(tt)
