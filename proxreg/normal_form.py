@@ -258,9 +258,12 @@ class Piece:
 
     @cached_property
     def _mixed_stack(self):
-        """The mixed disjunctions' alternatives stacked: their reverse constraints as one piece
-        (its vectorised violations), the start of each disjunction's among them, the rows
-        normalised and the start of each disjunction's rows (entries without any get none)."""
+        """Return the mixed disjunctions' alternatives stacked.
+
+        Their reverse constraints as one piece (its vectorised violations), the start of each
+        disjunction's among them, the rows normalised and the start of each disjunction's rows
+        (entries without any get none).
+        """
         rcs, rstart, Gs, hs, gstart = [], [], [], [], []
         for r, G, h in self.mixed:
             rstart.append(len(rcs))
@@ -293,8 +296,8 @@ class Piece:
             out[:, has] = np.minimum(out[:, has], np.minimum.reduceat(V, rstart[has], axis=1))
         return out
 
-    def commit(self, i: int, r: int | None = None, rows=()) -> "Piece":
-        """The piece of the members that hold an alternative of mixed disjunction ``i``.
+    def commit(self, i: int, r: int | None = None, rows=()) -> Piece:
+        """Return the piece of the members that hold an alternative of mixed disjunction ``i``.
 
         Its reverse constraint ``r`` (appended to ``reverse``; ``None``: none) and the
         half-spaces ``rows`` (pairs ``(a, b)`` of ``aᵀy <= b``, added to the leaves). The same

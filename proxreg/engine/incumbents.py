@@ -59,8 +59,9 @@ class Incumbent:
         """:meth:`~proxreg.normal_form.Piece.violation` of one point of piece ``k``.
 
         The same quantities (every leaf's residual, each reverse constraint's ``-g/‖∇g‖``,
-        each disjunction's least face violation), the reverse constraints evaluated with
-        the piece's stacked frames (:func:`linear_data`) in a few array operations.
+        each disjunction's and mixed disjunction's least alternative violation), the reverse
+        constraints evaluated with the piece's stacked frames (:func:`linear_data`) in a few
+        array operations.
         """
         piece = self.pieces[k]
         if not piece.reverse:
@@ -83,7 +84,7 @@ class Incumbent:
             rv = np.where(nrm > 0, -g / np.where(nrm > 0, nrm, 1.0), -np.sign(g) * np.inf)
         rv = np.where(g == 0, 0.0, rv)
         v = max(v, float(rv.max()))
-        if piece.disjunctions:
+        if piece.disjunctions or piece.mixed:  # (the mixed ones' least alternative too)
             v = max(v, float(piece.disjunction_violations(y).max()))
         return v
 

@@ -153,7 +153,7 @@ class Search:
         self.oracle = QPOracle(opts.backend, opts.backend_options, scale)
         self.convex = ConvexSolver(pieces, self.metric, self.oracle, opts.feas_tol,
                                    inf_radius=1e9 * scale, rel_gap=opts.rel_gap)
-        self.incumbent = _Incumbent(pieces, self.metric, opts.feas_tol)
+        self.incumbent = Incumbent(pieces, self.metric, opts.feas_tol)
         self.inner = InnerApproximation(pieces, self.metric, self.convex, self.incumbent)
         self.bounds = ReverseBounds(pieces, self.metric, self.convex)
         self._wmin = None  # λ_min(W) (see _flat)
@@ -255,8 +255,11 @@ class Search:
         return rot
 
     def _holds_incumbent(self, k: int) -> bool:
-        """Whether the incumbent is a point of piece ``k`` (found in it, or in a piece derived
-        from the same normal-form piece and a member of ``k`` too)."""
+        """Return whether the incumbent is a point of piece ``k``.
+
+        Found in it, or in a piece derived from the same normal-form piece and a member of
+        ``k`` too.
+        """
         inc = self.incumbent
         if inc.y is None or inc.piece < 0:
             return False
@@ -685,7 +688,7 @@ class Search:
         return k
 
     def _derived_root(self, k: int, rows) -> float:
-        """The root work of a derived piece, once, at its first node: candidates and bound.
+        """Do the root work of a derived piece, once, at its first node: candidates and bound.
 
         As :meth:`run` does for a piece of the normal form: each reverse constraint's nearest
         boundary points are offered (nearest first), the inner approximation starts from the
@@ -1464,18 +1467,6 @@ class Search:
             message=status_message(status, y is not None), unknown_nodes=self.ledger.unknown,
             qp_time=self.oracle.qp_time,
         )
-
-
-class _Incumbent(Incumbent):
-    """:class:`~proxreg.engine.incumbents.Incumbent` that checks mixed disjunctions too."""
-
-    def violation(self, k: int, y: np.ndarray) -> float:
-        """The piece's violation at ``y``, its mixed disjunctions' included."""
-        v = super().violation(k, y)
-        piece = self.pieces[k]
-        if piece.mixed and not piece.disjunctions and piece.reverse:
-            v = max(v, float(piece.disjunction_violations(y).max()))
-        return v
 
 
 def _u_box(rd, ylo, yhi, Rad, n):

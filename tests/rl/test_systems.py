@@ -324,7 +324,7 @@ def _arm_energy_cartesian(x, p):
 
 
 def _arm_energy_mass_matrix(x, p):
-    """Kinetic energy 1/2 qdot^T M(q) qdot, with M written out from the arm's equations of motion."""
+    """Kinetic energy 1/2 qdot^T M(q) qdot, M written out from the arm's equations of motion."""
     q2, dq1, dq2 = x[..., 1], x[..., 2], x[..., 3]
     l1, l2, m1, m2 = (p[n][:, None] for n in ("l1", "l2", "m1", "m2"))
     c = np.cos(q2)
