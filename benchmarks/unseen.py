@@ -60,6 +60,16 @@ lots of rotated boxes, unions of slabs, a robot arm's workspace, natural-gradien
 logistic regression's Fisher metric, 10–20-D polytope holes, sensor coverage, range rings,
 consecutive points along a path, a CPO-like trust-region step, ellipsoids ∩ a polytope, unions
 of ellipsoids and an ellipsoid minus ellipsoids in 10–30-D.
+``--new11``: a convex polygonal room minus 10–40 rotated rectangles, mazes (unions of corridor
+boxes), configuration spaces minus ellipsoidal and two-joint cylindrical self-collision zones, a
+field-of-view cone (``CvxpySet``) minus occluders, unions of convex hulls, off-centre annuli and
+points exactly on boundaries, corners and tangencies (exact distances), trust regions ∩ rows minus
+obstacles, tiny and huge holes together, points inside 10–30 overlapping holes of four shapes,
+500–2 000 holes mostly far, the probability simplex (no interior) and budgets minus holes, a
+Gaussian policy's natural-gradient step in its Fisher metric, lidar scans (unions of triangles),
+50–200-D budgets, multi-agent separation constraints. ``--variants-only`` (with ``--metric-cond``
+or ``--extreme``) runs only the metric cases and the ×1e-6 / ×1e6 / +1e6 copies (with their
+originals).
 
 A ``CvxpySet`` cannot be written for SCIP; such cases carry an equivalent twin of oracle leaves
 (a 1-norm ball as its 2^n facets, a second-order cone as ``‖y'‖² <= t²`` with ``t >= 0``).
@@ -3065,6 +3075,522 @@ _NEW10 = {
 _VARIANT10_QUICK = set(_NEW10) - {"50–200-D with few mixed holes"}
 
 
+# -- the ninth sweep (--new11) --------------------------------------------------------------------
+def _triangle(p0, p1, p2):
+    """The triangle with vertices ``p0, p1, p2`` (2-D) as a 3-row ``Polytope``."""
+    V = np.array([p0, p1, p2], float)
+    A, b = [], []
+    for i in range(3):
+        a, c = V[i], V[(i + 1) % 3]
+        nrm = np.array([c[1] - a[1], a[0] - c[0]])
+        if nrm @ (V[(i + 2) % 3] - a) > 0:
+            nrm = -nrm
+        nrm /= np.linalg.norm(nrm)
+        A.append(nrm)
+        b.append(nrm @ a)
+    return pr.Polytope(np.array(A), np.array(b))
+
+
+def k11_polygon_room(rng, n):
+    """A 2-D room: a convex polygon of 6–12 walls (or an L of two boxes in 3-D) minus 10–40
+    rotated rectangles (furniture, some overlapping); the point in one, in the overlap of two,
+    exactly at a rectangle's corner, outside the room."""
+    if n == 2:
+        ang = np.sort(rng.uniform(0, 2 * np.pi, int(rng.integers(6, 13))))
+        P = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(4.0, 5.0, (ang.size, 1))
+        from scipy.spatial import ConvexHull
+
+        H = ConvexHull(P)
+        room = pr.Polytope(H.equations[:, :-1], -H.equations[:, -1])
+    else:
+        room = pr.Box(-3 * np.ones(n), 3 * np.ones(n)) | pr.Box(
+            np.r_[-3.0, 0.0, -3 * np.ones(n - 2)], np.r_[6.0, 3.0, 3 * np.ones(n - 2)])
+    K = room
+    rects = []
+    for j in range(int(rng.integers(10, 41))):
+        c = rng.uniform(-2.5, 2.5, n) if j != 1 else rects[0][0] + 0.3 * _unit(rng, n)
+        half = rng.uniform(0.15, 0.6, n)
+        V = _rotation(rng, n)
+        A = np.vstack([V.T, -V.T])
+        K = K - pr.Polytope(A, np.r_[half, half] + A @ c)
+        rects.append((c, V, half))
+    c0, V0, h0 = rects[2]
+    corner = c0 + V0 @ h0  # a vertex of the third rectangle
+    return [("in a rectangle", K, rects[3][0] + 0.02 * _unit(rng, n), None),
+            ("in the overlap of two", K, 0.5 * (rects[0][0] + rects[1][0]), None),
+            ("at a rectangle's corner", K, corner, None),
+            ("outside the room", K, 7.0 * _unit(rng, n), None)]
+
+
+def _maze(rng, shape, w=0.2):
+    """A random maze on a grid of cells (depth-first spanning tree): the free space is the union
+    of a box per cell (half width ``w`` around its centre) and a box per passage."""
+    shape = tuple(shape)
+    cells = list(np.ndindex(*shape))
+    seen, stack, boxes, passages = {cells[0]}, [cells[0]], [], []
+    while stack:
+        c = stack[-1]
+        nb = []
+        for ax in range(len(shape)):
+            for s in (-1, 1):
+                d = list(c)
+                d[ax] += s
+                d = tuple(d)
+                if 0 <= d[ax] < shape[ax] and d not in seen:
+                    nb.append(d)
+        if not nb:
+            stack.pop()
+            continue
+        d = nb[int(rng.integers(len(nb)))]
+        seen.add(d)
+        stack.append(d)
+        passages.append((c, d))
+    for c in cells:
+        p = np.array(c, float)
+        boxes.append(pr.Box(p - w, p + w))
+    for c, d in passages:
+        p, q = np.array(c, float), np.array(d, float)
+        boxes.append(pr.Box(np.minimum(p, q) - w, np.maximum(p, q) + w))
+    return pr.Union(*boxes), passages
+
+
+def k11_maze(rng, n):
+    """A maze: free space = the union of corridor boxes (5×5 … 7×7 cells in 2-D, 3×3×3 in 3-D;
+    49–97 boxes); the point in a wall between two corridors, at the centre of a grid square
+    (equidistant from its four corridors), far outside, and on a corridor's wall exactly."""
+    m = int(rng.integers(5, 8)) if n == 2 else 3
+    K, passages = _maze(rng, (m,) * n)
+    cells = {tuple(c) for c in np.ndindex(*(m,) * n)}
+    linked = {frozenset(p) for p in passages}
+    # two neighbouring cells with no passage between them: the wall between them
+    wall = None
+    for c in sorted(cells):
+        for ax in range(n):
+            d = list(c)
+            d[ax] += 1
+            if tuple(d) in cells and frozenset((c, tuple(d))) not in linked:
+                wall = 0.5 * (np.array(c, float) + np.array(d, float))
+                break
+        if wall is not None:
+            break
+    if wall is None:
+        wall = np.full(n, 0.5)
+    sq = np.full(n, 0.5) + np.floor(rng.uniform(0, m - 1, n))
+    on = np.zeros(n)
+    on[0] = 0.2
+    return [("in a wall", K, wall + 0.03 * _unit(rng, n), None),
+            ("at a grid square's centre", K, sq, None),
+            ("far outside", K, np.full(n, (m - 1) / 2) + 3.0 * m * _unit(rng, n), None),
+            ("on a corridor's wall", K, on, None)]
+
+
+def k11_cspace(rng, n):
+    """A manipulator's configuration space: joint limits (a box, 3–7 joints) minus self-collision
+    zones — rotated ellipsoids over all joints, and elliptic cylinders over two joints (free in
+    the others: a singular ``Ellipsoid``); the configuration in a zone, in two, beyond a limit."""
+    lo, hi = -rng.uniform(2.0, 3.1, n), rng.uniform(2.0, 3.1, n)
+    K = pr.Box(lo, hi)
+    zones = []
+    for j in range(int(rng.integers(3, 8))):
+        c = rng.uniform(0.6 * lo, 0.6 * hi)
+        if j % 2 == 0:
+            E = pr.Ellipsoid(c, rotated_spd(rng, n, 0.3, 1.2))
+        else:
+            i, k = rng.choice(n, 2, replace=False)
+            S = np.zeros((n, n))
+            S[np.ix_([i, k], [i, k])] = rotated_spd(rng, 2, 0.2, 0.8)
+            E = pr.Ellipsoid(c, S)
+        zones.append(c)
+        K = K - E
+    beyond = hi.copy()
+    beyond[0] += 0.5
+    return [("in a zone", K, zones[0] + 0.02 * _unit(rng, n), None),
+            ("between two zones", K, 0.5 * (zones[0] + zones[1]), None),
+            ("beyond a joint limit", K, beyond, None)]
+
+
+def _tilted_cone(rng, n, apex, axis, slope):
+    """``{‖(I − aaᵀ)(y − p)‖ <= slope · aᵀ(y − p)}`` (a unit axis ``a``) as a CvxpySet, and the
+    oracle's pieces: the half-space ``aᵀ(y − p) >= 0`` and the indefinite quadratic."""
+    import cvxpy as cp
+
+    a = axis / np.linalg.norm(axis)
+    Pm = np.eye(n) - np.outer(a, a)
+    y = cp.Variable(n)
+    K = pr.CvxpySet(y, [cp.norm(Pm @ (y - apex)) <= slope * (a @ (y - apex))])
+    Q = Pm - slope**2 * np.outer(a, a)
+    iq = IndefiniteQuadratic(Q, -2 * Q @ apex, float(apex @ Q @ apex))
+    return K, pr.Halfspace(-a, -float(a @ apex)), iq
+
+
+def k11_view_cone(rng, n):
+    """A camera's field of view: a tilted second-order cone (``CvxpySet``) ∩ a box, minus an
+    occluding ball and a box; the target behind the camera, in the occluder, beside the cone."""
+    apex = rng.uniform(-0.5, 0.5, n)
+    a = _unit(rng, n)
+    slope = rng.uniform(0.4, 1.0)
+    C, hs, iq = _tilted_cone(rng, n, apex, a, slope)
+    B = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    c = apex + 1.5 * a
+    h1 = pr.Ball(c, 0.3)
+    d = apex + 2.2 * a + 0.2 * _perp(rng, a)
+    h2 = pr.Box(d - 0.2, d + 0.2)
+    K = (C & B) - h1 - h2
+    twin = pr.Intersection(hs, B, pr.Complement(h1), pr.Complement(h2))
+    twin._iq = iq
+    return [("behind the camera", K, apex - 0.7 * a + 0.1 * _perp(rng, a), twin),
+            ("in the occluding ball", K, c + 0.02 * _unit(rng, n), twin),
+            ("beside the cone", K, apex + 1.0 * a + 2.0 * _perp(rng, a), twin)]
+
+
+def k11_hull_union(rng, n):
+    """A navigable region given as the union of 4–10 convex hulls of point clouds (each a
+    ``Polytope`` from ``scipy.spatial.ConvexHull``); the point between hulls, far, inside one."""
+    from scipy.spatial import ConvexHull
+
+    hulls, cs = [], []
+    for _ in range(int(rng.integers(4, 11))):
+        c = rng.uniform(-2, 2, n)
+        P = c + rng.normal(size=(int(rng.integers(n + 3, 25)), n)) * rng.uniform(0.2, 0.6, n)
+        H = ConvexHull(P)
+        hulls.append(pr.Polytope(H.equations[:, :-1], -H.equations[:, -1]))
+        cs.append(c)
+    K = pr.Union(*hulls)
+    return [("between hulls", K, 0.5 * (cs[0] + cs[1]) + 0.3 * _unit(rng, n), None),
+            ("far", K, 8.0 * _unit(rng, n), None),
+            ("inside one", K, cs[0].copy(), None)]
+
+
+def k11_offcentre_annulus(rng, n):
+    """A ball minus an off-centre ball inside it (a torus-like eccentric annulus), and minus one
+    tangent to its sphere from inside; exact distances (the hole's or the outer sphere's):
+    the point in the hole, at the hole's centre, on the thin side, outside."""
+    R = rng.uniform(1.5, 3.0)
+    c1 = rng.uniform(-1, 1, n)
+    u = _unit(rng, n)
+    r = rng.uniform(0.3, 0.6) * R
+    off = rng.uniform(0.2, 0.9) * (R - r)
+    c2 = c1 + off * u
+    K = pr.Ball(c1, R) - pr.Ball(c2, r)
+    c3 = c1 + (R - r) * u  # tangent to the outer sphere at c1 + R u
+    Kt = pr.Ball(c1, R) - pr.Ball(c3, r)
+    v = _perp(rng, u)
+    x1 = c2 + 0.4 * r * _unit(rng, n)
+    x3 = c1 + (R - 0.1 * r) * u  # in the tangent hole, beside the tangency
+    xo = c1 + (R + 0.7) * v
+    return [("in the hole", K, x1, None, None, r - float(np.linalg.norm(x1 - c2))),
+            ("at the hole's centre", K, c2.copy(), None, None, r),
+            ("outside", K, xo, None, None, float(np.linalg.norm(xo - c1)) - R),
+            ("tangent hole, beside the tangency", Kt, x3, None, None,
+             r - float(np.linalg.norm(x3 - c3))),
+            ("tangent hole, at the tangency", Kt, c1 + R * u, None, None, 0.0)]
+
+
+def k11_trust_polytope(rng, n):
+    """A trust region ∩ linearised constraints (a ball ∩ 2–6 half-spaces, one polytope) minus
+    2–5 obstacles (balls, boxes, rotated ellipsoids); the gradient step far outside, a short
+    step into an obstacle."""
+    th = rng.normal(size=n) * 0.3
+    rows = int(rng.integers(2, 7))
+    A = rng.normal(size=(rows, n))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    T = pr.Ball(th, 1.0) & pr.Polytope(A, A @ th + rng.uniform(0.05, 0.5, rows))
+    K = T
+    obs = []
+    for j in range(int(rng.integers(2, 6))):
+        c = _member_near(T, th, rng, 0.4)
+        t = j % 3
+        if t == 0:
+            o = pr.Ball(c, rng.uniform(0.1, 0.25))
+        elif t == 1:
+            h = rng.uniform(0.05, 0.2, n)
+            o = pr.Box(c - h, c + h)
+        else:
+            o = pr.Ellipsoid(c, rotated_spd(rng, n, 0.05, 0.25))
+        obs.append(c)
+        K = K - o
+    g = rng.normal(size=n)
+    return [("the gradient step", K, th + 3.0 * g / np.linalg.norm(g), None),
+            ("a step into an obstacle", K, obs[0] + 0.01 * _unit(rng, n), None),
+            ("at the current point", K, th.copy(), None)]
+
+
+def k11_tiny_huge(rng, n):
+    """Tiny and huge features together: a ±1e3 box minus a ball of radius 300, holes of 1e-3 …
+    1e-2 (balls, boxes, an ellipsoid) on and near its rim and far away; the point in a tiny
+    hole, in the huge one, just inside the huge one's sphere under a tiny hole on it."""
+    B = pr.Box(-1e3 * np.ones(n), 1e3 * np.ones(n))
+    cH = rng.uniform(-100, 100, n)
+    H = pr.Ball(cH, 300.0)
+    u = _unit(rng, n)
+    rim = cH + 300.0 * u
+    K = B - H
+    tiny = []
+    for j in range(int(rng.integers(3, 8))):
+        if j == 0:
+            c = rim.copy()  # a tiny hole straddling the huge one's sphere
+        elif j < 3:
+            c = rim + (0.02 + 0.01 * j) * _unit(rng, n)
+        else:
+            c = rng.uniform(-900, 900, n)
+        t = j % 3
+        if t == 0:
+            o = pr.Ball(c, rng.uniform(1e-3, 1e-2))
+        elif t == 1:
+            h = rng.uniform(1e-3, 1e-2, n)
+            o = pr.Box(c - h, c + h)
+        else:
+            o = pr.Ellipsoid(c, rotated_spd(rng, n, 1e-3, 1e-2))
+        tiny.append(c)
+        K = K - o
+    return [("in a tiny hole", K, tiny[1] + 1e-4 * _unit(rng, n), None),
+            ("in the huge hole", K, cH + 250.0 * u, None),
+            ("just inside the rim, under a tiny hole", K, rim - 1e-3 * u, None),
+            ("in a far tiny box", K, tiny[-1].copy(), None)]
+
+
+def k11_exact_points(rng, n):
+    """Points exactly on boundaries, corners and tangencies, with exact distances: a box minus a
+    ball tangent to a face (the point at the tangency: 0; at the ball's centre: r), minus a ball
+    centred at a corner (the point at the corner: r), minus a cube hole (the point at its
+    centre: its half width; at its corner: 0), two tangent ball holes (the point of contact: 0)."""
+    B = pr.Box(-2 * np.ones(n), 2 * np.ones(n))
+    r = rng.uniform(0.3, 0.8)
+    e = np.zeros(n)
+    e[0] = 1.0
+    c = rng.uniform(-0.8, 0.8, n)
+    c[0] = 2.0 - r  # tangent to the face y_0 = 2
+    K1 = B - pr.Ball(c, r)
+    rc = rng.uniform(0.5, 1.0)
+    corner = np.full(n, 2.0)
+    K2 = B - pr.Ball(corner, rc)
+    h = rng.uniform(0.2, 0.5)
+    cc = rng.uniform(-1, 1, n)
+    K3 = B - pr.Box(cc - h, cc + h)
+    u = _unit(rng, n)
+    a, b = rng.uniform(0.3, 0.6), rng.uniform(0.3, 0.6)
+    ca = rng.uniform(-0.5, 0.5, n)
+    cb = ca + (a + b) * u
+    K4 = B - pr.Ball(ca, a) - pr.Ball(cb, b)
+    return [("at a hole's tangency with a face", K1, c + r * e, None, None, 0.0),
+            ("at the tangent hole's centre", K1, c.copy(), None, None, r),
+            ("at a corner, a hole centred there", K2, corner, None, None, rc),
+            ("at a cube hole's centre", K3, cc.copy(), None, None, h),
+            ("at a cube hole's corner", K3, cc + h, None, None, 0.0),
+            ("at two holes' point of contact", K4, ca + a * u, None, None, 0.0),
+            ("beside the contact, in hole a", K4, ca + 0.9 * a * u, None, None, 0.1 * a)]
+
+
+def k11_overlapping_holes(rng, n):
+    """A box minus 10–30 holes of mixed shapes (balls, boxes, rotated boxes, rotated ellipsoids)
+    that all contain the point, of radii 0.2–1.0 around it; the point, and a point 0.1 off."""
+    x = rng.uniform(-0.5, 0.5, n)
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for j in range(int(rng.integers(10, 31))):
+        c = x + rng.uniform(0.0, 0.15) * _unit(rng, n)
+        s = rng.uniform(0.2, 1.0)
+        t = j % 4
+        if t == 0:
+            o = pr.Ball(c, s)
+        elif t == 1:
+            o = pr.Box(c - s * rng.uniform(0.5, 1, n), c + s * rng.uniform(0.5, 1, n))
+        elif t == 2:
+            o = rotated_box(rng, c, s * rng.uniform(0.5, 1, n))
+        else:
+            o = pr.Ellipsoid(c, rotated_spd(rng, n, 0.5 * s, s))
+        K = K - o
+    return [("inside all of them", K, x, None),
+            ("0.1 off", K, x + 0.1 * _unit(rng, n), None)]
+
+
+def k11_many_far_holes(rng, n):
+    """A ±50 box minus 500–2 000 small holes (balls and boxes of 0.1–0.5) scattered over it,
+    and three near the point; the point in a near hole, between holes, outside the box."""
+    K = pr.Box(-50 * np.ones(n), 50 * np.ones(n))
+    x = rng.uniform(-40, 40, n)
+    m = int(rng.integers(500, 2001))
+    hs = []
+    for j in range(m):
+        c = rng.uniform(-49, 49, n)
+        if np.linalg.norm(c - x) < 3.0:
+            continue
+        s = rng.uniform(0.1, 0.5)
+        hs.append(pr.Ball(c, s) if j % 2 else pr.Box(c - s, c + s))
+    near = []
+    for _ in range(3):
+        c = x + rng.uniform(0.0, 0.3) * _unit(rng, n)
+        near.append(c)
+        hs.append(pr.Ball(c, rng.uniform(0.2, 0.4)))
+    K = pr.Intersection(K, *[pr.Complement(h) for h in hs])
+    return [("in a near hole", K, x, None),
+            ("between holes", K, x + 1.5 * _unit(rng, n), None),
+            ("outside the box", K, np.full(n, 55.0), None)]
+
+
+def k11_simplex_slice(rng, n):
+    """Actions on the probability simplex (``y >= 0``, ``Σy = 1`` written as two rows: no
+    interior) minus 2–4 balls centred on it (forbidden mixtures), and the budget set
+    ``y >= 0, Σy <= 1`` minus the same balls; logits-like points off the plane, in a hole."""
+    one = np.ones(n)
+    S = pr.Polytope(np.vstack([-np.eye(n), one, -one]), np.r_[np.zeros(n), 1.0, -1.0])
+    Bud = pr.Polytope(np.vstack([-np.eye(n), one]), np.r_[np.zeros(n), 1.0])
+    cs = []
+    for _ in range(int(rng.integers(2, 5))):
+        w = rng.dirichlet(np.ones(n))
+        cs.append(w)
+    rs = rng.uniform(0.05, 0.15, len(cs))
+    holes = [pr.Ball(c, r) for c, r in zip(cs, rs, strict=True)]
+    K, Kb = S, Bud
+    for h in holes:
+        K, Kb = K - h, Kb - h
+    z = rng.normal(size=n)
+    return [("logits off the simplex", K, z, None),
+            ("in a forbidden mixture", K, cs[0] + 0.01 * _perp(rng, one / math.sqrt(n)), None),
+            ("budget set, in a forbidden mixture", Kb, cs[0] + 0.005 * _unit(rng, n), None),
+            ("budget set, logits", Kb, z, None)]
+
+
+def _gaussian_policy_fisher(rng, ds, da, N=500):
+    """The Fisher information of a linear Gaussian policy ``a ~ N(Wᵀs, diag σ²)`` in the
+    parameters ``θ = (vec W, log σ)``: block diagonal, ``E[ssᵀ]/σ_j²`` per action and 2 per
+    log standard deviation (states drawn from a correlated Gaussian)."""
+    L = rng.normal(size=(ds, ds)) * 0.5 + np.eye(ds)
+    S = rng.normal(size=(N, ds)) @ L
+    C = S.T @ S / N
+    sig = np.exp(rng.uniform(-1.0, 0.5, da))
+    blocks = [C / s**2 for s in sig] + [2.0 * np.eye(da)]
+    n = ds * da + da
+    F = np.zeros((n, n))
+    i = 0
+    for Bk in blocks:
+        k = Bk.shape[0]
+        F[i:i + k, i:i + k] = Bk
+        i += k
+    return 0.5 * (F + F.T), np.r_[rng.normal(size=ds * da) * 0.3, np.log(sig)]
+
+
+_GAUSS_DIMS = {6: (2, 2), 12: (3, 3), 30: (4, 6)}
+
+
+def k11_gaussian_fisher(rng, n):
+    """A natural-gradient step of a linear Gaussian policy, projected in its Fisher metric onto
+    parameter limits (a box) ∩ a trust region (a ball), minus unsafe parameter regions (balls
+    and a box); the step ``θ + η F⁻¹g`` far out, a short step into an unsafe region."""
+    ds, da = _GAUSS_DIMS[n]
+    F, th = _gaussian_policy_fisher(rng, ds, da)
+    lim = pr.Box(np.r_[-2 * np.ones(ds * da), -3 * np.ones(da)],
+                 np.r_[2 * np.ones(ds * da), 1 * np.ones(da)])
+    K = lim & pr.Ball(th, 1.0)
+    bad = []
+    for j in range(int(rng.integers(2, 5))):
+        c = th + _unit(rng, n) * rng.uniform(0.2, 0.6)
+        bad.append(c)
+        if j == 1:
+            K = K - pr.Box(c - 0.15, c + 0.15)
+        else:
+            K = K - pr.Ball(c, rng.uniform(0.1, 0.3))
+    g = rng.normal(size=n)
+    step = np.linalg.solve(F, g)
+    return [("natural-gradient step", K, th + 2.0 * step / math.sqrt(step @ F @ step), None, F),
+            ("a short step into an unsafe region", K, bad[0] + 0.01 * _unit(rng, n), None, F),
+            ("at θ", K, th.copy(), None, F)]
+
+
+def k11_lidar_fan(rng, n):
+    """Free space seen by a lidar: the union of 36–180 triangles fanning out from the robot
+    (ray ranges 0.5–3, smoothed); the goal beyond a wall, far away, at the robot, at a ray's
+    tip exactly."""
+    m = int(rng.integers(36, 181))
+    p = rng.uniform(-1, 1, 2)
+    ang = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    rr = 0.5 + 2.5 * rng.random(m)
+    rr = np.convolve(np.r_[rr[-2:], rr, rr[:2]], np.ones(5) / 5, mode="valid")
+    tips = p + rr[:, None] * np.c_[np.cos(ang), np.sin(ang)]
+    K = pr.Union(*[_triangle(p, tips[i], tips[(i + 1) % m]) for i in range(m)])
+    k = int(rng.integers(m))
+    u = np.r_[np.cos(ang[k] + np.pi / m), np.sin(ang[k] + np.pi / m)]
+    return [("beyond a wall", K, p + (rr[k] + 0.5) * u, None),
+            ("far", K, p + 10 * _unit(rng, 2), None),
+            ("at the robot", K, p.copy(), None),
+            ("at a ray's tip", K, tips[k].copy(), None)]
+
+
+def k11_budget_highdim(rng, n):
+    """50–200-D allocations: ``[0, 1]^n`` ∩ a budget ``Σy <= B`` ∩ 1–3 sector caps (rows),
+    minus 2–3 holes (a ball, a rotated ellipsoid, a box) near the point; the point over budget,
+    in a hole."""
+    Bgt = n / 4
+    A = [np.ones(n)]
+    b = [Bgt]
+    for _ in range(int(rng.integers(1, 4))):
+        msk = (rng.random(n) < 0.3).astype(float)
+        A.append(msk)
+        b.append(0.6 * Bgt * msk.sum() / n + 1.0)
+    K = pr.Box(np.zeros(n), np.ones(n)) & pr.Polytope(np.array(A), np.array(b))
+    p = _member_near(K, np.full(n, 0.2), rng, 0.02)
+    holes = [pr.Ball(p, 0.3), pr.Ellipsoid(p + 0.05 * _unit(rng, n), rotated_spd(rng, n, 0.1, 0.3))]
+    if rng.random() < 0.5:
+        holes.append(pr.Box(p - 0.1, p + 0.1))
+    for h in holes:
+        K = K - h
+    return [("over budget", K, np.full(n, 0.6), None),
+            ("in the holes", K, p + 0.01 * _unit(rng, n), None)]
+
+
+def k11_multi_agent(rng, n):
+    """A multi-agent safety filter: ``N = n/2`` discs in a 2-D room, the joint positions ``y`` in
+    ``R^n``; each pair kept ``d`` apart (``‖p_i − p_j‖ >= d``: the outside of an elliptic cylinder,
+    a singular ``Ellipsoid`` free along the pair's common motion), each agent outside two static
+    discs (cylinders in the other agents' coordinates); the agents' desired positions bunched at
+    one goal, two agents swapping places through the centre, all at one point."""
+    N = n // 2
+    d = rng.uniform(0.3, 0.6)
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for i in range(N):
+        for j in range(i + 1, N):
+            D = np.zeros((N, N))
+            D[i, i] = D[j, j] = 1.0
+            D[i, j] = D[j, i] = -1.0
+            K = K - pr.Ellipsoid(np.zeros(n), np.kron(D, np.eye(2)) / d**2)
+    obs = [rng.uniform(-2, 2, 2) for _ in range(2)]
+    for i in range(N):
+        for o in obs:
+            S = np.zeros((n, n))
+            S[2 * i:2 * i + 2, 2 * i:2 * i + 2] = np.eye(2) / 0.4**2
+            c = np.zeros(n)
+            c[2 * i:2 * i + 2] = o
+            K = K - pr.Ellipsoid(c, S)
+    goal = rng.uniform(-1.5, 1.5, 2)
+    bunched = np.tile(goal, N) + rng.normal(size=n) * 0.05
+    swap = np.zeros(n)
+    swap[:4] = np.r_[0.05, 0.0, -0.05, 0.01]
+    return [("bunched at one goal", K, bunched, None),
+            ("two swapping through the centre", K, swap, None),
+            ("all at one point", K, np.tile(goal, N), None)]
+
+
+_NEW11 = {
+    "polygon room − rotated rectangles": (k11_polygon_room, (2, 3), (2, 3, 4)),
+    "maze (union of corridor boxes)": (k11_maze, (2, 3), (2, 2, 3)),
+    "C-space: joint limits − self-collision": (k11_cspace, (3, 6), (3, 4, 6, 7)),
+    "field-of-view cone (CvxpySet) − occluders": (k11_view_cone, (3,), (2, 3, 4)),
+    "union of convex hulls": (k11_hull_union, (2, 3), (2, 3, 5)),
+    "off-centre annulus (exact)": (k11_offcentre_annulus, (2, 3), (2, 3, 5, 10)),
+    "trust region ∩ rows − obstacles": (k11_trust_polytope, (3, 8), (3, 5, 8, 20)),
+    "tiny and huge features": (k11_tiny_huge, (2, 3), (2, 3, 5)),
+    "boundary/corner/tangency points (exact)": (k11_exact_points, (2, 3), (2, 3, 5, 10)),
+    "inside 10–30 overlapping mixed holes": (k11_overlapping_holes, (2, 3), (2, 3, 4)),
+    "500–2 000 holes, mostly far": (k11_many_far_holes, (2, 3), (2, 3, 10)),
+    "probability simplex − forbidden mixtures": (k11_simplex_slice, (3, 6), (3, 6, 10)),
+    "Gaussian-policy Fisher step": (k11_gaussian_fisher, (6, 12), (6, 12, 30)),
+    "lidar fan (union of triangles)": (k11_lidar_fan, (2,), (2, 2)),
+    "50–200-D budget − holes": (k11_budget_highdim, (50,), (50, 100, 200)),
+    "multi-agent separation (pairwise cylinders)": (k11_multi_agent, (4, 6), (4, 6, 8)),
+}
+_VARIANT11_QUICK = set(_NEW11) - {"50–200-D budget − holes", "500–2 000 holes, mostly far",
+                                  "field-of-view cone (CvxpySet) − occluders"}
+
+
 KINDS = {
     "shell": (k_shell, (2, 3, 10, 50), (2, 3, 5, 10, 20, 50)),
     "shell tie": (k_shell_tie, (2, 5), (2, 3, 5, 10)),
@@ -3122,6 +3648,8 @@ KINDS.update(_NEW9)
 _NEW9_KINDS = tuple(_NEW9)
 KINDS.update(_NEW10)
 _NEW10_KINDS = tuple(_NEW10)
+KINDS.update(_NEW11)
+_NEW11_KINDS = tuple(_NEW11)
 
 # the kinds scaled by 1e3 and shifted by 1e3 in --quick (all of them in a full run)
 _VARIANT_KINDS_QUICK = {"shell", "box minus ellipsoids", "polytope obstacles", "corridors",
@@ -3185,6 +3713,8 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT9_QUICK or not quick) else ()
                 if kind in _NEW10:
                     moves = (_MOVES + _SMALL) if (kind in _VARIANT10_QUICK or not quick) else ()
+                if kind in _NEW11:
+                    moves = (_MOVES + _SMALL) if (kind in _VARIANT11_QUICK or not quick) else ()
                 if extreme:
                     moves = tuple(dict.fromkeys(moves + _EXTREME))
                 if moves:
@@ -3203,6 +3733,23 @@ def make_cases(seed: int, quick: bool, only=None, extreme=False, metric_cond=Non
                                           scale=s, shift=t, base=base,
                                           exact=None if exact is None else exact * s))
     return cases
+
+
+def variants_only(cases):
+    """The metric cases (``metric κ=``) and the ×1e-6 / ×1e6 / +1e6 copies of ``cases``, with the
+    originals those copies are judged against (``base`` indices renumbered)."""
+    ext = tuple(tag for tag, _, _ in _EXTREME)
+    keep = [i for i, c in enumerate(cases)
+            if " metric κ=" in c["kind"] or c["kind"].endswith(ext)]
+    need = sorted(set(keep) | {cases[i]["base"] for i in keep if "base" in cases[i]})
+    new = {old: j for j, old in enumerate(need)}
+    out = []
+    for old in need:
+        c = dict(cases[old])
+        if "base" in c:
+            c["base"] = new[c["base"]]
+        out.append(c)
+    return out
 
 
 # -- running ---------------------------------------------------------------------------------------
@@ -4377,6 +4924,12 @@ def main(argv=None):
                     help="only the kinds added in the seventh sweep")
     ap.add_argument("--new10", action="store_true",
                     help="only the kinds added in the eighth sweep")
+    ap.add_argument("--new11", action="store_true",
+                    help="only the kinds added in the ninth sweep")
+    ap.add_argument("--variants-only", action="store_true",
+                    help="with --metric-cond or --extreme: run only the metric cases and the "
+                    "×1e-6 / ×1e6 / +1e6 copies (and the originals those copies are judged "
+                    "against), not the other moved copies")
     ap.add_argument("--extreme", action="store_true",
                     help="also every case ×1e-6, ×1e6 and +1e6")
     ap.add_argument("--metric-cond", type=float, default=None, metavar="C",
@@ -4440,6 +4993,8 @@ def main(argv=None):
         only = (only or set()) | set(_NEW9_KINDS)
     if a.new10:
         only = (only or set()) | set(_NEW10_KINDS)
+    if a.new11:
+        only = (only or set()) | set(_NEW11_KINDS)
     if only and not only <= set(KINDS):
         ap.error(f"unknown kinds {sorted(only - set(KINDS))}; see --list")
     if a.metric_cond is not None and not a.metric_cond >= 1:
@@ -4463,6 +5018,8 @@ def main(argv=None):
     if a.nvi9:
         return nvi9_check(a.seed, only, scip_time=a.scip_time)
     cases = make_cases(a.seed, a.quick, only, a.extreme, a.metric_cond)
+    if a.variants_only:
+        cases = variants_only(cases)
     rows = []
     for i, c in enumerate(cases):
         b = c.get("base")
