@@ -24,6 +24,31 @@ centre rounds to ~1e-15 of it (the float path); one of semi-axes 1e-3 … 1e3, 3
 axis, to 1e-7."""
 
 
+def tight_rows(r2, dd, gn2, trust, kappa, w_top, sqrt_w_min):
+    """Return :meth:`Ellipsoid._violation` of many rows from ``dᵀPd``, ``‖d‖²``, ``‖Pd‖²``.
+
+    The leaf's constants (``trust``, ``kappa``, ``w_top``, ``sqrt_w_min``) are scalars, or arrays
+    that broadcast against the rows (many leaves at once,
+    :class:`proxreg.sets.membership._Ellipsoids`). Also returns the mask of the rows whose
+    float ``dᵀPd`` is not trusted (to be evaluated nearly exactly by their leaf).
+    """
+    with np.errstate(all="ignore"):
+        f = r2 - 1.0
+        af = np.abs(f)
+        r = np.sqrt(np.maximum(r2, 0.0))
+        bad = dd > trust * (r + 1.0)
+        dn = np.sqrt(dd)
+        gn = np.sqrt(gn2)
+        outside = f > 0.0
+        disc = gn2 * (gn2 - w_top * f)
+        den = np.where(outside, gn2 + np.sqrt(disc), 2.0 * gn2)  # (NaN: no gradient move)
+        best = np.fmin(dn * af / (r * (r + 1.0)),  # the radial move (NaN at the centre)
+                       af * (gn + kappa * dn + 16.0 * _EPS * gn) / den)
+        best = np.where(r > 0.0, best, af / sqrt_w_min)  # the centre: a_max
+        v = np.where(outside, best, -best)
+        v[f == 0.0] = 0.0
+    return v, bad
+
 class Ellipsoid(QuadraticLeaf):
     """The set ``{y : (y - c)ᵀ P (y - c) <= 1}`` with ``P`` symmetric positive semidefinite.
 
@@ -134,21 +159,8 @@ class Ellipsoid(QuadraticLeaf):
                 return np.array([self._violation_accurate(P[0])])
             return np.array([self._tight(r2f - 1.0, math.sqrt(ddf), float(gn2[0]),
                                          self._kappa, r)])
-        with np.errstate(all="ignore"):
-            f = r2 - 1.0
-            af = np.abs(f)
-            r = np.sqrt(np.maximum(r2, 0.0))
-            bad = dd > self._dd_trust * (r + 1.0)
-            dn = np.sqrt(dd)
-            gn = np.sqrt(gn2)
-            outside = f > 0.0
-            disc = gn2 * (gn2 - self._w_top * f)
-            den = np.where(outside, gn2 + np.sqrt(disc), 2.0 * gn2)  # (NaN: no gradient move)
-            best = np.fmin(dn * af / (r * (r + 1.0)),  # the radial move (NaN at the centre)
-                           af * (gn + self._kappa * dn + 16.0 * _EPS * gn) / den)
-            best = np.where(r > 0.0, best, af / self._sqrt_w_min)  # the centre: a_max
-            v = np.where(outside, best, -best)
-            v[f == 0.0] = 0.0
+        v, bad = tight_rows(r2, dd, gn2, self._dd_trust, self._kappa, self._w_top,
+                            self._sqrt_w_min)
         if bad.any():
             v = np.array(v, dtype=float)
             for i in np.flatnonzero(bad):

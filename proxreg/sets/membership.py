@@ -35,7 +35,6 @@ _CHUNK = 1 << 20
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
 _add_reduce = np.add.reduce
-_EPS = float(np.finfo(float).eps)
 
 
 def _chunks(m: int, per_row: int):
@@ -150,9 +149,12 @@ class _Ellipsoids:
     more than its resolution) is handed to that leaf. Complemented: negated.
     """
 
-    __slots__ = ("leaves", "C", "P", "trust", "kappa", "wtop", "swmin", "k", "neg")
+    __slots__ = ("leaves", "C", "P", "trust", "kappa", "wtop", "swmin", "k", "neg", "tight")
 
     def __init__(self, leaves, neg):
+        from .ellipsoid import tight_rows
+
+        self.tight = tight_rows
         self.leaves = tuple(leaves)
         self.C = np.array([e.center for e in leaves])
         self.P = np.array([e.shape for e in leaves])
@@ -169,21 +171,7 @@ class _Ellipsoids:
         r2 = _add_reduce(D * Pd, axis=-1)
         dd = _add_reduce(D * D, axis=-1)
         gn2 = _add_reduce(Pd * Pd, axis=-1)
-        with np.errstate(all="ignore"):
-            f = r2 - 1.0
-            af = np.abs(f)
-            r = np.sqrt(np.maximum(r2, 0.0))
-            bad = dd > self.trust * (r + 1.0)
-            dn = np.sqrt(dd)
-            gn = np.sqrt(gn2)
-            outside = f > 0.0
-            disc = gn2 * (gn2 - self.wtop * f)
-            den = np.where(outside, gn2 + np.sqrt(disc), 2.0 * gn2)
-            best = np.fmin(dn * af / (r * (r + 1.0)),
-                           af * (gn + self.kappa * dn + 16.0 * _EPS * gn) / den)
-            best = np.where(r > 0.0, best, af / self.swmin)
-            v = np.where(outside, best, -best)
-            v[f == 0.0] = 0.0
+        v, bad = self.tight(r2, dd, gn2, self.trust, self.kappa, self.wtop, self.swmin)
         if bad.any():
             for i, j in zip(*np.nonzero(bad), strict=True):
                 v[i, j] = self.leaves[j]._violation_accurate(Y[i])
