@@ -3537,6 +3537,21 @@ def k11_budget_highdim(rng, n):
             ("in the holes", K, p + 0.01 * _unit(rng, n), None)]
 
 
+def agents_apart(N, d):
+    """``[-3, 3]^(2N)`` minus, for every pair of ``N`` agents in the plane, the cylinder
+    ``‖p_i − p_j‖ < d`` (an ``Ellipsoid`` whose shape is singular along the pair's common
+    motion)."""
+    n = 2 * N
+    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
+    for i in range(N):
+        for j in range(i + 1, N):
+            D = np.zeros((N, N))
+            D[i, i] = D[j, j] = 1.0
+            D[i, j] = D[j, i] = -1.0
+            K = K - pr.Ellipsoid(np.zeros(n), np.kron(D, np.eye(2)) / d**2)
+    return K
+
+
 def k11_multi_agent(rng, n):
     """A multi-agent safety filter: ``N = n/2`` discs in a 2-D room, the joint positions ``y`` in
     ``R^n``; each pair kept ``d`` apart (``‖p_i − p_j‖ >= d``: the outside of an elliptic cylinder,
@@ -3545,13 +3560,7 @@ def k11_multi_agent(rng, n):
     one goal, two agents swapping places through the centre, all at one point."""
     N = n // 2
     d = rng.uniform(0.3, 0.6)
-    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
-    for i in range(N):
-        for j in range(i + 1, N):
-            D = np.zeros((N, N))
-            D[i, i] = D[j, j] = 1.0
-            D[i, j] = D[j, i] = -1.0
-            K = K - pr.Ellipsoid(np.zeros(n), np.kron(D, np.eye(2)) / d**2)
+    K = agents_apart(N, d)
     obs = [rng.uniform(-2, 2, 2) for _ in range(2)]
     for i in range(N):
         for o in obs:

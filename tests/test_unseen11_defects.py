@@ -90,18 +90,7 @@ def test_ball_minus_ball_in_a_metric_closes_within_20_nodes():
 
 
 def _agents(N, d):
-    """``[-3, 3]^(2N)`` minus, for every pair of ``N`` agents in the plane, the cylinder
-    ``‖p_i − p_j‖ < d`` (an ``Ellipsoid`` whose shape is singular along the pair's common
-    motion)."""
-    n = 2 * N
-    K = pr.Box(-3 * np.ones(n), 3 * np.ones(n))
-    for i in range(N):
-        for j in range(i + 1, N):
-            D = np.zeros((N, N))
-            D[i, i] = D[j, j] = 1.0
-            D[i, j] = D[j, i] = -1.0
-            K = K - pr.Ellipsoid(np.zeros(n), np.kron(D, np.eye(2)) / d**2)
-    return K
+    return unseen.agents_apart(N, d)
 
 
 def test_two_agents_at_one_point_move_apart_by_half_the_separation_each():
