@@ -412,8 +412,6 @@ def rounding_floor(Y: np.ndarray) -> float:
 
 
 _EPS = float(np.finfo(float).eps)
-_STACK_ELLIPSOIDS = 8
-"""From this many ellipsoid leaves on, :func:`membership_tol` evaluates their floors at once."""
 _RES = 2.0 ** -36  # proxreg.sets.ellipsoid.RESOLUTION (not imported: no sets on this path)
 
 
@@ -443,7 +441,7 @@ def membership_tol(K, y: np.ndarray, feas_tol: float) -> float:
             if g > 0 and math.isfinite(mag):
                 tol = max(tol, 4.0 * _EPS * mag / g)
     ells = _ellipsoids(K)
-    if len(ells) >= _STACK_ELLIPSOIDS:  # many: one broadcast evaluation
+    if ells and len(ells) >= _stack_ellipsoids():  # many: one broadcast evaluation
         fl = _ellipsoid_floors(y, _ellipsoid_stack(K))
         fl = fl[np.isfinite(fl)]
         if fl.size:
@@ -668,6 +666,12 @@ def _ellipsoids(K) -> tuple:
                              np.abs(leaf.shape).tolist())))
         ells = K.__dict__["_ellipsoid_floors"] = tuple(out)
     return ells
+
+
+def _stack_ellipsoids() -> int:
+    from .sets.membership import STACK_ELLIPSOIDS  # (sets are loaded: K has ellipsoids)
+
+    return STACK_ELLIPSOIDS
 
 
 def _ellipsoid_stack(K) -> tuple:

@@ -29,6 +29,8 @@ import numpy as np
 __all__ = ["MembershipPlan", "plan_of"]
 
 AND, OR = 0, 1
+STACK_ELLIPSOIDS = 8
+"""From this many ellipsoid leaves (of one sign) on, they are evaluated as one stacked group."""
 _CHUNK = 1 << 20
 """Elements of the largest ``(rows, leaves, n)`` temporary of a batch evaluation."""
 
@@ -298,6 +300,8 @@ class MembershipPlan:
         groups = []
         pos = 0
         for (kind, neg), idx in by_kind.items():
+            if kind == "ell" and len(idx) < STACK_ELLIPSOIDS:
+                kind = "each"  # a few: each leaf's one-row path in floats is cheaper
             groups.append(_GROUPS[kind]([leaves[i][0] for i in idx], neg))
             for i in idx:
                 slot[i] = pos
